@@ -1,0 +1,156 @@
+//! GPU time of each stage of our AO, next to Bevy's built-in SSAO at each quality level,
+//! on the showcase scene, all in one process on one device.
+//!
+//! ```text
+//! cargo run --example benchmark -- [--size 640x360] [--frames 24]
+//! ```
+//!
+//! Prints the median over `--frames` frames (after a warm-up) of each stage's
+//! `render/<span>/elapsed_gpu`, in milliseconds, and the adapter's name. Compare
+//! configurations within one run only: absolute times depend on the machine and its load.
+
+#[path = "../tests/common/scenes.rs"]
+mod scenes;
+mod support;
+
+use bevy::{
+    camera::RenderTarget,
+    diagnostic::{DiagnosticPath, DiagnosticsStore},
+    pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionQualityLevel},
+    prelude::*,
+    render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo},
+};
+use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, diagnostics};
+
+#[derive(Component)]
+struct BenchCamera;
+
+enum Config {
+    Ours(&'static str, MultiLayerSsao),
+    Bevy(&'static str, ScreenSpaceAmbientOcclusionQualityLevel),
+}
+
+fn main() {
+    let (width, height) = support::arg_value("--size")
+        .and_then(|s| {
+            let (w, h) = s.split_once('x')?;
+            Some((w.parse().ok()?, h.parse().ok()?))
+        })
+        .unwrap_or((640u32, 360u32));
+    let frames: usize = support::arg_value("--frames")
+        .and_then(|f| f.parse().ok())
+        .unwrap_or(24)
+        .max(20);
+
+    let mut app = App::new();
+    app.add_plugins((
+        support::headless_plugins(),
+        MultiLayerSsaoPlugin,
+        RenderDiagnosticsPlugin,
+    ))
+    .add_systems(Startup, spawn_scene);
+    support::finish_headless(&mut app);
+    let adapter = app.world().resource::<RenderAdapterInfo>().name.clone();
+    let target =
+        support::render_target(&mut app.world_mut().resource_mut::<Assets<Image>>(), width, height);
+
+    use ScreenSpaceAmbientOcclusionQualityLevel as Q;
+    let configs = [
+        Config::Ours("ours fast", MultiLayerSsao::fast()),
+        Config::Ours("ours balanced", MultiLayerSsao::balanced()),
+        Config::Ours("ours quality", MultiLayerSsao::quality()),
+        Config::Bevy("bevy low", Q::Low),
+        Config::Bevy("bevy medium", Q::Medium),
+        Config::Bevy("bevy high", Q::High),
+        Config::Bevy("bevy ultra", Q::Ultra),
+    ];
+
+    println!("showcase scene, {width}x{height}, median of {frames} frames, adapter: {adapter}");
+    println!("| configuration | stage | GPU time (ms) |");
+    println!("|---|---|---|");
+    for config in configs {
+        let world = app.world_mut();
+        let old: Vec<Entity> = world
+            .query_filtered::<Entity, With<BenchCamera>>()
+            .iter(world)
+            .collect();
+        for entity in old {
+            world.despawn(entity);
+        }
+        let mut camera = world.spawn((
+            Camera3d::default(),
+            RenderTarget::from(target.clone()),
+            scenes::showcase().camera_transform(),
+            bevy::render::view::Msaa::Off,
+            BenchCamera,
+        ));
+        let (name, spans): (&str, Vec<&str>) = match config {
+            Config::Ours(name, settings) => {
+                camera.insert(settings);
+                (name, diagnostics::AO_SPANS.to_vec())
+            }
+            Config::Bevy(name, quality_level) => {
+                camera.insert(ScreenSpaceAmbientOcclusion {
+                    quality_level,
+                    ..default()
+                });
+                (name, vec!["ssao"])
+            }
+        };
+        // Warm up (pipelines, caches), then measure from a clean history.
+        for _ in 0..6 {
+            support::pump(&mut app);
+        }
+        let paths: Vec<DiagnosticPath> = spans
+            .iter()
+            .map(|s| diagnostics::elapsed_gpu_path(s))
+            .collect();
+        let mut store = app.world_mut().resource_mut::<DiagnosticsStore>();
+        for path in &paths {
+            if let Some(d) = store.get_mut(path) {
+                d.clear_history();
+            }
+        }
+        for _ in 0..frames {
+            support::pump(&mut app);
+        }
+        let store = app.world().resource::<DiagnosticsStore>();
+        let mut total = 0.0;
+        for (span, path) in spans.iter().zip(&paths) {
+            let median = store.get(path).and_then(|d| median(d.values().copied().collect()));
+            match median {
+                Some(ms) => {
+                    total += ms;
+                    println!("| {name} | {span} | {ms:.3} |");
+                }
+                None => println!("| {name} | {span} | no GPU timestamps |"),
+            }
+        }
+        if spans.len() > 1 {
+            println!("| {name} | total | {total:.3} |");
+        }
+    }
+}
+
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    Some(values[values.len() / 2])
+}
+
+fn spawn_scene(
+    mut commands: Commands,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+) {
+    scenes::showcase().spawn(&mut commands, &mut meshes, &mut materials, Name::new("scene"));
+    commands.spawn((
+        DirectionalLight {
+            illuminance: 4000.0,
+            ..default()
+        },
+        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+    ));
+}

@@ -1,0 +1,189 @@
+//! The blur stage: a depth-aware separable blur of the AO, in place.
+//!
+//! The horizontal pass reads the AO texture Bevy's PBR samples and writes an intermediate
+//! texture; the vertical pass writes the result back. With `blur_radius = 0` the stage
+//! does not run and the intermediate texture is not allocated.
+
+use bevy::{
+    asset::{embedded_asset, load_embedded_asset},
+    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
+    pbr::ScreenSpaceAmbientOcclusionResources,
+    prelude::*,
+    render::{
+        Render, RenderSystems, SubApp,
+        diagnostic::RecordDiagnostics,
+        render_resource::{
+            binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
+            *,
+        },
+        renderer::{RenderContext, RenderDevice, ViewQuery},
+        view::{ViewUniform, ViewUniformOffset, ViewUniforms},
+    },
+};
+
+use crate::{
+    diagnostics::BLUR_SPAN,
+    hbao::{output_view_if_compatible, workgroups},
+    prepare::{AoFormat, SsaoUniform, SsaoUniforms, SsaoViewResources},
+};
+
+pub(crate) fn build(app: &mut App) {
+    embedded_asset!(app, "blur.wgsl");
+}
+
+pub(crate) fn finish(render_app: &mut SubApp) {
+    render_app
+        .init_gpu_resource::<BlurPipelines>()
+        .add_systems(
+            Render,
+            prepare_blur_bind_groups.in_set(RenderSystems::PrepareBindGroups),
+        )
+        .add_systems(
+            Core3d,
+            blur.after(crate::hbao::hbao)
+                .before(bevy::core_pipeline::Core3dSystems::MainPass),
+        );
+}
+
+/// The two blur pipelines (one per axis) and their shared layout.
+#[derive(Resource)]
+pub(crate) struct BlurPipelines {
+    layout: BindGroupLayoutDescriptor,
+    horizontal: CachedComputePipelineId,
+    vertical: CachedComputePipelineId,
+}
+
+impl FromWorld for BlurPipelines {
+    fn from_world(world: &mut World) -> Self {
+        let format = *world.resource::<AoFormat>();
+        let layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_blur_bind_group_layout",
+            &BindGroupLayoutEntries::sequential(
+                ShaderStages::COMPUTE,
+                (
+                    uniform_buffer::<ViewUniform>(true),
+                    uniform_buffer::<SsaoUniform>(true),
+                    texture_depth_2d(),
+                    texture_2d(TextureSampleType::Float { filterable: false }),
+                    texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
+                ),
+            ),
+        );
+        let shader = load_embedded_asset!(world, "blur.wgsl");
+        let pipeline_cache = world.resource::<PipelineCache>();
+        let mut queue = |label: &'static str, axis_def: Option<&'static str>| {
+            let mut shader_defs = format.shader_defs();
+            shader_defs.extend(axis_def.map(Into::into));
+            pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
+                label: Some(label.into()),
+                layout: vec![layout.clone()],
+                shader: shader.clone(),
+                shader_defs,
+                entry_point: Some("blur".into()),
+                ..default()
+            })
+        };
+        let horizontal = queue("multilayer_ssao_blur_horizontal_pipeline", Some("BLUR_HORIZONTAL"));
+        let vertical = queue("multilayer_ssao_blur_vertical_pipeline", None);
+        Self {
+            layout,
+            horizontal,
+            vertical,
+        }
+    }
+}
+
+/// The bind groups of a camera's blur stage, one per axis.
+#[derive(Component)]
+pub(crate) struct BlurBindGroups {
+    horizontal: BindGroup,
+    vertical: BindGroup,
+}
+
+fn prepare_blur_bind_groups(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    pipelines: Res<BlurPipelines>,
+    pipeline_cache: Res<PipelineCache>,
+    format: Res<AoFormat>,
+    view_uniforms: Res<ViewUniforms>,
+    ssao_uniforms: Res<SsaoUniforms>,
+    views: Query<(
+        Entity,
+        &SsaoViewResources,
+        &ViewPrepassTextures,
+        &ScreenSpaceAmbientOcclusionResources,
+    )>,
+) {
+    let (Some(view_binding), Some(ssao_binding)) =
+        (view_uniforms.uniforms.binding(), ssao_uniforms.0.binding())
+    else {
+        return;
+    };
+    let layout = pipeline_cache.get_bind_group_layout(&pipelines.layout);
+    for (entity, resources, prepass, ssao_resources) in &views {
+        let (Some(intermediate), Some(depth), Some(ao)) = (
+            resources.blur_intermediate.as_ref(),
+            prepass.depth_view(),
+            output_view_if_compatible(ssao_resources, *format),
+        ) else {
+            commands.entity(entity).remove::<BlurBindGroups>();
+            continue;
+        };
+        let mut bind_group = |input: &TextureView, output: &TextureView| {
+            device.create_bind_group(
+                "multilayer_ssao_blur_bind_group",
+                &layout,
+                &BindGroupEntries::sequential((
+                    view_binding.clone(),
+                    ssao_binding.clone(),
+                    depth,
+                    input,
+                    output,
+                )),
+            )
+        };
+        let horizontal = bind_group(ao, &intermediate.default_view);
+        let vertical = bind_group(&intermediate.default_view, ao);
+        commands.entity(entity).insert(BlurBindGroups {
+            horizontal,
+            vertical,
+        });
+    }
+}
+
+/// The `Core3d` system of the blur stage. Runs after [`hbao`](crate::hbao::hbao), only for
+/// cameras with a non-zero `blur_radius`.
+pub fn blur(
+    view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &BlurBindGroups)>,
+    pipelines: Res<BlurPipelines>,
+    pipeline_cache: Res<PipelineCache>,
+    mut ctx: RenderContext,
+) {
+    let (view_offset, resources, bind_groups) = view.into_inner();
+    let (Some(horizontal), Some(vertical)) = (
+        pipeline_cache.get_compute_pipeline(pipelines.horizontal),
+        pipeline_cache.get_compute_pipeline(pipelines.vertical),
+    ) else {
+        return;
+    };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let span = diagnostics.time_span(ctx.command_encoder(), BLUR_SPAN);
+    let groups = workgroups(resources.size);
+    for (pipeline, bind_group, label) in [
+        (horizontal, &bind_groups.horizontal, "multilayer_ssao_blur_horizontal"),
+        (vertical, &bind_groups.vertical, "multilayer_ssao_blur_vertical"),
+    ] {
+        let mut pass = ctx
+            .command_encoder()
+            .begin_compute_pass(&ComputePassDescriptor {
+                label: Some(label),
+                timestamp_writes: None,
+            });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, bind_group, &[view_offset.offset, resources.uniform_offset]);
+        pass.dispatch_workgroups(groups.x, groups.y, 1);
+    }
+    span.end(ctx.command_encoder());
+}

@@ -1,0 +1,189 @@
+//! The capture stage: copies a camera's final ambient occlusion into an [`Image`].
+//!
+//! Put [`SsaoCapture`] next to [`MultiLayerSsao`](crate::MultiLayerSsao) to get the AO
+//! values (1 = unoccluded) in an image the app can sample in its own materials or read back
+//! to the CPU with Bevy's `Readback`. Cameras without it pay nothing.
+
+use bevy::{
+    asset::{RenderAssetUsages, embedded_asset, load_embedded_asset},
+    core_pipeline::{Core3dSystems, schedule::Core3d},
+    pbr::ScreenSpaceAmbientOcclusionResources,
+    prelude::*,
+    render::{
+        Render, RenderSystems, SubApp,
+        diagnostic::RecordDiagnostics,
+        render_asset::RenderAssets,
+        render_resource::{
+            binding_types::{texture_2d, texture_storage_2d},
+            *,
+        },
+        renderer::{RenderContext, RenderDevice, ViewQuery},
+        texture::GpuImage,
+    },
+};
+
+use crate::{
+    diagnostics::CAPTURE_SPAN,
+    extract::SsaoView,
+    hbao::workgroups,
+    prepare::SsaoViewResources,
+};
+
+/// Copies the camera's final ambient occlusion into `image` every frame.
+///
+/// The image must be `R32Float` with `STORAGE_BINDING` usage (make it with
+/// [`SsaoCapture::new_image`]); pixels beyond the smaller of the two sizes are left as
+/// they are. Costs one full-screen copy per frame.
+#[derive(Component, Clone, Debug, Reflect)]
+#[reflect(Component, Clone, Debug)]
+pub struct SsaoCapture {
+    /// The `R32Float` storage image that receives the AO.
+    pub image: Handle<Image>,
+}
+
+impl SsaoCapture {
+    /// An `R32Float` image of `width × height` pixels that can receive the AO and be read
+    /// back (`STORAGE_BINDING | TEXTURE_BINDING | COPY_SRC`), initialised to 1.
+    pub fn new_image(width: u32, height: u32) -> Image {
+        let mut image = Image::new_fill(
+            Extent3d {
+                width: width.max(1),
+                height: height.max(1),
+                depth_or_array_layers: 1,
+            },
+            TextureDimension::D2,
+            &1.0f32.to_le_bytes(),
+            TextureFormat::R32Float,
+            RenderAssetUsages::RENDER_WORLD,
+        );
+        image.texture_descriptor.usage = TextureUsages::STORAGE_BINDING
+            | TextureUsages::TEXTURE_BINDING
+            | TextureUsages::COPY_SRC
+            | TextureUsages::COPY_DST;
+        image
+    }
+}
+
+pub(crate) fn build(app: &mut App) {
+    embedded_asset!(app, "capture.wgsl");
+    app.register_type::<SsaoCapture>();
+}
+
+pub(crate) fn finish(render_app: &mut SubApp) {
+    render_app
+        .init_gpu_resource::<CapturePipeline>()
+        .add_systems(
+            Render,
+            prepare_capture_bind_groups.in_set(RenderSystems::PrepareBindGroups),
+        )
+        .add_systems(
+            Core3d,
+            capture
+                .after(crate::blur::blur)
+                .before(Core3dSystems::MainPass),
+        );
+}
+
+/// The copy pipeline and its layout.
+#[derive(Resource)]
+pub(crate) struct CapturePipeline {
+    layout: BindGroupLayoutDescriptor,
+    pipeline: CachedComputePipelineId,
+}
+
+impl FromWorld for CapturePipeline {
+    fn from_world(world: &mut World) -> Self {
+        let layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_capture_bind_group_layout",
+            &BindGroupLayoutEntries::sequential(
+                ShaderStages::COMPUTE,
+                (
+                    texture_2d(TextureSampleType::Float { filterable: false }),
+                    texture_storage_2d(TextureFormat::R32Float, StorageTextureAccess::WriteOnly),
+                ),
+            ),
+        );
+        let pipeline = world
+            .resource::<PipelineCache>()
+            .queue_compute_pipeline(ComputePipelineDescriptor {
+                label: Some("multilayer_ssao_capture_pipeline".into()),
+                layout: vec![layout.clone()],
+                shader: load_embedded_asset!(world, "capture.wgsl"),
+                entry_point: Some("capture_ao".into()),
+                ..default()
+            });
+        Self { layout, pipeline }
+    }
+}
+
+/// The bind group of a camera's capture stage.
+#[derive(Component)]
+pub(crate) struct CaptureBindGroup(BindGroup);
+
+fn prepare_capture_bind_groups(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    pipeline: Res<CapturePipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    images: Res<RenderAssets<GpuImage>>,
+    views: Query<(Entity, &SsaoView, &ScreenSpaceAmbientOcclusionResources)>,
+) {
+    for (entity, view, ssao_resources) in &views {
+        let Some(image) = view.capture.as_ref().and_then(|h| images.get(h)) else {
+            commands.entity(entity).remove::<CaptureBindGroup>();
+            continue;
+        };
+        if image.texture_descriptor.format != TextureFormat::R32Float
+            || !image
+                .texture_descriptor
+                .usage
+                .contains(TextureUsages::STORAGE_BINDING)
+        {
+            bevy::log::error_once!(
+                "SsaoCapture image must be R32Float with STORAGE_BINDING usage (see SsaoCapture::new_image); nothing is captured."
+            );
+            commands.entity(entity).remove::<CaptureBindGroup>();
+            continue;
+        }
+        let bind_group = device.create_bind_group(
+            "multilayer_ssao_capture_bind_group",
+            &pipeline_cache.get_bind_group_layout(&pipeline.layout),
+            &BindGroupEntries::sequential((
+                &ssao_resources
+                    .screen_space_ambient_occlusion_texture
+                    .default_view,
+                &image.texture_view,
+            )),
+        );
+        commands.entity(entity).insert(CaptureBindGroup(bind_group));
+    }
+}
+
+/// The `Core3d` system of the capture stage. Runs after [`blur`](crate::blur::blur).
+pub fn capture(
+    view: ViewQuery<(&SsaoViewResources, &CaptureBindGroup)>,
+    pipeline: Res<CapturePipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    mut ctx: RenderContext,
+) {
+    let (resources, bind_group) = view.into_inner();
+    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
+        return;
+    };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let span = diagnostics.time_span(ctx.command_encoder(), CAPTURE_SPAN);
+    {
+        let mut pass = ctx
+            .command_encoder()
+            .begin_compute_pass(&ComputePassDescriptor {
+                label: Some("multilayer_ssao_capture"),
+                timestamp_writes: None,
+            });
+        pass.set_pipeline(compute_pipeline);
+        pass.set_bind_group(0, &bind_group.0, &[]);
+        let groups = workgroups(resources.size);
+        pass.dispatch_workgroups(groups.x, groups.y, 1);
+    }
+    span.end(ctx.command_encoder());
+}

@@ -1,0 +1,84 @@
+// Types and view-space helpers shared by the ambient occlusion stages.
+//
+// Depth is Bevy's Depth32Float: reverse-Z, infinite far plane, 0 = sky. Every function takes
+// the view's `view_from_clip` (or `clip_from_view`) so one code path serves perspective and
+// orthographic projections; nothing assumes a finite far plane or a linear depth buffer.
+#define_import_path bevy_multilayer_ssao::common
+
+// Depth values at or below this are sky: nothing was drawn there.
+const SKY_DEPTH: f32 = 0.0;
+
+// Texture coordinates (0..1, y down) to normalized device coordinates (-1..1, y up).
+fn uv_to_ndc(uv: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
+}
+
+// View-space position of the point at texture coordinate `uv` with device depth `depth`.
+//
+// For a perspective projection the divisor is w = depth / near, so the result keeps f32's
+// relative precision at any view depth: there is no `far − near` term to cancel.
+fn view_position(view_from_clip: mat4x4<f32>, uv: vec2<f32>, depth: f32) -> vec3<f32> {
+    let clip = view_from_clip * vec4<f32>(uv_to_ndc(uv), depth, 1.0);
+    return clip.xyz / clip.w;
+}
+
+// The w a view-space point gets in clip space: −z for perspective, 1 for orthographic.
+// Screen-space lengths scale with 1 / w.
+fn clip_w(clip_from_view: mat4x4<f32>, p: vec3<f32>) -> f32 {
+    return clip_from_view[0].w * p.x + clip_from_view[1].w * p.y + clip_from_view[2].w * p.z
+        + clip_from_view[3].w;
+}
+
+// Linear view depth (distance along −z, positive in front of the camera) of a device depth.
+fn view_depth(view_from_clip: mat4x4<f32>, uv: vec2<f32>, depth: f32) -> f32 {
+    return -view_position(view_from_clip, uv, depth).z;
+}
+
+// A view ray through `uv`: origin on the near plane and a direction toward the scene.
+// Perspective rays fan out from the eye, orthographic ones are parallel.
+struct ViewRay {
+    origin: vec3<f32>,
+    direction: vec3<f32>,
+}
+
+fn view_ray(view_from_clip: mat4x4<f32>, uv: vec2<f32>) -> ViewRay {
+    // Device depth 1 is the near plane; 0.5 lies twice as far for perspective and halfway
+    // along the (finite) orthographic depth range. Both are finite, unlike depth 0.
+    let near_point = view_position(view_from_clip, uv, 1.0);
+    let far_point = view_position(view_from_clip, uv, 0.5);
+    return ViewRay(near_point, far_point - near_point);
+}
+
+// Converts an sRGB-encoded value to linear, so that a value written to an sRGB target
+// displays as itself.
+fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        return c / 12.92;
+    }
+    return pow((c + 0.055) / 1.055, 2.4);
+}
+
+// Per-camera settings, written by `SsaoUniform` in `src/prepare.rs` (same field order).
+struct SsaoUniform {
+    // Kernel radius R in world units, and 1 / R².
+    radius: f32,
+    inv_radius_squared: f32,
+    // W(r) = 1 − falloff · r² / R².
+    falloff: f32,
+    // sin and cos of the angle bias.
+    sin_angle_bias: f32,
+    cos_angle_bias: f32,
+    intensity: f32,
+    power: f32,
+    directions: u32,
+    steps: u32,
+    blur_radius: i32,
+    blur_sharpness: f32,
+    // 1 / (2σ²) of the blur's spatial Gaussian, σ = (blur_radius + 1) / 2.
+    blur_inv_two_sigma_squared: f32,
+    // Size in pixels of the AO texture (the camera's physical viewport).
+    size: vec2<u32>,
+    // Pixels per world unit at clip w = 1: 0.5 · height · clip_from_view[1][1].
+    pixels_per_unit: f32,
+    _padding: f32,
+}

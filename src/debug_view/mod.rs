@@ -1,0 +1,170 @@
+//! The debug view stage: replaces the tonemapped image with the AO alone.
+//!
+//! Runs after tonemapping, only for cameras whose
+//! [`debug_view`](crate::MultiLayerSsao::debug_view) asks for it, so other cameras pay
+//! nothing.
+
+use bevy::{
+    asset::{embedded_asset, load_embedded_asset},
+    core_pipeline::{
+        Core3dSystems, FullscreenShader, schedule::Core3d, tonemapping::tonemapping,
+    },
+    pbr::ScreenSpaceAmbientOcclusionResources,
+    prelude::*,
+    render::{
+        Render, RenderSystems, SubApp,
+        diagnostic::RecordDiagnostics,
+        render_resource::{binding_types::texture_2d, *},
+        renderer::{RenderContext, RenderDevice, ViewQuery},
+        view::ViewTarget,
+    },
+};
+
+use crate::{SsaoDebugView, diagnostics::DEBUG_VIEW_SPAN, extract::SsaoView};
+
+pub(crate) fn build(app: &mut App) {
+    embedded_asset!(app, "debug_view.wgsl");
+}
+
+pub(crate) fn finish(render_app: &mut SubApp) {
+    render_app
+        .init_gpu_resource::<DebugViewPipeline>()
+        .init_gpu_resource::<SpecializedRenderPipelines<DebugViewPipeline>>()
+        .add_systems(
+            Render,
+            prepare_debug_view.in_set(RenderSystems::PrepareBindGroups),
+        )
+        .add_systems(
+            Core3d,
+            debug_view
+                .in_set(Core3dSystems::PostProcess)
+                .after(tonemapping),
+        );
+}
+
+/// The full-screen pipeline that draws the AO, specialized per target format.
+#[derive(Resource)]
+pub(crate) struct DebugViewPipeline {
+    layout: BindGroupLayoutDescriptor,
+    shader: Handle<Shader>,
+    fullscreen: FullscreenShader,
+}
+
+impl FromWorld for DebugViewPipeline {
+    fn from_world(world: &mut World) -> Self {
+        let layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_debug_view_bind_group_layout",
+            &BindGroupLayoutEntries::single(
+                ShaderStages::FRAGMENT,
+                texture_2d(TextureSampleType::Float { filterable: false }),
+            ),
+        );
+        Self {
+            layout,
+            shader: load_embedded_asset!(world, "debug_view.wgsl"),
+            fullscreen: world.resource::<FullscreenShader>().clone(),
+        }
+    }
+}
+
+impl SpecializedRenderPipeline for DebugViewPipeline {
+    type Key = TextureFormat;
+
+    fn specialize(&self, format: TextureFormat) -> RenderPipelineDescriptor {
+        RenderPipelineDescriptor {
+            label: Some("multilayer_ssao_debug_view_pipeline".into()),
+            layout: vec![self.layout.clone()],
+            vertex: self.fullscreen.to_vertex_state(),
+            fragment: Some(FragmentState {
+                shader: self.shader.clone(),
+                entry_point: Some("fragment".into()),
+                targets: vec![Some(ColorTargetState {
+                    format,
+                    blend: None,
+                    write_mask: ColorWrites::ALL,
+                })],
+                ..default()
+            }),
+            ..default()
+        }
+    }
+}
+
+/// Pipeline and bind group of a camera that shows the AO debug view.
+#[derive(Component)]
+pub(crate) struct DebugViewDraw {
+    pipeline: CachedRenderPipelineId,
+    bind_group: BindGroup,
+}
+
+fn prepare_debug_view(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    pipeline: Res<DebugViewPipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    mut pipelines: ResMut<SpecializedRenderPipelines<DebugViewPipeline>>,
+    views: Query<(
+        Entity,
+        &SsaoView,
+        &ViewTarget,
+        Option<&ScreenSpaceAmbientOcclusionResources>,
+    )>,
+) {
+    for (entity, view, target, resources) in &views {
+        let (SsaoDebugView::AmbientOcclusion, Some(resources)) = (view.settings.debug_view, resources)
+        else {
+            commands.entity(entity).remove::<DebugViewDraw>();
+            continue;
+        };
+        let pipeline_id =
+            pipelines.specialize(&pipeline_cache, &pipeline, target.main_texture_format());
+        let bind_group = device.create_bind_group(
+            "multilayer_ssao_debug_view_bind_group",
+            &pipeline_cache.get_bind_group_layout(&pipeline.layout),
+            &BindGroupEntries::single(
+                &resources.screen_space_ambient_occlusion_texture.default_view,
+            ),
+        );
+        commands.entity(entity).insert(DebugViewDraw {
+            pipeline: pipeline_id,
+            bind_group,
+        });
+    }
+}
+
+/// The `Core3d` system of the debug view stage. Runs after tonemapping.
+pub fn debug_view(
+    view: ViewQuery<(&ViewTarget, &DebugViewDraw)>,
+    pipeline_cache: Res<PipelineCache>,
+    mut ctx: RenderContext,
+) {
+    let (target, draw) = view.into_inner();
+    let Some(pipeline) = pipeline_cache.get_render_pipeline(draw.pipeline) else {
+        return;
+    };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let span = diagnostics.time_span(ctx.command_encoder(), DEBUG_VIEW_SPAN);
+    let post_process = target.post_process_write();
+    {
+        let mut pass = ctx
+            .command_encoder()
+            .begin_render_pass(&RenderPassDescriptor {
+                label: Some("multilayer_ssao_debug_view"),
+                color_attachments: &[Some(RenderPassColorAttachment {
+                    view: post_process.destination,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: Operations::default(),
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &draw.bind_group, &[]);
+        pass.draw(0..3, 0..1);
+    }
+    span.end(ctx.command_encoder());
+}

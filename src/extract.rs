@@ -1,0 +1,163 @@
+//! Extraction of [`MultiLayerSsao`] into the render world, and the hand-off to Bevy's PBR.
+//!
+//! Bevy's PBR shader samples ambient occlusion from the texture of its built-in SSAO
+//! (mesh view binding 17) when the render-world view carries
+//! [`ScreenSpaceAmbientOcclusion`]. For each camera with our component we insert that marker
+//! on the render entity only (never in the main world), so Bevy specializes the mesh
+//! pipelines for AO and allocates the texture; our last stage writes into it, and
+//! [`suppress_builtin_ssao_compute`] keeps Bevy's own AO compute from running.
+
+use bevy::{
+    camera::Camera3d,
+    core_pipeline::prepass::{DepthPrepass, NormalPrepass},
+    pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionResources, SsaoBindGroups, SsaoPipelineId},
+    platform::collections::{HashMap, HashSet},
+    prelude::*,
+    render::{
+        Extract, ExtractSchedule, Render, RenderSystems, SubApp,
+        sync_world::{MainEntity, RenderEntity},
+        view::Msaa,
+    },
+};
+
+use crate::{MultiLayerSsao, capture::SsaoCapture};
+
+/// Render-world settings of a camera that gets our ambient occlusion, clamped to their
+/// ranges.
+#[derive(Component, Clone, Debug)]
+pub(crate) struct SsaoView {
+    pub settings: MultiLayerSsao,
+    pub capture: Option<Handle<Image>>,
+}
+
+pub(crate) fn finish(render_app: &mut SubApp) {
+    render_app
+        .add_systems(ExtractSchedule, extract_ssao_cameras)
+        .add_systems(
+            Render,
+            suppress_builtin_ssao_compute
+                .after(RenderSystems::Prepare)
+                .before(RenderSystems::Render),
+        );
+}
+
+/// What has been reported per camera, so each problem is logged once and not every frame.
+#[derive(Default)]
+struct Reported {
+    invalid_settings: HashMap<MainEntity, MultiLayerSsao>,
+    unusable: HashSet<MainEntity>,
+    both_ssao: HashSet<MainEntity>,
+}
+
+type CameraQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        RenderEntity,
+        &'static Camera,
+        &'static MultiLayerSsao,
+        Option<&'static Msaa>,
+        Has<DepthPrepass>,
+        Has<NormalPrepass>,
+        Has<ScreenSpaceAmbientOcclusion>,
+        Option<&'static SsaoCapture>,
+    ),
+    With<Camera3d>,
+>;
+
+fn extract_ssao_cameras(
+    mut commands: Commands,
+    cameras: Extract<CameraQuery>,
+    extracted: Query<(Entity, &MainEntity), With<SsaoView>>,
+    mut reported: Local<Reported>,
+) {
+    let mut live = HashSet::new();
+    for (main, render, camera, settings, msaa, depth, normal, builtin, capture) in &cameras {
+        let main = MainEntity::from(main);
+        let problem = if msaa.is_some_and(|m| *m != Msaa::Off) {
+            Some("it requires `Msaa::Off`")
+        } else if !depth || !normal {
+            Some("it requires `DepthPrepass` and `NormalPrepass`")
+        } else {
+            None
+        };
+        if let Some(problem) = problem {
+            if reported.unusable.insert(main) {
+                error!(
+                    "MultiLayerSsao on camera {main:?} is disabled: {problem}. The camera renders without ambient occlusion."
+                );
+            }
+            continue;
+        }
+        reported.unusable.remove(&main);
+        if !camera.is_active {
+            continue;
+        }
+        if builtin && reported.both_ssao.insert(main) {
+            warn!(
+                "Camera {main:?} has both MultiLayerSsao and Bevy's ScreenSpaceAmbientOcclusion; MultiLayerSsao is used and the built-in SSAO compute is skipped."
+            );
+        }
+
+        if let Err(error) = settings.validate() {
+            if reported.invalid_settings.get(&main) != Some(settings) {
+                warn!("{error}; clamped into range for camera {main:?}.");
+                reported.invalid_settings.insert(main, settings.clone());
+            }
+        } else {
+            reported.invalid_settings.remove(&main);
+        }
+
+        live.insert(render);
+        commands.entity(render).insert((
+            SsaoView {
+                settings: settings.clamped(),
+                capture: capture.map(|c| c.image.clone()),
+            },
+            ScreenSpaceAmbientOcclusion::default(),
+        ));
+    }
+
+    // Cameras whose component was removed, or that stopped qualifying: take back the
+    // hand-off so Bevy's PBR stops sampling a texture nobody writes.
+    for (render, main) in &extracted {
+        if live.contains(&render) {
+            continue;
+        }
+        let still_has_builtin = cameras
+            .get(main.id())
+            .is_ok_and(|(.., builtin, _)| builtin);
+        let mut entity = commands.entity(render);
+        entity.remove::<(SsaoView, crate::prepare::SsaoViewResources)>();
+        entity.remove::<(
+            crate::hbao::HbaoBindGroup,
+            crate::blur::BlurBindGroups,
+            crate::capture::CaptureBindGroup,
+            crate::debug_view::DebugViewDraw,
+        )>();
+        if !still_has_builtin {
+            entity.remove::<(
+                ScreenSpaceAmbientOcclusion,
+                ScreenSpaceAmbientOcclusionResources,
+                SsaoPipelineId,
+                SsaoBindGroups,
+            )>();
+        }
+    }
+    reported
+        .invalid_settings
+        .retain(|main, _| cameras.contains(main.id()));
+    reported.both_ssao.retain(|main| cameras.contains(main.id()));
+    reported.unusable.retain(|main| cameras.contains(main.id()));
+}
+
+/// Removes the pipeline id Bevy's SSAO prepares for our cameras, so its `Core3d` system
+/// finds no view to run on. Runs after `Prepare`, where Bevy (re)inserts the id.
+fn suppress_builtin_ssao_compute(world: &mut World) {
+    let mut views = world.query_filtered::<Entity, (With<SsaoView>, With<SsaoPipelineId>)>();
+    let entities: Vec<Entity> = views.iter(world).collect();
+    for entity in entities {
+        world.entity_mut(entity).remove::<SsaoPipelineId>();
+    }
+}

@@ -1,0 +1,97 @@
+#![warn(missing_docs)]
+//! Multi-layer, dual-resolution screen-space ambient occlusion for Bevy, on horizon-based
+//! ambient occlusion (HBAO).
+//!
+//! This crate implements the ambient occlusion of Bavoil & Sainz, *Multi-Layer
+//! Dual-Resolution Screen-Space Ambient Occlusion* (SIGGRAPH 2009), on the horizon-based
+//! estimator of Bavoil, Sainz & Dimitrov, *Image-Space Horizon-Based Ambient Occlusion*
+//! (SIGGRAPH 2008). This version computes HBAO from one depth layer at full resolution.
+//!
+//! Add [`MultiLayerSsaoPlugin`] and put a [`MultiLayerSsao`] component on a [`Camera3d`]:
+//!
+//! ```no_run
+//! use bevy::prelude::*;
+//! use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin};
+//!
+//! App::new()
+//!     .add_plugins((DefaultPlugins, MultiLayerSsaoPlugin))
+//!     .add_systems(Startup, |mut commands: Commands| {
+//!         commands.spawn((Camera3d::default(), MultiLayerSsao::default()));
+//!     })
+//!     .run();
+//! ```
+//!
+//! The ambient occlusion is handed to Bevy's own PBR shader through the texture it samples
+//! for screen-space ambient occlusion, so it darkens ambient and indirect light only, and
+//! works with forward and deferred rendering alike. Bevy's built-in SSAO compute does not
+//! run for such a camera.
+//!
+//! # Render stages
+//!
+//! Each stage is a system in the camera's `Core3d` schedule, between the prepass and the
+//! main pass, in a module named after it, and records a GPU time span (see
+//! [`diagnostics`]):
+//!
+//! 1. [`hbao`]: horizon-based AO from the depth and normal prepasses.
+//! 2. [`blur`]: a depth-aware separable blur (skipped when `blur_radius` is 0).
+//! 3. [`capture`]: copies the final AO into an image, for cameras with [`SsaoCapture`].
+//! 4. [`debug_view`]: after tonemapping, shows the AO alone when asked to.
+//!
+//! # Requirements and limits
+//!
+//! - The camera needs the depth and normal prepasses and `Msaa::Off`; the component adds
+//!   them. With MSAA switched back on, the camera renders without AO and logs one error.
+//! - The GPU must allow 5 storage textures per shader stage (as for Bevy's SSAO); otherwise
+//!   the plugin logs a warning and does nothing.
+//! - A camera [`Viewport`](bevy::camera::Viewport) that does not start at the target's
+//!   origin is not handled yet: Bevy's PBR reads AO at target pixel coordinates.
+//! - Bevy allocates the textures of its own SSAO for such a camera (they back the AO
+//!   hand-off), about four full-resolution textures; its AO compute is skipped.
+
+pub mod blur;
+pub mod capture;
+pub mod debug_view;
+pub mod diagnostics;
+mod extract;
+pub mod hbao;
+mod prepare;
+mod settings;
+
+use bevy::{prelude::*, render::RenderApp};
+
+pub use capture::SsaoCapture;
+pub use settings::{MultiLayerSsao, OutOfRangeField, SsaoDebugView, SsaoSettingsError};
+
+/// Adds multi-layer screen-space ambient occlusion to every camera with a
+/// [`MultiLayerSsao`] component.
+///
+/// Needs Bevy's `RenderPlugin`, `CorePipelinePlugin` and `PbrPlugin` (all in
+/// `DefaultPlugins`). Without a GPU (no `RenderApp`), it does nothing.
+#[derive(Default)]
+pub struct MultiLayerSsaoPlugin;
+
+impl Plugin for MultiLayerSsaoPlugin {
+    fn build(&self, app: &mut App) {
+        bevy::shader::load_shader_library!(app, "common.wgsl");
+        app.register_type::<MultiLayerSsao>();
+        capture::build(app);
+        hbao::build(app);
+        blur::build(app);
+        debug_view::build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        let Some(render_app) = app.get_sub_app_mut(RenderApp) else {
+            return;
+        };
+        if !prepare::gpu_is_supported(render_app.world()) {
+            return;
+        }
+        extract::finish(render_app);
+        prepare::finish(render_app);
+        hbao::finish(render_app);
+        blur::finish(render_app);
+        capture::finish(render_app);
+        debug_view::finish(render_app);
+    }
+}

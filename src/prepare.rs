@@ -1,0 +1,211 @@
+//! Per-camera GPU resources shared by the stages: the settings uniform and the blur's
+//! intermediate texture.
+
+use bevy::{
+    prelude::*,
+    render::{
+        Render, RenderSystems, SubApp,
+        camera::ExtractedCamera,
+        render_resource::{
+            DynamicUniformBuffer, ShaderType, TextureDescriptor, TextureDimension, TextureFormat,
+            TextureUsages,
+        },
+        renderer::{RenderAdapter, RenderDevice, RenderQueue},
+        texture::{CachedTexture, TextureCache},
+        view::ExtractedView,
+    },
+};
+
+use crate::extract::SsaoView;
+
+/// The format of the AO textures: that of Bevy's SSAO texture, which our last stage
+/// writes. Bevy picks `R16Float` where the adapter can store to it, else `R32Float`
+/// (`bevy_pbr/src/ssao/mod.rs`); we make the same choice and check it at bind time.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct AoFormat(pub TextureFormat);
+
+impl AoFormat {
+    /// The shader def that selects the storage format in our WGSL.
+    pub fn shader_defs(self) -> Vec<bevy::shader::ShaderDefVal> {
+        if self.0 == TextureFormat::R16Float {
+            vec!["AO_FORMAT_R16FLOAT".into()]
+        } else {
+            Vec::new()
+        }
+    }
+}
+
+/// Bevy's SSAO needs 5 storage textures per stage and its plugin does not load otherwise;
+/// without it there is no texture to hand our AO over in.
+pub(crate) fn gpu_is_supported(world: &World) -> bool {
+    let limit = world
+        .resource::<RenderDevice>()
+        .limits()
+        .max_storage_textures_per_shader_stage;
+    if limit < 5 {
+        warn!(
+            "MultiLayerSsaoPlugin not loaded: the GPU allows {limit} storage textures per shader stage, Bevy's SSAO hand-off needs 5."
+        );
+        return false;
+    }
+    true
+}
+
+pub(crate) fn finish(render_app: &mut SubApp) {
+    let adapter = render_app.world().resource::<RenderAdapter>();
+    let format = if adapter
+        .get_texture_format_features(TextureFormat::R16Float)
+        .allowed_usages
+        .contains(TextureUsages::STORAGE_BINDING)
+    {
+        TextureFormat::R16Float
+    } else {
+        TextureFormat::R32Float
+    };
+    render_app
+        .insert_resource(AoFormat(format))
+        .init_resource::<SsaoUniforms>()
+        .add_systems(
+            Render,
+            prepare_ssao_view_resources.in_set(RenderSystems::PrepareResources),
+        );
+}
+
+/// The settings as the shaders see them (`SsaoUniform` in `common.wgsl`).
+#[derive(ShaderType, Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct SsaoUniform {
+    pub radius: f32,
+    pub inv_radius_squared: f32,
+    pub falloff: f32,
+    pub sin_angle_bias: f32,
+    pub cos_angle_bias: f32,
+    pub intensity: f32,
+    pub power: f32,
+    pub directions: u32,
+    pub steps: u32,
+    pub blur_radius: i32,
+    pub blur_sharpness: f32,
+    pub blur_inv_two_sigma_squared: f32,
+    pub size: UVec2,
+    pub pixels_per_unit: f32,
+    pub _padding: f32,
+}
+
+impl SsaoUniform {
+    /// Builds the uniform for a camera of `size` physical pixels whose projection is
+    /// `clip_from_view`, from already clamped settings.
+    pub fn new(settings: &crate::MultiLayerSsao, size: UVec2, clip_from_view: &Mat4) -> Self {
+        let radius = settings.radius;
+        let sigma = (settings.blur_radius as f32 + 1.0) * 0.5;
+        let (sin_bias, cos_bias) = settings.angle_bias.sin_cos();
+        Self {
+            radius,
+            inv_radius_squared: 1.0 / (radius * radius),
+            falloff: settings.falloff,
+            sin_angle_bias: sin_bias,
+            cos_angle_bias: cos_bias,
+            intensity: settings.intensity,
+            power: settings.power,
+            directions: settings.directions,
+            steps: settings.steps,
+            blur_radius: settings.blur_radius as i32,
+            blur_sharpness: settings.blur_sharpness,
+            blur_inv_two_sigma_squared: 1.0 / (2.0 * sigma * sigma),
+            size,
+            pixels_per_unit: pixels_per_unit(size, clip_from_view),
+            _padding: 0.0,
+        }
+    }
+}
+
+/// Pixels covered by one world unit at clip `w = 1`: `0.5 · height · clip_from_view[1][1]`.
+///
+/// Divided by a point's clip `w` (its view depth for perspective, 1 for orthographic) it
+/// projects the world-space radius to pixels.
+pub(crate) fn pixels_per_unit(size: UVec2, clip_from_view: &Mat4) -> f32 {
+    0.5 * size.y as f32 * clip_from_view.y_axis.y.abs()
+}
+
+/// All cameras' [`SsaoUniform`]s, in one dynamic uniform buffer.
+#[derive(Resource, Default)]
+pub(crate) struct SsaoUniforms(pub DynamicUniformBuffer<SsaoUniform>);
+
+/// Per-camera resources: where its uniform is, and the textures its settings need.
+#[derive(Component)]
+pub(crate) struct SsaoViewResources {
+    pub size: UVec2,
+    pub uniform_offset: u32,
+    /// Intermediate of the separable blur; only with `blur_radius > 0`.
+    pub blur_intermediate: Option<CachedTexture>,
+}
+
+fn prepare_ssao_view_resources(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    queue: Res<RenderQueue>,
+    format: Res<AoFormat>,
+    mut uniforms: ResMut<SsaoUniforms>,
+    mut texture_cache: ResMut<TextureCache>,
+    views: Query<(Entity, &SsaoView, &ExtractedCamera, &ExtractedView)>,
+) {
+    uniforms.0.clear();
+    for (entity, view, camera, extracted_view) in &views {
+        let Some(size) = camera.physical_viewport_size.filter(|s| s.x > 0 && s.y > 0) else {
+            continue;
+        };
+        let uniform = SsaoUniform::new(&view.settings, size, &extracted_view.clip_from_view);
+        let uniform_offset = uniforms.0.push(&uniform);
+        let blur_intermediate = (view.settings.blur_radius > 0).then(|| {
+            texture_cache.get(
+                &device,
+                TextureDescriptor {
+                    label: Some("multilayer_ssao_blur_intermediate"),
+                    size: bevy::render::render_resource::Extent3d {
+                        width: size.x,
+                        height: size.y,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: TextureDimension::D2,
+                    format: format.0,
+                    usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                },
+            )
+        });
+        commands.entity(entity).insert(SsaoViewResources {
+            size,
+            uniform_offset,
+            blur_intermediate,
+        });
+    }
+    uniforms.0.write_buffer(&device, &queue);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radius_projects_to_pixels_for_perspective_and_orthographic() {
+        let size = UVec2::new(320, 180);
+        // 90° vertical field of view: the view spans ±1 at depth 1, i.e. 90 px per unit.
+        let perspective = Mat4::perspective_infinite_reverse_rh(core::f32::consts::FRAC_PI_2, 16.0 / 9.0, 0.1);
+        assert!((pixels_per_unit(size, &perspective) - 90.0).abs() < 1e-3);
+        // An orthographic view 10 units tall: 18 px per unit.
+        let orthographic = Mat4::orthographic_rh(-8.0, 8.0, -5.0, 5.0, 0.0, 100.0);
+        assert!((pixels_per_unit(size, &orthographic) - 18.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn uniform_of_a_preset_is_finite() {
+        let u = SsaoUniform::new(
+            &crate::MultiLayerSsao::default(),
+            UVec2::new(8, 8),
+            &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),
+        );
+        assert!(u.inv_radius_squared.is_finite() && u.blur_inv_two_sigma_squared.is_finite());
+        assert!((u.sin_angle_bias.powi(2) + u.cos_angle_bias.powi(2) - 1.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,355 @@
+//! The [`MultiLayerSsao`] camera component, its presets and its validation.
+
+use core::fmt;
+
+use bevy::{
+    camera::Camera3d,
+    core_pipeline::prepass::{DepthPrepass, NormalPrepass},
+    prelude::*,
+    render::view::Msaa,
+};
+
+/// Horizon-based ambient occlusion for a [`Camera3d`].
+///
+/// Add [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin) to the app and put this
+/// component on a 3D camera. The camera then gets ambient occlusion that darkens only
+/// Bevy's ambient and indirect light (environment maps, [`AmbientLight`], light probes,
+/// lightmaps), never direct light from point, spot or directional lights.
+///
+/// The component requires [`DepthPrepass`], [`NormalPrepass`] and [`Msaa::Off`]; they are
+/// added with it. A camera with MSAA switched back on renders without ambient occlusion and
+/// logs one error.
+///
+/// Build it from a preset ([`fast`](Self::fast), [`balanced`](Self::balanced) = the
+/// default, [`quality`](Self::quality)) and change single fields with struct update syntax:
+///
+/// ```
+/// # use bevy_multilayer_ssao::MultiLayerSsao;
+/// let ao = MultiLayerSsao { radius: 0.5, ..MultiLayerSsao::quality() };
+/// assert!(ao.validate().is_ok());
+/// ```
+///
+/// Every field has a documented range. Out-of-range or non-finite values are clamped
+/// into it before rendering, with one warning per camera and field; call
+/// [`validate`](Self::validate) to reject them instead.
+///
+/// # Cost
+///
+/// The AO pass costs about `directions × steps` depth fetches per pixel, the blur
+/// `2 × (2 × blur_radius + 1)` fetches per pixel. The pass reads the depth and normal
+/// prepasses, which the camera would not otherwise need to render.
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq, Clone)]
+#[require(DepthPrepass, NormalPrepass, Msaa = Msaa::Off)]
+pub struct MultiLayerSsao {
+    /// World-space radius of the occlusion kernel, in world units.
+    ///
+    /// Surfaces farther than this from a pixel do not occlude it. Range: `1e-6..=1e6`.
+    /// Default: `0.5`. Larger radii cost no more samples, but spread the same samples
+    /// over more pixels (noisier, more texture cache misses).
+    pub radius: f32,
+    /// Number of directions around each pixel along which horizons are searched.
+    ///
+    /// Range: `1..=32`. Default: `8`. Cost grows linearly.
+    pub directions: u32,
+    /// Number of depth samples per direction.
+    ///
+    /// Range: `1..=32`. Default: `6`. Cost grows linearly. Fewer are taken where the
+    /// radius covers fewer pixels than this (the HBAO step computation).
+    pub steps: u32,
+    /// Angle added to the tangent plane before a sample counts as occluding, in radians.
+    ///
+    /// Hides the false occlusion that tessellation and depth precision cause on flat and
+    /// curved surfaces. Range: `0.0..=π/3` (0° to 60°). Default: `π/18` (10°, as in the
+    /// HBAO SDK). Free.
+    pub angle_bias: f32,
+    /// How strongly occlusion fades with distance: the weight of a sample at distance `r`
+    /// is `W(r) = 1 − falloff · r² / R²`.
+    ///
+    /// `1.0` is the HBAO falloff (Bavoil et al. 2008), `0.0` gives full weight up to the
+    /// radius. Range: `0.0..=1.0`. Default: `1.0`. Free.
+    pub falloff: f32,
+    /// Multiplier on the occlusion: `AO = 1 − intensity · occlusion`, before `power`.
+    ///
+    /// Range: `0.0..=4.0`. Default: `1.0` (the unscaled estimate). Free.
+    pub intensity: f32,
+    /// Exponent applied to the final AO: `AO^power`.
+    ///
+    /// Above 1 darkens and adds contrast. Range: `0.1..=8.0`. Default: `1.0`. Free.
+    pub power: f32,
+    /// Half-width of the depth-aware separable blur, in pixels; `0` switches the blur off.
+    ///
+    /// Range: `0..=16`. Default: `4`. Costs `2 × (2 × blur_radius + 1)` fetches per pixel
+    /// and one extra full-resolution texture when non-zero.
+    pub blur_radius: u32,
+    /// How strongly the blur stops at depth edges: a tap whose view depth differs from
+    /// the centre's by the fraction `Δz / z` gets the weight `exp2(−(Δz / z · sharpness)²)`.
+    ///
+    /// Range: `0.0..=1000.0`. Default: `40.0`. `0` blurs across edges. Free.
+    pub blur_sharpness: f32,
+    /// What the camera shows: the lit image, or a debug view.
+    ///
+    /// Default: [`SsaoDebugView::None`]. A debug view costs one extra full-screen pass.
+    pub debug_view: SsaoDebugView,
+}
+
+/// What a camera with [`MultiLayerSsao`] shows instead of, or on top of, its lit image.
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[reflect(Default, Debug, PartialEq, Hash, Clone)]
+pub enum SsaoDebugView {
+    /// The lit image, with ambient occlusion applied to ambient and indirect light.
+    #[default]
+    None,
+    /// The final ambient occlusion as grey levels: white = unoccluded, black = fully
+    /// occluded. Replaces the lit image after tonemapping.
+    AmbientOcclusion,
+}
+
+impl Default for MultiLayerSsao {
+    fn default() -> Self {
+        Self::balanced()
+    }
+}
+
+impl MultiLayerSsao {
+    /// Valid range of [`radius`](Self::radius), in world units.
+    pub const RADIUS_RANGE: (f32, f32) = (1e-6, 1e6);
+    /// Valid range of [`directions`](Self::directions).
+    pub const DIRECTIONS_RANGE: (u32, u32) = (1, 32);
+    /// Valid range of [`steps`](Self::steps).
+    pub const STEPS_RANGE: (u32, u32) = (1, 32);
+    /// Valid range of [`angle_bias`](Self::angle_bias), in radians.
+    pub const ANGLE_BIAS_RANGE: (f32, f32) = (0.0, core::f32::consts::FRAC_PI_3);
+    /// Valid range of [`falloff`](Self::falloff).
+    pub const FALLOFF_RANGE: (f32, f32) = (0.0, 1.0);
+    /// Valid range of [`intensity`](Self::intensity).
+    pub const INTENSITY_RANGE: (f32, f32) = (0.0, 4.0);
+    /// Valid range of [`power`](Self::power).
+    pub const POWER_RANGE: (f32, f32) = (0.1, 8.0);
+    /// Valid range of [`blur_radius`](Self::blur_radius), in pixels.
+    pub const BLUR_RADIUS_RANGE: (u32, u32) = (0, 16);
+    /// Valid range of [`blur_sharpness`](Self::blur_sharpness).
+    pub const BLUR_SHARPNESS_RANGE: (f32, f32) = (0.0, 1000.0);
+
+    /// 4 directions × 4 steps, a 2-pixel blur: the cheapest preset that still looks
+    /// smooth. About a third of the AO cost of [`balanced`](Self::balanced).
+    pub fn fast() -> Self {
+        Self {
+            directions: 4,
+            steps: 4,
+            blur_radius: 2,
+            ..Self::balanced()
+        }
+    }
+
+    /// 8 directions × 6 steps (the HBAO SDK's reference configuration) and a 4-pixel
+    /// blur. The default.
+    pub fn balanced() -> Self {
+        Self {
+            radius: 0.5,
+            directions: 8,
+            steps: 6,
+            angle_bias: core::f32::consts::PI / 18.0,
+            falloff: 1.0,
+            intensity: 1.0,
+            power: 1.0,
+            blur_radius: 4,
+            blur_sharpness: 40.0,
+            debug_view: SsaoDebugView::None,
+        }
+    }
+
+    /// 16 directions × 12 steps and a 6-pixel blur: four times the AO cost of
+    /// [`balanced`](Self::balanced), for stills and fast GPUs.
+    pub fn quality() -> Self {
+        Self {
+            directions: 16,
+            steps: 12,
+            blur_radius: 6,
+            ..Self::balanced()
+        }
+    }
+
+    /// Checks every field against its documented range.
+    ///
+    /// Returns all offending fields at once. Rendering never needs this: out-of-range
+    /// values are clamped (see [`clamped`](Self::clamped)).
+    pub fn validate(&self) -> Result<(), SsaoSettingsError> {
+        let mut fields = Vec::new();
+        self.for_each_out_of_range(|field| fields.push(field));
+        if fields.is_empty() {
+            Ok(())
+        } else {
+            Err(SsaoSettingsError { fields })
+        }
+    }
+
+    /// A copy with every field clamped into its range.
+    ///
+    /// A non-finite value becomes the default for its field, since it has no nearest
+    /// bound that would mean anything.
+    pub fn clamped(&self) -> Self {
+        let default = Self::default();
+        Self {
+            radius: clamp_f32(self.radius, Self::RADIUS_RANGE, default.radius),
+            directions: self
+                .directions
+                .clamp(Self::DIRECTIONS_RANGE.0, Self::DIRECTIONS_RANGE.1),
+            steps: self.steps.clamp(Self::STEPS_RANGE.0, Self::STEPS_RANGE.1),
+            angle_bias: clamp_f32(self.angle_bias, Self::ANGLE_BIAS_RANGE, default.angle_bias),
+            falloff: clamp_f32(self.falloff, Self::FALLOFF_RANGE, default.falloff),
+            intensity: clamp_f32(self.intensity, Self::INTENSITY_RANGE, default.intensity),
+            power: clamp_f32(self.power, Self::POWER_RANGE, default.power),
+            blur_radius: self
+                .blur_radius
+                .clamp(Self::BLUR_RADIUS_RANGE.0, Self::BLUR_RADIUS_RANGE.1),
+            blur_sharpness: clamp_f32(
+                self.blur_sharpness,
+                Self::BLUR_SHARPNESS_RANGE,
+                default.blur_sharpness,
+            ),
+            debug_view: self.debug_view,
+        }
+    }
+
+    fn for_each_out_of_range(&self, mut report: impl FnMut(OutOfRangeField)) {
+        let mut check_f32 = |name: &'static str, value: f32, range: (f32, f32)| {
+            if !(value.is_finite() && value >= range.0 && value <= range.1) {
+                report(OutOfRangeField {
+                    name,
+                    value: value.to_string(),
+                    range: format!("{}..={}", range.0, range.1),
+                });
+            }
+        };
+        check_f32("radius", self.radius, Self::RADIUS_RANGE);
+        check_f32("angle_bias", self.angle_bias, Self::ANGLE_BIAS_RANGE);
+        check_f32("falloff", self.falloff, Self::FALLOFF_RANGE);
+        check_f32("intensity", self.intensity, Self::INTENSITY_RANGE);
+        check_f32("power", self.power, Self::POWER_RANGE);
+        check_f32(
+            "blur_sharpness",
+            self.blur_sharpness,
+            Self::BLUR_SHARPNESS_RANGE,
+        );
+        let mut check_u32 = |name: &'static str, value: u32, range: (u32, u32)| {
+            if !(range.0..=range.1).contains(&value) {
+                report(OutOfRangeField {
+                    name,
+                    value: value.to_string(),
+                    range: format!("{}..={}", range.0, range.1),
+                });
+            }
+        };
+        check_u32("directions", self.directions, Self::DIRECTIONS_RANGE);
+        check_u32("steps", self.steps, Self::STEPS_RANGE);
+        check_u32("blur_radius", self.blur_radius, Self::BLUR_RADIUS_RANGE);
+    }
+}
+
+fn clamp_f32(value: f32, range: (f32, f32), fallback: f32) -> f32 {
+    if value.is_finite() {
+        value.clamp(range.0, range.1)
+    } else {
+        fallback
+    }
+}
+
+/// One field of [`MultiLayerSsao`] outside its documented range.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct OutOfRangeField {
+    /// The field's name, as in the struct.
+    pub name: &'static str,
+    /// The offending value, formatted.
+    pub value: String,
+    /// The accepted range, formatted as `min..=max`.
+    pub range: String,
+}
+
+impl fmt::Display for OutOfRangeField {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "`{}` = {} is outside {}",
+            self.name, self.value, self.range
+        )
+    }
+}
+
+/// The error [`MultiLayerSsao::validate`] returns: every field outside its range.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SsaoSettingsError {
+    /// The offending fields, in declaration order of their kind (floats, then integers).
+    pub fields: Vec<OutOfRangeField>,
+}
+
+impl fmt::Display for SsaoSettingsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "invalid MultiLayerSsao settings: ")?;
+        for (i, field) in self.fields.iter().enumerate() {
+            if i > 0 {
+                write!(f, "; ")?;
+            }
+            write!(f, "{field}")?;
+        }
+        Ok(())
+    }
+}
+
+impl core::error::Error for SsaoSettingsError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_are_valid() {
+        for preset in [
+            MultiLayerSsao::fast(),
+            MultiLayerSsao::balanced(),
+            MultiLayerSsao::quality(),
+        ] {
+            assert_eq!(preset.validate(), Ok(()));
+            assert_eq!(preset.clamped(), preset);
+        }
+    }
+
+    #[test]
+    fn validate_lists_every_bad_field() {
+        let bad = MultiLayerSsao {
+            radius: -1.0,
+            directions: 0,
+            power: f32::NAN,
+            blur_radius: 99,
+            ..default()
+        };
+        let err = bad.validate().unwrap_err();
+        let names: Vec<_> = err.fields.iter().map(|f| f.name).collect();
+        assert_eq!(names, ["radius", "power", "directions", "blur_radius"]);
+        assert!(err.to_string().contains("`radius` = -1 is outside 0.000001..=1000000"));
+    }
+
+    #[test]
+    fn clamped_is_always_valid() {
+        let bad = MultiLayerSsao {
+            radius: f32::INFINITY,
+            directions: u32::MAX,
+            steps: 0,
+            angle_bias: -3.0,
+            falloff: 7.0,
+            intensity: f32::NEG_INFINITY,
+            power: 0.0,
+            blur_radius: u32::MAX,
+            blur_sharpness: f32::NAN,
+            debug_view: SsaoDebugView::AmbientOcclusion,
+        };
+        let fixed = bad.clamped();
+        assert_eq!(fixed.validate(), Ok(()));
+        assert_eq!(fixed.radius, MultiLayerSsao::default().radius);
+        assert_eq!(fixed.directions, 32);
+        assert_eq!(fixed.steps, 1);
+        assert_eq!(fixed.angle_bias, 0.0);
+        assert_eq!(fixed.falloff, 1.0);
+        assert_eq!(fixed.power, 0.1);
+    }
+}

@@ -1,0 +1,131 @@
+//! The AO values themselves, read back from the capture.
+
+use bevy::{camera::ScalingMode, prelude::*, render::view::Msaa};
+use bevy_multilayer_ssao::{MultiLayerSsao, diagnostics};
+
+use crate::{
+    harness::{Frame, Harness, Shot},
+    scenes,
+};
+
+fn assert_finite_unit(frame: &Frame, what: &str) {
+    for (i, &ao) in frame.ao().iter().enumerate() {
+        assert!(
+            ao.is_finite() && (0.0..=1.0).contains(&ao),
+            "{what}: AO {ao} at pixel {i} is not finite in [0, 1]"
+        );
+    }
+}
+
+/// AO of the floor points `(0, 0, z)` for each `z`, with the pixel each lands on.
+fn floor_profile(frame: &Frame, zs: &[f32], x: f32) -> Vec<(f32, UVec2, f32)> {
+    zs.iter()
+        .map(|&z| {
+            let pixel = frame
+                .pixel_of(Vec3::new(x, 0.0, z))
+                .unwrap_or_else(|| panic!("floor point z = {z} is off screen"));
+            (z, pixel, frame.ao_at(pixel))
+        })
+        .collect()
+}
+
+pub fn flat_plane_is_unoccluded(h: &mut Harness) {
+    let frame = h.render(Shot::new(scenes::plane()));
+    assert_finite_unit(&frame, "plane");
+    let (worst, &min) = frame
+        .ao()
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap();
+    let at = UVec2::new(worst as u32 % frame.size.x, worst as u32 / frame.size.x);
+    assert!(min >= 0.98, "plane AO {min} < 0.98 at pixel {at}");
+}
+
+/// Floor next to the crease is darker than one radius away, and AO rises with distance.
+fn check_corner(frame: &Frame, label: &str) {
+    assert_finite_unit(frame, label);
+    let radius = MultiLayerSsao::default().radius;
+    let zs: Vec<f32> = (0..=12).map(|i| 0.03 + i as f32 * 0.05).collect();
+    let profile = floor_profile(frame, &zs, 0.0);
+    let crease = profile[0].2;
+    let one_radius = frame.ao_at(frame.pixel_of(Vec3::new(0.0, 0.0, radius + 0.03)).unwrap());
+    assert!(
+        crease < one_radius - 0.15,
+        "{label}: crease AO {crease} is not clearly below AO {one_radius} one radius away; profile {profile:?}"
+    );
+    for pair in profile.windows(2) {
+        let ((z0, _, a0), (z1, _, a1)) = (pair[0], pair[1]);
+        // Blur and per-pixel noise may wiggle the value by a little; a real dip would not.
+        assert!(
+            a1 >= a0 - 0.02,
+            "{label}: AO falls from {a0} at z = {z0} to {a1} at z = {z1}; profile {profile:?}"
+        );
+    }
+}
+
+pub fn corner_perspective(h: &mut Harness) {
+    let frame = h.render(Shot::new(scenes::corner()));
+    check_corner(&frame, "perspective corner");
+}
+
+pub fn corner_orthographic(h: &mut Harness) {
+    let projection = Projection::Orthographic(OrthographicProjection {
+        scaling_mode: ScalingMode::FixedVertical {
+            viewport_height: 3.0,
+        },
+        ..OrthographicProjection::default_3d()
+    });
+    let frame = h.render(Shot::new(scenes::corner()).projection(projection));
+    check_corner(&frame, "orthographic corner");
+}
+
+pub fn pole_darkens_floor_at_its_foot(h: &mut Harness) {
+    let frame = h.render(Shot::new(scenes::pole()));
+    assert_finite_unit(&frame, "pole");
+    // In front of the pole (toward the camera), 2 cm from its surface, and 1.1 m away.
+    let near = frame.ao_at(frame.pixel_of(Vec3::new(0.0, 0.0, 0.12)).unwrap());
+    let far = frame.ao_at(frame.pixel_of(Vec3::new(0.0, 0.0, 1.2)).unwrap());
+    assert!(
+        near < far - 0.1,
+        "floor at the pole's foot (AO {near}) is not darker than 1.1 m away (AO {far})"
+    );
+}
+
+pub fn presets_give_finite_ao_in_unit_range(h: &mut Harness) {
+    for (name, preset) in [
+        ("default", MultiLayerSsao::default()),
+        ("fast", MultiLayerSsao::fast()),
+        ("balanced", MultiLayerSsao::balanced()),
+        ("quality", MultiLayerSsao::quality()),
+    ] {
+        let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(preset)));
+        assert_finite_unit(&frame, name);
+        let min = frame.ao().iter().copied().fold(1.0, f32::min);
+        assert!(min < 0.9, "{name}: no pixel is occluded (min AO {min})");
+    }
+}
+
+pub fn builtin_ssao_skipped_and_spans_recorded(h: &mut Harness) {
+    h.spawn(Shot::new(scenes::corner()));
+    // Diagnostics arrive a few frames after the work they measure.
+    h.step(8);
+    for span in [diagnostics::HBAO_SPAN, diagnostics::BLUR_SPAN] {
+        assert!(h.span_recorded(span), "no diagnostics recorded for {span}");
+    }
+    assert!(
+        !h.span_recorded("ssao"),
+        "Bevy's built-in SSAO compute ran for a MultiLayerSsao camera"
+    );
+}
+
+pub fn msaa_camera_renders_without_ao(h: &mut Harness) {
+    let frame = h.render(Shot::new(scenes::corner()).msaa(Msaa::Sample4));
+    // The capture image starts at 1 everywhere and nothing wrote to it.
+    assert!(
+        frame.ao().iter().all(|&ao| ao == 1.0),
+        "an MSAA camera got ambient occlusion"
+    );
+    let lit = frame.color.iter().filter(|c| c[0] > 0).count();
+    assert!(lit > frame.color.len() / 2, "the MSAA camera rendered a black image");
+}

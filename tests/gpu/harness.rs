@@ -1,0 +1,361 @@
+//! A headless Bevy app that renders a scene to an image and reads back the lit colour and
+//! the ambient occlusion, on whatever GPU adapter wgpu finds (Mesa's lavapipe on machines
+//! without a GPU).
+
+use std::sync::{Arc, Mutex};
+
+use bevy::{
+    asset::RenderAssetUsages,
+    camera::RenderTarget,
+    core_pipeline::tonemapping::Tonemapping,
+    diagnostic::DiagnosticsStore,
+    prelude::*,
+    render::{
+        RenderPlugin,
+        diagnostic::RenderDiagnosticsPlugin,
+        gpu_readback::{Readback, ReadbackComplete},
+        pipelined_rendering::PipelinedRenderingPlugin,
+        render_resource::{Extent3d, PollType, TextureDimension, TextureFormat, TextureUsages},
+        renderer::RenderDevice,
+        settings::{RenderCreation, WgpuSettings},
+        view::Msaa,
+    },
+    window::ExitCondition,
+    winit::WinitPlugin,
+};
+use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture};
+
+use crate::scenes::Scene;
+
+/// Tags everything a render spawns, so the next render can clear it.
+#[derive(Component, Clone)]
+struct TestEntity;
+
+/// What to render.
+pub struct Shot {
+    pub scene: Scene,
+    pub size: UVec2,
+    pub projection: Projection,
+    /// Our AO on the camera, or none (the camera still gets both prepasses and
+    /// `Msaa::Off`, so the two images differ by the AO alone).
+    pub ssao: Option<MultiLayerSsao>,
+    /// Brightness of the camera's ambient light (cd/m²).
+    pub ambient: f32,
+    /// Illuminance of a directional light from above and behind the camera (lux); 0 = none.
+    pub directional: f32,
+    pub msaa: Msaa,
+}
+
+impl Shot {
+    pub fn new(scene: Scene) -> Self {
+        Self {
+            scene,
+            size: UVec2::new(160, 90),
+            projection: Projection::Perspective(PerspectiveProjection::default()),
+            ssao: Some(MultiLayerSsao::default()),
+            ambient: 1000.0,
+            directional: 0.0,
+            msaa: Msaa::Off,
+        }
+    }
+
+    pub fn msaa(mut self, msaa: Msaa) -> Self {
+        self.msaa = msaa;
+        self
+    }
+
+    pub fn ssao(mut self, ssao: Option<MultiLayerSsao>) -> Self {
+        self.ssao = ssao;
+        self
+    }
+
+    pub fn projection(mut self, projection: Projection) -> Self {
+        self.projection = projection;
+        self
+    }
+
+    pub fn lights(mut self, ambient: f32, directional: f32) -> Self {
+        self.ambient = ambient;
+        self.directional = directional;
+        self
+    }
+}
+
+/// A rendered frame read back to the CPU.
+pub struct Frame {
+    pub size: UVec2,
+    /// sRGB-encoded colour, row-major, top row first.
+    pub color: Vec<[u8; 4]>,
+    /// Final ambient occlusion per pixel (1 = unoccluded), when the shot had our AO.
+    pub ao: Option<Vec<f32>>,
+    /// The camera, to project world points to pixels.
+    camera: (Camera, GlobalTransform),
+}
+
+impl Frame {
+    pub fn ao(&self) -> &[f32] {
+        self.ao.as_deref().expect("this shot rendered no AO")
+    }
+
+    /// AO at pixel (x, y).
+    pub fn ao_at(&self, pixel: UVec2) -> f32 {
+        self.ao()[(pixel.y * self.size.x + pixel.x) as usize]
+    }
+
+    /// The pixel a world-space point lands on, if it is on screen.
+    pub fn pixel_of(&self, world: Vec3) -> Option<UVec2> {
+        let (camera, transform) = &self.camera;
+        let p = camera.world_to_viewport(transform, world).ok()?;
+        let p = p.floor();
+        (p.x >= 0.0 && p.y >= 0.0 && p.x < self.size.x as f32 && p.y < self.size.y as f32)
+            .then(|| UVec2::new(p.x as u32, p.y as u32))
+    }
+}
+
+pub struct Harness {
+    app: App,
+}
+
+const NO_ADAPTER: &str = "No GPU adapter found. These tests render with Bevy on a real GPU or on Mesa's \
+    software Vulkan driver: install it with `apt-get install -y mesa-vulkan-drivers` (Debian/Ubuntu), \
+    then run the tests again.";
+
+impl Harness {
+    pub fn new() -> Self {
+        let app = std::panic::catch_unwind(|| {
+            let mut app = App::new();
+            app.add_plugins(
+                DefaultPlugins
+                    .set(WindowPlugin {
+                        primary_window: None,
+                        exit_condition: ExitCondition::DontExit,
+                        ..default()
+                    })
+                    .set(RenderPlugin {
+                        synchronous_pipeline_compilation: true,
+                        render_creation: RenderCreation::Automatic(Box::new(WgpuSettings {
+                            ..default()
+                        })),
+                        ..default()
+                    })
+                    .disable::<WinitPlugin>()
+                    // Render each frame inside `update`, so a frame's result is ready
+                    // when it returns.
+                    .disable::<PipelinedRenderingPlugin>(),
+            )
+            .add_plugins((MultiLayerSsaoPlugin, RenderDiagnosticsPlugin));
+            app
+        });
+        let mut app = app.unwrap_or_else(|_| panic!("{NO_ADAPTER}"));
+        while app.plugins_state() == bevy::app::PluginsState::Adding {
+            bevy::tasks::tick_global_task_pools_on_main_thread();
+        }
+        app.finish();
+        app.cleanup();
+        if app.world().get_resource::<RenderDevice>().is_none() {
+            panic!("{NO_ADAPTER}");
+        }
+        Self { app }
+    }
+
+    /// The adapter's name, for reports.
+    pub fn adapter_name(&self) -> String {
+        self.app
+            .world()
+            .resource::<bevy::render::renderer::RenderAdapterInfo>()
+            .name
+            .clone()
+    }
+
+    fn update(&mut self) {
+        self.app.update();
+        self.app
+            .world()
+            .resource::<RenderDevice>()
+            .wgpu_device()
+            .poll(PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .expect("device poll failed");
+    }
+
+    /// Runs `frames` more frames with the current scene.
+    pub fn step(&mut self, frames: u32) {
+        for _ in 0..frames {
+            self.update();
+        }
+    }
+
+    pub fn world_mut(&mut self) -> &mut World {
+        self.app.world_mut()
+    }
+
+    pub fn world(&self) -> &World {
+        self.app.world()
+    }
+
+    /// Renders `shot` (after clearing the previous one) and reads the result back.
+    pub fn render(&mut self, shot: Shot) -> Frame {
+        let camera = self.spawn(shot);
+        self.step(3);
+        self.read_back(camera)
+    }
+
+    /// Clears the previous shot and spawns this one; returns the camera.
+    pub fn spawn(&mut self, shot: Shot) -> Entity {
+        let world = self.app.world_mut();
+        let old: Vec<Entity> = world
+            .query_filtered::<Entity, With<TestEntity>>()
+            .iter(world)
+            .collect();
+        for entity in old {
+            world.despawn(entity);
+        }
+
+        let size = shot.size;
+        let mut target = Image::new_uninit(
+            Extent3d {
+                width: size.x,
+                height: size.y,
+                depth_or_array_layers: 1,
+            },
+            TextureDimension::D2,
+            TextureFormat::Rgba8UnormSrgb,
+            RenderAssetUsages::RENDER_WORLD,
+        );
+        target.texture_descriptor.usage |= TextureUsages::RENDER_ATTACHMENT
+            | TextureUsages::COPY_SRC
+            | TextureUsages::TEXTURE_BINDING;
+        let target = world.resource_mut::<Assets<Image>>().add(target);
+
+        let camera_transform = shot.scene.camera_transform();
+        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
+            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
+                let mut commands = world.commands();
+                shot.scene
+                    .spawn(&mut commands, &mut meshes, &mut materials, TestEntity);
+            });
+        });
+        world.flush();
+
+        if shot.directional > 0.0 {
+            world.spawn((
+                DirectionalLight {
+                    illuminance: shot.directional,
+                    shadow_maps_enabled: false,
+                    ..default()
+                },
+                Transform::from_xyz(1.0, 3.0, 2.0).looking_at(Vec3::ZERO, Vec3::Y),
+                TestEntity,
+            ));
+        }
+
+        let mut camera = world.spawn((
+            Camera3d::default(),
+            shot.projection,
+            RenderTarget::from(target.clone()),
+            camera_transform,
+            shot.msaa,
+            Tonemapping::None,
+            AmbientLight {
+                color: Color::WHITE,
+                brightness: shot.ambient,
+                ..default()
+            },
+            bevy::core_pipeline::prepass::DepthPrepass,
+            bevy::core_pipeline::prepass::NormalPrepass,
+            TestEntity,
+            RenderedImage(target),
+        ));
+        if let Some(ssao) = shot.ssao {
+            camera.insert(ssao);
+            // Inserting the component may have added its required `Msaa::Off`.
+            camera.insert(shot.msaa);
+            let capture = SsaoCapture::new_image(size.x, size.y);
+            let capture = camera
+                .world_scope(|world| world.resource_mut::<Assets<Image>>().add(capture));
+            camera.insert(SsaoCapture { image: capture });
+        }
+        camera.id()
+    }
+
+    /// Reads back the colour (and AO, if captured) of `camera`'s last frames.
+    pub fn read_back(&mut self, camera: Entity) -> Frame {
+        let world = self.app.world();
+        let target = world.get::<RenderedImage>(camera).unwrap().0.clone();
+        let capture = world.get::<SsaoCapture>(camera).map(|c| c.image.clone());
+        let size = {
+            let image = world.resource::<Assets<Image>>().get(&target).unwrap();
+            UVec2::new(image.width(), image.height())
+        };
+        let color = self.read_texture(target, size, 4);
+        let ao = capture.map(|image| {
+            self.read_texture(image, size, 4)
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect()
+        });
+        let world = self.app.world();
+        let camera_state = (
+            world.get::<Camera>(camera).unwrap().clone(),
+            *world.get::<GlobalTransform>(camera).unwrap(),
+        );
+        Frame {
+            size,
+            color: color
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect(),
+            ao,
+            camera: camera_state,
+        }
+    }
+
+    /// Reads a texture back, removing the row padding of the copy.
+    fn read_texture(&mut self, image: Handle<Image>, size: UVec2, bytes_per_pixel: u32) -> Vec<u8> {
+        let slot: Arc<Mutex<Option<Vec<u8>>>> = default();
+        let sink = slot.clone();
+        let reader = self
+            .app
+            .world_mut()
+            .spawn(Readback::texture(image))
+            .observe(move |event: On<ReadbackComplete>| {
+                *sink.lock().unwrap() = Some(event.data.clone());
+            })
+            .id();
+        let mut data = None;
+        for _ in 0..10 {
+            self.update();
+            data = slot.lock().unwrap().take();
+            if data.is_some() {
+                break;
+            }
+        }
+        self.app.world_mut().despawn(reader);
+        let data = data.expect("texture readback did not complete within 10 frames");
+        let row = (size.x * bytes_per_pixel) as usize;
+        let padded_row = row.next_multiple_of(256);
+        if data.len() == row * size.y as usize {
+            return data;
+        }
+        assert_eq!(data.len(), padded_row * size.y as usize, "unexpected readback size");
+        data.chunks_exact(padded_row)
+            .flat_map(|r| r[..row].iter().copied())
+            .collect()
+    }
+
+    /// Whether a GPU time span (or its CPU time, where timestamps are unsupported) has
+    /// been recorded under `render/<span>/...`.
+    pub fn span_recorded(&self, span: &str) -> bool {
+        let store = self.app.world().resource::<DiagnosticsStore>();
+        let prefix = format!("render/{span}/");
+        store
+            .iter()
+            .any(|d| d.path().as_str().starts_with(&prefix) && d.measurement().is_some())
+    }
+}
+
+/// The colour target of a test camera.
+#[derive(Component)]
+struct RenderedImage(Handle<Image>);

@@ -1,0 +1,80 @@
+//! How the AO reaches the lit image: through Bevy's ambient term only.
+
+use bevy_multilayer_ssao::{MultiLayerSsao, SsaoDebugView};
+
+use crate::{
+    harness::{Frame, Harness, Shot},
+    scenes,
+};
+
+fn channel_diff(a: &[u8; 4], b: &[u8; 4]) -> u8 {
+    (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap()
+}
+
+fn render_pair(h: &mut Harness, ambient: f32, directional: f32) -> (Frame, Frame) {
+    let with = h.render(Shot::new(scenes::showcase()).lights(ambient, directional));
+    let without = h.render(
+        Shot::new(scenes::showcase())
+            .lights(ambient, directional)
+            .ssao(None),
+    );
+    (with, without)
+}
+
+pub fn direct_light_is_untouched(h: &mut Harness) {
+    let (with, without) = render_pair(h, 0.0, 4000.0);
+    let min_ao = with.ao().iter().copied().fold(1.0, f32::min);
+    assert!(min_ao < 0.7, "the scene should have occlusion (min AO {min_ao})");
+    let lit = without.color.iter().filter(|c| c[0] > 8).count();
+    assert!(lit > without.color.len() / 2, "the directional light lights too little");
+    for (i, (a, b)) in with.color.iter().zip(&without.color).enumerate() {
+        let diff = channel_diff(a, b);
+        assert!(
+            diff <= 1,
+            "pixel {i} differs by {diff}/255 under direct light only: {a:?} vs {b:?}"
+        );
+    }
+}
+
+pub fn ambient_changes_only_where_occluded(h: &mut Harness) {
+    let (with, without) = render_pair(h, 1500.0, 0.0);
+    let mut darkened = 0;
+    for (i, ((a, b), &ao)) in with
+        .color
+        .iter()
+        .zip(&without.color)
+        .zip(with.ao())
+        .enumerate()
+    {
+        let diff = channel_diff(a, b);
+        if ao >= 0.999 {
+            assert!(
+                diff <= 1,
+                "pixel {i} with AO {ao} differs by {diff}/255: {a:?} vs {b:?}"
+            );
+        }
+        if ao < 0.8 {
+            assert!(
+                a[..3].iter().zip(&b[..3]).all(|(x, y)| x <= y),
+                "pixel {i} with AO {ao} is brighter with AO: {a:?} vs {b:?}"
+            );
+            darkened += usize::from(diff >= 2);
+        }
+    }
+    assert!(darkened > 0, "AO < 0.8 darkened no pixel of the ambient-lit image");
+}
+
+pub fn debug_view_shows_ao(h: &mut Harness) {
+    let ssao = MultiLayerSsao {
+        debug_view: SsaoDebugView::AmbientOcclusion,
+        ..MultiLayerSsao::default()
+    };
+    let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(ssao)));
+    for (i, (c, &ao)) in frame.color.iter().zip(frame.ao()).enumerate() {
+        let shown = c[0] as f32 / 255.0;
+        assert!(
+            (shown - ao).abs() <= 0.02 && c[0] == c[1] && c[1] == c[2],
+            "debug view pixel {i} shows {c:?}, AO is {ao}"
+        );
+    }
+}

@@ -1,0 +1,93 @@
+//! The GPU test suite: one binary, one headless Bevy app, cases run in order on the main
+//! thread (Bevy's renderer wants a single owner). The shader cases need no GPU.
+//!
+//! `cargo test --test gpu` runs everything; `cargo test --test gpu -- corner` runs the
+//! cases whose name contains `corner`.
+
+#[path = "../common/scenes.rs"]
+mod scenes;
+
+mod ao;
+mod harness;
+mod lighting;
+mod shaders;
+
+use std::{
+    panic::{AssertUnwindSafe, catch_unwind},
+    time::Instant,
+};
+
+use harness::Harness;
+
+/// A case that needs no GPU.
+type CpuCase = fn();
+/// A case that renders through the shared app.
+type GpuCase = fn(&mut Harness);
+
+const CPU_CASES: &[(&str, CpuCase)] = &[
+    (
+        "shaders::every_permutation_composes_and_validates",
+        shaders::every_permutation_composes_and_validates,
+    ),
+];
+
+const GPU_CASES: &[(&str, GpuCase)] = &[
+    ("ao::flat_plane_is_unoccluded", ao::flat_plane_is_unoccluded),
+    ("ao::corner_perspective", ao::corner_perspective),
+    ("ao::corner_orthographic", ao::corner_orthographic),
+    ("ao::pole_darkens_floor_at_its_foot", ao::pole_darkens_floor_at_its_foot),
+    ("ao::presets_give_finite_ao_in_unit_range", ao::presets_give_finite_ao_in_unit_range),
+    ("ao::builtin_ssao_skipped_and_spans_recorded", ao::builtin_ssao_skipped_and_spans_recorded),
+    ("ao::msaa_camera_renders_without_ao", ao::msaa_camera_renders_without_ao),
+    ("lighting::direct_light_is_untouched", lighting::direct_light_is_untouched),
+    ("lighting::ambient_changes_only_where_occluded", lighting::ambient_changes_only_where_occluded),
+    ("lighting::debug_view_shows_ao", lighting::debug_view_shows_ao),
+];
+
+fn main() {
+    let filters: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let selected = |name: &str| filters.is_empty() || filters.iter().any(|f| name.contains(f));
+
+    let mut failures = Vec::new();
+    let mut passed = 0;
+    let mut run = |name: &str, case: &mut dyn FnMut()| {
+        let start = Instant::now();
+        match catch_unwind(AssertUnwindSafe(case)) {
+            Ok(()) => {
+                passed += 1;
+                println!("test {name} ... ok ({:.1} s)", start.elapsed().as_secs_f32());
+            }
+            Err(_) => {
+                println!("test {name} ... FAILED");
+                failures.push(name.to_string());
+            }
+        }
+    };
+
+    for (name, case) in CPU_CASES.iter().filter(|(n, _)| selected(n)) {
+        run(name, &mut || case());
+    }
+    let gpu_cases: Vec<_> = GPU_CASES.iter().filter(|(n, _)| selected(n)).collect();
+    if !gpu_cases.is_empty() {
+        let mut harness = Harness::new();
+        println!("GPU adapter: {}", harness.adapter_name());
+        for (name, case) in gpu_cases {
+            run(name, &mut || case(&mut harness));
+        }
+    }
+
+    println!(
+        "\ntest result: {}. {passed} passed; {} failed",
+        if failures.is_empty() { "ok" } else { "FAILED" },
+        failures.len()
+    );
+    if !failures.is_empty() {
+        for name in &failures {
+            println!("    {name}");
+        }
+        std::process::exit(1);
+    }
+}
