@@ -51,8 +51,11 @@ fn main() {
     .add_systems(Startup, spawn_scene);
     support::finish_headless(&mut app);
     let adapter = app.world().resource::<RenderAdapterInfo>().name.clone();
-    let target =
-        support::render_target(&mut app.world_mut().resource_mut::<Assets<Image>>(), width, height);
+    let target = support::render_target(
+        &mut app.world_mut().resource_mut::<Assets<Image>>(),
+        width,
+        height,
+    );
 
     use ScreenSpaceAmbientOcclusionQualityLevel as Q;
     let configs = [
@@ -117,7 +120,9 @@ fn main() {
         let store = app.world().resource::<DiagnosticsStore>();
         let mut total = 0.0;
         for (span, path) in spans.iter().zip(&paths) {
-            let median = store.get(path).and_then(|d| median(d.values().copied().collect()));
+            let median = store
+                .get(path)
+                .and_then(|d| median(d.values().copied().collect()));
             match median {
                 Some(ms) => {
                     total += ms;
@@ -145,7 +150,12 @@ fn spawn_scene(
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
-    scenes::showcase().spawn(&mut commands, &mut meshes, &mut materials, Name::new("scene"));
+    scenes::showcase().spawn(
+        &mut commands,
+        &mut meshes,
+        &mut materials,
+        Name::new("scene"),
+    );
     commands.spawn((
         DirectionalLight {
             illuminance: 4000.0,

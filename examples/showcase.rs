@@ -15,7 +15,11 @@
 mod scenes;
 mod support;
 
-use bevy::{camera::RenderTarget, prelude::*, render::view::screenshot::{Screenshot, save_to_disk}};
+use bevy::{
+    camera::RenderTarget,
+    prelude::*,
+    render::view::screenshot::{Screenshot, save_to_disk},
+};
 use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoDebugView};
 
 const PRESETS: [(&str, fn() -> MultiLayerSsao); 3] = [
@@ -112,7 +116,12 @@ fn spawn_scene(
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
-    scenes::showcase().spawn(&mut commands, &mut meshes, &mut materials, Name::new("scene"));
+    scenes::showcase().spawn(
+        &mut commands,
+        &mut meshes,
+        &mut materials,
+        Name::new("scene"),
+    );
     commands.spawn((
         DirectionalLight {
             illuminance: 4000.0,
@@ -191,9 +200,8 @@ fn orbit(
     let yaw = speed
         * (keys.pressed(KeyCode::ArrowLeft) as i32 - keys.pressed(KeyCode::ArrowRight) as i32)
             as f32;
-    let pitch =
-        speed * (keys.pressed(KeyCode::ArrowUp) as i32 - keys.pressed(KeyCode::ArrowDown) as i32)
-            as f32;
+    let pitch = speed
+        * (keys.pressed(KeyCode::ArrowUp) as i32 - keys.pressed(KeyCode::ArrowDown) as i32) as f32;
     for mut transform in &mut cameras {
         let offset = transform.translation - target;
         let right = transform.right();

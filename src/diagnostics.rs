@@ -7,13 +7,13 @@
 
 use bevy::diagnostic::DiagnosticPath;
 
-/// Span of the [`hbao`](crate::hbao) stage.
+/// Span of the `hbao` stage.
 pub const HBAO_SPAN: &str = "multilayer_ssao_hbao";
-/// Span of the [`blur`](crate::blur) stage (both axes).
+/// Span of the `blur` stage (both axes).
 pub const BLUR_SPAN: &str = "multilayer_ssao_blur";
-/// Span of the [`capture`](crate::capture) stage.
+/// Span of the `capture` stage.
 pub const CAPTURE_SPAN: &str = "multilayer_ssao_capture";
-/// Span of the [`debug_view`](crate::debug_view) stage.
+/// Span of the `debug_view` stage.
 pub const DEBUG_VIEW_SPAN: &str = "multilayer_ssao_debug_view";
 
 /// The stages that produce ambient occlusion, in the order they run.

@@ -10,11 +10,14 @@
 use bevy::{
     camera::Camera3d,
     core_pipeline::prepass::{DepthPrepass, NormalPrepass},
-    pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionResources, SsaoBindGroups, SsaoPipelineId},
+    pbr::{
+        ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionResources, SsaoBindGroups,
+        SsaoPipelineId,
+    },
     platform::collections::{HashMap, HashSet},
     prelude::*,
     render::{
-        Extract, ExtractSchedule, Render, RenderSystems, SubApp,
+        Extract, ExtractSchedule, Render, RenderSystems,
         sync_world::{MainEntity, RenderEntity},
         view::Msaa,
     },
@@ -125,9 +128,7 @@ fn extract_ssao_cameras(
         if live.contains(&render) {
             continue;
         }
-        let still_has_builtin = cameras
-            .get(main.id())
-            .is_ok_and(|(.., builtin, _)| builtin);
+        let still_has_builtin = cameras.get(main.id()).is_ok_and(|(.., builtin, _)| builtin);
         let mut entity = commands.entity(render);
         entity.remove::<(SsaoView, crate::prepare::SsaoViewResources)>();
         entity.remove::<(
@@ -148,7 +149,9 @@ fn extract_ssao_cameras(
     reported
         .invalid_settings
         .retain(|main, _| cameras.contains(main.id()));
-    reported.both_ssao.retain(|main| cameras.contains(main.id()));
+    reported
+        .both_ssao
+        .retain(|main| cameras.contains(main.id()));
     reported.unusable.retain(|main| cameras.contains(main.id()));
 }
 

@@ -28,14 +28,15 @@
 //!
 //! # Render stages
 //!
-//! Each stage is a system in the camera's `Core3d` schedule, between the prepass and the
-//! main pass, in a module named after it, and records a GPU time span (see
-//! [`diagnostics`]):
+//! Each stage is a system in the camera's `Core3d` schedule, in a module named after it
+//! (`src/<stage>/`, its shader beside it), and records a GPU time span (see
+//! [`diagnostics`]). The first three run after `Core3dSystems::Prepass` and before
+//! `Core3dSystems::MainPass`:
 //!
-//! 1. [`hbao`]: horizon-based AO from the depth and normal prepasses.
-//! 2. [`blur`]: a depth-aware separable blur (skipped when `blur_radius` is 0).
-//! 3. [`capture`]: copies the final AO into an image, for cameras with [`SsaoCapture`].
-//! 4. [`debug_view`]: after tonemapping, shows the AO alone when asked to.
+//! 1. `hbao`: horizon-based AO from the depth and normal prepasses.
+//! 2. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0).
+//! 3. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`].
+//! 4. `debug_view`: after tonemapping, shows the AO alone when asked to.
 //!
 //! # Requirements and limits
 //!
@@ -48,12 +49,12 @@
 //! - Bevy allocates the textures of its own SSAO for such a camera (they back the AO
 //!   hand-off), about four full-resolution textures; its AO compute is skipped.
 
-pub mod blur;
-pub mod capture;
-pub mod debug_view;
+mod blur;
+mod capture;
+mod debug_view;
 pub mod diagnostics;
 mod extract;
-pub mod hbao;
+mod hbao;
 mod prepare;
 mod settings;
 

@@ -4,7 +4,7 @@
 use bevy::{
     prelude::*,
     render::{
-        Render, RenderSystems, SubApp,
+        Render, RenderSystems,
         camera::ExtractedCamera,
         render_resource::{
             DynamicUniformBuffer, ShaderType, TextureDescriptor, TextureDimension, TextureFormat,
@@ -191,7 +191,8 @@ mod tests {
     fn radius_projects_to_pixels_for_perspective_and_orthographic() {
         let size = UVec2::new(320, 180);
         // 90° vertical field of view: the view spans ±1 at depth 1, i.e. 90 px per unit.
-        let perspective = Mat4::perspective_infinite_reverse_rh(core::f32::consts::FRAC_PI_2, 16.0 / 9.0, 0.1);
+        let perspective =
+            Mat4::perspective_infinite_reverse_rh(core::f32::consts::FRAC_PI_2, 16.0 / 9.0, 0.1);
         assert!((pixels_per_unit(size, &perspective) - 90.0).abs() < 1e-3);
         // An orthographic view 10 units tall: 18 px per unit.
         let orthographic = Mat4::orthographic_rh(-8.0, 8.0, -5.0, 5.0, 0.0, 100.0);

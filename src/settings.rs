@@ -3,7 +3,6 @@
 use core::fmt;
 
 use bevy::{
-    camera::Camera3d,
     core_pipeline::prepass::{DepthPrepass, NormalPrepass},
     prelude::*,
     render::view::Msaa,
@@ -326,7 +325,10 @@ mod tests {
         let err = bad.validate().unwrap_err();
         let names: Vec<_> = err.fields.iter().map(|f| f.name).collect();
         assert_eq!(names, ["radius", "power", "directions", "blur_radius"]);
-        assert!(err.to_string().contains("`radius` = -1 is outside 0.000001..=1000000"));
+        assert!(
+            err.to_string()
+                .contains("`radius` = -1 is outside 0.000001..=1000000")
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        Render, RenderSystems, SubApp,
+        GpuResourceAppExt, Render, RenderSystems,
         diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
@@ -71,7 +71,7 @@ impl FromWorld for BlurPipelines {
         );
         let shader = load_embedded_asset!(world, "blur.wgsl");
         let pipeline_cache = world.resource::<PipelineCache>();
-        let mut queue = |label: &'static str, axis_def: Option<&'static str>| {
+        let queue = |label: &'static str, axis_def: Option<&'static str>| {
             let mut shader_defs = format.shader_defs();
             shader_defs.extend(axis_def.map(Into::into));
             pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
@@ -83,7 +83,10 @@ impl FromWorld for BlurPipelines {
                 ..default()
             })
         };
-        let horizontal = queue("multilayer_ssao_blur_horizontal_pipeline", Some("BLUR_HORIZONTAL"));
+        let horizontal = queue(
+            "multilayer_ssao_blur_horizontal_pipeline",
+            Some("BLUR_HORIZONTAL"),
+        );
         let vertical = queue("multilayer_ssao_blur_vertical_pipeline", None);
         Self {
             layout,
@@ -130,7 +133,7 @@ fn prepare_blur_bind_groups(
             commands.entity(entity).remove::<BlurBindGroups>();
             continue;
         };
-        let mut bind_group = |input: &TextureView, output: &TextureView| {
+        let bind_group = |input: &TextureView, output: &TextureView| {
             device.create_bind_group(
                 "multilayer_ssao_blur_bind_group",
                 &layout,
@@ -152,9 +155,9 @@ fn prepare_blur_bind_groups(
     }
 }
 
-/// The `Core3d` system of the blur stage. Runs after [`hbao`](crate::hbao::hbao), only for
+/// The `Core3d` system of the blur stage. Runs after the HBAO stage, only for
 /// cameras with a non-zero `blur_radius`.
-pub fn blur(
+pub(crate) fn blur(
     view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &BlurBindGroups)>,
     pipelines: Res<BlurPipelines>,
     pipeline_cache: Res<PipelineCache>,
@@ -172,8 +175,16 @@ pub fn blur(
     let span = diagnostics.time_span(ctx.command_encoder(), BLUR_SPAN);
     let groups = workgroups(resources.size);
     for (pipeline, bind_group, label) in [
-        (horizontal, &bind_groups.horizontal, "multilayer_ssao_blur_horizontal"),
-        (vertical, &bind_groups.vertical, "multilayer_ssao_blur_vertical"),
+        (
+            horizontal,
+            &bind_groups.horizontal,
+            "multilayer_ssao_blur_horizontal",
+        ),
+        (
+            vertical,
+            &bind_groups.vertical,
+            "multilayer_ssao_blur_vertical",
+        ),
     ] {
         let mut pass = ctx
             .command_encoder()
@@ -182,7 +193,11 @@ pub fn blur(
                 timestamp_writes: None,
             });
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, bind_group, &[view_offset.offset, resources.uniform_offset]);
+        pass.set_bind_group(
+            0,
+            bind_group,
+            &[view_offset.offset, resources.uniform_offset],
+        );
         pass.dispatch_workgroups(groups.x, groups.y, 1);
     }
     span.end(ctx.command_encoder());

@@ -10,7 +10,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        Render, RenderSystems, SubApp,
+        GpuResourceAppExt, Render, RenderSystems,
         diagnostic::RecordDiagnostics,
         render_asset::RenderAssets,
         render_resource::{
@@ -23,10 +23,7 @@ use bevy::{
 };
 
 use crate::{
-    diagnostics::CAPTURE_SPAN,
-    extract::SsaoView,
-    hbao::workgroups,
-    prepare::SsaoViewResources,
+    diagnostics::CAPTURE_SPAN, extract::SsaoView, hbao::workgroups, prepare::SsaoViewResources,
 };
 
 /// Copies the camera's final ambient occlusion into `image` every frame.
@@ -103,15 +100,16 @@ impl FromWorld for CapturePipeline {
                 ),
             ),
         );
-        let pipeline = world
-            .resource::<PipelineCache>()
-            .queue_compute_pipeline(ComputePipelineDescriptor {
-                label: Some("multilayer_ssao_capture_pipeline".into()),
-                layout: vec![layout.clone()],
-                shader: load_embedded_asset!(world, "capture.wgsl"),
-                entry_point: Some("capture_ao".into()),
-                ..default()
-            });
+        let pipeline =
+            world
+                .resource::<PipelineCache>()
+                .queue_compute_pipeline(ComputePipelineDescriptor {
+                    label: Some("multilayer_ssao_capture_pipeline".into()),
+                    layout: vec![layout.clone()],
+                    shader: load_embedded_asset!(world, "capture.wgsl"),
+                    entry_point: Some("capture_ao".into()),
+                    ..default()
+                });
         Self { layout, pipeline }
     }
 }
@@ -159,8 +157,8 @@ fn prepare_capture_bind_groups(
     }
 }
 
-/// The `Core3d` system of the capture stage. Runs after [`blur`](crate::blur::blur).
-pub fn capture(
+/// The `Core3d` system of the capture stage. Runs after the blur.
+pub(crate) fn capture(
     view: ViewQuery<(&SsaoViewResources, &CaptureBindGroup)>,
     pipeline: Res<CapturePipeline>,
     pipeline_cache: Res<PipelineCache>,

@@ -6,13 +6,11 @@
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{
-        Core3dSystems, FullscreenShader, schedule::Core3d, tonemapping::tonemapping,
-    },
+    core_pipeline::{Core3dSystems, FullscreenShader, schedule::Core3d, tonemapping::tonemapping},
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        Render, RenderSystems, SubApp,
+        GpuResourceAppExt, Render, RenderSystems,
         diagnostic::RecordDiagnostics,
         render_resource::{binding_types::texture_2d, *},
         renderer::{RenderContext, RenderDevice, ViewQuery},
@@ -111,7 +109,8 @@ fn prepare_debug_view(
     )>,
 ) {
     for (entity, view, target, resources) in &views {
-        let (SsaoDebugView::AmbientOcclusion, Some(resources)) = (view.settings.debug_view, resources)
+        let (SsaoDebugView::AmbientOcclusion, Some(resources)) =
+            (view.settings.debug_view, resources)
         else {
             commands.entity(entity).remove::<DebugViewDraw>();
             continue;
@@ -122,7 +121,9 @@ fn prepare_debug_view(
             "multilayer_ssao_debug_view_bind_group",
             &pipeline_cache.get_bind_group_layout(&pipeline.layout),
             &BindGroupEntries::single(
-                &resources.screen_space_ambient_occlusion_texture.default_view,
+                &resources
+                    .screen_space_ambient_occlusion_texture
+                    .default_view,
             ),
         );
         commands.entity(entity).insert(DebugViewDraw {
@@ -133,7 +134,7 @@ fn prepare_debug_view(
 }
 
 /// The `Core3d` system of the debug view stage. Runs after tonemapping.
-pub fn debug_view(
+pub(crate) fn debug_view(
     view: ViewQuery<(&ViewTarget, &DebugViewDraw)>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,

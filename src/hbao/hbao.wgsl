@@ -135,8 +135,14 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
             if dist_squared >= radius_squared || dist_squared <= 0.0 {
                 continue;
             }
-            let sin_s = v.z * inverseSqrt(dist_squared);
-            if sin_s > sin_h {
+            let inv_dist = inverseSqrt(dist_squared);
+            let sin_s = v.z * inv_dist;
+            // Snapping to texel centres moves a sample off the slice by up to half a
+            // texel, onto directions where the tangent plane has another elevation; a
+            // sample must also clear the tangent plane itself by the bias, or a tilted
+            // plane would occlude itself where the kernel spans few pixels.
+            let above_tangent_plane = dot(n, v) * inv_dist > settings.sin_angle_bias;
+            if sin_s > sin_h && above_tangent_plane {
                 let weight = 1.0 - settings.falloff * dist_squared * settings.inv_radius_squared;
                 occlusion += weight * (sin_s - sin_h);
                 sin_h = sin_s;

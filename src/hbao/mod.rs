@@ -2,7 +2,7 @@
 //!
 //! Normals come from Bevy's normal prepass (world space, turned to view space in the
 //! shader), not from depth derivatives: they are exact at depth edges and cost one fetch.
-//! The stage writes raw AO into the texture Bevy's PBR samples; the [`blur`](crate::blur)
+//! The stage writes raw AO into the texture Bevy's PBR samples; the `blur`
 //! stage then filters it in place.
 
 use bevy::{
@@ -14,7 +14,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        RenderSystems, Render, SubApp,
+        GpuResourceAppExt, Render, RenderSystems,
         diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
@@ -74,16 +74,17 @@ impl FromWorld for HbaoPipeline {
                 ),
             ),
         );
-        let pipeline = world
-            .resource::<PipelineCache>()
-            .queue_compute_pipeline(ComputePipelineDescriptor {
-                label: Some("multilayer_ssao_hbao_pipeline".into()),
-                layout: vec![layout.clone()],
-                shader: load_embedded_asset!(world, "hbao.wgsl"),
-                shader_defs: format.shader_defs(),
-                entry_point: Some("hbao".into()),
-                ..default()
-            });
+        let pipeline =
+            world
+                .resource::<PipelineCache>()
+                .queue_compute_pipeline(ComputePipelineDescriptor {
+                    label: Some("multilayer_ssao_hbao_pipeline".into()),
+                    layout: vec![layout.clone()],
+                    shader: load_embedded_asset!(world, "hbao.wgsl"),
+                    shader_defs: format.shader_defs(),
+                    entry_point: Some("hbao".into()),
+                    ..default()
+                });
         Self { layout, pipeline }
     }
 }
@@ -118,11 +119,14 @@ fn prepare_hbao_bind_groups(
     format: Res<AoFormat>,
     view_uniforms: Res<ViewUniforms>,
     ssao_uniforms: Res<SsaoUniforms>,
-    views: Query<(
-        Entity,
-        &ViewPrepassTextures,
-        &ScreenSpaceAmbientOcclusionResources,
-    ), With<SsaoViewResources>>,
+    views: Query<
+        (
+            Entity,
+            &ViewPrepassTextures,
+            &ScreenSpaceAmbientOcclusionResources,
+        ),
+        With<SsaoViewResources>,
+    >,
 ) {
     let (Some(view_binding), Some(ssao_binding)) =
         (view_uniforms.uniforms.binding(), ssao_uniforms.0.binding())
@@ -154,11 +158,11 @@ fn prepare_hbao_bind_groups(
 
 /// Number of workgroups that cover `size` pixels.
 pub(crate) fn workgroups(size: UVec2) -> UVec2 {
-    size.div_ceil(UVec2::splat(WORKGROUP_SIZE))
+    (size + UVec2::splat(WORKGROUP_SIZE - 1)) / WORKGROUP_SIZE
 }
 
 /// The `Core3d` system of the HBAO stage. Runs after the prepass and before the main pass.
-pub fn hbao(
+pub(crate) fn hbao(
     view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &HbaoBindGroup)>,
     pipeline: Res<HbaoPipeline>,
     pipeline_cache: Res<PipelineCache>,

@@ -127,5 +127,8 @@ pub fn msaa_camera_renders_without_ao(h: &mut Harness) {
         "an MSAA camera got ambient occlusion"
     );
     let lit = frame.color.iter().filter(|c| c[0] > 0).count();
-    assert!(lit > frame.color.len() / 2, "the MSAA camera rendered a black image");
+    assert!(
+        lit > frame.color.len() / 2,
+        "the MSAA camera rendered a black image"
+    );
 }

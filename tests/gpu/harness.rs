@@ -93,6 +93,19 @@ pub struct Frame {
 }
 
 impl Frame {
+    fn dump(&self, dir: &std::path::Path, name: &str) {
+        std::fs::create_dir_all(dir).unwrap();
+        let header = |magic: &str| format!("{magic}\n{} {}\n255\n", self.size.x, self.size.y);
+        let mut ppm = header("P6").into_bytes();
+        ppm.extend(self.color.iter().flat_map(|c| [c[0], c[1], c[2]]));
+        std::fs::write(dir.join(format!("{name}_color.ppm")), ppm).unwrap();
+        if let Some(ao) = &self.ao {
+            let mut pgm = header("P5").into_bytes();
+            pgm.extend(ao.iter().map(|a| (a.clamp(0.0, 1.0) * 255.0).round() as u8));
+            std::fs::write(dir.join(format!("{name}_ao.pgm")), pgm).unwrap();
+        }
+    }
+
     pub fn ao(&self) -> &[f32] {
         self.ao.as_deref().expect("this shot rendered no AO")
     }
@@ -114,6 +127,7 @@ impl Frame {
 
 pub struct Harness {
     app: App,
+    dumped: u32,
 }
 
 const NO_ADAPTER: &str = "No GPU adapter found. These tests render with Bevy on a real GPU or on Mesa's \
@@ -155,7 +169,7 @@ impl Harness {
         if app.world().get_resource::<RenderDevice>().is_none() {
             panic!("{NO_ADAPTER}");
         }
-        Self { app }
+        Self { app, dumped: 0 }
     }
 
     /// The adapter's name, for reports.
@@ -187,19 +201,23 @@ impl Harness {
         }
     }
 
-    pub fn world_mut(&mut self) -> &mut World {
-        self.app.world_mut()
-    }
-
-    pub fn world(&self) -> &World {
-        self.app.world()
-    }
-
     /// Renders `shot` (after clearing the previous one) and reads the result back.
+    ///
+    /// With `SSAO_TEST_DUMP=DIR` in the environment, also writes the colour (PPM) and the
+    /// AO (PGM) to DIR, for looking at what a test saw.
     pub fn render(&mut self, shot: Shot) -> Frame {
+        let name = shot.scene.name;
         let camera = self.spawn(shot);
         self.step(3);
-        self.read_back(camera)
+        let frame = self.read_back(camera);
+        if let Some(dir) = std::env::var_os("SSAO_TEST_DUMP") {
+            self.dumped += 1;
+            frame.dump(
+                std::path::Path::new(&dir),
+                &format!("{:02}_{name}", self.dumped),
+            );
+        }
+        frame
     }
 
     /// Clears the previous shot and spawns this one; returns the camera.
@@ -273,8 +291,8 @@ impl Harness {
             // Inserting the component may have added its required `Msaa::Off`.
             camera.insert(shot.msaa);
             let capture = SsaoCapture::new_image(size.x, size.y);
-            let capture = camera
-                .world_scope(|world| world.resource_mut::<Assets<Image>>().add(capture));
+            let capture =
+                camera.world_scope(|world| world.resource_mut::<Assets<Image>>().add(capture));
             camera.insert(SsaoCapture { image: capture });
         }
         camera.id()
@@ -339,7 +357,11 @@ impl Harness {
         if data.len() == row * size.y as usize {
             return data;
         }
-        assert_eq!(data.len(), padded_row * size.y as usize, "unexpected readback size");
+        assert_eq!(
+            data.len(),
+            padded_row * size.y as usize,
+            "unexpected readback size"
+        );
         data.chunks_exact(padded_row)
             .flat_map(|r| r[..row].iter().copied())
             .collect()

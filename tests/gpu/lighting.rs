@@ -24,9 +24,15 @@ fn render_pair(h: &mut Harness, ambient: f32, directional: f32) -> (Frame, Frame
 pub fn direct_light_is_untouched(h: &mut Harness) {
     let (with, without) = render_pair(h, 0.0, 4000.0);
     let min_ao = with.ao().iter().copied().fold(1.0, f32::min);
-    assert!(min_ao < 0.7, "the scene should have occlusion (min AO {min_ao})");
+    assert!(
+        min_ao < 0.7,
+        "the scene should have occlusion (min AO {min_ao})"
+    );
     let lit = without.color.iter().filter(|c| c[0] > 8).count();
-    assert!(lit > without.color.len() / 2, "the directional light lights too little");
+    assert!(
+        lit > without.color.len() / 2,
+        "the directional light lights too little"
+    );
     for (i, (a, b)) in with.color.iter().zip(&without.color).enumerate() {
         let diff = channel_diff(a, b);
         assert!(
@@ -61,7 +67,10 @@ pub fn ambient_changes_only_where_occluded(h: &mut Harness) {
             darkened += usize::from(diff >= 2);
         }
     }
-    assert!(darkened > 0, "AO < 0.8 darkened no pixel of the ambient-lit image");
+    assert!(
+        darkened > 0,
+        "AO < 0.8 darkened no pixel of the ambient-lit image"
+    );
 }
 
 pub fn debug_view_shows_ao(h: &mut Harness) {

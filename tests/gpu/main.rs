@@ -24,24 +24,43 @@ type CpuCase = fn();
 /// A case that renders through the shared app.
 type GpuCase = fn(&mut Harness);
 
-const CPU_CASES: &[(&str, CpuCase)] = &[
-    (
-        "shaders::every_permutation_composes_and_validates",
-        shaders::every_permutation_composes_and_validates,
-    ),
-];
+const CPU_CASES: &[(&str, CpuCase)] = &[(
+    "shaders::every_permutation_composes_and_validates",
+    shaders::every_permutation_composes_and_validates,
+)];
 
 const GPU_CASES: &[(&str, GpuCase)] = &[
     ("ao::flat_plane_is_unoccluded", ao::flat_plane_is_unoccluded),
     ("ao::corner_perspective", ao::corner_perspective),
     ("ao::corner_orthographic", ao::corner_orthographic),
-    ("ao::pole_darkens_floor_at_its_foot", ao::pole_darkens_floor_at_its_foot),
-    ("ao::presets_give_finite_ao_in_unit_range", ao::presets_give_finite_ao_in_unit_range),
-    ("ao::builtin_ssao_skipped_and_spans_recorded", ao::builtin_ssao_skipped_and_spans_recorded),
-    ("ao::msaa_camera_renders_without_ao", ao::msaa_camera_renders_without_ao),
-    ("lighting::direct_light_is_untouched", lighting::direct_light_is_untouched),
-    ("lighting::ambient_changes_only_where_occluded", lighting::ambient_changes_only_where_occluded),
-    ("lighting::debug_view_shows_ao", lighting::debug_view_shows_ao),
+    (
+        "ao::pole_darkens_floor_at_its_foot",
+        ao::pole_darkens_floor_at_its_foot,
+    ),
+    (
+        "ao::presets_give_finite_ao_in_unit_range",
+        ao::presets_give_finite_ao_in_unit_range,
+    ),
+    (
+        "ao::builtin_ssao_skipped_and_spans_recorded",
+        ao::builtin_ssao_skipped_and_spans_recorded,
+    ),
+    (
+        "ao::msaa_camera_renders_without_ao",
+        ao::msaa_camera_renders_without_ao,
+    ),
+    (
+        "lighting::direct_light_is_untouched",
+        lighting::direct_light_is_untouched,
+    ),
+    (
+        "lighting::ambient_changes_only_where_occluded",
+        lighting::ambient_changes_only_where_occluded,
+    ),
+    (
+        "lighting::debug_view_shows_ao",
+        lighting::debug_view_shows_ao,
+    ),
 ];
 
 fn main() {
@@ -58,7 +77,10 @@ fn main() {
         match catch_unwind(AssertUnwindSafe(case)) {
             Ok(()) => {
                 passed += 1;
-                println!("test {name} ... ok ({:.1} s)", start.elapsed().as_secs_f32());
+                println!(
+                    "test {name} ... ok ({:.1} s)",
+                    start.elapsed().as_secs_f32()
+                );
             }
             Err(_) => {
                 println!("test {name} ... FAILED");

@@ -29,7 +29,11 @@ fn shaders() -> Vec<(&'static str, &'static str, Vec<Vec<&'static str>>)> {
             include_str!("../../src/hbao/hbao.wgsl"),
             formats.to_vec(),
         ),
-        ("blur/blur.wgsl", include_str!("../../src/blur/blur.wgsl"), blur_defs),
+        (
+            "blur/blur.wgsl",
+            include_str!("../../src/blur/blur.wgsl"),
+            blur_defs,
+        ),
         (
             "capture/capture.wgsl",
             include_str!("../../src/capture/capture.wgsl"),
@@ -79,13 +83,14 @@ pub fn every_permutation_composes_and_validates() {
 
     let mut composer = Composer::default().with_capabilities(Capabilities::all());
     for (file_path, source) in &libraries {
-        composer
-            .add_composable_module(ComposableModuleDescriptor {
-                source,
-                file_path,
-                ..Default::default()
-            })
-            .unwrap_or_else(|e| panic!("{file_path}: {}", e.emit_to_string(&composer)));
+        let added = composer.add_composable_module(ComposableModuleDescriptor {
+            source,
+            file_path,
+            ..Default::default()
+        });
+        if let Err(e) = added {
+            panic!("{file_path}: {}", e.emit_to_string(&composer));
+        }
     }
 
     let mut count = 0;
