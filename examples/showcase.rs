@@ -22,7 +22,9 @@ use bevy::{
 };
 use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoDebugView};
 
-const PRESETS: [(&str, fn() -> MultiLayerSsao); 3] = [
+type Preset = (&'static str, fn() -> MultiLayerSsao);
+
+const PRESETS: [Preset; 3] = [
     ("fast", MultiLayerSsao::fast),
     ("balanced", MultiLayerSsao::balanced),
     ("quality", MultiLayerSsao::quality),

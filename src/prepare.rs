@@ -16,6 +16,14 @@ use bevy::{
     },
 };
 
+use bevy::{
+    ecs::system::SystemParam,
+    render::{
+        render_resource::{BindingResource, PipelineCache},
+        view::ViewUniforms,
+    },
+};
+
 use crate::extract::SsaoView;
 
 /// The format of the AO textures: that of Bevy's SSAO texture, which our last stage
@@ -208,5 +216,26 @@ mod tests {
         );
         assert!(u.inv_radius_squared.is_finite() && u.blur_inv_two_sigma_squared.is_finite());
         assert!((u.sin_angle_bias.powi(2) + u.cos_angle_bias.powi(2) - 1.0).abs() < 1e-6);
+    }
+}
+
+/// What every stage's bind group preparation needs: the device, the pipeline cache, the
+/// AO format and the two per-view uniform buffers.
+#[derive(SystemParam)]
+pub(crate) struct StageBindings<'w> {
+    pub device: Res<'w, RenderDevice>,
+    pub pipeline_cache: Res<'w, PipelineCache>,
+    pub format: Res<'w, AoFormat>,
+    view_uniforms: Res<'w, ViewUniforms>,
+    ssao_uniforms: Res<'w, SsaoUniforms>,
+}
+
+impl StageBindings<'_> {
+    /// The view and settings uniform bindings, once both buffers exist.
+    pub fn uniforms(&self) -> Option<(BindingResource<'_>, BindingResource<'_>)> {
+        Some((
+            self.view_uniforms.uniforms.binding()?,
+            self.ssao_uniforms.0.binding()?,
+        ))
     }
 }

@@ -16,15 +16,15 @@ use bevy::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
             *,
         },
-        renderer::{RenderContext, RenderDevice, ViewQuery},
-        view::{ViewUniform, ViewUniformOffset, ViewUniforms},
+        renderer::{RenderContext, ViewQuery},
+        view::{ViewUniform, ViewUniformOffset},
     },
 };
 
 use crate::{
     diagnostics::BLUR_SPAN,
     hbao::{output_view_if_compatible, workgroups},
-    prepare::{AoFormat, SsaoUniform, SsaoUniforms, SsaoViewResources},
+    prepare::{AoFormat, SsaoUniform, SsaoViewResources, StageBindings},
 };
 
 pub(crate) fn build(app: &mut App) {
@@ -105,12 +105,8 @@ pub(crate) struct BlurBindGroups {
 
 fn prepare_blur_bind_groups(
     mut commands: Commands,
-    device: Res<RenderDevice>,
+    bindings: StageBindings,
     pipelines: Res<BlurPipelines>,
-    pipeline_cache: Res<PipelineCache>,
-    format: Res<AoFormat>,
-    view_uniforms: Res<ViewUniforms>,
-    ssao_uniforms: Res<SsaoUniforms>,
     views: Query<(
         Entity,
         &SsaoViewResources,
@@ -118,23 +114,23 @@ fn prepare_blur_bind_groups(
         &ScreenSpaceAmbientOcclusionResources,
     )>,
 ) {
-    let (Some(view_binding), Some(ssao_binding)) =
-        (view_uniforms.uniforms.binding(), ssao_uniforms.0.binding())
-    else {
+    let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
         return;
     };
-    let layout = pipeline_cache.get_bind_group_layout(&pipelines.layout);
+    let layout = bindings
+        .pipeline_cache
+        .get_bind_group_layout(&pipelines.layout);
     for (entity, resources, prepass, ssao_resources) in &views {
         let (Some(intermediate), Some(depth), Some(ao)) = (
             resources.blur_intermediate.as_ref(),
             prepass.depth_view(),
-            output_view_if_compatible(ssao_resources, *format),
+            output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
             commands.entity(entity).remove::<BlurBindGroups>();
             continue;
         };
         let bind_group = |input: &TextureView, output: &TextureView| {
-            device.create_bind_group(
+            bindings.device.create_bind_group(
                 "multilayer_ssao_blur_bind_group",
                 &layout,
                 &BindGroupEntries::sequential((

@@ -20,14 +20,14 @@ use bevy::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
             *,
         },
-        renderer::{RenderContext, RenderDevice, ViewQuery},
-        view::{ViewUniform, ViewUniformOffset, ViewUniforms},
+        renderer::{RenderContext, ViewQuery},
+        view::{ViewUniform, ViewUniformOffset},
     },
 };
 
 use crate::{
     diagnostics::HBAO_SPAN,
-    prepare::{AoFormat, SsaoUniform, SsaoUniforms, SsaoViewResources},
+    prepare::{AoFormat, SsaoUniform, SsaoViewResources, StageBindings},
 };
 
 /// Workgroup edge of the AO compute shaders (8 × 8 threads).
@@ -94,10 +94,10 @@ impl FromWorld for HbaoPipeline {
 pub(crate) struct HbaoBindGroup(BindGroup);
 
 /// Logs once if Bevy's AO texture is not in the format our pipelines were built for.
-pub(crate) fn output_view_if_compatible<'a>(
-    resources: &'a ScreenSpaceAmbientOcclusionResources,
+pub(crate) fn output_view_if_compatible(
+    resources: &ScreenSpaceAmbientOcclusionResources,
     format: AoFormat,
-) -> Option<&'a TextureView> {
+) -> Option<&TextureView> {
     let texture = &resources.screen_space_ambient_occlusion_texture;
     if texture.texture.format() == format.0 {
         Some(&texture.default_view)
@@ -113,12 +113,8 @@ pub(crate) fn output_view_if_compatible<'a>(
 
 fn prepare_hbao_bind_groups(
     mut commands: Commands,
-    device: Res<RenderDevice>,
+    bindings: StageBindings,
     pipeline: Res<HbaoPipeline>,
-    pipeline_cache: Res<PipelineCache>,
-    format: Res<AoFormat>,
-    view_uniforms: Res<ViewUniforms>,
-    ssao_uniforms: Res<SsaoUniforms>,
     views: Query<
         (
             Entity,
@@ -128,22 +124,23 @@ fn prepare_hbao_bind_groups(
         With<SsaoViewResources>,
     >,
 ) {
-    let (Some(view_binding), Some(ssao_binding)) =
-        (view_uniforms.uniforms.binding(), ssao_uniforms.0.binding())
-    else {
+    let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
         return;
     };
     for (entity, prepass, resources) in &views {
         let (Some(depth), Some(normal), Some(output)) = (
             prepass.depth_view(),
             prepass.normal_view(),
-            output_view_if_compatible(resources, *format),
+            output_view_if_compatible(resources, *bindings.format),
         ) else {
+            commands.entity(entity).remove::<HbaoBindGroup>();
             continue;
         };
-        let bind_group = device.create_bind_group(
+        let bind_group = bindings.device.create_bind_group(
             "multilayer_ssao_hbao_bind_group",
-            &pipeline_cache.get_bind_group_layout(&pipeline.layout),
+            &bindings
+                .pipeline_cache
+                .get_bind_group_layout(&pipeline.layout),
             &BindGroupEntries::sequential((
                 view_binding.clone(),
                 ssao_binding.clone(),
