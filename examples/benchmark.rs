@@ -6,8 +6,13 @@
 //! ```
 //!
 //! Prints the median over `--frames` frames (after a warm-up) of each stage's
-//! `render/<span>/elapsed_gpu`, in milliseconds, and the adapter's name. Compare
-//! configurations within one run only: absolute times depend on the machine and its load.
+//! `render/<span>/elapsed_gpu`, in milliseconds, the median wall-clock time of a whole
+//! frame (update plus waiting for the GPU), and the adapter's name. Compare configurations
+//! within one run only: absolute times depend on the machine and its load.
+//!
+//! On Mesa's lavapipe, timestamps measure CPU execution and work is attributed to spans
+//! loosely (a stage's time can land in its neighbour's span); there, compare the sum of
+//! the stages and the whole-frame time against the "no AO" row.
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
@@ -26,6 +31,7 @@ use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, diagnostics};
 struct BenchCamera;
 
 enum Config {
+    NoAo,
     Ours(&'static str, MultiLayerSsao),
     Bevy(&'static str, ScreenSpaceAmbientOcclusionQualityLevel),
 }
@@ -59,6 +65,7 @@ fn main() {
 
     use ScreenSpaceAmbientOcclusionQualityLevel as Q;
     let configs = [
+        Config::NoAo,
         Config::Ours("ours fast", MultiLayerSsao::fast()),
         Config::Ours("ours balanced", MultiLayerSsao::balanced()),
         Config::Ours("ours quality", MultiLayerSsao::quality()),
@@ -69,7 +76,7 @@ fn main() {
     ];
 
     println!("showcase scene, {width}x{height}, median of {frames} frames, adapter: {adapter}");
-    println!("| configuration | stage | GPU time (ms) |");
+    println!("| configuration | stage | time (ms) |");
     println!("|---|---|---|");
     for config in configs {
         let world = app.world_mut();
@@ -88,6 +95,7 @@ fn main() {
             BenchCamera,
         ));
         let (name, spans): (&str, Vec<&str>) = match config {
+            Config::NoAo => ("no AO", Vec::new()),
             Config::Ours(name, settings) => {
                 camera.insert(settings);
                 (name, diagnostics::AO_SPANS.to_vec())
@@ -114,8 +122,11 @@ fn main() {
                 d.clear_history();
             }
         }
+        let mut frame_ms = Vec::with_capacity(frames);
         for _ in 0..frames {
+            let start = std::time::Instant::now();
             support::pump(&mut app);
+            frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
         }
         let store = app.world().resource::<DiagnosticsStore>();
         let mut total = 0.0;
@@ -132,8 +143,12 @@ fn main() {
             }
         }
         if spans.len() > 1 {
-            println!("| {name} | total | {total:.3} |");
+            println!("| {name} | sum of stages | {total:.3} |");
         }
+        println!(
+            "| {name} | whole frame, wall clock | {:.3} |",
+            median(frame_ms).unwrap()
+        );
     }
 }
 

@@ -18,7 +18,10 @@ mod support;
 use bevy::{
     camera::RenderTarget,
     prelude::*,
-    render::view::screenshot::{Screenshot, save_to_disk},
+    render::view::{
+        Msaa,
+        screenshot::{Screenshot, save_to_disk},
+    },
 };
 use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoDebugView};
 
@@ -81,6 +84,9 @@ fn run_headless() {
         RenderTarget::from(target.clone()),
         scenes::showcase().camera_transform(),
         ambient_light(),
+        // The AO needs MSAA off; set it here because the component is inserted below,
+        // after `Camera3d` has already brought in its default MSAA.
+        Msaa::Off,
     ));
     if let Some(settings) = settings {
         camera.insert(settings);
@@ -108,7 +114,7 @@ fn run_headless() {
 fn ambient_light() -> AmbientLight {
     AmbientLight {
         color: Color::WHITE,
-        brightness: 600.0,
+        brightness: 1500.0,
         ..default()
     }
 }

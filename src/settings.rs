@@ -15,9 +15,11 @@ use bevy::{
 /// Bevy's ambient and indirect light (environment maps, [`AmbientLight`], light probes,
 /// lightmaps), never direct light from point, spot or directional lights.
 ///
-/// The component requires [`DepthPrepass`], [`NormalPrepass`] and [`Msaa::Off`]; they are
-/// added with it. A camera with MSAA switched back on renders without ambient occlusion and
-/// logs one error.
+/// The component requires [`DepthPrepass`], [`NormalPrepass`] and [`Msaa::Off`]. Spawned
+/// together with the camera, it brings all three. Inserted into a camera that already
+/// exists, it cannot replace the MSAA the camera already has (Bevy's default is 4×), so set
+/// `Msaa::Off` as well. A camera with MSAA renders without ambient occlusion and logs one
+/// error.
 ///
 /// Build it from a preset ([`fast`](Self::fast), [`balanced`](Self::balanced) = the
 /// default, [`quality`](Self::quality)) and change single fields with struct update syntax:

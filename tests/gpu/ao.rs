@@ -132,3 +132,29 @@ pub fn msaa_camera_renders_without_ao(h: &mut Harness) {
         "the MSAA camera rendered a black image"
     );
 }
+
+/// Sum of absolute differences between horizontal neighbours: how noisy the AO is.
+fn roughness(frame: &Frame) -> f32 {
+    let ao = frame.ao();
+    let w = frame.size.x as usize;
+    ao.chunks_exact(w)
+        .flat_map(|row| row.windows(2).map(|p| (p[0] - p[1]).abs()))
+        .sum()
+}
+
+pub fn blur_smooths_and_can_be_switched_off(h: &mut Harness) {
+    let with_blur = |blur_radius| MultiLayerSsao {
+        blur_radius,
+        ..MultiLayerSsao::default()
+    };
+    let raw = h.render(Shot::new(scenes::showcase()).ssao(Some(with_blur(0))));
+    let blurred = h.render(Shot::new(scenes::showcase()).ssao(Some(with_blur(8))));
+    assert_finite_unit(&raw, "blur 0");
+    assert_finite_unit(&blurred, "blur 8");
+    let (raw_r, blurred_r) = (roughness(&raw), roughness(&blurred));
+    println!("roughness {raw_r} {blurred_r}");
+    assert!(
+        blurred_r < raw_r * 0.7,
+        "the blur did not smooth the AO: neighbour differences {blurred_r} (blur 8) vs {raw_r} (blur 0)"
+    );
+}

@@ -194,6 +194,10 @@ impl Harness {
             .expect("device poll failed");
     }
 
+    pub fn world_mut(&mut self) -> &mut World {
+        self.app.world_mut()
+    }
+
     /// Runs `frames` more frames with the current scene.
     pub fn step(&mut self, frames: u32) {
         for _ in 0..frames {

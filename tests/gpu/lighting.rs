@@ -1,6 +1,6 @@
 //! How the AO reaches the lit image: through Bevy's ambient term only.
 
-use bevy_multilayer_ssao::{MultiLayerSsao, SsaoDebugView};
+use bevy_multilayer_ssao::{MultiLayerSsao, SsaoCapture, SsaoDebugView};
 
 use crate::{
     harness::{Frame, Harness, Shot},
@@ -86,4 +86,46 @@ pub fn debug_view_shows_ao(h: &mut Harness) {
             "debug view pixel {i} shows {c:?}, AO is {ao}"
         );
     }
+}
+
+/// Removing the component takes the AO out of the lit image; adding it back restores it.
+pub fn removing_the_component_restores_the_plain_image(h: &mut Harness) {
+    let plain = h.render(Shot::new(scenes::showcase()).ssao(None));
+    let camera = h.spawn(Shot::new(scenes::showcase()));
+    h.step(3);
+    let with_ao = h.read_back(camera);
+    let max_diff = |a: &Frame, b: &Frame| {
+        a.color
+            .iter()
+            .zip(&b.color)
+            .map(|(x, y)| channel_diff(x, y))
+            .max()
+            .unwrap()
+    };
+    assert!(
+        max_diff(&with_ao, &plain) > 2,
+        "the AO had no visible effect"
+    );
+
+    h.world_mut()
+        .entity_mut(camera)
+        .remove::<(MultiLayerSsao, SsaoCapture)>();
+    h.step(3);
+    let removed = h.read_back(camera);
+    let diff = max_diff(&removed, &plain);
+    assert!(
+        diff <= 1,
+        "after removing MultiLayerSsao the image still differs by {diff}/255"
+    );
+
+    h.world_mut()
+        .entity_mut(camera)
+        .insert(MultiLayerSsao::default());
+    h.step(3);
+    let restored = h.read_back(camera);
+    let diff = max_diff(&restored, &with_ao);
+    assert!(
+        diff <= 1,
+        "after adding MultiLayerSsao back the image differs by {diff}/255"
+    );
 }

@@ -24,43 +24,28 @@ type CpuCase = fn();
 /// A case that renders through the shared app.
 type GpuCase = fn(&mut Harness);
 
-const CPU_CASES: &[(&str, CpuCase)] = &[(
-    "shaders::every_permutation_composes_and_validates",
-    shaders::every_permutation_composes_and_validates,
-)];
+/// `(name, function)` pairs named after the function's path.
+macro_rules! cases {
+    ($($module:ident :: $case:ident),* $(,)?) => {
+        &[$((concat!(stringify!($module), "::", stringify!($case)), $module::$case)),*]
+    };
+}
 
-const GPU_CASES: &[(&str, GpuCase)] = &[
-    ("ao::flat_plane_is_unoccluded", ao::flat_plane_is_unoccluded),
-    ("ao::corner_perspective", ao::corner_perspective),
-    ("ao::corner_orthographic", ao::corner_orthographic),
-    (
-        "ao::pole_darkens_floor_at_its_foot",
-        ao::pole_darkens_floor_at_its_foot,
-    ),
-    (
-        "ao::presets_give_finite_ao_in_unit_range",
-        ao::presets_give_finite_ao_in_unit_range,
-    ),
-    (
-        "ao::builtin_ssao_skipped_and_spans_recorded",
-        ao::builtin_ssao_skipped_and_spans_recorded,
-    ),
-    (
-        "ao::msaa_camera_renders_without_ao",
-        ao::msaa_camera_renders_without_ao,
-    ),
-    (
-        "lighting::direct_light_is_untouched",
-        lighting::direct_light_is_untouched,
-    ),
-    (
-        "lighting::ambient_changes_only_where_occluded",
-        lighting::ambient_changes_only_where_occluded,
-    ),
-    (
-        "lighting::debug_view_shows_ao",
-        lighting::debug_view_shows_ao,
-    ),
+const CPU_CASES: &[(&str, CpuCase)] = cases![shaders::every_permutation_composes_and_validates];
+
+const GPU_CASES: &[(&str, GpuCase)] = cases![
+    ao::flat_plane_is_unoccluded,
+    ao::corner_perspective,
+    ao::corner_orthographic,
+    ao::pole_darkens_floor_at_its_foot,
+    ao::presets_give_finite_ao_in_unit_range,
+    ao::builtin_ssao_skipped_and_spans_recorded,
+    ao::msaa_camera_renders_without_ao,
+    ao::blur_smooths_and_can_be_switched_off,
+    lighting::direct_light_is_untouched,
+    lighting::ambient_changes_only_where_occluded,
+    lighting::debug_view_shows_ao,
+    lighting::removing_the_component_restores_the_plain_image,
 ];
 
 fn main() {
