@@ -56,6 +56,8 @@ pub mod diagnostics;
 mod extract;
 mod hbao;
 mod prepare;
+#[cfg(feature = "reference")]
+pub mod reference;
 mod settings;
 
 use bevy::{prelude::*, render::RenderApp};
