@@ -23,14 +23,13 @@ use bevy::{
     },
 };
 
-use crate::{MultiLayerSsao, capture::SsaoCapture};
+use crate::MultiLayerSsao;
 
 /// Render-world settings of a camera that gets our ambient occlusion, clamped to their
 /// ranges.
 #[derive(Component, Clone, Debug)]
 pub(crate) struct SsaoView {
     pub settings: MultiLayerSsao,
-    pub capture: Option<Handle<Image>>,
 }
 
 pub(crate) fn finish(render_app: &mut SubApp) {
@@ -64,7 +63,6 @@ type CameraQuery<'w, 's> = Query<
         Has<DepthPrepass>,
         Has<NormalPrepass>,
         Has<ScreenSpaceAmbientOcclusion>,
-        Option<&'static SsaoCapture>,
     ),
     With<Camera3d>,
 >;
@@ -76,7 +74,7 @@ fn extract_ssao_cameras(
     mut reported: Local<Reported>,
 ) {
     let mut live = HashSet::new();
-    for (main, render, camera, settings, msaa, depth, normal, builtin, capture) in &cameras {
+    for (main, render, camera, settings, msaa, depth, normal, builtin) in &cameras {
         let main = MainEntity::from(main);
         let problem = if msaa.is_some_and(|m| *m != Msaa::Off) {
             Some("it requires `Msaa::Off`")
@@ -116,7 +114,6 @@ fn extract_ssao_cameras(
         commands.entity(render).insert((
             SsaoView {
                 settings: settings.clamped(),
-                capture: capture.map(|c| c.image.clone()),
             },
             ScreenSpaceAmbientOcclusion::default(),
         ));
@@ -134,7 +131,6 @@ fn extract_ssao_cameras(
         entity.remove::<(
             crate::hbao::HbaoBindGroup,
             crate::blur::BlurBindGroups,
-            crate::capture::CaptureBindGroup,
             crate::debug_view::DebugViewDraw,
         )>();
         if !still_has_builtin {

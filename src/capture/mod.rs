@@ -1,8 +1,9 @@
 //! The capture stage: copies a camera's final ambient occlusion into an [`Image`].
 //!
-//! Put [`SsaoCapture`] next to [`MultiLayerSsao`](crate::MultiLayerSsao) to get the AO
-//! values (1 = unoccluded) in an image the app can sample in its own materials or read back
-//! to the CPU with Bevy's `Readback`. Cameras without it pay nothing.
+//! Put [`SsaoCapture`] next to [`MultiLayerSsao`](crate::MultiLayerSsao) (or Bevy's own
+//! `ScreenSpaceAmbientOcclusion`, to compare the two) to get the AO values (1 =
+//! unoccluded) in an image the app can sample in its own materials or read back to the CPU
+//! with Bevy's `Readback`. Cameras without it pay nothing.
 
 use bevy::{
     asset::{RenderAssetUsages, embedded_asset, load_embedded_asset},
@@ -22,11 +23,17 @@ use bevy::{
     },
 };
 
-use crate::{
-    diagnostics::CAPTURE_SPAN, extract::SsaoView, hbao::workgroups, prepare::SsaoViewResources,
+use crate::{MultiLayerSsao, diagnostics::CAPTURE_SPAN, hbao::workgroups};
+use bevy::{
+    camera::Camera3d,
+    pbr::ScreenSpaceAmbientOcclusion,
+    platform::collections::HashSet,
+    render::{Extract, ExtractSchedule, camera::ExtractedCamera, sync_world::RenderEntity},
 };
 
-/// Copies the camera's final ambient occlusion into `image` every frame.
+/// Copies the camera's final ambient occlusion into `image` every frame, after the main
+/// pass: ours with [`MultiLayerSsao`](crate::MultiLayerSsao), Bevy's with its
+/// `ScreenSpaceAmbientOcclusion`.
 ///
 /// The image must be `R32Float` with `STORAGE_BINDING` usage (make it with
 /// [`SsaoCapture::new_image`]); pixels beyond the smaller of the two sizes are left as
@@ -69,16 +76,55 @@ pub(crate) fn build(app: &mut App) {
 pub(crate) fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<CapturePipeline>()
+        .add_systems(ExtractSchedule, extract_captures)
         .add_systems(
             Render,
             prepare_capture_bind_groups.in_set(RenderSystems::PrepareBindGroups),
         )
         .add_systems(
             Core3d,
+            // After the main pass, so both our stages and Bevy's SSAO have run.
             capture
-                .after(crate::blur::blur)
-                .before(Core3dSystems::MainPass),
+                .after(Core3dSystems::MainPass)
+                .before(Core3dSystems::EarlyPostProcess),
         );
+}
+
+/// Render-world copy of a camera's [`SsaoCapture`] target.
+#[derive(Component)]
+pub(crate) struct CaptureTarget(Handle<Image>);
+
+fn extract_captures(
+    mut commands: Commands,
+    cameras: Extract<
+        Query<
+            (
+                RenderEntity,
+                &SsaoCapture,
+                Has<MultiLayerSsao>,
+                Has<ScreenSpaceAmbientOcclusion>,
+            ),
+            With<Camera3d>,
+        >,
+    >,
+    extracted: Query<Entity, With<CaptureTarget>>,
+) {
+    let mut live = HashSet::new();
+    for (render, capture, ours, builtin) in &cameras {
+        if ours || builtin {
+            live.insert(render);
+            commands
+                .entity(render)
+                .insert(CaptureTarget(capture.image.clone()));
+        }
+    }
+    for entity in &extracted {
+        if !live.contains(&entity) {
+            commands
+                .entity(entity)
+                .remove::<(CaptureTarget, CaptureBindGroup)>();
+        }
+    }
 }
 
 /// The copy pipeline and its layout.
@@ -124,10 +170,14 @@ fn prepare_capture_bind_groups(
     pipeline: Res<CapturePipeline>,
     pipeline_cache: Res<PipelineCache>,
     images: Res<RenderAssets<GpuImage>>,
-    views: Query<(Entity, &SsaoView, &ScreenSpaceAmbientOcclusionResources)>,
+    views: Query<(
+        Entity,
+        &CaptureTarget,
+        &ScreenSpaceAmbientOcclusionResources,
+    )>,
 ) {
-    for (entity, view, ssao_resources) in &views {
-        let Some(image) = view.capture.as_ref().and_then(|h| images.get(h)) else {
+    for (entity, target, ssao_resources) in &views {
+        let Some(image) = images.get(&target.0) else {
             commands.entity(entity).remove::<CaptureBindGroup>();
             continue;
         };
@@ -157,15 +207,18 @@ fn prepare_capture_bind_groups(
     }
 }
 
-/// The `Core3d` system of the capture stage. Runs after the blur.
+/// The `Core3d` system of the capture stage. Runs after the main pass.
 pub(crate) fn capture(
-    view: ViewQuery<(&SsaoViewResources, &CaptureBindGroup)>,
+    view: ViewQuery<(&ExtractedCamera, &CaptureBindGroup)>,
     pipeline: Res<CapturePipeline>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
-    let (resources, bind_group) = view.into_inner();
-    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
+    let (camera, bind_group) = view.into_inner();
+    let (Some(compute_pipeline), Some(size)) = (
+        pipeline_cache.get_compute_pipeline(pipeline.pipeline),
+        camera.physical_viewport_size,
+    ) else {
         return;
     };
     let diagnostics = ctx.diagnostic_recorder();
@@ -180,7 +233,7 @@ pub(crate) fn capture(
             });
         pass.set_pipeline(compute_pipeline);
         pass.set_bind_group(0, &bind_group.0, &[]);
-        let groups = workgroups(resources.size);
+        let groups = workgroups(size);
         pass.dispatch_workgroups(groups.x, groups.y, 1);
     }
     span.end(ctx.command_encoder());

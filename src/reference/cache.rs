@@ -34,16 +34,18 @@ impl ReferenceCache {
         settings: &ReferenceSettings,
         progress: bool,
     ) -> Reference {
-        let path = self.dir.join(format!(
-            "{:016x}.ref",
-            key(triangles, view, settings)
-        ));
+        let path = self
+            .dir
+            .join(format!("{:016x}.ref", key(triangles, view, settings)));
         if let Some(reference) = read(&path, view, settings) {
             return reference;
         }
         let reference = tracer().render(view, settings, progress);
         if let Err(error) = write(&path, &reference) {
-            warn!("could not cache the reference in {}: {error}", path.display());
+            warn!(
+                "could not cache the reference in {}: {error}",
+                path.display()
+            );
         }
         reference
     }
@@ -73,7 +75,11 @@ fn write(path: &PathBuf, reference: &Reference) -> std::io::Result<()> {
     let mut bytes = Vec::with_capacity(reference.ao.len() * 12 + 8);
     bytes.extend(reference.size.x.to_le_bytes());
     bytes.extend(reference.size.y.to_le_bytes());
-    for values in [&reference.ao, &reference.first_layer_ao, &reference.view_depth] {
+    for values in [
+        &reference.ao,
+        &reference.first_layer_ao,
+        &reference.view_depth,
+    ] {
         bytes.extend(values.iter().flat_map(|v| v.to_le_bytes()));
     }
     std::fs::File::create(path)?.write_all(&bytes)
@@ -81,13 +87,20 @@ fn write(path: &PathBuf, reference: &Reference) -> std::io::Result<()> {
 
 fn read(path: &PathBuf, view: &ReferenceView, settings: &ReferenceSettings) -> Option<Reference> {
     let mut bytes = Vec::new();
-    std::fs::File::open(path).ok()?.read_to_end(&mut bytes).ok()?;
+    std::fs::File::open(path)
+        .ok()?
+        .read_to_end(&mut bytes)
+        .ok()?;
     let word = |i: usize| u32::from_le_bytes(bytes[i * 4..i * 4 + 4].try_into().unwrap());
     let n = (view.size.x * view.size.y) as usize;
     if bytes.len() != 8 + n * 12 || UVec2::new(word(0), word(1)) != view.size {
         return None;
     }
-    let values = |k: usize| (0..n).map(|i| f32::from_bits(word(2 + k * n + i))).collect();
+    let values = |k: usize| {
+        (0..n)
+            .map(|i| f32::from_bits(word(2 + k * n + i)))
+            .collect()
+    };
     Some(Reference {
         size: view.size,
         ao: values(0),
@@ -104,7 +117,11 @@ mod tests {
 
     #[test]
     fn a_cached_reference_reads_back_identically() {
-        let triangles = [[Vec3::new(-5.0, -5.0, 0.0), Vec3::new(5.0, -5.0, 0.0), Vec3::new(0.0, 5.0, 0.0)]];
+        let triangles = [[
+            Vec3::new(-5.0, -5.0, 0.0),
+            Vec3::new(5.0, -5.0, 0.0),
+            Vec3::new(0.0, 5.0, 0.0),
+        ]];
         let view = ReferenceView {
             size: UVec2::new(8, 4),
             clip_from_view: Mat4::perspective_infinite_reverse_rh(1.0, 2.0, 0.1),
@@ -117,7 +134,13 @@ mod tests {
         };
         let dir = std::env::temp_dir().join(format!("mlssao-cache-test-{}", std::process::id()));
         let cache = ReferenceCache::new(&dir);
-        let first = cache.get_or_render(&triangles, || Tracer::new(&triangles), &view, &settings, false);
+        let first = cache.get_or_render(
+            &triangles,
+            || Tracer::new(&triangles),
+            &view,
+            &settings,
+            false,
+        );
         let second = cache.get_or_render(
             &triangles,
             || panic!("the second call must come from the cache"),

@@ -186,12 +186,16 @@ pub fn ssim(a: &[f32], b: &[f32], size: UVec2, mask: &[bool]) -> f32 {
         let va = (aa[i] - ma * ma).max(0.0);
         let vb = (bb[i] - mb * mb).max(0.0);
         let cov = ab[i] - ma * mb;
-        let s = ((2.0 * ma * mb + C1) * (2.0 * cov + C2))
-            / ((ma * ma + mb * mb + C1) * (va + vb + C2));
+        let s =
+            ((2.0 * ma * mb + C1) * (2.0 * cov + C2)) / ((ma * ma + mb * mb + C1) * (va + vb + C2));
         sum += s as f64;
         count += 1;
     }
-    if count == 0 { 1.0 } else { (sum / count as f64) as f32 }
+    if count == 0 {
+        1.0
+    } else {
+        (sum / count as f64) as f32
+    }
 }
 
 /// Separable Gaussian blur with clamped edges.
@@ -241,7 +245,9 @@ mod tests {
 
     fn pattern(size: UVec2) -> Vec<f32> {
         (0..size.x * size.y)
-            .map(|i| 0.5 + 0.4 * ((i % size.x) as f32 * 0.7).sin() * ((i / size.x) as f32 * 0.3).cos())
+            .map(|i| {
+                0.5 + 0.4 * ((i % size.x) as f32 * 0.7).sin() * ((i / size.x) as f32 * 0.3).cos()
+            })
             .collect()
     }
 

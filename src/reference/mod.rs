@@ -237,7 +237,8 @@ impl Tracer {
                 Estimator::Hbao => (u.x, (1.0 - u.x * u.x).max(0.0).sqrt()),
             };
             let phi = core::f32::consts::TAU * u.y;
-            let dir = (tangent * phi.cos() + bitangent * phi.sin()) * sin_theta + normal * cos_theta;
+            let dir =
+                (tangent * phi.cos() + bitangent * phi.sin()) * sin_theta + normal * cos_theta;
             let Some((t, _)) = self.closest_hit(origin, dir, settings.radius) else {
                 continue;
             };
@@ -258,7 +259,12 @@ impl Tracer {
 
     /// Traces the reference image of `view`. With `progress`, prints a progress line on
     /// stderr when it is a terminal.
-    pub fn render(&self, view: &ReferenceView, settings: &ReferenceSettings, progress: bool) -> Reference {
+    pub fn render(
+        &self,
+        view: &ReferenceView,
+        settings: &ReferenceSettings,
+        progress: bool,
+    ) -> Reference {
         let (w, h) = (view.size.x as usize, view.size.y as usize);
         let world_from_clip = view.world_from_clip();
         let clip_from_world = world_from_clip.inverse();
@@ -270,7 +276,11 @@ impl Tracer {
                 let pixel = UVec2::new((i % w) as u32, (i / w) as u32);
                 let (origin, dir) = view.primary_ray(&world_from_clip, pixel);
                 let (t, normal) = self.closest_hit(origin, dir, f32::INFINITY)?;
-                let normal = if normal.dot(dir) > 0.0 { -normal } else { normal };
+                let normal = if normal.dot(dir) > 0.0 {
+                    -normal
+                } else {
+                    normal
+                };
                 Some((origin + dir * t, normal))
             })
             .collect();
@@ -405,11 +415,9 @@ pub fn scene_triangles(world: &mut World) -> Vec<[Vec3; 3]> {
                     .chunks_exact(3)
                     .filter_map(|t| corners(t[0], t[1], t[2])),
             ),
-            PrimitiveTopology::TriangleStrip => triangles.extend(
-                indices
-                    .windows(3)
-                    .filter_map(|t| corners(t[0], t[1], t[2])),
-            ),
+            PrimitiveTopology::TriangleStrip => {
+                triangles.extend(indices.windows(3).filter_map(|t| corners(t[0], t[1], t[2])))
+            }
             _ => {}
         }
     }
@@ -449,7 +457,9 @@ mod tests {
     ///   AO = 1 − (1 − a)² / 2.
     fn corner_closed_form(estimator: Estimator, a: f32) -> f32 {
         match estimator {
-            Estimator::Cosine => 1.0 - (a.acos() - a * (1.0 - a * a).sqrt()) / core::f32::consts::PI,
+            Estimator::Cosine => {
+                1.0 - (a.acos() - a * (1.0 - a * a).sqrt()) / core::f32::consts::PI
+            }
             Estimator::Hbao => 1.0 - (1.0 - a).powi(2) / 2.0,
         }
     }
@@ -470,9 +480,18 @@ mod tests {
             // The crease itself (a → 0), points on the floor, one beyond the radius.
             for a in [0.002, 0.25, 0.5, 0.9, 1.5] {
                 let point = Vec3::new(a * settings.radius, 0.0, 0.0);
-                let (ao, _) =
-                    tracer.ambient_occlusion(point, Vec3::Y, &settings, Vec2::new(0.3, 0.7), |_| false);
-                let expected = if a >= 1.0 { 1.0 } else { corner_closed_form(estimator, a) };
+                let (ao, _) = tracer.ambient_occlusion(
+                    point,
+                    Vec3::Y,
+                    &settings,
+                    Vec2::new(0.3, 0.7),
+                    |_| false,
+                );
+                let expected = if a >= 1.0 {
+                    1.0
+                } else {
+                    corner_closed_form(estimator, a)
+                };
                 assert!(
                     (ao - expected).abs() <= tolerance,
                     "{estimator:?} at a = {a}: traced {ao}, closed form {expected} (tolerance {tolerance})"
@@ -484,8 +503,16 @@ mod tests {
     #[test]
     fn plane_is_unoccluded_everywhere() {
         let plane = [
-            [Vec3::new(-50.0, 0.0, -50.0), Vec3::new(-50.0, 0.0, 50.0), Vec3::new(50.0, 0.0, 50.0)],
-            [Vec3::new(-50.0, 0.0, -50.0), Vec3::new(50.0, 0.0, 50.0), Vec3::new(50.0, 0.0, -50.0)],
+            [
+                Vec3::new(-50.0, 0.0, -50.0),
+                Vec3::new(-50.0, 0.0, 50.0),
+                Vec3::new(50.0, 0.0, 50.0),
+            ],
+            [
+                Vec3::new(-50.0, 0.0, -50.0),
+                Vec3::new(50.0, 0.0, 50.0),
+                Vec3::new(50.0, 0.0, -50.0),
+            ],
         ];
         let tracer = Tracer::new(&plane);
         let view = ReferenceView {
@@ -502,8 +529,14 @@ mod tests {
                 estimator,
             };
             let reference = tracer.render(&view, &settings, false);
-            assert!((0..reference.ao.len()).all(|i| !reference.is_sky(i)), "the plane fills the view");
-            assert!(reference.ao.iter().all(|&ao| ao == 1.0), "{estimator:?}: a plane occludes itself");
+            assert!(
+                (0..reference.ao.len()).all(|i| !reference.is_sky(i)),
+                "the plane fills the view"
+            );
+            assert!(
+                reference.ao.iter().all(|&ao| ao == 1.0),
+                "{estimator:?}: a plane occludes itself"
+            );
         }
     }
 
@@ -529,6 +562,9 @@ mod tests {
             false,
         );
         let centre = reference.view_depth[8 * 16 + 8];
-        assert!((centre - 5.0).abs() < 1e-3, "view depth {centre}, expected 5");
+        assert!(
+            (centre - 5.0).abs() < 1e-3,
+            "view depth {centre}, expected 5"
+        );
     }
 }

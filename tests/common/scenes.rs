@@ -12,6 +12,19 @@ pub struct SceneObject {
     pub mesh: Mesh,
     pub transform: Transform,
     pub color: Color,
+    /// Drawn from both sides (thin sheets such as grass blades).
+    pub double_sided: bool,
+}
+
+impl SceneObject {
+    pub fn new(mesh: impl Into<Mesh>, transform: Transform, color: Color) -> Self {
+        Self {
+            mesh: mesh.into(),
+            transform,
+            color,
+            double_sided: false,
+        }
+    }
 }
 
 /// Geometry plus the camera pose it is meant to be seen from.
@@ -42,6 +55,9 @@ impl Scene {
                 MeshMaterial3d(materials.add(StandardMaterial {
                     base_color: object.color,
                     perceptual_roughness: 0.9,
+                    double_sided: object.double_sided,
+                    cull_mode:
+                        (!object.double_sided).then_some(bevy::render::render_resource::Face::Back),
                     ..default()
                 })),
                 object.transform,
@@ -55,22 +71,22 @@ const FLOOR: Color = Color::srgb(0.8, 0.8, 0.78);
 const WALL: Color = Color::srgb(0.75, 0.72, 0.7);
 
 fn floor(half_size: f32) -> SceneObject {
-    SceneObject {
-        mesh: Plane3d::new(Vec3::Y, Vec2::splat(half_size)).mesh().build(),
-        transform: Transform::IDENTITY,
-        color: FLOOR,
-    }
+    SceneObject::new(
+        Plane3d::new(Vec3::Y, Vec2::splat(half_size)).mesh().build(),
+        Transform::IDENTITY,
+        FLOOR,
+    )
 }
 
 /// A back wall in the plane z = 0, facing +z, standing on the floor.
 fn back_wall(half_width: f32, height: f32) -> SceneObject {
-    SceneObject {
-        mesh: Plane3d::new(Vec3::Z, Vec2::new(half_width, height * 0.5))
+    SceneObject::new(
+        Plane3d::new(Vec3::Z, Vec2::new(half_width, height * 0.5))
             .mesh()
             .build(),
-        transform: Transform::from_xyz(0.0, height * 0.5, 0.0),
-        color: WALL,
-    }
+        Transform::from_xyz(0.0, height * 0.5, 0.0),
+        WALL,
+    )
 }
 
 /// A large flat floor seen at 45° from 5 units away.
@@ -99,11 +115,11 @@ pub fn pole() -> Scene {
         name: "pole",
         objects: vec![
             floor(20.0),
-            SceneObject {
-                mesh: Cylinder::new(0.1, 2.0).mesh().resolution(48).build(),
-                transform: Transform::from_xyz(0.0, 1.0, 0.0),
-                color: Color::srgb(0.6, 0.3, 0.2),
-            },
+            SceneObject::new(
+                Cylinder::new(0.1, 2.0).mesh().resolution(48).build(),
+                Transform::from_xyz(0.0, 1.0, 0.0),
+                Color::srgb(0.6, 0.3, 0.2),
+            ),
         ],
         eye: Vec3::new(0.0, 1.5, 3.0),
         target: Vec3::new(0.0, 0.3, 0.0),
@@ -115,24 +131,24 @@ pub fn pole() -> Scene {
 pub fn showcase() -> Scene {
     let mut objects = vec![floor(20.0), back_wall(20.0, 6.0)];
     // A side wall in the plane x = −3, facing +x.
-    objects.push(SceneObject {
-        mesh: Plane3d::new(Vec3::X, Vec2::new(3.0, 20.0)).mesh().build(),
-        transform: Transform::from_xyz(-3.0, 3.0, 0.0),
-        color: WALL,
-    });
+    objects.push(SceneObject::new(
+        Plane3d::new(Vec3::X, Vec2::new(3.0, 20.0)).mesh().build(),
+        Transform::from_xyz(-3.0, 3.0, 0.0),
+        WALL,
+    ));
     let wood = Color::srgb(0.55, 0.38, 0.25);
     // Table: a top on four legs.
-    objects.push(SceneObject {
-        mesh: Cuboid::new(1.6, 0.08, 0.9).mesh().build(),
-        transform: Transform::from_xyz(0.4, 0.76, 1.2),
-        color: wood,
-    });
+    objects.push(SceneObject::new(
+        Cuboid::new(1.6, 0.08, 0.9).mesh().build(),
+        Transform::from_xyz(0.4, 0.76, 1.2),
+        wood,
+    ));
     for (x, z) in [(-0.3, 0.85), (1.1, 0.85), (-0.3, 1.55), (1.1, 1.55)] {
-        objects.push(SceneObject {
-            mesh: Cuboid::new(0.07, 0.72, 0.07).mesh().build(),
-            transform: Transform::from_xyz(x, 0.36, z),
-            color: wood,
-        });
+        objects.push(SceneObject::new(
+            Cuboid::new(0.07, 0.72, 0.07).mesh().build(),
+            Transform::from_xyz(x, 0.36, z),
+            wood,
+        ));
     }
     // Boxes pushed against the back wall and into the corner.
     for (size, pos, color) in [
@@ -152,21 +168,318 @@ pub fn showcase() -> Scene {
             Color::srgb(0.75, 0.3, 0.3),
         ),
     ] {
-        objects.push(SceneObject {
-            mesh: Cuboid::from_size(size).mesh().build(),
-            transform: Transform::from_translation(pos),
-            color,
-        });
+        objects.push(block(size, pos, color));
     }
-    objects.push(SceneObject {
-        mesh: Sphere::new(0.35).mesh().uv(48, 24),
-        transform: Transform::from_xyz(1.8, 0.35, 0.9),
-        color: Color::srgb(0.8, 0.8, 0.85),
-    });
+    objects.push(SceneObject::new(
+        Sphere::new(0.35).mesh().uv(48, 24),
+        Transform::from_xyz(1.8, 0.35, 0.9),
+        Color::srgb(0.8, 0.8, 0.85),
+    ));
     Scene {
         name: "showcase",
         objects,
         eye: Vec3::new(2.2, 1.7, 4.2),
         target: Vec3::new(-0.4, 0.5, 0.6),
     }
+}
+
+fn block(size: Vec3, center: Vec3, color: Color) -> SceneObject {
+    SceneObject::new(
+        Cuboid::from_size(size).mesh().build(),
+        Transform::from_translation(center),
+        color,
+    )
+}
+
+fn column(radius: f32, height: f32, base: Vec3, color: Color) -> SceneObject {
+    SceneObject::new(
+        Cylinder::new(radius, height).mesh().resolution(24).build(),
+        Transform::from_translation(base + Vec3::Y * height * 0.5),
+        color,
+    )
+}
+
+/// A half-cylinder vault along z, open side down, seen from inside: `radius` wide each
+/// side of x = 0, springing at height `spring`.
+fn barrel_vault(radius: f32, spring: f32, half_length: f32, segments: u32) -> Mesh {
+    use bevy::{
+        asset::RenderAssetUsages, mesh::Indices, render::render_resource::PrimitiveTopology,
+    };
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    for i in 0..=segments {
+        let a = core::f32::consts::PI * i as f32 / segments as f32;
+        let (s, c) = a.sin_cos();
+        for z in [-half_length, half_length] {
+            positions.push([radius * c, spring + radius * s, z]);
+            // Facing the inside of the vault.
+            normals.push([-c, -s, 0.0]);
+        }
+    }
+    let mut indices = Vec::new();
+    for i in 0..segments {
+        let (a, b, c, d) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
+        indices.extend([a, c, b, b, c, d]);
+    }
+    Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+    .with_inserted_indices(Indices::U32(indices))
+}
+
+const STONE: Color = Color::srgb(0.72, 0.69, 0.64);
+const DARK_WOOD: Color = Color::srgb(0.4, 0.27, 0.17);
+
+/// A cathedral-like nave: two rows of columns under arches, a barrel vault, side walls and
+/// rows of pews. Many depth layers along every view ray.
+pub fn nave() -> Scene {
+    let mut objects = vec![floor(30.0)];
+    for side in [-1.0f32, 1.0] {
+        // Side walls.
+        objects.push(block(
+            Vec3::new(0.3, 8.0, 40.0),
+            Vec3::new(side * 6.5, 4.0, 0.0),
+            STONE,
+        ));
+        for k in -4..=4 {
+            let z = k as f32 * 4.0;
+            objects.push(column(0.35, 5.0, Vec3::new(side * 3.0, 0.0, z), STONE));
+            // A base block at each column's foot.
+            objects.push(block(
+                Vec3::new(0.9, 0.3, 0.9),
+                Vec3::new(side * 3.0, 0.15, z),
+                STONE,
+            ));
+            // The arch to the next column: stones on a half circle.
+            if k < 4 {
+                for j in 1..8 {
+                    let a = core::f32::consts::PI * j as f32 / 8.0;
+                    let center =
+                        Vec3::new(side * 3.0, 5.0 + 2.0 * a.sin(), z + 2.0 - 2.0 * a.cos());
+                    objects.push(SceneObject::new(
+                        Cuboid::new(0.5, 0.45, 0.6).mesh().build(),
+                        Transform::from_translation(center).with_rotation(Quat::from_rotation_x(
+                            -a + core::f32::consts::FRAC_PI_2,
+                        )),
+                        STONE,
+                    ));
+                }
+            }
+        }
+    }
+    objects.push(SceneObject::new(
+        barrel_vault(3.0, 7.0, 18.0, 24),
+        Transform::IDENTITY,
+        STONE,
+    ));
+    // Pews: a seat and a backrest per row, in the central aisle's two halves.
+    for row in 0..8 {
+        let z = -2.0 + row as f32 * 1.6;
+        for x in [-1.4f32, 1.4] {
+            objects.push(block(
+                Vec3::new(2.0, 0.08, 0.45),
+                Vec3::new(x, 0.45, z),
+                DARK_WOOD,
+            ));
+            objects.push(block(
+                Vec3::new(2.0, 0.5, 0.06),
+                Vec3::new(x, 0.75, z + 0.22),
+                DARK_WOOD,
+            ));
+            for leg in [-0.95f32, 0.95] {
+                objects.push(block(
+                    Vec3::new(0.06, 0.45, 0.45),
+                    Vec3::new(x + leg, 0.225, z),
+                    DARK_WOOD,
+                ));
+            }
+        }
+    }
+    Scene {
+        name: "nave",
+        objects,
+        eye: Vec3::new(1.2, 1.7, 13.5),
+        target: Vec3::new(-0.5, 2.5, -6.0),
+    }
+}
+
+/// A field of grass blades 1 cm wide (about 1.5 pixels at 640×360 from the default view),
+/// with a stone in it.
+pub fn grass() -> Scene {
+    use bevy::{
+        asset::RenderAssetUsages, mesh::Indices, render::render_resource::PrimitiveTopology,
+    };
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    let mut indices = Vec::new();
+    // A deterministic scatter (Weyl sequence) of blades on a 4 m × 4 m patch.
+    let count = 6000u32;
+    for i in 0..count {
+        let u = (0.5 + i as f32 * 0.754_877_7).fract();
+        let v = (0.5 + i as f32 * 0.569_840_3).fract();
+        let base = Vec3::new(u * 4.0 - 2.0, 0.0, v * 4.0 - 2.0);
+        let yaw = (i as f32 * 2.399_963).rem_euclid(core::f32::consts::TAU);
+        let height = 0.15 + 0.2 * (i as f32 * 0.618_034).fract();
+        let lean = Vec3::new(yaw.cos(), 0.0, yaw.sin()) * 0.05;
+        let across = Vec3::new(-yaw.sin(), 0.0, yaw.cos()) * 0.005;
+        let normal = across.cross(Vec3::Y + lean).normalize();
+        let first = positions.len() as u32;
+        for p in [base - across, base + across, base + Vec3::Y * height + lean] {
+            positions.push(p.to_array());
+            normals.push(normal.to_array());
+        }
+        indices.extend([first, first + 1, first + 2]);
+    }
+    let blades = Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+    .with_inserted_indices(Indices::U32(indices));
+    let mut blades = SceneObject::new(blades, Transform::IDENTITY, Color::srgb(0.35, 0.55, 0.2));
+    blades.double_sided = true;
+    Scene {
+        name: "grass",
+        objects: vec![
+            floor(20.0),
+            blades,
+            SceneObject::new(
+                Sphere::new(0.25).mesh().uv(32, 16),
+                Transform::from_xyz(0.3, 0.1, 0.2).with_scale(Vec3::new(1.4, 0.8, 1.0)),
+                Color::srgb(0.5, 0.5, 0.5),
+            ),
+        ],
+        eye: Vec3::new(0.0, 1.6, 3.2),
+        target: Vec3::new(0.0, 0.0, 0.0),
+    }
+}
+
+/// A table against a wall with a vase, a bowl, stacked books, a torus and a ball: contact
+/// creases at many scales.
+pub fn still_life() -> Scene {
+    let mut objects = vec![floor(20.0), back_wall(20.0, 6.0)];
+    objects.push(block(
+        Vec3::new(2.4, 0.08, 1.0),
+        Vec3::new(0.0, 0.8, 0.6),
+        DARK_WOOD,
+    ));
+    for (x, z) in [(-1.1, 0.2), (1.1, 0.2), (-1.1, 1.0), (1.1, 1.0)] {
+        objects.push(block(
+            Vec3::new(0.08, 0.76, 0.08),
+            Vec3::new(x, 0.38, z),
+            DARK_WOOD,
+        ));
+    }
+    let top = 0.84;
+    objects.push(column(
+        0.12,
+        0.45,
+        Vec3::new(-0.7, top, 0.4),
+        Color::srgb(0.3, 0.4, 0.65),
+    ));
+    objects.push(SceneObject::new(
+        Sphere::new(0.2).mesh().uv(32, 16),
+        Transform::from_xyz(-0.15, top + 0.1, 0.7).with_scale(Vec3::new(1.0, 0.5, 1.0)),
+        Color::srgb(0.85, 0.82, 0.75),
+    ));
+    for (i, (w, color)) in [
+        (0.36, Color::srgb(0.6, 0.15, 0.15)),
+        (0.32, Color::srgb(0.2, 0.35, 0.25)),
+        (0.3, Color::srgb(0.75, 0.65, 0.35)),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        objects.push(block(
+            Vec3::new(w, 0.06, 0.24),
+            Vec3::new(0.45, top + 0.03 + i as f32 * 0.06, 0.35),
+            color,
+        ));
+    }
+    objects.push(SceneObject::new(
+        Torus::new(0.05, 0.14).mesh().build(),
+        Transform::from_xyz(0.55, top + 0.05, 0.8),
+        Color::srgb(0.7, 0.7, 0.72),
+    ));
+    objects.push(SceneObject::new(
+        Sphere::new(0.18).mesh().uv(32, 16),
+        Transform::from_xyz(1.5, 0.18, 1.3),
+        Color::srgb(0.8, 0.55, 0.3),
+    ));
+    Scene {
+        name: "still_life",
+        objects,
+        eye: Vec3::new(0.6, 1.6, 3.0),
+        target: Vec3::new(0.0, 0.7, 0.5),
+    }
+}
+
+/// A corridor with pillars just outside the left and right screen edges, boxes against the
+/// walls and a pillar standing in front of the far wall: occluders the first depth layer
+/// and the screen do not show.
+pub fn corridor() -> Scene {
+    let mut objects = vec![floor(20.0)];
+    for side in [-1.0f32, 1.0] {
+        objects.push(block(
+            Vec3::new(0.2, 3.0, 30.0),
+            Vec3::new(side * 2.1, 1.5, 0.0),
+            WALL,
+        ));
+        for k in 0..6 {
+            let z = 2.0 - k as f32 * 2.5;
+            // Pilasters along the walls, partly outside the view.
+            objects.push(block(
+                Vec3::new(0.35, 3.0, 0.35),
+                Vec3::new(side * 1.85, 1.5, z),
+                STONE,
+            ));
+        }
+        objects.push(block(
+            Vec3::new(0.5, 0.6, 0.7),
+            Vec3::new(side * 1.7, 0.3, -3.0 + side),
+            DARK_WOOD,
+        ));
+    }
+    // The ceiling, and the far wall with a pillar 0.9 m in front of it.
+    objects.push(block(
+        Vec3::new(4.4, 0.2, 30.0),
+        Vec3::new(0.0, 3.1, 0.0),
+        WALL,
+    ));
+    objects.push(block(
+        Vec3::new(4.4, 3.0, 0.2),
+        Vec3::new(0.0, 1.5, -10.0),
+        WALL,
+    ));
+    objects.push(column(0.25, 3.0, Vec3::new(0.4, 0.0, -9.0), STONE));
+    objects.push(block(
+        Vec3::new(0.4, 0.4, 0.4),
+        Vec3::new(-0.5, 0.2, -9.7),
+        DARK_WOOD,
+    ));
+    Scene {
+        name: "corridor",
+        objects,
+        eye: Vec3::new(0.0, 1.5, 4.5),
+        target: Vec3::new(0.0, 1.2, -4.0),
+    }
+}
+
+/// The built-in scenes of the trade-off report.
+pub fn report_scenes() -> Vec<Scene> {
+    vec![corner(), nave(), grass(), still_life(), corridor()]
+}
+
+/// A scene by name.
+pub fn by_name(name: &str) -> Option<Scene> {
+    [
+        plane, corner, pole, showcase, nave, grass, still_life, corridor,
+    ]
+    .into_iter()
+    .map(|f| f())
+    .find(|s| s.name == name)
 }

@@ -152,7 +152,6 @@ pub fn blur_smooths_and_can_be_switched_off(h: &mut Harness) {
     assert_finite_unit(&raw, "blur 0");
     assert_finite_unit(&blurred, "blur 8");
     let (raw_r, blurred_r) = (roughness(&raw), roughness(&blurred));
-    println!("roughness {raw_r} {blurred_r}");
     assert!(
         blurred_r < raw_r * 0.7,
         "the blur did not smooth the AO: neighbour differences {blurred_r} (blur 8) vs {raw_r} (blur 0)"
