@@ -87,3 +87,70 @@ pub fn arg_value(flag: &str) -> Option<String> {
 pub fn has_flag(flag: &str) -> bool {
     std::env::args().any(|a| a == flag)
 }
+
+/// Reads a texture back to the CPU (pumping frames until it arrives), without the row
+/// padding of the copy.
+pub fn read_texture(app: &mut App, image: Handle<Image>, bytes_per_pixel: u32) -> Vec<u8> {
+    use bevy::render::gpu_readback::{Readback, ReadbackComplete};
+    use std::sync::{Arc, Mutex};
+
+    let size = {
+        let images = app.world().resource::<Assets<Image>>();
+        let image = images.get(&image).expect("no such image");
+        UVec2::new(image.width(), image.height())
+    };
+    let slot: Arc<Mutex<Option<Vec<u8>>>> = default();
+    let sink = slot.clone();
+    let reader = app
+        .world_mut()
+        .spawn(Readback::texture(image))
+        .observe(move |event: On<ReadbackComplete>| {
+            *sink.lock().unwrap() = Some(event.data.clone());
+        })
+        .id();
+    let mut data = None;
+    for _ in 0..10 {
+        pump(app);
+        data = slot.lock().unwrap().take();
+        if data.is_some() {
+            break;
+        }
+    }
+    app.world_mut().despawn(reader);
+    let data = data.expect("texture readback did not complete within 10 frames");
+    let row = (size.x * bytes_per_pixel) as usize;
+    if data.len() == row * size.y as usize {
+        return data;
+    }
+    let padded_row = row.next_multiple_of(256);
+    assert_eq!(
+        data.len(),
+        padded_row * size.y as usize,
+        "unexpected readback size"
+    );
+    data.chunks_exact(padded_row)
+        .flat_map(|r| r[..row].iter().copied())
+        .collect()
+}
+
+/// Reads an sRGB colour image back as RGBA pixels.
+pub fn read_color(app: &mut App, image: Handle<Image>) -> Vec<[u8; 4]> {
+    read_texture(app, image, 4)
+        .chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect()
+}
+
+/// Reads an `R32Float` image (such as an `SsaoCapture` target) back as floats.
+pub fn read_r32(app: &mut App, image: Handle<Image>) -> Vec<f32> {
+    read_texture(app, image, 4)
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect()
+}
+
+/// Parses `WxH`.
+pub fn parse_size(text: &str) -> Option<UVec2> {
+    let (w, h) = text.split_once('x')?;
+    Some(UVec2::new(w.parse().ok()?, h.parse().ok()?))
+}

@@ -20,6 +20,7 @@
 //! 640×360 reference at 256 samples takes about 20 s.
 
 mod cache;
+pub mod images;
 pub mod metrics;
 
 use std::{

@@ -1,0 +1,787 @@
+//! The speed–accuracy trade-off report: our configurations and Bevy's built-in SSAO on the
+//! same scenes, on the same device, in one process, against a CPU ray-traced reference.
+//!
+//! ```text
+//! cargo run --example tradeoff -- [--scene NAME|PATH.gltf|PATH.glb]
+//!     [--camera EX,EY,EZ:TX,TY,TZ] [--fov DEG] [--radius R] [--size WxH] [--spp N]
+//!     [--configs LIST] [--out DIR]
+//! ```
+//!
+//! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor` (all five without
+//!   the flag), or a glTF file, framed from its bounding box unless `--camera` is given.
+//! - `--configs`: comma-separated names: `default` (the default preset), `presets`, `grid`
+//!   (directions × steps), `bevy` (Bevy's SSAO at each quality level), `all` (everything,
+//!   the default), or single names such as `fast`, `d8s4`, `bevy_high`.
+//! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
+//!   fair; for a glTF scene without `--radius`, 5 % of the scene's diagonal.
+//! - `--spp`: reference rays per pixel (default 256); references are cached in
+//!   `DIR/cache`.
+//!
+//! Writes `tradeoff.csv`, `report.md`, `pareto.png` and, per scene, the AO images
+//! (`<scene>/ao_<config>.png`, 16-bit, 65535 = unoccluded), the references
+//! (`<scene>/reference_<estimator>.png`), the sky mask (`<scene>/sky.png`) and an image
+//! strip (`<scene>/strip.png`: no AO, Bevy SSAO High, ours, reference, error heat map).
+
+#[path = "../tests/common/scenes.rs"]
+mod scenes;
+mod support;
+
+use std::{fmt::Write as _, path::PathBuf};
+
+use bevy::{
+    camera::RenderTarget,
+    diagnostic::DiagnosticsStore,
+    gltf::GltfAssetLabel,
+    pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionQualityLevel as Quality},
+    prelude::*,
+    render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo, view::Msaa},
+    world_serialization::WorldAssetRoot,
+};
+use bevy_multilayer_ssao::{
+    MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture, diagnostics,
+    reference::{
+        Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
+        metrics,
+    },
+};
+
+/// Bevy 0.19.1's SSAO radius, which it does not let users change.
+const BEVY_SSAO_RADIUS: f32 = 0.7285;
+const WARMUP_FRAMES: usize = 6;
+const MEASURED_FRAMES: usize = 20;
+
+struct Args {
+    scene: Option<String>,
+    camera: Option<(Vec3, Vec3)>,
+    fov_degrees: f32,
+    radius: Option<f32>,
+    size: UVec2,
+    spp: u32,
+    configs: String,
+    out: PathBuf,
+}
+
+fn parse_vec3(text: &str) -> Option<Vec3> {
+    let v: Vec<f32> = text
+        .split(',')
+        .map(|c| c.trim().parse().ok())
+        .collect::<Option<_>>()?;
+    (v.len() == 3).then(|| Vec3::new(v[0], v[1], v[2]))
+}
+
+fn usage(message: &str) -> ! {
+    eprintln!("tradeoff: {message}");
+    eprintln!(
+        "usage: tradeoff [--scene NAME|PATH.gltf|PATH.glb] [--camera EX,EY,EZ:TX,TY,TZ] [--fov DEG] [--radius R] [--size WxH] [--spp N] [--configs LIST] [--out DIR]"
+    );
+    std::process::exit(2);
+}
+
+fn parse_args() -> Args {
+    let value = support::arg_value;
+    let number = |flag: &str| {
+        value(flag).map(|v| {
+            v.parse::<f32>()
+                .ok()
+                .filter(|x| x.is_finite() && *x > 0.0)
+                .unwrap_or_else(|| usage(&format!("{flag} needs a positive number, got `{v}`")))
+        })
+    };
+    Args {
+        scene: value("--scene"),
+        camera: value("--camera").map(|c| {
+            c.split_once(':')
+                .and_then(|(e, t)| Some((parse_vec3(e)?, parse_vec3(t)?)))
+                .unwrap_or_else(|| usage("--camera needs EX,EY,EZ:TX,TY,TZ"))
+        }),
+        fov_degrees: number("--fov").unwrap_or(45.0),
+        radius: number("--radius"),
+        size: value("--size")
+            .map(|s| support::parse_size(&s).unwrap_or_else(|| usage("--size needs WxH")))
+            .unwrap_or(UVec2::new(640, 360)),
+        spp: number("--spp").map_or(256, |n| n as u32).max(1),
+        configs: value("--configs").unwrap_or_else(|| "all".into()),
+        out: value("--out").map_or_else(|| PathBuf::from("target/tradeoff"), PathBuf::from),
+    }
+}
+
+#[derive(Clone)]
+enum Method {
+    Ours(MultiLayerSsao),
+    Bevy(Quality),
+}
+
+#[derive(Clone)]
+struct Config {
+    name: String,
+    method: Method,
+}
+
+fn all_configs() -> Vec<Config> {
+    let ours = |name: &str, settings| Config {
+        name: name.into(),
+        method: Method::Ours(settings),
+    };
+    let mut configs = vec![
+        ours("fast", MultiLayerSsao::fast()),
+        ours("balanced", MultiLayerSsao::balanced()),
+        ours("quality", MultiLayerSsao::quality()),
+    ];
+    for directions in [2, 4, 8, 16] {
+        for steps in [2, 4, 8, 16] {
+            configs.push(ours(
+                &format!("d{directions}s{steps}"),
+                MultiLayerSsao {
+                    directions,
+                    steps,
+                    ..MultiLayerSsao::balanced()
+                },
+            ));
+        }
+    }
+    for (name, quality) in [
+        ("bevy_low", Quality::Low),
+        ("bevy_medium", Quality::Medium),
+        ("bevy_high", Quality::High),
+        ("bevy_ultra", Quality::Ultra),
+    ] {
+        configs.push(Config {
+            name: name.into(),
+            method: Method::Bevy(quality),
+        });
+    }
+    configs
+}
+
+fn select_configs(list: &str) -> Vec<Config> {
+    let all = all_configs();
+    let mut chosen: Vec<Config> = Vec::new();
+    for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let picked: Vec<&Config> = match item {
+            "all" => all.iter().collect(),
+            "default" => all.iter().filter(|c| c.name == "balanced").collect(),
+            "presets" => all
+                .iter()
+                .filter(|c| ["fast", "balanced", "quality"].contains(&c.name.as_str()))
+                .collect(),
+            "grid" => all.iter().filter(|c| c.name.starts_with('d')).collect(),
+            "bevy" => all
+                .iter()
+                .filter(|c| matches!(c.method, Method::Bevy(_)))
+                .collect(),
+            name => {
+                let found: Vec<&Config> = all.iter().filter(|c| c.name == name).collect();
+                if found.is_empty() {
+                    usage(&format!("unknown configuration `{name}`"));
+                }
+                found
+            }
+        };
+        for config in picked {
+            if !chosen.iter().any(|c| c.name == config.name) {
+                chosen.push(config.clone());
+            }
+        }
+    }
+    if chosen.is_empty() {
+        usage("--configs selects no configuration");
+    }
+    chosen
+}
+
+/// Tags what one scene spawns, so the next scene starts clean.
+#[derive(Component, Clone)]
+struct SceneEntity;
+
+/// One row of the CSV.
+struct Row {
+    scene: String,
+    config: String,
+    method: &'static str,
+    directions: Option<u32>,
+    steps: Option<u32>,
+    radius: f32,
+    size: UVec2,
+    gpu_ms: Option<f64>,
+    metrics: metrics::Metrics,
+    estimator: Estimator,
+}
+
+const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device";
+
+fn opt<T: std::fmt::Display>(value: Option<T>) -> String {
+    value.map_or_else(String::new, |v| v.to_string())
+}
+
+fn csv_line(row: &Row, device: &str) -> String {
+    let m = &row.metrics;
+    let f = |v: f32| format!("{v:.5}");
+    [
+        row.scene.clone(),
+        row.config.clone(),
+        row.method.into(),
+        "1".into(),
+        "full".into(),
+        String::new(),
+        String::new(),
+        "0".into(),
+        opt(row.directions),
+        opt(row.steps),
+        format!("{}", row.radius),
+        row.size.x.to_string(),
+        row.size.y.to_string(),
+        row.gpu_ms.map_or_else(String::new, |g| format!("{g:.3}")),
+        f(m.rmse),
+        f(m.bias),
+        f(m.ssim),
+        f(m.p95),
+        opt(m.rmse_halo.map(f)),
+        opt(m.rmse_border.map(f)),
+        opt(m.rmse_hidden.map(f)),
+        String::new(),
+        row.estimator.name().into(),
+        format!("\"{}\"", device.replace('"', "'")),
+    ]
+    .join(",")
+}
+
+struct SceneSetup {
+    name: String,
+    eye: Vec3,
+    target: Vec3,
+    radius: f32,
+}
+
+fn main() {
+    let args = parse_args();
+    let configs = select_configs(&args.configs);
+
+    let mut app = App::new();
+    app.add_plugins((
+        support::headless_plugins(),
+        MultiLayerSsaoPlugin,
+        RenderDiagnosticsPlugin,
+    ));
+    support::finish_headless(&mut app);
+    let device = app.world().resource::<RenderAdapterInfo>().name.clone();
+    let cache = ReferenceCache::new(args.out.join("cache"));
+    std::fs::create_dir_all(&args.out).expect("cannot create the output directory");
+
+    let scene_names: Vec<String> = match &args.scene {
+        Some(scene) => vec![scene.clone()],
+        None => scenes::report_scenes()
+            .iter()
+            .map(|s| s.name.to_string())
+            .collect(),
+    };
+
+    let mut rows = Vec::new();
+    let mut strips = Vec::new();
+    for scene_name in &scene_names {
+        let setup = load_scene(&mut app, scene_name, &args);
+        println!("scene {}: radius {}", setup.name, setup.radius);
+        let scene_rows = run_scene(&mut app, &setup, &args, &configs, &cache, &mut strips);
+        rows.extend(scene_rows);
+    }
+
+    // tradeoff.csv
+    let mut csv = String::from(CSV_HEADER);
+    csv.push('\n');
+    for row in &rows {
+        csv.push_str(&csv_line(row, &device));
+        csv.push('\n');
+    }
+    std::fs::write(args.out.join("tradeoff.csv"), csv).expect("cannot write tradeoff.csv");
+
+    write_report(&args, &device, &rows, &strips);
+    plot_pareto(&args.out.join("pareto.png"), &rows);
+    println!("wrote {}", args.out.display());
+}
+
+/// Spawns a built-in scene or a glTF file and frames the camera.
+fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
+    let world = app.world_mut();
+    let old: Vec<Entity> = world
+        .query_filtered::<Entity, With<SceneEntity>>()
+        .iter(world)
+        .collect();
+    for entity in old {
+        world.despawn(entity);
+    }
+    world.spawn((
+        DirectionalLight {
+            illuminance: 3000.0,
+            shadow_maps_enabled: true,
+            ..default()
+        },
+        Transform::from_xyz(3.0, 8.0, 5.0).looking_at(Vec3::ZERO, Vec3::Y),
+        SceneEntity,
+    ));
+
+    if let Some(scene) = scenes::by_name(name) {
+        let (eye, target) = args.camera.unwrap_or((scene.eye, scene.target));
+        let scene_name = scene.name.to_string();
+        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
+            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
+                let mut commands = world.commands();
+                scene.spawn(&mut commands, &mut meshes, &mut materials, SceneEntity);
+            });
+        });
+        world.flush();
+        return SceneSetup {
+            name: scene_name,
+            eye,
+            target,
+            radius: args.radius.unwrap_or(BEVY_SSAO_RADIUS),
+        };
+    }
+
+    let path = PathBuf::from(name);
+    let is_gltf = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+    if !is_gltf {
+        usage(&format!(
+            "unknown scene `{name}`: use corner, nave, grass, still_life, corridor or a .gltf/.glb path"
+        ));
+    }
+    let absolute = std::fs::canonicalize(&path)
+        .unwrap_or_else(|e| usage(&format!("cannot open {}: {e}", path.display())));
+    let handle = world
+        .resource::<AssetServer>()
+        .load(GltfAssetLabel::Scene(0).from_asset(absolute.to_string_lossy().into_owned()));
+    world.spawn((WorldAssetRoot(handle.clone()), SceneEntity));
+    for _ in 0..600 {
+        support::pump(app);
+        let server = app.world().resource::<AssetServer>();
+        if server.is_loaded_with_dependencies(&handle) {
+            break;
+        }
+        if let Some(bevy::asset::LoadState::Failed(error)) = server.get_load_state(&handle) {
+            usage(&format!("cannot load {}: {error}", path.display()));
+        }
+    }
+    for _ in 0..3 {
+        support::pump(app);
+    }
+    let triangles = bevy_multilayer_ssao::reference::scene_triangles(app.world_mut());
+    if triangles.is_empty() {
+        usage(&format!("{} has no triangles", path.display()));
+    }
+    let (min, max) = triangles.iter().flatten().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+    );
+    let center = (min + max) * 0.5;
+    let diagonal = (max - min).length();
+    let (eye, target) = args.camera.unwrap_or((
+        center + Vec3::new(0.6, 0.35, 1.0).normalize() * diagonal * 0.9,
+        center,
+    ));
+    SceneSetup {
+        name: path
+            .file_stem()
+            .map_or_else(|| "gltf".into(), |s| s.to_string_lossy().into_owned()),
+        eye,
+        target,
+        radius: args.radius.unwrap_or(diagonal * 0.05),
+    }
+}
+
+/// Everything the report shows for one scene.
+struct Strip {
+    scene: String,
+    path: PathBuf,
+}
+
+fn run_scene(
+    app: &mut App,
+    setup: &SceneSetup,
+    args: &Args,
+    configs: &[Config],
+    cache: &ReferenceCache,
+    strips: &mut Vec<Strip>,
+) -> Vec<Row> {
+    let size = args.size;
+    let dir = args.out.join(&setup.name);
+    let target = support::render_target(
+        &mut app.world_mut().resource_mut::<Assets<Image>>(),
+        size.x,
+        size.y,
+    );
+    let capture = app
+        .world_mut()
+        .resource_mut::<Assets<Image>>()
+        .add(SsaoCapture::new_image(size.x, size.y));
+    let camera = app
+        .world_mut()
+        .spawn((
+            Camera3d::default(),
+            RenderTarget::from(target.clone()),
+            Projection::Perspective(PerspectiveProjection {
+                fov: args.fov_degrees.to_radians(),
+                ..default()
+            }),
+            Transform::from_translation(setup.eye).looking_at(setup.target, Vec3::Y),
+            Msaa::Off,
+            AmbientLight {
+                color: Color::WHITE,
+                brightness: 1500.0,
+                ..default()
+            },
+            SsaoCapture {
+                image: capture.clone(),
+            },
+            SceneEntity,
+        ))
+        .id();
+    for _ in 0..3 {
+        support::pump(app);
+    }
+
+    // The reference, from exactly what Bevy draws.
+    let triangles = bevy_multilayer_ssao::reference::scene_triangles(app.world_mut());
+    let view = {
+        let world = app.world();
+        ReferenceView::from_camera(
+            world.get::<Camera>(camera).unwrap(),
+            world.get::<GlobalTransform>(camera).unwrap(),
+        )
+        .expect("the camera has no size")
+    };
+    let mut tracer = None;
+    let references: Vec<(Estimator, Reference)> = [Estimator::Cosine, Estimator::Hbao]
+        .into_iter()
+        .map(|estimator| {
+            let settings = ReferenceSettings {
+                radius: setup.radius,
+                samples: args.spp,
+                estimator,
+            };
+            let reference = cache.get_or_render(
+                &triangles,
+                || tracer.take().unwrap_or_else(|| Tracer::new(&triangles)),
+                &view,
+                &settings,
+                true,
+            );
+            (estimator, reference)
+        })
+        .collect();
+    let bands: Vec<metrics::Bands> = references
+        .iter()
+        .map(|(_, r)| metrics::Bands::new(r))
+        .collect();
+    let cosine = &references[0].1;
+    for (estimator, reference) in &references {
+        write_or_warn(images::write_ao_png(
+            &dir.join(format!("reference_{}.png", estimator.name())),
+            size,
+            &reference.ao,
+        ));
+    }
+    let sky: Vec<bool> = (0..cosine.ao.len()).map(|i| cosine.is_sky(i)).collect();
+    write_or_warn(images::write_mask_png(&dir.join("sky.png"), size, &sky));
+
+    let lit_without_ao = support::read_color(app, target.clone());
+    let mut lit_ours = None;
+    let mut ao_ours = None;
+    let mut lit_bevy = None;
+
+    let mut rows = Vec::new();
+    for config in configs {
+        let mut entity = app.world_mut().entity_mut(camera);
+        entity.remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>();
+        let (method, spans, directions, steps) = match &config.method {
+            Method::Ours(settings) => {
+                entity.insert(MultiLayerSsao {
+                    radius: setup.radius,
+                    ..settings.clone()
+                });
+                (
+                    "mlssao",
+                    diagnostics::AO_SPANS.to_vec(),
+                    Some(settings.directions),
+                    Some(settings.steps),
+                )
+            }
+            Method::Bevy(quality_level) => {
+                entity.insert(ScreenSpaceAmbientOcclusion {
+                    quality_level: *quality_level,
+                    ..default()
+                });
+                ("bevy_ssao", vec!["ssao"], None, None)
+            }
+        };
+        for _ in 0..WARMUP_FRAMES {
+            support::pump(app);
+        }
+        let paths: Vec<_> = spans
+            .iter()
+            .map(|s| diagnostics::elapsed_gpu_path(s))
+            .collect();
+        {
+            let mut store = app.world_mut().resource_mut::<DiagnosticsStore>();
+            for path in &paths {
+                if let Some(d) = store.get_mut(path) {
+                    d.clear_history();
+                }
+            }
+        }
+        for _ in 0..MEASURED_FRAMES {
+            support::pump(app);
+        }
+        let gpu_ms = {
+            let store = app.world().resource::<DiagnosticsStore>();
+            let medians: Option<Vec<f64>> = paths
+                .iter()
+                .map(|p| {
+                    store
+                        .get(p)
+                        .and_then(|d| median(d.values().copied().collect()))
+                })
+                .collect();
+            medians.map(|m| m.iter().sum::<f64>())
+        };
+        let ao = support::read_r32(app, capture.clone());
+        write_or_warn(images::write_ao_png(
+            &dir.join(format!("ao_{}.png", config.name)),
+            size,
+            &ao,
+        ));
+        if config.name == "balanced" {
+            lit_ours = Some(support::read_color(app, target.clone()));
+            ao_ours = Some(ao.clone());
+        } else if config.name == "bevy_high" {
+            lit_bevy = Some(support::read_color(app, target.clone()));
+        }
+        for ((estimator, reference), bands) in references.iter().zip(&bands) {
+            let metrics = metrics::compare(&ao, reference, bands);
+            rows.push(Row {
+                scene: setup.name.clone(),
+                config: config.name.clone(),
+                method,
+                directions,
+                steps,
+                radius: setup.radius,
+                size,
+                gpu_ms,
+                metrics,
+                estimator: *estimator,
+            });
+        }
+        let m = &rows[rows.len() - 2].metrics;
+        println!(
+            "  {:12} gpu {:>9} ms  rmse {:.4}  bias {:+.4}  ssim {:.3}",
+            config.name,
+            gpu_ms.map_or_else(|| "-".into(), |g| format!("{g:.2}")),
+            m.rmse,
+            m.bias,
+            m.ssim
+        );
+    }
+    app.world_mut().despawn(camera);
+
+    // no AO | Bevy SSAO High | ours (default preset) | reference | error of ours
+    let reference_rgba = images::ao_to_rgba(&cosine.ao);
+    let geometry: Vec<bool> = sky.iter().map(|s| !s).collect();
+    let heat = ao_ours
+        .as_ref()
+        .map(|ao| images::error_heat_map(ao, &cosine.ao, &geometry, 0.3));
+    let blank = vec![[0, 0, 0, 255]; (size.x * size.y) as usize];
+    let panels: Vec<&[[u8; 4]]> = vec![
+        &lit_without_ao,
+        lit_bevy.as_deref().unwrap_or(&blank),
+        lit_ours.as_deref().unwrap_or(&blank),
+        &reference_rgba,
+        heat.as_deref().unwrap_or(&blank),
+    ];
+    let (strip_size, strip) = images::strip(size, &panels);
+    let path = dir.join("strip.png");
+    write_or_warn(images::write_rgb_png(&path, strip_size, &strip));
+    strips.push(Strip {
+        scene: setup.name.clone(),
+        path,
+    });
+    rows
+}
+
+fn write_or_warn(result: std::io::Result<()>) {
+    if let Err(error) = result {
+        eprintln!("tradeoff: could not write an image: {error}");
+    }
+}
+
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    Some(values[values.len() / 2])
+}
+
+fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
+    let mut md = String::new();
+    let date = std::process::Command::new("date")
+        .arg("+%Y-%m-%d")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .unwrap_or_default();
+    let _ = writeln!(md, "# Trade-off report\n");
+    let _ = writeln!(
+        md,
+        "Device: **{device}**. Date: {}. Size {}×{}, reference {} rays per pixel.\n",
+        date.trim(),
+        args.size.x,
+        args.size.y,
+        args.spp
+    );
+    let _ = writeln!(
+        md,
+        "Metrics against the cosine-weighted reference (rows for the HBAO-definition reference are in `tradeoff.csv`). \
+         GPU time: median over {MEASURED_FRAMES} frames after {WARMUP_FRAMES} warm-up frames, summed over our AO stages \
+         (`render/multilayer_ssao_*/elapsed_gpu`) or Bevy's `render/ssao/elapsed_gpu`. Bevy 0.19.1's SSAO radius is fixed \
+         at {BEVY_SSAO_RADIUS} world units; the built-in scenes use that radius for our AO and the reference too. \
+         Bias > 0 means too dark.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | config | method | directions×steps | GPU ms | RMSE | bias | SSIM | p95 | RMSE halo | RMSE border | RMSE hidden |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    for row in rows.iter().filter(|r| r.estimator == Estimator::Cosine) {
+        let m = &row.metrics;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {:.4} | {:+.4} | {:.3} | {:.4} | {} | {} | {} |",
+            row.scene,
+            row.config,
+            row.method,
+            match (row.directions, row.steps) {
+                (Some(d), Some(s)) => format!("{d}×{s}"),
+                _ => "–".into(),
+            },
+            row.gpu_ms.map_or_else(|| "–".into(), |g| format!("{g:.2}")),
+            m.rmse,
+            m.bias,
+            m.ssim,
+            m.p95,
+            f(m.rmse_halo),
+            f(m.rmse_border),
+            f(m.rmse_hidden)
+        );
+    }
+    let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
+    for strip in strips {
+        let relative = strip
+            .path
+            .strip_prefix(&args.out)
+            .unwrap_or(&strip.path)
+            .display()
+            .to_string();
+        let _ = writeln!(
+            md,
+            "**{}**: no AO, Bevy SSAO High, ours (balanced), reference (cosine), error of ours (red = too dark, blue = too bright)\n\n![{}]({relative})\n",
+            strip.scene, strip.scene
+        );
+    }
+    std::fs::write(args.out.join("report.md"), md).expect("cannot write report.md");
+}
+
+/// Error against GPU time, one panel per scene, with the Pareto front over all methods.
+fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
+    use plotters::prelude::*;
+
+    let _ = plotters::style::register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        bevy::text::DEFAULT_FONT_DATA,
+    );
+    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+    scenes.dedup();
+    let panel = (520u32, 380u32);
+    let columns = scenes.len().clamp(1, 3) as u32;
+    let rows_of_panels = (scenes.len() as u32).div_ceil(columns).max(1);
+    let size = (panel.0 * columns, panel.1 * rows_of_panels);
+    let mut buffer = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
+        root.fill(&WHITE).ok();
+        let areas = root.split_evenly((rows_of_panels as usize, columns as usize));
+        for (scene, area) in scenes.iter().zip(areas) {
+            let points: Vec<(f64, f64, bool, &str)> = rows
+                .iter()
+                .filter(|r| r.scene == *scene && r.estimator == Estimator::Cosine)
+                .filter_map(|r| {
+                    Some((
+                        r.gpu_ms?,
+                        r.metrics.rmse as f64,
+                        r.method == "mlssao",
+                        r.config.as_str(),
+                    ))
+                })
+                .collect();
+            if points.is_empty() {
+                continue;
+            }
+            let max_x = points.iter().map(|p| p.0).fold(0.0, f64::max) * 1.1 + 1e-3;
+            let max_y = points.iter().map(|p| p.1).fold(0.0, f64::max) * 1.15 + 1e-3;
+            let Ok(mut chart) = ChartBuilder::on(&area)
+                .caption(*scene, ("sans-serif", 18))
+                .margin(10)
+                .x_label_area_size(32)
+                .y_label_area_size(48)
+                .build_cartesian_2d(0.0..max_x, 0.0..max_y)
+            else {
+                continue;
+            };
+            chart
+                .configure_mesh()
+                .x_desc("GPU time (ms)")
+                .y_desc("RMSE vs reference")
+                .label_style(("sans-serif", 12))
+                .draw()
+                .ok();
+            // Pareto front: sorted by time, keep points that lower the error.
+            let mut sorted = points.clone();
+            sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut front = Vec::new();
+            let mut best = f64::MAX;
+            for p in &sorted {
+                if p.1 < best {
+                    best = p.1;
+                    front.push((p.0, p.1));
+                }
+            }
+            chart
+                .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
+                .ok();
+            chart
+                .draw_series(points.iter().map(|p| {
+                    let color = if p.2 { BLUE } else { RED };
+                    Circle::new((p.0, p.1), 4, color.filled())
+                }))
+                .ok();
+            chart
+                .draw_series(
+                    points
+                        .iter()
+                        .filter(|p| !p.3.starts_with('d'))
+                        .map(|p| Text::new(p.3.to_string(), (p.0, p.1), ("sans-serif", 11))),
+                )
+                .ok();
+        }
+        root.present().ok();
+    }
+    let rgba: Vec<[u8; 4]> = buffer
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2], 255])
+        .collect();
+    write_or_warn(images::write_rgb_png(
+        path,
+        UVec2::new(size.0, size.1),
+        &rgba,
+    ));
+}
