@@ -10,6 +10,7 @@ mod scenes;
 mod ao;
 mod harness;
 mod lighting;
+mod reference;
 mod shaders;
 
 use std::{
@@ -46,6 +47,9 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     lighting::ambient_changes_only_where_occluded,
     lighting::debug_view_shows_ao,
     lighting::removing_the_component_restores_the_plain_image,
+    reference::default_preset_close_to_reference_on_corner,
+    reference::default_preset_close_to_reference_on_still_life,
+    reference::tradeoff_tool_writes_the_csv,
 ];
 
 fn main() {
