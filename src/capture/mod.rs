@@ -94,19 +94,21 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 #[derive(Component)]
 pub(crate) struct CaptureTarget(Handle<Image>);
 
+type CaptureCameras<'w, 's> = Query<
+    'w,
+    's,
+    (
+        RenderEntity,
+        &'static SsaoCapture,
+        Has<MultiLayerSsao>,
+        Has<ScreenSpaceAmbientOcclusion>,
+    ),
+    With<Camera3d>,
+>;
+
 fn extract_captures(
     mut commands: Commands,
-    cameras: Extract<
-        Query<
-            (
-                RenderEntity,
-                &SsaoCapture,
-                Has<MultiLayerSsao>,
-                Has<ScreenSpaceAmbientOcclusion>,
-            ),
-            With<Camera3d>,
-        >,
-    >,
+    cameras: Extract<CaptureCameras>,
     extracted: Query<Entity, With<CaptureTarget>>,
 ) {
     let mut live = HashSet::new();

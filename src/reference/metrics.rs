@@ -284,12 +284,10 @@ mod tests {
                 r.view_depth[i] = 0.0;
             }
         }
-        let mut ao = r.ao.clone();
-        for i in 0..ao.len() {
-            if i % 64 >= 32 {
-                ao[i] = 0.0; // wrong, but in the sky
-            }
-        }
+        // Wrong, but only in the sky.
+        let ao: Vec<f32> = (0..r.ao.len())
+            .map(|i| if i % 64 >= 32 { 0.0 } else { 1.0 })
+            .collect();
         let bands = Bands::new(&r);
         assert_eq!(compare(&ao, &r, &bands).rmse, 0.0);
         // The halo band holds the edge column and the 8 left of it, nothing in the sky.

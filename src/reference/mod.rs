@@ -314,11 +314,11 @@ impl Tracer {
                             return (1.0, 1.0);
                         };
                         let rotation = pixel_rotation(x as u32, y as u32);
-                        self.ambient_occlusion(p, n, settings, rotation, &is_hidden)
+                        self.ambient_occlusion(p, n, settings, rotation, is_hidden)
                     })
                     .collect();
                 let finished = done.fetch_add(1, Ordering::Relaxed) + 1;
-                if show && (finished % 8 == 0 || finished == h) {
+                if show && (finished.is_multiple_of(8) || finished == h) {
                     eprint!(
                         "\rreference ({}, {} spp): {:3}% after {:.0} s ",
                         settings.estimator.name(),
