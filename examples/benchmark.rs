@@ -20,7 +20,6 @@ mod support;
 
 use bevy::{
     camera::RenderTarget,
-    diagnostic::{DiagnosticPath, DiagnosticsStore},
     pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionQualityLevel},
     prelude::*,
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo},
@@ -109,32 +108,10 @@ fn main() {
             }
         };
         // Warm up (pipelines, caches), then measure from a clean history.
-        for _ in 0..6 {
-            support::pump(&mut app);
-        }
-        let paths: Vec<DiagnosticPath> = spans
-            .iter()
-            .map(|s| diagnostics::elapsed_gpu_path(s))
-            .collect();
-        let mut store = app.world_mut().resource_mut::<DiagnosticsStore>();
-        for path in &paths {
-            if let Some(d) = store.get_mut(path) {
-                d.clear_history();
-            }
-        }
-        let mut frame_ms = Vec::with_capacity(frames);
-        for _ in 0..frames {
-            let start = std::time::Instant::now();
-            support::pump(&mut app);
-            frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
-        }
-        let store = app.world().resource::<DiagnosticsStore>();
+        let measured = support::measure(&mut app, &spans, 6, frames);
         let mut total = 0.0;
-        for (span, path) in spans.iter().zip(&paths) {
-            let median = store
-                .get(path)
-                .and_then(|d| median(d.values().copied().collect()));
-            match median {
+        for (span, ms) in spans.iter().zip(&measured.span_ms) {
+            match ms {
                 Some(ms) => {
                     total += ms;
                     println!("| {name} | {span} | {ms:.3} |");
@@ -147,17 +124,9 @@ fn main() {
         }
         println!(
             "| {name} | whole frame, wall clock | {:.3} |",
-            median(frame_ms).unwrap()
+            measured.frame_ms
         );
     }
-}
-
-fn median(mut values: Vec<f64>) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    values.sort_by(f64::total_cmp);
-    Some(values[values.len() / 2])
 }
 
 fn spawn_scene(

@@ -30,7 +30,6 @@ use std::{fmt::Write as _, path::PathBuf};
 
 use bevy::{
     camera::RenderTarget,
-    diagnostic::DiagnosticsStore,
     gltf::GltfAssetLabel,
     pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionQualityLevel as Quality},
     prelude::*,
@@ -513,36 +512,8 @@ fn run_scene(
                 ("bevy_ssao", vec!["ssao"], None, None)
             }
         };
-        for _ in 0..WARMUP_FRAMES {
-            support::pump(app);
-        }
-        let paths: Vec<_> = spans
-            .iter()
-            .map(|s| diagnostics::elapsed_gpu_path(s))
-            .collect();
-        {
-            let mut store = app.world_mut().resource_mut::<DiagnosticsStore>();
-            for path in &paths {
-                if let Some(d) = store.get_mut(path) {
-                    d.clear_history();
-                }
-            }
-        }
-        for _ in 0..MEASURED_FRAMES {
-            support::pump(app);
-        }
-        let gpu_ms = {
-            let store = app.world().resource::<DiagnosticsStore>();
-            let medians: Option<Vec<f64>> = paths
-                .iter()
-                .map(|p| {
-                    store
-                        .get(p)
-                        .and_then(|d| median(d.values().copied().collect()))
-                })
-                .collect();
-            medians.map(|m| m.iter().sum::<f64>())
-        };
+        let measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
+        let gpu_ms = measured.span_ms.iter().copied().sum::<Option<f64>>();
         let ao = support::read_r32(app, capture.clone());
         write_or_warn(images::write_ao_png(
             &dir.join(format!("ao_{}.png", config.name)),
@@ -610,14 +581,6 @@ fn write_or_warn(result: std::io::Result<()>) {
     if let Err(error) = result {
         eprintln!("tradeoff: could not write an image: {error}");
     }
-}
-
-fn median(mut values: Vec<f64>) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    values.sort_by(f64::total_cmp);
-    Some(values[values.len() / 2])
 }
 
 fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {

@@ -219,7 +219,8 @@ fn barrel_vault(radius: f32, spring: f32, half_length: f32, segments: u32) -> Me
     let mut indices = Vec::new();
     for i in 0..segments {
         let (a, b, c, d) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
-        indices.extend([a, c, b, b, c, d]);
+        // Counter-clockwise seen from inside, so the inner side is the front face.
+        indices.extend([a, b, c, b, d, c]);
     }
     Mesh::new(
         PrimitiveTopology::TriangleList,

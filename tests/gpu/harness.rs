@@ -2,30 +2,16 @@
 //! the ambient occlusion, on whatever GPU adapter wgpu finds (Mesa's lavapipe on machines
 //! without a GPU).
 
-use std::sync::{Arc, Mutex};
-
 use bevy::{
-    asset::RenderAssetUsages,
     camera::RenderTarget,
     core_pipeline::tonemapping::Tonemapping,
     diagnostic::DiagnosticsStore,
     prelude::*,
-    render::{
-        RenderPlugin,
-        diagnostic::RenderDiagnosticsPlugin,
-        gpu_readback::{Readback, ReadbackComplete},
-        pipelined_rendering::PipelinedRenderingPlugin,
-        render_resource::{Extent3d, PollType, TextureDimension, TextureFormat, TextureUsages},
-        renderer::RenderDevice,
-        settings::{RenderCreation, WgpuSettings},
-        view::Msaa,
-    },
-    window::ExitCondition,
-    winit::WinitPlugin,
+    render::{diagnostic::RenderDiagnosticsPlugin, view::Msaa},
 };
 use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture};
 
-use crate::scenes::Scene;
+use crate::{scenes::Scene, support};
 
 /// Tags everything a render spawns, so the next render can clear it.
 #[derive(Component, Clone)]
@@ -130,45 +116,20 @@ pub struct Harness {
     dumped: u32,
 }
 
-const NO_ADAPTER: &str = "No GPU adapter found. These tests render with Bevy on a real GPU or on Mesa's \
-    software Vulkan driver: install it with `apt-get install -y mesa-vulkan-drivers` (Debian/Ubuntu), \
-    then run the tests again.";
-
 impl Harness {
     pub fn new() -> Self {
         let app = std::panic::catch_unwind(|| {
             let mut app = App::new();
-            app.add_plugins(
-                DefaultPlugins
-                    .set(WindowPlugin {
-                        primary_window: None,
-                        exit_condition: ExitCondition::DontExit,
-                        ..default()
-                    })
-                    .set(RenderPlugin {
-                        synchronous_pipeline_compilation: true,
-                        render_creation: RenderCreation::Automatic(Box::new(WgpuSettings {
-                            ..default()
-                        })),
-                        ..default()
-                    })
-                    .disable::<WinitPlugin>()
-                    // Render each frame inside `update`, so a frame's result is ready
-                    // when it returns.
-                    .disable::<PipelinedRenderingPlugin>(),
-            )
-            .add_plugins((MultiLayerSsaoPlugin, RenderDiagnosticsPlugin));
+            app.add_plugins((
+                support::headless_plugins(),
+                MultiLayerSsaoPlugin,
+                RenderDiagnosticsPlugin,
+            ));
             app
         });
-        let mut app = app.unwrap_or_else(|_| panic!("{NO_ADAPTER}"));
-        while app.plugins_state() == bevy::app::PluginsState::Adding {
-            bevy::tasks::tick_global_task_pools_on_main_thread();
-        }
-        app.finish();
-        app.cleanup();
-        if app.world().get_resource::<RenderDevice>().is_none() {
-            panic!("{NO_ADAPTER}");
-        }
+        // Bevy panics while building the renderer when it finds no adapter.
+        let mut app = app.unwrap_or_else(|_| panic!("{}", support::NO_ADAPTER));
+        support::finish_headless(&mut app);
         Self { app, dumped: 0 }
     }
 
@@ -181,19 +142,6 @@ impl Harness {
             .clone()
     }
 
-    fn update(&mut self) {
-        self.app.update();
-        self.app
-            .world()
-            .resource::<RenderDevice>()
-            .wgpu_device()
-            .poll(PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .expect("device poll failed");
-    }
-
     pub fn world_mut(&mut self) -> &mut World {
         self.app.world_mut()
     }
@@ -201,7 +149,7 @@ impl Harness {
     /// Runs `frames` more frames with the current scene.
     pub fn step(&mut self, frames: u32) {
         for _ in 0..frames {
-            self.update();
+            support::pump(&mut self.app);
         }
     }
 
@@ -236,20 +184,8 @@ impl Harness {
         }
 
         let size = shot.size;
-        let mut target = Image::new_uninit(
-            Extent3d {
-                width: size.x,
-                height: size.y,
-                depth_or_array_layers: 1,
-            },
-            TextureDimension::D2,
-            TextureFormat::Rgba8UnormSrgb,
-            RenderAssetUsages::RENDER_WORLD,
-        );
-        target.texture_descriptor.usage |= TextureUsages::RENDER_ATTACHMENT
-            | TextureUsages::COPY_SRC
-            | TextureUsages::TEXTURE_BINDING;
-        let target = world.resource_mut::<Assets<Image>>().add(target);
+        let target =
+            support::render_target(&mut world.resource_mut::<Assets<Image>>(), size.x, size.y);
 
         let camera_transform = shot.scene.camera_transform();
         world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
@@ -311,13 +247,8 @@ impl Harness {
             let image = world.resource::<Assets<Image>>().get(&target).unwrap();
             UVec2::new(image.width(), image.height())
         };
-        let color = self.read_texture(target, size, 4);
-        let ao = capture.map(|image| {
-            self.read_texture(image, size, 4)
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect()
-        });
+        let color = support::read_color(&mut self.app, target);
+        let ao = capture.map(|image| support::read_r32(&mut self.app, image));
         let world = self.app.world();
         let camera_state = (
             world.get::<Camera>(camera).unwrap().clone(),
@@ -325,50 +256,10 @@ impl Harness {
         );
         Frame {
             size,
-            color: color
-                .chunks_exact(4)
-                .map(|c| [c[0], c[1], c[2], c[3]])
-                .collect(),
+            color,
             ao,
             camera: camera_state,
         }
-    }
-
-    /// Reads a texture back, removing the row padding of the copy.
-    fn read_texture(&mut self, image: Handle<Image>, size: UVec2, bytes_per_pixel: u32) -> Vec<u8> {
-        let slot: Arc<Mutex<Option<Vec<u8>>>> = default();
-        let sink = slot.clone();
-        let reader = self
-            .app
-            .world_mut()
-            .spawn(Readback::texture(image))
-            .observe(move |event: On<ReadbackComplete>| {
-                *sink.lock().unwrap() = Some(event.data.clone());
-            })
-            .id();
-        let mut data = None;
-        for _ in 0..10 {
-            self.update();
-            data = slot.lock().unwrap().take();
-            if data.is_some() {
-                break;
-            }
-        }
-        self.app.world_mut().despawn(reader);
-        let data = data.expect("texture readback did not complete within 10 frames");
-        let row = (size.x * bytes_per_pixel) as usize;
-        let padded_row = row.next_multiple_of(256);
-        if data.len() == row * size.y as usize {
-            return data;
-        }
-        assert_eq!(
-            data.len(),
-            padded_row * size.y as usize,
-            "unexpected readback size"
-        );
-        data.chunks_exact(padded_row)
-            .flat_map(|r| r[..row].iter().copied())
-            .collect()
     }
 
     /// Whether a GPU time span (or its CPU time, where timestamps are unsupported) has

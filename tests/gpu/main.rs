@@ -6,6 +6,8 @@
 
 #[path = "../common/scenes.rs"]
 mod scenes;
+#[path = "../../examples/support/mod.rs"]
+mod support;
 
 mod ao;
 mod harness;
