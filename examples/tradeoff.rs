@@ -257,7 +257,11 @@ fn main() {
 
     let mut app = App::new();
     app.add_plugins((
-        support::headless_plugins(),
+        // Scenes may be given as paths anywhere on disk.
+        support::headless_plugins().set(AssetPlugin {
+            unapproved_path_mode: bevy::asset::UnapprovedPathMode::Allow,
+            ..default()
+        }),
         MultiLayerSsaoPlugin,
         RenderDiagnosticsPlugin,
     ));
@@ -359,6 +363,13 @@ fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
         if let Some(bevy::asset::LoadState::Failed(error)) = server.get_load_state(&handle) {
             usage(&format!("cannot load {}: {error}", path.display()));
         }
+    }
+    if !app
+        .world()
+        .resource::<AssetServer>()
+        .is_loaded_with_dependencies(&handle)
+    {
+        usage(&format!("{} did not load", path.display()));
     }
     for _ in 0..3 {
         support::pump(app);
