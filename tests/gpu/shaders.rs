@@ -47,11 +47,25 @@ fn shaders() -> Vec<(&'static str, &'static str, Vec<Vec<&'static str>>)> {
     ]
 }
 
-/// Source directory of a dependency, from `cargo metadata`.
+/// Source directory of a dependency: in cargo's registry, where the build unpacked it, or
+/// else wherever `cargo metadata` says.
 fn crate_dir(name_version: &str) -> PathBuf {
+    let cargo_home = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")));
+    if let Some(registries) = cargo_home.map(|h| h.join("registry/src"))
+        && let Ok(entries) = std::fs::read_dir(registries)
+    {
+        for entry in entries.flatten() {
+            let dir = entry.path().join(name_version);
+            if dir.join("Cargo.toml").exists() {
+                return dir;
+            }
+        }
+    }
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let output = Command::new(cargo)
-        .args(["metadata", "--format-version", "1", "--offline"])
+        .args(["metadata", "--format-version", "1"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("cargo metadata failed to start");
