@@ -372,6 +372,10 @@ fn pixel_rotation(x: u32, y: u32) -> Vec2 {
 /// main-world copy, which is Bevy's default). Skips hidden entities, meshes that are not
 /// triangle lists or strips, and `StandardMaterial`s with `AlphaMode::Blend` (Bevy's
 /// prepass does not draw them). Alpha-masked materials count as opaque.
+///
+/// The tracer is two-sided, while Bevy culls the back faces of single-sided materials: an
+/// open single-sided surface seen from behind is invisible in the render but occludes in
+/// the reference. Keep such surfaces facing the camera, or make them double-sided.
 pub fn scene_triangles(world: &mut World) -> Vec<[Vec3; 3]> {
     let mut query = world.query::<(
         &Mesh3d,
