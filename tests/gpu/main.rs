@@ -10,6 +10,7 @@ mod scenes;
 mod support;
 
 mod ao;
+mod examples;
 mod harness;
 mod lighting;
 mod reference;
@@ -52,6 +53,8 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     reference::default_preset_close_to_reference_on_corner,
     reference::default_preset_close_to_reference_on_still_life,
     reference::tradeoff_tool_writes_the_csv,
+    examples::showcase_headless_differs_from_no_ao,
+    examples::compare_builtin_headless_writes_both_halves,
 ];
 
 fn main() {
