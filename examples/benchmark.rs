@@ -53,7 +53,13 @@ fn main() {
         MultiLayerSsaoPlugin,
         RenderDiagnosticsPlugin,
     ))
-    .add_systems(Startup, spawn_scene);
+    .add_systems(
+        Startup,
+        support::spawn_showcase(DirectionalLight {
+            illuminance: 4000.0,
+            ..default()
+        }),
+    );
     support::finish_headless(&mut app);
     let adapter = app.world().resource::<RenderAdapterInfo>().name.clone();
     let target = support::render_target(
@@ -127,24 +133,4 @@ fn main() {
             measured.frame_ms
         );
     }
-}
-
-fn spawn_scene(
-    mut commands: Commands,
-    mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
-) {
-    scenes::showcase().spawn(
-        &mut commands,
-        &mut meshes,
-        &mut materials,
-        Name::new("scene"),
-    );
-    commands.spawn((
-        DirectionalLight {
-            illuminance: 4000.0,
-            ..default()
-        },
-        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-    ));
 }

@@ -43,7 +43,7 @@ fn main() {
         let out = support::arg_value("--out").unwrap_or_else(|| "compare_builtin.png".into());
         let mut app = App::new();
         app.add_plugins((support::headless_plugins(), MultiLayerSsaoPlugin))
-            .add_systems(Startup, spawn_scene);
+            .add_systems(Startup, support::spawn_showcase(sun()));
         support::finish_headless(&mut app);
         let halves = spawn_cameras(app.world_mut(), size);
         for _ in 0..4 {
@@ -61,7 +61,7 @@ fn main() {
         .add_plugins((DefaultPlugins, MultiLayerSsaoPlugin))
         .add_systems(
             Startup,
-            (spawn_scene, move |world: &mut World| {
+            (support::spawn_showcase(sun()), move |world: &mut World| {
                 let halves = spawn_cameras(world, size);
                 spawn_ui(world, &halves);
                 world.insert_resource(halves);
@@ -71,25 +71,12 @@ fn main() {
         .run();
 }
 
-fn spawn_scene(
-    mut commands: Commands,
-    mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
-) {
-    scenes::showcase().spawn(
-        &mut commands,
-        &mut meshes,
-        &mut materials,
-        Name::new("scene"),
-    );
-    commands.spawn((
-        DirectionalLight {
-            illuminance: 2500.0,
-            shadow_maps_enabled: true,
-            ..default()
-        },
-        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-    ));
+fn sun() -> DirectionalLight {
+    DirectionalLight {
+        illuminance: 2500.0,
+        shadow_maps_enabled: true,
+        ..default()
+    }
 }
 
 /// Two cameras with the same pose and light, one with our AO, one with Bevy's.

@@ -40,7 +40,10 @@ fn main() {
         App::new()
             .add_plugins((DefaultPlugins, MultiLayerSsaoPlugin))
             .insert_resource(PresetIndex(1))
-            .add_systems(Startup, (spawn_scene, spawn_window_camera))
+            .add_systems(
+                Startup,
+                (support::spawn_showcase(sun()), spawn_window_camera),
+            )
             .add_systems(Update, (controls, orbit, update_panel))
             .run();
     }
@@ -74,7 +77,7 @@ fn run_headless() {
 
     let mut app = App::new();
     app.add_plugins((support::headless_plugins(), MultiLayerSsaoPlugin))
-        .add_systems(Startup, spawn_scene);
+        .add_systems(Startup, support::spawn_showcase(sun()));
     support::finish_headless(&mut app);
 
     let world = app.world_mut();
@@ -111,33 +114,20 @@ fn run_headless() {
     std::process::exit(1);
 }
 
+fn sun() -> DirectionalLight {
+    DirectionalLight {
+        illuminance: 4000.0,
+        shadow_maps_enabled: true,
+        ..default()
+    }
+}
+
 fn ambient_light() -> AmbientLight {
     AmbientLight {
         color: Color::WHITE,
         brightness: 1500.0,
         ..default()
     }
-}
-
-fn spawn_scene(
-    mut commands: Commands,
-    mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
-) {
-    scenes::showcase().spawn(
-        &mut commands,
-        &mut meshes,
-        &mut materials,
-        Name::new("scene"),
-    );
-    commands.spawn((
-        DirectionalLight {
-            illuminance: 4000.0,
-            shadow_maps_enabled: true,
-            ..default()
-        },
-        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-    ));
 }
 
 #[derive(Resource)]

@@ -212,3 +212,21 @@ pub fn measure(app: &mut App, spans: &[&str], warmup: usize, frames: usize) -> M
         frame_ms: median(frame_ms).unwrap(),
     }
 }
+
+/// A startup system that spawns the showcase scene lit by `sun` from above and in front.
+pub fn spawn_showcase(
+    sun: DirectionalLight,
+) -> impl FnMut(Commands, ResMut<Assets<Mesh>>, ResMut<Assets<StandardMaterial>>) {
+    move |mut commands, mut meshes, mut materials| {
+        crate::scenes::showcase().spawn(
+            &mut commands,
+            &mut meshes,
+            &mut materials,
+            Name::new("scene"),
+        );
+        commands.spawn((
+            sun,
+            Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+        ));
+    }
+}
