@@ -70,6 +70,7 @@ type CameraQuery<'w, 's> = Query<
 fn extract_ssao_cameras(
     mut commands: Commands,
     cameras: Extract<CameraQuery>,
+    builtin_cameras: Extract<Query<(), With<ScreenSpaceAmbientOcclusion>>>,
     extracted: Query<(Entity, &MainEntity), With<SsaoView>>,
     mut reported: Local<Reported>,
 ) {
@@ -125,7 +126,8 @@ fn extract_ssao_cameras(
         if live.contains(&render) {
             continue;
         }
-        let still_has_builtin = cameras.get(main.id()).is_ok_and(|(.., builtin, _)| builtin);
+        // A camera that also has Bevy's own SSAO keeps Bevy's components.
+        let still_has_builtin = builtin_cameras.contains(main.id());
         let mut entity = commands.entity(render);
         entity.remove::<(SsaoView, crate::prepare::SsaoViewResources)>();
         entity.remove::<(

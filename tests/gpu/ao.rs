@@ -157,3 +157,40 @@ pub fn blur_smooths_and_can_be_switched_off(h: &mut Harness) {
         "the blur did not smooth the AO: neighbour differences {blurred_r} (blur 8) vs {raw_r} (blur 0)"
     );
 }
+
+/// Swapping our component for Bevy's SSAO on the same camera hands the AO texture back to
+/// Bevy: its compute runs again and its AO reaches the capture.
+pub fn switching_to_builtin_ssao_on_the_same_camera(h: &mut Harness) {
+    use bevy::pbr::ScreenSpaceAmbientOcclusion;
+
+    let camera = h.spawn(Shot::new(scenes::showcase()));
+    h.step(3);
+    let ours = h.read_back(camera);
+    h.world_mut()
+        .entity_mut(camera)
+        .remove::<MultiLayerSsao>()
+        .insert(ScreenSpaceAmbientOcclusion::default());
+    h.step(8);
+    let builtin = h.read_back(camera);
+    assert_finite_unit(&builtin, "Bevy's SSAO");
+    let min = builtin.ao().iter().copied().fold(1.0, f32::min);
+    assert!(
+        min < 0.9,
+        "Bevy's SSAO produced no occlusion after the switch (min {min})"
+    );
+    let mean_diff = ours
+        .ao()
+        .iter()
+        .zip(builtin.ao())
+        .map(|(a, b)| (a - b).abs())
+        .sum::<f32>()
+        / ours.ao().len() as f32;
+    assert!(
+        mean_diff > 0.005,
+        "the capture still shows our AO after the switch"
+    );
+    assert!(
+        h.span_recorded("ssao"),
+        "Bevy's SSAO compute did not run after the switch"
+    );
+}

@@ -37,6 +37,8 @@ macro_rules! cases {
 
 const CPU_CASES: &[(&str, CpuCase)] = cases![shaders::every_permutation_composes_and_validates];
 
+// Order matters in one way: `builtin_ssao_skipped_and_spans_recorded` checks that Bevy's
+// SSAO has never run in this app, so cases that run it come after.
 const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::flat_plane_is_unoccluded,
     ao::corner_perspective,
@@ -46,6 +48,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::builtin_ssao_skipped_and_spans_recorded,
     ao::msaa_camera_renders_without_ao,
     ao::blur_smooths_and_can_be_switched_off,
+    ao::switching_to_builtin_ssao_on_the_same_camera,
     lighting::direct_light_is_untouched,
     lighting::ambient_changes_only_where_occluded,
     lighting::debug_view_shows_ao,
