@@ -6,10 +6,12 @@
 //! cargo run --example showcase -- --headless --out ao.png     # no display needed
 //! ```
 //!
-//! In the window: `Space` switches the AO on and off, `P` cycles the presets, `V` shows
-//! the AO alone, the arrow keys orbit the camera.
+//! In the window: `1` to `6` switch scenes (showcase, corner, nave, grass, still_life,
+//! corridor), `Space` switches the AO on and off, `P` cycles the presets, `V` shows the AO
+//! alone, the arrow keys orbit the camera; the panel shows the settings and each stage's
+//! GPU time. Options for both modes: `--scene NAME`, `--preset fast|balanced|quality`.
 //! Headless options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default
-//! 640x360), `--preset fast|balanced|quality`, `--no-ao`, `--debug-view`.
+//! 640x360), `--no-ao`, `--debug-view`.
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
@@ -18,10 +20,7 @@ mod support;
 use bevy::{
     camera::RenderTarget,
     prelude::*,
-    render::view::{
-        Msaa,
-        screenshot::{Screenshot, save_to_disk},
-    },
+    render::view::screenshot::{Screenshot, save_to_disk},
 };
 use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoDebugView};
 
@@ -38,13 +37,15 @@ fn main() {
         run_headless();
     } else {
         App::new()
-            .add_plugins((DefaultPlugins, MultiLayerSsaoPlugin))
+            .add_plugins((
+                DefaultPlugins,
+                MultiLayerSsaoPlugin,
+                bevy::render::diagnostic::RenderDiagnosticsPlugin,
+            ))
             .insert_resource(PresetIndex(1))
-            .add_systems(
-                Startup,
-                (support::spawn_showcase(sun()), spawn_window_camera),
-            )
-            .add_systems(Update, (controls, orbit, update_panel))
+            .insert_resource(CurrentScene(scene_from_args()))
+            .add_systems(Startup, (spawn_current_scene, spawn_window_camera).chain())
+            .add_systems(Update, (switch_scene, controls, orbit, update_panel))
             .run();
     }
 }
@@ -77,7 +78,8 @@ fn run_headless() {
 
     let mut app = App::new();
     app.add_plugins((support::headless_plugins(), MultiLayerSsaoPlugin))
-        .add_systems(Startup, support::spawn_showcase(sun()));
+        .insert_resource(CurrentScene(scene_from_args()))
+        .add_systems(Startup, spawn_current_scene);
     support::finish_headless(&mut app);
 
     let world = app.world_mut();
@@ -85,11 +87,8 @@ fn run_headless() {
     let mut camera = world.spawn((
         Camera3d::default(),
         RenderTarget::from(target.clone()),
-        scenes::showcase().camera_transform(),
+        current_scene(world).camera_transform(),
         ambient_light(),
-        // The AO needs MSAA off; set it here because the component is inserted below,
-        // after `Camera3d` has already brought in its default MSAA.
-        Msaa::Off,
     ));
     if let Some(settings) = settings {
         camera.insert(settings);
@@ -114,6 +113,82 @@ fn run_headless() {
     std::process::exit(1);
 }
 
+/// The scenes the keys 1 to 6 select.
+const SCENES: [&str; 6] = [
+    "showcase",
+    "corner",
+    "nave",
+    "grass",
+    "still_life",
+    "corridor",
+];
+
+/// Index into [`SCENES`] of the scene on screen.
+#[derive(Resource)]
+struct CurrentScene(usize);
+
+/// Tags the meshes of the scene on screen.
+#[derive(Component, Clone)]
+struct SceneMesh;
+
+fn scene_from_args() -> usize {
+    let name = support::arg_value("--scene").unwrap_or_else(|| "showcase".into());
+    SCENES.iter().position(|s| *s == name).unwrap_or_else(|| {
+        eprintln!("unknown scene `{name}`: use one of {SCENES:?}");
+        std::process::exit(2);
+    })
+}
+
+fn current_scene(world: &World) -> scenes::Scene {
+    scenes::by_name(SCENES[world.resource::<CurrentScene>().0]).unwrap()
+}
+
+fn spawn_current_scene(world: &mut World) {
+    let scene = current_scene(world);
+    world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
+        world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
+            let mut commands = world.commands();
+            scene.spawn(&mut commands, &mut meshes, &mut materials, SceneMesh);
+            commands.spawn((
+                sun(),
+                Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+                SceneMesh,
+            ));
+        });
+    });
+    world.flush();
+}
+
+/// Keys 1 to 6 replace the scene and move the camera to its default pose.
+fn switch_scene(world: &mut World) {
+    let keys = world.resource::<ButtonInput<KeyCode>>();
+    let digits = [
+        KeyCode::Digit1,
+        KeyCode::Digit2,
+        KeyCode::Digit3,
+        KeyCode::Digit4,
+        KeyCode::Digit5,
+        KeyCode::Digit6,
+    ];
+    let Some(index) = digits.iter().position(|k| keys.just_pressed(*k)) else {
+        return;
+    };
+    world.resource_mut::<CurrentScene>().0 = index;
+    let old: Vec<Entity> = world
+        .query_filtered::<Entity, With<SceneMesh>>()
+        .iter(world)
+        .collect();
+    for entity in old {
+        world.despawn(entity);
+    }
+    spawn_current_scene(world);
+    let pose = current_scene(world).camera_transform();
+    let mut cameras = world.query_filtered::<&mut Transform, With<Camera3d>>();
+    for mut transform in cameras.iter_mut(world) {
+        *transform = pose;
+    }
+}
+
 fn sun() -> DirectionalLight {
     DirectionalLight {
         illuminance: 4000.0,
@@ -136,13 +211,21 @@ struct PresetIndex(usize);
 #[derive(Component)]
 struct Panel;
 
-fn spawn_window_camera(mut commands: Commands) {
-    commands.spawn((
+fn spawn_window_camera(
+    mut commands: Commands,
+    scene: Res<CurrentScene>,
+    mut index: ResMut<PresetIndex>,
+) {
+    let mut camera = commands.spawn((
         Camera3d::default(),
-        scenes::showcase().camera_transform(),
+        scenes::by_name(SCENES[scene.0]).unwrap().camera_transform(),
         ambient_light(),
-        MultiLayerSsao::balanced(),
     ));
+    if let Some(settings) = settings_from_args() {
+        let name = support::arg_value("--preset").unwrap_or_else(|| "balanced".into());
+        index.0 = PRESETS.iter().position(|(n, _)| *n == name).unwrap_or(1);
+        camera.insert(settings);
+    }
     commands.spawn((
         Text::default(),
         Node {
@@ -191,9 +274,10 @@ fn controls(
 fn orbit(
     keys: Res<ButtonInput<KeyCode>>,
     time: Res<Time>,
+    scene: Res<CurrentScene>,
     mut cameras: Query<&mut Transform, With<Camera3d>>,
 ) {
-    let target = scenes::showcase().target;
+    let target = scenes::by_name(SCENES[scene.0]).unwrap().target;
     let speed = time.delta_secs();
     let yaw = speed
         * (keys.pressed(KeyCode::ArrowLeft) as i32 - keys.pressed(KeyCode::ArrowRight) as i32)
@@ -212,18 +296,35 @@ fn orbit(
 
 fn update_panel(
     index: Res<PresetIndex>,
+    scene: Res<CurrentScene>,
+    store: Res<bevy::diagnostic::DiagnosticsStore>,
     cameras: Query<Option<&MultiLayerSsao>, With<Camera3d>>,
     mut panel: Query<&mut Text, With<Panel>>,
 ) {
     let Ok(settings) = cameras.single() else {
         return;
     };
+    let gpu_ms = |span: &str| {
+        store
+            .get(&bevy_multilayer_ssao::diagnostics::elapsed_gpu_path(span))
+            .and_then(|d| d.smoothed())
+            .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
+    };
+    let keys = "[1-6] scene  [Space] AO on/off  [P] preset  [V] debug view  [arrows] orbit";
     let text = match settings {
         Some(s) => format!(
-            "MultiLayerSsao: {} ({} directions x {} steps, radius {}, blur {})\nview: {:?}\n[Space] AO off  [P] preset  [V] debug view  [arrows] orbit",
-            PRESETS[index.0].0, s.directions, s.steps, s.radius, s.blur_radius, s.debug_view
+            "scene: {}\nMultiLayerSsao: {} ({} directions x {} steps, radius {}, blur {}), view: {:?}\nGPU: hbao {}, blur {}\n{keys}",
+            SCENES[scene.0],
+            PRESETS[index.0].0,
+            s.directions,
+            s.steps,
+            s.radius,
+            s.blur_radius,
+            s.debug_view,
+            gpu_ms(bevy_multilayer_ssao::diagnostics::HBAO_SPAN),
+            gpu_ms(bevy_multilayer_ssao::diagnostics::BLUR_SPAN),
         ),
-        None => "AO off\n[Space] AO on  [arrows] orbit".to_string(),
+        None => format!("scene: {}\nAO off\n{keys}", SCENES[scene.0]),
     };
     for mut panel in &mut panel {
         panel.0.clone_from(&text);

@@ -40,8 +40,9 @@
 //!
 //! # Requirements and limits
 //!
-//! - The camera needs the depth and normal prepasses and `Msaa::Off`; the component adds
-//!   them. With MSAA switched back on, the camera renders without AO and logs one error.
+//! - The camera needs the depth and normal prepasses and `Msaa::Off`; adding the component
+//!   adds the prepasses and switches MSAA off. With MSAA switched back on, the camera
+//!   renders without AO and logs one error.
 //! - The GPU must allow 5 storage textures per shader stage (as for Bevy's SSAO); otherwise
 //!   the plugin logs a warning and does nothing.
 //! - A camera [`Viewport`](bevy::camera::Viewport) that does not start at the target's

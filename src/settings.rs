@@ -4,6 +4,7 @@ use core::fmt;
 
 use bevy::{
     core_pipeline::prepass::{DepthPrepass, NormalPrepass},
+    ecs::{lifecycle::HookContext, world::DeferredWorld},
     prelude::*,
     render::view::Msaa,
 };
@@ -15,11 +16,10 @@ use bevy::{
 /// Bevy's ambient and indirect light (environment maps, [`AmbientLight`], light probes,
 /// lightmaps), never direct light from point, spot or directional lights.
 ///
-/// The component requires [`DepthPrepass`], [`NormalPrepass`] and [`Msaa::Off`]. Spawned
-/// together with the camera, it brings all three. Inserted into a camera that already
-/// exists, it cannot replace the MSAA the camera already has (Bevy's default is 4×), so set
-/// `Msaa::Off` as well. A camera with MSAA renders without ambient occlusion and logs one
-/// error.
+/// The component requires [`DepthPrepass`], [`NormalPrepass`] and [`Msaa::Off`]: it adds
+/// the prepasses, and adding it switches the camera's MSAA off (Bevy's cameras default to
+/// 4× MSAA, which this AO does not support yet). A camera whose MSAA is switched back on
+/// afterwards renders without ambient occlusion and logs one error.
 ///
 /// Build it from a preset ([`fast`](Self::fast), [`balanced`](Self::balanced) = the
 /// default, [`quality`](Self::quality)) and change single fields with struct update syntax:
@@ -42,6 +42,7 @@ use bevy::{
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 #[require(DepthPrepass, NormalPrepass, Msaa = Msaa::Off)]
+#[component(on_add = switch_msaa_off)]
 pub struct MultiLayerSsao {
     /// World-space radius of the occlusion kernel, in world units.
     ///
@@ -104,6 +105,12 @@ pub enum SsaoDebugView {
     /// The final ambient occlusion as grey levels: white = unoccluded, black = fully
     /// occluded. Replaces the lit image after tonemapping.
     AmbientOcclusion,
+}
+
+/// MSAA is not supported yet, and `Camera3d` brings 4× MSAA as a required component, which
+/// our own requirement cannot override: switch it off when the component is added.
+fn switch_msaa_off(mut world: DeferredWorld, context: HookContext) {
+    world.commands().entity(context.entity).insert(Msaa::Off);
 }
 
 impl Default for MultiLayerSsao {
