@@ -85,13 +85,7 @@ fn main() {
     println!("|---|---|---|");
     for config in configs {
         let world = app.world_mut();
-        let old: Vec<Entity> = world
-            .query_filtered::<Entity, With<BenchCamera>>()
-            .iter(world)
-            .collect();
-        for entity in old {
-            world.despawn(entity);
-        }
+        support::despawn_all::<BenchCamera>(world);
         let mut camera = world.spawn((
             Camera3d::default(),
             RenderTarget::from(target.clone()),

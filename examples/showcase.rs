@@ -174,13 +174,7 @@ fn switch_scene(world: &mut World) {
         return;
     };
     world.resource_mut::<CurrentScene>().0 = index;
-    let old: Vec<Entity> = world
-        .query_filtered::<Entity, With<SceneMesh>>()
-        .iter(world)
-        .collect();
-    for entity in old {
-        world.despawn(entity);
-    }
+    support::despawn_all::<SceneMesh>(world);
     spawn_current_scene(world);
     let pose = current_scene(world).camera_transform();
     let mut cameras = world.query_filtered::<&mut Transform, With<Camera3d>>();

@@ -304,13 +304,7 @@ fn main() {
 /// Spawns a built-in scene or a glTF file and frames the camera.
 fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
     let world = app.world_mut();
-    let old: Vec<Entity> = world
-        .query_filtered::<Entity, With<SceneEntity>>()
-        .iter(world)
-        .collect();
-    for entity in old {
-        world.despawn(entity);
-    }
+    support::despawn_all::<SceneEntity>(world);
     world.spawn((
         DirectionalLight {
             illuminance: 3000.0,

@@ -230,3 +230,14 @@ pub fn spawn_showcase(
         ));
     }
 }
+
+/// Despawns every entity that has component `M`.
+pub fn despawn_all<M: Component>(world: &mut World) {
+    let entities: Vec<Entity> = world
+        .query_filtered::<Entity, With<M>>()
+        .iter(world)
+        .collect();
+    for entity in entities {
+        world.despawn(entity);
+    }
+}

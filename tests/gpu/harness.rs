@@ -175,13 +175,7 @@ impl Harness {
     /// Clears the previous shot and spawns this one; returns the camera.
     pub fn spawn(&mut self, shot: Shot) -> Entity {
         let world = self.app.world_mut();
-        let old: Vec<Entity> = world
-            .query_filtered::<Entity, With<TestEntity>>()
-            .iter(world)
-            .collect();
-        for entity in old {
-            world.despawn(entity);
-        }
+        support::despawn_all::<TestEntity>(world);
 
         let size = shot.size;
         let target =
