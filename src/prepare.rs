@@ -159,6 +159,9 @@ fn prepare_ssao_view_resources(
     uniforms.0.clear();
     for (entity, view, camera, extracted_view) in &views {
         let Some(size) = camera.physical_viewport_size.filter(|s| s.x > 0 && s.y > 0) else {
+            // Last frame's resources would point into this frame's uniform buffer at an
+            // offset it may no longer have: drop them, and the stages skip the camera.
+            commands.entity(entity).remove::<SsaoViewResources>();
             continue;
         };
         let uniform = SsaoUniform::new(&view.settings, size, &extracted_view.clip_from_view);
