@@ -76,9 +76,11 @@ struct SsaoUniform {
     blur_sharpness: f32,
     // 1 / (2σ²) of the blur's spatial Gaussian, σ = (blur_radius + 1) / 2.
     blur_inv_two_sigma_squared: f32,
-    // Size in pixels of the AO texture (the camera's physical viewport).
+    // The camera's physical viewport: its size in pixels, and its top-left corner in
+    // render target pixels. The prepass textures and the AO texture Bevy's PBR reads are
+    // addressed in target pixels (origin + local pixel); uv and NDC span the viewport.
     size: vec2<u32>,
+    origin: vec2<u32>,
     // Pixels per world unit at clip w = 1: 0.5 · height · clip_from_view[1][1].
     pixels_per_unit: f32,
-    _padding: f32,
 }

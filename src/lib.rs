@@ -45,10 +45,24 @@
 //!   renders without AO and logs one error.
 //! - The GPU must allow 5 storage textures per shader stage (as for Bevy's SSAO); otherwise
 //!   the plugin logs a warning and does nothing.
-//! - A camera [`Viewport`](bevy::camera::Viewport) that does not start at the target's
-//!   origin is not handled yet: Bevy's PBR reads AO at target pixel coordinates.
+//! - Split screen works: a camera [`Viewport`](bevy::camera::Viewport) anywhere on its
+//!   target gets its AO, computed from its own viewport only.
 //! - Bevy allocates the textures of its own SSAO for such a camera (they back the AO
 //!   hand-off), about four full-resolution textures; its AO compute is skipped.
+//!   [`MultiLayerSsao::gpu_memory`] says how much a camera takes in all.
+//!
+//! # Precision
+//!
+//! Positions are reconstructed from Bevy's reverse-Z `Depth32Float` depth as
+//! `view_from_clip · (ndc, depth, 1)` divided by its w. For a perspective camera the view
+//! depth is `near / depth`, with the depth buffer's relative precision at every distance
+//! (about 6·10⁻⁸ · z, so 6 mm at 100 km): no `far − near` term cancels. Sample offsets
+//! are differences of two such positions, so their error is about 10⁻⁷ · z; the kernel
+//! covers a pixel only while `z < radius · pixels_per_unit`, where that error stays below
+//! 10⁻⁷ · pixels_per_unit of the radius (10⁻² at a 1° field of view on 1080 rows,
+//! 10⁻⁴ at 90°). An orthographic camera has a linear depth buffer, with an absolute error of
+//! about 6·10⁻⁸ · (far − near). Sky (depth 0) is never treated as geometry, and AO is 1
+//! wherever the kernel covers less than a pixel.
 
 mod blur;
 mod capture;
@@ -56,6 +70,7 @@ mod debug_view;
 pub mod diagnostics;
 mod extract;
 mod hbao;
+mod memory;
 mod prepare;
 #[cfg(feature = "reference")]
 pub mod reference;
@@ -64,6 +79,7 @@ mod settings;
 use bevy::{prelude::*, render::RenderApp};
 
 pub use capture::SsaoCapture;
+pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
 pub use settings::{MultiLayerSsao, OutOfRangeField, SsaoDebugView, SsaoSettingsError};
 
 /// Adds multi-layer screen-space ambient occlusion to every camera with a
@@ -77,7 +93,8 @@ pub struct MultiLayerSsaoPlugin;
 impl Plugin for MultiLayerSsaoPlugin {
     fn build(&self, app: &mut App) {
         bevy::shader::load_shader_library!(app, "common.wgsl");
-        app.register_type::<MultiLayerSsao>();
+        app.register_type::<MultiLayerSsao>()
+            .register_type::<SsaoTextureFormat>();
         capture::build(app);
         hbao::build(app);
         blur::build(app);
@@ -92,7 +109,9 @@ impl Plugin for MultiLayerSsaoPlugin {
             return;
         }
         extract::finish(render_app);
-        prepare::finish(render_app);
+        let format = prepare::finish(render_app);
+        app.insert_resource(format);
+        let render_app = app.sub_app_mut(RenderApp);
         hbao::finish(render_app);
         blur::finish(render_app);
         capture::finish(render_app);

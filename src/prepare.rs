@@ -59,7 +59,8 @@ pub(crate) fn gpu_is_supported(world: &World) -> bool {
     true
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+/// Sets up the per-camera resources; returns the AO format for the main world.
+pub(crate) fn finish(render_app: &mut SubApp) -> crate::SsaoTextureFormat {
     let adapter = render_app.world().resource::<RenderAdapter>();
     let format = if adapter
         .get_texture_format_features(TextureFormat::R16Float)
@@ -75,8 +76,18 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_resource::<SsaoUniforms>()
         .add_systems(
             Render,
-            prepare_ssao_view_resources.in_set(RenderSystems::PrepareResources),
+            (
+                prepare_ssao_view_resources.in_set(RenderSystems::PrepareResources),
+                hand_off_ao_texture
+                    .in_set(RenderSystems::PrepareBindGroups)
+                    .before(bevy::pbr::prepare_mesh_view_bind_groups),
+            ),
         );
+    if format == TextureFormat::R16Float {
+        crate::SsaoTextureFormat::R16Float
+    } else {
+        crate::SsaoTextureFormat::R32Float
+    }
 }
 
 /// The settings as the shaders see them (`SsaoUniform` in `common.wgsl`).
@@ -95,14 +106,20 @@ pub(crate) struct SsaoUniform {
     pub blur_sharpness: f32,
     pub blur_inv_two_sigma_squared: f32,
     pub size: UVec2,
+    pub origin: UVec2,
     pub pixels_per_unit: f32,
-    pub _padding: f32,
 }
 
 impl SsaoUniform {
-    /// Builds the uniform for a camera of `size` physical pixels whose projection is
-    /// `clip_from_view`, from already clamped settings.
-    pub fn new(settings: &crate::MultiLayerSsao, size: UVec2, clip_from_view: &Mat4) -> Self {
+    /// Builds the uniform for a camera whose physical viewport covers `size` pixels from
+    /// `origin` (in render target pixels) and whose projection is `clip_from_view`, from
+    /// already clamped settings.
+    pub fn new(
+        settings: &crate::MultiLayerSsao,
+        size: UVec2,
+        origin: UVec2,
+        clip_from_view: &Mat4,
+    ) -> Self {
         let radius = settings.radius;
         let sigma = (settings.blur_radius as f32 + 1.0) * 0.5;
         let (sin_bias, cos_bias) = settings.angle_bias.sin_cos();
@@ -120,8 +137,8 @@ impl SsaoUniform {
             blur_sharpness: settings.blur_sharpness,
             blur_inv_two_sigma_squared: 1.0 / (2.0 * sigma * sigma),
             size,
+            origin,
             pixels_per_unit: pixels_per_unit(size, clip_from_view),
-            _padding: 0.0,
         }
     }
 }
@@ -141,10 +158,48 @@ pub(crate) struct SsaoUniforms(pub DynamicUniformBuffer<SsaoUniform>);
 /// Per-camera resources: where its uniform is, and the textures its settings need.
 #[derive(Component)]
 pub(crate) struct SsaoViewResources {
+    /// The physical viewport's size in pixels.
     pub size: UVec2,
+    /// The physical viewport's top-left corner in render target pixels.
+    pub origin: UVec2,
     pub uniform_offset: u32,
-    /// Intermediate of the separable blur; only with `blur_radius > 0`.
+    /// Intermediate of the separable blur, viewport-sized and addressed from the
+    /// viewport's corner; only with `blur_radius > 0`.
     pub blur_intermediate: Option<CachedTexture>,
+    /// The AO texture handed to Bevy's PBR when the viewport does not start at the
+    /// target's origin (see [`hand_off_ao_texture`]); sized `origin + size`.
+    pub offset_ao_texture: Option<CachedTexture>,
+}
+
+/// The label of the AO texture of a viewport that does not start at the target's origin.
+pub(crate) const OFFSET_AO_TEXTURE_LABEL: &str = "multilayer_ssao_offset_ao";
+/// The label of the blur's intermediate texture.
+pub(crate) const BLUR_INTERMEDIATE_LABEL: &str = "multilayer_ssao_blur_intermediate";
+
+fn ao_texture(
+    texture_cache: &mut TextureCache,
+    device: &RenderDevice,
+    label: &'static str,
+    size: UVec2,
+    format: TextureFormat,
+) -> CachedTexture {
+    texture_cache.get(
+        device,
+        TextureDescriptor {
+            label: Some(label),
+            size: bevy::render::render_resource::Extent3d {
+                width: size.x,
+                height: size.y,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: TextureDimension::D2,
+            format,
+            usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        },
+    )
 }
 
 fn prepare_ssao_view_resources(
@@ -164,34 +219,61 @@ fn prepare_ssao_view_resources(
             commands.entity(entity).remove::<SsaoViewResources>();
             continue;
         };
-        let uniform = SsaoUniform::new(&view.settings, size, &extracted_view.clip_from_view);
+        let origin = camera
+            .viewport
+            .as_ref()
+            .map_or(UVec2::ZERO, |viewport| viewport.physical_position);
+        let uniform =
+            SsaoUniform::new(&view.settings, size, origin, &extracted_view.clip_from_view);
         let uniform_offset = uniforms.0.push(&uniform);
         let blur_intermediate = (view.settings.blur_radius > 0).then(|| {
-            texture_cache.get(
+            ao_texture(
+                &mut texture_cache,
                 &device,
-                TextureDescriptor {
-                    label: Some("multilayer_ssao_blur_intermediate"),
-                    size: bevy::render::render_resource::Extent3d {
-                        width: size.x,
-                        height: size.y,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: TextureDimension::D2,
-                    format: format.0,
-                    usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
-                    view_formats: &[],
-                },
+                BLUR_INTERMEDIATE_LABEL,
+                size,
+                format.0,
+            )
+        });
+        let offset_ao_texture = (origin != UVec2::ZERO).then(|| {
+            ao_texture(
+                &mut texture_cache,
+                &device,
+                OFFSET_AO_TEXTURE_LABEL,
+                origin + size,
+                format.0,
             )
         });
         commands.entity(entity).insert(SsaoViewResources {
             size,
+            origin,
             uniform_offset,
             blur_intermediate,
+            offset_ao_texture,
         });
     }
     uniforms.0.write_buffer(&device, &queue);
+}
+
+/// Hands Bevy's PBR an AO texture that reaches a viewport not starting at the target's
+/// origin.
+///
+/// Bevy's PBR (0.19) reads the AO texture at render target pixel coordinates, but
+/// allocates it viewport-sized, so the pixels of such a viewport fall outside it. Every
+/// stage addresses the AO texture in target pixels; for these cameras it is ours, sized
+/// `origin + size`, put in place of Bevy's before the mesh view bind groups are built.
+/// Runs before every stage's bind group preparation.
+pub(crate) fn hand_off_ao_texture(
+    mut views: Query<(
+        &SsaoViewResources,
+        &mut bevy::pbr::ScreenSpaceAmbientOcclusionResources,
+    )>,
+) {
+    for (resources, mut ssao_resources) in &mut views {
+        if let Some(texture) = &resources.offset_ao_texture {
+            ssao_resources.screen_space_ambient_occlusion_texture = texture.clone();
+        }
+    }
 }
 
 #[cfg(test)]
@@ -215,6 +297,7 @@ mod tests {
         let u = SsaoUniform::new(
             &crate::MultiLayerSsao::default(),
             UVec2::new(8, 8),
+            UVec2::ZERO,
             &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),
         );
         assert!(u.inv_radius_squared.is_finite() && u.blur_inv_two_sigma_squared.is_finite());

@@ -19,14 +19,21 @@
 @group(0) @binding(4) var ao_output: texture_storage_2d<r32float, write>;
 #endif
 
+// The AO texture Bevy's PBR reads is addressed in render target pixels (viewport origin +
+// local pixel), the intermediate texture in local pixels: the horizontal pass reads the
+// former and writes the latter, the vertical pass the reverse.
 #ifdef BLUR_HORIZONTAL
 const AXIS: vec2<i32> = vec2<i32>(1, 0);
+fn input_texel(pixel: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origin) + pixel; }
+fn output_texel(pixel: vec2<i32>) -> vec2<i32> { return pixel; }
 #else
 const AXIS: vec2<i32> = vec2<i32>(0, 1);
+fn input_texel(pixel: vec2<i32>) -> vec2<i32> { return pixel; }
+fn output_texel(pixel: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origin) + pixel; }
 #endif
 
 fn linear_depth(pixel: vec2<i32>, inv_size: vec2<f32>) -> f32 {
-    let depth = textureLoad(depth_texture, pixel, 0);
+    let depth = textureLoad(depth_texture, vec2<i32>(settings.origin) + pixel, 0);
     if depth <= SKY_DEPTH {
         return -1.0;
     }
@@ -41,11 +48,11 @@ fn blur(@builtin(global_invocation_id) global_id: vec3<u32>) {
         return;
     }
     let inv_size = 1.0 / vec2<f32>(settings.size);
-    let center_ao = textureLoad(ao_input, pixel, 0).r;
+    let center_ao = textureLoad(ao_input, input_texel(pixel), 0).r;
     let center_z = linear_depth(pixel, inv_size);
     if center_z <= 0.0 {
         // Sky, or a surface behind the eye: nothing to blur with.
-        textureStore(ao_output, pixel, vec4<f32>(center_ao));
+        textureStore(ao_output, output_texel(pixel), vec4<f32>(center_ao));
         return;
     }
 
@@ -65,9 +72,9 @@ fn blur(@builtin(global_invocation_id) global_id: vec3<u32>) {
             }
             let dz = (z - center_z) * relative_sharpness;
             let weight = exp2(-spatial - dz * dz);
-            total += weight * textureLoad(ao_input, tap, 0).r;
+            total += weight * textureLoad(ao_input, input_texel(tap), 0).r;
             total_weight += weight;
         }
     }
-    textureStore(ao_output, pixel, vec4<f32>(saturate(total / total_weight)));
+    textureStore(ao_output, output_texel(pixel), vec4<f32>(saturate(total / total_weight)));
 }

@@ -36,7 +36,9 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<BlurPipelines>()
         .add_systems(
             Render,
-            prepare_blur_bind_groups.in_set(RenderSystems::PrepareBindGroups),
+            prepare_blur_bind_groups
+                .in_set(RenderSystems::PrepareBindGroups)
+                .after(crate::prepare::hand_off_ao_texture),
         )
         .add_systems(
             Core3d,

@@ -15,7 +15,7 @@ use bevy::{
         diagnostic::RecordDiagnostics,
         render_asset::RenderAssets,
         render_resource::{
-            binding_types::{texture_2d, texture_storage_2d},
+            binding_types::{texture_2d, texture_storage_2d, uniform_buffer_sized},
             *,
         },
         renderer::{RenderContext, RenderDevice, ViewQuery},
@@ -79,7 +79,9 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .add_systems(ExtractSchedule, extract_captures)
         .add_systems(
             Render,
-            prepare_capture_bind_groups.in_set(RenderSystems::PrepareBindGroups),
+            prepare_capture_bind_groups
+                .in_set(RenderSystems::PrepareBindGroups)
+                .after(crate::prepare::hand_off_ao_texture),
         )
         .add_systems(
             Core3d,
@@ -145,6 +147,7 @@ impl FromWorld for CapturePipeline {
                 (
                     texture_2d(TextureSampleType::Float { filterable: false }),
                     texture_storage_2d(TextureFormat::R32Float, StorageTextureAccess::WriteOnly),
+                    uniform_buffer_sized(false, core::num::NonZero::new(16)),
                 ),
             ),
         );
@@ -176,9 +179,10 @@ fn prepare_capture_bind_groups(
         Entity,
         &CaptureTarget,
         &ScreenSpaceAmbientOcclusionResources,
+        Option<&crate::prepare::SsaoViewResources>,
     )>,
 ) {
-    for (entity, target, ssao_resources) in &views {
+    for (entity, target, ssao_resources, ours) in &views {
         let Some(image) = images.get(&target.0) else {
             commands.entity(entity).remove::<CaptureBindGroup>();
             continue;
@@ -195,6 +199,14 @@ fn prepare_capture_bind_groups(
             commands.entity(entity).remove::<CaptureBindGroup>();
             continue;
         }
+        // Our AO texture is addressed in render target pixels, Bevy's from the viewport's
+        // corner; the shader reads from `origin + pixel`.
+        let origin = ours.map_or(UVec2::ZERO, |resources| resources.origin);
+        let origin = device.create_buffer_with_data(&BufferInitDescriptor {
+            label: Some("multilayer_ssao_capture_origin"),
+            contents: &[origin.x, origin.y, 0, 0].map(u32::to_le_bytes).concat(),
+            usage: BufferUsages::UNIFORM,
+        });
         let bind_group = device.create_bind_group(
             "multilayer_ssao_capture_bind_group",
             &pipeline_cache.get_bind_group_layout(&pipeline.layout),
@@ -203,6 +215,7 @@ fn prepare_capture_bind_groups(
                     .screen_space_ambient_occlusion_texture
                     .default_view,
                 &image.texture_view,
+                origin.as_entire_binding(),
             )),
         );
         commands.entity(entity).insert(CaptureBindGroup(bind_group));

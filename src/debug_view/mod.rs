@@ -12,13 +12,21 @@ use bevy::{
     render::{
         GpuResourceAppExt, Render, RenderSystems,
         diagnostic::RecordDiagnostics,
-        render_resource::{binding_types::texture_2d, *},
-        renderer::{RenderContext, RenderDevice, ViewQuery},
+        render_resource::{
+            binding_types::{texture_2d, uniform_buffer},
+            *,
+        },
+        renderer::{RenderContext, ViewQuery},
         view::ViewTarget,
     },
 };
 
-use crate::{SsaoDebugView, diagnostics::DEBUG_VIEW_SPAN, extract::SsaoView};
+use crate::{
+    SsaoDebugView,
+    diagnostics::DEBUG_VIEW_SPAN,
+    extract::SsaoView,
+    prepare::{SsaoUniform, SsaoViewResources, StageBindings},
+};
 
 pub(crate) fn build(app: &mut App) {
     embedded_asset!(app, "debug_view.wgsl");
@@ -30,7 +38,9 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<SpecializedRenderPipelines<DebugViewPipeline>>()
         .add_systems(
             Render,
-            prepare_debug_view.in_set(RenderSystems::PrepareBindGroups),
+            prepare_debug_view
+                .in_set(RenderSystems::PrepareBindGroups)
+                .after(crate::prepare::hand_off_ao_texture),
         )
         .add_systems(
             Core3d,
@@ -52,9 +62,13 @@ impl FromWorld for DebugViewPipeline {
     fn from_world(world: &mut World) -> Self {
         let layout = BindGroupLayoutDescriptor::new(
             "multilayer_ssao_debug_view_bind_group_layout",
-            &BindGroupLayoutEntries::single(
+            &BindGroupLayoutEntries::sequential(
                 ShaderStages::FRAGMENT,
-                texture_2d(TextureSampleType::Float { filterable: false }),
+                (
+                    uniform_buffer::<SsaoUniform>(true),
+                    texture_2d(TextureSampleType::Float { filterable: false }),
+                    texture_2d(TextureSampleType::Float { filterable: false }),
+                ),
             ),
         );
         Self {
@@ -88,65 +102,73 @@ impl SpecializedRenderPipeline for DebugViewPipeline {
     }
 }
 
-/// Pipeline and bind group of a camera that shows the AO debug view.
+/// Pipeline of a camera that shows the AO debug view; its bind group is made in the
+/// stage, as it binds the main texture the post-process write hands out then.
 #[derive(Component)]
 pub(crate) struct DebugViewDraw {
     pipeline: CachedRenderPipelineId,
-    bind_group: BindGroup,
 }
 
 fn prepare_debug_view(
     mut commands: Commands,
-    device: Res<RenderDevice>,
     pipeline: Res<DebugViewPipeline>,
     pipeline_cache: Res<PipelineCache>,
     mut pipelines: ResMut<SpecializedRenderPipelines<DebugViewPipeline>>,
-    views: Query<(
-        Entity,
-        &SsaoView,
-        &ViewTarget,
-        Option<&ScreenSpaceAmbientOcclusionResources>,
-    )>,
+    views: Query<(Entity, &SsaoView, &ViewTarget), With<SsaoViewResources>>,
 ) {
-    for (entity, view, target, resources) in &views {
-        let (SsaoDebugView::AmbientOcclusion, Some(resources)) =
-            (view.settings.debug_view, resources)
-        else {
+    for (entity, view, target) in &views {
+        if view.settings.debug_view != SsaoDebugView::AmbientOcclusion {
             commands.entity(entity).remove::<DebugViewDraw>();
             continue;
-        };
+        }
         let pipeline_id =
             pipelines.specialize(&pipeline_cache, &pipeline, target.main_texture_format());
-        let bind_group = device.create_bind_group(
-            "multilayer_ssao_debug_view_bind_group",
-            &pipeline_cache.get_bind_group_layout(&pipeline.layout),
-            &BindGroupEntries::single(
-                &resources
-                    .screen_space_ambient_occlusion_texture
-                    .default_view,
-            ),
-        );
         commands.entity(entity).insert(DebugViewDraw {
             pipeline: pipeline_id,
-            bind_group,
         });
     }
 }
 
 /// The `Core3d` system of the debug view stage. Runs after tonemapping.
+///
+/// The pass covers the whole main texture, like Bevy's tonemapping: inside the camera's
+/// viewport it draws the AO, outside it copies the source through, so cameras sharing
+/// the target keep their pixels.
 pub(crate) fn debug_view(
-    view: ViewQuery<(&ViewTarget, &DebugViewDraw)>,
-    pipeline_cache: Res<PipelineCache>,
+    view: ViewQuery<(
+        &ViewTarget,
+        &DebugViewDraw,
+        &SsaoViewResources,
+        &ScreenSpaceAmbientOcclusionResources,
+    )>,
+    layout: Res<DebugViewPipeline>,
+    bindings: StageBindings,
     mut ctx: RenderContext,
 ) {
-    let (target, draw) = view.into_inner();
-    let Some(pipeline) = pipeline_cache.get_render_pipeline(draw.pipeline) else {
+    let (target, draw, resources, ssao_resources) = view.into_inner();
+    let (Some(pipeline), Some((_, ssao_binding))) = (
+        bindings.pipeline_cache.get_render_pipeline(draw.pipeline),
+        bindings.uniforms(),
+    ) else {
         return;
     };
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let span = diagnostics.time_span(ctx.command_encoder(), DEBUG_VIEW_SPAN);
     let post_process = target.post_process_write();
+    let bind_group = bindings.device.create_bind_group(
+        "multilayer_ssao_debug_view_bind_group",
+        &bindings
+            .pipeline_cache
+            .get_bind_group_layout(&layout.layout),
+        &BindGroupEntries::sequential((
+            ssao_binding,
+            &ssao_resources
+                .screen_space_ambient_occlusion_texture
+                .default_view,
+            post_process.source,
+        )),
+    );
     {
         let mut pass = ctx
             .command_encoder()
@@ -164,7 +186,7 @@ pub(crate) fn debug_view(
                 multiview_mask: None,
             });
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &draw.bind_group, &[]);
+        pass.set_bind_group(0, &bind_group, &[resources.uniform_offset]);
         pass.draw(0..3, 0..1);
     }
     span.end(ctx.command_encoder());

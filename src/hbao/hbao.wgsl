@@ -36,10 +36,10 @@ fn interleaved_gradient_noise(pixel: vec2<f32>) -> f32 {
     return fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
 }
 
-// View-space normal of a pixel, turned to face the viewer.
-fn view_normal(pixel: vec2<i32>, toward_eye: vec3<f32>) -> vec3<f32> {
+// View-space normal of the pixel at `target_pixel`, turned to face the viewer.
+fn view_normal(target_pixel: vec2<i32>, toward_eye: vec3<f32>) -> vec3<f32> {
     // The normal prepass stores world-space normals as n · 0.5 + 0.5.
-    let world_normal = textureLoad(normal_texture, pixel, 0).xyz * 2.0 - 1.0;
+    let world_normal = textureLoad(normal_texture, target_pixel, 0).xyz * 2.0 - 1.0;
     var n = (view.view_from_world * vec4<f32>(world_normal, 0.0)).xyz;
     let len = length(n);
     if len < 1e-4 {
@@ -77,10 +77,12 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if any(global_id.xy >= size) {
         return;
     }
+    // `pixel` is local to the viewport; textures are addressed at `origin + pixel`.
     let pixel = vec2<i32>(global_id.xy);
-    let depth = textureLoad(depth_texture, pixel, 0);
+    let origin = vec2<i32>(settings.origin);
+    let depth = textureLoad(depth_texture, origin + pixel, 0);
     if depth <= SKY_DEPTH {
-        textureStore(ao_output, pixel, vec4<f32>(1.0));
+        textureStore(ao_output, origin + pixel, vec4<f32>(1.0));
         return;
     }
 
@@ -88,7 +90,7 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let pixel_center = vec2<f32>(pixel) + 0.5;
     let p = view_position(view.view_from_clip, pixel_center * inv_size, depth);
     let toward_eye = -normalize(view_ray(view.view_from_clip, pixel_center * inv_size).direction);
-    let n = view_normal(pixel, toward_eye);
+    let n = view_normal(origin + pixel, toward_eye);
 
     // Project the world radius to pixels at this depth.
     let w = max(clip_w(view.clip_from_view, p), 1e-30);
@@ -96,7 +98,7 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if !(radius_px >= 1.0) {
         // The kernel covers less than a pixel (or the projection degenerated): no
         // neighbour can be sampled, so nothing occludes.
-        textureStore(ao_output, pixel, vec4<f32>(1.0));
+        textureStore(ao_output, origin + pixel, vec4<f32>(1.0));
         return;
     }
     // Avoid oversampling when the kernel spans fewer pixels than `steps`.
@@ -106,6 +108,9 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let rotation = interleaved_gradient_noise(pixel_center);
     let jitter = interleaved_gradient_noise(pixel_center + vec2<f32>(47.0, 17.0));
     let radius_squared = settings.radius * settings.radius;
+    // Beyond the viewport's diagonal every sample is off screen; stopping there also keeps
+    // huge radii from overflowing the integer texel coordinates.
+    let max_offset_px = length(vec2<f32>(size)) + 1.0;
 
     var occlusion = 0.0;
     for (var d = 0u; d < settings.directions; d++) {
@@ -118,12 +123,16 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
         var sin_h = min(sin_t * settings.cos_angle_bias + cos_t * settings.sin_angle_bias, 1.0);
 
         for (var s = 0u; s < num_steps; s++) {
-            let offset = dir * (step_px * (f32(s) + 1.0 + jitter));
+            let offset_px = step_px * (f32(s) + 1.0 + jitter);
+            if offset_px > max_offset_px {
+                break;
+            }
+            let offset = dir * offset_px;
             let texel = vec2<i32>(floor(pixel_center + offset));
             if any(texel < vec2<i32>(0)) || any(texel >= vec2<i32>(size)) || all(texel == pixel) {
                 continue;
             }
-            let sample_depth = textureLoad(depth_texture, texel, 0);
+            let sample_depth = textureLoad(depth_texture, origin + texel, 0);
             if sample_depth <= SKY_DEPTH {
                 continue;
             }
@@ -151,5 +160,5 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     }
 
     let ao = saturate(1.0 - settings.intensity * occlusion / f32(settings.directions));
-    textureStore(ao_output, pixel, vec4<f32>(pow(ao, settings.power)));
+    textureStore(ao_output, origin + pixel, vec4<f32>(pow(ao, settings.power)));
 }

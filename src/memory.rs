@@ -1,0 +1,161 @@
+//! How much GPU memory ambient occlusion takes for one camera, computed from its settings.
+
+use bevy::{math::URect, prelude::*};
+
+use crate::MultiLayerSsao;
+
+/// The texel format of the AO textures on this GPU.
+///
+/// Bevy's SSAO texture, which carries our AO to the PBR shader, is `R16Float` where the
+/// adapter can write that format from a compute shader and `R32Float` elsewhere; every AO
+/// texture of this plugin uses the same format. The plugin inserts this resource into the
+/// main world when it finds a usable GPU.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq, Reflect)]
+#[reflect(Resource, Debug, PartialEq, Clone)]
+pub enum SsaoTextureFormat {
+    /// 2 bytes per texel.
+    R16Float,
+    /// 4 bytes per texel.
+    R32Float,
+}
+
+impl SsaoTextureFormat {
+    /// Bytes per texel.
+    pub fn bytes_per_texel(self) -> u64 {
+        match self {
+            Self::R16Float => 2,
+            Self::R32Float => 4,
+        }
+    }
+}
+
+/// Texture memory, in bytes, that ambient occlusion takes for one camera (see
+/// [`MultiLayerSsao::gpu_memory`]).
+///
+/// These are the textures' texel bytes. A driver rounds each texture up to its own
+/// alignment, so the memory it reserves can be somewhat larger; uniform buffers (under
+/// 1 KiB per camera) are not counted. The depth and normal prepasses the component
+/// requires are Bevy's own textures and not counted either.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SsaoGpuMemory {
+    /// Textures this plugin creates: the blur's intermediate (when `blur_radius > 0`,
+    /// viewport-sized), and for a viewport that does not start at the target's origin an
+    /// AO texture reaching from the origin to the viewport's far corner.
+    pub plugin_textures: u64,
+    /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
+    /// Bevy's PBR through one of them: a 5-level depth pyramid, two AO textures and an
+    /// `R32Uint` edge texture, all viewport-sized. Bevy's AO compute itself does not run.
+    pub bevy_ssao_textures: u64,
+}
+
+impl SsaoGpuMemory {
+    /// Both parts together.
+    pub fn total(&self) -> u64 {
+        self.plugin_textures + self.bevy_ssao_textures
+    }
+}
+
+/// Texel count of a `size` texture with `mips` mip levels.
+fn texels(size: UVec2, mips: u32) -> u64 {
+    (0..mips)
+        .map(|level| {
+            let mip = (size >> level).max(UVec2::ONE);
+            mip.x as u64 * mip.y as u64
+        })
+        .sum()
+}
+
+impl MultiLayerSsao {
+    /// The GPU texture memory these settings take for a camera whose physical viewport is
+    /// `viewport` (as [`Camera::physical_viewport_rect`] gives it, in physical pixels), with
+    /// AO textures in `format` (the [`SsaoTextureFormat`] resource).
+    ///
+    /// Out-of-range settings are first clamped, as for rendering. An empty viewport takes
+    /// nothing. For a 1920×1080 viewport at the target's origin in `R16Float`, each of the
+    /// three presets takes 26.3 MB: 4.1 MB of the plugin's own (the blur's intermediate;
+    /// every preset blurs) and 22.1 MB of Bevy's SSAO textures.
+    ///
+    /// ```
+    /// # use bevy::math::{URect, UVec2};
+    /// # use bevy_multilayer_ssao::{MultiLayerSsao, SsaoTextureFormat};
+    /// let memory = MultiLayerSsao::default().gpu_memory(
+    ///     URect::from_corners(UVec2::ZERO, UVec2::new(1920, 1080)),
+    ///     SsaoTextureFormat::R16Float,
+    /// );
+    /// assert_eq!(memory.plugin_textures, 1920 * 1080 * 2);
+    /// ```
+    pub fn gpu_memory(&self, viewport: URect, format: SsaoTextureFormat) -> SsaoGpuMemory {
+        let size = viewport.size();
+        if size.x == 0 || size.y == 0 {
+            return SsaoGpuMemory::default();
+        }
+        let settings = self.clamped();
+        let texel = format.bytes_per_texel();
+        let viewport_texels = texels(size, 1);
+        let blur = if settings.blur_radius > 0 {
+            viewport_texels * texel
+        } else {
+            0
+        };
+        let offset_ao = if viewport.min != UVec2::ZERO {
+            texels(viewport.max, 1) * texel
+        } else {
+            0
+        };
+        // Bevy's `prepare_ssao_textures`: preprocessed depth (5 mips), noisy and final AO in
+        // the AO format, depth differences in R32Uint.
+        let bevy = (texels(size, 5) + 2 * viewport_texels) * texel + viewport_texels * 4;
+        SsaoGpuMemory {
+            plugin_textures: blur + offset_ao,
+            bevy_ssao_textures: bevy,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn full_hd(origin: UVec2) -> URect {
+        URect::from_corners(origin, origin + UVec2::new(1920, 1080))
+    }
+
+    #[test]
+    fn presets_at_full_hd() {
+        for preset in [
+            MultiLayerSsao::fast(),
+            MultiLayerSsao::balanced(),
+            MultiLayerSsao::quality(),
+        ] {
+            let memory = preset.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
+            let pixels = 1920 * 1080;
+            assert_eq!(memory.plugin_textures, pixels * 2);
+            // Mips 1920×1080, 960×540, 480×270, 240×135, 120×67.
+            let pyramid = pixels + 960 * 540 + 480 * 270 + 240 * 135 + 120 * 67;
+            assert_eq!(
+                memory.bevy_ssao_textures,
+                (pyramid + 2 * pixels) * 2 + pixels * 4
+            );
+        }
+    }
+
+    #[test]
+    fn blur_off_and_offset_viewport() {
+        let no_blur = MultiLayerSsao {
+            blur_radius: 0,
+            ..default()
+        };
+        let at_origin = no_blur.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R32Float);
+        assert_eq!(at_origin.plugin_textures, 0);
+        let offset = no_blur.gpu_memory(full_hd(UVec2::new(100, 0)), SsaoTextureFormat::R32Float);
+        assert_eq!(offset.plugin_textures, 2020 * 1080 * 4);
+        assert_eq!(offset.bevy_ssao_textures, at_origin.bevy_ssao_textures);
+        let empty = URect::from_corners(UVec2::new(5, 5), UVec2::new(5, 9));
+        assert_eq!(
+            no_blur
+                .gpu_memory(empty, SsaoTextureFormat::R16Float)
+                .total(),
+            0
+        );
+    }
+}
