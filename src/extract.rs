@@ -48,8 +48,13 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 struct Reported {
     invalid_settings: HashMap<MainEntity, MultiLayerSsao>,
     unusable: HashSet<MainEntity>,
+    too_small: HashSet<MainEntity>,
     both_ssao: HashSet<MainEntity>,
 }
+
+/// Bevy's SSAO depth texture, which the hand-off makes Bevy allocate, has 5 mip levels: a
+/// viewport needs at least this many pixels on its longer side.
+pub(crate) const MIN_VIEWPORT_EDGE: u32 = 16;
 
 type CameraQuery<'w, 's> = Query<
     'w,
@@ -96,6 +101,18 @@ fn extract_ssao_cameras(
         if !camera.is_active {
             continue;
         }
+        if let Some(size) = camera.physical_viewport_size()
+            && size.max_element() < MIN_VIEWPORT_EDGE
+        {
+            if reported.too_small.insert(main) {
+                warn!(
+                    "MultiLayerSsao on camera {main:?} is skipped while its viewport is {}×{} pixels: Bevy's SSAO textures, which carry the AO, need {MIN_VIEWPORT_EDGE} pixels on the longer side. The camera renders without ambient occlusion.",
+                    size.x, size.y
+                );
+            }
+            continue;
+        }
+        reported.too_small.remove(&main);
         if builtin && reported.both_ssao.insert(main) {
             warn!(
                 "Camera {main:?} has both MultiLayerSsao and Bevy's ScreenSpaceAmbientOcclusion; MultiLayerSsao is used and the built-in SSAO compute is skipped."
@@ -151,6 +168,9 @@ fn extract_ssao_cameras(
         .both_ssao
         .retain(|main| cameras.contains(main.id()));
     reported.unusable.retain(|main| cameras.contains(main.id()));
+    reported
+        .too_small
+        .retain(|main| cameras.contains(main.id()));
 }
 
 /// Removes the pipeline id Bevy's SSAO prepares for our cameras, so its `Core3d` system

@@ -94,7 +94,11 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
 
     // Project the world radius to pixels at this depth.
     let w = max(clip_w(view.clip_from_view, p), 1e-30);
-    let radius_px = settings.radius * settings.pixels_per_unit / w;
+    // A kernel wider than the viewport's diagonal would put its samples off screen (and,
+    // for huge radii, overflow the integer texel coordinates): spread them over the
+    // viewport instead. W(r) still uses the world-space distance.
+    let diagonal_px = length(vec2<f32>(size));
+    let radius_px = min(settings.radius * settings.pixels_per_unit / w, diagonal_px);
     if !(radius_px >= 1.0) {
         // The kernel covers less than a pixel (or the projection degenerated): no
         // neighbour can be sampled, so nothing occludes.
@@ -108,9 +112,6 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let rotation = interleaved_gradient_noise(pixel_center);
     let jitter = interleaved_gradient_noise(pixel_center + vec2<f32>(47.0, 17.0));
     let radius_squared = settings.radius * settings.radius;
-    // Beyond the viewport's diagonal every sample is off screen; stopping there also keeps
-    // huge radii from overflowing the integer texel coordinates.
-    let max_offset_px = length(vec2<f32>(size)) + 1.0;
 
     var occlusion = 0.0;
     for (var d = 0u; d < settings.directions; d++) {
@@ -123,11 +124,7 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
         var sin_h = min(sin_t * settings.cos_angle_bias + cos_t * settings.sin_angle_bias, 1.0);
 
         for (var s = 0u; s < num_steps; s++) {
-            let offset_px = step_px * (f32(s) + 1.0 + jitter);
-            if offset_px > max_offset_px {
-                break;
-            }
-            let offset = dir * offset_px;
+            let offset = dir * (step_px * (f32(s) + 1.0 + jitter));
             let texel = vec2<i32>(floor(pixel_center + offset));
             if any(texel < vec2<i32>(0)) || any(texel >= vec2<i32>(size)) || all(texel == pixel) {
                 continue;

@@ -8,6 +8,7 @@
 use bevy::prelude::*;
 
 /// One mesh instance of a scene.
+#[derive(Clone)]
 pub struct SceneObject {
     pub mesh: Mesh,
     pub transform: Transform,
@@ -28,6 +29,7 @@ impl SceneObject {
 }
 
 /// Geometry plus the camera pose it is meant to be seen from.
+#[derive(Clone)]
 pub struct Scene {
     pub name: &'static str,
     pub objects: Vec<SceneObject>,
@@ -39,6 +41,16 @@ pub struct Scene {
 impl Scene {
     pub fn camera_transform(&self) -> Transform {
         Transform::from_translation(self.eye).looking_at(self.target, Vec3::Y)
+    }
+
+    /// The same scene and camera pose, `factor` times larger about the origin.
+    pub fn scaled(mut self, factor: f32) -> Self {
+        for object in &mut self.objects {
+            object.transform = Transform::from_scale(Vec3::splat(factor)) * object.transform;
+        }
+        self.eye *= factor;
+        self.target *= factor;
+        self
     }
 
     /// Spawns every object with a `StandardMaterial`, each tagged with `marker`.

@@ -8,7 +8,7 @@ use crate::{
     scenes,
 };
 
-fn assert_finite_unit(frame: &Frame, what: &str) {
+pub fn assert_finite_unit(frame: &Frame, what: &str) {
     for (i, &ao) in frame.ao().iter().enumerate() {
         assert!(
             ao.is_finite() && (0.0..=1.0).contains(&ao),
@@ -121,9 +121,9 @@ pub fn builtin_ssao_skipped_and_spans_recorded(h: &mut Harness) {
 
 pub fn msaa_camera_renders_without_ao(h: &mut Harness) {
     let frame = h.render(Shot::new(scenes::corner()).msaa(Msaa::Sample4));
-    // The capture image starts at 1 everywhere and nothing wrote to it.
+    // The harness fills the capture image with NaN, and nothing wrote to it.
     assert!(
-        frame.ao().iter().all(|&ao| ao == 1.0),
+        frame.ao().iter().all(|ao| ao.is_nan()),
         "an MSAA camera got ambient occlusion"
     );
     let lit = frame.color.iter().filter(|c| c[0] > 0).count();

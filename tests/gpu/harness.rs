@@ -3,11 +3,16 @@
 //! without a GPU).
 
 use bevy::{
-    camera::RenderTarget,
+    camera::{Hdr, RenderTarget, Viewport},
     core_pipeline::tonemapping::Tonemapping,
     diagnostic::DiagnosticsStore,
     prelude::*,
-    render::{diagnostic::RenderDiagnosticsPlugin, view::Msaa},
+    render::{
+        diagnostic::RenderDiagnosticsPlugin,
+        error_handler::{RenderError, RenderErrorHandler, RenderErrorPolicy},
+        renderer::RenderDevice,
+        view::Msaa,
+    },
 };
 use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture};
 
@@ -30,6 +35,9 @@ pub struct Shot {
     /// Illuminance of a directional light from above and behind the camera (lux); 0 = none.
     pub directional: f32,
     pub msaa: Msaa,
+    pub hdr: bool,
+    /// Where on the target the camera draws; the whole target when `None`.
+    pub viewport: Option<Viewport>,
 }
 
 impl Shot {
@@ -42,7 +50,30 @@ impl Shot {
             ambient: 1000.0,
             directional: 0.0,
             msaa: Msaa::Off,
+            hdr: false,
+            viewport: None,
         }
+    }
+
+    pub fn size(mut self, width: u32, height: u32) -> Self {
+        self.size = UVec2::new(width, height);
+        self
+    }
+
+    pub fn hdr(mut self, hdr: bool) -> Self {
+        self.hdr = hdr;
+        self
+    }
+
+    /// Draws into `size` pixels at `position` of the target (the shot's size stays the
+    /// target's size).
+    pub fn viewport(mut self, position: UVec2, size: UVec2) -> Self {
+        self.viewport = Some(Viewport {
+            physical_position: position,
+            physical_size: size,
+            ..default()
+        });
+        self
     }
 
     pub fn msaa(mut self, msaa: Msaa) -> Self {
@@ -72,8 +103,11 @@ pub struct Frame {
     pub size: UVec2,
     /// sRGB-encoded colour, row-major, top row first.
     pub color: Vec<[u8; 4]>,
-    /// Final ambient occlusion per pixel (1 = unoccluded), when the shot had our AO.
+    /// Final ambient occlusion per pixel of the camera's viewport (1 = unoccluded), when
+    /// the shot had our AO.
     pub ao: Option<Vec<f32>>,
+    /// Size of the AO image: the viewport's.
+    pub ao_size: UVec2,
     /// The camera, to project world points to pixels.
     camera: (Camera, GlobalTransform),
 }
@@ -81,12 +115,12 @@ pub struct Frame {
 impl Frame {
     fn dump(&self, dir: &std::path::Path, name: &str) {
         std::fs::create_dir_all(dir).unwrap();
-        let header = |magic: &str| format!("{magic}\n{} {}\n255\n", self.size.x, self.size.y);
-        let mut ppm = header("P6").into_bytes();
+        let header = |magic: &str, size: UVec2| format!("{magic}\n{} {}\n255\n", size.x, size.y);
+        let mut ppm = header("P6", self.size).into_bytes();
         ppm.extend(self.color.iter().flat_map(|c| [c[0], c[1], c[2]]));
         std::fs::write(dir.join(format!("{name}_color.ppm")), ppm).unwrap();
         if let Some(ao) = &self.ao {
-            let mut pgm = header("P5").into_bytes();
+            let mut pgm = header("P5", self.ao_size).into_bytes();
             pgm.extend(ao.iter().map(|a| (a.clamp(0.0, 1.0) * 255.0).round() as u8));
             std::fs::write(dir.join(format!("{name}_ao.pgm")), pgm).unwrap();
         }
@@ -98,7 +132,7 @@ impl Frame {
 
     /// AO at pixel (x, y).
     pub fn ao_at(&self, pixel: UVec2) -> f32 {
-        self.ao()[(pixel.y * self.size.x + pixel.x) as usize]
+        self.ao()[(pixel.y * self.ao_size.x + pixel.x) as usize]
     }
 
     /// The pixel a world-space point lands on, if it is on screen.
@@ -106,7 +140,8 @@ impl Frame {
         let (camera, transform) = &self.camera;
         let p = camera.world_to_viewport(transform, world).ok()?;
         let p = p.floor();
-        (p.x >= 0.0 && p.y >= 0.0 && p.x < self.size.x as f32 && p.y < self.size.y as f32)
+        let size = self.ao_size.as_vec2();
+        (p.x >= 0.0 && p.y >= 0.0 && p.x < size.x && p.y < size.y)
             .then(|| UVec2::new(p.x as u32, p.y as u32))
     }
 }
@@ -114,6 +149,24 @@ impl Frame {
 pub struct Harness {
     app: App,
     dumped: u32,
+}
+
+/// wgpu errors (validation, out of memory, internal) raised while rendering, in order.
+#[derive(Resource, Default)]
+struct RenderErrors(Vec<String>);
+
+/// Records the error and lets rendering go on, so the case that caused it fails with its
+/// name instead of the whole app quitting.
+fn record_render_error(
+    error: &RenderError,
+    main_world: &mut World,
+    _: &mut World,
+) -> RenderErrorPolicy {
+    main_world
+        .resource_mut::<RenderErrors>()
+        .0
+        .push(format!("{:?}: {}", error.ty, error.description));
+    RenderErrorPolicy::Ignore
 }
 
 impl Harness {
@@ -129,8 +182,33 @@ impl Harness {
         });
         // Bevy panics while building the renderer when it finds no adapter.
         let mut app = app.unwrap_or_else(|_| panic!("{}", support::NO_ADAPTER));
+        app.init_resource::<RenderErrors>()
+            .insert_resource(RenderErrorHandler(record_render_error));
         support::finish_headless(&mut app);
         Self { app, dumped: 0 }
+    }
+
+    /// Panics if wgpu raised an error since the last call, naming it and `what`.
+    pub fn assert_no_render_errors(&mut self, what: &str) {
+        let errors = std::mem::take(&mut self.app.world_mut().resource_mut::<RenderErrors>().0);
+        assert!(errors.is_empty(), "{what}: wgpu raised {errors:#?}");
+    }
+
+    /// Bytes and count of the live GPU allocations whose label is one of `labels`, from
+    /// wgpu's allocator report (sizes as the driver reserved them).
+    pub fn allocated(&self, labels: &[&str]) -> (u64, usize) {
+        let report = self
+            .app
+            .world()
+            .resource::<RenderDevice>()
+            .wgpu_device()
+            .generate_allocator_report()
+            .expect("this backend gives no allocator report");
+        let ours = report
+            .allocations
+            .iter()
+            .filter(|a| labels.contains(&a.name.as_str()));
+        ours.fold((0, 0), |(bytes, count), a| (bytes + a.size, count + 1))
     }
 
     /// The adapter's name, for reports.
@@ -162,6 +240,7 @@ impl Harness {
         let camera = self.spawn(shot);
         self.step(3);
         let frame = self.read_back(camera);
+        self.assert_no_render_errors(name);
         if let Some(dir) = std::env::var_os("SSAO_TEST_DUMP") {
             self.dumped += 1;
             frame.dump(
@@ -174,27 +253,26 @@ impl Harness {
 
     /// Clears the previous shot and spawns this one; returns the camera.
     pub fn spawn(&mut self, shot: Shot) -> Entity {
+        let target = self.spawn_scene(shot.scene.clone(), shot.size, shot.directional);
+        self.spawn_camera(&shot, target)
+    }
+
+    /// Clears the previous shot, spawns `scene` (and a directional light of `directional`
+    /// lux, if not 0) and returns a new colour target of `size`.
+    pub fn spawn_scene(&mut self, scene: Scene, size: UVec2, directional: f32) -> Handle<Image> {
         let world = self.app.world_mut();
         support::despawn_all::<TestEntity>(world);
-
-        let size = shot.size;
-        let target =
-            support::render_target(&mut world.resource_mut::<Assets<Image>>(), size.x, size.y);
-
-        let camera_transform = shot.scene.camera_transform();
         world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
             world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
                 let mut commands = world.commands();
-                shot.scene
-                    .spawn(&mut commands, &mut meshes, &mut materials, TestEntity);
+                scene.spawn(&mut commands, &mut meshes, &mut materials, TestEntity);
             });
         });
         world.flush();
-
-        if shot.directional > 0.0 {
+        if directional > 0.0 {
             world.spawn((
                 DirectionalLight {
-                    illuminance: shot.directional,
+                    illuminance: directional,
                     shadow_maps_enabled: false,
                     ..default()
                 },
@@ -202,12 +280,42 @@ impl Harness {
                 TestEntity,
             ));
         }
+        self.new_target(size)
+    }
 
+    /// A new colour target of `size`.
+    pub fn new_target(&mut self, size: UVec2) -> Handle<Image> {
+        support::render_target(
+            &mut self.app.world_mut().resource_mut::<Assets<Image>>(),
+            size.x,
+            size.y,
+        )
+    }
+
+    /// Adds a camera as `shot` describes (its scene is not spawned: only its camera pose
+    /// is used) drawing into `target`; with our AO, also an AO capture of the viewport's
+    /// size, filled with NaN so that a pixel the AO stages miss shows.
+    pub fn spawn_camera(&mut self, shot: &Shot, target: Handle<Image>) -> Entity {
+        let world = self.app.world_mut();
+        // Later cameras draw over earlier ones on a shared target, and only the first
+        // clears it.
+        let order = world.query::<&Camera>().iter(world).count() as isize;
+        let clear_color = if shot.viewport.is_some() && order > 0 {
+            ClearColorConfig::None
+        } else {
+            ClearColorConfig::Default
+        };
         let mut camera = world.spawn((
             Camera3d::default(),
-            shot.projection,
+            Camera {
+                viewport: shot.viewport.clone(),
+                order,
+                clear_color,
+                ..default()
+            },
+            shot.projection.clone(),
             RenderTarget::from(target.clone()),
-            camera_transform,
+            shot.scene.camera_transform(),
             shot.msaa,
             Tonemapping::None,
             AmbientLight {
@@ -220,11 +328,24 @@ impl Harness {
             TestEntity,
             RenderedImage(target),
         ));
-        if let Some(ssao) = shot.ssao {
-            camera.insert(ssao);
+        if shot.hdr {
+            camera.insert(Hdr);
+        }
+        if let Some(ssao) = &shot.ssao {
+            camera.insert(ssao.clone());
             // Inserting the component may have added its required `Msaa::Off`.
             camera.insert(shot.msaa);
-            let capture = SsaoCapture::new_image(size.x, size.y);
+            let size = shot
+                .viewport
+                .as_ref()
+                .map_or(shot.size, |v| v.physical_size);
+            let mut capture = SsaoCapture::new_image(size.x, size.y);
+            let nan = f32::NAN.to_le_bytes();
+            if let Some(data) = capture.data.as_mut() {
+                for texel in data.chunks_exact_mut(4) {
+                    texel.copy_from_slice(&nan);
+                }
+            }
             let capture =
                 camera.world_scope(|world| world.resource_mut::<Assets<Image>>().add(capture));
             camera.insert(SsaoCapture { image: capture });
@@ -237,10 +358,12 @@ impl Harness {
         let world = self.app.world();
         let target = world.get::<RenderedImage>(camera).unwrap().0.clone();
         let capture = world.get::<SsaoCapture>(camera).map(|c| c.image.clone());
-        let size = {
-            let image = world.resource::<Assets<Image>>().get(&target).unwrap();
+        let size_of = |image: &Handle<Image>| {
+            let image = world.resource::<Assets<Image>>().get(image).unwrap();
             UVec2::new(image.width(), image.height())
         };
+        let size = size_of(&target);
+        let ao_size = capture.as_ref().map_or(size, size_of);
         let color = support::read_color(&mut self.app, target);
         let ao = capture.map(|image| support::read_r32(&mut self.app, image));
         let world = self.app.world();
@@ -252,6 +375,7 @@ impl Harness {
             size,
             color,
             ao,
+            ao_size,
             camera: camera_state,
         }
     }

@@ -15,6 +15,7 @@ mod harness;
 mod lighting;
 mod reference;
 mod shaders;
+mod stress;
 
 use std::{
     panic::{AssertUnwindSafe, catch_unwind},
@@ -53,6 +54,24 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     lighting::ambient_changes_only_where_occluded,
     lighting::debug_view_shows_ao,
     lighting::removing_the_component_restores_the_plain_image,
+    stress::scene_scale_does_not_change_ao,
+    stress::radius_extremes,
+    stress::near_plane_extremes,
+    stress::geometry_at_the_depth_extremes,
+    stress::camera_inside_a_mesh,
+    stress::field_of_view_extremes,
+    stress::orthographic_extremes,
+    stress::tiny_odd_and_thin_targets,
+    stress::settings_at_their_limits,
+    stress::out_of_range_settings_are_clamped,
+    stress::hdr_does_not_change_ao,
+    stress::split_screen_matches_single_cameras,
+    stress::several_cameras_at_once,
+    stress::component_churn_for_a_hundred_frames,
+    stress::despawned_camera_releases_its_textures,
+    stress::target_resized_every_frame,
+    stress::gpu_memory_matches_allocations,
+    stress::missing_prepass_renders_without_ao,
     reference::default_preset_close_to_reference_on_corner,
     reference::default_preset_close_to_reference_on_still_life,
     reference::tradeoff_tool_writes_the_csv,

@@ -1,0 +1,654 @@
+//! The plugin at the extremes: every case renders headless at a small size, and every
+//! render checks that wgpu raised no error (the harness records them) and, with
+//! [`assert_finite_unit`], that each AO value is finite and in [0, 1]. The capture starts
+//! as NaN, so a pixel the stages never write fails that check too.
+//!
+//! | Case | Extremes | Also checks |
+//! |---|---|---|
+//! | `scene_scale_does_not_change_ao` | `corner` ×1e-4 and ×1e4, radius and near plane alike | AO matches the unscaled one |
+//! | `radius_extremes` | radius 1e-6 and 1e6, scene unscaled | 1e-6: AO exactly 1; 1e6: occluded |
+//! | `near_plane_extremes` | near plane 1e-5 and 10 | 1e-5: AO matches near 0.1; 10: all clipped, AO 1 |
+//! | `geometry_at_the_depth_extremes` | a wall at view depth 1e6, a quad just past the near plane | |
+//! | `camera_inside_a_mesh` | eye inside a double-sided box | |
+//! | `field_of_view_extremes` | vertical field of view 1° and 170° | |
+//! | `orthographic_extremes` | orthographic views 1e-3 and 1e4 units tall | |
+//! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15, 16×1, 641×359, 2048×8 | under 16 px: no AO, not black; else every pixel written |
+//! | `settings_at_their_limits` | every setting at its minimum and maximum | intensity 0: AO 1; power p: AO₁ᵖ |
+//! | `out_of_range_settings_are_clamped` | NaN, ±inf, negative radius, 0 directions, … | `validate` names each field |
+//! | `hdr_does_not_change_ao` | `Hdr` on and off | same AO |
+//! | `split_screen_matches_single_cameras` | two viewports on one target, different settings | each half's AO and colour equal a lone camera's |
+//! | `several_cameras_at_once` | three cameras, three image targets, three presets | each equals a lone camera's AO |
+//! | `component_churn_for_a_hundred_frames` | added, changed, removed every frame | live textures bounded, none left after removal |
+//! | `despawned_camera_releases_its_textures` | camera despawned | no texture left |
+//! | `target_resized_every_frame` | the image target resized each frame | |
+//! | `gpu_memory_matches_allocations` | default, blur off, offset viewport | driver allocations match `gpu_memory`, then 0 |
+//! | `missing_prepass_renders_without_ao` | `NormalPrepass` removed | image equals the no-AO one |
+//!
+//! Layers, border, resolution modes, threshold and footprint join the matrix with the
+//! features that add them.
+
+use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
+use bevy_multilayer_ssao::{MultiLayerSsao, SsaoTextureFormat};
+
+use crate::{
+    ao::assert_finite_unit,
+    harness::{Frame, Harness, Shot},
+    scenes::{self, SceneObject},
+};
+
+/// Labels of every per-camera texture that exists because of a camera's ambient
+/// occlusion: ours, and Bevy's SSAO textures that carry it to the PBR shader.
+const AO_TEXTURES: &[&str] = &[
+    "multilayer_ssao_blur_intermediate",
+    "multilayer_ssao_offset_ao",
+    "ssao_preprocessed_depth_texture",
+    "ssao_noisy_texture",
+    "ssao_texture",
+    "ssao_depth_differences_texture",
+];
+
+/// Frames after which Bevy's texture cache has dropped textures nobody asks for (it keeps
+/// them for 3 frames).
+const CACHE_FRAMES: u32 = 5;
+
+fn perspective(fov_degrees: f32, near: f32) -> Projection {
+    Projection::Perspective(PerspectiveProjection {
+        fov: fov_degrees.to_radians(),
+        near,
+        ..default()
+    })
+}
+
+fn no_blur() -> MultiLayerSsao {
+    MultiLayerSsao {
+        blur_radius: 0,
+        ..default()
+    }
+}
+
+/// Largest and mean absolute per-pixel difference between two AO images.
+fn ao_difference(a: &Frame, b: &Frame) -> (f32, f32) {
+    assert_eq!(a.ao_size, b.ao_size, "AO images of different sizes");
+    let diffs: Vec<f32> = a
+        .ao()
+        .iter()
+        .zip(b.ao())
+        .map(|(x, y)| (x - y).abs())
+        .collect();
+    let max = diffs.iter().copied().fold(0.0, f32::max);
+    (max, diffs.iter().sum::<f32>() / diffs.len() as f32)
+}
+
+fn min_ao(frame: &Frame) -> f32 {
+    frame.ao().iter().copied().fold(1.0, f32::min)
+}
+
+fn assert_unoccluded(frame: &Frame, what: &str) {
+    assert_finite_unit(frame, what);
+    assert!(
+        frame.ao().iter().all(|&ao| ao == 1.0),
+        "{what}: expected AO 1 everywhere, min {}",
+        min_ao(frame)
+    );
+}
+
+pub fn scene_scale_does_not_change_ao(h: &mut Harness) {
+    let render = |h: &mut Harness, scale: f32| {
+        let settings = MultiLayerSsao {
+            radius: MultiLayerSsao::default().radius * scale,
+            ..default()
+        };
+        let frame = h.render(
+            Shot::new(scenes::corner().scaled(scale))
+                .projection(perspective(45.0, 0.1 * scale))
+                .ssao(Some(settings)),
+        );
+        assert_finite_unit(&frame, &format!("corner ×{scale}"));
+        frame
+    };
+    let unscaled = render(h, 1.0);
+    assert!(min_ao(&unscaled) < 0.8, "the corner shows no occlusion");
+    for scale in [1e-4, 1e4] {
+        let scaled = render(h, scale);
+        let (max, mean) = ao_difference(&unscaled, &scaled);
+        // Every quantity the AO depends on scales with the scene, so only rounding of
+        // vertex positions and depths (relative 1e-7) differs: it can move a triangle
+        // edge by a pixel somewhere, which the mean absorbs, but nothing more.
+        assert!(
+            mean < 2e-3 && max < 0.25,
+            "corner ×{scale}: AO differs from the unscaled one by {mean} on average, {max} at most"
+        );
+    }
+}
+
+pub fn radius_extremes(h: &mut Harness) {
+    let with_radius = |radius| MultiLayerSsao {
+        radius,
+        ..default()
+    };
+    let tiny = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e-6))));
+    assert_unoccluded(&tiny, "radius 1e-6");
+    let huge = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e6))));
+    assert_finite_unit(&huge, "radius 1e6");
+    assert!(
+        min_ao(&huge) < 0.8,
+        "radius 1e6: nothing is occluded (min AO {})",
+        min_ao(&huge)
+    );
+}
+
+pub fn near_plane_extremes(h: &mut Harness) {
+    let usual = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 0.1)));
+    let tiny = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 1e-5)));
+    assert_finite_unit(&tiny, "near 1e-5");
+    let (max, mean) = ao_difference(&usual, &tiny);
+    assert!(
+        mean < 2e-3,
+        "near 1e-5: AO differs from near 0.1 by {mean} on average ({max} at most)"
+    );
+    // The corner is a few units away: a near plane at 10 clips all of it.
+    let far = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 10.0)));
+    assert_unoccluded(&far, "near 10");
+}
+
+pub fn geometry_at_the_depth_extremes(h: &mut Harness) {
+    let mut scene = scenes::corner();
+    let eye_to_target = (scene.target - scene.eye).normalize();
+    let facing = |distance: f32, half_size: f32, offset: Vec3| {
+        let center = scene.eye + eye_to_target * distance + offset;
+        SceneObject::new(
+            Rectangle::new(2.0 * half_size, 2.0 * half_size),
+            Transform::from_translation(center).looking_to(-eye_to_target, Vec3::Y),
+            Color::WHITE,
+        )
+    };
+    let right = eye_to_target.cross(Vec3::Y).normalize();
+    // A wall 1e6 units away behind everything, and a small quad just past the near plane
+    // (0.1) over the left of the view.
+    let far_wall = facing(1e6, 2e6, Vec3::ZERO);
+    let near_quad = facing(0.1 * 1.001, 0.02, -right * 0.03);
+    scene.objects.extend([far_wall, near_quad]);
+    let frame = h.render(Shot::new(scene).projection(perspective(45.0, 0.1)));
+    assert_finite_unit(&frame, "geometry at depth 1e6 and at the near plane");
+    assert!(min_ao(&frame) < 0.8, "the corner lost its occlusion");
+}
+
+pub fn camera_inside_a_mesh(h: &mut Harness) {
+    let mut scene = scenes::corner();
+    let mut inside = SceneObject::new(
+        Cuboid::new(0.3, 0.3, 0.3),
+        Transform::from_translation(scene.eye),
+        Color::WHITE,
+    );
+    inside.double_sided = true;
+    scene.objects.push(inside);
+    let frame = h.render(Shot::new(scene));
+    assert_finite_unit(&frame, "camera inside a box");
+    assert!(
+        frame.color.iter().any(|c| c[0] > 0),
+        "camera inside a box: black image"
+    );
+}
+
+pub fn field_of_view_extremes(h: &mut Harness) {
+    for fov in [1.0, 170.0] {
+        let frame = h.render(Shot::new(scenes::showcase()).projection(perspective(fov, 0.1)));
+        assert_finite_unit(&frame, &format!("field of view {fov}°"));
+    }
+}
+
+pub fn orthographic_extremes(h: &mut Harness) {
+    for height in [1e-3, 1e4] {
+        let projection = Projection::Orthographic(OrthographicProjection {
+            scaling_mode: ScalingMode::FixedVertical {
+                viewport_height: height,
+            },
+            ..OrthographicProjection::default_3d()
+        });
+        let frame = h.render(Shot::new(scenes::showcase()).projection(projection));
+        assert_finite_unit(&frame, &format!("orthographic, {height} units tall"));
+    }
+}
+
+pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
+    // Below 16 pixels on the longer side Bevy cannot allocate the SSAO textures that carry
+    // the AO: the camera renders without it (the capture stays untouched, NaN).
+    for (width, height) in [(1, 1), (2, 2), (3, 3), (15, 15)] {
+        let frame = h.render(Shot::new(scenes::showcase()).size(width, height));
+        let what = format!("{width}×{height}");
+        assert!(frame.ao().iter().all(|ao| ao.is_nan()), "{what}: AO ran");
+        assert!(frame.color.iter().any(|c| c[0] > 0), "{what}: black image");
+    }
+    for (width, height) in [(16, 1), (641, 359), (2048, 8)] {
+        let frame = h.render(Shot::new(scenes::showcase()).size(width, height));
+        assert_finite_unit(&frame, &format!("{width}×{height}"));
+    }
+}
+
+/// Every field at the ends of its range, one at a time, on the default preset.
+fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
+    let base = MultiLayerSsao::default();
+    let mut all = Vec::new();
+    let mut push = |name: &str, value: String, settings: MultiLayerSsao| {
+        all.push((format!("{name} = {value}"), settings));
+    };
+    for v in [
+        MultiLayerSsao::DIRECTIONS_RANGE.0,
+        MultiLayerSsao::DIRECTIONS_RANGE.1,
+    ] {
+        push(
+            "directions",
+            v.to_string(),
+            MultiLayerSsao {
+                directions: v,
+                ..base.clone()
+            },
+        );
+    }
+    for v in [MultiLayerSsao::STEPS_RANGE.0, MultiLayerSsao::STEPS_RANGE.1] {
+        push(
+            "steps",
+            v.to_string(),
+            MultiLayerSsao {
+                steps: v,
+                ..base.clone()
+            },
+        );
+    }
+    for v in [
+        MultiLayerSsao::BLUR_RADIUS_RANGE.0,
+        MultiLayerSsao::BLUR_RADIUS_RANGE.1,
+    ] {
+        push(
+            "blur_radius",
+            v.to_string(),
+            MultiLayerSsao {
+                blur_radius: v,
+                ..base.clone()
+            },
+        );
+    }
+    type Setter = fn(&mut MultiLayerSsao, f32);
+    let f32_fields: [(&str, (f32, f32), Setter); 5] = [
+        ("angle_bias", MultiLayerSsao::ANGLE_BIAS_RANGE, |s, v| {
+            s.angle_bias = v
+        }),
+        ("falloff", MultiLayerSsao::FALLOFF_RANGE, |s, v| {
+            s.falloff = v
+        }),
+        ("intensity", MultiLayerSsao::INTENSITY_RANGE, |s, v| {
+            s.intensity = v
+        }),
+        ("power", MultiLayerSsao::POWER_RANGE, |s, v| s.power = v),
+        (
+            "blur_sharpness",
+            MultiLayerSsao::BLUR_SHARPNESS_RANGE,
+            |s, v| s.blur_sharpness = v,
+        ),
+    ];
+    for (name, (min, max), set) in f32_fields {
+        for v in [min, max] {
+            let mut settings = base.clone();
+            set(&mut settings, v);
+            push(name, v.to_string(), settings);
+        }
+    }
+    all
+}
+
+pub fn settings_at_their_limits(h: &mut Harness) {
+    for (name, settings) in limit_settings() {
+        let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(settings)));
+        assert_finite_unit(&frame, &name);
+    }
+    let zero = h.render(Shot::new(scenes::showcase()).ssao(Some(MultiLayerSsao {
+        intensity: 0.0,
+        ..default()
+    })));
+    assert_unoccluded(&zero, "intensity 0");
+
+    // Without the blur, power p maps each AO value a to a^p.
+    let power = |p| MultiLayerSsao {
+        power: p,
+        ..no_blur()
+    };
+    let linear = h.render(Shot::new(scenes::showcase()).ssao(Some(power(1.0))));
+    let max_power = MultiLayerSsao::POWER_RANGE.1;
+    let steep = h.render(Shot::new(scenes::showcase()).ssao(Some(power(max_power))));
+    for (i, (a, b)) in linear.ao().iter().zip(steep.ao()).enumerate() {
+        // R16Float keeps 11 significant bits: a and a^8 each carry up to 5e-4 of rounding,
+        // which the 8th power amplifies to 8 · 5e-4 at most.
+        let expected = a.powf(max_power);
+        assert!(
+            (expected - b).abs() < 5e-3,
+            "power {max_power}: pixel {i} is {b}, expected {a}^{max_power} = {expected}"
+        );
+    }
+}
+
+pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
+    let bad = MultiLayerSsao {
+        radius: f32::NAN,
+        directions: 0,
+        steps: 1000,
+        angle_bias: f32::INFINITY,
+        falloff: -1.0,
+        intensity: f32::NEG_INFINITY,
+        power: 0.0,
+        blur_radius: 999,
+        blur_sharpness: f32::NAN,
+        ..default()
+    };
+    let error = bad.validate().expect_err("these settings are out of range");
+    let named: Vec<&str> = error.fields.iter().map(|f| f.name).collect();
+    for field in [
+        "radius",
+        "directions",
+        "steps",
+        "angle_bias",
+        "falloff",
+        "intensity",
+        "power",
+        "blur_radius",
+        "blur_sharpness",
+    ] {
+        assert!(
+            named.contains(&field),
+            "validate() does not name {field}: {error}"
+        );
+    }
+    let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(bad.clone())));
+    assert_finite_unit(&frame, "out-of-range settings");
+    // Clamping gives exactly what the clamped settings give.
+    let clamped = h.render(Shot::new(scenes::showcase()).ssao(Some(bad.clamped())));
+    let (max, _) = ao_difference(&frame, &clamped);
+    assert!(
+        max == 0.0,
+        "out-of-range settings differ from their clamped values by {max}"
+    );
+    let negative = MultiLayerSsao {
+        radius: -1.0,
+        ..default()
+    };
+    let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(negative)));
+    assert_finite_unit(&frame, "negative radius");
+}
+
+pub fn hdr_does_not_change_ao(h: &mut Harness) {
+    let ldr = h.render(Shot::new(scenes::showcase()));
+    let hdr = h.render(Shot::new(scenes::showcase()).hdr(true));
+    assert_finite_unit(&hdr, "HDR");
+    let (max, _) = ao_difference(&ldr, &hdr);
+    assert!(max < 1e-3, "HDR changes the AO by up to {max}");
+    assert!(hdr.color.iter().any(|c| c[0] > 0), "HDR: black image");
+}
+
+fn channel_diff(a: &[u8; 4], b: &[u8; 4]) -> u8 {
+    (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap()
+}
+
+pub fn split_screen_matches_single_cameras(h: &mut Harness) {
+    let size = UVec2::new(160, 90);
+    let half = UVec2::new(80, 90);
+    let left = MultiLayerSsao::fast();
+    let right = MultiLayerSsao::quality();
+
+    let alone = |h: &mut Harness, settings: &MultiLayerSsao| {
+        h.render(
+            Shot::new(scenes::showcase())
+                .size(half.x, half.y)
+                .ssao(Some(settings.clone())),
+        )
+    };
+    let left_alone = alone(h, &left);
+    let right_alone = alone(h, &right);
+
+    let target = h.spawn_scene(scenes::showcase(), size, 0.0);
+    let shot = |settings: &MultiLayerSsao, x| {
+        Shot::new(scenes::showcase())
+            .size(size.x, size.y)
+            .viewport(UVec2::new(x, 0), half)
+            .ssao(Some(settings.clone()))
+    };
+    let left_camera = h.spawn_camera(&shot(&left, 0), target.clone());
+    let right_camera = h.spawn_camera(&shot(&right, half.x), target);
+    h.step(3);
+    let left_split = h.read_back(left_camera);
+    let right_split = h.read_back(right_camera);
+    h.assert_no_render_errors("split screen");
+
+    for (name, split, alone, x0) in [
+        ("left", &left_split, &left_alone, 0),
+        ("right", &right_split, &right_alone, half.x),
+    ] {
+        assert_finite_unit(split, name);
+        let (max, _) = ao_difference(split, alone);
+        assert!(
+            max < 2e-3,
+            "{name} viewport: AO differs from a lone camera's by {max}"
+        );
+        // The PBR shader read the AO at the right pixels: the lit colour matches too.
+        let mut worst = 0;
+        for y in 0..half.y {
+            for x in 0..half.x {
+                let s = &split.color[(y * size.x + x0 + x) as usize];
+                let a = &alone.color[(y * half.x + x) as usize];
+                worst = worst.max(channel_diff(s, a));
+            }
+        }
+        assert!(
+            worst <= 2,
+            "{name} viewport: colour differs from a lone camera's by {worst}/255"
+        );
+    }
+}
+
+pub fn several_cameras_at_once(h: &mut Harness) {
+    let presets = [
+        MultiLayerSsao::fast(),
+        MultiLayerSsao::balanced(),
+        MultiLayerSsao::quality(),
+    ];
+    let alone: Vec<Frame> = presets
+        .iter()
+        .map(|p| {
+            h.render(
+                Shot::new(scenes::showcase())
+                    .size(96, 54)
+                    .ssao(Some(p.clone())),
+            )
+        })
+        .collect();
+    let size = UVec2::new(96, 54);
+    let first_target = h.spawn_scene(scenes::showcase(), size, 0.0);
+    let mut cameras = Vec::new();
+    for (i, preset) in presets.iter().enumerate() {
+        let target = if i == 0 {
+            first_target.clone()
+        } else {
+            h.new_target(size)
+        };
+        let shot = Shot::new(scenes::showcase())
+            .size(size.x, size.y)
+            .ssao(Some(preset.clone()));
+        cameras.push(h.spawn_camera(&shot, target));
+    }
+    h.step(3);
+    for (i, camera) in cameras.into_iter().enumerate() {
+        let frame = h.read_back(camera);
+        assert_finite_unit(&frame, &format!("camera {i}"));
+        let (max, _) = ao_difference(&frame, &alone[i]);
+        assert!(
+            max < 2e-3,
+            "camera {i} of 3: AO differs from a lone camera's by {max}"
+        );
+    }
+    h.assert_no_render_errors("three cameras");
+}
+
+pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
+    let camera = h.spawn(Shot::new(scenes::showcase()).size(64, 36));
+    // Let the cache drop the textures of earlier cases' cameras.
+    h.step(CACHE_FRAMES);
+    let mut most = 0;
+    for frame in 0..100 {
+        let mut entity = h.world_mut().entity_mut(camera);
+        match frame % 4 {
+            0 => {
+                entity.remove::<MultiLayerSsao>();
+            }
+            1 => {
+                entity.insert(MultiLayerSsao::fast());
+            }
+            2 => {
+                entity.get_mut::<MultiLayerSsao>().unwrap().blur_radius = 0;
+            }
+            _ => {
+                entity.insert(MultiLayerSsao::quality());
+            }
+        }
+        h.step(1);
+        most = most.max(h.allocated(AO_TEXTURES).1);
+    }
+    h.assert_no_render_errors("component churn");
+    // One camera has at most 5 AO textures (4 of Bevy's, the blur's). Textures the cache
+    // has handed back are reused when the component returns; allow one more set for a
+    // changed texture kept for its 3 frames, and fail on anything that accumulates.
+    assert!(
+        most <= 10,
+        "up to {most} AO textures lived at once for one camera"
+    );
+    let frame = h.read_back(camera);
+    assert_finite_unit(&frame, "after the churn");
+
+    h.world_mut().entity_mut(camera).remove::<MultiLayerSsao>();
+    h.step(CACHE_FRAMES);
+    let (bytes, count) = h.allocated(AO_TEXTURES);
+    assert!(
+        count == 0,
+        "{count} AO textures ({bytes} bytes) left after removal"
+    );
+}
+
+pub fn despawned_camera_releases_its_textures(h: &mut Harness) {
+    let camera = h.spawn(Shot::new(scenes::showcase()).size(64, 36));
+    h.step(3);
+    assert!(
+        h.allocated(AO_TEXTURES).1 > 0,
+        "no AO texture while rendering"
+    );
+    h.world_mut().despawn(camera);
+    h.step(CACHE_FRAMES);
+    h.assert_no_render_errors("despawned camera");
+    let (bytes, count) = h.allocated(AO_TEXTURES);
+    assert!(
+        count == 0,
+        "{count} AO textures ({bytes} bytes) left after despawn"
+    );
+}
+
+pub fn target_resized_every_frame(h: &mut Harness) {
+    let camera = h.spawn(Shot::new(scenes::showcase()).size(64, 36));
+    let target = h
+        .world_mut()
+        .get::<bevy::camera::RenderTarget>(camera)
+        .and_then(|t| t.as_image().cloned())
+        .unwrap();
+    for frame in 0..30u32 {
+        let size = UVec2::new(40 + (frame * 7) % 61, 20 + (frame * 5) % 37);
+        h.world_mut()
+            .resource_mut::<Assets<Image>>()
+            .get_mut(&target)
+            .unwrap()
+            .resize(bevy::render::render_resource::Extent3d {
+                width: size.x,
+                height: size.y,
+                depth_or_array_layers: 1,
+            });
+        h.step(1);
+    }
+    h.step(2);
+    h.assert_no_render_errors("target resized every frame");
+    let frame = h.read_back(camera);
+    // The capture keeps its first size; the AO in it comes from the last frame's target.
+    assert_finite_unit(&frame, "after resizing");
+}
+
+pub fn gpu_memory_matches_allocations(h: &mut Harness) {
+    let format = *h.world_mut().resource::<SsaoTextureFormat>();
+    let size = UVec2::new(160, 90);
+    let cases = [
+        ("default", MultiLayerSsao::default(), None),
+        ("blur off", no_blur(), None),
+        (
+            "viewport at (40, 10)",
+            MultiLayerSsao::default(),
+            Some((UVec2::new(40, 10), UVec2::new(100, 70))),
+        ),
+    ];
+    for (name, settings, viewport) in cases {
+        h.spawn_scene(scenes::corner(), size, 0.0);
+        h.step(CACHE_FRAMES);
+        assert_eq!(
+            h.allocated(AO_TEXTURES).1,
+            0,
+            "{name}: AO textures before the camera"
+        );
+        let target = h.new_target(size);
+        let mut shot = Shot::new(scenes::corner()).size(size.x, size.y).ssao(None);
+        if let Some((position, extent)) = viewport {
+            shot = shot.viewport(position, extent);
+        }
+        let camera = h.spawn_camera(&shot, target);
+        h.world_mut().entity_mut(camera).insert(settings.clone());
+        h.step(CACHE_FRAMES);
+        let rect = h
+            .world_mut()
+            .get::<Camera>(camera)
+            .and_then(Camera::physical_viewport_rect)
+            .unwrap_or(URect::from_corners(UVec2::ZERO, size));
+        let expected = settings.gpu_memory(rect, format).total();
+        let (allocated, count) = h.allocated(AO_TEXTURES);
+        println!(
+            "    {name}: gpu_memory {expected} bytes, driver allocated {allocated} bytes in {count} textures"
+        );
+        // The driver rounds each texture up to its alignment: never less than the texels,
+        // and (lavapipe: under 5 KiB) at most 16 KiB more per texture.
+        assert!(
+            allocated >= expected && allocated <= expected + 16384 * count as u64,
+            "{name}: gpu_memory says {expected} bytes, the driver allocated {allocated} in {count} textures"
+        );
+        h.world_mut().entity_mut(camera).remove::<MultiLayerSsao>();
+        h.step(CACHE_FRAMES);
+        let (left, count) = h.allocated(AO_TEXTURES);
+        assert!(
+            count == 0,
+            "{name}: {count} AO textures ({left} bytes) left after removal"
+        );
+    }
+    h.assert_no_render_errors("gpu memory");
+}
+
+pub fn missing_prepass_renders_without_ao(h: &mut Harness) {
+    let plain = h.render(Shot::new(scenes::showcase()).ssao(None));
+    let camera = h.spawn(Shot::new(scenes::showcase()));
+    h.world_mut().entity_mut(camera).remove::<NormalPrepass>();
+    h.step(3);
+    let frame = h.read_back(camera);
+    h.assert_no_render_errors("missing prepass");
+    assert!(
+        frame.ao().iter().all(|ao| ao.is_nan()),
+        "a camera without the normal prepass got ambient occlusion"
+    );
+    let worst = frame
+        .color
+        .iter()
+        .zip(&plain.color)
+        .map(|(a, b)| channel_diff(a, b))
+        .max()
+        .unwrap();
+    assert!(
+        worst <= 1,
+        "without the prepass the image differs from the plain one by {worst}/255"
+    );
+}
