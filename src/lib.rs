@@ -47,6 +47,8 @@
 //!   the plugin logs a warning and does nothing.
 //! - Split screen works: a camera [`Viewport`](bevy::camera::Viewport) anywhere on its
 //!   target gets its AO, computed from its own viewport only.
+//! - A viewport under 16 pixels on its longer side renders without AO and logs one
+//!   warning: Bevy's SSAO textures, which carry the AO, need 5 mip levels.
 //! - Bevy allocates the textures of its own SSAO for such a camera (they back the AO
 //!   hand-off), about four full-resolution textures; its AO compute is skipped.
 //!   [`MultiLayerSsao::gpu_memory`] says how much a camera takes in all.

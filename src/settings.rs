@@ -48,7 +48,8 @@ pub struct MultiLayerSsao {
     ///
     /// Surfaces farther than this from a pixel do not occlude it. Range: `1e-6..=1e6`.
     /// Default: `0.5`. Larger radii cost no more samples, but spread the same samples
-    /// over more pixels (noisier, more texture cache misses).
+    /// over more pixels (noisier, more texture cache misses). On screen the kernel spans
+    /// at most the viewport's diagonal, so a huge radius still samples what is visible.
     pub radius: f32,
     /// Number of directions around each pixel along which horizons are searched.
     ///
