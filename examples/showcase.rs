@@ -1,28 +1,39 @@
-//! A room corner with a table, boxes and a sphere, lit by ambient light and a sun, with
-//! `MultiLayerSsao` on the camera.
+//! Procedural scenes (or your glTF file) with `MultiLayerSsao` on the camera, to explore
+//! the speed–quality trade by eye.
 //!
 //! ```text
 //! cargo run --example showcase                                # a window
 //! cargo run --example showcase -- --headless --out ao.png     # no display needed
+//! cargo run --example showcase -- --scene path/to/model.glb   # your own scene
 //! ```
 //!
 //! In the window: `1` to `6` switch scenes (showcase, corner, nave, grass, still_life,
-//! corridor), `Space` switches the AO on and off, `P` cycles the presets, `V` shows the AO
-//! alone, the arrow keys orbit the camera; the panel shows the settings and each stage's
-//! GPU time. Options for both modes: `--scene NAME`, `--preset fast|balanced|quality`.
-//! Headless options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default
-//! 640x360), `--no-ao`, `--debug-view`.
+//! corridor), `Space` cycles the AO between ours, Bevy's built-in SSAO and none, `P`
+//! cycles the presets, `+`/`-` scale the radius, `V` shows the AO alone, `S` saves a
+//! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
+//! GPU time and the AO's texture memory.
+//!
+//! Options for both modes: `--scene NAME|PATH.gltf|PATH.glb`, `--preset
+//! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
+//! bounding box diagonal), `--bevy-ssao` (start with Bevy's SSAO), `--no-ao`. Headless
+//! options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default 640x360),
+//! `--debug-view`.
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
 mod support;
 
 use bevy::{
+    asset::UnapprovedPathMode,
     camera::RenderTarget,
+    diagnostic::DiagnosticsStore,
+    pbr::ScreenSpaceAmbientOcclusion,
     prelude::*,
     render::view::screenshot::{Screenshot, save_to_disk},
 };
-use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoDebugView};
+use bevy_multilayer_ssao::{
+    MultiLayerSsao, MultiLayerSsaoPlugin, SsaoDebugView, SsaoTextureFormat, diagnostics,
+};
 
 type Preset = (&'static str, fn() -> MultiLayerSsao);
 
@@ -32,41 +43,148 @@ const PRESETS: [Preset; 3] = [
     ("quality", MultiLayerSsao::quality),
 ];
 
+/// The scenes the keys 1 to 6 select.
+const SCENES: [&str; 6] = [
+    "showcase",
+    "corner",
+    "nave",
+    "grass",
+    "still_life",
+    "corridor",
+];
+
+/// Which ambient occlusion the camera has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum AoMode {
+    Ours,
+    BevySsao,
+    Off,
+}
+
+/// What is on screen and how it is rendered.
+#[derive(Resource, Clone)]
+struct Showcase {
+    /// An index into [`SCENES`], or a glTF path.
+    scene: Result<usize, String>,
+    mode: AoMode,
+    preset: usize,
+    radius: f32,
+    debug_view: bool,
+    /// The point the camera orbits.
+    orbit_target: Vec3,
+}
+
+impl Showcase {
+    fn from_args() -> Self {
+        let name = support::arg_value("--scene").unwrap_or_else(|| "showcase".into());
+        let scene = match SCENES.iter().position(|s| *s == name) {
+            Some(index) => Ok(index),
+            None if support::is_gltf_path(&name) => Err(name),
+            None => exit_with(&format!(
+                "unknown scene `{name}`: use one of {SCENES:?} or a .gltf/.glb path"
+            )),
+        };
+        let preset_name = support::arg_value("--preset").unwrap_or_else(|| "balanced".into());
+        let preset = PRESETS
+            .iter()
+            .position(|(n, _)| *n == preset_name)
+            .unwrap_or_else(|| {
+                exit_with(&format!(
+                    "unknown preset `{preset_name}`: use fast, balanced or quality"
+                ))
+            });
+        let mode = if support::has_flag("--no-ao") {
+            AoMode::Off
+        } else if support::has_flag("--bevy-ssao") {
+            AoMode::BevySsao
+        } else {
+            AoMode::Ours
+        };
+        let radius = support::arg_value("--radius").map_or(PRESETS[preset].1().radius, |r| {
+            r.parse()
+                .unwrap_or_else(|_| exit_with(&format!("--radius {r}: not a number")))
+        });
+        Self {
+            scene,
+            mode,
+            preset,
+            radius,
+            debug_view: support::has_flag("--debug-view"),
+            orbit_target: Vec3::ZERO,
+        }
+    }
+
+    fn scene_name(&self) -> &str {
+        match &self.scene {
+            Ok(index) => SCENES[*index],
+            Err(path) => path,
+        }
+    }
+
+    fn settings(&self) -> MultiLayerSsao {
+        MultiLayerSsao {
+            radius: self.radius,
+            debug_view: if self.debug_view {
+                SsaoDebugView::AmbientOcclusion
+            } else {
+                SsaoDebugView::None
+            },
+            ..PRESETS[self.preset].1()
+        }
+    }
+}
+
+fn exit_with(message: &str) -> ! {
+    eprintln!("{message}");
+    std::process::exit(2);
+}
+
+/// Loading plugins that also accept a glTF path anywhere on disk.
+fn asset_plugin() -> AssetPlugin {
+    AssetPlugin {
+        unapproved_path_mode: UnapprovedPathMode::Allow,
+        ..default()
+    }
+}
+
 fn main() {
+    let showcase = Showcase::from_args();
     if support::has_flag("--headless") {
-        run_headless();
+        run_headless(showcase);
     } else {
         App::new()
             .add_plugins((
-                DefaultPlugins,
+                DefaultPlugins.set(asset_plugin()),
                 MultiLayerSsaoPlugin,
                 bevy::render::diagnostic::RenderDiagnosticsPlugin,
             ))
-            .insert_resource(PresetIndex(1))
-            .insert_resource(CurrentScene(scene_from_args()))
-            .add_systems(Startup, (spawn_current_scene, spawn_window_camera).chain())
-            .add_systems(Update, (switch_scene, controls, orbit, update_panel))
+            .insert_resource(showcase)
+            .add_systems(Startup, (spawn_window_camera, spawn_scene).chain())
+            .add_systems(
+                Update,
+                (
+                    frame_loaded_gltf,
+                    switch_scene,
+                    controls,
+                    apply_settings,
+                    orbit,
+                    update_panel,
+                )
+                    .chain(),
+            )
             .run();
     }
 }
 
-fn settings_from_args() -> Option<MultiLayerSsao> {
-    if support::has_flag("--no-ao") {
-        return None;
-    }
-    let name = support::arg_value("--preset").unwrap_or_else(|| "balanced".into());
-    let Some((_, preset)) = PRESETS.iter().find(|(n, _)| *n == name) else {
-        eprintln!("unknown preset `{name}`: use fast, balanced or quality");
-        std::process::exit(2);
-    };
-    let mut settings = preset();
-    if support::has_flag("--debug-view") {
-        settings.debug_view = SsaoDebugView::AmbientOcclusion;
-    }
-    Some(settings)
-}
+/// The glTF scene being loaded; the camera is framed on it once it is ready.
+#[derive(Resource)]
+struct PendingGltf(UntypedHandle);
 
-fn run_headless() {
+/// Tags the meshes and lights of the scene on screen.
+#[derive(Component, Clone)]
+struct SceneMesh;
+
+fn run_headless(mut showcase: Showcase) {
     let out = support::arg_value("--out").unwrap_or_else(|| "showcase.png".into());
     let (width, height) = support::arg_value("--size")
         .and_then(|s| {
@@ -74,25 +192,34 @@ fn run_headless() {
             Some((w.parse().ok()?, h.parse().ok()?))
         })
         .unwrap_or((640, 360));
-    let settings = settings_from_args();
 
     let mut app = App::new();
-    app.add_plugins((support::headless_plugins(), MultiLayerSsaoPlugin))
-        .insert_resource(CurrentScene(scene_from_args()))
-        .add_systems(Startup, spawn_current_scene);
+    app.add_plugins((
+        support::headless_plugins().set(asset_plugin()),
+        MultiLayerSsaoPlugin,
+    ));
     support::finish_headless(&mut app);
 
     let world = app.world_mut();
     let target = support::render_target(&mut world.resource_mut::<Assets<Image>>(), width, height);
-    let mut camera = world.spawn((
-        Camera3d::default(),
-        RenderTarget::from(target.clone()),
-        current_scene(world).camera_transform(),
-        ambient_light(),
-    ));
-    if let Some(settings) = settings {
-        camera.insert(settings);
+    let camera = world
+        .spawn((
+            Camera3d::default(),
+            RenderTarget::from(target.clone()),
+            ambient_light(),
+        ))
+        .id();
+    world.insert_resource(showcase.clone());
+    spawn_scene(world);
+    if let Some(pending) = world.remove_resource::<PendingGltf>() {
+        if let Err(error) = support::wait_until_loaded(&mut app, &pending.0) {
+            exit_with(&format!("cannot load {}: {error}", showcase.scene_name()));
+        }
+        frame_gltf(app.world_mut(), &mut showcase);
     }
+    let world = app.world_mut();
+    world.insert_resource(showcase.clone());
+    set_camera_ao(world, camera, &showcase);
 
     // Let meshes, materials and pipelines get ready, then take the picture.
     for _ in 0..4 {
@@ -113,50 +240,143 @@ fn run_headless() {
     std::process::exit(1);
 }
 
-/// The scenes the keys 1 to 6 select.
-const SCENES: [&str; 6] = [
-    "showcase",
-    "corner",
-    "nave",
-    "grass",
-    "still_life",
-    "corridor",
-];
-
-/// Index into [`SCENES`] of the scene on screen.
-#[derive(Resource)]
-struct CurrentScene(usize);
-
-/// Tags the meshes of the scene on screen.
-#[derive(Component, Clone)]
-struct SceneMesh;
-
-fn scene_from_args() -> usize {
-    let name = support::arg_value("--scene").unwrap_or_else(|| "showcase".into());
-    SCENES.iter().position(|s| *s == name).unwrap_or_else(|| {
-        eprintln!("unknown scene `{name}`: use one of {SCENES:?}");
-        std::process::exit(2);
-    })
+/// Spawns the current scene and a sun, and puts the camera at the scene's pose (a glTF
+/// scene is framed once it has loaded).
+fn spawn_scene(world: &mut World) {
+    support::despawn_all::<SceneMesh>(world);
+    world.spawn((
+        DirectionalLight {
+            illuminance: 4000.0,
+            shadow_maps_enabled: true,
+            ..default()
+        },
+        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+        SceneMesh,
+    ));
+    let showcase = world.resource::<Showcase>().clone();
+    match &showcase.scene {
+        Ok(index) => {
+            let scene = scenes::by_name(SCENES[*index]).unwrap();
+            let pose = scene.camera_transform();
+            world.resource_mut::<Showcase>().orbit_target = scene.target;
+            world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
+                world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
+                    let mut commands = world.commands();
+                    scene.spawn(&mut commands, &mut meshes, &mut materials, SceneMesh);
+                });
+            });
+            world.flush();
+            set_camera_pose(world, pose);
+        }
+        Err(path) => match support::spawn_gltf(world, path, SceneMesh) {
+            Ok(handle) => world.insert_resource(PendingGltf(handle)),
+            Err(error) => exit_with(&error),
+        },
+    }
 }
 
-fn current_scene(world: &World) -> scenes::Scene {
-    scenes::by_name(SCENES[world.resource::<CurrentScene>().0]).unwrap()
+fn set_camera_pose(world: &mut World, pose: Transform) {
+    let mut cameras = world.query_filtered::<&mut Transform, With<Camera3d>>();
+    for mut transform in cameras.iter_mut(world) {
+        *transform = pose;
+    }
 }
 
-fn spawn_current_scene(world: &mut World) {
-    let scene = current_scene(world);
-    world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
-        world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
-            let mut commands = world.commands();
-            scene.spawn(&mut commands, &mut meshes, &mut materials, SceneMesh);
-            commands.spawn((
-                sun(),
-                Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-                SceneMesh,
-            ));
-        });
-    });
-    world.flush();
+/// Frames the camera on the loaded glTF scene and, unless `--radius` was given, sets the
+/// radius to 5 % of its diagonal.
+fn frame_gltf(world: &mut World, showcase: &mut Showcase) {
+    let Some((min, max)) = support::mesh_bounds(world) else {
+        exit_with(&format!("{} has no meshes", showcase.scene_name()));
+    };
+    let (eye, target, diagonal) = support::frame_bounds(min, max);
+    if support::arg_value("--radius").is_none() {
+        showcase.radius = diagonal * 0.05;
+    }
+    showcase.orbit_target = target;
+    set_camera_pose(
+        world,
+        Transform::from_translation(eye).looking_at(target, Vec3::Y),
+    );
+}
+
+/// In the window: waits for a glTF scene to load, then frames it.
+fn frame_loaded_gltf(world: &mut World) {
+    let Some(pending) = world.get_resource::<PendingGltf>() else {
+        return;
+    };
+    match support::loading(world, &pending.0) {
+        support::Loading::Pending => {}
+        support::Loading::Failed(error) => exit_with(&format!("cannot load the scene: {error}")),
+        // Meshes need a frame after loading to get their bounds.
+        support::Loading::Ready if support::mesh_bounds(world).is_none() => {}
+        support::Loading::Ready => {
+            world.remove_resource::<PendingGltf>();
+            let mut showcase = world.resource::<Showcase>().clone();
+            frame_gltf(world, &mut showcase);
+            world.insert_resource(showcase);
+        }
+    }
+}
+
+/// Gives `camera` the AO `showcase` asks for, and takes the others away.
+fn set_camera_ao(world: &mut World, camera: Entity, showcase: &Showcase) {
+    let mut entity = world.entity_mut(camera);
+    match showcase.mode {
+        AoMode::Ours => {
+            entity
+                .remove::<ScreenSpaceAmbientOcclusion>()
+                .insert(showcase.settings());
+        }
+        AoMode::BevySsao => {
+            entity
+                .remove::<MultiLayerSsao>()
+                .insert((ScreenSpaceAmbientOcclusion::default(), Msaa::Off));
+        }
+        AoMode::Off => {
+            entity.remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>();
+        }
+    }
+}
+
+/// Applies the [`Showcase`] to the camera whenever it changes.
+fn apply_settings(world: &mut World) {
+    let showcase = world.resource_ref::<Showcase>();
+    if !showcase.is_changed() {
+        return;
+    }
+    let showcase = Showcase::clone(&showcase);
+    let cameras: Vec<Entity> = world
+        .query_filtered::<Entity, With<Camera3d>>()
+        .iter(world)
+        .collect();
+    for camera in cameras {
+        set_camera_ao(world, camera, &showcase);
+    }
+}
+
+fn ambient_light() -> AmbientLight {
+    AmbientLight {
+        color: Color::WHITE,
+        brightness: 1500.0,
+        ..default()
+    }
+}
+
+#[derive(Component)]
+struct Panel;
+
+fn spawn_window_camera(mut commands: Commands) {
+    commands.spawn((Camera3d::default(), ambient_light()));
+    commands.spawn((
+        Text::default(),
+        Node {
+            position_type: PositionType::Absolute,
+            top: px(8),
+            left: px(8),
+            ..default()
+        },
+        Panel,
+    ));
 }
 
 /// Keys 1 to 6 replace the scene and move the camera to its default pose.
@@ -173,105 +393,57 @@ fn switch_scene(world: &mut World) {
     let Some(index) = digits.iter().position(|k| keys.just_pressed(*k)) else {
         return;
     };
-    world.resource_mut::<CurrentScene>().0 = index;
-    support::despawn_all::<SceneMesh>(world);
-    spawn_current_scene(world);
-    let pose = current_scene(world).camera_transform();
-    let mut cameras = world.query_filtered::<&mut Transform, With<Camera3d>>();
-    for mut transform in cameras.iter_mut(world) {
-        *transform = pose;
-    }
-}
-
-fn sun() -> DirectionalLight {
-    DirectionalLight {
-        illuminance: 4000.0,
-        shadow_maps_enabled: true,
-        ..default()
-    }
-}
-
-fn ambient_light() -> AmbientLight {
-    AmbientLight {
-        color: Color::WHITE,
-        brightness: 1500.0,
-        ..default()
-    }
-}
-
-#[derive(Resource)]
-struct PresetIndex(usize);
-
-#[derive(Component)]
-struct Panel;
-
-fn spawn_window_camera(
-    mut commands: Commands,
-    scene: Res<CurrentScene>,
-    mut index: ResMut<PresetIndex>,
-) {
-    let mut camera = commands.spawn((
-        Camera3d::default(),
-        scenes::by_name(SCENES[scene.0]).unwrap().camera_transform(),
-        ambient_light(),
-    ));
-    if let Some(settings) = settings_from_args() {
-        let name = support::arg_value("--preset").unwrap_or_else(|| "balanced".into());
-        index.0 = PRESETS.iter().position(|(n, _)| *n == name).unwrap_or(1);
-        camera.insert(settings);
-    }
-    commands.spawn((
-        Text::default(),
-        Node {
-            position_type: PositionType::Absolute,
-            top: px(8),
-            left: px(8),
-            ..default()
-        },
-        Panel,
-    ));
+    world.remove_resource::<PendingGltf>();
+    let mut showcase = world.resource_mut::<Showcase>();
+    showcase.scene = Ok(index);
+    showcase.radius = PRESETS[showcase.preset].1().radius;
+    spawn_scene(world);
 }
 
 fn controls(
     mut commands: Commands,
     keys: Res<ButtonInput<KeyCode>>,
-    mut index: ResMut<PresetIndex>,
-    mut cameras: Query<(Entity, Option<&mut MultiLayerSsao>), With<Camera3d>>,
+    mut showcase: ResMut<Showcase>,
+    mut shots: Local<u32>,
 ) {
-    for (entity, settings) in &mut cameras {
-        match settings {
-            Some(mut settings) => {
-                if keys.just_pressed(KeyCode::Space) {
-                    commands.entity(entity).remove::<MultiLayerSsao>();
-                } else if keys.just_pressed(KeyCode::KeyP) {
-                    index.0 = (index.0 + 1) % PRESETS.len();
-                    let debug_view = settings.debug_view;
-                    *settings = MultiLayerSsao {
-                        debug_view,
-                        ..PRESETS[index.0].1()
-                    };
-                } else if keys.just_pressed(KeyCode::KeyV) {
-                    settings.debug_view = match settings.debug_view {
-                        SsaoDebugView::None => SsaoDebugView::AmbientOcclusion,
-                        SsaoDebugView::AmbientOcclusion => SsaoDebugView::None,
-                    };
-                }
-            }
-            None if keys.just_pressed(KeyCode::Space) => {
-                commands.entity(entity).insert(PRESETS[index.0].1());
-            }
-            None => {}
-        }
+    if keys.just_pressed(KeyCode::Space) {
+        showcase.mode = match showcase.mode {
+            AoMode::Ours => AoMode::BevySsao,
+            AoMode::BevySsao => AoMode::Off,
+            AoMode::Off => AoMode::Ours,
+        };
+    }
+    if keys.just_pressed(KeyCode::KeyP) {
+        let radius = showcase.radius;
+        showcase.preset = (showcase.preset + 1) % PRESETS.len();
+        showcase.radius = radius;
+    }
+    if keys.just_pressed(KeyCode::KeyV) {
+        showcase.debug_view = !showcase.debug_view;
+    }
+    if keys.any_just_pressed([KeyCode::Equal, KeyCode::NumpadAdd]) {
+        showcase.radius *= 1.25;
+    }
+    if keys.any_just_pressed([KeyCode::Minus, KeyCode::NumpadSubtract]) {
+        showcase.radius /= 1.25;
+    }
+    if keys.just_pressed(KeyCode::KeyS) {
+        *shots += 1;
+        let path = format!("showcase_{}.png", *shots);
+        println!("saving {path}");
+        commands
+            .spawn(Screenshot::primary_window())
+            .observe(save_to_disk(path));
     }
 }
 
 fn orbit(
     keys: Res<ButtonInput<KeyCode>>,
     time: Res<Time>,
-    scene: Res<CurrentScene>,
+    showcase: Res<Showcase>,
     mut cameras: Query<&mut Transform, With<Camera3d>>,
 ) {
-    let target = scenes::by_name(SCENES[scene.0]).unwrap().target;
+    let target = showcase.orbit_target;
     let speed = time.delta_secs();
     let yaw = speed
         * (keys.pressed(KeyCode::ArrowLeft) as i32 - keys.pressed(KeyCode::ArrowRight) as i32)
@@ -289,36 +461,48 @@ fn orbit(
 }
 
 fn update_panel(
-    index: Res<PresetIndex>,
-    scene: Res<CurrentScene>,
-    store: Res<bevy::diagnostic::DiagnosticsStore>,
-    cameras: Query<Option<&MultiLayerSsao>, With<Camera3d>>,
+    showcase: Res<Showcase>,
+    store: Res<DiagnosticsStore>,
+    format: Option<Res<SsaoTextureFormat>>,
+    cameras: Query<(&Camera, Option<&MultiLayerSsao>), With<Camera3d>>,
     mut panel: Query<&mut Text, With<Panel>>,
 ) {
-    let Ok(settings) = cameras.single() else {
+    let Ok((camera, settings)) = cameras.single() else {
         return;
     };
     let gpu_ms = |span: &str| {
         store
-            .get(&bevy_multilayer_ssao::diagnostics::elapsed_gpu_path(span))
+            .get(&diagnostics::elapsed_gpu_path(span))
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-6] scene  [Space] AO on/off  [P] preset  [V] debug view  [arrows] orbit";
-    let text = match settings {
-        Some(s) => format!(
-            "scene: {}\nMultiLayerSsao: {} ({} directions x {} steps, radius {}, blur {}), view: {:?}\nGPU: hbao {}, blur {}\n{keys}",
-            SCENES[scene.0],
-            PRESETS[index.0].0,
-            s.directions,
-            s.steps,
-            s.radius,
-            s.blur_radius,
-            s.debug_view,
-            gpu_ms(bevy_multilayer_ssao::diagnostics::HBAO_SPAN),
-            gpu_ms(bevy_multilayer_ssao::diagnostics::BLUR_SPAN),
+    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [V] AO only  [S] screenshot  [arrows] orbit";
+    let scene = showcase.scene_name();
+    let text = match (showcase.mode, settings) {
+        (AoMode::Ours, Some(s)) => {
+            let memory = match (camera.physical_viewport_rect(), format) {
+                (Some(rect), Some(format)) => {
+                    format!("{:.1} MB", s.gpu_memory(rect, *format).total() as f64 / 1e6)
+                }
+                _ => "-".into(),
+            };
+            format!(
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, view {:?}\nGPU: hbao {}, blur {}   textures: {memory}\n{keys}",
+                PRESETS[showcase.preset].0,
+                s.directions,
+                s.steps,
+                s.radius,
+                s.blur_radius,
+                s.debug_view,
+                gpu_ms(diagnostics::HBAO_SPAN),
+                gpu_ms(diagnostics::BLUR_SPAN),
+            )
+        }
+        (AoMode::BevySsao, _) => format!(
+            "scene: {scene}\nBevy's built-in SSAO (default quality)\nGPU: ssao {}\n{keys}",
+            gpu_ms("ssao")
         ),
-        None => format!("scene: {}\nAO off\n{keys}", SCENES[scene.0]),
+        _ => format!("scene: {scene}\nno ambient occlusion\n{keys}"),
     };
     for mut panel in &mut panel {
         panel.0.clone_from(&text);

@@ -30,11 +30,9 @@ use std::{fmt::Write as _, path::PathBuf};
 
 use bevy::{
     camera::RenderTarget,
-    gltf::GltfAssetLabel,
     pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionQualityLevel as Quality},
     prelude::*,
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo, view::Msaa},
-    world_serialization::WorldAssetRoot,
 };
 use bevy_multilayer_ssao::{
     MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture, diagnostics,
@@ -333,40 +331,16 @@ fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
         };
     }
 
-    let path = PathBuf::from(name);
-    let is_gltf = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
-    if !is_gltf {
+    if !support::is_gltf_path(name) {
         usage(&format!(
             "unknown scene `{name}`: use corner, nave, grass, still_life, corridor or a .gltf/.glb path"
         ));
     }
-    let absolute = std::fs::canonicalize(&path)
-        .unwrap_or_else(|e| usage(&format!("cannot open {}: {e}", path.display())));
-    let handle = world
-        .resource::<AssetServer>()
-        .load(GltfAssetLabel::Scene(0).from_asset(absolute.to_string_lossy().into_owned()));
-    world.spawn((WorldAssetRoot(handle.clone()), SceneEntity));
-    for _ in 0..600 {
-        support::pump(app);
-        let server = app.world().resource::<AssetServer>();
-        if server.is_loaded_with_dependencies(&handle) {
-            break;
-        }
-        if let Some(bevy::asset::LoadState::Failed(error)) = server.get_load_state(&handle) {
-            usage(&format!("cannot load {}: {error}", path.display()));
-        }
-    }
-    if !app
-        .world()
-        .resource::<AssetServer>()
-        .is_loaded_with_dependencies(&handle)
-    {
-        usage(&format!("{} did not load", path.display()));
-    }
-    for _ in 0..3 {
-        support::pump(app);
+    let path = PathBuf::from(name);
+    let loaded = support::spawn_gltf(world, name, SceneEntity)
+        .and_then(|handle| support::wait_until_loaded(app, &handle));
+    if let Err(error) = loaded {
+        usage(&format!("cannot load {}: {error}", path.display()));
     }
     let triangles = bevy_multilayer_ssao::reference::scene_triangles(app.world_mut());
     if triangles.is_empty() {
@@ -376,12 +350,8 @@ fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
         (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
         |(lo, hi), v| (lo.min(*v), hi.max(*v)),
     );
-    let center = (min + max) * 0.5;
-    let diagonal = (max - min).length();
-    let (eye, target) = args.camera.unwrap_or((
-        center + Vec3::new(0.6, 0.35, 1.0).normalize() * diagonal * 0.9,
-        center,
-    ));
+    let (framed_eye, framed_target, diagonal) = support::frame_bounds(min, max);
+    let (eye, target) = args.camera.unwrap_or((framed_eye, framed_target));
     SceneSetup {
         name: path
             .file_stem()

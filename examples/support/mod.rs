@@ -241,3 +241,96 @@ pub fn despawn_all<M: Component>(world: &mut World) {
         world.despawn(entity);
     }
 }
+
+/// Whether `name` is the path of a glTF file (`.gltf` or `.glb`).
+pub fn is_gltf_path(name: &str) -> bool {
+    std::path::Path::new(name)
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
+
+/// Starts loading the first scene of the glTF file at `path` and spawns it tagged with
+/// `marker`. The app's `AssetPlugin` must allow unapproved paths, as the file may be
+/// anywhere on disk.
+pub fn spawn_gltf(
+    world: &mut World,
+    path: &str,
+    marker: impl Bundle,
+) -> Result<UntypedHandle, String> {
+    let absolute = std::fs::canonicalize(path).map_err(|e| format!("cannot open {path}: {e}"))?;
+    let handle = world.resource::<AssetServer>().load(
+        bevy::gltf::GltfAssetLabel::Scene(0).from_asset(absolute.to_string_lossy().into_owned()),
+    );
+    world.spawn((
+        bevy::world_serialization::WorldAssetRoot(handle.clone()),
+        marker,
+    ));
+    Ok(handle.untyped())
+}
+
+/// Where the loading of an asset stands.
+pub enum Loading {
+    Pending,
+    Ready,
+    Failed(String),
+}
+
+pub fn loading(world: &World, handle: &UntypedHandle) -> Loading {
+    let server = world.resource::<AssetServer>();
+    if server.is_loaded_with_dependencies(handle) {
+        Loading::Ready
+    } else if let Some(bevy::asset::LoadState::Failed(error)) = server.get_load_state(handle) {
+        Loading::Failed(error.to_string())
+    } else {
+        Loading::Pending
+    }
+}
+
+/// Pumps a headless app until `handle` has loaded with its dependencies (and a few frames
+/// more, so its meshes are spawned and their bounds computed), or fails.
+pub fn wait_until_loaded(app: &mut App, handle: &UntypedHandle) -> Result<(), String> {
+    for _ in 0..600 {
+        match loading(app.world(), handle) {
+            Loading::Ready => {
+                for _ in 0..3 {
+                    pump(app);
+                }
+                return Ok(());
+            }
+            Loading::Failed(error) => return Err(error),
+            Loading::Pending => pump(app),
+        }
+    }
+    Err("did not load in 600 frames".into())
+}
+
+/// World-space bounds of every mesh in `world`, from the boxes Bevy computes for culling.
+pub fn mesh_bounds(world: &mut World) -> Option<(Vec3, Vec3)> {
+    let mut boxes =
+        world.query_filtered::<(&bevy::camera::primitives::Aabb, &GlobalTransform), With<Mesh3d>>();
+    boxes.iter(world).fold(None, |bounds, (aabb, transform)| {
+        let (center, half) = (Vec3::from(aabb.center), Vec3::from(aabb.half_extents));
+        let corners = (0..8).map(|i| {
+            let sign = Vec3::new(
+                if i & 1 == 0 { -1.0 } else { 1.0 },
+                if i & 2 == 0 { -1.0 } else { 1.0 },
+                if i & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            transform.transform_point(center + sign * half)
+        });
+        Some(
+            corners.fold(bounds.unwrap_or((Vec3::MAX, Vec3::MIN)), |(lo, hi), c| {
+                (lo.min(c), hi.max(c))
+            }),
+        )
+    })
+}
+
+/// A camera pose (eye, target) that shows the box `min..max` whole from above and to the
+/// side, and the box's diagonal.
+pub fn frame_bounds(min: Vec3, max: Vec3) -> (Vec3, Vec3, f32) {
+    let center = (min + max) * 0.5;
+    let diagonal = (max - min).length();
+    let eye = center + Vec3::new(0.6, 0.35, 1.0).normalize() * diagonal * 0.9;
+    (eye, center, diagonal)
+}

@@ -76,6 +76,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     reference::default_preset_close_to_reference_on_still_life,
     reference::tradeoff_tool_writes_the_csv,
     examples::showcase_headless_differs_from_no_ao,
+    examples::showcase_loads_a_gltf_scene,
     examples::compare_builtin_headless_writes_both_halves,
 ];
 
