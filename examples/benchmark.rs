@@ -5,6 +5,8 @@
 //! cargo run --example benchmark -- [--size 640x360] [--frames 24]
 //! ```
 //!
+//! Then the footprint clamp's effect on a close-up with 32 × 32 samples.
+//!
 //! Prints the median over `--frames` frames (after a warm-up) of each stage's
 //! `render/<span>/elapsed_gpu`, in milliseconds, the median wall-clock time of a whole
 //! frame (update plus waiting for the GPU), and the adapter's name. Compare configurations
@@ -126,5 +128,67 @@ fn main() {
             "| {name} | whole frame, wall clock | {:.3} |",
             measured.frame_ms
         );
+    }
+
+    // Footprint clamping where it matters: a close-up, 32 directions × 32 steps, a kernel
+    // of 1.5 world units (most of the screen), clamped to none, 10 % and 5 % of the width.
+    let close_up = {
+        let scene = scenes::showcase();
+        let eye = scene.target + (scene.eye - scene.target) * 0.45;
+        Transform::from_translation(eye).looking_at(scene.target, Vec3::Y)
+    };
+    let heavy = MultiLayerSsao {
+        directions: 32,
+        steps: 32,
+        radius: 1.5,
+        ..MultiLayerSsao::balanced()
+    };
+    println!();
+    println!(
+        "footprint clamp, close-up of the showcase scene, 32 directions x 32 steps, radius 1.5"
+    );
+    println!("| clamp | hbao (ms) | whole frame, wall clock (ms) |");
+    println!("|---|---|---|");
+    for (name, settings) in [
+        ("no AO", None),
+        ("none", Some(heavy.clone())),
+        (
+            "10 %",
+            Some(MultiLayerSsao {
+                max_footprint: Some(0.1),
+                ..heavy.clone()
+            }),
+        ),
+        (
+            "5 %",
+            Some(MultiLayerSsao {
+                max_footprint: Some(0.05),
+                ..heavy.clone()
+            }),
+        ),
+    ] {
+        let world = app.world_mut();
+        support::despawn_all::<BenchCamera>(world);
+        let mut camera = world.spawn((
+            Camera3d::default(),
+            RenderTarget::from(target.clone()),
+            close_up,
+            bevy::render::view::Msaa::Off,
+            BenchCamera,
+        ));
+        let spans = if let Some(settings) = settings {
+            camera.insert(settings);
+            vec![diagnostics::HBAO_SPAN]
+        } else {
+            Vec::new()
+        };
+        let measured = support::measure(&mut app, &spans, 6, frames);
+        let hbao = measured
+            .span_ms
+            .first()
+            .copied()
+            .flatten()
+            .map_or_else(|| "-".into(), |ms| format!("{ms:.3}"));
+        println!("| {name} | {hbao} | {:.3} |", measured.frame_ms);
     }
 }

@@ -9,7 +9,7 @@
 //!
 //! In the window: `1` to `6` switch scenes (showcase, corner, nave, grass, still_life,
 //! corridor), `Space` cycles the AO between ours, Bevy's built-in SSAO and none, `P`
-//! cycles the presets, `+`/`-` scale the radius, `V` shows the AO alone, `S` saves a
+//! cycles the presets, `+`/`-` scale the radius, `V` cycles the debug views (AO alone, sample reach), `S` saves a
 //! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
 //! GPU time and the AO's texture memory.
 //!
@@ -69,7 +69,7 @@ struct Showcase {
     mode: AoMode,
     preset: usize,
     radius: f32,
-    debug_view: bool,
+    debug_view: SsaoDebugView,
     /// The point the camera orbits.
     orbit_target: Vec3,
 }
@@ -109,7 +109,11 @@ impl Showcase {
             mode,
             preset,
             radius,
-            debug_view: support::has_flag("--debug-view"),
+            debug_view: if support::has_flag("--debug-view") {
+                SsaoDebugView::AmbientOcclusion
+            } else {
+                SsaoDebugView::None
+            },
             orbit_target: Vec3::ZERO,
         }
     }
@@ -124,11 +128,7 @@ impl Showcase {
     fn settings(&self) -> MultiLayerSsao {
         MultiLayerSsao {
             radius: self.radius,
-            debug_view: if self.debug_view {
-                SsaoDebugView::AmbientOcclusion
-            } else {
-                SsaoDebugView::None
-            },
+            debug_view: self.debug_view,
             ..PRESETS[self.preset].1()
         }
     }
@@ -419,7 +419,11 @@ fn controls(
         showcase.radius = radius;
     }
     if keys.just_pressed(KeyCode::KeyV) {
-        showcase.debug_view = !showcase.debug_view;
+        showcase.debug_view = match showcase.debug_view {
+            SsaoDebugView::None => SsaoDebugView::AmbientOcclusion,
+            SsaoDebugView::AmbientOcclusion => SsaoDebugView::SampleReach,
+            SsaoDebugView::SampleReach => SsaoDebugView::None,
+        };
     }
     if keys.any_just_pressed([KeyCode::Equal, KeyCode::NumpadAdd]) {
         showcase.radius *= 1.25;
@@ -476,7 +480,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [V] AO only  [S] screenshot  [arrows] orbit";
+    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [V] debug view  [S] screenshot  [arrows] orbit";
     let scene = showcase.scene_name();
     let text = match (showcase.mode, settings) {
         (AoMode::Ours, Some(s)) => {

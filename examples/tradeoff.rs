@@ -10,7 +10,8 @@
 //! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor` (all five without
 //!   the flag), or a glTF file, framed from its bounding box unless `--camera` is given.
 //! - `--configs`: comma-separated names: `default` (the default preset), `presets`, `grid`
-//!   (directions × steps), `bevy` (Bevy's SSAO at each quality level), `all` (everything,
+//!   (directions × steps), `footprint` (`fp10`, `fp5`: the default preset with
+//!   `max_footprint` 10 % and 5 %), `bevy` (Bevy's SSAO at each quality level), `all` (everything,
 //!   the default), or single names such as `fast`, `d8s4`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
 //!   fair; for a glTF scene without `--radius`, 5 % of the scene's diagonal.
@@ -136,6 +137,16 @@ fn all_configs() -> Vec<Config> {
             ));
         }
     }
+    // Footprint clamping at 10 % and 5 % of the width, on the default preset.
+    for (name, footprint) in [("fp10", 0.1), ("fp5", 0.05)] {
+        configs.push(ours(
+            name,
+            MultiLayerSsao {
+                max_footprint: Some(footprint),
+                ..MultiLayerSsao::balanced()
+            },
+        ));
+    }
     for (name, quality) in [
         ("bevy_low", Quality::Low),
         ("bevy_medium", Quality::Medium),
@@ -162,6 +173,7 @@ fn select_configs(list: &str) -> Vec<Config> {
                 .filter(|c| ["fast", "balanced", "quality"].contains(&c.name.as_str()))
                 .collect(),
             "grid" => all.iter().filter(|c| c.name.starts_with('d')).collect(),
+            "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
             "bevy" => all
                 .iter()
                 .filter(|c| matches!(c.method, Method::Bevy(_)))
@@ -197,6 +209,8 @@ struct Row {
     method: &'static str,
     directions: Option<u32>,
     steps: Option<u32>,
+    /// Our `max_footprint`, when clamped.
+    footprint: Option<f32>,
     radius: f32,
     size: UVec2,
     gpu_ms: Option<f64>,
@@ -220,7 +234,7 @@ fn csv_line(row: &Row, device: &str) -> String {
         "1".into(),
         "full".into(),
         String::new(),
-        String::new(),
+        opt(row.footprint),
         "0".into(),
         opt(row.directions),
         opt(row.steps),
@@ -487,6 +501,10 @@ fn run_scene(
                 ("bevy_ssao", vec!["ssao"], None, None)
             }
         };
+        let footprint = match &config.method {
+            Method::Ours(settings) => settings.max_footprint,
+            Method::Bevy(_) => None,
+        };
         let measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
         let gpu_ms = measured.span_ms.iter().copied().sum::<Option<f64>>();
         let ao = support::read_r32(app, capture.clone());
@@ -509,6 +527,7 @@ fn run_scene(
                 method,
                 directions,
                 steps,
+                footprint,
                 radius: setup.radius,
                 size,
                 gpu_ms,

@@ -83,4 +83,11 @@ struct SsaoUniform {
     origin: vec2<u32>,
     // Pixels per world unit at clip w = 1: 0.5 · height · clip_from_view[1][1].
     pixels_per_unit: f32,
+    // Samples farther than this many pixels from the centre are not taken (a huge value
+    // when the footprint is not clamped).
+    max_footprint_px: f32,
+    // DEBUG_SAMPLE_REACH: store the farthest sample's distance / viewport width, not AO.
+    debug_flags: u32,
 }
+
+const DEBUG_SAMPLE_REACH: u32 = 1u;

@@ -38,8 +38,8 @@ impl SsaoTextureFormat {
 /// requires are Bevy's own textures and not counted either.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SsaoGpuMemory {
-    /// Textures this plugin creates: the blur's intermediate (when `blur_radius > 0`,
-    /// viewport-sized), and for a viewport that does not start at the target's origin an
+    /// Textures this plugin creates: the blur's intermediate (when `blur_radius > 0` and
+    /// the debug view shows AO; viewport-sized), and for a viewport that does not start at the target's origin an
     /// AO texture reaching from the origin to the viewport's far corner.
     pub plugin_textures: u64,
     /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
@@ -92,7 +92,7 @@ impl MultiLayerSsao {
         let settings = self.clamped();
         let texel = format.bytes_per_texel();
         let viewport_texels = texels(size, 1);
-        let blur = if settings.blur_radius > 0 {
+        let blur = if settings.blurs() {
             viewport_texels * texel
         } else {
             0

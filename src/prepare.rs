@@ -108,7 +108,12 @@ pub(crate) struct SsaoUniform {
     pub size: UVec2,
     pub origin: UVec2,
     pub pixels_per_unit: f32,
+    pub max_footprint_px: f32,
+    pub debug_flags: u32,
 }
+
+/// [`SsaoUniform::debug_flags`]: write the farthest sample's distance instead of the AO.
+pub(crate) const DEBUG_SAMPLE_REACH: u32 = 1;
 
 impl SsaoUniform {
     /// Builds the uniform for a camera whose physical viewport covers `size` pixels from
@@ -139,6 +144,14 @@ impl SsaoUniform {
             size,
             origin,
             pixels_per_unit: pixels_per_unit(size, clip_from_view),
+            max_footprint_px: settings
+                .max_footprint
+                .map_or(f32::MAX, |fraction| fraction * size.x as f32),
+            debug_flags: if settings.debug_view == crate::SsaoDebugView::SampleReach {
+                DEBUG_SAMPLE_REACH
+            } else {
+                0
+            },
         }
     }
 }
@@ -226,7 +239,7 @@ fn prepare_ssao_view_resources(
         let uniform =
             SsaoUniform::new(&view.settings, size, origin, &extracted_view.clip_from_view);
         let uniform_offset = uniforms.0.push(&uniform);
-        let blur_intermediate = (view.settings.blur_radius > 0).then(|| {
+        let blur_intermediate = view.settings.blurs().then(|| {
             ao_texture(
                 &mut texture_cache,
                 &device,

@@ -90,6 +90,21 @@ pub struct MultiLayerSsao {
     ///
     /// Range: `0.0..=1000.0`. Default: `40.0`. `0` blurs across edges. Free.
     pub blur_sharpness: f32,
+    /// Largest on-screen radius of the kernel, as a fraction of the viewport's width;
+    /// `None` for no clamp.
+    ///
+    /// Near the camera the world-space radius covers many pixels, and samples spread that
+    /// far thrash the texture cache. Where the steps (laid out over the projected radius
+    /// by the HBAO step computation) would reach past the clamp, only as many as fit
+    /// within it are taken, at least one, spread over the clamped radius; the count is
+    /// dithered per pixel so it changes without bands. Close-ups then cost fewer, nearer
+    /// fetches. This is the footprint clamping of Bavoil & Sainz (2009), who measured 2×
+    /// at 10 % and 3.25× at 5 % on close-ups; it loses occlusion from the far part of the
+    /// kernel on close surfaces.
+    /// Range: `0.0..=1.0` (`0` takes no sample at all). Default: `None`. Saves time only
+    /// where the projected radius exceeds the clamp. Without a clamp the kernel still
+    /// spans at most the viewport's diagonal.
+    pub max_footprint: Option<f32>,
     /// What the camera shows: the lit image, or a debug view.
     ///
     /// Default: [`SsaoDebugView::None`]. A debug view costs one extra full-screen pass.
@@ -106,6 +121,12 @@ pub enum SsaoDebugView {
     /// The final ambient occlusion as grey levels: white = unoccluded, black = fully
     /// occluded. Replaces the lit image after tonemapping.
     AmbientOcclusion,
+    /// How far from each pixel the farthest sample was taken, as a fraction of the
+    /// viewport's width, as grey levels (black = no sample, white = the whole width).
+    /// Shows where [`max_footprint`](MultiLayerSsao::max_footprint) cuts the kernel.
+    /// Replaces the lit image; the blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture)
+    /// receives these values instead of the AO.
+    SampleReach,
 }
 
 /// MSAA is not supported yet, and `Camera3d` brings 4× MSAA as a required component, which
@@ -139,6 +160,9 @@ impl MultiLayerSsao {
     pub const BLUR_RADIUS_RANGE: (u32, u32) = (0, 16);
     /// Valid range of [`blur_sharpness`](Self::blur_sharpness).
     pub const BLUR_SHARPNESS_RANGE: (f32, f32) = (0.0, 1000.0);
+    /// Valid range of [`max_footprint`](Self::max_footprint), as a fraction of the
+    /// viewport's width.
+    pub const MAX_FOOTPRINT_RANGE: (f32, f32) = (0.0, 1.0);
 
     /// 4 directions × 4 steps, a 2-pixel blur: the cheapest preset that still looks
     /// smooth. About a third of the AO cost of [`balanced`](Self::balanced).
@@ -164,6 +188,7 @@ impl MultiLayerSsao {
             power: 1.0,
             blur_radius: 4,
             blur_sharpness: 40.0,
+            max_footprint: None,
             debug_view: SsaoDebugView::None,
         }
     }
@@ -177,6 +202,11 @@ impl MultiLayerSsao {
             blur_radius: 6,
             ..Self::balanced()
         }
+    }
+
+    /// Whether the blur stage runs: a non-zero radius, and a debug view that shows AO.
+    pub(crate) fn blurs(&self) -> bool {
+        self.blur_radius > 0 && self.debug_view != SsaoDebugView::SampleReach
     }
 
     /// Checks every field against its documented range.
@@ -217,6 +247,11 @@ impl MultiLayerSsao {
                 Self::BLUR_SHARPNESS_RANGE,
                 default.blur_sharpness,
             ),
+            // A non-finite clamp means none.
+            max_footprint: self
+                .max_footprint
+                .filter(|v| v.is_finite())
+                .map(|v| v.clamp(Self::MAX_FOOTPRINT_RANGE.0, Self::MAX_FOOTPRINT_RANGE.1)),
             debug_view: self.debug_view,
         }
     }
@@ -241,6 +276,9 @@ impl MultiLayerSsao {
             self.blur_sharpness,
             Self::BLUR_SHARPNESS_RANGE,
         );
+        if let Some(footprint) = self.max_footprint {
+            check_f32("max_footprint", footprint, Self::MAX_FOOTPRINT_RANGE);
+        }
         let mut check_u32 = |name: &'static str, value: u32, range: (u32, u32)| {
             if !(range.0..=range.1).contains(&value) {
                 report(OutOfRangeField {
@@ -353,9 +391,11 @@ mod tests {
             power: 0.0,
             blur_radius: u32::MAX,
             blur_sharpness: f32::NAN,
+            max_footprint: Some(-2.0),
             debug_view: SsaoDebugView::AmbientOcclusion,
         };
         let fixed = bad.clamped();
+        assert_eq!(fixed.max_footprint, Some(0.0));
         assert_eq!(fixed.validate(), Ok(()));
         assert_eq!(fixed.radius, MultiLayerSsao::default().radius);
         assert_eq!(fixed.directions, 32);

@@ -117,7 +117,7 @@ fn prepare_debug_view(
     views: Query<(Entity, &SsaoView, &ViewTarget), With<SsaoViewResources>>,
 ) {
     for (entity, view, target) in &views {
-        if view.settings.debug_view != SsaoDebugView::AmbientOcclusion {
+        if view.settings.debug_view == SsaoDebugView::None {
             commands.entity(entity).remove::<DebugViewDraw>();
             continue;
         }

@@ -15,7 +15,7 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    SsaoUniform, SKY_DEPTH, view_position, view_ray, clip_w,
+    SsaoUniform, SKY_DEPTH, DEBUG_SAMPLE_REACH, view_position, view_ray, clip_w,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -71,6 +71,12 @@ fn tangent_sine(p: vec3<f32>, n: vec3<f32>, uv_step: vec2<f32>, screen_dir: vec2
     return clamp(tangent.z / len, -1.0, 1.0);
 }
 
+// Writes "nothing occludes": AO 1, or a reach of 0 in the sample reach debug view.
+fn store_unoccluded(target_pixel: vec2<i32>) {
+    let reach_view = (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u;
+    textureStore(ao_output, target_pixel, vec4<f32>(select(1.0, 0.0, reach_view)));
+}
+
 @compute @workgroup_size(8, 8, 1)
 fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let size = settings.size;
@@ -82,7 +88,7 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let origin = vec2<i32>(settings.origin);
     let depth = textureLoad(depth_texture, origin + pixel, 0);
     if depth <= SKY_DEPTH {
-        textureStore(ao_output, origin + pixel, vec4<f32>(1.0));
+        store_unoccluded(origin + pixel);
         return;
     }
 
@@ -99,21 +105,34 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     // viewport instead. W(r) still uses the world-space distance.
     let diagonal_px = length(vec2<f32>(size));
     let radius_px = min(settings.radius * settings.pixels_per_unit / w, diagonal_px);
-    if !(radius_px >= 1.0) {
-        // The kernel covers less than a pixel (or the projection degenerated): no
-        // neighbour can be sampled, so nothing occludes.
-        textureStore(ao_output, origin + pixel, vec4<f32>(1.0));
+    if !(min(radius_px, settings.max_footprint_px) >= 1.0) {
+        // The kernel (or its clamp) covers less than a pixel, or the projection
+        // degenerated: no neighbour can be sampled, so nothing occludes.
+        store_unoccluded(origin + pixel);
         return;
     }
-    // Avoid oversampling when the kernel spans fewer pixels than `steps`.
-    let num_steps = u32(min(f32(settings.steps), radius_px));
-    let step_px = radius_px / f32(num_steps + 1u);
 
     let rotation = interleaved_gradient_noise(pixel_center);
     let jitter = interleaved_gradient_noise(pixel_center + vec2<f32>(47.0, 17.0));
+    let dither = interleaved_gradient_noise(pixel_center + vec2<f32>(23.0, 71.0));
+
+    // The HBAO SDK's step computation. Avoid oversampling when the kernel spans fewer
+    // pixels than `steps`; divide by steps + 1 so the farthest sample keeps some weight.
+    var num_steps = u32(min(f32(settings.steps), radius_px));
+    var step_px = radius_px / f32(num_steps + 1u);
+    // Footprint clamping (Bavoil & Sainz 2009, as in the SDK's ComputeSteps): where the
+    // steps would reach past the clamp, take only as many as fit, dithered per pixel so
+    // the count changes without bands, spread over the clamped radius.
+    let steps_within_clamp = settings.max_footprint_px / step_px;
+    if steps_within_clamp < f32(num_steps) {
+        num_steps = max(u32(floor(steps_within_clamp + dither)), 1u);
+        step_px = settings.max_footprint_px / f32(num_steps + 1u);
+    }
     let radius_squared = settings.radius * settings.radius;
 
     var occlusion = 0.0;
+    // The farthest sample taken, in pixels (for the sample reach debug view).
+    var reach_px = 0.0;
     for (var d = 0u; d < settings.directions; d++) {
         let angle = (f32(d) + rotation) * (TAU / f32(settings.directions));
         let dir = vec2<f32>(cos(angle), sin(angle));
@@ -124,11 +143,13 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
         var sin_h = min(sin_t * settings.cos_angle_bias + cos_t * settings.sin_angle_bias, 1.0);
 
         for (var s = 0u; s < num_steps; s++) {
-            let offset = dir * (step_px * (f32(s) + 1.0 + jitter));
-            let texel = vec2<i32>(floor(pixel_center + offset));
+            // At most step · (num_steps + 1): within the radius, and within the clamp.
+            let offset_px = step_px * (f32(s) + 1.0 + jitter);
+            let texel = vec2<i32>(floor(pixel_center + dir * offset_px));
             if any(texel < vec2<i32>(0)) || any(texel >= vec2<i32>(size)) || all(texel == pixel) {
                 continue;
             }
+            reach_px = max(reach_px, length(vec2<f32>(texel) + 0.5 - pixel_center));
             let sample_depth = textureLoad(depth_texture, origin + texel, 0);
             if sample_depth <= SKY_DEPTH {
                 continue;
@@ -156,6 +177,9 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
         }
     }
 
-    let ao = saturate(1.0 - settings.intensity * occlusion / f32(settings.directions));
-    textureStore(ao_output, origin + pixel, vec4<f32>(pow(ao, settings.power)));
+    var ao = pow(saturate(1.0 - settings.intensity * occlusion / f32(settings.directions)), settings.power);
+    if (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u {
+        ao = reach_px / f32(size.x);
+    }
+    textureStore(ao_output, origin + pixel, vec4<f32>(ao));
 }

@@ -194,3 +194,41 @@ pub fn switching_to_builtin_ssao_on_the_same_camera(h: &mut Harness) {
         "Bevy's SSAO compute did not run after the switch"
     );
 }
+
+/// With `max_footprint`, no sample is taken farther than the clamp: the sample reach
+/// debug view writes each pixel's farthest sample distance (/ width) into the capture.
+pub fn footprint_clamp_bounds_the_sample_reach(h: &mut Harness) {
+    use bevy_multilayer_ssao::SsaoDebugView;
+    // A kernel of 2 world units spans most of the 160-pixel-wide view of the corner.
+    let reach = |h: &mut Harness, max_footprint| {
+        let settings = MultiLayerSsao {
+            radius: 2.0,
+            max_footprint,
+            debug_view: SsaoDebugView::SampleReach,
+            ..MultiLayerSsao::default()
+        };
+        let frame = h.render(Shot::new(scenes::corner()).ssao(Some(settings)));
+        assert_finite_unit(&frame, "sample reach");
+        frame.ao().iter().copied().fold(0.0, f32::max)
+    };
+    let width = 160.0;
+    let unclamped = reach(h, None);
+    assert!(
+        unclamped > 0.3,
+        "unclamped, the farthest sample is only {unclamped} of the width away"
+    );
+    for clamp in [0.1, 0.05] {
+        let farthest = reach(h, Some(clamp));
+        // Samples snap to texel centres, up to 0.71 px from the unsnapped offset; the
+        // R16Float value carries another 0.05 %.
+        assert!(
+            farthest <= clamp + 0.75 / width + 1e-3,
+            "max_footprint {clamp}: a sample was taken {farthest} of the width away"
+        );
+        assert!(
+            farthest > clamp - 2.0 / width,
+            "max_footprint {clamp}: the farthest sample is only {farthest} of the width away"
+        );
+    }
+    assert_eq!(reach(h, Some(0.0)), 0.0, "max_footprint 0 took a sample");
+}

@@ -49,6 +49,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::builtin_ssao_skipped_and_spans_recorded,
     ao::msaa_camera_renders_without_ao,
     ao::blur_smooths_and_can_be_switched_off,
+    ao::footprint_clamp_bounds_the_sample_reach,
     ao::switching_to_builtin_ssao_on_the_same_camera,
     lighting::direct_light_is_untouched,
     lighting::ambient_changes_only_where_occluded,

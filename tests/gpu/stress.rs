@@ -13,7 +13,7 @@
 //! | `field_of_view_extremes` | vertical field of view 1° and 170° | |
 //! | `orthographic_extremes` | orthographic views 1e-3 and 1e4 units tall | |
 //! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15, 16×1, 641×359, 2048×8 | under 16 px: no AO, not black; else every pixel written |
-//! | `settings_at_their_limits` | every setting at its minimum and maximum | intensity 0: AO 1; power p: AO₁ᵖ |
+//! | `settings_at_their_limits` | every setting at its minimum and maximum (footprint 0 and 1 included) | intensity 0: AO 1; power p: AO₁ᵖ |
 //! | `out_of_range_settings_are_clamped` | NaN, ±inf, negative radius, 0 directions, … | `validate` names each field |
 //! | `hdr_does_not_change_ao` | `Hdr` on and off | same AO |
 //! | `split_screen_matches_single_cameras` | two viewports on one target, different settings | each half's AO and colour equal a lone camera's |
@@ -269,7 +269,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         );
     }
     type Setter = fn(&mut MultiLayerSsao, f32);
-    let f32_fields: [(&str, (f32, f32), Setter); 5] = [
+    let f32_fields: [(&str, (f32, f32), Setter); 6] = [
         ("angle_bias", MultiLayerSsao::ANGLE_BIAS_RANGE, |s, v| {
             s.angle_bias = v
         }),
@@ -284,6 +284,11 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
             "blur_sharpness",
             MultiLayerSsao::BLUR_SHARPNESS_RANGE,
             |s, v| s.blur_sharpness = v,
+        ),
+        (
+            "max_footprint",
+            MultiLayerSsao::MAX_FOOTPRINT_RANGE,
+            |s, v| s.max_footprint = Some(v),
         ),
     ];
     for (name, (min, max), set) in f32_fields {
