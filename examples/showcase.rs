@@ -9,13 +9,17 @@
 //!
 //! In the window: `1` to `6` switch scenes (showcase, corner, nave, grass, still_life,
 //! corridor), `Space` cycles the AO between ours, Bevy's built-in SSAO and none, `P`
-//! cycles the presets, `+`/`-` scale the radius, `V` cycles the debug views (AO alone, sample reach), `S` saves a
-//! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
-//! GPU time and the AO's texture memory.
+//! cycles the presets, `+`/`-` scale the radius, `R` cycles the resolution (full, half,
+//! dual), `[`/`]` step the dual threshold, `W` switches its window, `F` cycles the
+//! footprint clamp (none, 10 %, 5 %), `V` cycles the debug views (AO alone, sample reach,
+//! refinement mask), `S` saves a screenshot, the arrow keys orbit the camera. The panel
+//! shows the settings, each stage's GPU time, the refined fraction and the AO's texture
+//! memory.
 //!
 //! Options for both modes: `--scene NAME|PATH.gltf|PATH.glb`, `--preset
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
-//! bounding box diagonal), `--bevy-ssao` (start with Bevy's SSAO), `--no-ao`. Headless
+//! bounding box diagonal), `--resolution full|half|dual`, `--footprint F` (a fraction of
+//! the width), `--bevy-ssao` (start with Bevy's SSAO), `--no-ao`. Headless
 //! options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default 640x360),
 //! `--debug-view`.
 
@@ -32,10 +36,14 @@ use bevy::{
     render::view::screenshot::{Screenshot, save_to_disk},
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, MultiLayerSsaoPlugin, SsaoDebugView, SsaoTextureFormat, diagnostics,
+    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoDebugView, SsaoResolution,
+    SsaoTextureFormat, diagnostics,
 };
 
 type Preset = (&'static str, fn() -> MultiLayerSsao);
+
+/// The dual-resolution thresholds `[` and `]` step through.
+const THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
 
 const PRESETS: [Preset; 3] = [
     ("fast", MultiLayerSsao::fast),
@@ -70,6 +78,8 @@ struct Showcase {
     preset: usize,
     radius: f32,
     debug_view: SsaoDebugView,
+    resolution: SsaoResolution,
+    max_footprint: Option<f32>,
     /// The point the camera orbits.
     orbit_target: Vec3,
 }
@@ -114,6 +124,18 @@ impl Showcase {
             } else {
                 SsaoDebugView::None
             },
+            resolution: match support::arg_value("--resolution").as_deref() {
+                None | Some("full") => SsaoResolution::Full,
+                Some("half") => SsaoResolution::Half,
+                Some("dual") => SsaoResolution::DUAL,
+                Some(other) => exit_with(&format!(
+                    "unknown resolution `{other}`: use full, half or dual"
+                )),
+            },
+            max_footprint: support::arg_value("--footprint").map(|f| {
+                f.parse()
+                    .unwrap_or_else(|_| exit_with(&format!("--footprint {f}: not a number")))
+            }),
             orbit_target: Vec3::ZERO,
         }
     }
@@ -129,6 +151,8 @@ impl Showcase {
         MultiLayerSsao {
             radius: self.radius,
             debug_view: self.debug_view,
+            resolution: self.resolution,
+            max_footprint: self.max_footprint,
             ..PRESETS[self.preset].1()
         }
     }
@@ -422,7 +446,39 @@ fn controls(
         showcase.debug_view = match showcase.debug_view {
             SsaoDebugView::None => SsaoDebugView::AmbientOcclusion,
             SsaoDebugView::AmbientOcclusion => SsaoDebugView::SampleReach,
-            SsaoDebugView::SampleReach => SsaoDebugView::None,
+            SsaoDebugView::SampleReach => SsaoDebugView::RefinementMask,
+            SsaoDebugView::RefinementMask => SsaoDebugView::None,
+        };
+    }
+    if keys.just_pressed(KeyCode::KeyR) {
+        showcase.resolution = match showcase.resolution {
+            SsaoResolution::Full => SsaoResolution::Half,
+            SsaoResolution::Half => SsaoResolution::DUAL,
+            SsaoResolution::Dual { .. } => SsaoResolution::Full,
+        };
+    }
+    if keys.just_pressed(KeyCode::KeyW)
+        && let SsaoResolution::Dual { window, .. } = &mut showcase.resolution
+    {
+        *window = match window {
+            RefinementWindow::Texels3x3 => RefinementWindow::Texels5x5,
+            RefinementWindow::Texels5x5 => RefinementWindow::Texels3x3,
+        };
+    }
+    let threshold_step = keys.just_pressed(KeyCode::BracketRight) as i32
+        - keys.just_pressed(KeyCode::BracketLeft) as i32;
+    if threshold_step != 0
+        && let SsaoResolution::Dual { threshold, .. } = &mut showcase.resolution
+    {
+        let steps = THRESHOLDS.iter().position(|t| t >= threshold).unwrap_or(0) as i32;
+        let index = (steps + threshold_step).clamp(0, THRESHOLDS.len() as i32 - 1);
+        *threshold = THRESHOLDS[index as usize];
+    }
+    if keys.just_pressed(KeyCode::KeyF) {
+        showcase.max_footprint = match showcase.max_footprint {
+            None => Some(0.1),
+            Some(f) if f > 0.06 => Some(0.05),
+            Some(_) => None,
         };
     }
     if keys.any_just_pressed([KeyCode::Equal, KeyCode::NumpadAdd]) {
@@ -480,7 +536,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [V] debug view  [S] screenshot  [arrows] orbit";
+    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [R] resolution  [ [ ] ] threshold  [W] window  [F] footprint\n[V] debug view  [S] screenshot  [arrows] orbit";
     let scene = showcase.scene_name();
     let text = match (showcase.mode, settings) {
         (AoMode::Ours, Some(s)) => {
@@ -490,15 +546,27 @@ fn update_panel(
                 }
                 _ => "-".into(),
             };
+            let refined = store
+                .get(&diagnostics::REFINED_FRACTION)
+                .and_then(|d| d.smoothed())
+                .filter(|_| matches!(s.resolution, SsaoResolution::Dual { .. }))
+                .map_or_else(|| "-".into(), |f| format!("{:.1} %", f * 100.0));
+            let footprint = s
+                .max_footprint
+                .map_or_else(|| "none".into(), |f| format!("{:.0} %", f * 100.0));
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, view {:?}\nGPU: hbao {}, blur {}   textures: {memory}\n{keys}",
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}\nresolution {:?}, refined {refined}, view {:?}\nGPU: downsample {}, hbao {}, upsample {}, refine {}, blur {}   textures: {memory}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,
                 s.radius,
                 s.blur_radius,
+                s.resolution,
                 s.debug_view,
+                gpu_ms(diagnostics::DOWNSAMPLE_SPAN),
                 gpu_ms(diagnostics::HBAO_SPAN),
+                gpu_ms(diagnostics::UPSAMPLE_SPAN),
+                gpu_ms(diagnostics::REFINE_SPAN),
                 gpu_ms(diagnostics::BLUR_SPAN),
             )
         }

@@ -87,7 +87,16 @@ struct SsaoUniform {
     // when the footprint is not clamped).
     max_footprint_px: f32,
     // DEBUG_SAMPLE_REACH: store the farthest sample's distance / viewport width, not AO.
+    // DEBUG_REFINEMENT_MASK: store 0 where dual resolution recomputes AO, 1 elsewhere.
     debug_flags: u32,
+    // Half-resolution grid: ceil(size / 2).
+    half_size: vec2<u32>,
+    // Dual resolution: a pixel is recomputed where the half-resolution AO's range in its
+    // window exceeds `refine_threshold` (always at 0, never at 1); the window spans
+    // ±refine_window_radius half-resolution texels.
+    refine_threshold: f32,
+    refine_window_radius: i32,
 }
 
 const DEBUG_SAMPLE_REACH: u32 = 1u;
+const DEBUG_REFINEMENT_MASK: u32 = 2u;

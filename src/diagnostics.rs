@@ -7,8 +7,15 @@
 
 use bevy::diagnostic::DiagnosticPath;
 
-/// Span of the `hbao` stage.
+/// Span of the `downsample` stage (`Half` and `Dual` resolution).
+pub const DOWNSAMPLE_SPAN: &str = "multilayer_ssao_downsample";
+/// Span of the `hbao` stage (at half resolution in `Half` and `Dual`).
 pub const HBAO_SPAN: &str = "multilayer_ssao_hbao";
+/// Span of the `upsample` stage (`Half` and `Dual`; in `Dual` it also lists the pixels
+/// to recompute).
+pub const UPSAMPLE_SPAN: &str = "multilayer_ssao_upsample";
+/// Span of the full-resolution recomputation of the listed pixels (`Dual`).
+pub const REFINE_SPAN: &str = "multilayer_ssao_refine";
 /// Span of the `blur` stage (both axes).
 pub const BLUR_SPAN: &str = "multilayer_ssao_blur";
 /// Span of the `capture` stage.
@@ -16,8 +23,21 @@ pub const CAPTURE_SPAN: &str = "multilayer_ssao_capture";
 /// Span of the `debug_view` stage.
 pub const DEBUG_VIEW_SPAN: &str = "multilayer_ssao_debug_view";
 
-/// The stages that produce ambient occlusion, in the order they run.
-pub const AO_SPANS: [&str; 2] = [HBAO_SPAN, BLUR_SPAN];
+/// The stages that produce ambient occlusion, in the order they run (the resolution
+/// mode decides which of them do).
+pub const AO_SPANS: [&str; 5] = [
+    DOWNSAMPLE_SPAN,
+    HBAO_SPAN,
+    UPSAMPLE_SPAN,
+    REFINE_SPAN,
+    BLUR_SPAN,
+];
+
+/// The diagnostic of the fraction (0 to 1) of viewport pixels whose AO `Dual` resolution
+/// recomputed at full resolution, summed over the cameras that use it, a few frames late.
+/// Registered by the plugin; measured only while some camera uses `Dual`.
+pub const REFINED_FRACTION: DiagnosticPath =
+    DiagnosticPath::const_new("multilayer_ssao/refined_fraction");
 
 /// The diagnostic path of a span's GPU time, e.g. `render/multilayer_ssao_hbao/elapsed_gpu`.
 pub fn elapsed_gpu_path(span: &str) -> DiagnosticPath {

@@ -146,11 +146,18 @@ fn extract_ssao_cameras(
         // A camera that also has Bevy's own SSAO keeps Bevy's components.
         let still_has_builtin = builtin_cameras.contains(main.id());
         let mut entity = commands.entity(render);
-        entity.remove::<(SsaoView, crate::prepare::SsaoViewResources)>();
+        entity.remove::<(
+            SsaoView,
+            crate::prepare::SsaoViewResources,
+            crate::prepare::RefineList,
+        )>();
         entity.remove::<(
             crate::hbao::HbaoBindGroup,
             crate::blur::BlurBindGroups,
             crate::debug_view::DebugViewDraw,
+            crate::downsample::DownsampleBindGroup,
+            crate::upsample::UpsampleBindGroup,
+            crate::hbao::RefineBindGroup,
         )>();
         if !still_has_builtin {
             entity.remove::<(

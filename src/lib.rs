@@ -70,6 +70,7 @@ mod blur;
 mod capture;
 mod debug_view;
 pub mod diagnostics;
+mod downsample;
 mod extract;
 mod hbao;
 mod memory;
@@ -77,12 +78,16 @@ mod prepare;
 #[cfg(feature = "reference")]
 pub mod reference;
 mod settings;
+mod upsample;
 
 use bevy::{prelude::*, render::RenderApp};
 
 pub use capture::SsaoCapture;
 pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
-pub use settings::{MultiLayerSsao, OutOfRangeField, SsaoDebugView, SsaoSettingsError};
+pub use settings::{
+    MultiLayerSsao, OutOfRangeField, RefinementWindow, SsaoDebugView, SsaoResolution,
+    SsaoSettingsError,
+};
 
 /// Adds multi-layer screen-space ambient occlusion to every camera with a
 /// [`MultiLayerSsao`] component.
@@ -99,6 +104,8 @@ impl Plugin for MultiLayerSsaoPlugin {
             .register_type::<SsaoTextureFormat>();
         capture::build(app);
         hbao::build(app);
+        downsample::build(app);
+        upsample::build(app);
         blur::build(app);
         debug_view::build(app);
     }
@@ -115,6 +122,8 @@ impl Plugin for MultiLayerSsaoPlugin {
         app.insert_resource(format);
         let render_app = app.sub_app_mut(RenderApp);
         hbao::finish(render_app);
+        downsample::finish(render_app);
+        upsample::finish(render_app);
         blur::finish(render_app);
         capture::finish(render_app);
         debug_view::finish(render_app);

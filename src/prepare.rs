@@ -7,8 +7,8 @@ use bevy::{
         Render, RenderSystems,
         camera::ExtractedCamera,
         render_resource::{
-            DynamicUniformBuffer, ShaderType, TextureDescriptor, TextureDimension, TextureFormat,
-            TextureUsages,
+            Buffer, BufferDescriptor, BufferUsages, DynamicUniformBuffer, ShaderType,
+            TextureDescriptor, TextureDimension, TextureFormat, TextureUsages,
         },
         renderer::{RenderAdapter, RenderDevice, RenderQueue},
         texture::{CachedTexture, TextureCache},
@@ -110,10 +110,20 @@ pub(crate) struct SsaoUniform {
     pub pixels_per_unit: f32,
     pub max_footprint_px: f32,
     pub debug_flags: u32,
+    pub half_size: UVec2,
+    pub refine_threshold: f32,
+    pub refine_window_radius: i32,
 }
 
 /// [`SsaoUniform::debug_flags`]: write the farthest sample's distance instead of the AO.
 pub(crate) const DEBUG_SAMPLE_REACH: u32 = 1;
+/// [`SsaoUniform::debug_flags`]: write the refinement mask instead of the AO.
+pub(crate) const DEBUG_REFINEMENT_MASK: u32 = 2;
+
+/// The half-resolution grid of a `size` viewport: one texel per 2×2 pixels, rounded up.
+pub(crate) fn half_size(size: UVec2) -> UVec2 {
+    (size + UVec2::ONE) / 2
+}
 
 impl SsaoUniform {
     /// Builds the uniform for a camera whose physical viewport covers `size` pixels from
@@ -147,10 +157,19 @@ impl SsaoUniform {
             max_footprint_px: settings
                 .max_footprint
                 .map_or(f32::MAX, |fraction| fraction * size.x as f32),
-            debug_flags: if settings.debug_view == crate::SsaoDebugView::SampleReach {
-                DEBUG_SAMPLE_REACH
-            } else {
-                0
+            debug_flags: match settings.debug_view {
+                crate::SsaoDebugView::SampleReach => DEBUG_SAMPLE_REACH,
+                crate::SsaoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
+                _ => 0,
+            },
+            half_size: half_size(size),
+            refine_threshold: match settings.resolution {
+                crate::SsaoResolution::Dual { threshold, .. } => threshold,
+                _ => 1.0,
+            },
+            refine_window_radius: match settings.resolution {
+                crate::SsaoResolution::Dual { window, .. } => window.radius(),
+                _ => 1,
             },
         }
     }
@@ -182,14 +201,39 @@ pub(crate) struct SsaoViewResources {
     /// The AO texture handed to Bevy's PBR when the viewport does not start at the
     /// target's origin (see [`hand_off_ao_texture`]); sized `origin + size`.
     pub offset_ao_texture: Option<CachedTexture>,
+    /// The half-resolution grid's textures, in `Half` and `Dual` resolution.
+    pub half: Option<HalfResolutionTextures>,
 }
+
+/// The half-resolution grid of a camera: the depth and normal-prepass values of one
+/// pixel in each 2×2, and the AO computed there.
+pub(crate) struct HalfResolutionTextures {
+    pub depth: CachedTexture,
+    pub normal: CachedTexture,
+    pub ao: CachedTexture,
+}
+
+/// The dual-resolution refine list of a camera: a 16-byte header (the indirect dispatch's
+/// workgroup counts, then the pixel count) and one packed pixel per viewport pixel.
+/// Kept across frames and rebuilt when the viewport's pixel count changes.
+#[derive(Component)]
+pub(crate) struct RefineList {
+    pub pixels: u32,
+    pub buffer: Buffer,
+}
+
+/// Labels of the per-camera GPU resources this plugin creates.
+pub(crate) const HALF_DEPTH_LABEL: &str = "multilayer_ssao_half_depth";
+pub(crate) const HALF_NORMAL_LABEL: &str = "multilayer_ssao_half_normal";
+pub(crate) const HALF_AO_LABEL: &str = "multilayer_ssao_half_ao";
+pub(crate) const REFINE_LIST_LABEL: &str = "multilayer_ssao_refine_list";
 
 /// The label of the AO texture of a viewport that does not start at the target's origin.
 pub(crate) const OFFSET_AO_TEXTURE_LABEL: &str = "multilayer_ssao_offset_ao";
 /// The label of the blur's intermediate texture.
 pub(crate) const BLUR_INTERMEDIATE_LABEL: &str = "multilayer_ssao_blur_intermediate";
 
-fn ao_texture(
+pub(crate) fn ao_texture(
     texture_cache: &mut TextureCache,
     device: &RenderDevice,
     label: &'static str,
@@ -222,14 +266,22 @@ fn prepare_ssao_view_resources(
     format: Res<AoFormat>,
     mut uniforms: ResMut<SsaoUniforms>,
     mut texture_cache: ResMut<TextureCache>,
-    views: Query<(Entity, &SsaoView, &ExtractedCamera, &ExtractedView)>,
+    views: Query<(
+        Entity,
+        &SsaoView,
+        &ExtractedCamera,
+        &ExtractedView,
+        Option<&RefineList>,
+    )>,
 ) {
     uniforms.0.clear();
-    for (entity, view, camera, extracted_view) in &views {
+    for (entity, view, camera, extracted_view, refine_list) in &views {
         let Some(size) = camera.physical_viewport_size.filter(|s| s.x > 0 && s.y > 0) else {
             // Last frame's resources would point into this frame's uniform buffer at an
             // offset it may no longer have: drop them, and the stages skip the camera.
-            commands.entity(entity).remove::<SsaoViewResources>();
+            commands
+                .entity(entity)
+                .remove::<(SsaoViewResources, RefineList)>();
             continue;
         };
         let origin = camera
@@ -257,12 +309,52 @@ fn prepare_ssao_view_resources(
                 format.0,
             )
         });
-        commands.entity(entity).insert(SsaoViewResources {
+        let resolution = view.settings.resolution;
+        let half = (resolution != crate::SsaoResolution::Full).then(|| {
+            let half = half_size(size);
+            let mut texture =
+                |label, format| ao_texture(&mut texture_cache, &device, label, half, format);
+            HalfResolutionTextures {
+                depth: texture(HALF_DEPTH_LABEL, TextureFormat::R32Float),
+                normal: texture(HALF_NORMAL_LABEL, TextureFormat::Rgba16Float),
+                ao: texture(HALF_AO_LABEL, format.0),
+            }
+        });
+        let mut entity_commands = commands.entity(entity);
+        if matches!(resolution, crate::SsaoResolution::Dual { .. }) {
+            let pixels = size.x * size.y;
+            let buffer = match refine_list {
+                Some(list) if list.pixels == pixels => list.buffer.clone(),
+                _ => {
+                    let buffer = device.create_buffer(&BufferDescriptor {
+                        label: Some(REFINE_LIST_LABEL),
+                        size: 16 + 4 * pixels as u64,
+                        usage: BufferUsages::STORAGE
+                            | BufferUsages::INDIRECT
+                            | BufferUsages::COPY_DST
+                            | BufferUsages::COPY_SRC,
+                        mapped_at_creation: false,
+                    });
+                    entity_commands.insert(RefineList {
+                        pixels,
+                        buffer: buffer.clone(),
+                    });
+                    buffer
+                }
+            };
+            // No workgroups and no pixels yet; the upsample stage appends.
+            let header: [u32; 4] = [0, 1, 1, 0];
+            queue.write_buffer(&buffer, 0, &header.map(u32::to_le_bytes).concat());
+        } else if refine_list.is_some() {
+            entity_commands.remove::<RefineList>();
+        }
+        entity_commands.insert(SsaoViewResources {
             size,
             origin,
             uniform_offset,
             blur_intermediate,
             offset_ao_texture,
+            half,
         });
     }
     uniforms.0.write_buffer(&device, &queue);

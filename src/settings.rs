@@ -105,10 +105,74 @@ pub struct MultiLayerSsao {
     /// where the projected radius exceeds the clamp. Without a clamp the kernel still
     /// spans at most the viewport's diagonal.
     pub max_footprint: Option<f32>,
+    /// Where the AO is computed: every pixel, one pixel in four, or one in four refined at
+    /// full resolution where the AO varies.
+    ///
+    /// Default: [`SsaoResolution::Full`]. See [`SsaoResolution`] for the cost of each.
+    pub resolution: SsaoResolution,
     /// What the camera shows: the lit image, or a debug view.
     ///
     /// Default: [`SsaoDebugView::None`]. A debug view costs one extra full-screen pass.
     pub debug_view: SsaoDebugView,
+}
+
+/// Where [`MultiLayerSsao`] computes the AO (the dual-resolution half of Bavoil & Sainz
+/// 2009).
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq)]
+#[reflect(Default, Debug, PartialEq, Clone)]
+pub enum SsaoResolution {
+    /// At every pixel. The reference for the other modes.
+    #[default]
+    Full,
+    /// At one pixel of each 2×2 (its depth and normal, never an average), then
+    /// joint-bilateral upsampling (Kopf et al. 2007) guided by the full-resolution depth
+    /// and normals. About a quarter of the AO pass's cost plus a cheap upsample; loses
+    /// thin, high-frequency detail such as grass. Allocates three half-resolution
+    /// textures.
+    Half,
+    /// [`Half`](Self::Half), then AO recomputed at full resolution where the
+    /// half-resolution AO varies: at each pixel whose window of half-resolution AO spans
+    /// more than `threshold` (max − min). The recomputed pixels are listed on the GPU and
+    /// dispatched indirectly, so their cost follows how many there are. Allocates what
+    /// `Half` does plus a list of 4 bytes per pixel.
+    Dual {
+        /// Range above which a pixel is recomputed: `0.0` recomputes every pixel (the
+        /// `Full` result), `1.0` none (the `Half` result). Range: `0.0..=1.0`; typical
+        /// `0.1`.
+        threshold: f32,
+        /// The window, in half-resolution texels, around each pixel.
+        window: RefinementWindow,
+    },
+}
+
+impl SsaoResolution {
+    /// `Dual` with the typical threshold 0.1 and a 3×3 window.
+    pub const DUAL: Self = Self::Dual {
+        threshold: 0.1,
+        window: RefinementWindow::Texels3x3,
+    };
+}
+
+/// The window of half-resolution AO texels that [`SsaoResolution::Dual`] looks at around
+/// each pixel.
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[reflect(Default, Debug, PartialEq, Hash, Clone)]
+pub enum RefinementWindow {
+    /// 3×3 texels: 9 fetches per pixel.
+    #[default]
+    Texels3x3,
+    /// 5×5 texels: 25 fetches per pixel; refines a wider band around AO edges.
+    Texels5x5,
+}
+
+impl RefinementWindow {
+    /// Half-width of the window in texels (1 or 2).
+    pub fn radius(self) -> i32 {
+        match self {
+            Self::Texels3x3 => 1,
+            Self::Texels5x5 => 2,
+        }
+    }
 }
 
 /// What a camera with [`MultiLayerSsao`] shows instead of, or on top of, its lit image.
@@ -127,6 +191,11 @@ pub enum SsaoDebugView {
     /// Replaces the lit image; the blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture)
     /// receives these values instead of the AO.
     SampleReach,
+    /// With [`SsaoResolution::Dual`], the pixels whose AO is recomputed at full
+    /// resolution in black, the others in white (white everywhere in the other modes).
+    /// Replaces the lit image; the blur is skipped, and an
+    /// [`SsaoCapture`](crate::SsaoCapture) receives the mask.
+    RefinementMask,
 }
 
 /// MSAA is not supported yet, and `Camera3d` brings 4× MSAA as a required component, which
@@ -163,6 +232,8 @@ impl MultiLayerSsao {
     /// Valid range of [`max_footprint`](Self::max_footprint), as a fraction of the
     /// viewport's width.
     pub const MAX_FOOTPRINT_RANGE: (f32, f32) = (0.0, 1.0);
+    /// Valid range of the [`SsaoResolution::Dual`] threshold.
+    pub const THRESHOLD_RANGE: (f32, f32) = (0.0, 1.0);
 
     /// 4 directions × 4 steps, a 2-pixel blur: the cheapest preset that still looks
     /// smooth. About a third of the AO cost of [`balanced`](Self::balanced).
@@ -189,6 +260,7 @@ impl MultiLayerSsao {
             blur_radius: 4,
             blur_sharpness: 40.0,
             max_footprint: None,
+            resolution: SsaoResolution::Full,
             debug_view: SsaoDebugView::None,
         }
     }
@@ -206,7 +278,11 @@ impl MultiLayerSsao {
 
     /// Whether the blur stage runs: a non-zero radius, and a debug view that shows AO.
     pub(crate) fn blurs(&self) -> bool {
-        self.blur_radius > 0 && self.debug_view != SsaoDebugView::SampleReach
+        self.blur_radius > 0
+            && matches!(
+                self.debug_view,
+                SsaoDebugView::None | SsaoDebugView::AmbientOcclusion
+            )
     }
 
     /// Checks every field against its documented range.
@@ -252,6 +328,13 @@ impl MultiLayerSsao {
                 .max_footprint
                 .filter(|v| v.is_finite())
                 .map(|v| v.clamp(Self::MAX_FOOTPRINT_RANGE.0, Self::MAX_FOOTPRINT_RANGE.1)),
+            resolution: match self.resolution {
+                SsaoResolution::Dual { threshold, window } => SsaoResolution::Dual {
+                    threshold: clamp_f32(threshold, Self::THRESHOLD_RANGE, 0.1),
+                    window,
+                },
+                other => other,
+            },
             debug_view: self.debug_view,
         }
     }
@@ -278,6 +361,9 @@ impl MultiLayerSsao {
         );
         if let Some(footprint) = self.max_footprint {
             check_f32("max_footprint", footprint, Self::MAX_FOOTPRINT_RANGE);
+        }
+        if let SsaoResolution::Dual { threshold, .. } = self.resolution {
+            check_f32("resolution.threshold", threshold, Self::THRESHOLD_RANGE);
         }
         let mut check_u32 = |name: &'static str, value: u32, range: (u32, u32)| {
             if !(range.0..=range.1).contains(&value) {
@@ -392,6 +478,10 @@ mod tests {
             blur_radius: u32::MAX,
             blur_sharpness: f32::NAN,
             max_footprint: Some(-2.0),
+            resolution: SsaoResolution::Dual {
+                threshold: f32::NAN,
+                window: RefinementWindow::Texels5x5,
+            },
             debug_view: SsaoDebugView::AmbientOcclusion,
         };
         let fixed = bad.clamped();

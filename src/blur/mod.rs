@@ -42,7 +42,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         )
         .add_systems(
             Core3d,
-            blur.after(crate::hbao::hbao)
+            blur.after(crate::hbao::hbao_refine)
                 .before(bevy::core_pipeline::Core3dSystems::MainPass),
         );
 }

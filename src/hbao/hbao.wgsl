@@ -15,18 +15,55 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    SsaoUniform, SKY_DEPTH, DEBUG_SAMPLE_REACH, view_position, view_ray, clip_w,
+    SsaoUniform, SKY_DEPTH, DEBUG_SAMPLE_REACH, DEBUG_REFINEMENT_MASK, view_position,
+    view_ray, clip_w,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<uniform> settings: SsaoUniform;
-@group(0) @binding(2) var depth_texture: texture_depth_2d;
-@group(0) @binding(3) var normal_texture: texture_2d<f32>;
 #ifdef AO_FORMAT_R16FLOAT
 @group(0) @binding(4) var ao_output: texture_storage_2d<r16float, write>;
 #else
 @group(0) @binding(4) var ao_output: texture_storage_2d<r32float, write>;
 #endif
+
+// The grid the pass computes AO on: every pixel at full resolution, or one pixel of each
+// 2×2 (its top-left one, never an average) at half resolution. A grid texel t stands for
+// the full-resolution pixel t · GRID_SCALE of the viewport.
+#ifdef HALF_RESOLUTION
+// Device depth and normal-prepass values of the grid's pixels (the downsample stage).
+@group(0) @binding(2) var depth_texture: texture_2d<f32>;
+@group(0) @binding(3) var normal_texture: texture_2d<f32>;
+const GRID_SCALE: i32 = 2;
+fn grid_size() -> vec2<u32> { return settings.half_size; }
+fn load_depth(t: vec2<i32>) -> f32 { return textureLoad(depth_texture, t, 0).r; }
+fn load_normal(t: vec2<i32>) -> vec4<f32> { return textureLoad(normal_texture, t, 0); }
+fn output_texel(t: vec2<i32>) -> vec2<i32> { return t; }
+#else
+@group(0) @binding(2) var depth_texture: texture_depth_2d;
+@group(0) @binding(3) var normal_texture: texture_2d<f32>;
+const GRID_SCALE: i32 = 1;
+fn grid_size() -> vec2<u32> { return settings.size; }
+fn load_depth(t: vec2<i32>) -> f32 {
+    return textureLoad(depth_texture, vec2<i32>(settings.origin) + t, 0);
+}
+fn load_normal(t: vec2<i32>) -> vec4<f32> {
+    return textureLoad(normal_texture, vec2<i32>(settings.origin) + t, 0);
+}
+// The AO texture Bevy's PBR reads is addressed in render target pixels.
+fn output_texel(t: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origin) + t; }
+#endif
+
+// Full-resolution pixels the upsample stage marked for recomputation (dual resolution),
+// packed x | y << 16; the refine dispatch reads its size from `dispatch_x`.
+struct RefineList {
+    dispatch_x: u32,
+    dispatch_y: u32,
+    dispatch_z: u32,
+    count: u32,
+    pixels: array<u32>,
+}
+@group(0) @binding(5) var<storage, read> refine_list: RefineList;
 
 const TAU: f32 = 6.283185307179586;
 
@@ -36,10 +73,10 @@ fn interleaved_gradient_noise(pixel: vec2<f32>) -> f32 {
     return fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
 }
 
-// View-space normal of the pixel at `target_pixel`, turned to face the viewer.
-fn view_normal(target_pixel: vec2<i32>, toward_eye: vec3<f32>) -> vec3<f32> {
+// View-space normal of grid texel `t`, turned to face the viewer.
+fn view_normal(t: vec2<i32>, toward_eye: vec3<f32>) -> vec3<f32> {
     // The normal prepass stores world-space normals as n · 0.5 + 0.5.
-    let world_normal = textureLoad(normal_texture, target_pixel, 0).xyz * 2.0 - 1.0;
+    let world_normal = load_normal(t).xyz * 2.0 - 1.0;
     var n = (view.view_from_world * vec4<f32>(world_normal, 0.0)).xyz;
     let len = length(n);
     if len < 1e-4 {
@@ -71,32 +108,27 @@ fn tangent_sine(p: vec3<f32>, n: vec3<f32>, uv_step: vec2<f32>, screen_dir: vec2
     return clamp(tangent.z / len, -1.0, 1.0);
 }
 
-// Writes "nothing occludes": AO 1, or a reach of 0 in the sample reach debug view.
-fn store_unoccluded(target_pixel: vec2<i32>) {
-    let reach_view = (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u;
-    textureStore(ao_output, target_pixel, vec4<f32>(select(1.0, 0.0, reach_view)));
+// "Nothing occludes": AO 1, or a reach of 0 in the sample reach debug view.
+fn unoccluded() -> f32 {
+    return select(1.0, 0.0, (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u);
 }
 
-@compute @workgroup_size(8, 8, 1)
-fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
-    let size = settings.size;
-    if any(global_id.xy >= size) {
-        return;
-    }
-    // `pixel` is local to the viewport; textures are addressed at `origin + pixel`.
-    let pixel = vec2<i32>(global_id.xy);
-    let origin = vec2<i32>(settings.origin);
-    let depth = textureLoad(depth_texture, origin + pixel, 0);
+// The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
+// distance as a fraction of the viewport's width).
+fn ambient_occlusion(t: vec2<i32>) -> f32 {
+    let depth = load_depth(t);
     if depth <= SKY_DEPTH {
-        store_unoccluded(origin + pixel);
-        return;
+        return unoccluded();
     }
-
+    let size = settings.size;
+    let grid = vec2<i32>(grid_size());
+    let scale = f32(GRID_SCALE);
     let inv_size = 1.0 / vec2<f32>(size);
-    let pixel_center = vec2<f32>(pixel) + 0.5;
+    // Offsets and radii are in full-resolution pixels; samples snap to grid texels.
+    let pixel_center = vec2<f32>(t * GRID_SCALE) + 0.5;
     let p = view_position(view.view_from_clip, pixel_center * inv_size, depth);
     let toward_eye = -normalize(view_ray(view.view_from_clip, pixel_center * inv_size).direction);
-    let n = view_normal(origin + pixel, toward_eye);
+    let n = view_normal(t, toward_eye);
 
     // Project the world radius to pixels at this depth.
     let w = max(clip_w(view.clip_from_view, p), 1e-30);
@@ -105,20 +137,21 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     // viewport instead. W(r) still uses the world-space distance.
     let diagonal_px = length(vec2<f32>(size));
     let radius_px = min(settings.radius * settings.pixels_per_unit / w, diagonal_px);
-    if !(min(radius_px, settings.max_footprint_px) >= 1.0) {
-        // The kernel (or its clamp) covers less than a pixel, or the projection
+    if !(min(radius_px, settings.max_footprint_px) >= scale) {
+        // The kernel (or its clamp) covers less than a grid texel, or the projection
         // degenerated: no neighbour can be sampled, so nothing occludes.
-        store_unoccluded(origin + pixel);
-        return;
+        return unoccluded();
     }
 
-    let rotation = interleaved_gradient_noise(pixel_center);
-    let jitter = interleaved_gradient_noise(pixel_center + vec2<f32>(47.0, 17.0));
-    let dither = interleaved_gradient_noise(pixel_center + vec2<f32>(23.0, 71.0));
+    let grid_center = vec2<f32>(t) + 0.5;
+    let rotation = interleaved_gradient_noise(grid_center);
+    let jitter = interleaved_gradient_noise(grid_center + vec2<f32>(47.0, 17.0));
+    let dither = interleaved_gradient_noise(grid_center + vec2<f32>(23.0, 71.0));
 
-    // The HBAO SDK's step computation. Avoid oversampling when the kernel spans fewer
-    // pixels than `steps`; divide by steps + 1 so the farthest sample keeps some weight.
-    var num_steps = u32(min(f32(settings.steps), radius_px));
+    // The HBAO SDK's step computation, in grid texels. Avoid oversampling when the kernel
+    // spans fewer texels than `steps`; divide by steps + 1 so the farthest sample keeps
+    // some weight.
+    var num_steps = u32(min(f32(settings.steps), radius_px / scale));
     var step_px = radius_px / f32(num_steps + 1u);
     // Footprint clamping (Bavoil & Sainz 2009, as in the SDK's ComputeSteps): where the
     // steps would reach past the clamp, take only as many as fit, dithered per pixel so
@@ -131,7 +164,7 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let radius_squared = settings.radius * settings.radius;
 
     var occlusion = 0.0;
-    // The farthest sample taken, in pixels (for the sample reach debug view).
+    // The farthest sample taken, in full-resolution pixels (sample reach debug view).
     var reach_px = 0.0;
     for (var d = 0u; d < settings.directions; d++) {
         let angle = (f32(d) + rotation) * (TAU / f32(settings.directions));
@@ -145,18 +178,17 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
         for (var s = 0u; s < num_steps; s++) {
             // At most step · (num_steps + 1): within the radius, and within the clamp.
             let offset_px = step_px * (f32(s) + 1.0 + jitter);
-            let texel = vec2<i32>(floor(pixel_center + dir * offset_px));
-            if any(texel < vec2<i32>(0)) || any(texel >= vec2<i32>(size)) || all(texel == pixel) {
+            let texel = vec2<i32>(floor((pixel_center + dir * offset_px) / scale));
+            if any(texel < vec2<i32>(0)) || any(texel >= grid) || all(texel == t) {
                 continue;
             }
-            reach_px = max(reach_px, length(vec2<f32>(texel) + 0.5 - pixel_center));
-            let sample_depth = textureLoad(depth_texture, origin + texel, 0);
+            let sample_center = vec2<f32>(texel * GRID_SCALE) + 0.5;
+            reach_px = max(reach_px, length(sample_center - pixel_center));
+            let sample_depth = load_depth(texel);
             if sample_depth <= SKY_DEPTH {
                 continue;
             }
-            let s_pos = view_position(
-                view.view_from_clip, (vec2<f32>(texel) + 0.5) * inv_size, sample_depth
-            );
+            let s_pos = view_position(view.view_from_clip, sample_center * inv_size, sample_depth);
             let v = s_pos - p;
             let dist_squared = dot(v, v);
             if dist_squared >= radius_squared || dist_squared <= 0.0 {
@@ -177,9 +209,30 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
         }
     }
 
-    var ao = pow(saturate(1.0 - settings.intensity * occlusion / f32(settings.directions)), settings.power);
     if (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u {
-        ao = reach_px / f32(size.x);
+        return reach_px / f32(size.x);
     }
-    textureStore(ao_output, origin + pixel, vec4<f32>(ao));
+    return pow(saturate(1.0 - settings.intensity * occlusion / f32(settings.directions)), settings.power);
+}
+
+// Every texel of the grid.
+@compute @workgroup_size(8, 8, 1)
+fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
+    if any(global_id.xy >= grid_size()) {
+        return;
+    }
+    let t = vec2<i32>(global_id.xy);
+    textureStore(ao_output, output_texel(t), vec4<f32>(ambient_occlusion(t)));
+}
+
+// The full-resolution pixels in the refine list (dual resolution), 64 per workgroup.
+@compute @workgroup_size(64, 1, 1)
+fn hbao_refine(@builtin(global_invocation_id) global_id: vec3<u32>) {
+    if global_id.x >= refine_list.count
+        || (settings.debug_flags & DEBUG_REFINEMENT_MASK) != 0u {
+        return;
+    }
+    let packed = refine_list.pixels[global_id.x];
+    let t = vec2<i32>(vec2<u32>(packed & 0xffffu, packed >> 16u));
+    textureStore(ao_output, output_texel(t), vec4<f32>(ambient_occlusion(t)));
 }

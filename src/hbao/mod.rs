@@ -17,7 +17,10 @@ use bevy::{
         GpuResourceAppExt, Render, RenderSystems,
         diagnostic::RecordDiagnostics,
         render_resource::{
-            binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
+            binding_types::{
+                storage_buffer_read_only_sized, texture_2d, texture_depth_2d, texture_storage_2d,
+                uniform_buffer,
+            },
             *,
         },
         renderer::{RenderContext, ViewQuery},
@@ -26,8 +29,8 @@ use bevy::{
 };
 
 use crate::{
-    diagnostics::HBAO_SPAN,
-    prepare::{AoFormat, SsaoUniform, SsaoViewResources, StageBindings},
+    diagnostics::{HBAO_SPAN, REFINE_SPAN},
+    prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings, half_size},
 };
 
 /// Workgroup edge of the AO compute shaders (8 × 8 threads).
@@ -48,52 +51,106 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         )
         .add_systems(
             Core3d,
-            hbao.after(Core3dSystems::Prepass)
-                .before(Core3dSystems::MainPass),
+            (
+                hbao.after(Core3dSystems::Prepass)
+                    .before(Core3dSystems::MainPass),
+                hbao_refine.after(hbao).before(Core3dSystems::MainPass),
+            ),
         );
 }
 
-/// The HBAO compute pipeline and its bind group layout.
+/// The HBAO compute pipelines: on every pixel, on the half-resolution grid, and on the
+/// pixels of the dual-resolution refine list.
 #[derive(Resource)]
 pub(crate) struct HbaoPipeline {
-    layout: BindGroupLayoutDescriptor,
-    pipeline: CachedComputePipelineId,
+    full_layout: BindGroupLayoutDescriptor,
+    half_layout: BindGroupLayoutDescriptor,
+    refine_layout: BindGroupLayoutDescriptor,
+    full: CachedComputePipelineId,
+    half: CachedComputePipelineId,
+    refine: CachedComputePipelineId,
 }
 
 impl FromWorld for HbaoPipeline {
     fn from_world(world: &mut World) -> Self {
         let format = *world.resource::<AoFormat>();
-        let layout = BindGroupLayoutDescriptor::new(
-            "multilayer_ssao_hbao_bind_group_layout",
-            &BindGroupLayoutEntries::sequential(
-                ShaderStages::COMPUTE,
-                (
-                    uniform_buffer::<ViewUniform>(true),
-                    uniform_buffer::<SsaoUniform>(true),
-                    texture_depth_2d(),
-                    texture_2d(TextureSampleType::Float { filterable: false }),
-                    texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
-                ),
-            ),
+        let float = || texture_2d(TextureSampleType::Float { filterable: false });
+        let output = texture_storage_2d(format.0, StorageTextureAccess::WriteOnly);
+        let layout = |label: &'static str, entries: &[BindGroupLayoutEntryBuilder]| {
+            let entries: Vec<_> = (0u32..)
+                .zip(entries)
+                .map(|(binding, entry)| entry.build(binding, ShaderStages::COMPUTE))
+                .collect();
+            BindGroupLayoutDescriptor::new(label, &entries)
+        };
+        let view = uniform_buffer::<ViewUniform>(true);
+        let settings = uniform_buffer::<SsaoUniform>(true);
+        let full_entries = [view, settings, texture_depth_2d(), float(), output];
+        let full_layout = layout("multilayer_ssao_hbao_bind_group_layout", &full_entries);
+        let half_layout = layout(
+            "multilayer_ssao_hbao_half_bind_group_layout",
+            &[view, settings, float(), float(), output],
         );
-        let pipeline =
-            world
-                .resource::<PipelineCache>()
-                .queue_compute_pipeline(ComputePipelineDescriptor {
-                    label: Some("multilayer_ssao_hbao_pipeline".into()),
-                    layout: vec![layout.clone()],
-                    shader: load_embedded_asset!(world, "hbao.wgsl"),
-                    shader_defs: format.shader_defs(),
-                    entry_point: Some("hbao".into()),
-                    ..default()
-                });
-        Self { layout, pipeline }
+        let mut refine_entries = full_entries.to_vec();
+        refine_entries.push(storage_buffer_read_only_sized(false, None));
+        let refine_layout = layout(
+            "multilayer_ssao_hbao_refine_bind_group_layout",
+            &refine_entries,
+        );
+        let cache = world.resource::<PipelineCache>();
+        let shader = load_embedded_asset!(world, "hbao.wgsl");
+        let queue = |label: &'static str,
+                     layout: &BindGroupLayoutDescriptor,
+                     half: bool,
+                     entry: &'static str| {
+            let mut shader_defs = format.shader_defs();
+            if half {
+                shader_defs.push("HALF_RESOLUTION".into());
+            }
+            cache.queue_compute_pipeline(ComputePipelineDescriptor {
+                label: Some(label.into()),
+                layout: vec![layout.clone()],
+                shader: shader.clone(),
+                shader_defs,
+                entry_point: Some(entry.into()),
+                ..default()
+            })
+        };
+        let full = queue("multilayer_ssao_hbao_pipeline", &full_layout, false, "hbao");
+        let half = queue(
+            "multilayer_ssao_hbao_half_pipeline",
+            &half_layout,
+            true,
+            "hbao",
+        );
+        let refine = queue(
+            "multilayer_ssao_hbao_refine_pipeline",
+            &refine_layout,
+            false,
+            "hbao_refine",
+        );
+        Self {
+            full_layout,
+            half_layout,
+            refine_layout,
+            full,
+            half,
+            refine,
+        }
     }
 }
 
-/// The bind group of a camera's HBAO stage.
+/// The bind group of a camera's HBAO stage, and whether it runs on the half-resolution
+/// grid.
 #[derive(Component)]
-pub(crate) struct HbaoBindGroup(BindGroup);
+pub(crate) struct HbaoBindGroup {
+    bind_group: BindGroup,
+    half: bool,
+}
+
+/// The bind group of a camera's dual-resolution refinement.
+#[derive(Component)]
+pub(crate) struct RefineBindGroup(BindGroup);
 
 /// Logs once if Bevy's AO texture is not in the format our pipelines were built for.
 pub(crate) fn output_view_if_compatible(
@@ -113,45 +170,87 @@ pub(crate) fn output_view_if_compatible(
     }
 }
 
+/// What a view's HBAO bind groups are made of.
+type HbaoViewQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static SsaoViewResources,
+        &'static ViewPrepassTextures,
+        &'static ScreenSpaceAmbientOcclusionResources,
+        Option<&'static RefineList>,
+    ),
+>;
+
 fn prepare_hbao_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     pipeline: Res<HbaoPipeline>,
-    views: Query<
-        (
-            Entity,
-            &ViewPrepassTextures,
-            &ScreenSpaceAmbientOcclusionResources,
-        ),
-        With<SsaoViewResources>,
-    >,
+    views: HbaoViewQuery,
 ) {
     let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
         return;
     };
-    for (entity, prepass, resources) in &views {
+    let layout = |descriptor| bindings.pipeline_cache.get_bind_group_layout(descriptor);
+    for (entity, resources, prepass, ssao_resources, refine_list) in &views {
+        let mut entity_commands = commands.entity(entity);
         let (Some(depth), Some(normal), Some(output)) = (
             prepass.depth_view(),
             prepass.normal_view(),
-            output_view_if_compatible(resources, *bindings.format),
+            output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
-            commands.entity(entity).remove::<HbaoBindGroup>();
+            entity_commands.remove::<(HbaoBindGroup, RefineBindGroup)>();
             continue;
         };
-        let bind_group = bindings.device.create_bind_group(
-            "multilayer_ssao_hbao_bind_group",
-            &bindings
-                .pipeline_cache
-                .get_bind_group_layout(&pipeline.layout),
-            &BindGroupEntries::sequential((
-                view_binding.clone(),
-                ssao_binding.clone(),
-                depth,
-                normal,
-                output,
-            )),
-        );
-        commands.entity(entity).insert(HbaoBindGroup(bind_group));
+        let bind_group = match &resources.half {
+            Some(half) => bindings.device.create_bind_group(
+                "multilayer_ssao_hbao_half_bind_group",
+                &layout(&pipeline.half_layout),
+                &BindGroupEntries::sequential((
+                    view_binding.clone(),
+                    ssao_binding.clone(),
+                    &half.depth.default_view,
+                    &half.normal.default_view,
+                    &half.ao.default_view,
+                )),
+            ),
+            None => bindings.device.create_bind_group(
+                "multilayer_ssao_hbao_bind_group",
+                &layout(&pipeline.full_layout),
+                &BindGroupEntries::sequential((
+                    view_binding.clone(),
+                    ssao_binding.clone(),
+                    depth,
+                    normal,
+                    output,
+                )),
+            ),
+        };
+        entity_commands.insert(HbaoBindGroup {
+            bind_group,
+            half: resources.half.is_some(),
+        });
+        match refine_list {
+            Some(list) => {
+                let refine = bindings.device.create_bind_group(
+                    "multilayer_ssao_hbao_refine_bind_group",
+                    &layout(&pipeline.refine_layout),
+                    &BindGroupEntries::sequential((
+                        view_binding.clone(),
+                        ssao_binding.clone(),
+                        depth,
+                        normal,
+                        output,
+                        list.buffer.as_entire_binding(),
+                    )),
+                );
+                entity_commands.insert(RefineBindGroup(refine));
+            }
+            None => {
+                entity_commands.remove::<RefineBindGroup>();
+            }
+        }
     }
 }
 
@@ -160,7 +259,8 @@ pub(crate) fn workgroups(size: UVec2) -> UVec2 {
     (size + UVec2::splat(WORKGROUP_SIZE - 1)) / WORKGROUP_SIZE
 }
 
-/// The `Core3d` system of the HBAO stage. Runs after the prepass and before the main pass.
+/// The `Core3d` system of the HBAO stage. Runs after the prepass and before the main pass,
+/// on every pixel or on the half-resolution grid.
 pub(crate) fn hbao(
     view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &HbaoBindGroup)>,
     pipeline: Res<HbaoPipeline>,
@@ -168,7 +268,12 @@ pub(crate) fn hbao(
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group) = view.into_inner();
-    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
+    let (id, grid) = if bind_group.half {
+        (pipeline.half, half_size(resources.size))
+    } else {
+        (pipeline.full, resources.size)
+    };
+    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
         return;
     };
     let diagnostics = ctx.diagnostic_recorder();
@@ -184,11 +289,50 @@ pub(crate) fn hbao(
         pass.set_pipeline(compute_pipeline);
         pass.set_bind_group(
             0,
+            &bind_group.bind_group,
+            &[view_offset.offset, resources.uniform_offset],
+        );
+        let groups = workgroups(grid);
+        pass.dispatch_workgroups(groups.x, groups.y, 1);
+    }
+    span.end(ctx.command_encoder());
+}
+
+/// The `Core3d` system of the dual-resolution refinement: full-resolution HBAO on the
+/// pixels the upsample stage listed, dispatched indirectly so its cost follows their
+/// number. Runs after the upsample stage and before the blur.
+pub(crate) fn hbao_refine(
+    view: ViewQuery<(
+        &ViewUniformOffset,
+        &SsaoViewResources,
+        &RefineBindGroup,
+        &RefineList,
+    )>,
+    pipeline: Res<HbaoPipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    mut ctx: RenderContext,
+) {
+    let (view_offset, resources, bind_group, list) = view.into_inner();
+    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.refine) else {
+        return;
+    };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let span = diagnostics.time_span(ctx.command_encoder(), REFINE_SPAN);
+    {
+        let mut pass = ctx
+            .command_encoder()
+            .begin_compute_pass(&ComputePassDescriptor {
+                label: Some("multilayer_ssao_hbao_refine"),
+                timestamp_writes: None,
+            });
+        pass.set_pipeline(compute_pipeline);
+        pass.set_bind_group(
+            0,
             &bind_group.0,
             &[view_offset.offset, resources.uniform_offset],
         );
-        let groups = workgroups(resources.size);
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
+        pass.dispatch_workgroups_indirect(&list.buffer, 0);
     }
     span.end(ctx.command_encoder());
 }

@@ -14,6 +14,7 @@ mod examples;
 mod harness;
 mod lighting;
 mod reference;
+mod resolution;
 mod shaders;
 mod stress;
 
@@ -50,6 +51,9 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::msaa_camera_renders_without_ao,
     ao::blur_smooths_and_can_be_switched_off,
     ao::footprint_clamp_bounds_the_sample_reach,
+    resolution::dual_at_its_thresholds_matches_full_and_half,
+    resolution::refinement_is_empty_on_a_plane_and_grows_on_grass,
+    resolution::odd_sizes_keep_their_edges,
     ao::switching_to_builtin_ssao_on_the_same_camera,
     lighting::direct_light_is_untouched,
     lighting::ambient_changes_only_where_occluded,

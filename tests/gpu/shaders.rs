@@ -13,21 +13,35 @@ const COMMON: &str = include_str!("../../src/common.wgsl");
 /// Each shader with the shader-def sets the crate can compile it with.
 fn shaders() -> Vec<(&'static str, &'static str, Vec<Vec<&'static str>>)> {
     let formats = [vec![], vec!["AO_FORMAT_R16FLOAT"]];
-    let blur_defs = formats
-        .iter()
-        .flat_map(|f| {
-            [f.clone(), {
-                let mut h = f.clone();
-                h.push("BLUR_HORIZONTAL");
-                h
-            }]
-        })
-        .collect();
+    // Each format with and without `def`.
+    let with_and_without = |def: &'static str| -> Vec<Vec<&'static str>> {
+        formats
+            .iter()
+            .flat_map(|f| {
+                [f.clone(), {
+                    let mut h = f.clone();
+                    h.push(def);
+                    h
+                }]
+            })
+            .collect()
+    };
+    let blur_defs = with_and_without("BLUR_HORIZONTAL");
     vec![
         (
             "hbao/hbao.wgsl",
             include_str!("../../src/hbao/hbao.wgsl"),
-            formats.to_vec(),
+            with_and_without("HALF_RESOLUTION"),
+        ),
+        (
+            "downsample/downsample.wgsl",
+            include_str!("../../src/downsample/downsample.wgsl"),
+            vec![vec![]],
+        ),
+        (
+            "upsample/upsample.wgsl",
+            include_str!("../../src/upsample/upsample.wgsl"),
+            with_and_without("DUAL"),
         ),
         (
             "blur/blur.wgsl",
@@ -130,5 +144,5 @@ pub fn every_permutation_composes_and_validates() {
             count += 1;
         }
     }
-    assert_eq!(count, 8, "every permutation was checked");
+    assert_eq!(count, 15, "every permutation was checked");
 }

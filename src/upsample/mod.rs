@@ -1,0 +1,236 @@
+//! The upsample stage of `Half` and `Dual` resolution: joint-bilateral upsampling of the
+//! half-resolution AO into the texture Bevy's PBR samples; in `Dual`, also the list of
+//! pixels whose AO the HBAO stage recomputes at full resolution.
+
+use bevy::{
+    asset::{embedded_asset, load_embedded_asset},
+    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
+    pbr::ScreenSpaceAmbientOcclusionResources,
+    prelude::*,
+    render::{
+        GpuResourceAppExt, Render, RenderSystems,
+        diagnostic::RecordDiagnostics,
+        render_resource::{
+            binding_types::{
+                storage_buffer_sized, texture_2d, texture_depth_2d, texture_storage_2d,
+                uniform_buffer,
+            },
+            *,
+        },
+        renderer::{RenderContext, ViewQuery},
+        view::{ViewUniform, ViewUniformOffset},
+    },
+};
+
+use crate::{
+    diagnostics::UPSAMPLE_SPAN,
+    hbao::{output_view_if_compatible, workgroups},
+    prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings},
+};
+
+pub(crate) fn build(app: &mut App) {
+    embedded_asset!(app, "upsample.wgsl");
+}
+
+pub(crate) fn finish(render_app: &mut SubApp) {
+    render_app
+        .init_gpu_resource::<UpsamplePipelines>()
+        .add_systems(
+            Render,
+            prepare_upsample_bind_groups
+                .in_set(RenderSystems::PrepareBindGroups)
+                .after(crate::prepare::hand_off_ao_texture),
+        )
+        .add_systems(
+            Core3d,
+            upsample
+                .after(crate::hbao::hbao)
+                .before(crate::hbao::hbao_refine),
+        );
+}
+
+/// The upsample pipelines: plain (`Half`) and with classification (`Dual`, one more
+/// binding for the refine list).
+#[derive(Resource)]
+pub(crate) struct UpsamplePipelines {
+    half_layout: BindGroupLayoutDescriptor,
+    dual_layout: BindGroupLayoutDescriptor,
+    half: CachedComputePipelineId,
+    dual: CachedComputePipelineId,
+}
+
+impl FromWorld for UpsamplePipelines {
+    fn from_world(world: &mut World) -> Self {
+        let format = *world.resource::<AoFormat>();
+        let float = || texture_2d(TextureSampleType::Float { filterable: false });
+        let common = (
+            uniform_buffer::<ViewUniform>(true),
+            uniform_buffer::<SsaoUniform>(true),
+            texture_depth_2d(),
+            float(),
+            float(),
+            float(),
+            float(),
+            texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
+        );
+        let half_layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_upsample_bind_group_layout",
+            &BindGroupLayoutEntries::sequential(ShaderStages::COMPUTE, common),
+        );
+        let dual_layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_upsample_dual_bind_group_layout",
+            &BindGroupLayoutEntries::sequential(
+                ShaderStages::COMPUTE,
+                (
+                    common.0,
+                    common.1,
+                    common.2,
+                    common.3,
+                    common.4,
+                    common.5,
+                    common.6,
+                    common.7,
+                    storage_buffer_sized(false, None),
+                ),
+            ),
+        );
+        let cache = world.resource::<PipelineCache>();
+        let shader = load_embedded_asset!(world, "upsample.wgsl");
+        let queue = |label: &'static str, layout: &BindGroupLayoutDescriptor, dual: bool| {
+            let mut shader_defs = format.shader_defs();
+            if dual {
+                shader_defs.push("DUAL".into());
+            }
+            cache.queue_compute_pipeline(ComputePipelineDescriptor {
+                label: Some(label.into()),
+                layout: vec![layout.clone()],
+                shader: shader.clone(),
+                shader_defs,
+                entry_point: Some("upsample".into()),
+                ..default()
+            })
+        };
+        let half = queue("multilayer_ssao_upsample_pipeline", &half_layout, false);
+        let dual = queue("multilayer_ssao_upsample_dual_pipeline", &dual_layout, true);
+        Self {
+            half_layout,
+            dual_layout,
+            half,
+            dual,
+        }
+    }
+}
+
+/// The bind group of a camera's upsample stage, and whether it classifies (`Dual`).
+#[derive(Component)]
+pub(crate) struct UpsampleBindGroup {
+    bind_group: BindGroup,
+    dual: bool,
+}
+
+fn prepare_upsample_bind_groups(
+    mut commands: Commands,
+    bindings: StageBindings,
+    pipelines: Res<UpsamplePipelines>,
+    views: Query<(
+        Entity,
+        &SsaoViewResources,
+        &ViewPrepassTextures,
+        &ScreenSpaceAmbientOcclusionResources,
+        Option<&RefineList>,
+    )>,
+) {
+    let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
+        return;
+    };
+    for (entity, resources, prepass, ssao_resources, refine_list) in &views {
+        let (Some(half), Some(depth), Some(normal), Some(output)) = (
+            resources.half.as_ref(),
+            prepass.depth_view(),
+            prepass.normal_view(),
+            output_view_if_compatible(ssao_resources, *bindings.format),
+        ) else {
+            commands.entity(entity).remove::<UpsampleBindGroup>();
+            continue;
+        };
+        let entries = (
+            view_binding.clone(),
+            ssao_binding.clone(),
+            depth,
+            normal,
+            &half.depth.default_view,
+            &half.normal.default_view,
+            &half.ao.default_view,
+            output,
+        );
+        let bind_group = match refine_list {
+            Some(list) => bindings.device.create_bind_group(
+                "multilayer_ssao_upsample_dual_bind_group",
+                &bindings
+                    .pipeline_cache
+                    .get_bind_group_layout(&pipelines.dual_layout),
+                &BindGroupEntries::sequential((
+                    entries.0,
+                    entries.1,
+                    entries.2,
+                    entries.3,
+                    entries.4,
+                    entries.5,
+                    entries.6,
+                    entries.7,
+                    list.buffer.as_entire_binding(),
+                )),
+            ),
+            None => bindings.device.create_bind_group(
+                "multilayer_ssao_upsample_bind_group",
+                &bindings
+                    .pipeline_cache
+                    .get_bind_group_layout(&pipelines.half_layout),
+                &BindGroupEntries::sequential(entries),
+            ),
+        };
+        commands.entity(entity).insert(UpsampleBindGroup {
+            bind_group,
+            dual: refine_list.is_some(),
+        });
+    }
+}
+
+/// The `Core3d` system of the upsample stage: after HBAO, before the refinement and the
+/// blur, for cameras in `Half` or `Dual` resolution.
+pub(crate) fn upsample(
+    view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &UpsampleBindGroup)>,
+    pipelines: Res<UpsamplePipelines>,
+    pipeline_cache: Res<PipelineCache>,
+    mut ctx: RenderContext,
+) {
+    let (view_offset, resources, bind_group) = view.into_inner();
+    let id = if bind_group.dual {
+        pipelines.dual
+    } else {
+        pipelines.half
+    };
+    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
+        return;
+    };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let span = diagnostics.time_span(ctx.command_encoder(), UPSAMPLE_SPAN);
+    {
+        let mut pass = ctx
+            .command_encoder()
+            .begin_compute_pass(&ComputePassDescriptor {
+                label: Some("multilayer_ssao_upsample"),
+                timestamp_writes: None,
+            });
+        pass.set_pipeline(compute_pipeline);
+        pass.set_bind_group(
+            0,
+            &bind_group.bind_group,
+            &[view_offset.offset, resources.uniform_offset],
+        );
+        let groups = workgroups(resources.size);
+        pass.dispatch_workgroups(groups.x, groups.y, 1);
+    }
+    span.end(ctx.command_encoder());
+}

@@ -1,0 +1,123 @@
+//! The resolution modes: `Half` (half-resolution AO, joint-bilateral upsampling) and
+//! `Dual` (Half, refined at full resolution where the AO varies).
+
+use bevy::prelude::*;
+use bevy_multilayer_ssao::{MultiLayerSsao, RefinementWindow, SsaoDebugView, SsaoResolution};
+
+use crate::{
+    ao::assert_finite_unit,
+    harness::{Frame, Harness, Shot},
+    scenes,
+};
+
+fn dual(threshold: f32) -> SsaoResolution {
+    SsaoResolution::Dual {
+        threshold,
+        window: RefinementWindow::Texels3x3,
+    }
+}
+
+fn render(h: &mut Harness, scene: scenes::Scene, resolution: SsaoResolution) -> Frame {
+    let frame = h.render(Shot::new(scene).ssao(Some(MultiLayerSsao {
+        resolution,
+        ..default()
+    })));
+    assert_finite_unit(&frame, &format!("{resolution:?}"));
+    frame
+}
+
+fn max_difference(a: &Frame, b: &Frame) -> f32 {
+    a.ao()
+        .iter()
+        .zip(b.ao())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}
+
+/// Dual at threshold 0 recomputes every pixel (the Full result); at 1, none (the Half one).
+pub fn dual_at_its_thresholds_matches_full_and_half(h: &mut Harness) {
+    let full = render(h, scenes::showcase(), SsaoResolution::Full);
+    let half = render(h, scenes::showcase(), SsaoResolution::Half);
+    let all = render(h, scenes::showcase(), dual(0.0));
+    let none = render(h, scenes::showcase(), dual(1.0));
+    let full_vs_half = max_difference(&full, &half);
+    assert!(
+        full_vs_half > 0.05,
+        "Half equals Full (max difference {full_vs_half})"
+    );
+    let d = max_difference(&all, &full);
+    assert!(
+        d <= 1e-3,
+        "Dual at threshold 0 differs from Full by up to {d}"
+    );
+    let d = max_difference(&none, &half);
+    assert!(
+        d <= 1e-3,
+        "Dual at threshold 1 differs from Half by up to {d}"
+    );
+}
+
+/// The fraction of pixels the refinement mask marks.
+fn refined_fraction(h: &mut Harness, scene: scenes::Scene, threshold: f32) -> (f32, Frame) {
+    let mask = h.render(Shot::new(scene).ssao(Some(MultiLayerSsao {
+        resolution: dual(threshold),
+        debug_view: SsaoDebugView::RefinementMask,
+        ..default()
+    })));
+    assert_finite_unit(&mask, "refinement mask");
+    let refined = mask.ao().iter().filter(|&&m| m < 0.5).count();
+    (refined as f32 / mask.ao().len() as f32, mask)
+}
+
+pub fn refinement_is_empty_on_a_plane_and_grows_on_grass(h: &mut Harness) {
+    let (plane, _) = refined_fraction(h, scenes::plane(), 0.1);
+    assert_eq!(plane, 0.0, "a flat plane had {plane} of its pixels refined");
+    let (grass, mask) = refined_fraction(h, scenes::grass(), 0.1);
+    assert!(grass > 0.05, "grass had only {grass} of its pixels refined");
+
+    // The mask covers the pixels where Half and Full differ most.
+    let full = render(h, scenes::grass(), SsaoResolution::Full);
+    let half = render(h, scenes::grass(), SsaoResolution::Half);
+    let mut diffs: Vec<(f32, bool)> = full
+        .ao()
+        .iter()
+        .zip(half.ao())
+        .zip(mask.ao())
+        .map(|((f, hf), m)| ((f - hf).abs(), *m < 0.5))
+        .collect();
+    diffs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let worst = &diffs[..diffs.len() / 100];
+    let covered = worst.iter().filter(|(_, refined)| *refined).count() as f32 / worst.len() as f32;
+    assert!(
+        covered > 0.8,
+        "the mask covers only {covered} of the 1 % of pixels where Half and Full differ most"
+    );
+}
+
+/// Odd sizes: the last row and column are written and not darker than their neighbours.
+pub fn odd_sizes_keep_their_edges(h: &mut Harness) {
+    for resolution in [SsaoResolution::Half, dual(0.1)] {
+        let frame = h.render(Shot::new(scenes::plane()).size(321, 181).ssao(Some(
+            MultiLayerSsao {
+                resolution,
+                ..default()
+            },
+        )));
+        assert_finite_unit(&frame, &format!("{resolution:?} at 321×181"));
+        let (w, hgt) = (frame.ao_size.x, frame.ao_size.y);
+        for y in 0..hgt {
+            let edge = frame.ao_at(UVec2::new(w - 1, y));
+            assert!(
+                edge > 0.97,
+                "{resolution:?}: last column is dark ({edge}) at row {y}"
+            );
+        }
+        for x in 0..w {
+            let edge = frame.ao_at(UVec2::new(x, hgt - 1));
+            assert!(
+                edge > 0.97,
+                "{resolution:?}: last row is dark ({edge}) at column {x}"
+            );
+        }
+    }
+}
