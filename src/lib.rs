@@ -77,6 +77,7 @@ mod memory;
 mod prepare;
 #[cfg(feature = "reference")]
 pub mod reference;
+mod refined_fraction;
 mod settings;
 mod upsample;
 
@@ -108,6 +109,7 @@ impl Plugin for MultiLayerSsaoPlugin {
         upsample::build(app);
         blur::build(app);
         debug_view::build(app);
+        refined_fraction::build(app);
     }
 
     fn finish(&self, app: &mut App) {
@@ -127,5 +129,6 @@ impl Plugin for MultiLayerSsaoPlugin {
         blur::finish(render_app);
         capture::finish(render_app);
         debug_view::finish(render_app);
+        refined_fraction::finish(app);
     }
 }

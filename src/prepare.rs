@@ -220,6 +220,8 @@ pub(crate) struct HalfResolutionTextures {
 pub(crate) struct RefineList {
     pub pixels: u32,
     pub buffer: Buffer,
+    /// Where the refined pixel count comes back to the CPU.
+    pub readback: crate::refined_fraction::CountReadback,
 }
 
 /// Labels of the per-camera GPU resources this plugin creates.
@@ -338,6 +340,7 @@ fn prepare_ssao_view_resources(
                     entity_commands.insert(RefineList {
                         pixels,
                         buffer: buffer.clone(),
+                        readback: crate::refined_fraction::CountReadback::new(&device),
                     });
                     buffer
                 }

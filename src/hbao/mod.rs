@@ -335,4 +335,6 @@ pub(crate) fn hbao_refine(
         pass.dispatch_workgroups_indirect(&list.buffer, 0);
     }
     span.end(ctx.command_encoder());
+    list.readback
+        .record_copy(ctx.command_encoder(), &list.buffer);
 }

@@ -380,6 +380,15 @@ impl Harness {
         }
     }
 
+    /// The latest value of a diagnostic.
+    pub fn diagnostic(&self, path: &bevy::diagnostic::DiagnosticPath) -> Option<f64> {
+        self.app
+            .world()
+            .resource::<DiagnosticsStore>()
+            .get(path)
+            .and_then(|d| d.value())
+    }
+
     /// Whether a GPU time span (or its CPU time, where timestamps are unsupported) has
     /// been recorded under `render/<span>/...`.
     pub fn span_recorded(&self, span: &str) -> bool {

@@ -79,6 +79,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     stress::missing_prepass_renders_without_ao,
     reference::default_preset_close_to_reference_on_corner,
     reference::default_preset_close_to_reference_on_still_life,
+    reference::dual_keeps_full_accuracy_on_grass,
     reference::tradeoff_tool_writes_the_csv,
     examples::showcase_headless_differs_from_no_ao,
     examples::showcase_loads_a_gltf_scene,

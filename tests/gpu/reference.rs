@@ -13,34 +13,91 @@ use crate::{
     scenes,
 };
 
-/// RMSE of the default preset against the HBAO-definition reference (the integral our
-/// estimator discretises), with the radius of the preset; and the RMSE of no AO at all.
-fn default_preset_rmse(h: &mut Harness, scene: scenes::Scene) -> (f32, f32) {
-    let camera = h.spawn(Shot::new(scene));
-    h.step(3);
-    let frame = h.read_back(camera);
-    let world = h.world_mut();
-    let view = ReferenceView::from_camera(
-        world.get::<Camera>(camera).unwrap(),
-        world.get::<GlobalTransform>(camera).unwrap(),
-    )
-    .unwrap();
-    let triangles = scene_triangles(world);
-    let reference = Tracer::new(&triangles).render(
-        &view,
-        &ReferenceSettings {
-            radius: MultiLayerSsao::default().radius,
-            samples: 128,
-            estimator: Estimator::Hbao,
-        },
-        false,
-    );
+/// RMSE of each of `settings` on `scene` against the HBAO-definition reference (the
+/// integral our estimator discretises) with the default radius, and the RMSE of no AO.
+fn rmse_against_reference(
+    h: &mut Harness,
+    scene: scenes::Scene,
+    settings: &[MultiLayerSsao],
+) -> (Vec<f32>, f32) {
+    let mut frames = Vec::new();
+    let mut reference = None;
+    for settings in settings {
+        let camera = h.spawn(Shot::new(scene.clone()).ssao(Some(settings.clone())));
+        h.step(3);
+        frames.push(h.read_back(camera));
+        h.assert_no_render_errors(scene.name);
+        if reference.is_none() {
+            let world = h.world_mut();
+            let view = ReferenceView::from_camera(
+                world.get::<Camera>(camera).unwrap(),
+                world.get::<GlobalTransform>(camera).unwrap(),
+            )
+            .unwrap();
+            let triangles = scene_triangles(world);
+            reference = Some(Tracer::new(&triangles).render(
+                &view,
+                &ReferenceSettings {
+                    radius: MultiLayerSsao::default().radius,
+                    samples: 128,
+                    estimator: Estimator::Hbao,
+                },
+                false,
+            ));
+        }
+    }
+    let reference = reference.expect("no settings to compare");
     let bands = metrics::Bands::new(&reference);
     let no_ao = vec![1.0; reference.ao.len()];
     (
-        metrics::compare(frame.ao(), &reference, &bands).rmse,
+        frames
+            .iter()
+            .map(|f| metrics::compare(f.ao(), &reference, &bands).rmse)
+            .collect(),
         metrics::compare(&no_ao, &reference, &bands).rmse,
     )
+}
+
+/// RMSE of the default preset against the reference, and that of no AO.
+fn default_preset_rmse(h: &mut Harness, scene: scenes::Scene) -> (f32, f32) {
+    let (rmse, no_ao) = rmse_against_reference(h, scene, &[MultiLayerSsao::default()]);
+    (rmse[0], no_ao)
+}
+
+/// On thin, high-frequency geometry, dual resolution keeps full resolution's accuracy
+/// (within 10 %) and half resolution loses it.
+pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
+    use bevy_multilayer_ssao::SsaoResolution;
+    let with = |resolution| MultiLayerSsao {
+        resolution,
+        ..MultiLayerSsao::default()
+    };
+    let (rmse, no_ao) = rmse_against_reference(
+        h,
+        scenes::grass(),
+        &[
+            with(SsaoResolution::Full),
+            with(SsaoResolution::Half),
+            with(SsaoResolution::DUAL),
+        ],
+    );
+    let (full, half, dual) = (rmse[0], rmse[1], rmse[2]);
+    println!(
+        "    grass RMSE: full {full:.4}, half {half:.4}, dual 0.1 {dual:.4} (no AO {no_ao:.4})"
+    );
+    assert!(
+        dual <= full * 1.1,
+        "grass: Dual RMSE {dual} is not within 10 % of Full's {full}"
+    );
+    // Measured on lavapipe: full 0.149, half 0.166, dual 0.149.
+    assert!(
+        half > full + 0.005,
+        "grass: Half RMSE {half} is not worse than Full's {full}"
+    );
+    assert!(
+        half - dual >= 0.5 * (half - full),
+        "grass: Dual RMSE {dual} recovers less than half of what Half ({half}) loses against Full ({full})"
+    );
 }
 
 fn check_rmse(name: &str, rmse: f32, no_ao: f32, bound: f32) {

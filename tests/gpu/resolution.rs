@@ -2,7 +2,9 @@
 //! `Dual` (Half, refined at full resolution where the AO varies).
 
 use bevy::prelude::*;
-use bevy_multilayer_ssao::{MultiLayerSsao, RefinementWindow, SsaoDebugView, SsaoResolution};
+use bevy_multilayer_ssao::{
+    MultiLayerSsao, RefinementWindow, SsaoDebugView, SsaoResolution, diagnostics,
+};
 
 use crate::{
     ao::assert_finite_unit,
@@ -69,11 +71,28 @@ fn refined_fraction(h: &mut Harness, scene: scenes::Scene, threshold: f32) -> (f
     (refined as f32 / mask.ao().len() as f32, mask)
 }
 
+/// The refined fraction diagnostic after a few more frames of the current shot.
+fn refined_fraction_diagnostic(h: &mut Harness) -> f64 {
+    h.step(4);
+    h.diagnostic(&diagnostics::REFINED_FRACTION)
+        .expect("no refined fraction diagnostic")
+}
+
 pub fn refinement_is_empty_on_a_plane_and_grows_on_grass(h: &mut Harness) {
     let (plane, _) = refined_fraction(h, scenes::plane(), 0.1);
     assert_eq!(plane, 0.0, "a flat plane had {plane} of its pixels refined");
+    let reported = refined_fraction_diagnostic(h);
+    assert_eq!(
+        reported, 0.0,
+        "the diagnostic reports {reported} refined on a plane"
+    );
     let (grass, mask) = refined_fraction(h, scenes::grass(), 0.1);
     assert!(grass > 0.05, "grass had only {grass} of its pixels refined");
+    let reported = refined_fraction_diagnostic(h);
+    assert!(
+        (reported - grass as f64).abs() < 1e-3,
+        "the diagnostic reports {reported} refined, the mask shows {grass}"
+    );
 
     // The mask covers the pixels where Half and Full differ most.
     let full = render(h, scenes::grass(), SsaoResolution::Full);
