@@ -2,7 +2,7 @@
 
 use bevy::{math::URect, prelude::*};
 
-use crate::MultiLayerSsao;
+use crate::{MultiLayerSsao, SsaoResolution};
 
 /// The texel format of the AO textures on this GPU.
 ///
@@ -29,29 +29,29 @@ impl SsaoTextureFormat {
     }
 }
 
-/// Texture memory, in bytes, that ambient occlusion takes for one camera (see
+/// GPU memory, in bytes, that ambient occlusion takes for one camera (see
 /// [`MultiLayerSsao::gpu_memory`]).
 ///
-/// These are the textures' texel bytes. A driver rounds each texture up to its own
-/// alignment, so the memory it reserves can be somewhat larger; uniform buffers (under
-/// 1 KiB per camera) are not counted. The depth and normal prepasses the component
+/// These are the textures' texel bytes and the buffers' sizes. A driver rounds each
+/// allocation up to its own alignment, so the memory it reserves can be somewhat larger;
+/// uniform buffers (under 1 KiB per camera) are not counted. The depth and normal prepasses the component
 /// requires are Bevy's own textures and not counted either.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SsaoGpuMemory {
     /// Textures this plugin creates: the blur's intermediate (when `blur_radius > 0` and
     /// the debug view shows AO; viewport-sized), and for a viewport that does not start at the target's origin an
     /// AO texture reaching from the origin to the viewport's far corner.
-    pub plugin_textures: u64,
+    pub plugin: u64,
     /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
     /// Bevy's PBR through one of them: a 5-level depth pyramid, two AO textures and an
     /// `R32Uint` edge texture, all viewport-sized. Bevy's AO compute itself does not run.
-    pub bevy_ssao_textures: u64,
+    pub bevy_ssao: u64,
 }
 
 impl SsaoGpuMemory {
     /// Both parts together.
     pub fn total(&self) -> u64 {
-        self.plugin_textures + self.bevy_ssao_textures
+        self.plugin + self.bevy_ssao
     }
 }
 
@@ -82,7 +82,7 @@ impl MultiLayerSsao {
     ///     URect::from_corners(UVec2::ZERO, UVec2::new(1920, 1080)),
     ///     SsaoTextureFormat::R16Float,
     /// );
-    /// assert_eq!(memory.plugin_textures, 1920 * 1080 * 2);
+    /// assert_eq!(memory.plugin, 1920 * 1080 * 2);
     /// ```
     pub fn gpu_memory(&self, viewport: URect, format: SsaoTextureFormat) -> SsaoGpuMemory {
         let size = viewport.size();
@@ -105,9 +105,19 @@ impl MultiLayerSsao {
         // Bevy's `prepare_ssao_textures`: preprocessed depth (5 mips), noisy and final AO in
         // the AO format, depth differences in R32Uint.
         let bevy = (texels(size, 5) + 2 * viewport_texels) * texel + viewport_texels * 4;
+        let half = match settings.resolution {
+            SsaoResolution::Full => 0,
+            SsaoResolution::Half | SsaoResolution::Dual { .. } => {
+                texels(crate::prepare::half_size(size), 1) * (4 + 8 + texel)
+            }
+        };
+        let refine = match settings.resolution {
+            SsaoResolution::Dual { .. } => 16 + 4 * viewport_texels + 4,
+            _ => 0,
+        };
         SsaoGpuMemory {
-            plugin_textures: blur + offset_ao,
-            bevy_ssao_textures: bevy,
+            plugin: blur + offset_ao + half + refine,
+            bevy_ssao: bevy,
         }
     }
 }
@@ -129,13 +139,10 @@ mod tests {
         ] {
             let memory = preset.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
             let pixels = 1920 * 1080;
-            assert_eq!(memory.plugin_textures, pixels * 2);
+            assert_eq!(memory.plugin, pixels * 2);
             // Mips 1920×1080, 960×540, 480×270, 240×135, 120×67.
             let pyramid = pixels + 960 * 540 + 480 * 270 + 240 * 135 + 120 * 67;
-            assert_eq!(
-                memory.bevy_ssao_textures,
-                (pyramid + 2 * pixels) * 2 + pixels * 4
-            );
+            assert_eq!(memory.bevy_ssao, (pyramid + 2 * pixels) * 2 + pixels * 4);
         }
     }
 
@@ -146,10 +153,16 @@ mod tests {
             ..default()
         };
         let at_origin = no_blur.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R32Float);
-        assert_eq!(at_origin.plugin_textures, 0);
+        assert_eq!(at_origin.plugin, 0);
         let offset = no_blur.gpu_memory(full_hd(UVec2::new(100, 0)), SsaoTextureFormat::R32Float);
-        assert_eq!(offset.plugin_textures, 2020 * 1080 * 4);
-        assert_eq!(offset.bevy_ssao_textures, at_origin.bevy_ssao_textures);
+        assert_eq!(offset.plugin, 2020 * 1080 * 4);
+        assert_eq!(offset.bevy_ssao, at_origin.bevy_ssao);
+        let dual = MultiLayerSsao {
+            resolution: SsaoResolution::DUAL,
+            ..no_blur.clone()
+        };
+        let memory = dual.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
+        assert_eq!(memory.plugin, 960 * 540 * 14 + 1920 * 1080 * 4 + 20);
         let empty = URect::from_corners(UVec2::new(5, 5), UVec2::new(5, 9));
         assert_eq!(
             no_blur

@@ -12,23 +12,22 @@
 //! | `camera_inside_a_mesh` | eye inside a double-sided box | |
 //! | `field_of_view_extremes` | vertical field of view 1° and 170° | |
 //! | `orthographic_extremes` | orthographic views 1e-3 and 1e4 units tall | |
-//! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15, 16×1, 641×359, 2048×8 | under 16 px: no AO, not black; else every pixel written |
-//! | `settings_at_their_limits` | every setting at its minimum and maximum (footprint 0 and 1 included) | intensity 0: AO 1; power p: AO₁ᵖ |
+//! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15; 16×1, 641×359, 2048×8 in Full, Half and Dual | under 16 px: no AO, not black; else every pixel written |
+//! | `settings_at_their_limits` | every setting at its minimum and maximum (footprint 0 and 1 included), Half, Dual at thresholds 0 and 1 with both windows | intensity 0: AO 1; power p: AO₁ᵖ |
 //! | `out_of_range_settings_are_clamped` | NaN, ±inf, negative radius, 0 directions, … | `validate` names each field |
 //! | `hdr_does_not_change_ao` | `Hdr` on and off | same AO |
-//! | `split_screen_matches_single_cameras` | two viewports on one target, different settings | each half's AO and colour equal a lone camera's |
+//! | `split_screen_matches_single_cameras` | two viewports on one target: `fast`, and `quality` in Dual resolution | each half's AO and colour equal a lone camera's |
 //! | `several_cameras_at_once` | three cameras, three image targets, three presets | each equals a lone camera's AO |
-//! | `component_churn_for_a_hundred_frames` | added, changed, removed every frame | live textures bounded, none left after removal |
+//! | `component_churn_for_a_hundred_frames` | added, changed (blur, resolution Full/Half/Dual), removed every frame | live textures bounded, none left after removal |
 //! | `despawned_camera_releases_its_textures` | camera despawned | no texture left |
 //! | `target_resized_every_frame` | the image target resized each frame | |
-//! | `gpu_memory_matches_allocations` | default, blur off, offset viewport | driver allocations match `gpu_memory`, then 0 |
+//! | `gpu_memory_matches_allocations` | default, blur off, offset viewport, Half, Dual on an odd offset viewport | driver allocations match `gpu_memory`, then 0 |
 //! | `missing_prepass_renders_without_ao` | `NormalPrepass` removed | image equals the no-AO one |
 //!
-//! Layers, border, resolution modes, threshold and footprint join the matrix with the
-//! features that add them.
+//! Layers and border join the matrix with the feature that adds them.
 
 use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
-use bevy_multilayer_ssao::{MultiLayerSsao, SsaoTextureFormat};
+use bevy_multilayer_ssao::{MultiLayerSsao, RefinementWindow, SsaoResolution, SsaoTextureFormat};
 
 use crate::{
     ao::assert_finite_unit,
@@ -41,6 +40,11 @@ use crate::{
 const AO_TEXTURES: &[&str] = &[
     "multilayer_ssao_blur_intermediate",
     "multilayer_ssao_offset_ao",
+    "multilayer_ssao_half_depth",
+    "multilayer_ssao_half_normal",
+    "multilayer_ssao_half_ao",
+    "multilayer_ssao_refine_list",
+    "multilayer_ssao_refined_count_readback",
     "ssao_preprocessed_depth_texture",
     "ssao_noisy_texture",
     "ssao_texture",
@@ -220,8 +224,22 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
         assert!(frame.color.iter().any(|c| c[0] > 0), "{what}: black image");
     }
     for (width, height) in [(16, 1), (641, 359), (2048, 8)] {
-        let frame = h.render(Shot::new(scenes::showcase()).size(width, height));
-        assert_finite_unit(&frame, &format!("{width}×{height}"));
+        for resolution in [
+            SsaoResolution::Full,
+            SsaoResolution::Half,
+            SsaoResolution::DUAL,
+        ] {
+            let settings = MultiLayerSsao {
+                resolution,
+                ..default()
+            };
+            let frame = h.render(
+                Shot::new(scenes::showcase())
+                    .size(width, height)
+                    .ssao(Some(settings)),
+            );
+            assert_finite_unit(&frame, &format!("{width}×{height}, {resolution:?}"));
+        }
     }
 }
 
@@ -302,7 +320,33 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
 }
 
 pub fn settings_at_their_limits(h: &mut Harness) {
-    for (name, settings) in limit_settings() {
+    let mut cases = limit_settings();
+    for (name, resolution) in [
+        ("resolution = Half", SsaoResolution::Half),
+        (
+            "Dual threshold 0",
+            SsaoResolution::Dual {
+                threshold: 0.0,
+                window: RefinementWindow::Texels3x3,
+            },
+        ),
+        (
+            "Dual threshold 1, 5×5",
+            SsaoResolution::Dual {
+                threshold: 1.0,
+                window: RefinementWindow::Texels5x5,
+            },
+        ),
+    ] {
+        cases.push((
+            name.to_string(),
+            MultiLayerSsao {
+                resolution,
+                ..default()
+            },
+        ));
+    }
+    for (name, settings) in cases {
         let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(settings)));
         assert_finite_unit(&frame, &name);
     }
@@ -396,7 +440,11 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
     let size = UVec2::new(160, 90);
     let half = UVec2::new(80, 90);
     let left = MultiLayerSsao::fast();
-    let right = MultiLayerSsao::quality();
+    // Dual resolution on the right checks that each of its stages keeps to the viewport.
+    let right = MultiLayerSsao {
+        resolution: SsaoResolution::DUAL,
+        ..MultiLayerSsao::quality()
+    };
 
     let alone = |h: &mut Harness, settings: &MultiLayerSsao| {
         h.render(
@@ -498,7 +546,7 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
     let mut most = 0;
     for frame in 0..100 {
         let mut entity = h.world_mut().entity_mut(camera);
-        match frame % 4 {
+        match frame % 6 {
             0 => {
                 entity.remove::<MultiLayerSsao>();
             }
@@ -507,6 +555,12 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
             }
             2 => {
                 entity.get_mut::<MultiLayerSsao>().unwrap().blur_radius = 0;
+            }
+            3 => {
+                entity.get_mut::<MultiLayerSsao>().unwrap().resolution = SsaoResolution::DUAL;
+            }
+            4 => {
+                entity.get_mut::<MultiLayerSsao>().unwrap().resolution = SsaoResolution::Half;
             }
             _ => {
                 entity.insert(MultiLayerSsao::quality());
@@ -590,6 +644,22 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             MultiLayerSsao::default(),
             Some((UVec2::new(40, 10), UVec2::new(100, 70))),
         ),
+        (
+            "half resolution",
+            MultiLayerSsao {
+                resolution: SsaoResolution::Half,
+                ..default()
+            },
+            None,
+        ),
+        (
+            "dual resolution, odd viewport",
+            MultiLayerSsao {
+                resolution: SsaoResolution::DUAL,
+                ..default()
+            },
+            Some((UVec2::new(3, 0), UVec2::new(151, 89))),
+        ),
     ];
     for (name, settings, viewport) in cases {
         h.spawn_scene(scenes::corner(), size, 0.0);
@@ -615,13 +685,13 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         let expected = settings.gpu_memory(rect, format).total();
         let (allocated, count) = h.allocated(AO_TEXTURES);
         println!(
-            "    {name}: gpu_memory {expected} bytes, driver allocated {allocated} bytes in {count} textures"
+            "    {name}: gpu_memory {expected} bytes, driver allocated {allocated} bytes in {count} allocations"
         );
         // The driver rounds each texture up to its alignment: never less than the texels,
         // and (lavapipe: under 5 KiB) at most 16 KiB more per texture.
         assert!(
             allocated >= expected && allocated <= expected + 16384 * count as u64,
-            "{name}: gpu_memory says {expected} bytes, the driver allocated {allocated} in {count} textures"
+            "{name}: gpu_memory says {expected} bytes, the driver allocated {allocated} in {count} allocations"
         );
         h.world_mut().entity_mut(camera).remove::<MultiLayerSsao>();
         h.step(CACHE_FRAMES);
