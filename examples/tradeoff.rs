@@ -9,9 +9,12 @@
 //!
 //! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor` (all five without
 //!   the flag), or a glTF file, framed from its bounding box unless `--camera` is given.
-//! - `--configs`: comma-separated names: `default` (the default preset), `presets`, `grid`
-//!   (directions × steps), `footprint` (`fp10`, `fp5`: the default preset with
-//!   `max_footprint` 10 % and 5 %), `bevy` (Bevy's SSAO at each quality level), `all` (everything,
+//! - `--configs`: comma-separated names: `default` (the default preset), `presets` (and
+//!   `full`, `quality_full`: the `balanced` and `quality` samples at full resolution),
+//!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the default preset with
+//!   `max_footprint` 10 % and 5 %), `resolution` (`half`, and `dual_t<T>` / `dual5_t<T>`:
+//!   Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05, 0.1, 0.2, 0.5, 1), `bevy`
+//!   (Bevy's SSAO at each quality level), `all` (everything,
 //!   the default), or single names such as `fast`, `d8s4`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
 //!   fair; for a glTF scene without `--radius`, 5 % of the scene's diagonal.
@@ -36,12 +39,16 @@ use bevy::{
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo, view::Msaa},
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture, diagnostics,
+    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoCapture, SsaoResolution,
+    diagnostics,
     reference::{
         Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
         metrics,
     },
 };
+
+/// The dual-resolution thresholds the report measures.
+const DUAL_THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
 
 /// Bevy 0.19.1's SSAO radius, which it does not let users change.
 const BEVY_SSAO_RADIUS: f32 = 0.7285;
@@ -124,6 +131,21 @@ fn all_configs() -> Vec<Config> {
         ours("fast", MultiLayerSsao::fast()),
         ours("balanced", MultiLayerSsao::balanced()),
         ours("quality", MultiLayerSsao::quality()),
+        // The presets' samples at full resolution, the reference for the other modes.
+        ours(
+            "full",
+            MultiLayerSsao {
+                resolution: SsaoResolution::Full,
+                ..MultiLayerSsao::balanced()
+            },
+        ),
+        ours(
+            "quality_full",
+            MultiLayerSsao {
+                resolution: SsaoResolution::Full,
+                ..MultiLayerSsao::quality()
+            },
+        ),
     ];
     for directions in [2, 4, 8, 16] {
         for steps in [2, 4, 8, 16] {
@@ -132,17 +154,44 @@ fn all_configs() -> Vec<Config> {
                 MultiLayerSsao {
                     directions,
                     steps,
+                    resolution: SsaoResolution::Full,
                     ..MultiLayerSsao::balanced()
                 },
             ));
         }
     }
-    // Footprint clamping at 10 % and 5 % of the width, on the default preset.
+    // Resolution modes on the default preset: Half, and Dual at each threshold with both
+    // windows.
+    configs.push(ours(
+        "half",
+        MultiLayerSsao {
+            resolution: SsaoResolution::Half,
+            ..MultiLayerSsao::balanced()
+        },
+    ));
+    // (`dual_t0.1` has the `balanced` preset's settings.)
+    for (prefix, window) in [
+        ("dual", RefinementWindow::Texels3x3),
+        ("dual5", RefinementWindow::Texels5x5),
+    ] {
+        for threshold in DUAL_THRESHOLDS {
+            configs.push(ours(
+                &format!("{prefix}_t{threshold}"),
+                MultiLayerSsao {
+                    resolution: SsaoResolution::Dual { threshold, window },
+                    ..MultiLayerSsao::balanced()
+                },
+            ));
+        }
+    }
+    // Footprint clamping at 10 % and 5 % of the width, on the default preset's samples at
+    // full resolution.
     for (name, footprint) in [("fp10", 0.1), ("fp5", 0.05)] {
         configs.push(ours(
             name,
             MultiLayerSsao {
                 max_footprint: Some(footprint),
+                resolution: SsaoResolution::Full,
                 ..MultiLayerSsao::balanced()
             },
         ));
@@ -170,10 +219,22 @@ fn select_configs(list: &str) -> Vec<Config> {
             "default" => all.iter().filter(|c| c.name == "balanced").collect(),
             "presets" => all
                 .iter()
-                .filter(|c| ["fast", "balanced", "quality"].contains(&c.name.as_str()))
+                .filter(|c| {
+                    ["fast", "balanced", "quality", "full", "quality_full"]
+                        .contains(&c.name.as_str())
+                })
                 .collect(),
-            "grid" => all.iter().filter(|c| c.name.starts_with('d')).collect(),
+            "grid" => all
+                .iter()
+                .filter(|c| {
+                    c.name.starts_with('d') && c.name[1..].starts_with(|d: char| d.is_ascii_digit())
+                })
+                .collect(),
             "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
+            "resolution" => all
+                .iter()
+                .filter(|c| c.name == "half" || c.name.starts_with("dual"))
+                .collect(),
             "bevy" => all
                 .iter()
                 .filter(|c| matches!(c.method, Method::Bevy(_)))
@@ -211,6 +272,14 @@ struct Row {
     steps: Option<u32>,
     /// Our `max_footprint`, when clamped.
     footprint: Option<f32>,
+    /// `full`, `half` or `dual` (Bevy's SSAO: `full`).
+    resolution: &'static str,
+    /// The dual-resolution threshold.
+    threshold: Option<f32>,
+    /// The refined fraction reported by the diagnostic (dual resolution).
+    refined_fraction: Option<f64>,
+    /// GPU time of each of our stages ([`diagnostics::AO_SPANS`]), where it ran.
+    stage_ms: Vec<Option<f64>>,
     radius: f32,
     size: UVec2,
     gpu_ms: Option<f64>,
@@ -232,8 +301,8 @@ fn csv_line(row: &Row, device: &str) -> String {
         row.config.clone(),
         row.method.into(),
         "1".into(),
-        "full".into(),
-        String::new(),
+        row.resolution.into(),
+        opt(row.threshold),
         opt(row.footprint),
         "0".into(),
         opt(row.directions),
@@ -249,7 +318,7 @@ fn csv_line(row: &Row, device: &str) -> String {
         opt(m.rmse_halo.map(f)),
         opt(m.rmse_border.map(f)),
         opt(m.rmse_hidden.map(f)),
-        String::new(),
+        opt(row.refined_fraction.map(|r| format!("{r:.5}"))),
         row.estimator.name().into(),
         format!("\"{}\"", device.replace('"', "'")),
     ]
@@ -501,12 +570,40 @@ fn run_scene(
                 ("bevy_ssao", vec!["ssao"], None, None)
             }
         };
-        let footprint = match &config.method {
-            Method::Ours(settings) => settings.max_footprint,
-            Method::Bevy(_) => None,
+        let (footprint, resolution, threshold) = match &config.method {
+            Method::Ours(settings) => (
+                settings.max_footprint,
+                match settings.resolution {
+                    SsaoResolution::Full => "full",
+                    SsaoResolution::Half => "half",
+                    SsaoResolution::Dual { .. } => "dual",
+                },
+                match settings.resolution {
+                    SsaoResolution::Dual { threshold, .. } => Some(threshold),
+                    _ => None,
+                },
+            ),
+            Method::Bevy(_) => (None, "full", None),
         };
         let measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
-        let gpu_ms = measured.span_ms.iter().copied().sum::<Option<f64>>();
+        // The stages the mode does not run have no time; none at all means no timestamps.
+        let gpu_ms = measured
+            .span_ms
+            .iter()
+            .flatten()
+            .copied()
+            .reduce(|a, b| a + b);
+        let stage_ms = match &config.method {
+            Method::Ours(_) => measured.span_ms.clone(),
+            Method::Bevy(_) => Vec::new(),
+        };
+        let refined_fraction = (resolution == "dual").then(|| {
+            app.world()
+                .resource::<bevy::diagnostic::DiagnosticsStore>()
+                .get(&diagnostics::REFINED_FRACTION)
+                .and_then(|d| d.value())
+                .unwrap_or(f64::NAN)
+        });
         let ao = support::read_r32(app, capture.clone());
         write_or_warn(images::write_ao_png(
             &dir.join(format!("ao_{}.png", config.name)),
@@ -528,6 +625,10 @@ fn run_scene(
                 directions,
                 steps,
                 footprint,
+                resolution,
+                threshold,
+                refined_fraction,
+                stage_ms: stage_ms.clone(),
                 radius: setup.radius,
                 size,
                 gpu_ms,
@@ -574,6 +675,77 @@ fn run_scene(
 fn write_or_warn(result: std::io::Result<()>) {
     if let Err(error) = result {
         eprintln!("tradeoff: could not write an image: {error}");
+    }
+}
+
+/// Each of our configurations' stage times, and the dual-resolution cost model: Dual's
+/// time against Half's plus the refined fraction of Full's.
+fn write_stage_tables(md: &mut String, rows: &[Row]) {
+    let ours: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
+        .collect();
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let _ = writeln!(md, "\n## Stage times (GPU ms)\n");
+    let _ = writeln!(
+        md,
+        "| scene | config | {} | total | refined |",
+        diagnostics::AO_SPANS
+            .map(|s| s.trim_start_matches("multilayer_ssao_"))
+            .join(" | ")
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    for row in &ours {
+        let stages: Vec<String> = row.stage_ms.iter().map(|v| ms(*v)).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |",
+            row.scene,
+            row.config,
+            stages.join(" | "),
+            ms(row.gpu_ms),
+            row.refined_fraction
+                .map_or_else(|| "–".into(), |f| format!("{:.1} %", f * 100.0))
+        );
+    }
+    let find = |scene: &str, config: &str| {
+        ours.iter()
+            .find(|r| r.scene == scene && r.config == config)
+            .copied()
+    };
+    let _ = writeln!(md, "\n## Dual-resolution cost model\n");
+    let _ = writeln!(
+        md,
+        "Dual at threshold 0.1 (3×3) against Half + refined fraction × Full: the difference is what classification, \
+         compaction and the indirect dispatch cost on top.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | Full ms | Half ms | Dual ms | refined | Half + f × Full | Dual − model |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let mut scenes: Vec<&str> = ours.iter().map(|r| r.scene.as_str()).collect();
+    scenes.dedup();
+    for scene in scenes {
+        let (Some(full), Some(half), Some(dual)) = (
+            find(scene, "full"),
+            find(scene, "half"),
+            find(scene, "dual_t0.1"),
+        ) else {
+            continue;
+        };
+        let (Some(tf), Some(th), Some(td), Some(f)) =
+            (full.gpu_ms, half.gpu_ms, dual.gpu_ms, dual.refined_fraction)
+        else {
+            continue;
+        };
+        let model = th + f * tf;
+        let _ = writeln!(
+            md,
+            "| {scene} | {tf:.2} | {th:.2} | {td:.2} | {:.1} % | {model:.2} | {:+.2} |",
+            f * 100.0,
+            td - model
+        );
     }
 }
 
@@ -630,6 +802,7 @@ fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
             f(m.rmse_hidden)
         );
     }
+    write_stage_tables(&mut md, rows);
     let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
     for strip in strips {
         let relative = strip

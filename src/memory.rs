@@ -71,17 +71,25 @@ impl MultiLayerSsao {
     /// AO textures in `format` (the [`SsaoTextureFormat`] resource).
     ///
     /// Out-of-range settings are first clamped, as for rendering. An empty viewport takes
-    /// nothing. For a 1920×1080 viewport at the target's origin in `R16Float`, each of the
-    /// three presets takes 26.3 MB: 4.1 MB of the plugin's own (the blur's intermediate;
-    /// every preset blurs) and 22.1 MB of Bevy's SSAO textures.
+    /// nothing. For a 1920×1080 viewport at the target's origin in `R16Float`, `fast`
+    /// takes 33.5 MB (11.4 MB of the plugin's own: the blur's intermediate and the
+    /// half-resolution grid), `balanced` and `quality` 41.8 MB (19.7 MB of the plugin's
+    /// own, with the dual-resolution refine list); 22.1 MB of each is Bevy's SSAO
+    /// textures. At full resolution with the blur, 26.3 MB.
     ///
     /// ```
     /// # use bevy::math::{URect, UVec2};
     /// # use bevy_multilayer_ssao::{MultiLayerSsao, SsaoTextureFormat};
-    /// let memory = MultiLayerSsao::default().gpu_memory(
+    /// # use bevy_multilayer_ssao::SsaoResolution;
+    /// let settings = MultiLayerSsao {
+    ///     resolution: SsaoResolution::Full,
+    ///     ..MultiLayerSsao::default()
+    /// };
+    /// let memory = settings.gpu_memory(
     ///     URect::from_corners(UVec2::ZERO, UVec2::new(1920, 1080)),
     ///     SsaoTextureFormat::R16Float,
     /// );
+    /// // The blur's intermediate texture, 2 bytes per pixel.
     /// assert_eq!(memory.plugin, 1920 * 1080 * 2);
     /// ```
     pub fn gpu_memory(&self, viewport: URect, format: SsaoTextureFormat) -> SsaoGpuMemory {
@@ -132,14 +140,17 @@ mod tests {
 
     #[test]
     fn presets_at_full_hd() {
-        for preset in [
-            MultiLayerSsao::fast(),
-            MultiLayerSsao::balanced(),
-            MultiLayerSsao::quality(),
+        let pixels = 1920 * 1080;
+        let blur = pixels * 2;
+        let half_grid = 960 * 540 * (4 + 8 + 2);
+        let refine_list = 16 + pixels * 4 + 4;
+        for (preset, plugin) in [
+            (MultiLayerSsao::fast(), blur + half_grid),
+            (MultiLayerSsao::balanced(), blur + half_grid + refine_list),
+            (MultiLayerSsao::quality(), blur + half_grid + refine_list),
         ] {
             let memory = preset.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
-            let pixels = 1920 * 1080;
-            assert_eq!(memory.plugin, pixels * 2);
+            assert_eq!(memory.plugin, plugin);
             // Mips 1920×1080, 960×540, 480×270, 240×135, 120×67.
             let pyramid = pixels + 960 * 540 + 480 * 270 + 240 * 135 + 120 * 67;
             assert_eq!(memory.bevy_ssao, (pyramid + 2 * pixels) * 2 + pixels * 4);
@@ -150,6 +161,7 @@ mod tests {
     fn blur_off_and_offset_viewport() {
         let no_blur = MultiLayerSsao {
             blur_radius: 0,
+            resolution: SsaoResolution::Full,
             ..default()
         };
         let at_origin = no_blur.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R32Float);

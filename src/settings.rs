@@ -235,19 +235,22 @@ impl MultiLayerSsao {
     /// Valid range of the [`SsaoResolution::Dual`] threshold.
     pub const THRESHOLD_RANGE: (f32, f32) = (0.0, 1.0);
 
-    /// 4 directions × 4 steps, a 2-pixel blur: the cheapest preset that still looks
-    /// smooth. About a third of the AO cost of [`balanced`](Self::balanced).
+    /// 8 directions × 6 steps at [`Half`](SsaoResolution::Half) resolution, a 4-pixel
+    /// blur. In the trade-off report (lavapipe, 320×180) it is faster and more accurate
+    /// than 4 × 4 samples at full resolution on every scene: 18–33 % of the full-resolution
+    /// cost for 1–3 % more RMSE against the ray-traced reference.
     pub fn fast() -> Self {
         Self {
-            directions: 4,
-            steps: 4,
-            blur_radius: 2,
+            resolution: SsaoResolution::Half,
             ..Self::balanced()
         }
     }
 
-    /// 8 directions × 6 steps (the HBAO SDK's reference configuration) and a 4-pixel
-    /// blur. The default.
+    /// 8 directions × 6 steps (the HBAO SDK's reference configuration) at
+    /// [`Dual`](SsaoResolution::Dual) resolution (threshold 0.1, 3×3 window), a 4-pixel
+    /// blur. The default. In the trade-off report (lavapipe, 320×180) its RMSE is within
+    /// 2 % of full resolution's on every scene, at 29–51 % of the cost, and 99 % on grass,
+    /// where two thirds of the pixels need refining.
     pub fn balanced() -> Self {
         Self {
             radius: 0.5,
@@ -260,18 +263,24 @@ impl MultiLayerSsao {
             blur_radius: 4,
             blur_sharpness: 40.0,
             max_footprint: None,
-            resolution: SsaoResolution::Full,
+            resolution: SsaoResolution::DUAL,
             debug_view: SsaoDebugView::None,
         }
     }
 
-    /// 16 directions × 12 steps and a 6-pixel blur: four times the AO cost of
-    /// [`balanced`](Self::balanced), for stills and fast GPUs.
+    /// 16 directions × 12 steps at [`Dual`](SsaoResolution::Dual) resolution with a
+    /// tighter threshold (0.05) and a 5×5 window, a 6-pixel blur: the most accurate
+    /// preset, for stills and fast GPUs, about three times the cost of
+    /// [`balanced`](Self::balanced).
     pub fn quality() -> Self {
         Self {
             directions: 16,
             steps: 12,
             blur_radius: 6,
+            resolution: SsaoResolution::Dual {
+                threshold: 0.05,
+                window: RefinementWindow::Texels5x5,
+            },
             ..Self::balanced()
         }
     }

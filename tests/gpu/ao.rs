@@ -205,6 +205,7 @@ pub fn footprint_clamp_bounds_the_sample_reach(h: &mut Harness) {
             radius: 2.0,
             max_footprint,
             debug_view: SsaoDebugView::SampleReach,
+            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
             ..MultiLayerSsao::default()
         };
         let frame = h.render(Shot::new(scenes::corner()).ssao(Some(settings)));

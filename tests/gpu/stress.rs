@@ -356,9 +356,10 @@ pub fn settings_at_their_limits(h: &mut Harness) {
     })));
     assert_unoccluded(&zero, "intensity 0");
 
-    // Without the blur, power p maps each AO value a to a^p.
+    // At full resolution without the blur, power p maps each AO value a to a^p.
     let power = |p| MultiLayerSsao {
         power: p,
+        resolution: SsaoResolution::Full,
         ..no_blur()
     };
     let linear = h.render(Shot::new(scenes::showcase()).ssao(Some(power(1.0))));
