@@ -5,7 +5,9 @@
 //! This crate implements the ambient occlusion of Bavoil & Sainz, *Multi-Layer
 //! Dual-Resolution Screen-Space Ambient Occlusion* (SIGGRAPH 2009), on the horizon-based
 //! estimator of Bavoil, Sainz & Dimitrov, *Image-Space Horizon-Based Ambient Occlusion*
-//! (SIGGRAPH 2008). This version computes HBAO from one depth layer at full resolution.
+//! (SIGGRAPH 2008). This version computes HBAO from one depth layer, at full, half or dual
+//! resolution (see [`SsaoResolution`]), with the footprint clamping of the paper
+//! ([`MultiLayerSsao::max_footprint`]).
 //!
 //! Add [`MultiLayerSsaoPlugin`] and put a [`MultiLayerSsao`] component on a [`Camera3d`]:
 //!
@@ -30,13 +32,22 @@
 //!
 //! Each stage is a system in the camera's `Core3d` schedule, in a module named after it
 //! (`src/<stage>/`, its shader beside it), and records a GPU time span (see
-//! [`diagnostics`]). The first three run after `Core3dSystems::Prepass` and before
+//! [`diagnostics`]). Stages a camera's settings do not need do not run, and their
+//! textures are not allocated. The first five run after `Core3dSystems::Prepass` and before
 //! `Core3dSystems::MainPass`:
 //!
-//! 1. `hbao`: horizon-based AO from the depth and normal prepasses.
-//! 2. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0).
-//! 3. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`].
-//! 4. `debug_view`: after tonemapping, shows the AO alone when asked to.
+//! 1. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
+//!    of each 2×2.
+//! 2. `hbao`: horizon-based AO from the depth and normal prepasses, on every pixel or on
+//!    the half-resolution grid; in `Dual`, also the refinement of the listed pixels at full
+//!    resolution (an indirect dispatch, after the upsample).
+//! 3. `upsample` (`Half`, `Dual`): joint-bilateral upsampling guided by full-resolution
+//!    depth and normals; in `Dual`, also the list of pixels to refine.
+//! 4. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0).
+//! 5. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
+//!    (after the main pass).
+//! 6. `debug_view`: after tonemapping, shows the AO, the sample reach or the refinement
+//!    mask when asked to.
 //!
 //! # Requirements and limits
 //!
