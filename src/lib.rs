@@ -79,6 +79,7 @@
 
 mod blur;
 mod capture;
+mod compute;
 mod debug_view;
 pub mod diagnostics;
 mod downsample;

@@ -11,7 +11,6 @@ use bevy::{
     prelude::*,
     render::{
         GpuResourceAppExt, Render, RenderSystems,
-        diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
             *,
@@ -22,8 +21,9 @@ use bevy::{
 };
 
 use crate::{
+    compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
-    hbao::{output_view_if_compatible, workgroups},
+    hbao::output_view_if_compatible,
     prepare::{AoFormat, SsaoUniform, SsaoViewResources, StageBindings},
 };
 
@@ -168,35 +168,28 @@ pub(crate) fn blur(
     ) else {
         return;
     };
-    let diagnostics = ctx.diagnostic_recorder();
-    let diagnostics = diagnostics.as_deref();
-    let span = diagnostics.time_span(ctx.command_encoder(), BLUR_SPAN);
-    let groups = workgroups(resources.size);
-    for (pipeline, bind_group, label) in [
-        (
-            horizontal,
-            &bind_groups.horizontal,
-            "multilayer_ssao_blur_horizontal",
-        ),
-        (
-            vertical,
-            &bind_groups.vertical,
-            "multilayer_ssao_blur_vertical",
-        ),
-    ] {
-        let mut pass = ctx
-            .command_encoder()
-            .begin_compute_pass(&ComputePassDescriptor {
-                label: Some(label),
-                timestamp_writes: None,
-            });
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(
-            0,
-            bind_group,
-            &[view_offset.offset, resources.uniform_offset],
-        );
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
-    }
-    span.end(ctx.command_encoder());
+    let offsets = [view_offset.offset, resources.uniform_offset];
+    let pass = |label, pipeline, bind_group| ComputeDispatch {
+        label,
+        pipeline,
+        bind_group,
+        offsets: &offsets,
+        workgroups: Workgroups::Covering(resources.size),
+    };
+    record_timed(
+        &mut ctx,
+        BLUR_SPAN,
+        &[
+            pass(
+                "multilayer_ssao_blur_horizontal",
+                horizontal,
+                &bind_groups.horizontal,
+            ),
+            pass(
+                "multilayer_ssao_blur_vertical",
+                vertical,
+                &bind_groups.vertical,
+            ),
+        ],
+    );
 }

@@ -12,7 +12,6 @@ use bevy::{
     prelude::*,
     render::{
         GpuResourceAppExt, Render, RenderSystems,
-        diagnostic::RecordDiagnostics,
         render_asset::RenderAssets,
         render_resource::{
             binding_types::{texture_2d, texture_storage_2d, uniform_buffer_sized},
@@ -23,7 +22,11 @@ use bevy::{
     },
 };
 
-use crate::{MultiLayerSsao, diagnostics::CAPTURE_SPAN, hbao::workgroups};
+use crate::{
+    MultiLayerSsao,
+    compute::{ComputeDispatch, Workgroups, record_timed},
+    diagnostics::CAPTURE_SPAN,
+};
 use bevy::{
     camera::Camera3d,
     pbr::ScreenSpaceAmbientOcclusion,
@@ -236,20 +239,15 @@ pub(crate) fn capture(
     ) else {
         return;
     };
-    let diagnostics = ctx.diagnostic_recorder();
-    let diagnostics = diagnostics.as_deref();
-    let span = diagnostics.time_span(ctx.command_encoder(), CAPTURE_SPAN);
-    {
-        let mut pass = ctx
-            .command_encoder()
-            .begin_compute_pass(&ComputePassDescriptor {
-                label: Some("multilayer_ssao_capture"),
-                timestamp_writes: None,
-            });
-        pass.set_pipeline(compute_pipeline);
-        pass.set_bind_group(0, &bind_group.0, &[]);
-        let groups = workgroups(size);
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
-    }
-    span.end(ctx.command_encoder());
+    record_timed(
+        &mut ctx,
+        CAPTURE_SPAN,
+        &[ComputeDispatch {
+            label: "multilayer_ssao_capture",
+            pipeline: compute_pipeline,
+            bind_group: &bind_group.0,
+            offsets: &[],
+            workgroups: Workgroups::Covering(size),
+        }],
+    );
 }

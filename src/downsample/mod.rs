@@ -10,7 +10,6 @@ use bevy::{
     prelude::*,
     render::{
         GpuResourceAppExt, Render, RenderSystems,
-        diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
             *,
@@ -20,8 +19,8 @@ use bevy::{
 };
 
 use crate::{
+    compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::DOWNSAMPLE_SPAN,
-    hbao::workgroups,
     prepare::{SsaoUniform, SsaoViewResources, StageBindings, half_size},
 };
 
@@ -134,20 +133,15 @@ pub(crate) fn downsample(
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
         return;
     };
-    let diagnostics = ctx.diagnostic_recorder();
-    let diagnostics = diagnostics.as_deref();
-    let span = diagnostics.time_span(ctx.command_encoder(), DOWNSAMPLE_SPAN);
-    {
-        let mut pass = ctx
-            .command_encoder()
-            .begin_compute_pass(&ComputePassDescriptor {
-                label: Some("multilayer_ssao_downsample"),
-                timestamp_writes: None,
-            });
-        pass.set_pipeline(compute_pipeline);
-        pass.set_bind_group(0, &bind_group.0, &[resources.uniform_offset]);
-        let groups = workgroups(half_size(resources.size));
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
-    }
-    span.end(ctx.command_encoder());
+    record_timed(
+        &mut ctx,
+        DOWNSAMPLE_SPAN,
+        &[ComputeDispatch {
+            label: "multilayer_ssao_downsample",
+            pipeline: compute_pipeline,
+            bind_group: &bind_group.0,
+            offsets: &[resources.uniform_offset],
+            workgroups: Workgroups::Covering(half_size(resources.size)),
+        }],
+    );
 }

@@ -15,7 +15,6 @@ use bevy::{
     prelude::*,
     render::{
         GpuResourceAppExt, Render, RenderSystems,
-        diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{
                 storage_buffer_read_only_sized, texture_2d, texture_depth_2d, texture_storage_2d,
@@ -29,12 +28,10 @@ use bevy::{
 };
 
 use crate::{
+    compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::{HBAO_SPAN, REFINE_SPAN},
     prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings, half_size},
 };
-
-/// Workgroup edge of the AO compute shaders (8 × 8 threads).
-pub(crate) const WORKGROUP_SIZE: u32 = 8;
 
 pub(crate) fn build(app: &mut App) {
     embedded_asset!(app, "hbao.wgsl");
@@ -254,11 +251,6 @@ fn prepare_hbao_bind_groups(
     }
 }
 
-/// Number of workgroups that cover `size` pixels.
-pub(crate) fn workgroups(size: UVec2) -> UVec2 {
-    (size + UVec2::splat(WORKGROUP_SIZE - 1)) / WORKGROUP_SIZE
-}
-
 /// The `Core3d` system of the HBAO stage. Runs after the prepass and before the main pass,
 /// on every pixel or on the half-resolution grid.
 pub(crate) fn hbao(
@@ -276,26 +268,17 @@ pub(crate) fn hbao(
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
         return;
     };
-    let diagnostics = ctx.diagnostic_recorder();
-    let diagnostics = diagnostics.as_deref();
-    let span = diagnostics.time_span(ctx.command_encoder(), HBAO_SPAN);
-    {
-        let mut pass = ctx
-            .command_encoder()
-            .begin_compute_pass(&ComputePassDescriptor {
-                label: Some("multilayer_ssao_hbao"),
-                timestamp_writes: None,
-            });
-        pass.set_pipeline(compute_pipeline);
-        pass.set_bind_group(
-            0,
-            &bind_group.bind_group,
-            &[view_offset.offset, resources.uniform_offset],
-        );
-        let groups = workgroups(grid);
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
-    }
-    span.end(ctx.command_encoder());
+    record_timed(
+        &mut ctx,
+        HBAO_SPAN,
+        &[ComputeDispatch {
+            label: "multilayer_ssao_hbao",
+            pipeline: compute_pipeline,
+            bind_group: &bind_group.bind_group,
+            offsets: &[view_offset.offset, resources.uniform_offset],
+            workgroups: Workgroups::Covering(grid),
+        }],
+    );
 }
 
 /// The `Core3d` system of the dual-resolution refinement: full-resolution HBAO on the
@@ -316,25 +299,17 @@ pub(crate) fn hbao_refine(
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.refine) else {
         return;
     };
-    let diagnostics = ctx.diagnostic_recorder();
-    let diagnostics = diagnostics.as_deref();
-    let span = diagnostics.time_span(ctx.command_encoder(), REFINE_SPAN);
-    {
-        let mut pass = ctx
-            .command_encoder()
-            .begin_compute_pass(&ComputePassDescriptor {
-                label: Some("multilayer_ssao_hbao_refine"),
-                timestamp_writes: None,
-            });
-        pass.set_pipeline(compute_pipeline);
-        pass.set_bind_group(
-            0,
-            &bind_group.0,
-            &[view_offset.offset, resources.uniform_offset],
-        );
-        pass.dispatch_workgroups_indirect(&list.buffer, 0);
-    }
-    span.end(ctx.command_encoder());
+    record_timed(
+        &mut ctx,
+        REFINE_SPAN,
+        &[ComputeDispatch {
+            label: "multilayer_ssao_hbao_refine",
+            pipeline: compute_pipeline,
+            bind_group: &bind_group.0,
+            offsets: &[view_offset.offset, resources.uniform_offset],
+            workgroups: Workgroups::Indirect(&list.buffer),
+        }],
+    );
     list.readback
         .record_copy(ctx.command_encoder(), &list.buffer);
 }

@@ -9,7 +9,6 @@ use bevy::{
     prelude::*,
     render::{
         GpuResourceAppExt, Render, RenderSystems,
-        diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{
                 storage_buffer_sized, texture_2d, texture_depth_2d, texture_storage_2d,
@@ -23,8 +22,9 @@ use bevy::{
 };
 
 use crate::{
+    compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::UPSAMPLE_SPAN,
-    hbao::{output_view_if_compatible, workgroups},
+    hbao::output_view_if_compatible,
     prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings},
 };
 
@@ -213,24 +213,15 @@ pub(crate) fn upsample(
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
         return;
     };
-    let diagnostics = ctx.diagnostic_recorder();
-    let diagnostics = diagnostics.as_deref();
-    let span = diagnostics.time_span(ctx.command_encoder(), UPSAMPLE_SPAN);
-    {
-        let mut pass = ctx
-            .command_encoder()
-            .begin_compute_pass(&ComputePassDescriptor {
-                label: Some("multilayer_ssao_upsample"),
-                timestamp_writes: None,
-            });
-        pass.set_pipeline(compute_pipeline);
-        pass.set_bind_group(
-            0,
-            &bind_group.bind_group,
-            &[view_offset.offset, resources.uniform_offset],
-        );
-        let groups = workgroups(resources.size);
-        pass.dispatch_workgroups(groups.x, groups.y, 1);
-    }
-    span.end(ctx.command_encoder());
+    record_timed(
+        &mut ctx,
+        UPSAMPLE_SPAN,
+        &[ComputeDispatch {
+            label: "multilayer_ssao_upsample",
+            pipeline: compute_pipeline,
+            bind_group: &bind_group.bind_group,
+            offsets: &[view_offset.offset, resources.uniform_offset],
+            workgroups: Workgroups::Covering(resources.size),
+        }],
+    );
 }

@@ -1,0 +1,64 @@
+//! Recording the stages' compute passes, each stage inside its GPU time span.
+
+use bevy::{
+    math::UVec2,
+    render::{
+        diagnostic::RecordDiagnostics,
+        render_resource::{BindGroup, Buffer, ComputePassDescriptor, ComputePipeline},
+        renderer::RenderContext,
+    },
+};
+
+/// Workgroup edge of the 2D compute shaders (8 × 8 threads).
+const WORKGROUP_SIZE: u32 = 8;
+
+/// Number of 8 × 8 workgroups that cover `size` texels.
+fn workgroups(size: UVec2) -> UVec2 {
+    (size + UVec2::splat(WORKGROUP_SIZE - 1)) / WORKGROUP_SIZE
+}
+
+/// How many workgroups a dispatch runs.
+pub(crate) enum Workgroups<'a> {
+    /// Enough 8 × 8 workgroups to cover this many texels.
+    Covering(UVec2),
+    /// As many as the buffer's first three `u32`s say (an indirect dispatch).
+    Indirect(&'a Buffer),
+}
+
+/// One compute pass: one pipeline, one bind group (with its dynamic offsets), one dispatch.
+pub(crate) struct ComputeDispatch<'a> {
+    pub label: &'static str,
+    pub pipeline: &'a ComputePipeline,
+    pub bind_group: &'a BindGroup,
+    pub offsets: &'a [u32],
+    pub workgroups: Workgroups<'a>,
+}
+
+/// Records `passes` in order, all inside the GPU time span `span`.
+pub(crate) fn record_timed(
+    ctx: &mut RenderContext,
+    span: &'static str,
+    passes: &[ComputeDispatch],
+) {
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let time_span = diagnostics.time_span(ctx.command_encoder(), span);
+    for dispatch in passes {
+        let mut pass = ctx
+            .command_encoder()
+            .begin_compute_pass(&ComputePassDescriptor {
+                label: Some(dispatch.label),
+                timestamp_writes: None,
+            });
+        pass.set_pipeline(dispatch.pipeline);
+        pass.set_bind_group(0, dispatch.bind_group, dispatch.offsets);
+        match dispatch.workgroups {
+            Workgroups::Covering(size) => {
+                let groups = workgroups(size);
+                pass.dispatch_workgroups(groups.x, groups.y, 1);
+            }
+            Workgroups::Indirect(buffer) => pass.dispatch_workgroups_indirect(buffer, 0),
+        }
+    }
+    time_span.end(ctx.command_encoder());
+}
