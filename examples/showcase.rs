@@ -124,8 +124,10 @@ impl Showcase {
             } else {
                 SsaoDebugView::None
             },
+            // Without the flag, the preset's own resolution.
             resolution: match support::arg_value("--resolution").as_deref() {
-                None | Some("full") => SsaoResolution::Full,
+                None => PRESETS[preset].1().resolution,
+                Some("full") => SsaoResolution::Full,
                 Some("half") => SsaoResolution::Half,
                 Some("dual") => SsaoResolution::DUAL,
                 Some(other) => exit_with(&format!(
@@ -438,9 +440,9 @@ fn controls(
         };
     }
     if keys.just_pressed(KeyCode::KeyP) {
-        let radius = showcase.radius;
+        // A preset brings its own resolution; the radius stays (it suits the scene).
         showcase.preset = (showcase.preset + 1) % PRESETS.len();
-        showcase.radius = radius;
+        showcase.resolution = PRESETS[showcase.preset].1().resolution;
     }
     if keys.just_pressed(KeyCode::KeyV) {
         showcase.debug_view = match showcase.debug_view {
@@ -536,7 +538,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [R] resolution  [ [ ] ] threshold  [W] window  [F] footprint\n[V] debug view  [S] screenshot  [arrows] orbit";
+    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [V] debug view";
     let scene = showcase.scene_name();
     let text = match (showcase.mode, settings) {
         (AoMode::Ours, Some(s)) => {
@@ -555,7 +557,7 @@ fn update_panel(
                 .max_footprint
                 .map_or_else(|| "none".into(), |f| format!("{:.0} %", f * 100.0));
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}\nresolution {:?}, refined {refined}, view {:?}\nGPU: downsample {}, hbao {}, upsample {}, refine {}, blur {}   textures: {memory}\n{keys}",
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,
