@@ -222,6 +222,13 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
         return;
     }
     let t = vec2<i32>(global_id.xy);
+#ifndef HALF_RESOLUTION
+    // At full resolution no pixel is refined: the refinement mask is white.
+    if (settings.debug_flags & DEBUG_REFINEMENT_MASK) != 0u {
+        textureStore(ao_output, output_texel(t), vec4<f32>(1.0));
+        return;
+    }
+#endif
     textureStore(ao_output, output_texel(t), vec4<f32>(ambient_occlusion(t)));
 }
 

@@ -79,6 +79,18 @@ fn refined_fraction_diagnostic(h: &mut Harness) -> f64 {
 }
 
 pub fn refinement_is_empty_on_a_plane_and_grows_on_grass(h: &mut Harness) {
+    // Outside Dual the mask is white: nothing is refined.
+    for resolution in [SsaoResolution::Full, SsaoResolution::Half] {
+        let mask = h.render(Shot::new(scenes::grass()).ssao(Some(MultiLayerSsao {
+            resolution,
+            debug_view: SsaoDebugView::RefinementMask,
+            ..default()
+        })));
+        assert!(
+            mask.ao().iter().all(|&m| m == 1.0),
+            "{resolution:?}: the refinement mask is not white"
+        );
+    }
     let (plane, _) = refined_fraction(h, scenes::plane(), 0.1);
     assert_eq!(plane, 0.0, "a flat plane had {plane} of its pixels refined");
     let reported = refined_fraction_diagnostic(h);
