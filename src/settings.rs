@@ -53,11 +53,11 @@ pub struct MultiLayerSsao {
     pub radius: f32,
     /// Number of directions around each pixel along which horizons are searched.
     ///
-    /// Range: `1..=32`. Default: `8`. Cost grows linearly.
+    /// Range: `1..=32`. Default: `4`. Cost grows linearly.
     pub directions: u32,
     /// Number of depth samples per direction.
     ///
-    /// Range: `1..=32`. Default: `6`. Cost grows linearly. Fewer are taken where the
+    /// Range: `1..=32`. Default: `8`. Cost grows linearly. Fewer are taken where the
     /// radius covers fewer pixels than this (the HBAO step computation).
     pub steps: u32,
     /// Angle added to the tangent plane before a sample counts as occluding, in radians.
@@ -255,8 +255,8 @@ impl MultiLayerSsao {
     pub fn balanced() -> Self {
         Self {
             radius: 0.5,
-            directions: 8,
-            steps: 6,
+            directions: 4,
+            steps: 8,
             angle_bias: core::f32::consts::PI / 18.0,
             falloff: 1.0,
             intensity: 1.0,
@@ -276,8 +276,8 @@ impl MultiLayerSsao {
     /// the cost of [`balanced`](Self::balanced).
     pub fn quality() -> Self {
         Self {
-            directions: 16,
-            steps: 12,
+            directions: 8,
+            steps: 16,
             blur_radius: 6,
             resolution: SsaoResolution::Dual {
                 threshold: 0.05,

@@ -89,7 +89,7 @@ pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
         dual <= full * 1.1,
         "grass: Dual RMSE {dual} is not within 10 % of Full's {full}"
     );
-    // Measured on lavapipe: full 0.149, half 0.166, dual 0.149.
+    // Measured on lavapipe: full 0.122, half 0.146, dual 0.122.
     assert!(
         half > full + 0.005,
         "grass: Half RMSE {half} is not worse than Full's {full}"
@@ -109,8 +109,8 @@ fn check_rmse(name: &str, rmse: f32, no_ao: f32, bound: f32) {
     );
 }
 
-// Bounds from measurement on lavapipe at 160×90 with a 128-ray reference: corner 0.042,
-// still_life 0.062. The bounds leave 30 % headroom; each measured RMSE includes the
+// Bounds from measurement on lavapipe at 160×90 with a 128-ray reference: corner 0.039,
+// still_life 0.058. The bounds leave 30 % headroom or more; each measured RMSE includes the
 // reference's own noise (at most 0.5/√128 ≈ 0.044 per pixel, less with the R2 sequence).
 const CORNER_BOUND: f32 = 0.055;
 const STILL_LIFE_BOUND: f32 = 0.08;
