@@ -235,10 +235,10 @@ impl MultiLayerSsao {
     /// Valid range of the [`SsaoResolution::Dual`] threshold.
     pub const THRESHOLD_RANGE: (f32, f32) = (0.0, 1.0);
 
-    /// 8 directions × 6 steps at [`Half`](SsaoResolution::Half) resolution, a 4-pixel
+    /// 4 directions × 8 steps at [`Half`](SsaoResolution::Half) resolution, a 4-pixel
     /// blur. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360) it is faster and
-    /// more accurate than 4 × 4 samples at full resolution on every scene, at 17–21 % of
-    /// the full-resolution cost for at most 2.2 % more RMSE against the ray-traced
+    /// more accurate than 4 × 4 samples at full resolution on every scene, at 23–35 % of
+    /// the full-resolution cost for at most 3 % more RMSE against the ray-traced
     /// reference.
     pub fn fast() -> Self {
         Self {
@@ -247,11 +247,12 @@ impl MultiLayerSsao {
         }
     }
 
-    /// 8 directions × 6 steps (the HBAO SDK's reference configuration) at
-    /// [`Dual`](SsaoResolution::Dual) resolution (threshold 0.1, 3×3 window), a 4-pixel
-    /// blur. The default. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360) its
-    /// RMSE is within 0.7 % of full resolution's on every scene, at 26–42 % of the cost,
-    /// and 103 % on grass, where two thirds of the pixels need refining.
+    /// 4 directions × 8 steps at [`Dual`](SsaoResolution::Dual) resolution (threshold
+    /// 0.1, 3×3 window), a 4-pixel blur. The default. In the trade-off report
+    /// (BENCHMARKS.md, lavapipe, 640×360) its RMSE is within 0.8 % of full resolution's on
+    /// every scene, at 43–65 % of the cost, and 94 % on grass, where two thirds of the
+    /// pixels need refining. At full resolution 4 × 8 has 4–13 % less RMSE than the HBAO
+    /// SDK's 8 × 6 for less time: steps matter more than directions.
     pub fn balanced() -> Self {
         Self {
             radius: 0.5,
@@ -269,11 +270,11 @@ impl MultiLayerSsao {
         }
     }
 
-    /// 16 directions × 12 steps at [`Dual`](SsaoResolution::Dual) resolution with a
+    /// 8 directions × 16 steps at [`Dual`](SsaoResolution::Dual) resolution with a
     /// tighter threshold (0.05) and a 5×5 window, a 6-pixel blur: the most accurate
-    /// preset, for stills and fast GPUs. In the trade-off report it matches 16 × 12 at
-    /// full resolution (RMSE within 0.0004) at 28–76 % of its cost, about three times
-    /// the cost of [`balanced`](Self::balanced).
+    /// preset, for stills and fast GPUs. In the trade-off report it matches 8 × 16 at full
+    /// resolution (RMSE within 0.0006) at 31–77 % of its cost, two to three times the
+    /// cost of [`balanced`](Self::balanced).
     pub fn quality() -> Self {
         Self {
             directions: 8,
