@@ -21,7 +21,7 @@
 //! | `component_churn_for_a_hundred_frames` | added, changed (blur, resolution Full/Half/Dual), removed every frame | live textures bounded, none left after removal |
 //! | `despawned_camera_releases_its_textures` | camera despawned | no texture left |
 //! | `target_resized_every_frame` | the image target resized each frame | |
-//! | `gpu_memory_matches_allocations` | default, blur off, offset viewport, Half, Dual on an odd offset viewport | driver allocations match `gpu_memory`, then 0 |
+//! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport | driver allocations match `gpu_memory`, then 0 |
 //! | `missing_prepass_renders_without_ao` | `NormalPrepass` removed | image equals the no-AO one |
 //!
 //! Layers and border join the matrix with the feature that adds them.
@@ -637,9 +637,22 @@ pub fn target_resized_every_frame(h: &mut Harness) {
 pub fn gpu_memory_matches_allocations(h: &mut Harness) {
     let format = *h.world_mut().resource::<SsaoTextureFormat>();
     let size = UVec2::new(160, 90);
+    let full = MultiLayerSsao {
+        resolution: SsaoResolution::Full,
+        ..default()
+    };
     let cases = [
-        ("default", MultiLayerSsao::default(), None),
-        ("blur off", no_blur(), None),
+        ("default (dual resolution)", MultiLayerSsao::default(), None),
+        ("dual, blur off", no_blur(), None),
+        ("full resolution", full.clone(), None),
+        (
+            "full resolution, blur off",
+            MultiLayerSsao {
+                blur_radius: 0,
+                ..full
+            },
+            None,
+        ),
         (
             "viewport at (40, 10)",
             MultiLayerSsao::default(),
