@@ -101,7 +101,7 @@ pub fn presets_give_finite_ao_in_unit_range(h: &mut Harness) {
     ] {
         let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(preset)));
         assert_finite_unit(&frame, name);
-        let min = frame.ao().iter().copied().fold(1.0, f32::min);
+        let min = frame.min_ao();
         assert!(min < 0.9, "{name}: no pixel is occluded (min AO {min})");
     }
 }
@@ -173,7 +173,7 @@ pub fn switching_to_builtin_ssao_on_the_same_camera(h: &mut Harness) {
     h.step(8);
     let builtin = h.read_back(camera);
     assert_finite_unit(&builtin, "Bevy's SSAO");
-    let min = builtin.ao().iter().copied().fold(1.0, f32::min);
+    let min = builtin.min_ao();
     assert!(
         min < 0.9,
         "Bevy's SSAO produced no occlusion after the switch (min {min})"

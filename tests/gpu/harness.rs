@@ -130,6 +130,20 @@ impl Frame {
         self.ao.as_deref().expect("this shot rendered no AO")
     }
 
+    /// The smallest AO value: 1 where nothing is occluded.
+    pub fn min_ao(&self) -> f32 {
+        self.ao().iter().copied().fold(1.0, f32::min)
+    }
+
+    /// Largest and mean absolute per-pixel difference between this frame's AO and
+    /// `other`'s.
+    pub fn ao_difference(&self, other: &Frame) -> (f32, f32) {
+        assert_eq!(self.ao_size, other.ao_size, "AO images of different sizes");
+        let diffs = self.ao().iter().zip(other.ao()).map(|(x, y)| (x - y).abs());
+        let (max, sum) = diffs.fold((0.0f32, 0.0f32), |(m, s), d| (m.max(d), s + d));
+        (max, sum / self.ao().len() as f32)
+    }
+
     /// AO at pixel (x, y).
     pub fn ao_at(&self, pixel: UVec2) -> f32 {
         self.ao()[(pixel.y * self.ao_size.x + pixel.x) as usize]
@@ -398,6 +412,11 @@ impl Harness {
             .iter()
             .any(|d| d.path().as_str().starts_with(&prefix) && d.measurement().is_some())
     }
+}
+
+/// Largest difference between the RGB channels of two sRGB colours, in 1/255.
+pub fn channel_diff(a: &[u8; 4], b: &[u8; 4]) -> u8 {
+    (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap()
 }
 
 /// The colour target of a test camera.

@@ -3,13 +3,9 @@
 use bevy_multilayer_ssao::{MultiLayerSsao, SsaoCapture, SsaoDebugView};
 
 use crate::{
-    harness::{Frame, Harness, Shot},
+    harness::{Frame, Harness, Shot, channel_diff},
     scenes,
 };
-
-fn channel_diff(a: &[u8; 4], b: &[u8; 4]) -> u8 {
-    (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap()
-}
 
 fn render_pair(h: &mut Harness, ambient: f32, directional: f32) -> (Frame, Frame) {
     let with = h.render(Shot::new(scenes::showcase()).lights(ambient, directional));
@@ -23,7 +19,7 @@ fn render_pair(h: &mut Harness, ambient: f32, directional: f32) -> (Frame, Frame
 
 pub fn direct_light_is_untouched(h: &mut Harness) {
     let (with, without) = render_pair(h, 0.0, 4000.0);
-    let min_ao = with.ao().iter().copied().fold(1.0, f32::min);
+    let min_ao = with.min_ao();
     assert!(
         min_ao < 0.7,
         "the scene should have occlusion (min AO {min_ao})"

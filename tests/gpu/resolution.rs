@@ -28,31 +28,23 @@ fn render(h: &mut Harness, scene: scenes::Scene, resolution: SsaoResolution) -> 
     frame
 }
 
-fn max_difference(a: &Frame, b: &Frame) -> f32 {
-    a.ao()
-        .iter()
-        .zip(b.ao())
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
-}
-
 /// Dual at threshold 0 recomputes every pixel (the Full result); at 1, none (the Half one).
 pub fn dual_at_its_thresholds_matches_full_and_half(h: &mut Harness) {
     let full = render(h, scenes::showcase(), SsaoResolution::Full);
     let half = render(h, scenes::showcase(), SsaoResolution::Half);
     let all = render(h, scenes::showcase(), dual(0.0));
     let none = render(h, scenes::showcase(), dual(1.0));
-    let full_vs_half = max_difference(&full, &half);
+    let full_vs_half = full.ao_difference(&half).0;
     assert!(
         full_vs_half > 0.05,
         "Half equals Full (max difference {full_vs_half})"
     );
-    let d = max_difference(&all, &full);
+    let d = all.ao_difference(&full).0;
     assert!(
         d <= 1e-3,
         "Dual at threshold 0 differs from Full by up to {d}"
     );
-    let d = max_difference(&none, &half);
+    let d = none.ao_difference(&half).0;
     assert!(
         d <= 1e-3,
         "Dual at threshold 1 differs from Half by up to {d}"

@@ -31,7 +31,7 @@ use bevy_multilayer_ssao::{MultiLayerSsao, RefinementWindow, SsaoResolution, Ssa
 
 use crate::{
     ao::assert_finite_unit,
-    harness::{Frame, Harness, Shot},
+    harness::{Frame, Harness, Shot, channel_diff},
     scenes::{self, SceneObject},
 };
 
@@ -70,29 +70,12 @@ fn no_blur() -> MultiLayerSsao {
     }
 }
 
-/// Largest and mean absolute per-pixel difference between two AO images.
-fn ao_difference(a: &Frame, b: &Frame) -> (f32, f32) {
-    assert_eq!(a.ao_size, b.ao_size, "AO images of different sizes");
-    let diffs: Vec<f32> = a
-        .ao()
-        .iter()
-        .zip(b.ao())
-        .map(|(x, y)| (x - y).abs())
-        .collect();
-    let max = diffs.iter().copied().fold(0.0, f32::max);
-    (max, diffs.iter().sum::<f32>() / diffs.len() as f32)
-}
-
-fn min_ao(frame: &Frame) -> f32 {
-    frame.ao().iter().copied().fold(1.0, f32::min)
-}
-
 fn assert_unoccluded(frame: &Frame, what: &str) {
     assert_finite_unit(frame, what);
     assert!(
         frame.ao().iter().all(|&ao| ao == 1.0),
         "{what}: expected AO 1 everywhere, min {}",
-        min_ao(frame)
+        frame.min_ao()
     );
 }
 
@@ -111,10 +94,10 @@ pub fn scene_scale_does_not_change_ao(h: &mut Harness) {
         frame
     };
     let unscaled = render(h, 1.0);
-    assert!(min_ao(&unscaled) < 0.8, "the corner shows no occlusion");
+    assert!(unscaled.min_ao() < 0.8, "the corner shows no occlusion");
     for scale in [1e-4, 1e4] {
         let scaled = render(h, scale);
-        let (max, mean) = ao_difference(&unscaled, &scaled);
+        let (max, mean) = unscaled.ao_difference(&scaled);
         // Every quantity the AO depends on scales with the scene, so only rounding of
         // vertex positions and depths (relative 1e-7) differs: it can move a triangle
         // edge by a pixel somewhere, which the mean absorbs, but nothing more.
@@ -135,9 +118,9 @@ pub fn radius_extremes(h: &mut Harness) {
     let huge = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e6))));
     assert_finite_unit(&huge, "radius 1e6");
     assert!(
-        min_ao(&huge) < 0.8,
+        huge.min_ao() < 0.8,
         "radius 1e6: nothing is occluded (min AO {})",
-        min_ao(&huge)
+        huge.min_ao()
     );
 }
 
@@ -145,7 +128,7 @@ pub fn near_plane_extremes(h: &mut Harness) {
     let usual = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 0.1)));
     let tiny = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 1e-5)));
     assert_finite_unit(&tiny, "near 1e-5");
-    let (max, mean) = ao_difference(&usual, &tiny);
+    let (max, mean) = usual.ao_difference(&tiny);
     assert!(
         mean < 2e-3,
         "near 1e-5: AO differs from near 0.1 by {mean} on average ({max} at most)"
@@ -174,7 +157,7 @@ pub fn geometry_at_the_depth_extremes(h: &mut Harness) {
     scene.objects.extend([far_wall, near_quad]);
     let frame = h.render(Shot::new(scene).projection(perspective(45.0, 0.1)));
     assert_finite_unit(&frame, "geometry at depth 1e6 and at the near plane");
-    assert!(min_ao(&frame) < 0.8, "the corner lost its occlusion");
+    assert!(frame.min_ao() < 0.8, "the corner lost its occlusion");
 }
 
 pub fn camera_inside_a_mesh(h: &mut Harness) {
@@ -411,7 +394,7 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
     assert_finite_unit(&frame, "out-of-range settings");
     // Clamping gives exactly what the clamped settings give.
     let clamped = h.render(Shot::new(scenes::showcase()).ssao(Some(bad.clamped())));
-    let (max, _) = ao_difference(&frame, &clamped);
+    let (max, _) = frame.ao_difference(&clamped);
     assert!(
         max == 0.0,
         "out-of-range settings differ from their clamped values by {max}"
@@ -428,13 +411,9 @@ pub fn hdr_does_not_change_ao(h: &mut Harness) {
     let ldr = h.render(Shot::new(scenes::showcase()));
     let hdr = h.render(Shot::new(scenes::showcase()).hdr(true));
     assert_finite_unit(&hdr, "HDR");
-    let (max, _) = ao_difference(&ldr, &hdr);
+    let (max, _) = ldr.ao_difference(&hdr);
     assert!(max < 1e-3, "HDR changes the AO by up to {max}");
     assert!(hdr.color.iter().any(|c| c[0] > 0), "HDR: black image");
-}
-
-fn channel_diff(a: &[u8; 4], b: &[u8; 4]) -> u8 {
-    (0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap()
 }
 
 pub fn split_screen_matches_single_cameras(h: &mut Harness) {
@@ -476,7 +455,7 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
         ("right", &right_split, &right_alone, half.x),
     ] {
         assert_finite_unit(split, name);
-        let (max, _) = ao_difference(split, alone);
+        let (max, _) = split.ao_difference(alone);
         assert!(
             max < 2e-3,
             "{name} viewport: AO differs from a lone camera's by {max}"
@@ -531,7 +510,7 @@ pub fn several_cameras_at_once(h: &mut Harness) {
     for (i, camera) in cameras.into_iter().enumerate() {
         let frame = h.read_back(camera);
         assert_finite_unit(&frame, &format!("camera {i}"));
-        let (max, _) = ao_difference(&frame, &alone[i]);
+        let (max, _) = frame.ao_difference(&alone[i]);
         assert!(
             max < 2e-3,
             "camera {i} of 3: AO differs from a lone camera's by {max}"
