@@ -4,10 +4,36 @@ use bevy::{
     math::UVec2,
     render::{
         diagnostic::RecordDiagnostics,
-        render_resource::{BindGroup, Buffer, ComputePassDescriptor, ComputePipeline},
+        render_resource::{
+            BindGroup, BindGroupEntry, BindGroupLayoutDescriptor, BindGroupLayoutEntryBuilder,
+            BindingResource, Buffer, ComputePassDescriptor, ComputePipeline, ShaderStages,
+        },
         renderer::RenderContext,
     },
 };
+
+/// A compute bind group layout with `entries` at bindings 0, 1, 2, …: for stages whose
+/// variants share leading bindings and differ in a trailing one.
+pub(crate) fn compute_layout(
+    label: &'static str,
+    entries: &[BindGroupLayoutEntryBuilder],
+) -> BindGroupLayoutDescriptor {
+    let entries: Vec<_> = (0u32..)
+        .zip(entries)
+        .map(|(binding, entry)| entry.build(binding, ShaderStages::COMPUTE))
+        .collect();
+    BindGroupLayoutDescriptor::new(label, &entries)
+}
+
+/// Bind group entries for `resources` at bindings 0, 1, 2, …, matching [`compute_layout`].
+pub(crate) fn sequential_entries<'a>(
+    resources: impl IntoIterator<Item = BindingResource<'a>>,
+) -> Vec<BindGroupEntry<'a>> {
+    (0u32..)
+        .zip(resources)
+        .map(|(binding, resource)| BindGroupEntry { binding, resource })
+        .collect()
+}
 
 /// Workgroup edge of the 2D compute shaders (8 × 8 threads).
 const WORKGROUP_SIZE: u32 = 8;

@@ -235,7 +235,8 @@ pub(crate) const OFFSET_AO_TEXTURE_LABEL: &str = "multilayer_ssao_offset_ao";
 /// The label of the blur's intermediate texture.
 pub(crate) const BLUR_INTERMEDIATE_LABEL: &str = "multilayer_ssao_blur_intermediate";
 
-pub(crate) fn ao_texture(
+/// A per-camera texture the stages write from compute shaders and read back.
+fn storage_texture(
     texture_cache: &mut TextureCache,
     device: &RenderDevice,
     label: &'static str,
@@ -294,7 +295,7 @@ fn prepare_ssao_view_resources(
             SsaoUniform::new(&view.settings, size, origin, &extracted_view.clip_from_view);
         let uniform_offset = uniforms.0.push(&uniform);
         let blur_intermediate = view.settings.blurs().then(|| {
-            ao_texture(
+            storage_texture(
                 &mut texture_cache,
                 &device,
                 BLUR_INTERMEDIATE_LABEL,
@@ -303,7 +304,7 @@ fn prepare_ssao_view_resources(
             )
         });
         let offset_ao_texture = (origin != UVec2::ZERO).then(|| {
-            ao_texture(
+            storage_texture(
                 &mut texture_cache,
                 &device,
                 OFFSET_AO_TEXTURE_LABEL,
@@ -315,7 +316,7 @@ fn prepare_ssao_view_resources(
         let half = (resolution != crate::SsaoResolution::Full).then(|| {
             let half = half_size(size);
             let mut texture =
-                |label, format| ao_texture(&mut texture_cache, &device, label, half, format);
+                |label, format| storage_texture(&mut texture_cache, &device, label, half, format);
             HalfResolutionTextures {
                 depth: texture(HALF_DEPTH_LABEL, TextureFormat::R32Float),
                 normal: texture(HALF_NORMAL_LABEL, TextureFormat::Rgba16Float),

@@ -28,7 +28,7 @@ use bevy::{
 };
 
 use crate::{
-    compute::{ComputeDispatch, Workgroups, record_timed},
+    compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::{HBAO_SPAN, REFINE_SPAN},
     prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings, half_size},
 };
@@ -73,24 +73,17 @@ impl FromWorld for HbaoPipeline {
         let format = *world.resource::<AoFormat>();
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
         let output = texture_storage_2d(format.0, StorageTextureAccess::WriteOnly);
-        let layout = |label: &'static str, entries: &[BindGroupLayoutEntryBuilder]| {
-            let entries: Vec<_> = (0u32..)
-                .zip(entries)
-                .map(|(binding, entry)| entry.build(binding, ShaderStages::COMPUTE))
-                .collect();
-            BindGroupLayoutDescriptor::new(label, &entries)
-        };
         let view = uniform_buffer::<ViewUniform>(true);
         let settings = uniform_buffer::<SsaoUniform>(true);
         let full_entries = [view, settings, texture_depth_2d(), float(), output];
-        let full_layout = layout("multilayer_ssao_hbao_bind_group_layout", &full_entries);
-        let half_layout = layout(
+        let full_layout = compute_layout("multilayer_ssao_hbao_bind_group_layout", &full_entries);
+        let half_layout = compute_layout(
             "multilayer_ssao_hbao_half_bind_group_layout",
             &[view, settings, float(), float(), output],
         );
         let mut refine_entries = full_entries.to_vec();
         refine_entries.push(storage_buffer_read_only_sized(false, None));
-        let refine_layout = layout(
+        let refine_layout = compute_layout(
             "multilayer_ssao_hbao_refine_bind_group_layout",
             &refine_entries,
         );
@@ -200,6 +193,13 @@ fn prepare_hbao_bind_groups(
             entity_commands.remove::<(HbaoBindGroup, RefineBindGroup)>();
             continue;
         };
+        let full = [
+            view_binding.clone(),
+            ssao_binding.clone(),
+            depth.into_binding(),
+            normal.into_binding(),
+            output.into_binding(),
+        ];
         let bind_group = match &resources.half {
             Some(half) => bindings.device.create_bind_group(
                 "multilayer_ssao_hbao_half_bind_group",
@@ -215,13 +215,7 @@ fn prepare_hbao_bind_groups(
             None => bindings.device.create_bind_group(
                 "multilayer_ssao_hbao_bind_group",
                 &layout(&pipeline.full_layout),
-                &BindGroupEntries::sequential((
-                    view_binding.clone(),
-                    ssao_binding.clone(),
-                    depth,
-                    normal,
-                    output,
-                )),
+                &sequential_entries(full.clone()),
             ),
         };
         entity_commands.insert(HbaoBindGroup {
@@ -230,17 +224,11 @@ fn prepare_hbao_bind_groups(
         });
         match refine_list {
             Some(list) => {
+                // The full-resolution bindings, and the list.
                 let refine = bindings.device.create_bind_group(
                     "multilayer_ssao_hbao_refine_bind_group",
                     &layout(&pipeline.refine_layout),
-                    &BindGroupEntries::sequential((
-                        view_binding.clone(),
-                        ssao_binding.clone(),
-                        depth,
-                        normal,
-                        output,
-                        list.buffer.as_entire_binding(),
-                    )),
+                    &sequential_entries(full.into_iter().chain([list.buffer.as_entire_binding()])),
                 );
                 entity_commands.insert(RefineBindGroup(refine));
             }

@@ -22,7 +22,7 @@ use bevy::{
 };
 
 use crate::{
-    compute::{ComputeDispatch, Workgroups, record_timed},
+    compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::UPSAMPLE_SPAN,
     hbao::output_view_if_compatible,
     prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings},
@@ -63,7 +63,7 @@ impl FromWorld for UpsamplePipelines {
     fn from_world(world: &mut World) -> Self {
         let format = *world.resource::<AoFormat>();
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
-        let common = (
+        let half_entries = [
             uniform_buffer::<ViewUniform>(true),
             uniform_buffer::<SsaoUniform>(true),
             texture_depth_2d(),
@@ -72,27 +72,15 @@ impl FromWorld for UpsamplePipelines {
             float(),
             float(),
             texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
-        );
-        let half_layout = BindGroupLayoutDescriptor::new(
-            "multilayer_ssao_upsample_bind_group_layout",
-            &BindGroupLayoutEntries::sequential(ShaderStages::COMPUTE, common),
-        );
-        let dual_layout = BindGroupLayoutDescriptor::new(
+        ];
+        let half_layout =
+            compute_layout("multilayer_ssao_upsample_bind_group_layout", &half_entries);
+        // Dual: the same, and the refine list.
+        let mut dual_entries = half_entries.to_vec();
+        dual_entries.push(storage_buffer_sized(false, None));
+        let dual_layout = compute_layout(
             "multilayer_ssao_upsample_dual_bind_group_layout",
-            &BindGroupLayoutEntries::sequential(
-                ShaderStages::COMPUTE,
-                (
-                    common.0,
-                    common.1,
-                    common.2,
-                    common.3,
-                    common.4,
-                    common.5,
-                    common.6,
-                    common.7,
-                    storage_buffer_sized(false, None),
-                ),
-            ),
+            &dual_entries,
         );
         let cache = world.resource::<PipelineCache>();
         let shader = load_embedded_asset!(world, "upsample.wgsl");
@@ -153,40 +141,31 @@ fn prepare_upsample_bind_groups(
             commands.entity(entity).remove::<UpsampleBindGroup>();
             continue;
         };
-        let entries = (
+        let half_entries = [
             view_binding.clone(),
             ssao_binding.clone(),
-            depth,
-            normal,
-            &half.depth.default_view,
-            &half.normal.default_view,
-            &half.ao.default_view,
-            output,
-        );
+            depth.into_binding(),
+            normal.into_binding(),
+            half.depth.default_view.into_binding(),
+            half.normal.default_view.into_binding(),
+            half.ao.default_view.into_binding(),
+            output.into_binding(),
+        ];
+        let layout = |descriptor| bindings.pipeline_cache.get_bind_group_layout(descriptor);
         let bind_group = match refine_list {
             Some(list) => bindings.device.create_bind_group(
                 "multilayer_ssao_upsample_dual_bind_group",
-                &bindings
-                    .pipeline_cache
-                    .get_bind_group_layout(&pipelines.dual_layout),
-                &BindGroupEntries::sequential((
-                    entries.0,
-                    entries.1,
-                    entries.2,
-                    entries.3,
-                    entries.4,
-                    entries.5,
-                    entries.6,
-                    entries.7,
-                    list.buffer.as_entire_binding(),
-                )),
+                &layout(&pipelines.dual_layout),
+                &sequential_entries(
+                    half_entries
+                        .into_iter()
+                        .chain([list.buffer.as_entire_binding()]),
+                ),
             ),
             None => bindings.device.create_bind_group(
                 "multilayer_ssao_upsample_bind_group",
-                &bindings
-                    .pipeline_cache
-                    .get_bind_group_layout(&pipelines.half_layout),
-                &BindGroupEntries::sequential(entries),
+                &layout(&pipelines.half_layout),
+                &sequential_entries(half_entries),
             ),
         };
         commands.entity(entity).insert(UpsampleBindGroup {
