@@ -74,6 +74,12 @@ pub(crate) fn finish(render_app: &mut SubApp) -> crate::SsaoTextureFormat {
     render_app
         .insert_resource(AoFormat(format))
         .init_resource::<SsaoUniforms>()
+        .configure_sets(
+            Render,
+            StageBindGroupSystems
+                .in_set(RenderSystems::PrepareBindGroups)
+                .after(hand_off_ao_texture),
+        )
         .add_systems(
             Render,
             (
@@ -89,6 +95,11 @@ pub(crate) fn finish(render_app: &mut SubApp) -> crate::SsaoTextureFormat {
         crate::SsaoTextureFormat::R32Float
     }
 }
+
+/// Where every stage prepares its bind groups: after the AO texture is in place
+/// ([`hand_off_ao_texture`]), so all of them bind the one Bevy's PBR reads.
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub(crate) struct StageBindGroupSystems;
 
 /// The settings as the shaders see them (`SsaoUniform` in `common.wgsl`).
 #[derive(ShaderType, Clone, Copy, Debug, Default, PartialEq)]

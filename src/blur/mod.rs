@@ -10,7 +10,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        GpuResourceAppExt, Render, RenderSystems,
+        GpuResourceAppExt, Render,
         render_resource::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
             *,
@@ -36,9 +36,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<BlurPipelines>()
         .add_systems(
             Render,
-            prepare_blur_bind_groups
-                .in_set(RenderSystems::PrepareBindGroups)
-                .after(crate::prepare::hand_off_ao_texture),
+            prepare_blur_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
         )
         .add_systems(
             Core3d,

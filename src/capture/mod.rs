@@ -11,7 +11,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        GpuResourceAppExt, Render, RenderSystems,
+        GpuResourceAppExt, Render,
         render_asset::RenderAssets,
         render_resource::{
             binding_types::{texture_2d, texture_storage_2d, uniform_buffer_sized},
@@ -82,9 +82,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .add_systems(ExtractSchedule, extract_captures)
         .add_systems(
             Render,
-            prepare_capture_bind_groups
-                .in_set(RenderSystems::PrepareBindGroups)
-                .after(crate::prepare::hand_off_ao_texture),
+            prepare_capture_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
         )
         .add_systems(
             Core3d,

@@ -10,7 +10,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        GpuResourceAppExt, Render, RenderSystems,
+        GpuResourceAppExt, Render,
         diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{texture_2d, uniform_buffer},
@@ -38,9 +38,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<SpecializedRenderPipelines<DebugViewPipeline>>()
         .add_systems(
             Render,
-            prepare_debug_view
-                .in_set(RenderSystems::PrepareBindGroups)
-                .after(crate::prepare::hand_off_ao_texture),
+            prepare_debug_view.in_set(crate::prepare::StageBindGroupSystems),
         )
         .add_systems(
             Core3d,

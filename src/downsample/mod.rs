@@ -9,7 +9,7 @@ use bevy::{
     },
     prelude::*,
     render::{
-        GpuResourceAppExt, Render, RenderSystems,
+        GpuResourceAppExt, Render,
         render_resource::{
             binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
             *,
@@ -33,9 +33,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<DownsamplePipeline>()
         .add_systems(
             Render,
-            prepare_downsample_bind_groups
-                .in_set(RenderSystems::PrepareBindGroups)
-                .after(crate::prepare::hand_off_ao_texture),
+            prepare_downsample_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
         )
         .add_systems(
             Core3d,

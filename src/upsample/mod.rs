@@ -8,7 +8,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        GpuResourceAppExt, Render, RenderSystems,
+        GpuResourceAppExt, Render,
         render_resource::{
             binding_types::{
                 storage_buffer_sized, texture_2d, texture_depth_2d, texture_storage_2d,
@@ -37,9 +37,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<UpsamplePipelines>()
         .add_systems(
             Render,
-            prepare_upsample_bind_groups
-                .in_set(RenderSystems::PrepareBindGroups)
-                .after(crate::prepare::hand_off_ao_texture),
+            prepare_upsample_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
         )
         .add_systems(
             Core3d,
