@@ -11,17 +11,19 @@
 //! corridor), `Space` cycles the AO between ours, Bevy's built-in SSAO and none, `P`
 //! cycles the presets, `+`/`-` scale the radius, `R` cycles the resolution (full, half,
 //! dual), `[`/`]` step the dual threshold, `W` switches its window, `F` cycles the
-//! footprint clamp (none, 10 %, 5 %), `V` cycles the debug views (AO alone, sample reach,
-//! refinement mask), `S` saves a screenshot, the arrow keys orbit the camera. The panel
-//! shows the settings, each stage's GPU time, the refined fraction and the AO's texture
-//! memory.
+//! footprint clamp (none, 10 %, 5 %), `L` cycles the depth layers (1, 2, 3, 4, 8), `B`
+//! switches the border (none, auto), `V` cycles the debug views (AO alone, sample reach,
+//! refinement mask, each depth layer, the border), `S` saves a screenshot, the arrow keys
+//! orbit the camera. The panel shows the settings, each stage's GPU time, the refined
+//! fraction and the AO's texture memory.
 //!
 //! Options for both modes: `--scene NAME|PATH.gltf|PATH.glb`, `--preset
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
 //! bounding box diagonal), `--resolution full|half|dual`, `--footprint F` (a fraction of
-//! the width), `--bevy-ssao` (start with Bevy's SSAO), `--no-ao`. Headless
+//! the width), `--layers N` (1 to 8), `--border PIXELS|auto`, `--bevy-ssao` (start with
+//! Bevy's SSAO), `--no-ao`. Headless
 //! options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default 640x360),
-//! `--debug-view`.
+//! `--debug-view [ao|reach|mask|layerK|border]` (the AO alone if none is named).
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
@@ -36,8 +38,8 @@ use bevy::{
     render::view::screenshot::{Screenshot, save_to_disk},
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoDebugView, SsaoResolution,
-    SsaoTextureFormat, diagnostics,
+    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder, SsaoDebugView,
+    SsaoResolution, SsaoTextureFormat, diagnostics,
 };
 
 type Preset = (&'static str, fn() -> MultiLayerSsao);
@@ -80,6 +82,8 @@ struct Showcase {
     debug_view: SsaoDebugView,
     resolution: SsaoResolution,
     max_footprint: Option<f32>,
+    layers: u32,
+    border: SsaoBorder,
     /// The point the camera orbits.
     orbit_target: Vec3,
 }
@@ -119,11 +123,7 @@ impl Showcase {
             mode,
             preset,
             radius,
-            debug_view: if support::has_flag("--debug-view") {
-                SsaoDebugView::AmbientOcclusion
-            } else {
-                SsaoDebugView::None
-            },
+            debug_view: debug_view_from_args(),
             // Without the flag, the preset's own resolution.
             resolution: match support::arg_value("--resolution").as_deref() {
                 None => PRESETS[preset].1().resolution,
@@ -138,6 +138,17 @@ impl Showcase {
                 f.parse()
                     .unwrap_or_else(|_| exit_with(&format!("--footprint {f}: not a number")))
             }),
+            layers: support::arg_value("--layers").map_or(PRESETS[preset].1().layers, |n| {
+                n.parse()
+                    .unwrap_or_else(|_| exit_with(&format!("--layers {n}: not a whole number")))
+            }),
+            border: match support::arg_value("--border").as_deref() {
+                None => PRESETS[preset].1().border,
+                Some("auto") => SsaoBorder::Auto,
+                Some(pixels) => SsaoBorder::Pixels(pixels.parse().unwrap_or_else(|_| {
+                    exit_with(&format!("--border {pixels}: use a pixel count or auto"))
+                })),
+            },
             orbit_target: Vec3::ZERO,
         }
     }
@@ -155,8 +166,30 @@ impl Showcase {
             debug_view: self.debug_view,
             resolution: self.resolution,
             max_footprint: self.max_footprint,
+            layers: self.layers,
+            border: self.border,
             ..PRESETS[self.preset].1()
         }
+    }
+}
+
+/// `--debug-view [ao|reach|mask|layerK|border]`: the AO alone when no view is named.
+fn debug_view_from_args() -> SsaoDebugView {
+    if !support::has_flag("--debug-view") {
+        return SsaoDebugView::None;
+    }
+    let name = support::arg_value("--debug-view").filter(|v| !v.starts_with("--"));
+    match name.as_deref() {
+        None | Some("ao") => SsaoDebugView::AmbientOcclusion,
+        Some("reach") => SsaoDebugView::SampleReach,
+        Some("mask") => SsaoDebugView::RefinementMask,
+        Some("border") => SsaoDebugView::Border,
+        Some(other) => match other.strip_prefix("layer").map(str::parse) {
+            Some(Ok(k)) => SsaoDebugView::DepthLayer(k),
+            _ => exit_with(&format!(
+                "unknown debug view `{other}`: use ao, reach, mask, layerK or border"
+            )),
+        },
     }
 }
 
@@ -442,14 +475,40 @@ fn controls(
     if keys.just_pressed(KeyCode::KeyP) {
         // A preset brings its own resolution; the radius stays (it suits the scene).
         showcase.preset = (showcase.preset + 1) % PRESETS.len();
-        showcase.resolution = PRESETS[showcase.preset].1().resolution;
+        let preset = PRESETS[showcase.preset].1();
+        showcase.resolution = preset.resolution;
+        showcase.layers = preset.layers;
+        showcase.border = preset.border;
     }
     if keys.just_pressed(KeyCode::KeyV) {
+        let last_layer = showcase.layers.saturating_sub(1);
         showcase.debug_view = match showcase.debug_view {
             SsaoDebugView::None => SsaoDebugView::AmbientOcclusion,
             SsaoDebugView::AmbientOcclusion => SsaoDebugView::SampleReach,
             SsaoDebugView::SampleReach => SsaoDebugView::RefinementMask,
-            SsaoDebugView::RefinementMask => SsaoDebugView::None,
+            SsaoDebugView::RefinementMask => SsaoDebugView::DepthLayer(0),
+            SsaoDebugView::DepthLayer(k) if k < last_layer => SsaoDebugView::DepthLayer(k + 1),
+            SsaoDebugView::DepthLayer(_) => SsaoDebugView::Border,
+            SsaoDebugView::Border => SsaoDebugView::None,
+        };
+    }
+    if keys.just_pressed(KeyCode::KeyL) {
+        showcase.layers = match showcase.layers {
+            1 => 2,
+            2 => 3,
+            3 => 4,
+            4 => 8,
+            _ => 1,
+        };
+        let last_layer = showcase.layers - 1;
+        if let SsaoDebugView::DepthLayer(k) = &mut showcase.debug_view {
+            *k = (*k).min(last_layer);
+        }
+    }
+    if keys.just_pressed(KeyCode::KeyB) {
+        showcase.border = match showcase.border {
+            SsaoBorder::Auto => SsaoBorder::NONE,
+            SsaoBorder::Pixels(_) => SsaoBorder::Auto,
         };
     }
     if keys.just_pressed(KeyCode::KeyR) {
@@ -538,7 +597,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [V] debug view";
+    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [B] border  [V] debug view";
     let scene = showcase.scene_name();
     let text = match (showcase.mode, settings) {
         (AoMode::Ours, Some(s)) => {
@@ -556,15 +615,21 @@ fn update_panel(
             let footprint = s
                 .max_footprint
                 .map_or_else(|| "none".into(), |f| format!("{:.0} %", f * 100.0));
+            let border = match s.border {
+                SsaoBorder::Auto => "auto".to_string(),
+                SsaoBorder::Pixels(pixels) => format!("{pixels} px"),
+            };
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers, border {border}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,
                 s.radius,
                 s.blur_radius,
+                s.layers,
                 s.resolution,
                 s.debug_view,
+                gpu_ms(diagnostics::PEEL_SPAN),
                 gpu_ms(diagnostics::DOWNSAMPLE_SPAN),
                 gpu_ms(diagnostics::HBAO_SPAN),
                 gpu_ms(diagnostics::UPSAMPLE_SPAN),

@@ -96,7 +96,19 @@ struct SsaoUniform {
     // ±refine_window_radius half-resolution texels.
     refine_threshold: f32,
     refine_window_radius: i32,
+    // Depth layers the AO sees (1: the prepass depth only).
+    layer_count: u32,
+    // Pixels the layers extend past each side of the viewport (even): viewport pixel i
+    // is layer pixel i + border.
+    border: u32,
+    // DEBUG_DEPTH_LAYER: the layer shown.
+    debug_layer: u32,
 }
 
 const DEBUG_SAMPLE_REACH: u32 = 1u;
 const DEBUG_REFINEMENT_MASK: u32 = 2u;
+// Store depth layer `debug_layer` as grey levels, 1 / (1 + z / 8R).
+const DEBUG_DEPTH_LAYER: u32 = 4u;
+// Store the first layer of the whole enlarged frustum, scaled to the viewport, the
+// border at half brightness.
+const DEBUG_BORDER: u32 = 8u;

@@ -18,8 +18,18 @@ pub(crate) fn compute_layout(
     label: &'static str,
     entries: &[BindGroupLayoutEntryBuilder],
 ) -> BindGroupLayoutDescriptor {
+    compute_layout_with(label, entries, &[])
+}
+
+/// [`compute_layout`], plus `extra` entries at the bindings they name.
+pub(crate) fn compute_layout_with(
+    label: &'static str,
+    entries: &[BindGroupLayoutEntryBuilder],
+    extra: &[(u32, BindGroupLayoutEntryBuilder)],
+) -> BindGroupLayoutDescriptor {
     let entries: Vec<_> = (0u32..)
-        .zip(entries)
+        .zip(entries.iter().copied())
+        .chain(extra.iter().copied())
         .map(|(binding, entry)| entry.build(binding, ShaderStages::COMPUTE))
         .collect();
     BindGroupLayoutDescriptor::new(label, &entries)

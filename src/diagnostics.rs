@@ -7,6 +7,9 @@
 
 use bevy::diagnostic::DiagnosticPath;
 
+/// Span of the `peel` stage: every depth layer, when there is more than one layer or a
+/// border.
+pub const PEEL_SPAN: &str = "multilayer_ssao_peel";
 /// Span of the `downsample` stage (`Half` and `Dual` resolution).
 pub const DOWNSAMPLE_SPAN: &str = "multilayer_ssao_downsample";
 /// Span of the `hbao` stage (at half resolution in `Half` and `Dual`).
@@ -25,7 +28,8 @@ pub const DEBUG_VIEW_SPAN: &str = "multilayer_ssao_debug_view";
 
 /// The stages that produce ambient occlusion, in the order they run (the resolution
 /// mode decides which of them do).
-pub const AO_SPANS: [&str; 5] = [
+pub const AO_SPANS: [&str; 6] = [
+    PEEL_SPAN,
     DOWNSAMPLE_SPAN,
     HBAO_SPAN,
     UPSAMPLE_SPAN,

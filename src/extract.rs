@@ -158,6 +158,7 @@ fn extract_ssao_cameras(
             crate::downsample::DownsampleBindGroup,
             crate::upsample::UpsampleBindGroup,
             crate::hbao::RefineBindGroup,
+            crate::peel::PeelBindGroups,
         )>();
         if !still_has_builtin {
             entity.remove::<(

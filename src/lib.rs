@@ -86,6 +86,7 @@ mod downsample;
 mod extract;
 mod hbao;
 mod memory;
+mod peel;
 mod prepare;
 #[cfg(feature = "reference")]
 pub mod reference;
@@ -98,7 +99,7 @@ use bevy::{prelude::*, render::RenderApp};
 pub use capture::SsaoCapture;
 pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
 pub use settings::{
-    MultiLayerSsao, OutOfRangeField, RefinementWindow, SsaoDebugView, SsaoResolution,
+    MultiLayerSsao, OutOfRangeField, RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
     SsaoSettingsError,
 };
 
@@ -116,6 +117,7 @@ impl Plugin for MultiLayerSsaoPlugin {
         app.register_type::<MultiLayerSsao>()
             .register_type::<SsaoTextureFormat>();
         capture::build(app);
+        peel::build(app);
         hbao::build(app);
         downsample::build(app);
         upsample::build(app);
@@ -135,6 +137,7 @@ impl Plugin for MultiLayerSsaoPlugin {
         let format = prepare::finish(render_app);
         app.insert_resource(format);
         let render_app = app.sub_app_mut(RenderApp);
+        peel::finish(render_app);
         hbao::finish(render_app);
         downsample::finish(render_app);
         upsample::finish(render_app);

@@ -8,7 +8,8 @@ use bevy::{
         camera::ExtractedCamera,
         render_resource::{
             Buffer, BufferDescriptor, BufferUsages, DynamicUniformBuffer, ShaderType,
-            TextureDescriptor, TextureDimension, TextureFormat, TextureUsages,
+            TextureDescriptor, TextureDimension, TextureFormat, TextureUsages, TextureView,
+            TextureViewDescriptor, TextureViewDimension,
         },
         renderer::{RenderAdapter, RenderDevice, RenderQueue},
         texture::{CachedTexture, TextureCache},
@@ -124,12 +125,19 @@ pub(crate) struct SsaoUniform {
     pub half_size: UVec2,
     pub refine_threshold: f32,
     pub refine_window_radius: i32,
+    pub layer_count: u32,
+    pub border: u32,
+    pub debug_layer: u32,
 }
 
 /// [`SsaoUniform::debug_flags`]: write the farthest sample's distance instead of the AO.
 pub(crate) const DEBUG_SAMPLE_REACH: u32 = 1;
 /// [`SsaoUniform::debug_flags`]: write the refinement mask instead of the AO.
 pub(crate) const DEBUG_REFINEMENT_MASK: u32 = 2;
+/// [`SsaoUniform::debug_flags`]: write depth layer `debug_layer` instead of the AO.
+pub(crate) const DEBUG_DEPTH_LAYER: u32 = 4;
+/// [`SsaoUniform::debug_flags`]: write the enlarged frustum's first layer instead of the AO.
+pub(crate) const DEBUG_BORDER: u32 = 8;
 
 /// The half-resolution grid of a `size` viewport: one texel per 2×2 pixels, rounded up.
 pub(crate) fn half_size(size: UVec2) -> UVec2 {
@@ -139,12 +147,14 @@ pub(crate) fn half_size(size: UVec2) -> UVec2 {
 impl SsaoUniform {
     /// Builds the uniform for a camera whose physical viewport covers `size` pixels from
     /// `origin` (in render target pixels) and whose projection is `clip_from_view`, from
-    /// already clamped settings.
+    /// already clamped settings; `border` is the layers' border in pixels (0 without
+    /// layers).
     pub fn new(
         settings: &crate::MultiLayerSsao,
         size: UVec2,
         origin: UVec2,
         clip_from_view: &Mat4,
+        border: u32,
     ) -> Self {
         let radius = settings.radius;
         let sigma = (settings.blur_radius as f32 + 1.0) * 0.5;
@@ -166,11 +176,13 @@ impl SsaoUniform {
             origin,
             pixels_per_unit: pixels_per_unit(size, clip_from_view),
             max_footprint_px: settings
-                .max_footprint
+                .effective_max_footprint()
                 .map_or(f32::MAX, |fraction| fraction * size.x as f32),
             debug_flags: match settings.debug_view {
                 crate::SsaoDebugView::SampleReach => DEBUG_SAMPLE_REACH,
                 crate::SsaoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
+                crate::SsaoDebugView::DepthLayer(_) => DEBUG_DEPTH_LAYER,
+                crate::SsaoDebugView::Border => DEBUG_BORDER,
                 _ => 0,
             },
             half_size: half_size(size),
@@ -181,6 +193,12 @@ impl SsaoUniform {
             refine_window_radius: match settings.resolution {
                 crate::SsaoResolution::Dual { window, .. } => window.radius(),
                 _ => 1,
+            },
+            layer_count: settings.layers,
+            border,
+            debug_layer: match settings.debug_view {
+                crate::SsaoDebugView::DepthLayer(k) => k,
+                _ => 0,
             },
         }
     }
@@ -214,6 +232,24 @@ pub(crate) struct SsaoViewResources {
     pub offset_ao_texture: Option<CachedTexture>,
     /// The half-resolution grid's textures, in `Half` and `Dual` resolution.
     pub half: Option<HalfResolutionTextures>,
+    /// The depth layers, when the settings ask for more than one layer or a border.
+    pub layers: Option<LayerTextures>,
+}
+
+/// A camera's depth layers: `count` layers of `(size + 2 · border)` pixels, viewport
+/// pixel `i` at layer pixel `i + border`.
+pub(crate) struct LayerTextures {
+    /// Pixels past each side of the viewport (even).
+    pub border: u32,
+    /// Number of layers.
+    pub count: u32,
+    /// One 2D view per layer of the `Depth32Float` layer texture: the peel's depth attachments and previous-layer reads.
+    pub layer_views: Vec<TextureView>,
+    /// All layers as one 2D array view, for the AO stage.
+    pub array_view: TextureView,
+    /// The layers on the half-resolution grid (`Half` and `Dual`) as one 2D array view:
+    /// `R32Float`, `ceil(size / 2) + border` texels per layer.
+    pub half_array_view: Option<TextureView>,
 }
 
 /// The half-resolution grid of a camera: the depth and normal-prepass values of one
@@ -240,6 +276,11 @@ pub(crate) const HALF_DEPTH_LABEL: &str = "multilayer_ssao_half_depth";
 pub(crate) const HALF_NORMAL_LABEL: &str = "multilayer_ssao_half_normal";
 pub(crate) const HALF_AO_LABEL: &str = "multilayer_ssao_half_ao";
 pub(crate) const REFINE_LIST_LABEL: &str = "multilayer_ssao_refine_list";
+
+/// The label of the depth layers.
+pub(crate) const LAYERS_LABEL: &str = "multilayer_ssao_depth_layers";
+/// The label of the depth layers on the half-resolution grid.
+pub(crate) const HALF_LAYERS_LABEL: &str = "multilayer_ssao_half_depth_layers";
 
 /// The label of the AO texture of a viewport that does not start at the target's origin.
 pub(crate) const OFFSET_AO_TEXTURE_LABEL: &str = "multilayer_ssao_offset_ao";
@@ -273,6 +314,99 @@ fn storage_texture(
     )
 }
 
+/// The layers' border for a `size` viewport: the settings' (see
+/// [`MultiLayerSsao::border`](crate::MultiLayerSsao::border)), reduced so a layer fits
+/// the GPU's largest 2D texture. `None` when the settings need no layers.
+pub(crate) fn layer_border(
+    settings: &crate::MultiLayerSsao,
+    size: UVec2,
+    max_texture_size: u32,
+) -> Option<u32> {
+    if !settings.peels(size.x) {
+        return None;
+    }
+    let wanted = settings.border_pixels(size.x);
+    let fitting = (max_texture_size.saturating_sub(size.max_element()) / 2) & !1;
+    if wanted > fitting {
+        bevy::log::warn_once!(
+            "MultiLayerSsao border of {wanted} px reduced to {fitting} px: a {}×{} viewport's layers would exceed the GPU's largest texture ({max_texture_size} px).",
+            size.x,
+            size.y
+        );
+    }
+    Some(wanted.min(fitting))
+}
+
+/// The depth layers of a `size` viewport with `border` pixels and `count` layers, and
+/// their half-resolution copy when `half`.
+fn layer_textures(
+    texture_cache: &mut TextureCache,
+    device: &RenderDevice,
+    size: UVec2,
+    border: u32,
+    count: u32,
+    half: bool,
+) -> LayerTextures {
+    let layer_size = size + UVec2::splat(2 * border);
+    let extent = |size: UVec2| bevy::render::render_resource::Extent3d {
+        width: size.x,
+        height: size.y,
+        depth_or_array_layers: count,
+    };
+    let depth = texture_cache.get(
+        device,
+        TextureDescriptor {
+            label: Some(LAYERS_LABEL),
+            size: extent(layer_size),
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: TextureDimension::D2,
+            format: TextureFormat::Depth32Float,
+            usage: TextureUsages::RENDER_ATTACHMENT | TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        },
+    );
+    let array_view = |texture: &CachedTexture| {
+        texture.texture.create_view(&TextureViewDescriptor {
+            dimension: Some(TextureViewDimension::D2Array),
+            array_layer_count: Some(count),
+            ..default()
+        })
+    };
+    let layer_views = (0..count)
+        .map(|layer| {
+            depth.texture.create_view(&TextureViewDescriptor {
+                dimension: Some(TextureViewDimension::D2),
+                base_array_layer: layer,
+                array_layer_count: Some(1),
+                ..default()
+            })
+        })
+        .collect();
+    let half = half.then(|| {
+        texture_cache.get(
+            device,
+            TextureDescriptor {
+                label: Some(HALF_LAYERS_LABEL),
+                size: extent(half_size(size) + UVec2::splat(border)),
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: TextureDimension::D2,
+                format: TextureFormat::R32Float,
+                usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+        )
+    });
+    LayerTextures {
+        border,
+        count,
+        array_view: array_view(&depth),
+        half_array_view: half.as_ref().map(array_view),
+        layer_views,
+    }
+}
+
 fn prepare_ssao_view_resources(
     mut commands: Commands,
     device: Res<RenderDevice>,
@@ -302,8 +436,18 @@ fn prepare_ssao_view_resources(
             .viewport
             .as_ref()
             .map_or(UVec2::ZERO, |viewport| viewport.physical_position);
-        let uniform =
-            SsaoUniform::new(&view.settings, size, origin, &extracted_view.clip_from_view);
+        let border = layer_border(
+            &view.settings,
+            size,
+            device.limits().max_texture_dimension_2d,
+        );
+        let uniform = SsaoUniform::new(
+            &view.settings,
+            size,
+            origin,
+            &extracted_view.clip_from_view,
+            border.unwrap_or(0),
+        );
         let uniform_offset = uniforms.0.push(&uniform);
         let blur_intermediate = view.settings.blurs().then(|| {
             storage_texture(
@@ -333,6 +477,16 @@ fn prepare_ssao_view_resources(
                 normal: texture(HALF_NORMAL_LABEL, TextureFormat::Rgba16Float),
                 ao: texture(HALF_AO_LABEL, format.0),
             }
+        });
+        let layers = border.map(|border| {
+            layer_textures(
+                &mut texture_cache,
+                &device,
+                size,
+                border,
+                view.settings.layers,
+                half.is_some(),
+            )
         });
         let mut entity_commands = commands.entity(entity);
         if matches!(resolution, crate::SsaoResolution::Dual { .. }) {
@@ -370,6 +524,7 @@ fn prepare_ssao_view_resources(
             blur_intermediate,
             offset_ao_texture,
             half,
+            layers,
         });
     }
     uniforms.0.write_buffer(&device, &queue);
@@ -419,6 +574,7 @@ mod tests {
             UVec2::new(8, 8),
             UVec2::ZERO,
             &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),
+            0,
         );
         assert!(u.inv_radius_squared.is_finite() && u.blur_inv_two_sigma_squared.is_finite());
         assert!((u.sin_angle_bias.powi(2) + u.cos_angle_bias.powi(2) - 1.0).abs() < 1e-6);

@@ -110,6 +110,41 @@ pub struct MultiLayerSsao {
     ///
     /// Default: [`SsaoResolution::Full`]. See [`SsaoResolution`] for the cost of each.
     pub resolution: SsaoResolution,
+    /// Number of depth layers the AO sees, the first surface included.
+    ///
+    /// A single depth buffer holds nothing behind the first surface, so surfaces hidden
+    /// behind a foreground object cannot occlude (missing occlusion behind poles, halos
+    /// around objects in front of walls). With more than one layer, a depth-peeling pass
+    /// renders the camera's opaque meshes once per layer, each layer keeping the nearest
+    /// surface at least [`layer_separation`](Self::layer_separation) behind the previous
+    /// one, and every sample takes the highest horizon over all layers (Bavoil & Sainz
+    /// 2009). Front and back faces are both peeled, so a closed object takes two layers
+    /// (its front and its back): three layers reach the surface behind it.
+    ///
+    /// Range: `1..=8`. Default: `1` (no peeling pass, no layer texture). Each layer costs
+    /// about one more depth prepass (all of the camera's opaque meshes drawn again), 4
+    /// bytes per pixel of the layers' size (see [`border`](Self::border)), and a depth
+    /// fetch per sample in the AO pass.
+    pub layers: u32,
+    /// Smallest distance behind the previous layer at which a surface enters the next
+    /// one, in world units (view depth).
+    ///
+    /// Keeps a layer from repeating the previous surface, and skips surfaces too close
+    /// behind it to matter, as the deep G-buffer's minimum separation does (Mara et al.
+    /// 2016). Range: `1e-6..=1e6`. Default: `0.05`. Free.
+    pub layer_separation: f32,
+    /// Extra pixels rendered around the viewport on every side, so samples near the
+    /// screen's edges find the occluders just outside it.
+    ///
+    /// The layers are rendered with the camera's projection widened to
+    /// `(width + 2B) × (height + 2B)` pixels, viewport pixel `i` landing on layer pixel
+    /// `i + B`, and the camera's culling frustum is widened alike, so meshes only in the
+    /// border are drawn (by every pass of the camera, its main pass included, which
+    /// discards them after culling). Any border renders the layers, even with one layer.
+    ///
+    /// Default: [`SsaoBorder::NONE`]. Costs `(1 + 2B / width) · (1 + 2B / height)` times
+    /// the layers' pixels.
+    pub border: SsaoBorder,
     /// What the camera shows: the lit image, or a debug view.
     ///
     /// Default: [`SsaoDebugView::None`]. A debug view costs one extra full-screen pass.
@@ -175,6 +210,38 @@ impl RefinementWindow {
     }
 }
 
+/// How many pixels [`MultiLayerSsao`]'s depth layers extend past each side of the
+/// viewport (the guard band of Bavoil & Sainz 2009).
+///
+/// The pixel count is rounded up to an even number, so the half-resolution grid keeps
+/// its alignment, and reduced where the layers would exceed the GPU's largest texture.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[reflect(Default, Debug, PartialEq, Hash, Clone)]
+pub enum SsaoBorder {
+    /// This many pixels on each side. Range: `0..=1024`; `0` is no border.
+    Pixels(u32),
+    /// As wide as the kernel can reach on screen, so no sample falls outside the layers:
+    /// [`max_footprint`](MultiLayerSsao::max_footprint) × width, or, without a footprint
+    /// clamp, [`AUTO_FOOTPRINT`](Self::AUTO_FOOTPRINT) × width, which then also clamps
+    /// the kernel.
+    Auto,
+}
+
+impl SsaoBorder {
+    /// No border.
+    pub const NONE: Self = Self::Pixels(0);
+    /// The footprint clamp [`Auto`](Self::Auto) applies when
+    /// [`max_footprint`](MultiLayerSsao::max_footprint) is `None`, as a fraction of the
+    /// viewport's width.
+    pub const AUTO_FOOTPRINT: f32 = 0.1;
+}
+
+impl Default for SsaoBorder {
+    fn default() -> Self {
+        Self::NONE
+    }
+}
+
 /// What a camera with [`MultiLayerSsao`] shows instead of, or on top of, its lit image.
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[reflect(Default, Debug, PartialEq, Hash, Clone)]
@@ -196,6 +263,16 @@ pub enum SsaoDebugView {
     /// Replaces the lit image; the blur is skipped, and an
     /// [`SsaoCapture`](crate::SsaoCapture) receives the mask.
     RefinementMask,
+    /// Depth layer `k` (0 = the first surface) as grey levels, `1 / (1 + z / 8R)` of the
+    /// view depth `z` and the radius `R`: white near the eye, black where the layer holds
+    /// no surface. `k` is clamped to the layers there are. Replaces the lit image; the
+    /// blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture) receives these values.
+    DepthLayer(u32),
+    /// The first layer of the whole enlarged frustum, viewport and border, scaled to fit
+    /// the viewport, grey levels as in [`DepthLayer`](Self::DepthLayer), the border at
+    /// half brightness. Without a border it is the viewport's first layer. Replaces the
+    /// lit image; the blur is skipped.
+    Border,
 }
 
 /// MSAA is not supported yet, and `Camera3d` brings 4× MSAA as a required component, which
@@ -234,6 +311,12 @@ impl MultiLayerSsao {
     pub const MAX_FOOTPRINT_RANGE: (f32, f32) = (0.0, 1.0);
     /// Valid range of the [`SsaoResolution::Dual`] threshold.
     pub const THRESHOLD_RANGE: (f32, f32) = (0.0, 1.0);
+    /// Valid range of [`layers`](Self::layers).
+    pub const LAYERS_RANGE: (u32, u32) = (1, 8);
+    /// Valid range of [`layer_separation`](Self::layer_separation), in world units.
+    pub const LAYER_SEPARATION_RANGE: (f32, f32) = (1e-6, 1e6);
+    /// Valid range of [`SsaoBorder::Pixels`], in pixels.
+    pub const BORDER_RANGE: (u32, u32) = (0, 1024);
 
     /// 4 directions × 8 steps at [`Half`](SsaoResolution::Half) resolution, a 4-pixel
     /// blur. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360) it is faster and
@@ -266,6 +349,9 @@ impl MultiLayerSsao {
             blur_sharpness: 40.0,
             max_footprint: None,
             resolution: SsaoResolution::DUAL,
+            layers: 1,
+            layer_separation: 0.05,
+            border: SsaoBorder::NONE,
             debug_view: SsaoDebugView::None,
         }
     }
@@ -295,6 +381,33 @@ impl MultiLayerSsao {
                 self.debug_view,
                 SsaoDebugView::None | SsaoDebugView::AmbientOcclusion
             )
+    }
+
+    /// The footprint clamp in effect: [`max_footprint`](Self::max_footprint), or the one
+    /// [`SsaoBorder::Auto`] brings.
+    pub(crate) fn effective_max_footprint(&self) -> Option<f32> {
+        self.max_footprint.or(match self.border {
+            SsaoBorder::Auto => Some(SsaoBorder::AUTO_FOOTPRINT),
+            SsaoBorder::Pixels(_) => None,
+        })
+    }
+
+    /// The border in pixels for a viewport `width` pixels wide, rounded up to even,
+    /// before any limit of the GPU.
+    pub(crate) fn border_pixels(&self, width: u32) -> u32 {
+        let pixels = match self.border {
+            SsaoBorder::Pixels(pixels) => pixels,
+            SsaoBorder::Auto => {
+                let fraction = self.effective_max_footprint().unwrap_or_default();
+                (fraction * width as f32).ceil() as u32
+            }
+        };
+        pixels.next_multiple_of(2)
+    }
+
+    /// Whether the depth layers are rendered: more than one layer, or a border.
+    pub(crate) fn peels(&self, width: u32) -> bool {
+        self.layers > 1 || self.border_pixels(width) > 0
     }
 
     /// Checks every field against its documented range.
@@ -347,7 +460,26 @@ impl MultiLayerSsao {
                 },
                 other => other,
             },
-            debug_view: self.debug_view,
+            layers: self
+                .layers
+                .clamp(Self::LAYERS_RANGE.0, Self::LAYERS_RANGE.1),
+            layer_separation: clamp_f32(
+                self.layer_separation,
+                Self::LAYER_SEPARATION_RANGE,
+                default.layer_separation,
+            ),
+            border: match self.border {
+                SsaoBorder::Pixels(pixels) => {
+                    SsaoBorder::Pixels(pixels.clamp(Self::BORDER_RANGE.0, Self::BORDER_RANGE.1))
+                }
+                SsaoBorder::Auto => SsaoBorder::Auto,
+            },
+            debug_view: match self.debug_view {
+                SsaoDebugView::DepthLayer(k) => {
+                    SsaoDebugView::DepthLayer(k.min(self.layers.clamp(1, 8) - 1))
+                }
+                other => other,
+            },
         }
     }
 
@@ -371,6 +503,11 @@ impl MultiLayerSsao {
             self.blur_sharpness,
             Self::BLUR_SHARPNESS_RANGE,
         );
+        check_f32(
+            "layer_separation",
+            self.layer_separation,
+            Self::LAYER_SEPARATION_RANGE,
+        );
         if let Some(footprint) = self.max_footprint {
             check_f32("max_footprint", footprint, Self::MAX_FOOTPRINT_RANGE);
         }
@@ -389,6 +526,13 @@ impl MultiLayerSsao {
         check_u32("directions", self.directions, Self::DIRECTIONS_RANGE);
         check_u32("steps", self.steps, Self::STEPS_RANGE);
         check_u32("blur_radius", self.blur_radius, Self::BLUR_RADIUS_RANGE);
+        check_u32("layers", self.layers, Self::LAYERS_RANGE);
+        if let SsaoBorder::Pixels(pixels) = self.border {
+            check_u32("border", pixels, Self::BORDER_RANGE);
+        }
+        if let SsaoDebugView::DepthLayer(k) = self.debug_view {
+            check_u32("debug_view.layer", k, (0, self.layers.clamp(1, 8) - 1));
+        }
     }
 }
 
@@ -494,9 +638,16 @@ mod tests {
                 threshold: f32::NAN,
                 window: RefinementWindow::Texels5x5,
             },
-            debug_view: SsaoDebugView::AmbientOcclusion,
+            layers: 0,
+            layer_separation: -1.0,
+            border: SsaoBorder::Pixels(5000),
+            debug_view: SsaoDebugView::DepthLayer(3),
         };
         let fixed = bad.clamped();
+        assert_eq!(fixed.layers, 1);
+        assert_eq!(fixed.layer_separation, 1e-6);
+        assert_eq!(fixed.border, SsaoBorder::Pixels(1024));
+        assert_eq!(fixed.debug_view, SsaoDebugView::DepthLayer(0));
         assert_eq!(fixed.max_footprint, Some(0.0));
         assert_eq!(fixed.validate(), Ok(()));
         assert_eq!(fixed.radius, MultiLayerSsao::default().radius);
@@ -505,5 +656,30 @@ mod tests {
         assert_eq!(fixed.angle_bias, 0.0);
         assert_eq!(fixed.falloff, 1.0);
         assert_eq!(fixed.power, 0.1);
+    }
+
+    #[test]
+    fn border_pixels_round_up_to_even_and_auto_follows_the_footprint() {
+        let pixels = |border, max_footprint| MultiLayerSsao {
+            border,
+            max_footprint,
+            ..default()
+        };
+        assert_eq!(pixels(SsaoBorder::NONE, None).border_pixels(640), 0);
+        assert!(!pixels(SsaoBorder::NONE, None).peels(640));
+        assert_eq!(pixels(SsaoBorder::Pixels(7), None).border_pixels(640), 8);
+        assert!(pixels(SsaoBorder::Pixels(7), None).peels(640));
+        // 10 % of 641 is 64.1: 65, rounded up to 66.
+        assert_eq!(pixels(SsaoBorder::Auto, None).border_pixels(641), 66);
+        assert_eq!(
+            pixels(SsaoBorder::Auto, None).effective_max_footprint(),
+            Some(SsaoBorder::AUTO_FOOTPRINT)
+        );
+        assert_eq!(pixels(SsaoBorder::Auto, Some(0.05)).border_pixels(640), 32);
+        assert_eq!(pixels(SsaoBorder::Auto, Some(0.0)).border_pixels(640), 0);
+        assert_eq!(
+            pixels(SsaoBorder::Pixels(4), None).effective_max_footprint(),
+            None
+        );
     }
 }

@@ -21,3 +21,21 @@ fn downsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     textureStore(half_depth, t, vec4<f32>(textureLoad(depth_texture, pixel, 0)));
     textureStore(half_normal, t, textureLoad(normal_texture, pixel, 0));
 }
+
+// The depth layers on the half-resolution grid, border included: half-resolution layer
+// texel t is layer pixel 2t (the border is even, so grid texel t − border / 2 keeps its
+// top-left pixel, as above).
+@group(0) @binding(1) var layer_textures: texture_depth_2d_array;
+@group(0) @binding(2) var half_layers: texture_storage_2d_array<r32float, write>;
+
+@compute @workgroup_size(8, 8, 1)
+fn downsample_layers(@builtin(global_invocation_id) global_id: vec3<u32>) {
+    if any(global_id.xy >= settings.half_size + settings.border) {
+        return;
+    }
+    let t = vec2<i32>(global_id.xy);
+    for (var k = 0u; k < settings.layer_count; k++) {
+        let depth = textureLoad(layer_textures, 2 * t, k, 0);
+        textureStore(half_layers, t, k, vec4<f32>(depth));
+    }
+}

@@ -1,17 +1,18 @@
 //! The downsample stage of `Half` and `Dual` resolution: the half-resolution grid's depth
-//! and normals, one pixel of each 2×2, for the HBAO stage to run on.
+//! and normals, one pixel of each 2×2, for the HBAO stage to run on; and, with depth
+//! layers, the layers on the same grid.
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{
-        prepass::ViewPrepassTextures,
-        schedule::{Core3d, Core3dSystems},
-    },
+    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
     prelude::*,
     render::{
         GpuResourceAppExt, Render,
         render_resource::{
-            binding_types::{texture_2d, texture_depth_2d, texture_storage_2d, uniform_buffer},
+            binding_types::{
+                texture_2d, texture_2d_array, texture_depth_2d, texture_storage_2d,
+                texture_storage_2d_array, uniform_buffer,
+            },
             *,
         },
         renderer::{RenderContext, ViewQuery},
@@ -38,7 +39,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .add_systems(
             Core3d,
             downsample
-                .after(Core3dSystems::Prepass)
+                .after(crate::peel::peel)
                 .before(crate::hbao::hbao),
         );
 }
@@ -47,6 +48,8 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 pub(crate) struct DownsamplePipeline {
     layout: BindGroupLayoutDescriptor,
     pipeline: CachedComputePipelineId,
+    layers_layout: BindGroupLayoutDescriptor,
+    layers_pipeline: CachedComputePipelineId,
 }
 
 impl FromWorld for DownsamplePipeline {
@@ -64,23 +67,51 @@ impl FromWorld for DownsamplePipeline {
                 ),
             ),
         );
-        let pipeline =
-            world
-                .resource::<PipelineCache>()
-                .queue_compute_pipeline(ComputePipelineDescriptor {
-                    label: Some("multilayer_ssao_downsample_pipeline".into()),
+        let layers_layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_downsample_layers_bind_group_layout",
+            &BindGroupLayoutEntries::sequential(
+                ShaderStages::COMPUTE,
+                (
+                    uniform_buffer::<SsaoUniform>(true),
+                    texture_2d_array(TextureSampleType::Depth),
+                    texture_storage_2d_array(
+                        TextureFormat::R32Float,
+                        StorageTextureAccess::WriteOnly,
+                    ),
+                ),
+            ),
+        );
+        let shader = load_embedded_asset!(world, "downsample.wgsl");
+        let cache = world.resource::<PipelineCache>();
+        let queue =
+            |label: &'static str, layout: &BindGroupLayoutDescriptor, entry: &'static str| {
+                cache.queue_compute_pipeline(ComputePipelineDescriptor {
+                    label: Some(label.into()),
                     layout: vec![layout.clone()],
-                    shader: load_embedded_asset!(world, "downsample.wgsl"),
-                    entry_point: Some("downsample".into()),
+                    shader: shader.clone(),
+                    entry_point: Some(entry.into()),
                     ..default()
-                });
-        Self { layout, pipeline }
+                })
+            };
+        Self {
+            pipeline: queue("multilayer_ssao_downsample_pipeline", &layout, "downsample"),
+            layers_pipeline: queue(
+                "multilayer_ssao_downsample_layers_pipeline",
+                &layers_layout,
+                "downsample_layers",
+            ),
+            layout,
+            layers_layout,
+        }
     }
 }
 
-/// The bind group of a camera's downsample stage.
+/// The bind groups of a camera's downsample stage: the prepass, and the layers if any.
 #[derive(Component)]
-pub(crate) struct DownsampleBindGroup(BindGroup);
+pub(crate) struct DownsampleBindGroup {
+    prepass: BindGroup,
+    layers: Option<BindGroup>,
+}
 
 fn prepare_downsample_bind_groups(
     mut commands: Commands,
@@ -100,7 +131,7 @@ fn prepare_downsample_bind_groups(
             commands.entity(entity).remove::<DownsampleBindGroup>();
             continue;
         };
-        let bind_group = bindings.device.create_bind_group(
+        let prepass_bind_group = bindings.device.create_bind_group(
             "multilayer_ssao_downsample_bind_group",
             &bindings
                 .pipeline_cache
@@ -113,9 +144,26 @@ fn prepare_downsample_bind_groups(
                 &half.normal.default_view,
             )),
         );
-        commands
-            .entity(entity)
-            .insert(DownsampleBindGroup(bind_group));
+        let layers = resources.layers.as_ref().and_then(|layers| {
+            let half_view = layers.half_array_view.as_ref()?;
+            Some(
+                bindings.device.create_bind_group(
+                    "multilayer_ssao_downsample_layers_bind_group",
+                    &bindings
+                        .pipeline_cache
+                        .get_bind_group_layout(&pipeline.layers_layout),
+                    &BindGroupEntries::sequential((
+                        ssao_binding.clone(),
+                        &layers.array_view,
+                        half_view,
+                    )),
+                ),
+            )
+        });
+        commands.entity(entity).insert(DownsampleBindGroup {
+            prepass: prepass_bind_group,
+            layers,
+        });
     }
 }
 
@@ -127,19 +175,31 @@ pub(crate) fn downsample(
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
-    let (resources, bind_group) = view.into_inner();
+    let (resources, bind_groups) = view.into_inner();
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
         return;
     };
-    record_timed(
-        &mut ctx,
-        DOWNSAMPLE_SPAN,
-        &[ComputeDispatch {
-            label: "multilayer_ssao_downsample",
-            pipeline: compute_pipeline,
-            bind_group: &bind_group.0,
-            offsets: &[resources.uniform_offset],
-            workgroups: Workgroups::Covering(half_size(resources.size)),
-        }],
-    );
+    let half = half_size(resources.size);
+    let offsets = [resources.uniform_offset];
+    let mut dispatches = vec![ComputeDispatch {
+        label: "multilayer_ssao_downsample",
+        pipeline: compute_pipeline,
+        bind_group: &bind_groups.prepass,
+        offsets: &offsets,
+        workgroups: Workgroups::Covering(half),
+    }];
+    if let (Some(bind_group), Some(layers)) = (&bind_groups.layers, &resources.layers) {
+        let Some(layers_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.layers_pipeline)
+        else {
+            return;
+        };
+        dispatches.push(ComputeDispatch {
+            label: "multilayer_ssao_downsample_layers",
+            pipeline: layers_pipeline,
+            bind_group,
+            offsets: &offsets,
+            workgroups: Workgroups::Covering(half + UVec2::splat(layers.border)),
+        });
+    }
+    record_timed(&mut ctx, DOWNSAMPLE_SPAN, &dispatches);
 }

@@ -8,6 +8,12 @@
 //     A = 1 − 1/(2π) ∫ ∫_{t(θ)}^{h(θ)} W(ω) cos φ dφ dθ,
 // elevations being measured from the view plane toward the eye (view-space +z).
 //
+// With MULTI_LAYER (Bavoil & Sainz 2009), each sample texel offers the depth of every
+// layer as a candidate, nearest first: each passes the radius test on its own, and each
+// that rises above the horizon raises it. Layer 0 inside the viewport is the prepass
+// depth, as without layers; the peeled layers serve layer 0 in the border and layers
+// 1 and up.
+//
 // The structure follows NVIDIA's SDK shader (HBAO_PS.hlsl): samples snapped to texel
 // centres so xy and z agree, the radius projected to pixels from the view depth, and its
 // step computation `numSteps = min(Ns, radius_px)`, `step = radius_px / (numSteps + 1)` so
@@ -15,8 +21,8 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    SsaoUniform, SKY_DEPTH, DEBUG_SAMPLE_REACH, DEBUG_REFINEMENT_MASK, view_position,
-    view_ray, clip_w,
+    SsaoUniform, SKY_DEPTH, DEBUG_SAMPLE_REACH, DEBUG_REFINEMENT_MASK, DEBUG_DEPTH_LAYER,
+    DEBUG_BORDER, view_position, view_ray, clip_w, view_depth,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -53,6 +59,38 @@ fn load_normal(t: vec2<i32>) -> vec4<f32> {
 // The AO texture Bevy's PBR reads is addressed in render target pixels.
 fn output_texel(t: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origin) + t; }
 #endif
+
+// The depth layers: (size + 2 · border) pixels per layer at full resolution; at half
+// resolution one texel per 2×2 of them (the downsample stage), border / 2 on each side.
+#ifdef MULTI_LAYER
+#ifdef HALF_RESOLUTION
+@group(0) @binding(6) var layer_textures: texture_2d_array<f32>;
+fn load_layer(t: vec2<i32>, k: u32) -> f32 {
+    return textureLoad(layer_textures, t + border_texels(), k, 0).r;
+}
+#else
+@group(0) @binding(6) var layer_textures: texture_depth_2d_array;
+fn load_layer(t: vec2<i32>, k: u32) -> f32 {
+    return textureLoad(layer_textures, t + border_texels(), k, 0);
+}
+#endif
+fn layer_count() -> u32 { return settings.layer_count; }
+// The border in grid texels.
+fn border_texels() -> i32 { return i32(settings.border) / GRID_SCALE; }
+#else
+fn layer_count() -> u32 { return 1u; }
+fn border_texels() -> i32 { return 0; }
+#endif
+
+// Device depth of layer k at grid texel t, which may lie in the border (0: nothing).
+fn layer_depth(t: vec2<i32>, k: u32) -> f32 {
+#ifdef MULTI_LAYER
+    if k != 0u || any(t < vec2<i32>(0)) || any(t >= vec2<i32>(grid_size())) {
+        return load_layer(t, k);
+    }
+#endif
+    return load_depth(t);
+}
 
 // Full-resolution pixels the upsample stage marked for recomputation (dual resolution),
 // packed x | y << 16; the refine dispatch reads its size from `dispatch_x`.
@@ -113,9 +151,38 @@ fn unoccluded() -> f32 {
     return select(1.0, 0.0, (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u);
 }
 
+// Grey level of a depth in the layer debug views: 1 / (1 + z / 8R), 0 for nothing.
+fn depth_shade(t: vec2<i32>, depth: f32) -> f32 {
+    if depth <= SKY_DEPTH {
+        return 0.0;
+    }
+    let uv = (vec2<f32>(t * GRID_SCALE) + 0.5) / vec2<f32>(settings.size);
+    let z = view_depth(view.view_from_clip, uv, depth);
+    return 1.0 / (1.0 + z / (8.0 * settings.radius));
+}
+
+// The depth layer and border debug views at grid texel `t`.
+fn layer_debug_view(t: vec2<i32>) -> f32 {
+    if (settings.debug_flags & DEBUG_BORDER) != 0u {
+        // The whole enlarged grid, scaled onto the viewport's.
+        let grid = vec2<i32>(grid_size());
+        let b = border_texels();
+        let enlarged = vec2<f32>(grid + 2 * b);
+        let e = vec2<i32>(floor((vec2<f32>(t) + 0.5) * enlarged / vec2<f32>(grid))) - b;
+        let shade = depth_shade(e, layer_depth(e, 0u));
+        let inside = all(e >= vec2<i32>(0)) && all(e < grid);
+        return select(0.5 * shade, shade, inside);
+    }
+    let k = min(settings.debug_layer, layer_count() - 1u);
+    return depth_shade(t, layer_depth(t, k));
+}
+
 // The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
 // distance as a fraction of the viewport's width).
 fn ambient_occlusion(t: vec2<i32>) -> f32 {
+    if (settings.debug_flags & (DEBUG_DEPTH_LAYER | DEBUG_BORDER)) != 0u {
+        return layer_debug_view(t);
+    }
     let depth = load_depth(t);
     if depth <= SKY_DEPTH {
         return unoccluded();
@@ -162,6 +229,7 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
         step_px = settings.max_footprint_px / f32(num_steps + 1u);
     }
     let radius_squared = settings.radius * settings.radius;
+    let border = border_texels();
 
     var occlusion = 0.0;
     // The farthest sample taken, in full-resolution pixels (sample reach debug view).
@@ -179,32 +247,39 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
             // At most step · (num_steps + 1): within the radius, and within the clamp.
             let offset_px = step_px * (f32(s) + 1.0 + jitter);
             let texel = vec2<i32>(floor((pixel_center + dir * offset_px) / scale));
-            if any(texel < vec2<i32>(0)) || any(texel >= grid) || all(texel == t) {
+            // Samples may reach into the layers' border, if there is one.
+            if any(texel < vec2<i32>(-border)) || any(texel >= grid + border)
+                || all(texel == t) {
                 continue;
             }
             let sample_center = vec2<f32>(texel * GRID_SCALE) + 0.5;
             reach_px = max(reach_px, length(sample_center - pixel_center));
-            let sample_depth = load_depth(texel);
-            if sample_depth <= SKY_DEPTH {
-                continue;
-            }
-            let s_pos = view_position(view.view_from_clip, sample_center * inv_size, sample_depth);
-            let v = s_pos - p;
-            let dist_squared = dot(v, v);
-            if dist_squared >= radius_squared || dist_squared <= 0.0 {
-                continue;
-            }
-            let inv_dist = inverseSqrt(dist_squared);
-            let sin_s = v.z * inv_dist;
-            // Snapping to texel centres moves a sample off the slice by up to half a
-            // texel, onto directions where the tangent plane has another elevation; a
-            // sample must also clear the tangent plane itself by the bias, or a tilted
-            // plane would occlude itself where the kernel spans few pixels.
-            let above_tangent_plane = dot(n, v) * inv_dist > settings.sin_angle_bias;
-            if sin_s > sin_h && above_tangent_plane {
-                let weight = 1.0 - settings.falloff * dist_squared * settings.inv_radius_squared;
-                occlusion += weight * (sin_s - sin_h);
-                sin_h = sin_s;
+            let sample_uv = sample_center * inv_size;
+            // Every layer's surface at this texel, nearest first, is a candidate.
+            for (var k = 0u; k < layer_count(); k++) {
+                let sample_depth = layer_depth(texel, k);
+                if sample_depth <= SKY_DEPTH {
+                    // Nothing here, nor in the layers behind.
+                    break;
+                }
+                let s_pos = view_position(view.view_from_clip, sample_uv, sample_depth);
+                let v = s_pos - p;
+                let dist_squared = dot(v, v);
+                if dist_squared >= radius_squared || dist_squared <= 0.0 {
+                    continue;
+                }
+                let inv_dist = inverseSqrt(dist_squared);
+                let sin_s = v.z * inv_dist;
+                // Snapping to texel centres moves a sample off the slice by up to half a
+                // texel, onto directions where the tangent plane has another elevation; a
+                // sample must also clear the tangent plane itself by the bias, or a tilted
+                // plane would occlude itself where the kernel spans few pixels.
+                let above_tangent_plane = dot(n, v) * inv_dist > settings.sin_angle_bias;
+                if sin_s > sin_h && above_tangent_plane {
+                    let weight = 1.0 - settings.falloff * dist_squared * settings.inv_radius_squared;
+                    occlusion += weight * (sin_s - sin_h);
+                    sin_h = sin_s;
+                }
             }
         }
     }

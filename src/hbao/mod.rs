@@ -17,8 +17,8 @@ use bevy::{
         GpuResourceAppExt, Render,
         render_resource::{
             binding_types::{
-                storage_buffer_read_only_sized, texture_2d, texture_depth_2d, texture_storage_2d,
-                uniform_buffer,
+                storage_buffer_read_only_sized, texture_2d, texture_2d_array, texture_depth_2d,
+                texture_storage_2d, uniform_buffer,
             },
             *,
         },
@@ -28,7 +28,7 @@ use bevy::{
 };
 
 use crate::{
-    compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
+    compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{HBAO_SPAN, REFINE_SPAN},
     prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings, half_size},
 };
@@ -55,15 +55,38 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 }
 
 /// The HBAO compute pipelines: on every pixel, on the half-resolution grid, and on the
-/// pixels of the dual-resolution refine list.
+/// pixels of the dual-resolution refine list; each from the prepass depth alone, or
+/// from the depth layers too (shader def `MULTI_LAYER`).
 #[derive(Resource)]
 pub(crate) struct HbaoPipeline {
-    full_layout: BindGroupLayoutDescriptor,
-    half_layout: BindGroupLayoutDescriptor,
-    refine_layout: BindGroupLayoutDescriptor,
-    full: CachedComputePipelineId,
-    half: CachedComputePipelineId,
-    refine: CachedComputePipelineId,
+    variants: [HbaoVariant; 6],
+}
+
+/// One HBAO pipeline and its bind group layout.
+struct HbaoVariant {
+    layout: BindGroupLayoutDescriptor,
+    pipeline: CachedComputePipelineId,
+}
+
+/// Where the AO is computed, the index into [`HbaoPipeline::variants`] without layers
+/// (with layers, add [`MULTI_LAYER_VARIANTS`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum HbaoGrid {
+    Full = 0,
+    Half = 1,
+    Refine = 2,
+}
+
+const MULTI_LAYER_VARIANTS: usize = 3;
+/// The binding of the refine list.
+const REFINE_LIST_BINDING: u32 = 5;
+/// The binding of the depth layers (`MULTI_LAYER`).
+const LAYERS_BINDING: u32 = 6;
+
+impl HbaoPipeline {
+    fn variant(&self, grid: HbaoGrid, multi_layer: bool) -> &HbaoVariant {
+        &self.variants[grid as usize + if multi_layer { MULTI_LAYER_VARIANTS } else { 0 }]
+    }
 }
 
 impl FromWorld for HbaoPipeline {
@@ -74,71 +97,112 @@ impl FromWorld for HbaoPipeline {
         let view = uniform_buffer::<ViewUniform>(true);
         let settings = uniform_buffer::<SsaoUniform>(true);
         let full_entries = [view, settings, texture_depth_2d(), float(), output];
-        let full_layout = compute_layout("multilayer_ssao_hbao_bind_group_layout", &full_entries);
-        let half_layout = compute_layout(
-            "multilayer_ssao_hbao_half_bind_group_layout",
-            &[view, settings, float(), float(), output],
+        let half_entries = [view, settings, float(), float(), output];
+        let list = (
+            REFINE_LIST_BINDING,
+            storage_buffer_read_only_sized(false, None),
         );
-        let mut refine_entries = full_entries.to_vec();
-        refine_entries.push(storage_buffer_read_only_sized(false, None));
-        let refine_layout = compute_layout(
-            "multilayer_ssao_hbao_refine_bind_group_layout",
-            &refine_entries,
+        let depth_layers = (LAYERS_BINDING, texture_2d_array(TextureSampleType::Depth));
+        let half_layers = (
+            LAYERS_BINDING,
+            texture_2d_array(TextureSampleType::Float { filterable: false }),
         );
         let cache = world.resource::<PipelineCache>();
         let shader = load_embedded_asset!(world, "hbao.wgsl");
-        let queue = |label: &'static str,
-                     layout: &BindGroupLayoutDescriptor,
-                     half: bool,
-                     entry: &'static str| {
+        let variant = |label: &'static str,
+                       entries: &[BindGroupLayoutEntryBuilder],
+                       extra: &[(u32, BindGroupLayoutEntryBuilder)],
+                       grid: HbaoGrid,
+                       multi_layer: bool| {
+            let layout = compute_layout_with(label, entries, extra);
             let mut shader_defs = format.shader_defs();
-            if half {
+            if grid == HbaoGrid::Half {
                 shader_defs.push("HALF_RESOLUTION".into());
             }
-            cache.queue_compute_pipeline(ComputePipelineDescriptor {
+            if multi_layer {
+                shader_defs.push("MULTI_LAYER".into());
+            }
+            let pipeline = cache.queue_compute_pipeline(ComputePipelineDescriptor {
                 label: Some(label.into()),
                 layout: vec![layout.clone()],
                 shader: shader.clone(),
                 shader_defs,
-                entry_point: Some(entry.into()),
+                entry_point: Some(
+                    if grid == HbaoGrid::Refine {
+                        "hbao_refine"
+                    } else {
+                        "hbao"
+                    }
+                    .into(),
+                ),
                 ..default()
-            })
+            });
+            HbaoVariant { layout, pipeline }
         };
-        let full = queue("multilayer_ssao_hbao_pipeline", &full_layout, false, "hbao");
-        let half = queue(
-            "multilayer_ssao_hbao_half_pipeline",
-            &half_layout,
-            true,
-            "hbao",
-        );
-        let refine = queue(
-            "multilayer_ssao_hbao_refine_pipeline",
-            &refine_layout,
-            false,
-            "hbao_refine",
-        );
         Self {
-            full_layout,
-            half_layout,
-            refine_layout,
-            full,
-            half,
-            refine,
+            variants: [
+                variant(
+                    "multilayer_ssao_hbao",
+                    &full_entries,
+                    &[],
+                    HbaoGrid::Full,
+                    false,
+                ),
+                variant(
+                    "multilayer_ssao_hbao_half",
+                    &half_entries,
+                    &[],
+                    HbaoGrid::Half,
+                    false,
+                ),
+                variant(
+                    "multilayer_ssao_hbao_refine",
+                    &full_entries,
+                    &[list],
+                    HbaoGrid::Refine,
+                    false,
+                ),
+                variant(
+                    "multilayer_ssao_hbao_layers",
+                    &full_entries,
+                    &[depth_layers],
+                    HbaoGrid::Full,
+                    true,
+                ),
+                variant(
+                    "multilayer_ssao_hbao_half_layers",
+                    &half_entries,
+                    &[half_layers],
+                    HbaoGrid::Half,
+                    true,
+                ),
+                variant(
+                    "multilayer_ssao_hbao_refine_layers",
+                    &full_entries,
+                    &[list, depth_layers],
+                    HbaoGrid::Refine,
+                    true,
+                ),
+            ],
         }
     }
 }
 
-/// The bind group of a camera's HBAO stage, and whether it runs on the half-resolution
-/// grid.
+/// The bind group of a camera's HBAO stage, and the pipeline it is for.
 #[derive(Component)]
 pub(crate) struct HbaoBindGroup {
     bind_group: BindGroup,
     half: bool,
+    multi_layer: bool,
 }
 
-/// The bind group of a camera's dual-resolution refinement.
+/// The bind group of a camera's dual-resolution refinement, and whether it reads the
+/// depth layers.
 #[derive(Component)]
-pub(crate) struct RefineBindGroup(BindGroup);
+pub(crate) struct RefineBindGroup {
+    bind_group: BindGroup,
+    multi_layer: bool,
+}
 
 /// Logs once if Bevy's AO texture is not in the format our pipelines were built for.
 pub(crate) fn output_view_if_compatible(
@@ -171,6 +235,20 @@ type HbaoViewQuery<'w, 's> = Query<
     ),
 >;
 
+/// `entries`, and the depth layers when there are any.
+fn with_layers<'a>(
+    mut entries: Vec<BindGroupEntry<'a>>,
+    layers: Option<&'a TextureView>,
+) -> Vec<BindGroupEntry<'a>> {
+    if let Some(view) = layers {
+        entries.push(BindGroupEntry {
+            binding: LAYERS_BINDING,
+            resource: view.into_binding(),
+        });
+    }
+    entries
+}
+
 fn prepare_hbao_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
@@ -180,7 +258,14 @@ fn prepare_hbao_bind_groups(
     let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
         return;
     };
-    let layout = |descriptor| bindings.pipeline_cache.get_bind_group_layout(descriptor);
+    let create = |label, grid, multi_layer, entries: &[BindGroupEntry]| {
+        let layout = &pipeline.variant(grid, multi_layer).layout;
+        bindings.device.create_bind_group(
+            label,
+            &bindings.pipeline_cache.get_bind_group_layout(layout),
+            entries,
+        )
+    };
     for (entity, resources, prepass, ssao_resources, refine_list) in &views {
         let mut entity_commands = commands.entity(entity);
         let (Some(depth), Some(normal), Some(output)) = (
@@ -191,44 +276,61 @@ fn prepare_hbao_bind_groups(
             entity_commands.remove::<(HbaoBindGroup, RefineBindGroup)>();
             continue;
         };
-        let full = [
+        let layers = resources.layers.as_ref();
+        let multi_layer = layers.is_some();
+        let full = sequential_entries([
             view_binding.clone(),
             ssao_binding.clone(),
             depth.into_binding(),
             normal.into_binding(),
             output.into_binding(),
-        ];
+        ]);
         let bind_group = match &resources.half {
-            Some(half) => bindings.device.create_bind_group(
+            Some(half) => create(
                 "multilayer_ssao_hbao_half_bind_group",
-                &layout(&pipeline.half_layout),
-                &BindGroupEntries::sequential((
-                    view_binding.clone(),
-                    ssao_binding.clone(),
-                    &half.depth.default_view,
-                    &half.normal.default_view,
-                    &half.ao.default_view,
-                )),
+                HbaoGrid::Half,
+                multi_layer,
+                &with_layers(
+                    sequential_entries([
+                        view_binding.clone(),
+                        ssao_binding.clone(),
+                        half.depth.default_view.into_binding(),
+                        half.normal.default_view.into_binding(),
+                        half.ao.default_view.into_binding(),
+                    ]),
+                    layers.and_then(|layers| layers.half_array_view.as_ref()),
+                ),
             ),
-            None => bindings.device.create_bind_group(
+            None => create(
                 "multilayer_ssao_hbao_bind_group",
-                &layout(&pipeline.full_layout),
-                &sequential_entries(full.clone()),
+                HbaoGrid::Full,
+                multi_layer,
+                &with_layers(full.clone(), layers.map(|layers| &layers.array_view)),
             ),
         };
         entity_commands.insert(HbaoBindGroup {
             bind_group,
             half: resources.half.is_some(),
+            multi_layer,
         });
         match refine_list {
             Some(list) => {
-                // The full-resolution bindings, and the list.
-                let refine = bindings.device.create_bind_group(
+                // The full-resolution bindings, the list, and the layers.
+                let mut entries = full;
+                entries.push(BindGroupEntry {
+                    binding: REFINE_LIST_BINDING,
+                    resource: list.buffer.as_entire_binding(),
+                });
+                let bind_group = create(
                     "multilayer_ssao_hbao_refine_bind_group",
-                    &layout(&pipeline.refine_layout),
-                    &sequential_entries(full.into_iter().chain([list.buffer.as_entire_binding()])),
+                    HbaoGrid::Refine,
+                    multi_layer,
+                    &with_layers(entries, layers.map(|layers| &layers.array_view)),
                 );
-                entity_commands.insert(RefineBindGroup(refine));
+                entity_commands.insert(RefineBindGroup {
+                    bind_group,
+                    multi_layer,
+                });
             }
             None => {
                 entity_commands.remove::<RefineBindGroup>();
@@ -246,11 +348,12 @@ pub(crate) fn hbao(
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group) = view.into_inner();
-    let (id, grid) = if bind_group.half {
-        (pipeline.half, half_size(resources.size))
+    let (grid, size) = if bind_group.half {
+        (HbaoGrid::Half, half_size(resources.size))
     } else {
-        (pipeline.full, resources.size)
+        (HbaoGrid::Full, resources.size)
     };
+    let id = pipeline.variant(grid, bind_group.multi_layer).pipeline;
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
         return;
     };
@@ -262,7 +365,7 @@ pub(crate) fn hbao(
             pipeline: compute_pipeline,
             bind_group: &bind_group.bind_group,
             offsets: &[view_offset.offset, resources.uniform_offset],
-            workgroups: Workgroups::Covering(grid),
+            workgroups: Workgroups::Covering(size),
         }],
     );
 }
@@ -282,7 +385,10 @@ pub(crate) fn hbao_refine(
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group, list) = view.into_inner();
-    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.refine) else {
+    let id = pipeline
+        .variant(HbaoGrid::Refine, bind_group.multi_layer)
+        .pipeline;
+    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
         return;
     };
     record_timed(
@@ -291,7 +397,7 @@ pub(crate) fn hbao_refine(
         &[ComputeDispatch {
             label: "multilayer_ssao_hbao_refine",
             pipeline: compute_pipeline,
-            bind_group: &bind_group.0,
+            bind_group: &bind_group.bind_group,
             offsets: &[view_offset.offset, resources.uniform_offset],
             workgroups: Workgroups::Indirect(&list.buffer),
         }],

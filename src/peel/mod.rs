@@ -1,0 +1,641 @@
+//! The peel stage: the camera's opaque meshes rendered once per depth layer, with the
+//! projection widened by the border, into the layers multi-layer HBAO reads.
+//!
+//! The layers are a binned render phase, [`AoPeel3d`], keyed to the camera's own
+//! retained view, so Bevy's GPU preprocessing, culling and batching serve it as they
+//! serve the prepass; all layers share the phase and differ only in their bind group
+//! (group 0: the widened projection, the layer index, and the previous layer). A camera
+//! whose settings need one layer and no border has no phase, no pass and no texture.
+//!
+//! Culling uses the camera's [`Frustum`], which [`widen_frusta`] widens to the border
+//! after Bevy computes it, so meshes that are only in the border are drawn.
+
+use core::ops::Range;
+
+use bevy::{
+    asset::{embedded_asset, load_embedded_asset},
+    camera::{CameraUpdateSystems, Projection, primitives::Frustum, visibility::VisibilitySystems},
+    core_pipeline::{
+        prepass::{OpaqueNoLightmap3dBatchSetKey, OpaqueNoLightmap3dBinKey},
+        schedule::{Core3d, Core3dSystems},
+    },
+    ecs::system::SystemParam,
+    material::RenderPhaseType,
+    math::primitives::ViewFrustum,
+    mesh::MeshVertexBufferLayoutRef,
+    pbr::{
+        DrawMesh, MeshPipeline, MeshPipelineKey, MeshPipelineSystems, MeshPipelineViewLayoutKey,
+        PreparedMaterial, RenderMaterialInstances, RenderMeshInstances, SetMeshBindGroup,
+        SetMeshViewEmptyBindGroup, setup_morph_and_skinning_defs,
+    },
+    platform::collections::HashSet,
+    prelude::*,
+    render::{
+        Extract, ExtractSchedule, Render, RenderDebugFlags, RenderStartup, RenderSystems,
+        batching::gpu_preprocessing::{GpuPreprocessingMode, GpuPreprocessingSupport},
+        camera::{DirtySpecializations, PendingQueues},
+        diagnostic::RecordDiagnostics,
+        erased_render_asset::ErasedRenderAssets,
+        mesh::{RenderMesh, allocator::MeshAllocator},
+        render_asset::RenderAssets,
+        render_phase::{
+            AddRenderCommand, BinnedPhaseItem, BinnedRenderPhasePlugin, BinnedRenderPhaseType,
+            CachedRenderPipelinePhaseItem, DrawFunctionId, DrawFunctions, PhaseItem,
+            PhaseItemExtraIndex, SetItemPipeline, ViewBinnedRenderPhases,
+        },
+        render_resource::{
+            binding_types::{texture_depth_2d, uniform_buffer},
+            *,
+        },
+        renderer::{RenderContext, RenderDevice, RenderQueue, ViewQuery},
+        sync_world::MainEntity,
+        view::{ExtractedView, NoIndirectDrawing, RenderVisibleEntities, RetainedViewEntity},
+    },
+};
+
+use crate::{
+    MultiLayerSsao, diagnostics::PEEL_SPAN, extract::SsaoView, prepare::SsaoViewResources,
+};
+
+pub(crate) fn build(app: &mut App) {
+    embedded_asset!(app, "peel.wgsl");
+    app.add_plugins(BinnedRenderPhasePlugin::<AoPeel3d, MeshPipeline>::new(
+        RenderDebugFlags::default(),
+    ))
+    .add_systems(
+        PostUpdate,
+        widen_frusta
+            .after(CameraUpdateSystems)
+            .after(VisibilitySystems::UpdateFrusta)
+            .before(VisibilitySystems::CheckVisibility),
+    );
+}
+
+pub(crate) fn finish(render_app: &mut SubApp) {
+    render_app
+        .init_resource::<DrawFunctions<AoPeel3d>>()
+        .add_render_command::<AoPeel3d, DrawPeel>()
+        .init_resource::<SpecializedMeshPipelines<PeelPipeline>>()
+        .init_resource::<NewPeelPhases>()
+        .init_resource::<PendingPeelQueues>()
+        .init_resource::<PeelUniforms>()
+        .add_systems(RenderStartup, init_peel_pipeline.after(MeshPipelineSystems))
+        .add_systems(ExtractSchedule, extract_peel_phases)
+        .add_systems(
+            Render,
+            (
+                queue_peel_meshes.in_set(RenderSystems::QueueMeshes),
+                prepare_peel_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
+            ),
+        )
+        .add_systems(
+            Core3d,
+            peel.after(Core3dSystems::Prepass)
+                .before(Core3dSystems::MainPass),
+        );
+}
+
+/// Widens the culling frustum of every camera whose layers have a border, so meshes that
+/// are only in the border reach the peel phase; puts back the plain frustum once a camera
+/// no longer needs it. Runs every frame after Bevy's `update_frusta`, which recomputes
+/// the frustum only when the camera moves or its projection changes.
+fn widen_frusta(mut commands: Commands, mut cameras: FrustumQuery) {
+    for (entity, camera, transform, projection, mut frustum, settings, widened) in &mut cameras {
+        let size = camera.physical_viewport_size().unwrap_or_default();
+        let border = settings
+            .map(MultiLayerSsao::clamped)
+            .filter(|settings| size.x > 0 && size.y > 0 && settings.peels(size.x))
+            .map_or(0, |settings| settings.border_pixels(size.x));
+        if border == 0 {
+            if widened {
+                *frustum = projection.compute_frustum(transform);
+                commands.entity(entity).remove::<WidenedFrustum>();
+            }
+            continue;
+        }
+        let clip_from_world = widened_clip_from_view(projection.get_clip_from_view(), size, border)
+            * transform.affine().inverse();
+        *frustum = Frustum(ViewFrustum::from_clip_from_world_custom_far(
+            &clip_from_world,
+            &transform.translation(),
+            &transform.back(),
+            projection.far(),
+        ));
+        if !widened {
+            commands.entity(entity).insert(WidenedFrustum);
+        }
+    }
+}
+
+/// The cameras [`widen_frusta`] looks after: those with our component, and those whose
+/// frustum it widened.
+type FrustumQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static Camera,
+        &'static GlobalTransform,
+        &'static Projection,
+        &'static mut Frustum,
+        Option<&'static MultiLayerSsao>,
+        Has<WidenedFrustum>,
+    ),
+    Or<(With<MultiLayerSsao>, With<WidenedFrustum>)>,
+>;
+
+/// Marks a camera whose [`Frustum`] [`widen_frusta`] has widened.
+#[derive(Component)]
+struct WidenedFrustum;
+
+/// `clip_from_view` scaled in x and y so that a `size` viewport covers the inner
+/// rectangle of `size + 2 · border` pixels: viewport pixel `i` lands on pixel
+/// `i + border`, at the same depth.
+pub(crate) fn widened_clip_from_view(clip_from_view: Mat4, size: UVec2, border: u32) -> Mat4 {
+    let size = size.as_vec2();
+    let scale = size / (size + Vec2::splat(2.0 * border as f32));
+    Mat4::from_scale(scale.extend(1.0)) * clip_from_view
+}
+
+/// The depth-peeling phase: a camera's opaque and alpha-masked meshes (alpha-masked ones
+/// drawn solid), rendered once per layer.
+pub(crate) struct AoPeel3d {
+    batch_set_key: OpaqueNoLightmap3dBatchSetKey,
+    representative_entity: (Entity, MainEntity),
+    batch_range: Range<u32>,
+    extra_index: PhaseItemExtraIndex,
+}
+
+impl PhaseItem for AoPeel3d {
+    fn entity(&self) -> Entity {
+        self.representative_entity.0
+    }
+
+    fn main_entity(&self) -> MainEntity {
+        self.representative_entity.1
+    }
+
+    fn draw_function(&self) -> DrawFunctionId {
+        self.batch_set_key.draw_function
+    }
+
+    fn batch_range(&self) -> &Range<u32> {
+        &self.batch_range
+    }
+
+    fn batch_range_mut(&mut self) -> &mut Range<u32> {
+        &mut self.batch_range
+    }
+
+    fn extra_index(&self) -> PhaseItemExtraIndex {
+        self.extra_index.clone()
+    }
+
+    fn batch_range_and_extra_index_mut(&mut self) -> (&mut Range<u32>, &mut PhaseItemExtraIndex) {
+        (&mut self.batch_range, &mut self.extra_index)
+    }
+}
+
+impl BinnedPhaseItem for AoPeel3d {
+    type BatchSetKey = OpaqueNoLightmap3dBatchSetKey;
+    type BinKey = OpaqueNoLightmap3dBinKey;
+
+    fn new(
+        batch_set_key: Self::BatchSetKey,
+        _bin_key: Self::BinKey,
+        representative_entity: (Entity, MainEntity),
+        batch_range: Range<u32>,
+        extra_index: PhaseItemExtraIndex,
+    ) -> Self {
+        Self {
+            batch_set_key,
+            representative_entity,
+            batch_range,
+            extra_index,
+        }
+    }
+}
+
+impl CachedRenderPipelinePhaseItem for AoPeel3d {
+    fn cached_pipeline(&self) -> CachedRenderPipelineId {
+        self.batch_set_key.pipeline
+    }
+}
+
+/// How a peel item is drawn. Group 0 (the layer's bind group) is set by [`peel`] before
+/// the phase renders, once per layer; pipelines of the phase share its layout, so it
+/// stays bound.
+type DrawPeel = (
+    SetItemPipeline,
+    SetMeshViewEmptyBindGroup<1>,
+    SetMeshBindGroup<2>,
+    DrawMesh,
+);
+
+/// What a layer's pass reads (`PeelUniform` in `peel.wgsl`).
+#[derive(ShaderType, Clone, Copy)]
+struct PeelUniform {
+    clip_from_world: Mat4,
+    view_from_clip: Mat4,
+    separation: f32,
+    layer: u32,
+}
+
+/// Every camera's [`PeelUniform`]s, one per layer.
+#[derive(Resource, Default)]
+struct PeelUniforms(DynamicUniformBuffer<PeelUniform>);
+
+/// The peel's mesh pipelines, specialized per mesh layout.
+#[derive(Resource)]
+pub(crate) struct PeelPipeline {
+    mesh_pipeline: MeshPipeline,
+    layout: BindGroupLayoutDescriptor,
+    empty_layout: BindGroupLayoutDescriptor,
+    shader: Handle<Shader>,
+    /// Stands in for the previous layer in layer 0's bind group, which reads none.
+    no_previous_layer: TextureView,
+}
+
+fn init_peel_pipeline(world: &mut World) {
+    let mesh_pipeline = world.resource::<MeshPipeline>().clone();
+    let layout = BindGroupLayoutDescriptor::new(
+        "multilayer_ssao_peel_bind_group_layout",
+        &BindGroupLayoutEntries::sequential(
+            ShaderStages::VERTEX_FRAGMENT,
+            (uniform_buffer::<PeelUniform>(true), texture_depth_2d()),
+        ),
+    );
+    let empty_layout = mesh_pipeline
+        .get_view_layout(MeshPipelineViewLayoutKey::empty())
+        .empty_layout;
+    let no_previous_layer = world
+        .resource::<RenderDevice>()
+        .create_texture(&TextureDescriptor {
+            label: Some("multilayer_ssao_no_previous_layer"),
+            size: Extent3d {
+                width: 1,
+                height: 1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: TextureDimension::D2,
+            format: TextureFormat::Depth32Float,
+            usage: TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        })
+        .create_view(&TextureViewDescriptor::default());
+    let shader = load_embedded_asset!(world, "peel.wgsl");
+    world.insert_resource(PeelPipeline {
+        mesh_pipeline,
+        layout,
+        empty_layout,
+        shader,
+        no_previous_layer,
+    });
+}
+
+impl SpecializedMeshPipeline for PeelPipeline {
+    type Key = MeshPipelineKey;
+
+    fn specialize(
+        &self,
+        key: Self::Key,
+        layout: &MeshVertexBufferLayoutRef,
+    ) -> Result<RenderPipelineDescriptor, SpecializedMeshPipelineError> {
+        let mut shader_defs = Vec::new();
+        let mut vertex_attributes = vec![Mesh::ATTRIBUTE_POSITION.at_shader_location(0)];
+        // Skinned and morphed meshes get the mesh bind group layout (group 2) that
+        // `SetMeshBindGroup` binds for them, and their joint attributes.
+        let mesh_layout = setup_morph_and_skinning_defs(
+            &self.mesh_pipeline.mesh_layouts,
+            layout,
+            1,
+            &key,
+            &mut shader_defs,
+            &mut vertex_attributes,
+            self.mesh_pipeline.skins_use_uniform_buffers,
+        );
+        if let Some(batch_size) = self.mesh_pipeline.per_object_buffer_batch_size {
+            shader_defs.push(bevy::shader::ShaderDefVal::UInt(
+                "PER_OBJECT_BUFFER_BATCH_SIZE".into(),
+                batch_size,
+            ));
+        }
+        let vertex_buffer_layout = layout.0.get_layout(&vertex_attributes)?;
+        Ok(RenderPipelineDescriptor {
+            label: Some("multilayer_ssao_peel_pipeline".into()),
+            layout: vec![self.layout.clone(), self.empty_layout.clone(), mesh_layout],
+            vertex: VertexState {
+                shader: self.shader.clone(),
+                shader_defs: shader_defs.clone(),
+                entry_point: Some("vertex".into()),
+                buffers: vec![vertex_buffer_layout],
+            },
+            fragment: Some(FragmentState {
+                shader: self.shader.clone(),
+                shader_defs,
+                entry_point: Some("fragment".into()),
+                targets: vec![],
+            }),
+            primitive: PrimitiveState {
+                topology: key.primitive_topology(),
+                strip_index_format: key.strip_index_format(),
+                // Back faces too: behind a closed object's front lies its back.
+                cull_mode: None,
+                ..default()
+            },
+            depth_stencil: Some(DepthStencilState {
+                format: TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(CompareFunction::GreaterEqual),
+                stencil: StencilState::default(),
+                bias: DepthBiasState::default(),
+            }),
+            ..default()
+        })
+    }
+}
+
+/// Peel phases created this frame: their views' meshes are all queued, not only the
+/// newly visible ones.
+#[derive(Resource, Default)]
+struct NewPeelPhases(HashSet<RetainedViewEntity>);
+
+/// Meshes whose assets were not ready when they were queued.
+#[derive(Resource, Default, Deref, DerefMut)]
+struct PendingPeelQueues(PendingQueues);
+
+type PeelCameraQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static Camera,
+        &'static MultiLayerSsao,
+        Has<NoIndirectDrawing>,
+    ),
+>;
+
+/// Creates a peel phase for every active camera whose settings need layers, and drops
+/// the others.
+fn extract_peel_phases(
+    cameras: Extract<PeelCameraQuery>,
+    mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
+    mut new_phases: ResMut<NewPeelPhases>,
+    gpu_preprocessing_support: Res<GpuPreprocessingSupport>,
+    mut live: Local<HashSet<RetainedViewEntity>>,
+) {
+    live.clear();
+    for (entity, camera, settings, no_indirect_drawing) in &cameras {
+        let width = camera.physical_viewport_size().map_or(0, |size| size.x);
+        if !camera.is_active || !settings.clamped().peels(width) {
+            continue;
+        }
+        let view = RetainedViewEntity::new(entity.into(), None, 0);
+        if !phases.contains_key(&view) {
+            new_phases.0.insert(view);
+        }
+        let mode = gpu_preprocessing_support.min(if no_indirect_drawing {
+            GpuPreprocessingMode::PreprocessingOnly
+        } else {
+            GpuPreprocessingMode::Culling
+        });
+        phases.prepare_for_new_frame(view, mode);
+        live.insert(view);
+    }
+    phases.retain(|view, _| live.contains(view));
+    new_phases.0.retain(|view| live.contains(view));
+}
+
+/// What [`queue_peel_meshes`] reads about meshes and materials.
+#[derive(SystemParam)]
+struct PeelQueueParams<'w> {
+    draw_functions: Res<'w, DrawFunctions<AoPeel3d>>,
+    pipeline: Res<'w, PeelPipeline>,
+    pipeline_cache: Res<'w, PipelineCache>,
+    render_meshes: Res<'w, RenderAssets<RenderMesh>>,
+    render_mesh_instances: Res<'w, RenderMeshInstances>,
+    render_materials: Res<'w, ErasedRenderAssets<PreparedMaterial>>,
+    render_material_instances: Res<'w, RenderMaterialInstances>,
+    mesh_allocator: Res<'w, MeshAllocator>,
+    gpu_preprocessing_support: Res<'w, GpuPreprocessingSupport>,
+    dirty_specializations: Res<'w, DirtySpecializations>,
+}
+
+/// Adds the meshes the prepass draws (opaque and alpha-masked materials) to the peel
+/// phases, as Bevy's prepass queue does: newly visible and changed meshes, and every
+/// visible mesh of a phase created this frame.
+fn queue_peel_meshes(
+    params: PeelQueueParams,
+    mut pipelines: ResMut<SpecializedMeshPipelines<PeelPipeline>>,
+    mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
+    mut new_phases: ResMut<NewPeelPhases>,
+    mut pending_queues: ResMut<PendingPeelQueues>,
+    views: Query<(&ExtractedView, &RenderVisibleEntities)>,
+) {
+    let draw_function = params.draw_functions.read().id::<DrawPeel>();
+    for (view, visible_entities) in &views {
+        let Some(phase) = phases.get_mut(&view.retained_view_entity) else {
+            continue;
+        };
+        let Some(visible_meshes) = visible_entities.get::<Mesh3d>() else {
+            continue;
+        };
+        let pending = pending_queues.prepare_for_new_frame(view.retained_view_entity);
+        let to_queue: Vec<(Entity, MainEntity)> = if new_phases.0.remove(&view.retained_view_entity)
+        {
+            visible_meshes
+                .iter_visible()
+                .map(|(e, m)| (*e, *m))
+                .collect()
+        } else {
+            for main_entity in params
+                .dirty_specializations
+                .iter_to_dequeue(view.retained_view_entity, visible_meshes)
+            {
+                phase.remove(*main_entity);
+            }
+            params
+                .dirty_specializations
+                .iter_to_queue(
+                    view.retained_view_entity,
+                    visible_meshes,
+                    &pending.prev_frame,
+                )
+                .map(|(e, m)| (*e, *m))
+                .collect()
+        };
+        for (render_entity, main_entity) in to_queue {
+            let (Some(material_instance), Some(mesh_instance)) = (
+                params.render_material_instances.instances.get(&main_entity),
+                params
+                    .render_mesh_instances
+                    .render_mesh_queue_data(main_entity),
+            ) else {
+                pending.current_frame.insert((render_entity, main_entity));
+                continue;
+            };
+            let Some(material) = params.render_materials.get(material_instance.asset_id) else {
+                pending.current_frame.insert((render_entity, main_entity));
+                continue;
+            };
+            if !matches!(
+                material.properties.render_phase_type,
+                RenderPhaseType::Opaque | RenderPhaseType::AlphaMask
+            ) {
+                continue;
+            }
+            let mesh_id = mesh_instance.mesh_asset_id();
+            let (Some(mesh), Some(slabs)) = (
+                params.render_meshes.get(mesh_id),
+                params.mesh_allocator.mesh_slabs(&mesh_id),
+            ) else {
+                continue;
+            };
+            let key = MeshPipelineKey::from_bits_retain(mesh.key_bits.bits());
+            let pipeline_id = match pipelines.specialize(
+                &params.pipeline_cache,
+                &params.pipeline,
+                key,
+                &mesh.layout,
+            ) {
+                Ok(id) => id,
+                Err(error) => {
+                    error!("MultiLayerSsao cannot peel a mesh: {error}");
+                    continue;
+                }
+            };
+            phase.add(
+                OpaqueNoLightmap3dBatchSetKey {
+                    pipeline: pipeline_id,
+                    draw_function,
+                    material_bind_group_index: None,
+                    slabs,
+                },
+                OpaqueNoLightmap3dBinKey {
+                    asset_id: mesh_id.into(),
+                },
+                (render_entity, main_entity),
+                mesh_instance.current_uniform_index,
+                BinnedRenderPhaseType::mesh(
+                    mesh_instance.should_batch(),
+                    &params.gpu_preprocessing_support,
+                ),
+            );
+        }
+    }
+}
+
+/// A camera's per-layer bind groups and uniform offsets.
+#[derive(Component)]
+pub(crate) struct PeelBindGroups(Vec<(BindGroup, u32)>);
+
+#[allow(clippy::too_many_arguments)]
+fn prepare_peel_bind_groups(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    queue: Res<RenderQueue>,
+    pipeline: Res<PeelPipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    mut uniforms: ResMut<PeelUniforms>,
+    views: Query<(Entity, &SsaoView, &SsaoViewResources, &ExtractedView)>,
+) {
+    uniforms.0.clear();
+    let mut offsets = Vec::new();
+    for (entity, view, resources, extracted_view) in &views {
+        let Some(layers) = &resources.layers else {
+            commands.entity(entity).remove::<PeelBindGroups>();
+            continue;
+        };
+        let clip_from_world =
+            widened_clip_from_view(extracted_view.clip_from_view, resources.size, layers.border)
+                * extracted_view.world_from_view.affine().inverse();
+        let view_from_clip = extracted_view.clip_from_view.inverse();
+        let layer_offsets: Vec<u32> = (0..layers.count)
+            .map(|layer| {
+                uniforms.0.push(&PeelUniform {
+                    clip_from_world,
+                    view_from_clip,
+                    separation: view.settings.layer_separation,
+                    layer,
+                })
+            })
+            .collect();
+        offsets.push((entity, layer_offsets));
+    }
+    uniforms.0.write_buffer(&device, &queue);
+    let Some(binding) = uniforms.0.binding() else {
+        return;
+    };
+    let layout = pipeline_cache.get_bind_group_layout(&pipeline.layout);
+    for (entity, layer_offsets) in offsets {
+        let Ok((_, _, resources, _)) = views.get(entity) else {
+            continue;
+        };
+        let Some(layers) = &resources.layers else {
+            continue;
+        };
+        let groups = layer_offsets
+            .into_iter()
+            .enumerate()
+            .map(|(layer, offset)| {
+                let previous = match layer {
+                    0 => &pipeline.no_previous_layer,
+                    _ => &layers.layer_views[layer - 1],
+                };
+                let bind_group = device.create_bind_group(
+                    "multilayer_ssao_peel_bind_group",
+                    &layout,
+                    &BindGroupEntries::sequential((binding.clone(), previous)),
+                );
+                (bind_group, offset)
+            })
+            .collect();
+        commands.entity(entity).insert(PeelBindGroups(groups));
+    }
+}
+
+/// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
+/// prepass (whose GPU preprocessing and indirect draws it shares) and before the AO
+/// stages.
+pub(crate) fn peel(
+    world: &World,
+    view: ViewQuery<(&ExtractedView, &SsaoViewResources, &PeelBindGroups)>,
+    phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
+    mut ctx: RenderContext,
+) {
+    let view_entity = view.entity();
+    let (extracted_view, resources, bind_groups) = view.into_inner();
+    let (Some(layers), Some(phase)) = (
+        &resources.layers,
+        phases.get(&extracted_view.retained_view_entity),
+    ) else {
+        return;
+    };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let time_span = diagnostics.time_span(ctx.command_encoder(), PEEL_SPAN);
+    for (layer_view, (bind_group, offset)) in layers.layer_views.iter().zip(&bind_groups.0) {
+        let mut pass = ctx.begin_tracked_render_pass(RenderPassDescriptor {
+            label: Some("multilayer_ssao_peel"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
+                view: layer_view,
+                depth_ops: Some(Operations {
+                    load: LoadOp::Clear(0.0),
+                    store: StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, bind_group, &[*offset]);
+        if let Err(error) = phase.render(&mut pass, world, view_entity) {
+            error!("MultiLayerSsao peel pass failed: {error:?}");
+        }
+    }
+    time_span.end(ctx.command_encoder());
+}

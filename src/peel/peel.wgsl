@@ -1,0 +1,89 @@
+// Depth peeling (Everitt 2001) into the layers multi-layer HBAO reads: layer k keeps, per
+// pixel, the nearest surface at least `separation` (view depth) behind layer k − 1.
+// Reverse-Z: the depth test keeps the largest device depth, the nearest surface; the
+// layers are cleared to 0, "nothing". Layer 0 keeps everything, as the prepass does.
+
+#import bevy_pbr::{mesh_bindings::mesh, skinning, morph}
+#import bevy_render::maths::affine3_to_square
+
+struct PeelUniform {
+    // The camera's clip_from_world, scaled in x and y so its viewport lands on the
+    // layers' inner rectangle: viewport pixel i is layer pixel i + border.
+    clip_from_world: mat4x4<f32>,
+    // The camera's view_from_clip, to turn device depths into view depths.
+    view_from_clip: mat4x4<f32>,
+    // Minimum view-depth gap to the previous layer, in world units.
+    separation: f32,
+    // Which layer this pass renders.
+    layer: u32,
+}
+
+@group(0) @binding(0) var<uniform> peel: PeelUniform;
+// Layer k − 1 (unused by layer 0).
+@group(0) @binding(1) var previous_layer: texture_depth_2d;
+
+struct Vertex {
+    @builtin(instance_index) instance_index: u32,
+    @location(0) position: vec3<f32>,
+#ifdef SKINNED
+    @location(1) joint_indices: vec4<u32>,
+    @location(2) joint_weights: vec4<f32>,
+#endif
+#ifdef MORPH_TARGETS
+    @builtin(vertex_index) index: u32,
+#endif
+}
+
+#ifdef MORPH_TARGETS
+// The morphed position, as Bevy's prepass computes it.
+fn morphed_position(vertex: Vertex) -> vec3<f32> {
+    var position = vertex.position;
+    let vertex_index = vertex.index - mesh[vertex.instance_index].first_vertex_index;
+    let weight_count = morph::layer_count(vertex.instance_index);
+    for (var i = 0u; i < weight_count; i++) {
+        let weight = morph::weight_at(i, vertex.instance_index);
+        if weight != 0.0 {
+            position += weight * morph::morph_position(vertex_index, i, vertex.instance_index);
+        }
+    }
+    return position;
+}
+#endif
+
+@vertex
+fn vertex(vertex: Vertex) -> @builtin(position) vec4<f32> {
+#ifdef MORPH_TARGETS
+    let position = morphed_position(vertex);
+#else
+    let position = vertex.position;
+#endif
+#ifdef SKINNED
+    let world_from_local = skinning::skin_model(
+        vertex.joint_indices,
+        vertex.joint_weights,
+        vertex.instance_index,
+    );
+#else
+    let world_from_local = affine3_to_square(mesh[vertex.instance_index].world_from_local);
+#endif
+    return peel.clip_from_world * (world_from_local * vec4<f32>(position, 1.0));
+}
+
+// View depth (distance in front of the eye) of a device depth. Projections map view
+// depth alone to device depth, so the centre of the screen serves for every pixel.
+fn view_depth(depth: f32) -> f32 {
+    let p = peel.view_from_clip * vec4<f32>(0.0, 0.0, depth, 1.0);
+    return -p.z / p.w;
+}
+
+@fragment
+fn fragment(@builtin(position) frag: vec4<f32>) {
+    if peel.layer == 0u {
+        return;
+    }
+    let previous = textureLoad(previous_layer, vec2<i32>(frag.xy), 0);
+    // Nothing in the previous layer: nothing behind it either.
+    if previous <= 0.0 || view_depth(frag.z) < view_depth(previous) + peel.separation {
+        discard;
+    }
+}
