@@ -38,9 +38,12 @@ impl SsaoTextureFormat {
 /// requires are Bevy's own textures and not counted either.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SsaoGpuMemory {
-    /// Textures this plugin creates: the blur's intermediate (when `blur_radius > 0` and
-    /// the debug view shows AO; viewport-sized), and for a viewport that does not start at the target's origin an
-    /// AO texture reaching from the origin to the viewport's far corner.
+    /// Textures and buffers this plugin creates: the blur's intermediate (when
+    /// `blur_radius > 0` and the debug view shows AO; viewport-sized); for a viewport
+    /// that does not start at the target's origin, an AO texture reaching from the origin
+    /// to the viewport's far corner; the half-resolution grid and the refine list (`Half`
+    /// and `Dual`); and the depth layers, 4 bytes per layer pixel (with `Half` and `Dual`,
+    /// another 4 per layer texel of their half-resolution copy).
     pub plugin: u64,
     /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
     /// Bevy's PBR through one of them: a 5-level depth pyramid, two AO textures and an
@@ -70,8 +73,8 @@ impl MultiLayerSsao {
     /// `viewport` (as [`Camera::physical_viewport_rect`] gives it, in physical pixels), with
     /// AO textures in `format` (the [`SsaoTextureFormat`] resource).
     ///
-    /// Out-of-range settings are first clamped, as for rendering. An empty viewport takes
-    /// nothing. For a 1920×1080 viewport at the target's origin in `R16Float`, `fast`
+    /// Out-of-range settings are first clamped, as for rendering; a border the GPU's
+    /// largest texture cannot hold is counted in full. An empty viewport takes nothing. For a 1920×1080 viewport at the target's origin in `R16Float`, `fast`
     /// takes 33.5 MB (11.4 MB of the plugin's own: the blur's intermediate and the
     /// half-resolution grid), `balanced` and `quality` 41.8 MB (19.7 MB of the plugin's
     /// own, with the dual-resolution refine list); 22.1 MB of each is Bevy's SSAO
@@ -123,8 +126,20 @@ impl MultiLayerSsao {
             SsaoResolution::Dual { .. } => 16 + 4 * viewport_texels + 4,
             _ => 0,
         };
+        // Depth32Float layers; R32Float on the half-resolution grid.
+        let layers = if settings.peels(size.x) {
+            let border = UVec2::splat(settings.border_pixels(size.x));
+            let full = texels(size + 2 * border, 1);
+            let half_grid = match settings.resolution {
+                SsaoResolution::Full => 0,
+                _ => texels(crate::prepare::half_size(size) + border, 1),
+            };
+            settings.layers as u64 * (full + half_grid) * 4
+        } else {
+            0
+        };
         SsaoGpuMemory {
-            plugin: blur + offset_ao + half + refine,
+            plugin: blur + offset_ao + half + refine + layers,
             bevy_ssao: bevy,
         }
     }
@@ -175,6 +190,18 @@ mod tests {
         };
         let memory = dual.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
         assert_eq!(memory.plugin, 960 * 540 * 14 + 1920 * 1080 * 4 + 20);
+        let layered = MultiLayerSsao {
+            layers: 3,
+            border: crate::SsaoBorder::Pixels(7),
+            ..dual.clone()
+        };
+        // The border rounds up to 8: 3 layers of 1936 × 1096, and 3 of 968 × 548.
+        assert_eq!(
+            layered
+                .gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float)
+                .plugin,
+            memory.plugin + 3 * (1936 * 1096 + 968 * 548) * 4
+        );
         let empty = URect::from_corners(UVec2::new(5, 5), UVec2::new(5, 9));
         assert_eq!(
             no_blur

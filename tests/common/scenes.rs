@@ -138,6 +138,42 @@ pub fn pole() -> Scene {
     }
 }
 
+/// The floor and back wall of [`corner`], with a horizontal pole of radius 0.15 whose
+/// surface stays 0.7 from the wall and 0.52 above the floor (more than the default
+/// radius). From the eye the pole hides the wall from just above the crease to 0.47 up,
+/// whose occlusion a single depth layer cannot see, and its silhouette lies far in front
+/// of the wall (a halo for single-layer AO).
+pub fn pole_before_crease() -> Scene {
+    Scene {
+        name: "pole_before_crease",
+        objects: vec![
+            floor(20.0),
+            back_wall(20.0, 10.0),
+            SceneObject::new(
+                Cylinder::new(0.15, 4.0).mesh().resolution(32).build(),
+                Transform::from_xyz(0.0, 0.67, 1.0)
+                    .with_rotation(Quat::from_rotation_z(core::f32::consts::FRAC_PI_2)),
+                Color::srgb(0.6, 0.3, 0.2),
+            ),
+        ],
+        eye: Vec3::new(0.0, 1.6, 3.2),
+        target: Vec3::new(0.0, 0.2, 0.0),
+    }
+}
+
+/// [`plane`] with a box just past the left edge of the view: it occludes the floor at
+/// the edge but shows in no pixel.
+pub fn box_past_the_left_edge() -> Scene {
+    let mut scene = plane();
+    scene.name = "box_past_the_left_edge";
+    scene.objects.push(block(
+        Vec3::new(1.0, 2.0, 1.0),
+        Vec3::new(-6.2, 1.0, 0.0),
+        WALL,
+    ));
+    scene
+}
+
 /// A room corner with a table, boxes against the walls and a sphere on the floor: contact
 /// creases and objects near walls, for the showcase and the benchmark.
 pub fn showcase() -> Scene {
@@ -490,7 +526,16 @@ pub fn report_scenes() -> Vec<Scene> {
 /// A scene by name.
 pub fn by_name(name: &str) -> Option<Scene> {
     [
-        plane, corner, pole, showcase, nave, grass, still_life, corridor,
+        plane,
+        corner,
+        pole,
+        pole_before_crease,
+        box_past_the_left_edge,
+        showcase,
+        nave,
+        grass,
+        still_life,
+        corridor,
     ]
     .into_iter()
     .map(|f| f())

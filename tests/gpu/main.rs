@@ -12,6 +12,7 @@ mod support;
 mod ao;
 mod examples;
 mod harness;
+mod layers;
 mod lighting;
 mod reference;
 mod resolution;
@@ -73,6 +74,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     stress::split_screen_matches_single_cameras,
     stress::several_cameras_at_once,
     stress::component_churn_for_a_hundred_frames,
+    stress::layers_and_border_toggled_for_a_hundred_frames,
     stress::despawned_camera_releases_its_textures,
     stress::target_resized_every_frame,
     stress::gpu_memory_matches_allocations,
@@ -81,6 +83,12 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     reference::default_preset_close_to_reference_on_still_life,
     reference::dual_keeps_full_accuracy_on_grass,
     reference::tradeoff_tool_writes_the_csv,
+    layers::three_layers_halve_the_hidden_occluder_error,
+    layers::three_layers_reduce_the_halo,
+    layers::border_sees_an_occluder_past_the_edge,
+    layers::border_keeps_the_edges_as_accurate_as_the_interior,
+    layers::extra_layers_change_nothing_without_depth_complexity,
+    layers::layer_debug_views_show_the_layers,
     examples::showcase_headless_differs_from_no_ao,
     examples::showcase_loads_a_gltf_scene,
     examples::compare_builtin_headless_writes_both_halves,

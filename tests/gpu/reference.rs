@@ -5,7 +5,9 @@ use std::process::Command;
 use bevy::prelude::*;
 use bevy_multilayer_ssao::{
     MultiLayerSsao,
-    reference::{Estimator, ReferenceSettings, ReferenceView, Tracer, metrics, scene_triangles},
+    reference::{
+        Estimator, Reference, ReferenceSettings, ReferenceView, Tracer, metrics, scene_triangles,
+    },
 };
 
 use crate::{
@@ -13,19 +15,19 @@ use crate::{
     scenes,
 };
 
-/// RMSE of each of `settings` on `scene` against the HBAO-definition reference (the
-/// integral our estimator discretises) with the default radius, and the RMSE of no AO.
-fn rmse_against_reference(
+/// The AO of each of `settings` on `scene`, and the HBAO-definition reference (the
+/// integral our estimator discretises, 128 rays per pixel) with the default radius.
+pub fn render_with_reference(
     h: &mut Harness,
     scene: scenes::Scene,
     settings: &[MultiLayerSsao],
-) -> (Vec<f32>, f32) {
+) -> (Vec<Vec<f32>>, Reference) {
     let mut frames = Vec::new();
     let mut reference = None;
     for settings in settings {
         let camera = h.spawn(Shot::new(scene.clone()).ssao(Some(settings.clone())));
         h.step(3);
-        frames.push(h.read_back(camera));
+        frames.push(h.read_back(camera).ao().to_vec());
         h.assert_no_render_errors(scene.name);
         if reference.is_none() {
             let world = h.world_mut();
@@ -46,13 +48,23 @@ fn rmse_against_reference(
             ));
         }
     }
-    let reference = reference.expect("no settings to compare");
+    (frames, reference.expect("no settings to compare"))
+}
+
+/// RMSE of each of `settings` on `scene` against the reference of
+/// [`render_with_reference`], and the RMSE of no AO.
+fn rmse_against_reference(
+    h: &mut Harness,
+    scene: scenes::Scene,
+    settings: &[MultiLayerSsao],
+) -> (Vec<f32>, f32) {
+    let (frames, reference) = render_with_reference(h, scene, settings);
     let bands = metrics::Bands::new(&reference);
     let no_ao = vec![1.0; reference.ao.len()];
     (
         frames
             .iter()
-            .map(|f| metrics::compare(f.ao(), &reference, &bands).rmse)
+            .map(|ao| metrics::compare(ao, &reference, &bands).rmse)
             .collect(),
         metrics::compare(&no_ao, &reference, &bands).rmse,
     )

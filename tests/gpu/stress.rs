@@ -12,22 +12,23 @@
 //! | `camera_inside_a_mesh` | eye inside a double-sided box | |
 //! | `field_of_view_extremes` | vertical field of view 1° and 170° | |
 //! | `orthographic_extremes` | orthographic views 1e-3 and 1e4 units tall | |
-//! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15; 16×1, 641×359, 2048×8 in Full, Half and Dual | under 16 px: no AO, not black; else every pixel written |
-//! | `settings_at_their_limits` | every setting at its minimum and maximum (footprint 0 and 1 included), Half, Dual at thresholds 0 and 1 with both windows | intensity 0: AO 1; power p: AO₁ᵖ |
+//! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15; 16×1, 641×359, 2048×8 in Full, Half and Dual, and with 3 layers and an auto border | under 16 px: no AO, not black; else every pixel written |
+//! | `settings_at_their_limits` | every setting at its minimum and maximum (footprint 0 and 1, layers 1 and 8, border 0 and 1024 px, layer separation 1e-6 and 1e6 included), the last of 8 layers' debug view, Half, Dual at thresholds 0 and 1 with both windows | intensity 0: AO 1; power p: AO₁ᵖ |
 //! | `out_of_range_settings_are_clamped` | NaN, ±inf, negative radius, 0 directions, … | `validate` names each field |
 //! | `hdr_does_not_change_ao` | `Hdr` on and off | same AO |
 //! | `split_screen_matches_single_cameras` | two viewports on one target: `fast`, and `quality` in Dual resolution | each half's AO and colour equal a lone camera's |
 //! | `several_cameras_at_once` | three cameras, three image targets, three presets | each equals a lone camera's AO |
 //! | `component_churn_for_a_hundred_frames` | added, changed (blur, resolution Full/Half/Dual), removed every frame | live textures bounded, none left after removal |
+//! | `layers_and_border_toggled_for_a_hundred_frames` | layers 1/2/8 × border none/6 px/auto × Full/Dual, changed every 3 frames | no layer texture with one layer and no border; live textures bounded; none left after going back |
 //! | `despawned_camera_releases_its_textures` | camera despawned | no texture left |
 //! | `target_resized_every_frame` | the image target resized each frame | |
-//! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport | driver allocations match `gpu_memory`, then 0 |
+//! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport; 3 layers with a 7 px border; Dual with 2 layers and an auto border on an odd viewport | driver allocations match `gpu_memory`, then 0 |
 //! | `missing_prepass_renders_without_ao` | `NormalPrepass` removed | image equals the no-AO one |
-//!
-//! Layers and border join the matrix with the feature that adds them.
 
 use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
-use bevy_multilayer_ssao::{MultiLayerSsao, RefinementWindow, SsaoResolution, SsaoTextureFormat};
+use bevy_multilayer_ssao::{
+    MultiLayerSsao, RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution, SsaoTextureFormat,
+};
 
 use crate::{
     ao::assert_finite_unit,
@@ -49,6 +50,14 @@ const AO_TEXTURES: &[&str] = &[
     "ssao_noisy_texture",
     "ssao_texture",
     "ssao_depth_differences_texture",
+    "multilayer_ssao_depth_layers",
+    "multilayer_ssao_half_depth_layers",
+];
+
+/// Labels of the depth layers' textures.
+const LAYER_TEXTURES: &[&str] = &[
+    "multilayer_ssao_depth_layers",
+    "multilayer_ssao_half_depth_layers",
 ];
 
 /// Frames after which Bevy's texture cache has dropped textures nobody asks for (it keeps
@@ -223,6 +232,17 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
             );
             assert_finite_unit(&frame, &format!("{width}×{height}, {resolution:?}"));
         }
+        let layered = MultiLayerSsao {
+            layers: 3,
+            border: SsaoBorder::Auto,
+            ..default()
+        };
+        let frame = h.render(
+            Shot::new(scenes::showcase())
+                .size(width, height)
+                .ssao(Some(layered)),
+        );
+        assert_finite_unit(&frame, &format!("{width}×{height}, 3 layers, border auto"));
     }
 }
 
@@ -257,6 +277,43 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         );
     }
     for v in [
+        MultiLayerSsao::LAYERS_RANGE.0,
+        MultiLayerSsao::LAYERS_RANGE.1,
+    ] {
+        push(
+            "layers",
+            v.to_string(),
+            MultiLayerSsao {
+                layers: v,
+                ..base.clone()
+            },
+        );
+    }
+    for v in [
+        MultiLayerSsao::BORDER_RANGE.0,
+        MultiLayerSsao::BORDER_RANGE.1,
+    ] {
+        push(
+            "border",
+            v.to_string(),
+            MultiLayerSsao {
+                layers: 2,
+                border: SsaoBorder::Pixels(v),
+                ..base.clone()
+            },
+        );
+    }
+    push(
+        "debug_view",
+        "DepthLayer(7), border auto".into(),
+        MultiLayerSsao {
+            layers: 8,
+            border: SsaoBorder::Auto,
+            debug_view: SsaoDebugView::DepthLayer(7),
+            ..base.clone()
+        },
+    );
+    for v in [
         MultiLayerSsao::BLUR_RADIUS_RANGE.0,
         MultiLayerSsao::BLUR_RADIUS_RANGE.1,
     ] {
@@ -270,7 +327,15 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         );
     }
     type Setter = fn(&mut MultiLayerSsao, f32);
-    let f32_fields: [(&str, (f32, f32), Setter); 6] = [
+    let f32_fields: [(&str, (f32, f32), Setter); 7] = [
+        (
+            "layer_separation",
+            MultiLayerSsao::LAYER_SEPARATION_RANGE,
+            |s, v| {
+                s.layers = 3;
+                s.layer_separation = v;
+            },
+        ),
         ("angle_bias", MultiLayerSsao::ANGLE_BIAS_RANGE, |s, v| {
             s.angle_bias = v
         }),
@@ -370,6 +435,9 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
         power: 0.0,
         blur_radius: 999,
         blur_sharpness: f32::NAN,
+        layers: 99,
+        layer_separation: f32::NAN,
+        border: SsaoBorder::Pixels(5000),
         ..default()
     };
     let error = bad.validate().expect_err("these settings are out of range");
@@ -384,6 +452,9 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
         "power",
         "blur_radius",
         "blur_sharpness",
+        "layers",
+        "layer_separation",
+        "border",
     ] {
         assert!(
             named.contains(&field),
@@ -569,6 +640,62 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
     );
 }
 
+/// `layers` and `border` changed every 3 frames for 100 frames, through every
+/// combination of 1, 2 and 8 layers with no border, 6 pixels and auto, in Full and Dual.
+pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
+    let camera = h.spawn(
+        Shot::new(scenes::showcase())
+            .size(64, 36)
+            .ssao(Some(MultiLayerSsao::default())),
+    );
+    h.step(CACHE_FRAMES);
+    assert_eq!(
+        h.allocated(LAYER_TEXTURES).1,
+        0,
+        "one layer without a border allocated layer textures"
+    );
+    let borders = [SsaoBorder::NONE, SsaoBorder::Pixels(6), SsaoBorder::Auto];
+    let mut most = 0;
+    let mut peeled = false;
+    for frame in 0..100u32 {
+        if frame % 3 == 0 {
+            let step = frame / 3;
+            let mut entity = h.world_mut().entity_mut(camera);
+            let mut settings = entity.get_mut::<MultiLayerSsao>().unwrap();
+            settings.layers = [1, 2, 8][(step % 3) as usize];
+            settings.border = borders[(step / 3 % 3) as usize];
+            settings.resolution = if step % 2 == 0 {
+                SsaoResolution::Full
+            } else {
+                SsaoResolution::DUAL
+            };
+        }
+        h.step(1);
+        let (_, layers) = h.allocated(LAYER_TEXTURES);
+        peeled |= layers > 0;
+        most = most.max(h.allocated(AO_TEXTURES).1);
+    }
+    h.assert_no_render_errors("layers and border toggled");
+    assert!(peeled, "no layer texture was ever allocated");
+    // Dual with layers has 11 AO textures; allow a second set kept for its 3 frames.
+    assert!(
+        most <= 22,
+        "up to {most} AO textures lived at once for one camera"
+    );
+    assert_finite_unit(&h.read_back(camera), "after toggling layers and border");
+    let mut entity = h.world_mut().entity_mut(camera);
+    let mut settings = entity.get_mut::<MultiLayerSsao>().unwrap();
+    settings.layers = 1;
+    settings.border = SsaoBorder::NONE;
+    h.step(CACHE_FRAMES);
+    assert_eq!(
+        h.allocated(LAYER_TEXTURES).1,
+        0,
+        "layer textures left after going back to one layer"
+    );
+    h.assert_no_render_errors("back to one layer");
+}
+
 pub fn despawned_camera_releases_its_textures(h: &mut Harness) {
     let camera = h.spawn(Shot::new(scenes::showcase()).size(64, 36));
     h.step(3);
@@ -649,6 +776,25 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             "dual resolution, odd viewport",
             MultiLayerSsao {
                 resolution: SsaoResolution::DUAL,
+                ..default()
+            },
+            Some((UVec2::new(3, 0), UVec2::new(151, 89))),
+        ),
+        (
+            "full resolution, 3 layers, 7 px border",
+            MultiLayerSsao {
+                layers: 3,
+                border: SsaoBorder::Pixels(7),
+                resolution: SsaoResolution::Full,
+                ..default()
+            },
+            None,
+        ),
+        (
+            "dual resolution, 2 layers, auto border",
+            MultiLayerSsao {
+                layers: 2,
+                border: SsaoBorder::Auto,
                 ..default()
             },
             Some((UVec2::new(3, 0), UVec2::new(151, 89))),
