@@ -76,6 +76,14 @@ fn main() {
         Config::Ours("ours fast", MultiLayerSsao::fast()),
         Config::Ours("ours balanced", MultiLayerSsao::balanced()),
         Config::Ours("ours quality", MultiLayerSsao::quality()),
+        Config::Ours(
+            "ours quality, 3 layers, border auto",
+            MultiLayerSsao {
+                layers: 3,
+                border: bevy_multilayer_ssao::SsaoBorder::Auto,
+                ..MultiLayerSsao::quality()
+            },
+        ),
         Config::Bevy("bevy low", Q::Low),
         Config::Bevy("bevy medium", Q::Medium),
         Config::Bevy("bevy high", Q::High),

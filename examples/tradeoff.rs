@@ -13,7 +13,9 @@
 //!   `full`, `quality_full`: the `balanced` and `quality` samples at full resolution),
 //!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the default preset with
 //!   `max_footprint` 10 % and 5 %), `resolution` (`half`, and `dual_t<T>` / `dual5_t<T>`:
-//!   Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05, 0.1, 0.2, 0.5, 1), `bevy`
+//!   Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05, 0.1, 0.2, 0.5, 1), `layers`
+//!   (`lN` and `lN_auto`: the default preset with N = 1, 2, 3, 4, 8 depth layers, without
+//!   a border and with `border = Auto`; `l1` is `balanced`; and `quality_l3_auto`), `bevy`
 //!   (Bevy's SSAO at each quality level), `all` (everything,
 //!   the default), or single names such as `fast`, `d8s4`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
@@ -39,13 +41,18 @@ use bevy::{
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo, view::Msaa},
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoCapture, SsaoResolution,
-    diagnostics,
+    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder, SsaoCapture,
+    SsaoResolution, diagnostics,
     reference::{
         Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
         metrics,
     },
 };
+
+/// The depth layer counts the report measures.
+const LAYER_COUNTS: [u32; 5] = [1, 2, 3, 4, 8];
+/// Bevy's span of the depth prepass, which the peel stage repeats once per layer.
+const PREPASS_SPAN: &str = "early prepass";
 
 /// The dual-resolution thresholds the report measures.
 const DUAL_THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
@@ -196,6 +203,31 @@ fn all_configs() -> Vec<Config> {
             },
         ));
     }
+    // Depth layers and the border on the default preset (`l1` is `balanced` itself).
+    for layers in LAYER_COUNTS {
+        for (suffix, border) in [("", SsaoBorder::NONE), ("_auto", SsaoBorder::Auto)] {
+            if layers == 1 && border == SsaoBorder::NONE {
+                continue;
+            }
+            configs.push(ours(
+                &format!("l{layers}{suffix}"),
+                MultiLayerSsao {
+                    layers,
+                    border,
+                    ..MultiLayerSsao::balanced()
+                },
+            ));
+        }
+    }
+    // The quality preset with three layers and a border.
+    configs.push(ours(
+        "quality_l3_auto",
+        MultiLayerSsao {
+            layers: 3,
+            border: SsaoBorder::Auto,
+            ..MultiLayerSsao::quality()
+        },
+    ));
     for (name, quality) in [
         ("bevy_low", Quality::Low),
         ("bevy_medium", Quality::Medium),
@@ -231,6 +263,15 @@ fn select_configs(list: &str) -> Vec<Config> {
                 })
                 .collect(),
             "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
+            "layers" => all
+                .iter()
+                .filter(|c| {
+                    c.name == "balanced"
+                        || c.name == "quality_l3_auto"
+                        || (c.name.starts_with('l')
+                            && c.name[1..].starts_with(|d: char| d.is_ascii_digit()))
+                })
+                .collect(),
             "resolution" => all
                 .iter()
                 .filter(|c| c.name == "half" || c.name.starts_with("dual"))
@@ -280,6 +321,12 @@ struct Row {
     refined_fraction: Option<f64>,
     /// GPU time of each of our stages ([`diagnostics::AO_SPANS`]), where it ran.
     stage_ms: Vec<Option<f64>>,
+    /// GPU time of Bevy's depth prepass in the same frames.
+    prepass_ms: Option<f64>,
+    /// Depth layers (Bevy's SSAO: 1).
+    layers: u32,
+    /// `0`, `auto` or a pixel count.
+    border: String,
     radius: f32,
     size: UVec2,
     gpu_ms: Option<f64>,
@@ -300,11 +347,11 @@ fn csv_line(row: &Row, device: &str) -> String {
         row.scene.clone(),
         row.config.clone(),
         row.method.into(),
-        "1".into(),
+        row.layers.to_string(),
         row.resolution.into(),
         opt(row.threshold),
         opt(row.footprint),
-        "0".into(),
+        row.border.clone(),
         opt(row.directions),
         opt(row.steps),
         format!("{}", row.radius),
@@ -570,6 +617,16 @@ fn run_scene(
                 ("bevy_ssao", vec!["ssao"], None, None)
             }
         };
+        let (layers, border) = match &config.method {
+            Method::Ours(settings) => (
+                settings.layers,
+                match settings.border {
+                    SsaoBorder::Auto => "auto".to_string(),
+                    SsaoBorder::Pixels(pixels) => pixels.to_string(),
+                },
+            ),
+            Method::Bevy(_) => (1, "0".to_string()),
+        };
         let (footprint, resolution, threshold) = match &config.method {
             Method::Ours(settings) => (
                 settings.max_footprint,
@@ -585,7 +642,11 @@ fn run_scene(
             ),
             Method::Bevy(_) => (None, "full", None),
         };
-        let measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
+        // Bevy's depth prepass is measured alongside, and not counted in the AO's time.
+        let mut spans = spans;
+        spans.push(PREPASS_SPAN);
+        let mut measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
+        let prepass_ms = measured.span_ms.pop().flatten();
         // The stages the mode does not run have no time; none at all means no timestamps.
         let gpu_ms = measured
             .span_ms
@@ -629,6 +690,9 @@ fn run_scene(
                 threshold,
                 refined_fraction,
                 stage_ms: stage_ms.clone(),
+                prepass_ms,
+                layers,
+                border: border.clone(),
                 radius: setup.radius,
                 size,
                 gpu_ms,
@@ -694,7 +758,7 @@ fn write_stage_tables(md: &mut String, rows: &[Row]) {
             .map(|s| s.trim_start_matches("multilayer_ssao_"))
             .join(" | ")
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|{}", "---|".repeat(diagnostics::AO_SPANS.len() + 4));
     for row in &ours {
         let stages: Vec<String> = row.stage_ms.iter().map(|v| ms(*v)).collect();
         let _ = writeln!(
@@ -745,6 +809,62 @@ fn write_stage_tables(md: &mut String, rows: &[Row]) {
             "| {scene} | {tf:.2} | {th:.2} | {td:.2} | {:.1} % | {model:.2} | {:+.2} |",
             f * 100.0,
             td - model
+        );
+    }
+}
+
+/// Depth layers and the border: accuracy per band, the peel stage's time, and each
+/// layer's cost against Bevy's depth prepass.
+fn write_layer_table(md: &mut String, rows: &[Row]) {
+    let layered: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
+        .filter(|r| {
+            r.config == "balanced"
+                || r.config == "quality"
+                || r.config.starts_with('l')
+                || r.config == "quality_l3_auto"
+        })
+        .collect();
+    if layered.iter().all(|r| r.config == "balanced") {
+        return;
+    }
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    let _ = writeln!(md, "\n## Depth layers and border\n");
+    let _ = writeln!(
+        md,
+        "The default preset with N layers, without a border and with `border = Auto`. `peel` is the peel stage's GPU time, \
+         `prepass` Bevy's depth prepass in the same frames; `peel / layer` is the peel's time per layer as a multiple of the prepass.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | config | layers | border | GPU ms | peel ms | prepass ms | peel / layer | RMSE | RMSE halo | RMSE border | RMSE hidden |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for row in layered {
+        let peel = row.stage_ms.first().copied().flatten();
+        let per_layer = match (peel, row.prepass_ms) {
+            (Some(peel), Some(prepass)) if prepass > 0.0 => {
+                format!("{:.2}", peel / row.layers as f64 / prepass)
+            }
+            _ => "–".into(),
+        };
+        let m = &row.metrics;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {per_layer} | {:.4} | {} | {} | {} |",
+            row.scene,
+            row.config,
+            row.layers,
+            row.border,
+            ms(row.gpu_ms),
+            ms(peel),
+            ms(row.prepass_ms),
+            m.rmse,
+            f(m.rmse_halo),
+            f(m.rmse_border),
+            f(m.rmse_hidden),
         );
     }
 }
@@ -803,6 +923,7 @@ fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
         );
     }
     write_stage_tables(&mut md, rows);
+    write_layer_table(&mut md, rows);
     let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
     for strip in strips {
         let relative = strip

@@ -5,8 +5,10 @@
 //! This crate implements the ambient occlusion of Bavoil & Sainz, *Multi-Layer
 //! Dual-Resolution Screen-Space Ambient Occlusion* (SIGGRAPH 2009), on the horizon-based
 //! estimator of Bavoil, Sainz & Dimitrov, *Image-Space Horizon-Based Ambient Occlusion*
-//! (SIGGRAPH 2008). This version computes HBAO from one depth layer, at full, half or dual
-//! resolution (see [`SsaoResolution`]), with the footprint clamping of the paper
+//! (SIGGRAPH 2008): HBAO from up to 8 depth-peeled layers
+//! ([`MultiLayerSsao::layers`]) rendered with an enlarged frustum
+//! ([`MultiLayerSsao::border`]), at full, half or dual resolution (see
+//! [`SsaoResolution`]), with the footprint clamping of the paper
 //! ([`MultiLayerSsao::max_footprint`]).
 //!
 //! Add [`MultiLayerSsaoPlugin`] and put a [`MultiLayerSsao`] component on a [`Camera3d`]:
@@ -36,18 +38,22 @@
 //! textures are not allocated. The first five run after `Core3dSystems::Prepass` and before
 //! `Core3dSystems::MainPass`:
 //!
-//! 1. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
-//!    of each 2×2.
-//! 2. `hbao`: horizon-based AO from the depth and normal prepasses, on every pixel or on
-//!    the half-resolution grid; in `Dual`, also the refinement of the listed pixels at full
-//!    resolution (an indirect dispatch, after the upsample).
-//! 3. `upsample` (`Half`, `Dual`): joint-bilateral upsampling guided by full-resolution
+//! 1. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
+//!    per depth layer into a `Depth32Float` array, with the projection and the culling
+//!    frustum widened by the border. It is a binned render phase on the camera's own view,
+//!    so Bevy's GPU preprocessing, culling and batching serve it as they serve the prepass.
+//! 2. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
+//!    of each 2×2; and the layers on the same grid.
+//! 3. `hbao`: horizon-based AO from the depth and normal prepasses (and the layers), on
+//!    every pixel or on the half-resolution grid; in `Dual`, also the refinement of the
+//!    listed pixels at full resolution (an indirect dispatch, after the upsample).
+//! 4. `upsample` (`Half`, `Dual`): joint-bilateral upsampling guided by full-resolution
 //!    depth and normals; in `Dual`, also the list of pixels to refine.
-//! 4. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0).
-//! 5. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
+//! 5. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0).
+//! 6. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
 //!    (after the main pass).
-//! 6. `debug_view`: after tonemapping, shows the AO, the sample reach or the refinement
-//!    mask when asked to.
+//! 7. `debug_view`: after tonemapping, shows the AO, the sample reach, the refinement
+//!    mask, a depth layer or the border when asked to.
 //!
 //! # Requirements and limits
 //!
@@ -63,6 +69,16 @@
 //! - Bevy allocates the textures of its own SSAO for such a camera (they back the AO
 //!   hand-off), about four full-resolution textures; its AO compute is skipped.
 //!   [`MultiLayerSsao::gpu_memory`] says how much a camera takes in all.
+//! - Depth layers: the peel draws the meshes the prepass draws (opaque and alpha-masked
+//!   materials; transmissive and transparent ones are left out), static, skinned and
+//!   morphed alike. Alpha-masked meshes are peeled without their mask: their cut-out
+//!   parts are solid in the layers behind the first and in the border (the first layer
+//!   inside the viewport is the prepass, mask included). Both faces of every triangle
+//!   are peeled, whatever the material's culling. Do not add `OcclusionCulling` to a
+//!   camera with layers: it culls the hidden meshes the layers exist for.
+//! - With a border, the camera's culling [`Frustum`](bevy::camera::primitives::Frustum) is
+//!   widened every frame (after Bevy computes it), so its other passes also process the
+//!   meshes in the border, which the rasterizer then discards.
 //!
 //! # Precision
 //!

@@ -176,7 +176,7 @@ impl SsaoUniform {
             origin,
             pixels_per_unit: pixels_per_unit(size, clip_from_view),
             max_footprint_px: settings
-                .effective_max_footprint()
+                .max_footprint
                 .map_or(f32::MAX, |fraction| fraction * size.x as f32),
             debug_flags: match settings.debug_view {
                 crate::SsaoDebugView::SampleReach => DEBUG_SAMPLE_REACH,

@@ -220,20 +220,23 @@ impl RefinementWindow {
 pub enum SsaoBorder {
     /// This many pixels on each side. Range: `0..=1024`; `0` is no border.
     Pixels(u32),
-    /// As wide as the kernel can reach on screen, so no sample falls outside the layers:
-    /// [`max_footprint`](MultiLayerSsao::max_footprint) × width, or, without a footprint
-    /// clamp, [`AUTO_FOOTPRINT`](Self::AUTO_FOOTPRINT) × width, which then also clamps
-    /// the kernel.
+    /// As wide as the kernel can reach on screen: with a
+    /// [`max_footprint`](MultiLayerSsao::max_footprint), that clamp × width, so no sample
+    /// falls outside the layers. Without one the kernel's reach is unbounded near the
+    /// camera, and the border is [`AUTO_FRACTION`](Self::AUTO_FRACTION) × width: samples
+    /// beyond it are skipped, as off-screen samples are without a border. (Clamping the
+    /// kernel to the border instead would drop the far samples of every close surface,
+    /// which in the trade-off report costs more accuracy than the edges gain.)
     Auto,
 }
 
 impl SsaoBorder {
     /// No border.
     pub const NONE: Self = Self::Pixels(0);
-    /// The footprint clamp [`Auto`](Self::Auto) applies when
+    /// The border [`Auto`](Self::Auto) gives when
     /// [`max_footprint`](MultiLayerSsao::max_footprint) is `None`, as a fraction of the
     /// viewport's width.
-    pub const AUTO_FOOTPRINT: f32 = 0.1;
+    pub const AUTO_FRACTION: f32 = 0.1;
 }
 
 impl Default for SsaoBorder {
@@ -383,22 +386,13 @@ impl MultiLayerSsao {
             )
     }
 
-    /// The footprint clamp in effect: [`max_footprint`](Self::max_footprint), or the one
-    /// [`SsaoBorder::Auto`] brings.
-    pub(crate) fn effective_max_footprint(&self) -> Option<f32> {
-        self.max_footprint.or(match self.border {
-            SsaoBorder::Auto => Some(SsaoBorder::AUTO_FOOTPRINT),
-            SsaoBorder::Pixels(_) => None,
-        })
-    }
-
     /// The border in pixels for a viewport `width` pixels wide, rounded up to even,
     /// before any limit of the GPU.
     pub(crate) fn border_pixels(&self, width: u32) -> u32 {
         let pixels = match self.border {
             SsaoBorder::Pixels(pixels) => pixels,
             SsaoBorder::Auto => {
-                let fraction = self.effective_max_footprint().unwrap_or_default();
+                let fraction = self.max_footprint.unwrap_or(SsaoBorder::AUTO_FRACTION);
                 (fraction * width as f32).ceil() as u32
             }
         };
@@ -659,7 +653,7 @@ mod tests {
     }
 
     #[test]
-    fn border_pixels_round_up_to_even_and_auto_follows_the_footprint() {
+    fn border_pixels_round_up_to_even_and_auto_follows_the_footprint_clamp() {
         let pixels = |border, max_footprint| MultiLayerSsao {
             border,
             max_footprint,
@@ -671,15 +665,7 @@ mod tests {
         assert!(pixels(SsaoBorder::Pixels(7), None).peels(640));
         // 10 % of 641 is 64.1: 65, rounded up to 66.
         assert_eq!(pixels(SsaoBorder::Auto, None).border_pixels(641), 66);
-        assert_eq!(
-            pixels(SsaoBorder::Auto, None).effective_max_footprint(),
-            Some(SsaoBorder::AUTO_FOOTPRINT)
-        );
         assert_eq!(pixels(SsaoBorder::Auto, Some(0.05)).border_pixels(640), 32);
         assert_eq!(pixels(SsaoBorder::Auto, Some(0.0)).border_pixels(640), 0);
-        assert_eq!(
-            pixels(SsaoBorder::Pixels(4), None).effective_max_footprint(),
-            None
-        );
     }
 }
