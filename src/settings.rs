@@ -36,9 +36,11 @@ use bevy::{
 ///
 /// # Cost
 ///
-/// The AO pass costs about `directions × steps` depth fetches per pixel, the blur
-/// `2 × (2 × blur_radius + 1)` fetches per pixel. The pass reads the depth and normal
-/// prepasses, which the camera would not otherwise need to render.
+/// The AO pass costs about `directions × steps` depth fetches per pixel (times the
+/// number of [`layers`](Self::layers)), the blur `2 × (2 × blur_radius + 1)` fetches per
+/// pixel. The pass reads the depth and normal prepasses, which the camera would not
+/// otherwise need to render. More than one layer, or a [`border`](Self::border), adds
+/// the peel pass: the camera's opaque meshes drawn once more per layer.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 #[require(DepthPrepass, NormalPrepass, Msaa = Msaa::Off)]

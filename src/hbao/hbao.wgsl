@@ -177,6 +177,37 @@ fn layer_debug_view(t: vec2<i32>) -> f32 {
     return depth_shade(t, layer_depth(t, k));
 }
 
+// The occlusion a sample at `sample_uv` with device depth `depth` adds to the horizon
+// `sin_h` of the centre `p` (normal `n`), raising the horizon when it rises above it:
+// W(r) · (sin s − sin h) if it lies within the radius and clears the tangent plane.
+fn horizon_rise(
+    p: vec3<f32>,
+    n: vec3<f32>,
+    sample_uv: vec2<f32>,
+    depth: f32,
+    sin_h: ptr<function, f32>,
+) -> f32 {
+    let v = view_position(view.view_from_clip, sample_uv, depth) - p;
+    let dist_squared = dot(v, v);
+    if dist_squared >= settings.radius * settings.radius || dist_squared <= 0.0 {
+        return 0.0;
+    }
+    let inv_dist = inverseSqrt(dist_squared);
+    let sin_s = v.z * inv_dist;
+    // Snapping to texel centres moves a sample off the slice by up to half a texel, onto
+    // directions where the tangent plane has another elevation; a sample must also clear
+    // the tangent plane itself by the bias, or a tilted plane would occlude itself where
+    // the kernel spans few pixels.
+    let above_tangent_plane = dot(n, v) * inv_dist > settings.sin_angle_bias;
+    if sin_s <= *sin_h || !above_tangent_plane {
+        return 0.0;
+    }
+    let rise = (1.0 - settings.falloff * dist_squared * settings.inv_radius_squared)
+        * (sin_s - *sin_h);
+    *sin_h = sin_s;
+    return rise;
+}
+
 // The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
 // distance as a fraction of the viewport's width).
 fn ambient_occlusion(t: vec2<i32>) -> f32 {
@@ -228,7 +259,6 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
         num_steps = max(u32(floor(steps_within_clamp + dither)), 1u);
         step_px = settings.max_footprint_px / f32(num_steps + 1u);
     }
-    let radius_squared = settings.radius * settings.radius;
     let border = border_texels();
 
     var occlusion = 0.0;
@@ -255,32 +285,23 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
             let sample_center = vec2<f32>(texel * GRID_SCALE) + 0.5;
             reach_px = max(reach_px, length(sample_center - pixel_center));
             let sample_uv = sample_center * inv_size;
-            // Every layer's surface at this texel, nearest first, is a candidate.
-            for (var k = 0u; k < layer_count(); k++) {
-                let sample_depth = layer_depth(texel, k);
-                if sample_depth <= SKY_DEPTH {
+            // Layer 0, then (with layers) every deeper layer's surface at this texel,
+            // nearest first, is a candidate.
+            let depth0 = layer_depth(texel, 0u);
+            if depth0 <= SKY_DEPTH {
+                continue;
+            }
+            occlusion += horizon_rise(p, n, sample_uv, depth0, &sin_h);
+#ifdef MULTI_LAYER
+            for (var k = 1u; k < settings.layer_count; k++) {
+                let depth = load_layer(texel, k);
+                if depth <= SKY_DEPTH {
                     // Nothing here, nor in the layers behind.
                     break;
                 }
-                let s_pos = view_position(view.view_from_clip, sample_uv, sample_depth);
-                let v = s_pos - p;
-                let dist_squared = dot(v, v);
-                if dist_squared >= radius_squared || dist_squared <= 0.0 {
-                    continue;
-                }
-                let inv_dist = inverseSqrt(dist_squared);
-                let sin_s = v.z * inv_dist;
-                // Snapping to texel centres moves a sample off the slice by up to half a
-                // texel, onto directions where the tangent plane has another elevation; a
-                // sample must also clear the tangent plane itself by the bias, or a tilted
-                // plane would occlude itself where the kernel spans few pixels.
-                let above_tangent_plane = dot(n, v) * inv_dist > settings.sin_angle_bias;
-                if sin_s > sin_h && above_tangent_plane {
-                    let weight = 1.0 - settings.falloff * dist_squared * settings.inv_radius_squared;
-                    occlusion += weight * (sin_s - sin_h);
-                    sin_h = sin_s;
-                }
+                occlusion += horizon_rise(p, n, sample_uv, depth, &sin_h);
             }
+#endif
         }
     }
 

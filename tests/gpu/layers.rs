@@ -173,3 +173,104 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
         "border view: edge {edge}, centre {centre}"
     );
 }
+
+/// A skinned box moved by its joint and a morphed box moved by its morph target are
+/// peeled where they are drawn: their second layer (the box's back faces) equals that of
+/// a static box at the same place.
+pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
+    use bevy::{
+        mesh::{
+            VertexAttributeValues,
+            morph::{MeshMorphWeights, MorphAttributes},
+            skinning::{SkinnedMesh, SkinnedMeshInverseBindposes},
+        },
+        prelude::*,
+    };
+
+    let offset = Vec3::new(0.6, 1.2, 0.5);
+    let settings = MultiLayerSsao {
+        debug_view: SsaoDebugView::DepthLayer(1),
+        resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+        ..layered(2, SsaoBorder::NONE)
+    };
+    let box_mesh = || Mesh::from(Cuboid::new(0.6, 0.6, 0.6));
+    let mut render = |what: &str| {
+        let camera = h.spawn(Shot::new(scenes::plane()).ssao(Some(settings.clone())));
+        let world = h.world_mut();
+        let material = world
+            .resource_mut::<Assets<StandardMaterial>>()
+            .add(StandardMaterial::default());
+        let mut mesh = box_mesh();
+        let vertices = mesh.count_vertices();
+        let mut extra = vec![];
+        let object = match what {
+            "static" => world
+                .spawn((Transform::from_translation(offset), Visibility::default()))
+                .id(),
+            "skinned" => {
+                mesh.insert_attribute(
+                    Mesh::ATTRIBUTE_JOINT_INDEX,
+                    VertexAttributeValues::Uint16x4(vec![[0; 4]; vertices]),
+                );
+                mesh.insert_attribute(
+                    Mesh::ATTRIBUTE_JOINT_WEIGHT,
+                    vec![[1.0f32, 0.0, 0.0, 0.0]; vertices],
+                );
+                let joint = world.spawn(Transform::from_translation(offset)).id();
+                extra.push(joint);
+                let inverse_bindposes = world
+                    .resource_mut::<Assets<SkinnedMeshInverseBindposes>>()
+                    .add(SkinnedMeshInverseBindposes::from(vec![Mat4::IDENTITY]));
+                world
+                    .spawn((
+                        Transform::IDENTITY,
+                        Visibility::default(),
+                        SkinnedMesh {
+                            inverse_bindposes,
+                            joints: vec![joint],
+                        },
+                    ))
+                    .id()
+            }
+            _ => {
+                mesh.set_morph_targets(vec![
+                    MorphAttributes::new(offset, Vec3::ZERO, Vec3::ZERO);
+                    vertices
+                ]);
+                world
+                    .spawn((
+                        Transform::IDENTITY,
+                        Visibility::default(),
+                        MeshMorphWeights::Value { weights: vec![1.0] },
+                    ))
+                    .id()
+            }
+        };
+        let mesh = world.resource_mut::<Assets<Mesh>>().add(mesh);
+        world
+            .entity_mut(object)
+            .insert((Mesh3d(mesh), MeshMaterial3d(material)));
+        h.step(3);
+        let frame = h.read_back(camera);
+        h.assert_no_render_errors(what);
+        for entity in extra.into_iter().chain([object]) {
+            h.world_mut().despawn(entity);
+        }
+        frame
+    };
+    let fixed = render("static");
+    let skinned = render("skinned");
+    let morphed = render("morphed");
+    let back_faces = fixed.ao().iter().filter(|v| **v > 0.0).count();
+    assert!(
+        back_faces > 100,
+        "the static box has only {back_faces} pixels in layer 1"
+    );
+    for (what, frame) in [("skinned", &skinned), ("morphed", &morphed)] {
+        let (mean, max) = frame.ao_difference(&fixed);
+        assert!(
+            max < 2e-3,
+            "{what} box: layer 1 differs from the static box's by up to {max} (mean {mean})"
+        );
+    }
+}

@@ -89,6 +89,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::border_keeps_the_edges_as_accurate_as_the_interior,
     layers::extra_layers_change_nothing_without_depth_complexity,
     layers::layer_debug_views_show_the_layers,
+    layers::skinned_and_morphed_meshes_are_peeled,
     examples::showcase_headless_differs_from_no_ao,
     examples::showcase_loads_a_gltf_scene,
     examples::compare_builtin_headless_writes_both_halves,
