@@ -5,7 +5,8 @@
 //! cargo run --example benchmark -- [--size 640x360] [--frames 24]
 //! ```
 //!
-//! Then the footprint clamp's effect on a close-up with 32 × 32 samples.
+//! Then the footprint clamp's effect on a close-up with 32 × 32 samples, with one depth
+//! layer and with three.
 //!
 //! Prints the median over `--frames` frames (after a warm-up) of each stage's
 //! `render/<span>/elapsed_gpu`, in milliseconds, the median wall-clock time of a whole
@@ -77,10 +78,10 @@ fn main() {
         Config::Ours("ours balanced", MultiLayerSsao::balanced()),
         Config::Ours("ours quality", MultiLayerSsao::quality()),
         Config::Ours(
-            "ours quality, 3 layers, border auto",
+            "ours quality, one layer, no border",
             MultiLayerSsao {
-                layers: 3,
-                border: bevy_multilayer_ssao::SsaoBorder::Auto,
+                layers: 1,
+                border: bevy_multilayer_ssao::SsaoBorder::NONE,
                 ..MultiLayerSsao::quality()
             },
         ),
@@ -155,26 +156,24 @@ fn main() {
     println!(
         "footprint clamp, close-up of the showcase scene, 32 directions x 32 steps, radius 1.5"
     );
-    println!("| clamp | hbao (ms) | whole frame, wall clock (ms) |");
-    println!("|---|---|---|");
-    for (name, settings) in [
-        ("no AO", None),
-        ("none", Some(heavy.clone())),
-        (
-            "10 %",
-            Some(MultiLayerSsao {
-                max_footprint: Some(0.1),
-                ..heavy.clone()
-            }),
-        ),
-        (
-            "5 %",
-            Some(MultiLayerSsao {
-                max_footprint: Some(0.05),
-                ..heavy.clone()
-            }),
-        ),
-    ] {
+    println!("| layers | clamp | hbao (ms) | whole frame, wall clock (ms) |");
+    println!("|---|---|---|---|");
+    // One layer, and three as in the paper's experiment.
+    let mut runs = vec![("-", "no AO", None)];
+    for (layers, label) in [(1, "1"), (3, "3")] {
+        for (clamp, max_footprint) in [("none", None), ("10 %", Some(0.1)), ("5 %", Some(0.05))] {
+            runs.push((
+                label,
+                clamp,
+                Some(MultiLayerSsao {
+                    layers,
+                    max_footprint,
+                    ..heavy.clone()
+                }),
+            ));
+        }
+    }
+    for (layers, name, settings) in runs {
         let world = app.world_mut();
         support::despawn_all::<BenchCamera>(world);
         let mut camera = world.spawn((
@@ -197,6 +196,6 @@ fn main() {
             .copied()
             .flatten()
             .map_or_else(|| "-".into(), |ms| format!("{ms:.3}"));
-        println!("| {name} | {hbao} | {:.3} |", measured.frame_ms);
+        println!("| {layers} | {name} | {hbao} | {:.3} |", measured.frame_ms);
     }
 }

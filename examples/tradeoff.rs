@@ -15,7 +15,7 @@
 //!   `max_footprint` 10 % and 5 %), `resolution` (`half`, and `dual_t<T>` / `dual5_t<T>`:
 //!   Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05, 0.1, 0.2, 0.5, 1), `layers`
 //!   (`lN` and `lN_auto`: the default preset with N = 1, 2, 3, 4, 8 depth layers, without
-//!   a border and with `border = Auto`; `l1` is `balanced`; and `quality_l3_auto`), `bevy`
+//!   a border and with `border = Auto`; `l1` is `balanced`; and `quality_l1`), `bevy`
 //!   (Bevy's SSAO at each quality level), `all` (everything,
 //!   the default), or single names such as `fast`, `d8s4`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
@@ -219,12 +219,19 @@ fn all_configs() -> Vec<Config> {
             ));
         }
     }
-    // The quality preset with three layers and a border.
     configs.push(ours(
-        "quality_l3_auto",
+        "l1_p2",
         MultiLayerSsao {
-            layers: 3,
-            border: SsaoBorder::Auto,
+            border: SsaoBorder::Pixels(2),
+            ..MultiLayerSsao::balanced()
+        },
+    ));
+    // The quality preset's samples with one layer and no border.
+    configs.push(ours(
+        "quality_l1",
+        MultiLayerSsao {
+            layers: 1,
+            border: SsaoBorder::NONE,
             ..MultiLayerSsao::quality()
         },
     ));
@@ -267,7 +274,7 @@ fn select_configs(list: &str) -> Vec<Config> {
                 .iter()
                 .filter(|c| {
                     c.name == "balanced"
-                        || c.name == "quality_l3_auto"
+                        || c.name == "quality_l1"
                         || (c.name.starts_with('l')
                             && c.name[1..].starts_with(|d: char| d.is_ascii_digit()))
                 })
@@ -823,7 +830,7 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
             r.config == "balanced"
                 || r.config == "quality"
                 || r.config.starts_with('l')
-                || r.config == "quality_l3_auto"
+                || r.config == "quality_l1"
         })
         .collect();
     if layered.iter().all(|r| r.config == "balanced") {

@@ -74,11 +74,13 @@ impl MultiLayerSsao {
     /// AO textures in `format` (the [`SsaoTextureFormat`] resource).
     ///
     /// Out-of-range settings are first clamped, as for rendering; a border the GPU's
-    /// largest texture cannot hold is counted in full. An empty viewport takes nothing. For a 1920×1080 viewport at the target's origin in `R16Float`, `fast`
-    /// takes 33.5 MB (11.4 MB of the plugin's own: the blur's intermediate and the
-    /// half-resolution grid), `balanced` and `quality` 41.8 MB (19.7 MB of the plugin's
-    /// own, with the dual-resolution refine list); 22.1 MB of each is Bevy's SSAO
-    /// textures. At full resolution with the blur, 26.3 MB.
+    /// largest texture cannot hold is counted in full. An empty viewport takes nothing.
+    /// For a 1920×1080 viewport at the target's origin in `R16Float`, `fast` takes 33.5 MB
+    /// (11.4 MB of the plugin's own: the blur's intermediate and the half-resolution
+    /// grid), `balanced` 41.8 MB (19.7 MB of the plugin's own, with the dual-resolution
+    /// refine list), `quality` 92.4 MB (70.3 MB of the plugin's own, 50.6 MB of them its
+    /// 3 depth layers with a 192-pixel border); 22.1 MB of each is Bevy's SSAO textures.
+    /// At full resolution with the blur and one layer, 26.3 MB.
     ///
     /// ```
     /// # use bevy::math::{URect, UVec2};
@@ -159,10 +161,16 @@ mod tests {
         let blur = pixels * 2;
         let half_grid = 960 * 540 * (4 + 8 + 2);
         let refine_list = 16 + pixels * 4 + 4;
+        // quality: 3 layers with a 192 px border (10 % of 1920), and their half-resolution
+        // copy (960 + 192) × (540 + 192).
+        let layers = 3 * (2304 * 1464 + 1152 * 732) * 4;
         for (preset, plugin) in [
             (MultiLayerSsao::fast(), blur + half_grid),
             (MultiLayerSsao::balanced(), blur + half_grid + refine_list),
-            (MultiLayerSsao::quality(), blur + half_grid + refine_list),
+            (
+                MultiLayerSsao::quality(),
+                blur + half_grid + refine_list + layers,
+            ),
         ] {
             let memory = preset.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
             assert_eq!(memory.plugin, plugin);

@@ -362,10 +362,12 @@ impl MultiLayerSsao {
     }
 
     /// 8 directions × 16 steps at [`Dual`](SsaoResolution::Dual) resolution with a
-    /// tighter threshold (0.05) and a 5×5 window, a 6-pixel blur: the most accurate
-    /// preset, for stills and fast GPUs. In the trade-off report it matches 8 × 16 at full
-    /// resolution (RMSE within 0.0006) at 31–77 % of its cost, two to three times the
-    /// cost of [`balanced`](Self::balanced).
+    /// tighter threshold (0.05) and a 5×5 window, a 6-pixel blur, 3 depth
+    /// [`layers`](Self::layers) and [`SsaoBorder::Auto`]: the most accurate preset, for
+    /// stills and fast GPUs. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360)
+    /// the layers and the border take 4–16 % off the RMSE of the same samples with one
+    /// layer, at 2.5 to 3.5 times its GPU time; at 1920×1080 it takes about 92 MB of
+    /// texture memory (see [`gpu_memory`](Self::gpu_memory)).
     pub fn quality() -> Self {
         Self {
             directions: 8,
@@ -375,6 +377,8 @@ impl MultiLayerSsao {
                 threshold: 0.05,
                 window: RefinementWindow::Texels5x5,
             },
+            layers: 3,
+            border: SsaoBorder::Auto,
             ..Self::balanced()
         }
     }

@@ -1,4 +1,5 @@
-// Horizon-based ambient occlusion (Bavoil, Sainz & Dimitrov 2008) from one depth layer.
+// Horizon-based ambient occlusion (Bavoil, Sainz & Dimitrov 2008) from the prepass depth and,
+// with MULTI_LAYER, the depth layers.
 //
 // For each of `directions` screen-space directions, rotated by a per-pixel angle, the pass
 // walks up to `steps` texels outward and tracks the highest horizon elevation h seen within
@@ -11,8 +12,7 @@
 // With MULTI_LAYER (Bavoil & Sainz 2009), each sample texel offers the depth of every
 // layer as a candidate, nearest first: each passes the radius test on its own, and each
 // that rises above the horizon raises it. Layer 0 inside the viewport is the prepass
-// depth, as without layers; the peeled layers serve layer 0 in the border and layers
-// 1 and up.
+// depth (the peel copies it there), so one layer gives the AO of the prepass alone.
 //
 // The structure follows NVIDIA's SDK shader (HBAO_PS.hlsl): samples snapped to texel
 // centres so xy and z agree, the radius projected to pixels from the view depth, and its
@@ -85,11 +85,10 @@ fn border_texels() -> i32 { return 0; }
 // Device depth of layer k at grid texel t, which may lie in the border (0: nothing).
 fn layer_depth(t: vec2<i32>, k: u32) -> f32 {
 #ifdef MULTI_LAYER
-    if k != 0u || any(t < vec2<i32>(0)) || any(t >= vec2<i32>(grid_size())) {
-        return load_layer(t, k);
-    }
-#endif
+    return load_layer(t, k);
+#else
     return load_depth(t);
+#endif
 }
 
 // Full-resolution pixels the upsample stage marked for recomputation (dual resolution),

@@ -16,7 +16,8 @@ use bevy::{
     asset::{embedded_asset, load_embedded_asset},
     camera::{CameraUpdateSystems, Projection, primitives::Frustum, visibility::VisibilitySystems},
     core_pipeline::{
-        prepass::{OpaqueNoLightmap3dBatchSetKey, OpaqueNoLightmap3dBinKey},
+        FullscreenShader,
+        prepass::{OpaqueNoLightmap3dBatchSetKey, OpaqueNoLightmap3dBinKey, ViewPrepassTextures},
         schedule::{Core3d, Core3dSystems},
     },
     ecs::system::SystemParam,
@@ -54,11 +55,15 @@ use bevy::{
 };
 
 use crate::{
-    MultiLayerSsao, diagnostics::PEEL_SPAN, extract::SsaoView, prepare::SsaoViewResources,
+    MultiLayerSsao,
+    diagnostics::PEEL_SPAN,
+    extract::SsaoView,
+    prepare::{SsaoUniform, SsaoViewResources, StageBindings},
 };
 
 pub(crate) fn build(app: &mut App) {
     embedded_asset!(app, "peel.wgsl");
+    embedded_asset!(app, "prepass_copy.wgsl");
     app.add_plugins(BinnedRenderPhasePlugin::<AoPeel3d, MeshPipeline>::new(
         RenderDebugFlags::default(),
     ))
@@ -254,6 +259,9 @@ pub(crate) struct PeelPipeline {
     shader: Handle<Shader>,
     /// Stands in for the previous layer in layer 0's bind group, which reads none.
     no_previous_layer: TextureView,
+    /// Writes the prepass depth into layer 0's inner rectangle.
+    prepass_copy: CachedRenderPipelineId,
+    prepass_copy_layout: BindGroupLayoutDescriptor,
 }
 
 fn init_peel_pipeline(world: &mut World) {
@@ -286,12 +294,43 @@ fn init_peel_pipeline(world: &mut World) {
         })
         .create_view(&TextureViewDescriptor::default());
     let shader = load_embedded_asset!(world, "peel.wgsl");
+    let prepass_copy_layout = BindGroupLayoutDescriptor::new(
+        "multilayer_ssao_prepass_copy_bind_group_layout",
+        &BindGroupLayoutEntries::sequential(
+            ShaderStages::FRAGMENT,
+            (uniform_buffer::<SsaoUniform>(true), texture_depth_2d()),
+        ),
+    );
+    let prepass_copy =
+        world
+            .resource::<PipelineCache>()
+            .queue_render_pipeline(RenderPipelineDescriptor {
+                label: Some("multilayer_ssao_prepass_copy_pipeline".into()),
+                layout: vec![prepass_copy_layout.clone()],
+                vertex: world.resource::<FullscreenShader>().to_vertex_state(),
+                fragment: Some(FragmentState {
+                    shader: load_embedded_asset!(world, "prepass_copy.wgsl"),
+                    entry_point: Some("copy_prepass_depth".into()),
+                    targets: vec![],
+                    ..default()
+                }),
+                depth_stencil: Some(DepthStencilState {
+                    format: TextureFormat::Depth32Float,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(CompareFunction::Always),
+                    stencil: StencilState::default(),
+                    bias: DepthBiasState::default(),
+                }),
+                ..default()
+            });
     world.insert_resource(PeelPipeline {
         mesh_pipeline,
         layout,
         empty_layout,
         shader,
         no_previous_layer,
+        prepass_copy,
+        prepass_copy_layout,
     });
 }
 
@@ -527,23 +566,32 @@ fn queue_peel_meshes(
     }
 }
 
-/// A camera's per-layer bind groups and uniform offsets.
+/// A camera's per-layer bind groups and uniform offsets, and the bind group that copies
+/// the prepass depth into layer 0.
 #[derive(Component)]
-pub(crate) struct PeelBindGroups(Vec<(BindGroup, u32)>);
+pub(crate) struct PeelBindGroups {
+    layers: Vec<(BindGroup, u32)>,
+    prepass_copy: BindGroup,
+}
 
-#[allow(clippy::too_many_arguments)]
 fn prepare_peel_bind_groups(
     mut commands: Commands,
-    device: Res<RenderDevice>,
+    bindings: StageBindings,
     queue: Res<RenderQueue>,
     pipeline: Res<PeelPipeline>,
-    pipeline_cache: Res<PipelineCache>,
     mut uniforms: ResMut<PeelUniforms>,
-    views: Query<(Entity, &SsaoView, &SsaoViewResources, &ExtractedView)>,
+    views: Query<(
+        Entity,
+        &SsaoView,
+        &SsaoViewResources,
+        &ExtractedView,
+        &ViewPrepassTextures,
+    )>,
 ) {
+    let device = &bindings.device;
     uniforms.0.clear();
     let mut offsets = Vec::new();
-    for (entity, view, resources, extracted_view) in &views {
+    for (entity, view, resources, extracted_view, _) in &views {
         let Some(layers) = &resources.layers else {
             commands.entity(entity).remove::<PeelBindGroups>();
             continue;
@@ -564,16 +612,23 @@ fn prepare_peel_bind_groups(
             .collect();
         offsets.push((entity, layer_offsets));
     }
-    uniforms.0.write_buffer(&device, &queue);
-    let Some(binding) = uniforms.0.binding() else {
+    uniforms.0.write_buffer(device, &queue);
+    let (Some(binding), Some((_, ssao_binding))) = (uniforms.0.binding(), bindings.uniforms())
+    else {
         return;
     };
-    let layout = pipeline_cache.get_bind_group_layout(&pipeline.layout);
+    let layout = bindings
+        .pipeline_cache
+        .get_bind_group_layout(&pipeline.layout);
+    let copy_layout = bindings
+        .pipeline_cache
+        .get_bind_group_layout(&pipeline.prepass_copy_layout);
     for (entity, layer_offsets) in offsets {
-        let Ok((_, _, resources, _)) = views.get(entity) else {
+        let Ok((_, _, resources, _, prepass)) = views.get(entity) else {
             continue;
         };
-        let Some(layers) = &resources.layers else {
+        let (Some(layers), Some(prepass_depth)) = (&resources.layers, prepass.depth_view()) else {
+            commands.entity(entity).remove::<PeelBindGroups>();
             continue;
         };
         let groups = layer_offsets
@@ -592,31 +647,50 @@ fn prepare_peel_bind_groups(
                 (bind_group, offset)
             })
             .collect();
-        commands.entity(entity).insert(PeelBindGroups(groups));
+        let prepass_copy = device.create_bind_group(
+            "multilayer_ssao_prepass_copy_bind_group",
+            &copy_layout,
+            &BindGroupEntries::sequential((ssao_binding.clone(), prepass_depth)),
+        );
+        commands.entity(entity).insert(PeelBindGroups {
+            layers: groups,
+            prepass_copy,
+        });
     }
 }
 
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
 /// prepass (whose GPU preprocessing and indirect draws it shares) and before the AO
-/// stages.
+/// stages. Layer 0's inner rectangle is then overwritten with the prepass depth, so
+/// every layer behind it is peeled from exactly what single-layer AO sees.
 pub(crate) fn peel(
     world: &World,
     view: ViewQuery<(&ExtractedView, &SsaoViewResources, &PeelBindGroups)>,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
+    peel_pipeline: Res<PeelPipeline>,
+    pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
     let view_entity = view.entity();
     let (extracted_view, resources, bind_groups) = view.into_inner();
-    let (Some(layers), Some(phase)) = (
+    let (Some(layers), Some(phase), Some(prepass_copy)) = (
         &resources.layers,
         phases.get(&extracted_view.retained_view_entity),
+        pipeline_cache.get_render_pipeline(peel_pipeline.prepass_copy),
     ) else {
         return;
     };
+    let inner = resources.size.as_vec2();
+    let border = layers.border as f32;
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), PEEL_SPAN);
-    for (layer_view, (bind_group, offset)) in layers.layer_views.iter().zip(&bind_groups.0) {
+    for (layer, (layer_view, (bind_group, offset))) in layers
+        .layer_views
+        .iter()
+        .zip(&bind_groups.layers)
+        .enumerate()
+    {
         let mut pass = ctx.begin_tracked_render_pass(RenderPassDescriptor {
             label: Some("multilayer_ssao_peel"),
             color_attachments: &[],
@@ -635,6 +709,12 @@ pub(crate) fn peel(
         pass.set_bind_group(0, bind_group, &[*offset]);
         if let Err(error) = phase.render(&mut pass, world, view_entity) {
             error!("MultiLayerSsao peel pass failed: {error:?}");
+        }
+        if layer == 0 {
+            pass.set_viewport(border, border, inner.x, inner.y, 0.0, 1.0);
+            pass.set_render_pipeline(prepass_copy);
+            pass.set_bind_group(0, &bind_groups.prepass_copy, &[resources.uniform_offset]);
+            pass.draw(0..3, 0..1);
         }
     }
     time_span.end(ctx.command_encoder());

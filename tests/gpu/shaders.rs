@@ -27,11 +27,30 @@ fn shaders() -> Vec<(&'static str, &'static str, Vec<Vec<&'static str>>)> {
             .collect()
     };
     let blur_defs = with_and_without("BLUR_HORIZONTAL");
+    // HBAO: full or half resolution, each from the prepass alone or with the layers.
+    let hbao_defs = with_and_without("HALF_RESOLUTION")
+        .into_iter()
+        .flat_map(|defs| {
+            let mut layered = defs.clone();
+            layered.push("MULTI_LAYER");
+            [defs, layered]
+        })
+        .collect();
     vec![
         (
             "hbao/hbao.wgsl",
             include_str!("../../src/hbao/hbao.wgsl"),
-            with_and_without("HALF_RESOLUTION"),
+            hbao_defs,
+        ),
+        (
+            "peel/peel.wgsl",
+            include_str!("../../src/peel/peel.wgsl"),
+            vec![
+                vec![],
+                vec!["SKINNED"],
+                vec!["MORPH_TARGETS"],
+                vec!["SKINNED", "MORPH_TARGETS"],
+            ],
         ),
         (
             "downsample/downsample.wgsl",
@@ -100,8 +119,14 @@ fn read(path: PathBuf) -> String {
 pub fn every_permutation_composes_and_validates() {
     let render = crate_dir("bevy_render-0.19.1");
     let core_pipeline = crate_dir("bevy_core_pipeline-0.19.1");
+    let pbr = crate_dir("bevy_pbr-0.19.1").join("src/render");
     let libraries = [
         ("view.wgsl", read(render.join("src/view/view.wgsl"))),
+        ("maths.wgsl", read(render.join("src/maths.wgsl"))),
+        ("mesh_types.wgsl", read(pbr.join("mesh_types.wgsl"))),
+        ("mesh_bindings.wgsl", read(pbr.join("mesh_bindings.wgsl"))),
+        ("skinning.wgsl", read(pbr.join("skinning.wgsl"))),
+        ("morph.wgsl", read(pbr.join("morph.wgsl"))),
         (
             "fullscreen.wgsl",
             read(core_pipeline.join("src/fullscreen_vertex_shader/fullscreen.wgsl")),
@@ -144,5 +169,5 @@ pub fn every_permutation_composes_and_validates() {
             count += 1;
         }
     }
-    assert_eq!(count, 15, "every permutation was checked");
+    assert_eq!(count, 23, "every permutation was checked");
 }

@@ -621,11 +621,12 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
         most = most.max(h.allocated(AO_TEXTURES).1);
     }
     h.assert_no_render_errors("component churn");
-    // One camera has at most 5 AO textures (4 of Bevy's, the blur's). Textures the cache
-    // has handed back are reused when the component returns; allow one more set for a
-    // changed texture kept for its 3 frames, and fail on anything that accumulates.
+    // `quality`, the largest of these settings, takes 12 AO allocations: 4 of Bevy's, the
+    // blur's, 3 half-resolution textures, the refine list and its readback, 2 layer
+    // textures. Textures the cache has handed back are reused when the settings return,
+    // so more than one such set at once means something accumulates.
     assert!(
-        most <= 10,
+        most <= 12,
         "up to {most} AO textures lived at once for one camera"
     );
     let frame = h.read_back(camera);
