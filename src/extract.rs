@@ -18,6 +18,7 @@ use bevy::{
     prelude::*,
     render::{
         Extract, ExtractSchedule, Render, RenderSystems,
+        occlusion_culling::OcclusionCulling,
         sync_world::{MainEntity, RenderEntity},
         view::Msaa,
     },
@@ -50,6 +51,7 @@ struct Reported {
     unusable: HashSet<MainEntity>,
     too_small: HashSet<MainEntity>,
     both_ssao: HashSet<MainEntity>,
+    occlusion_culled_layers: HashSet<MainEntity>,
 }
 
 /// Bevy's SSAO depth texture, which the hand-off makes Bevy allocate, has 5 mip levels: a
@@ -68,6 +70,7 @@ type CameraQuery<'w, 's> = Query<
         Has<DepthPrepass>,
         Has<NormalPrepass>,
         Has<ScreenSpaceAmbientOcclusion>,
+        Has<OcclusionCulling>,
     ),
     With<Camera3d>,
 >;
@@ -80,7 +83,9 @@ fn extract_ssao_cameras(
     mut reported: Local<Reported>,
 ) {
     let mut live = HashSet::new();
-    for (main, render, camera, settings, msaa, depth, normal, builtin) in &cameras {
+    for (main, render, camera, settings, msaa, depth, normal, builtin, occlusion_culling) in
+        &cameras
+    {
         let main = MainEntity::from(main);
         let problem = if msaa.is_some_and(|m| *m != Msaa::Off) {
             Some("it requires `Msaa::Off`")
@@ -119,6 +124,16 @@ fn extract_ssao_cameras(
             );
         }
 
+        if occlusion_culling && settings.layers > 1 {
+            if reported.occlusion_culled_layers.insert(main) {
+                warn!(
+                    "Camera {main:?} has OcclusionCulling and MultiLayerSsao with {} layers: occlusion culling removes the hidden meshes the layers behind the first exist for. Remove OcclusionCulling from the camera.",
+                    settings.layers
+                );
+            }
+        } else {
+            reported.occlusion_culled_layers.remove(&main);
+        }
         if let Err(error) = settings.validate() {
             if reported.invalid_settings.get(&main) != Some(settings) {
                 warn!("{error}; clamped into range for camera {main:?}.");
@@ -176,6 +191,9 @@ fn extract_ssao_cameras(
         .both_ssao
         .retain(|main| cameras.contains(main.id()));
     reported.unusable.retain(|main| cameras.contains(main.id()));
+    reported
+        .occlusion_culled_layers
+        .retain(|main| cameras.contains(main.id()));
     reported
         .too_small
         .retain(|main| cameras.contains(main.id()));

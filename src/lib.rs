@@ -75,7 +75,8 @@
 //!   parts are solid in the layers behind the first and in the border (the first layer
 //!   inside the viewport is the prepass, mask included). Both faces of every triangle
 //!   are peeled, whatever the material's culling. Do not add `OcclusionCulling` to a
-//!   camera with layers: it culls the hidden meshes the layers exist for.
+//!   camera with layers: it culls the hidden meshes the layers exist for (the plugin
+//!   warns once when it finds both).
 //! - With a border, the camera's culling [`Frustum`](bevy::camera::primitives::Frustum) is
 //!   widened every frame (after Bevy computes it), so its other passes also process the
 //!   meshes in the border, which the rasterizer then discards.

@@ -365,9 +365,9 @@ impl MultiLayerSsao {
     /// tighter threshold (0.05) and a 5×5 window, a 6-pixel blur, 3 depth
     /// [`layers`](Self::layers) and [`SsaoBorder::Auto`]: the most accurate preset, for
     /// stills and fast GPUs. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360)
-    /// the layers and the border take 4–16 % off the RMSE of the same samples with one
-    /// layer, at 2.5 to 3.5 times its GPU time; at 1920×1080 it takes about 92 MB of
-    /// texture memory (see [`gpu_memory`](Self::gpu_memory)).
+    /// the layers and the border take 4–18 % off the RMSE of the same samples with one
+    /// layer and no border, at 1.9 to 3.4 times their GPU time; at 1920×1080 it takes
+    /// 92.4 MB of texture memory (see [`gpu_memory`](Self::gpu_memory)).
     pub fn quality() -> Self {
         Self {
             directions: 8,
