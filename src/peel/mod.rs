@@ -4,8 +4,11 @@
 //! The layers are a binned render phase, [`AoPeel3d`], keyed to the camera's own
 //! retained view, so Bevy's GPU preprocessing, culling and batching serve it as they
 //! serve the prepass; all layers share the phase and differ only in their bind group
-//! (group 0: the widened projection, the layer index, and the previous layer). A camera
-//! whose settings need one layer and no border has no phase, no pass and no texture.
+//! (group 0: the widened projection, the layer index, and the previous layer). Layer 0's
+//! inner rectangle is then overwritten with the prepass depth (`prepass_copy.wgsl`), so
+//! one layer is exactly the single-layer input and the deeper layers are peeled from it.
+//! A camera whose settings need one layer and no border has no phase, no pass and no
+//! texture.
 //!
 //! Culling uses the camera's [`Frustum`], which [`widen_frusta`] widens to the border
 //! after Bevy computes it, so meshes that are only in the border are drawn.

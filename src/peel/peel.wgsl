@@ -1,7 +1,8 @@
 // Depth peeling (Everitt 2001) into the layers multi-layer HBAO reads: layer k keeps, per
 // pixel, the nearest surface at least `separation` (view depth) behind layer k − 1.
 // Reverse-Z: the depth test keeps the largest device depth, the nearest surface; the
-// layers are cleared to 0, "nothing". Layer 0 keeps everything, as the prepass does.
+// layers are cleared to 0, "nothing". Layer 0 keeps the nearest surface, as the prepass
+// does; inside the viewport `prepass_copy.wgsl` then replaces it with the prepass itself.
 
 #import bevy_pbr::{mesh_bindings::mesh, skinning, morph}
 #import bevy_render::maths::affine3_to_square
