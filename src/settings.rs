@@ -124,9 +124,11 @@ pub struct MultiLayerSsao {
     /// (its front and its back): three layers reach the surface behind it.
     ///
     /// Range: `1..=8`. Default: `1` (no peeling pass, no layer texture). Each layer costs
-    /// about one more depth prepass (all of the camera's opaque meshes drawn again), 4
-    /// bytes per pixel of the layers' size (see [`border`](Self::border)), and a depth
-    /// fetch per sample in the AO pass.
+    /// about one more depth prepass (all of the camera's opaque meshes drawn again; 1.1
+    /// to 2.1 prepasses on lavapipe), 4 bytes per pixel of the layers' size (see
+    /// [`border`](Self::border)), another 4 per texel of their half-resolution copy in
+    /// `Half` and `Dual`, and a depth fetch per sample in the AO pass. Lightmapped meshes
+    /// are left out of the layers behind the first and of the border.
     pub layers: u32,
     /// Smallest distance behind the previous layer at which a surface enters the next
     /// one, in world units (view depth).
@@ -223,8 +225,9 @@ pub enum SsaoBorder {
     /// This many pixels on each side. Range: `0..=1024`; `0` is no border.
     Pixels(u32),
     /// As wide as the kernel can reach on screen: with a
-    /// [`max_footprint`](MultiLayerSsao::max_footprint), that clamp × width, so no sample
-    /// falls outside the layers. Without one the kernel's reach is unbounded near the
+    /// [`max_footprint`](MultiLayerSsao::max_footprint), that clamp × width (the step
+    /// computation can put the last sample up to one step past the clamp, where it is
+    /// skipped). Without one the kernel's reach is unbounded near the
     /// camera, and the border is [`AUTO_FRACTION`](Self::AUTO_FRACTION) × width: samples
     /// beyond it are skipped, as off-screen samples are without a border. (Clamping the
     /// kernel to the border instead would drop the far samples of every close surface,

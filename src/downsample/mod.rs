@@ -188,11 +188,10 @@ pub(crate) fn downsample(
         offsets: &offsets,
         workgroups: Workgroups::Covering(half),
     }];
-    if let (Some(bind_group), Some(layers)) = (&bind_groups.layers, &resources.layers) {
-        let Some(layers_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.layers_pipeline)
-        else {
-            return;
-        };
+    let layers_pipeline = pipeline_cache.get_compute_pipeline(pipeline.layers_pipeline);
+    if let (Some(bind_group), Some(layers), Some(layers_pipeline)) =
+        (&bind_groups.layers, &resources.layers, layers_pipeline)
+    {
         dispatches.push(ComputeDispatch {
             label: "multilayer_ssao_downsample_layers",
             pipeline: layers_pipeline,

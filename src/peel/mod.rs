@@ -20,7 +20,10 @@ use bevy::{
     camera::{CameraUpdateSystems, Projection, primitives::Frustum, visibility::VisibilitySystems},
     core_pipeline::{
         FullscreenShader,
-        prepass::{OpaqueNoLightmap3dBatchSetKey, OpaqueNoLightmap3dBinKey, ViewPrepassTextures},
+        prepass::{
+            MotionVectorPrepass, OpaqueNoLightmap3dBatchSetKey, OpaqueNoLightmap3dBinKey,
+            ViewPrepassTextures,
+        },
         schedule::{Core3d, Core3dSystems},
     },
     ecs::system::SystemParam,
@@ -28,16 +31,16 @@ use bevy::{
     math::primitives::ViewFrustum,
     mesh::MeshVertexBufferLayoutRef,
     pbr::{
-        DrawMesh, MeshPipeline, MeshPipelineKey, MeshPipelineSystems, MeshPipelineViewLayoutKey,
-        PreparedMaterial, RenderMaterialInstances, RenderMeshInstances, SetMeshBindGroup,
-        SetMeshViewEmptyBindGroup, setup_morph_and_skinning_defs,
+        DrawMesh, Lightmap, MeshPipeline, MeshPipelineKey, MeshPipelineSystems,
+        MeshPipelineViewLayoutKey, PreparedMaterial, RenderMaterialInstances, RenderMeshInstances,
+        SetMeshBindGroup, SetMeshViewEmptyBindGroup, setup_morph_and_skinning_defs,
     },
     platform::collections::HashSet,
     prelude::*,
     render::{
         Extract, ExtractSchedule, Render, RenderDebugFlags, RenderStartup, RenderSystems,
         batching::gpu_preprocessing::{GpuPreprocessingMode, GpuPreprocessingSupport},
-        camera::{DirtySpecializations, PendingQueues},
+        camera::{DirtySpecializations, PendingQueues, TemporalJitter},
         diagnostic::RecordDiagnostics,
         erased_render_asset::ErasedRenderAssets,
         mesh::{RenderMesh, allocator::MeshAllocator},
@@ -88,7 +91,11 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_resource::<PendingPeelQueues>()
         .init_resource::<PeelUniforms>()
         .add_systems(RenderStartup, init_peel_pipeline.after(MeshPipelineSystems))
-        .add_systems(ExtractSchedule, extract_peel_phases)
+        .init_resource::<LightmappedMeshes>()
+        .add_systems(
+            ExtractSchedule,
+            (extract_peel_phases, extract_lightmapped_meshes),
+        )
         .add_systems(
             Render,
             (
@@ -463,6 +470,22 @@ struct PeelQueueParams<'w> {
     mesh_allocator: Res<'w, MeshAllocator>,
     gpu_preprocessing_support: Res<'w, GpuPreprocessingSupport>,
     dirty_specializations: Res<'w, DirtySpecializations>,
+    lightmapped: Res<'w, LightmappedMeshes>,
+}
+
+/// Meshes with a [`Lightmap`]: left out of the layers. Bevy binds their lightmap with
+/// the mesh bind group once it is loaded, and which layout that needs is not public.
+#[derive(Resource, Default)]
+struct LightmappedMeshes(HashSet<MainEntity>);
+
+type LightmappedFilter = (With<Mesh3d>, With<Lightmap>);
+
+fn extract_lightmapped_meshes(
+    meshes: Extract<Query<Entity, LightmappedFilter>>,
+    mut lightmapped: ResMut<LightmappedMeshes>,
+) {
+    lightmapped.0.clear();
+    lightmapped.0.extend(meshes.iter().map(MainEntity::from));
 }
 
 /// Adds the meshes the prepass draws (opaque and alpha-masked materials) to the peel
@@ -474,10 +497,16 @@ fn queue_peel_meshes(
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
     mut new_phases: ResMut<NewPeelPhases>,
     mut pending_queues: ResMut<PendingPeelQueues>,
-    views: Query<(&ExtractedView, &RenderVisibleEntities)>,
+    views: Query<(
+        &ExtractedView,
+        &RenderVisibleEntities,
+        Has<MotionVectorPrepass>,
+    )>,
 ) {
     let draw_function = params.draw_functions.read().id::<DrawPeel>();
-    for (view, visible_entities) in &views {
+    let live: HashSet<RetainedViewEntity> = phases.keys().copied().collect();
+    pending_queues.expire_stale_views(&live);
+    for (view, visible_entities, motion_vectors) in &views {
         let Some(phase) = phases.get_mut(&view.retained_view_entity) else {
             continue;
         };
@@ -522,10 +551,14 @@ fn queue_peel_meshes(
                 pending.current_frame.insert((render_entity, main_entity));
                 continue;
             };
+            // What the prepass leaves out.
             if !matches!(
                 material.properties.render_phase_type,
                 RenderPhaseType::Opaque | RenderPhaseType::AlphaMask
-            ) {
+            ) || !material.properties.prepass_enabled
+                || material.properties.reads_view_transmission_texture
+                || params.lightmapped.0.contains(&main_entity)
+            {
                 continue;
             }
             let mesh_id = mesh_instance.mesh_asset_id();
@@ -535,7 +568,12 @@ fn queue_peel_meshes(
             ) else {
                 continue;
             };
-            let key = MeshPipelineKey::from_bits_retain(mesh.key_bits.bits());
+            let mut key = MeshPipelineKey::from_bits_retain(mesh.key_bits.bits());
+            // `SetMeshBindGroup` binds the motion-vector variant of skinned and morphed
+            // meshes' bind groups when the view has a motion vector prepass.
+            if motion_vectors {
+                key |= MeshPipelineKey::MOTION_VECTOR_PREPASS;
+            }
             let pipeline_id = match pipelines.specialize(
                 &params.pipeline_cache,
                 &params.pipeline,
@@ -577,31 +615,48 @@ pub(crate) struct PeelBindGroups {
     prepass_copy: BindGroup,
 }
 
+/// What a camera's peel bind groups are made of.
+type PeelViewQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static SsaoView,
+        &'static SsaoViewResources,
+        &'static ExtractedView,
+        &'static ViewPrepassTextures,
+        Option<&'static TemporalJitter>,
+    ),
+>;
+
 fn prepare_peel_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     queue: Res<RenderQueue>,
     pipeline: Res<PeelPipeline>,
     mut uniforms: ResMut<PeelUniforms>,
-    views: Query<(
-        Entity,
-        &SsaoView,
-        &SsaoViewResources,
-        &ExtractedView,
-        &ViewPrepassTextures,
-    )>,
+    views: PeelViewQuery,
+    stale: Query<Entity, (With<PeelBindGroups>, Without<SsaoViewResources>)>,
 ) {
     let device = &bindings.device;
+    for entity in &stale {
+        commands.entity(entity).remove::<PeelBindGroups>();
+    }
     uniforms.0.clear();
     let mut offsets = Vec::new();
-    for (entity, view, resources, extracted_view, _) in &views {
+    for (entity, view, resources, extracted_view, _, jitter) in &views {
         let Some(layers) = &resources.layers else {
             commands.entity(entity).remove::<PeelBindGroups>();
             continue;
         };
-        let clip_from_world =
-            widened_clip_from_view(extracted_view.clip_from_view, resources.size, layers.border)
-                * extracted_view.world_from_view.affine().inverse();
+        // The prepass, whose depth is layer 0, is drawn with the camera's temporal jitter:
+        // jitter the layers alike, by the same number of pixels.
+        let mut clip_from_view = extracted_view.clip_from_view;
+        if let Some(jitter) = jitter {
+            jitter.jitter_projection(&mut clip_from_view, resources.size.as_vec2());
+        }
+        let clip_from_world = widened_clip_from_view(clip_from_view, resources.size, layers.border)
+            * extracted_view.world_from_view.affine().inverse();
         let view_from_clip = extracted_view.clip_from_view.inverse();
         let layer_offsets: Vec<u32> = (0..layers.count)
             .map(|layer| {
@@ -627,7 +682,7 @@ fn prepare_peel_bind_groups(
         .pipeline_cache
         .get_bind_group_layout(&pipeline.prepass_copy_layout);
     for (entity, layer_offsets) in offsets {
-        let Ok((_, _, resources, _, prepass)) = views.get(entity) else {
+        let Ok((_, _, resources, _, prepass, _)) = views.get(entity) else {
             continue;
         };
         let (Some(layers), Some(prepass_depth)) = (&resources.layers, prepass.depth_view()) else {
@@ -663,7 +718,7 @@ fn prepare_peel_bind_groups(
 }
 
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
-/// prepass (whose GPU preprocessing and indirect draws it shares) and before the AO
+/// prepass (whose GPU preprocessing and culling it shares) and before the AO
 /// stages. Layer 0's inner rectangle is then overwritten with the prepass depth, so
 /// every layer behind it is peeled from exactly what single-layer AO sees.
 pub(crate) fn peel(

@@ -176,7 +176,8 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
 
 /// A skinned box moved by its joint and a morphed box moved by its morph target are
 /// peeled where they are drawn: their second layer (the box's back faces) equals that of
-/// a static box at the same place.
+/// a static box at the same place, also on a camera with a motion vector prepass (which
+/// changes the mesh bind group Bevy binds for them).
 pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
     use bevy::{
         mesh::{
@@ -194,9 +195,14 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
         ..layered(2, SsaoBorder::NONE)
     };
     let box_mesh = || Mesh::from(Cuboid::new(0.6, 0.6, 0.6));
-    let mut render = |what: &str| {
+    let mut render = |what: &str, motion_vectors: bool| {
         let camera = h.spawn(Shot::new(scenes::plane()).ssao(Some(settings.clone())));
         let world = h.world_mut();
+        if motion_vectors {
+            world
+                .entity_mut(camera)
+                .insert(bevy::core_pipeline::prepass::MotionVectorPrepass);
+        }
         let material = world
             .resource_mut::<Assets<StandardMaterial>>()
             .add(StandardMaterial::default());
@@ -258,15 +264,22 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
         }
         frame
     };
-    let fixed = render("static");
-    let skinned = render("skinned");
-    let morphed = render("morphed");
+    let fixed = render("static", false);
+    let skinned = render("skinned", false);
+    let morphed = render("morphed", false);
+    let skinned_motion = render("skinned", true);
+    let morphed_motion = render("morphed", true);
     let back_faces = fixed.ao().iter().filter(|v| **v > 0.0).count();
     assert!(
         back_faces > 100,
         "the static box has only {back_faces} pixels in layer 1"
     );
-    for (what, frame) in [("skinned", &skinned), ("morphed", &morphed)] {
+    for (what, frame) in [
+        ("skinned", &skinned),
+        ("morphed", &morphed),
+        ("skinned, motion vectors", &skinned_motion),
+        ("morphed, motion vectors", &morphed_motion),
+    ] {
         let (mean, max) = frame.ao_difference(&fixed);
         assert!(
             max < 2e-3,
