@@ -71,7 +71,9 @@
 //!   [`MultiLayerSsao::gpu_memory`] says how much a camera takes in all.
 //! - Depth layers: the peel draws the meshes the prepass draws (opaque and alpha-masked
 //!   materials; transmissive and transparent ones are left out), static, skinned and
-//!   morphed alike. Alpha-masked meshes are peeled without their mask: their cut-out
+//!   morphed alike, with the camera's temporal jitter if it has one. Lightmapped meshes
+//!   are left out of the layers behind the first and of the border (the mesh bind group
+//!   Bevy binds for them needs a layout it does not expose). Alpha-masked meshes are peeled without their mask: their cut-out
 //!   parts are solid in the layers behind the first and in the border (the first layer
 //!   inside the viewport is the prepass, mask included). Both faces of every triangle
 //!   are peeled, whatever the material's culling. Do not add `OcclusionCulling` to a
