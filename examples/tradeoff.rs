@@ -249,6 +249,14 @@ fn all_configs() -> Vec<Config> {
     configs
 }
 
+/// The configurations of the `layers` group: `balanced` (one layer), the `lN` and
+/// `lN_auto` rows, and `quality_l1`.
+fn in_layer_group(name: &str) -> bool {
+    name == "balanced"
+        || name == "quality_l1"
+        || (name.starts_with('l') && name[1..].starts_with(|d: char| d.is_ascii_digit()))
+}
+
 fn select_configs(list: &str) -> Vec<Config> {
     let all = all_configs();
     let mut chosen: Vec<Config> = Vec::new();
@@ -270,15 +278,7 @@ fn select_configs(list: &str) -> Vec<Config> {
                 })
                 .collect(),
             "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
-            "layers" => all
-                .iter()
-                .filter(|c| {
-                    c.name == "balanced"
-                        || c.name == "quality_l1"
-                        || (c.name.starts_with('l')
-                            && c.name[1..].starts_with(|d: char| d.is_ascii_digit()))
-                })
-                .collect(),
+            "layers" => all.iter().filter(|c| in_layer_group(&c.name)).collect(),
             "resolution" => all
                 .iter()
                 .filter(|c| c.name == "half" || c.name.starts_with("dual"))
@@ -826,12 +826,8 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
     let layered: Vec<&Row> = rows
         .iter()
         .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
-        .filter(|r| {
-            r.config == "balanced"
-                || r.config == "quality"
-                || r.config.starts_with('l')
-                || r.config == "quality_l1"
-        })
+        // The group, and `quality` to compare `quality_l1` with.
+        .filter(|r| in_layer_group(&r.config) || r.config == "quality")
         .collect();
     if layered.iter().all(|r| r.config == "balanced") {
         return;

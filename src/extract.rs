@@ -58,6 +58,33 @@ struct Reported {
 /// viewport needs at least this many pixels on its longer side.
 pub(crate) const MIN_VIEWPORT_EDGE: u32 = 16;
 
+/// Why a camera with [`MultiLayerSsao`] cannot get ambient occlusion at all, if it cannot.
+fn unusable_reason(msaa: Option<&Msaa>, depth: bool, normal: bool) -> Option<&'static str> {
+    if msaa.is_some_and(|m| *m != Msaa::Off) {
+        Some("it requires `Msaa::Off`")
+    } else if !depth || !normal {
+        Some("it requires `DepthPrepass` and `NormalPrepass`")
+    } else {
+        None
+    }
+}
+
+/// Whether a camera with [`MultiLayerSsao`] gets ambient occlusion this frame: usable,
+/// active, and with a viewport large enough ([`MIN_VIEWPORT_EDGE`]). The main-world
+/// systems that prepare its depth layers ask this too, so they serve no other camera.
+pub(crate) fn gets_ambient_occlusion(
+    camera: &Camera,
+    msaa: Option<&Msaa>,
+    depth: bool,
+    normal: bool,
+) -> bool {
+    unusable_reason(msaa, depth, normal).is_none()
+        && camera.is_active
+        && camera
+            .physical_viewport_size()
+            .is_some_and(|size| size.max_element() >= MIN_VIEWPORT_EDGE)
+}
+
 type CameraQuery<'w, 's> = Query<
     'w,
     's,
@@ -87,14 +114,7 @@ fn extract_ssao_cameras(
         &cameras
     {
         let main = MainEntity::from(main);
-        let problem = if msaa.is_some_and(|m| *m != Msaa::Off) {
-            Some("it requires `Msaa::Off`")
-        } else if !depth || !normal {
-            Some("it requires `DepthPrepass` and `NormalPrepass`")
-        } else {
-            None
-        };
-        if let Some(problem) = problem {
+        if let Some(problem) = unusable_reason(msaa, depth, normal) {
             if reported.unusable.insert(main) {
                 error!(
                     "MultiLayerSsao on camera {main:?} is disabled: {problem}. The camera renders without ambient occlusion."

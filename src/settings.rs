@@ -408,6 +408,12 @@ impl MultiLayerSsao {
         pixels.next_multiple_of(2)
     }
 
+    /// [`layers`](Self::layers) clamped into its range.
+    fn clamped_layers(&self) -> u32 {
+        self.layers
+            .clamp(Self::LAYERS_RANGE.0, Self::LAYERS_RANGE.1)
+    }
+
     /// Whether the depth layers are rendered: more than one layer, or a border.
     pub(crate) fn peels(&self, width: u32) -> bool {
         self.layers > 1 || self.border_pixels(width) > 0
@@ -463,9 +469,7 @@ impl MultiLayerSsao {
                 },
                 other => other,
             },
-            layers: self
-                .layers
-                .clamp(Self::LAYERS_RANGE.0, Self::LAYERS_RANGE.1),
+            layers: self.clamped_layers(),
             layer_separation: clamp_f32(
                 self.layer_separation,
                 Self::LAYER_SEPARATION_RANGE,
@@ -479,7 +483,7 @@ impl MultiLayerSsao {
             },
             debug_view: match self.debug_view {
                 SsaoDebugView::DepthLayer(k) => {
-                    SsaoDebugView::DepthLayer(k.min(self.layers.clamp(1, 8) - 1))
+                    SsaoDebugView::DepthLayer(k.min(self.clamped_layers() - 1))
                 }
                 other => other,
             },
@@ -534,7 +538,7 @@ impl MultiLayerSsao {
             check_u32("border", pixels, Self::BORDER_RANGE);
         }
         if let SsaoDebugView::DepthLayer(k) = self.debug_view {
-            check_u32("debug_view.layer", k, (0, self.layers.clamp(1, 8) - 1));
+            check_u32("debug_view.layer", k, (0, self.clamped_layers() - 1));
         }
     }
 }

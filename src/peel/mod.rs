@@ -21,8 +21,8 @@ use bevy::{
     core_pipeline::{
         FullscreenShader,
         prepass::{
-            MotionVectorPrepass, OpaqueNoLightmap3dBatchSetKey, OpaqueNoLightmap3dBinKey,
-            ViewPrepassTextures,
+            DepthPrepass, MotionVectorPrepass, NormalPrepass, OpaqueNoLightmap3dBatchSetKey,
+            OpaqueNoLightmap3dBinKey, ViewPrepassTextures,
         },
         schedule::{Core3d, Core3dSystems},
     },
@@ -56,14 +56,14 @@ use bevy::{
         },
         renderer::{RenderContext, RenderDevice, RenderQueue, ViewQuery},
         sync_world::MainEntity,
-        view::{ExtractedView, NoIndirectDrawing, RenderVisibleEntities, RetainedViewEntity},
+        view::{ExtractedView, Msaa, NoIndirectDrawing, RenderVisibleEntities, RetainedViewEntity},
     },
 };
 
 use crate::{
     MultiLayerSsao,
     diagnostics::PEEL_SPAN,
-    extract::SsaoView,
+    extract::{SsaoView, gets_ambient_occlusion},
     prepare::{SsaoUniform, SsaoViewResources, StageBindings},
 };
 
@@ -115,11 +115,14 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 /// no longer needs it. Runs every frame after Bevy's `update_frusta`, which recomputes
 /// the frustum only when the camera moves or its projection changes.
 fn widen_frusta(mut commands: Commands, mut cameras: FrustumQuery) {
-    for (entity, camera, transform, projection, mut frustum, settings, widened) in &mut cameras {
+    for (entity, camera, transform, projection, mut frustum, settings, widened, usable) in
+        &mut cameras
+    {
         let size = camera.physical_viewport_size().unwrap_or_default();
         let border = settings
+            .filter(|_| gets_ambient_occlusion(camera, usable.0, usable.1, usable.2))
             .map(MultiLayerSsao::clamped)
-            .filter(|settings| size.x > 0 && size.y > 0 && settings.peels(size.x))
+            .filter(|settings| settings.peels(size.x))
             .map_or(0, |settings| settings.border_pixels(size.x));
         if border == 0 {
             if widened {
@@ -155,9 +158,13 @@ type FrustumQuery<'w, 's> = Query<
         &'static mut Frustum,
         Option<&'static MultiLayerSsao>,
         Has<WidenedFrustum>,
+        UsableCamera,
     ),
     Or<(With<MultiLayerSsao>, With<WidenedFrustum>)>,
 >;
+
+/// What [`gets_ambient_occlusion`] asks of a camera besides the camera itself.
+type UsableCamera = (Option<&'static Msaa>, Has<DepthPrepass>, Has<NormalPrepass>);
 
 /// Marks a camera whose [`Frustum`] [`widen_frusta`] has widened.
 #[derive(Component)]
@@ -423,11 +430,12 @@ type PeelCameraQuery<'w, 's> = Query<
         &'static Camera,
         &'static MultiLayerSsao,
         Has<NoIndirectDrawing>,
+        UsableCamera,
     ),
 >;
 
-/// Creates a peel phase for every active camera whose settings need layers, and drops
-/// the others.
+/// Creates a peel phase for every camera that gets AO and whose settings need layers,
+/// and drops the others.
 fn extract_peel_phases(
     cameras: Extract<PeelCameraQuery>,
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
@@ -436,9 +444,10 @@ fn extract_peel_phases(
     mut live: Local<HashSet<RetainedViewEntity>>,
 ) {
     live.clear();
-    for (entity, camera, settings, no_indirect_drawing) in &cameras {
+    for (entity, camera, settings, no_indirect_drawing, (msaa, depth, normal)) in &cameras {
         let width = camera.physical_viewport_size().map_or(0, |size| size.x);
-        if !camera.is_active || !settings.clamped().peels(width) {
+        if !gets_ambient_occlusion(camera, msaa, depth, normal) || !settings.clamped().peels(width)
+        {
             continue;
         }
         let view = RetainedViewEntity::new(entity.into(), None, 0);
