@@ -479,7 +479,8 @@ fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
     if let Err(error) = loaded {
         usage(&format!("cannot load {}: {error}", path.display()));
     }
-    let triangles = bevy_multilayer_ssao::reference::scene_triangles(app.world_mut());
+    let geometry = bevy_multilayer_ssao::reference::scene_geometry(app.world_mut());
+    let triangles = geometry.triangles();
     if triangles.is_empty() {
         usage(&format!("{} has no triangles", path.display()));
     }
@@ -551,7 +552,7 @@ fn run_scene(
     }
 
     // The reference, from exactly what Bevy draws.
-    let triangles = bevy_multilayer_ssao::reference::scene_triangles(app.world_mut());
+    let geometry = bevy_multilayer_ssao::reference::scene_geometry(app.world_mut());
     let view = {
         let world = app.world();
         ReferenceView::from_camera(
@@ -570,8 +571,12 @@ fn run_scene(
                 estimator,
             };
             let reference = cache.get_or_render(
-                &triangles,
-                || tracer.take().unwrap_or_else(|| Tracer::new(&triangles)),
+                &geometry,
+                || {
+                    tracer
+                        .take()
+                        .unwrap_or_else(|| Tracer::from_geometry(&geometry))
+                },
                 &view,
                 &settings,
                 true,

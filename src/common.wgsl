@@ -112,3 +112,7 @@ const DEBUG_DEPTH_LAYER: u32 = 4u;
 // Store the first layer of the whole enlarged frustum, scaled to the viewport, the
 // border at half brightness.
 const DEBUG_BORDER: u32 = 8u;
+
+// The most workgroups the dual-resolution refine dispatch counts in x: WebGPU's minimum
+// of `max_compute_workgroups_per_dimension`, so every adapter accepts the dispatch.
+const REFINE_MAX_WORKGROUPS: u32 = 65535u;

@@ -73,10 +73,14 @@
 //!   materials; transmissive and transparent ones are left out), static, skinned and
 //!   morphed alike, with the camera's temporal jitter if it has one. Lightmapped meshes
 //!   are left out of the layers behind the first and of the border (the mesh bind group
-//!   Bevy binds for them needs a layout it does not expose). Alpha-masked meshes are peeled without their mask: their cut-out
-//!   parts are solid in the layers behind the first and in the border (the first layer
-//!   inside the viewport is the prepass, mask included). Both faces of every triangle
-//!   are peeled, whatever the material's culling. Do not add `OcclusionCulling` to a
+//!   Bevy binds for them needs a layout it does not expose). A `StandardMaterial`'s
+//!   alpha mask (`AlphaMode::Mask`: base colour alpha × base colour texture alpha at
+//!   `uv_transform · UV_0`) holds in every layer and in the border; other materials'
+//!   masks hold only in the first layer inside the viewport, which is the prepass. In
+//!   the border the first layer culls the faces a `StandardMaterial` culls, as the
+//!   prepass does (other materials: both faces); the layers behind it keep both faces,
+//!   since behind a closed object's front lies its back. A frame whose layers are not
+//!   all written (the peel's pipelines still compiling) gets single-layer AO. Do not add `OcclusionCulling` to a
 //!   camera with layers: it culls the hidden meshes the layers exist for (the plugin
 //!   warns once when it finds both).
 //! - With a border, the camera's culling [`Frustum`](bevy::camera::primitives::Frustum) is

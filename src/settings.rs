@@ -120,8 +120,9 @@ pub struct MultiLayerSsao {
     /// renders the camera's opaque meshes once per layer, each layer keeping the nearest
     /// surface at least [`layer_separation`](Self::layer_separation) behind the previous
     /// one, and every sample takes the highest horizon over all layers (Bavoil & Sainz
-    /// 2009). Front and back faces are both peeled, so a closed object takes two layers
-    /// (its front and its back): three layers reach the surface behind it.
+    /// 2009). Front and back faces are both peeled behind the first layer, so a closed
+    /// object takes two layers (its front and its back): three layers reach the surface
+    /// behind it. `StandardMaterial` alpha masks hold in every layer.
     ///
     /// Range: `1..=8`. Default: `1` (no peeling pass, no layer texture). Each layer costs
     /// about one more depth prepass (all of the camera's opaque meshes drawn again; 1.1

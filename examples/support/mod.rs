@@ -23,6 +23,12 @@ pub const NO_ADAPTER: &str = "No GPU adapter found. Rendering needs a GPU with a
 
 /// `DefaultPlugins` without a window or an event loop; frames are rendered by [`pump`].
 pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
+    headless_plugins_compiling(true)
+}
+
+/// [`headless_plugins`], compiling pipelines before the frame that needs them
+/// (`synchronous`) or in the background, as a game does.
+pub fn headless_plugins_compiling(synchronous: bool) -> bevy::app::PluginGroupBuilder {
     DefaultPlugins
         .set(WindowPlugin {
             primary_window: None,
@@ -30,7 +36,7 @@ pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
             ..default()
         })
         .set(RenderPlugin {
-            synchronous_pipeline_compilation: true,
+            synchronous_pipeline_compilation: synchronous,
             ..default()
         })
         .disable::<WinitPlugin>()

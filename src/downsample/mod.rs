@@ -113,7 +113,7 @@ pub(crate) struct DownsampleBindGroup {
     layers: Option<BindGroup>,
 }
 
-fn prepare_downsample_bind_groups(
+pub(crate) fn prepare_downsample_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     pipeline: Res<DownsamplePipeline>,
@@ -169,6 +169,21 @@ fn prepare_downsample_bind_groups(
 
 /// The `Core3d` system of the downsample stage: after the prepass, before HBAO, for
 /// cameras in `Half` or `Dual` resolution.
+/// Whether the downsample stage writes a camera's half-resolution layers this frame.
+pub(crate) fn writes_half_layers(
+    bind_group: Option<&DownsampleBindGroup>,
+    pipeline: &DownsamplePipeline,
+    pipeline_cache: &PipelineCache,
+) -> bool {
+    bind_group.is_some_and(|bind_group| bind_group.layers.is_some())
+        && pipeline_cache
+            .get_compute_pipeline(pipeline.pipeline)
+            .is_some()
+        && pipeline_cache
+            .get_compute_pipeline(pipeline.layers_pipeline)
+            .is_some()
+}
+
 pub(crate) fn downsample(
     view: ViewQuery<(&SsaoViewResources, &DownsampleBindGroup)>,
     pipeline: Res<DownsamplePipeline>,

@@ -251,12 +251,16 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     var num_steps = u32(min(f32(settings.steps), radius_px / scale));
     var step_px = radius_px / f32(num_steps + 1u);
     // Footprint clamping (Bavoil & Sainz 2009, as in the SDK's ComputeSteps): where the
-    // steps would reach past the clamp, take only as many as fit, dithered per pixel so
-    // the count changes without bands, spread over the clamped radius.
-    let steps_within_clamp = settings.max_footprint_px / step_px;
-    if steps_within_clamp < f32(num_steps) {
-        num_steps = max(u32(floor(steps_within_clamp + dither)), 1u);
-        step_px = settings.max_footprint_px / f32(num_steps + 1u);
+    // kernel reaches past the clamp, take only as many steps as fit, dithered per pixel so
+    // the count changes without bands, spread over the clamped radius. The jittered
+    // offsets reach step · (num_steps + jitter) < step · (num_steps + 1) = radius, so
+    // the test is on the radius, not on num_steps · step, which a kernel just wider than
+    // the clamp would pass while its last samples land beyond it.
+    let max_footprint_px = settings.max_footprint_px;
+    if radius_px > max_footprint_px {
+        let steps_within_clamp = max_footprint_px / step_px;
+        num_steps = clamp(u32(floor(steps_within_clamp + dither)), 1u, num_steps);
+        step_px = max_footprint_px / f32(num_steps + 1u);
     }
     let border = border_texels();
 
@@ -282,7 +286,13 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
                 continue;
             }
             let sample_center = vec2<f32>(texel * GRID_SCALE) + 0.5;
-            reach_px = max(reach_px, length(sample_center - pixel_center));
+            // Snapping to a texel centre moves a sample by up to 0.71 texel, so one
+            // offset just inside the clamp may land just past it: drop it.
+            let sample_px = length(sample_center - pixel_center);
+            if sample_px > max_footprint_px {
+                continue;
+            }
+            reach_px = max(reach_px, sample_px);
             let sample_uv = sample_center * inv_size;
             // Layer 0, then (with layers) every deeper layer's surface at this texel,
             // nearest first, is a candidate.
@@ -328,13 +338,21 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
 }
 
 // The full-resolution pixels in the refine list (dual resolution), 64 per workgroup.
+// The upsample stage caps the dispatch at REFINE_MAX_WORKGROUPS (`common.wgsl`), the
+// smallest workgroup count per dimension every GPU allows, so a list longer than
+// 64 × 65 535 pixels (a 4K frame refined in full) is walked with a grid stride.
 @compute @workgroup_size(64, 1, 1)
-fn hbao_refine(@builtin(global_invocation_id) global_id: vec3<u32>) {
-    if global_id.x >= refine_list.count
-        || (settings.debug_flags & DEBUG_REFINEMENT_MASK) != 0u {
+fn hbao_refine(
+    @builtin(global_invocation_id) global_id: vec3<u32>,
+    @builtin(num_workgroups) workgroups: vec3<u32>,
+) {
+    if (settings.debug_flags & DEBUG_REFINEMENT_MASK) != 0u {
         return;
     }
-    let packed = refine_list.pixels[global_id.x];
-    let t = vec2<i32>(vec2<u32>(packed & 0xffffu, packed >> 16u));
-    textureStore(ao_output, output_texel(t), vec4<f32>(ambient_occlusion(t)));
+    let stride = workgroups.x * 64u;
+    for (var i = global_id.x; i < refine_list.count; i += stride) {
+        let packed = refine_list.pixels[i];
+        let t = vec2<i32>(vec2<u32>(packed & 0xffffu, packed >> 16u));
+        textureStore(ao_output, output_texel(t), vec4<f32>(ambient_occlusion(t)));
+    }
 }

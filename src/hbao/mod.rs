@@ -232,6 +232,7 @@ type HbaoViewQuery<'w, 's> = Query<
         &'static ViewPrepassTextures,
         &'static ScreenSpaceAmbientOcclusionResources,
         Option<&'static RefineList>,
+        Has<crate::peel::LayersWritten>,
     ),
 >;
 
@@ -249,7 +250,7 @@ fn with_layers<'a>(
     entries
 }
 
-fn prepare_hbao_bind_groups(
+pub(crate) fn prepare_hbao_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     pipeline: Res<HbaoPipeline>,
@@ -266,7 +267,7 @@ fn prepare_hbao_bind_groups(
             entries,
         )
     };
-    for (entity, resources, prepass, ssao_resources, refine_list) in &views {
+    for (entity, resources, prepass, ssao_resources, refine_list, layers_written) in &views {
         let mut entity_commands = commands.entity(entity);
         let (Some(depth), Some(normal), Some(output)) = (
             prepass.depth_view(),
@@ -276,7 +277,8 @@ fn prepare_hbao_bind_groups(
             entity_commands.remove::<(HbaoBindGroup, RefineBindGroup)>();
             continue;
         };
-        let layers = resources.layers.as_ref();
+        // Layers not written in full this frame would be stale: use the prepass alone.
+        let layers = resources.layers.as_ref().filter(|_| layers_written);
         let multi_layer = layers.is_some();
         let full = sequential_entries([
             view_binding.clone(),

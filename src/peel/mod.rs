@@ -13,6 +13,8 @@
 //! Culling uses the camera's [`Frustum`], which [`widen_frusta`] widens to the border
 //! after Bevy computes it, so meshes that are only in the border are drawn.
 
+mod material;
+
 use core::ops::Range;
 
 use bevy::{
@@ -66,6 +68,10 @@ use crate::{
     extract::{SsaoView, gets_ambient_occlusion},
     prepare::{SsaoUniform, SsaoViewResources, StageBindings},
 };
+use material::{
+    PeelMaskBindGroups, PeelMaterials, SetPeelMaskBindGroup, extract_peel_materials,
+    prepare_peel_mask_bind_groups,
+};
 
 pub(crate) fn build(app: &mut App) {
     embedded_asset!(app, "peel.wgsl");
@@ -90,17 +96,30 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_resource::<NewPeelPhases>()
         .init_resource::<PendingPeelQueues>()
         .init_resource::<PeelUniforms>()
+        .init_resource::<PeelMaterials>()
+        .init_resource::<PeelMaskBindGroups>()
         .add_systems(RenderStartup, init_peel_pipeline.after(MeshPipelineSystems))
         .init_resource::<LightmappedMeshes>()
         .add_systems(
             ExtractSchedule,
-            (extract_peel_phases, extract_lightmapped_meshes),
+            (
+                extract_peel_phases,
+                extract_peel_materials.after(extract_peel_phases),
+                extract_lightmapped_meshes,
+            ),
         )
         .add_systems(
             Render,
             (
                 queue_peel_meshes.in_set(RenderSystems::QueueMeshes),
-                prepare_peel_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
+                (prepare_peel_bind_groups, prepare_peel_mask_bind_groups)
+                    .in_set(crate::prepare::StageBindGroupSystems),
+                mark_written_layers
+                    .in_set(RenderSystems::PrepareBindGroups)
+                    .after(prepare_peel_bind_groups)
+                    .after(prepare_peel_mask_bind_groups)
+                    .after(crate::downsample::prepare_downsample_bind_groups)
+                    .before(crate::hbao::prepare_hbao_bind_groups),
             ),
         )
         .add_systems(
@@ -179,8 +198,9 @@ pub(crate) fn widened_clip_from_view(clip_from_view: Mat4, size: UVec2, border: 
     Mat4::from_scale(scale.extend(1.0)) * clip_from_view
 }
 
-/// The depth-peeling phase: a camera's opaque and alpha-masked meshes (alpha-masked ones
-/// drawn solid), rendered once per layer.
+/// The depth-peeling phase: a camera's opaque and alpha-masked meshes, rendered once per
+/// layer. Alpha-masked items carry their mask's slot in the batch set key's
+/// `material_bind_group_index`, so items with different masks never share a draw.
 pub(crate) struct AoPeel3d {
     batch_set_key: OpaqueNoLightmap3dBatchSetKey,
     representative_entity: (Entity, MainEntity),
@@ -218,6 +238,13 @@ impl PhaseItem for AoPeel3d {
     }
 }
 
+impl AoPeel3d {
+    /// The slot of the item's alpha mask ([`material`]), if it has one.
+    fn mask_slot(&self) -> Option<u32> {
+        self.batch_set_key.material_bind_group_index
+    }
+}
+
 impl BinnedPhaseItem for AoPeel3d {
     type BatchSetKey = OpaqueNoLightmap3dBatchSetKey;
     type BinKey = OpaqueNoLightmap3dBinKey;
@@ -246,11 +273,12 @@ impl CachedRenderPipelinePhaseItem for AoPeel3d {
 
 /// How a peel item is drawn. Group 0 (the layer's bind group) is set by [`peel`] before
 /// the phase renders, once per layer; pipelines of the phase share its layout, so it
-/// stays bound.
+/// stays bound. Group 3 is the alpha mask, for masked items only.
 type DrawPeel = (
     SetItemPipeline,
     SetMeshViewEmptyBindGroup<1>,
     SetMeshBindGroup<2>,
+    SetPeelMaskBindGroup<3>,
     DrawMesh,
 );
 
@@ -273,6 +301,8 @@ pub(crate) struct PeelPipeline {
     mesh_pipeline: MeshPipeline,
     layout: BindGroupLayoutDescriptor,
     empty_layout: BindGroupLayoutDescriptor,
+    /// Group 3 of alpha-masked items' pipelines.
+    mask_layout: BindGroupLayoutDescriptor,
     shader: Handle<Shader>,
     /// Stands in for the previous layer in layer 0's bind group, which reads none.
     no_previous_layer: TextureView,
@@ -344,6 +374,7 @@ fn init_peel_pipeline(world: &mut World) {
         mesh_pipeline,
         layout,
         empty_layout,
+        mask_layout: material::mask_layout(),
         shader,
         no_previous_layer,
         prepass_copy,
@@ -351,14 +382,26 @@ fn init_peel_pipeline(world: &mut World) {
     });
 }
 
+/// What a peel pipeline depends on besides the mesh's vertex layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct PeelPipelineKey {
+    mesh_key: MeshPipelineKey,
+    /// The faces layer 0 culls, as the prepass would (already flipped for views that
+    /// invert culling).
+    layer_0_cull: Option<Face>,
+    /// The material has an alpha mask (group 3).
+    alpha_mask: bool,
+}
+
 impl SpecializedMeshPipeline for PeelPipeline {
-    type Key = MeshPipelineKey;
+    type Key = PeelPipelineKey;
 
     fn specialize(
         &self,
-        key: Self::Key,
+        peel_key: Self::Key,
         layout: &MeshVertexBufferLayoutRef,
     ) -> Result<RenderPipelineDescriptor, SpecializedMeshPipelineError> {
+        let key = peel_key.mesh_key;
         let mut shader_defs = Vec::new();
         let mut vertex_attributes = vec![Mesh::ATTRIBUTE_POSITION.at_shader_location(0)];
         // Skinned and morphed meshes get the mesh bind group layout (group 2) that
@@ -378,10 +421,26 @@ impl SpecializedMeshPipeline for PeelPipeline {
                 batch_size,
             ));
         }
+        match peel_key.layer_0_cull {
+            Some(Face::Back) => shader_defs.push("CULL_BACK_IN_LAYER_0".into()),
+            Some(Face::Front) => shader_defs.push("CULL_FRONT_IN_LAYER_0".into()),
+            None => {}
+        }
+        let mut bind_group_layouts =
+            vec![self.layout.clone(), self.empty_layout.clone(), mesh_layout];
+        if peel_key.alpha_mask {
+            shader_defs.push("ALPHA_MASK".into());
+            // Without UVs the base colour's alpha alone decides.
+            if layout.0.contains(Mesh::ATTRIBUTE_UV_0) {
+                shader_defs.push("VERTEX_UVS".into());
+                vertex_attributes.push(Mesh::ATTRIBUTE_UV_0.at_shader_location(3));
+            }
+            bind_group_layouts.push(self.mask_layout.clone());
+        }
         let vertex_buffer_layout = layout.0.get_layout(&vertex_attributes)?;
         Ok(RenderPipelineDescriptor {
             label: Some("multilayer_ssao_peel_pipeline".into()),
-            layout: vec![self.layout.clone(), self.empty_layout.clone(), mesh_layout],
+            layout: bind_group_layouts,
             vertex: VertexState {
                 shader: self.shader.clone(),
                 shader_defs: shader_defs.clone(),
@@ -397,7 +456,8 @@ impl SpecializedMeshPipeline for PeelPipeline {
             primitive: PrimitiveState {
                 topology: key.primitive_topology(),
                 strip_index_format: key.strip_index_format(),
-                // Back faces too: behind a closed object's front lies its back.
+                // Back faces too: behind a closed object's front lies its back. Layer 0
+                // culls in the fragment shader instead, as the material says.
                 cull_mode: None,
                 ..default()
             },
@@ -480,6 +540,7 @@ struct PeelQueueParams<'w> {
     gpu_preprocessing_support: Res<'w, GpuPreprocessingSupport>,
     dirty_specializations: Res<'w, DirtySpecializations>,
     lightmapped: Res<'w, LightmappedMeshes>,
+    peel_materials: Res<'w, PeelMaterials>,
 }
 
 /// Meshes with a [`Lightmap`]: left out of the layers. Bevy binds their lightmap with
@@ -577,12 +638,26 @@ fn queue_peel_meshes(
             ) else {
                 continue;
             };
-            let mut key = MeshPipelineKey::from_bits_retain(mesh.key_bits.bits());
+            let mut mesh_key = MeshPipelineKey::from_bits_retain(mesh.key_bits.bits());
             // `SetMeshBindGroup` binds the motion-vector variant of skinned and morphed
             // meshes' bind groups when the view has a motion vector prepass.
             if motion_vectors {
-                key |= MeshPipelineKey::MOTION_VECTOR_PREPASS;
+                mesh_key |= MeshPipelineKey::MOTION_VECTOR_PREPASS;
             }
+            let (peel_material, mask_slot) = params.peel_materials.get(main_entity);
+            let layer_0_cull =
+                peel_material
+                    .cull_mode
+                    .map(|face| match (face, view.invert_culling) {
+                        (Face::Back, true) => Face::Front,
+                        (Face::Front, true) => Face::Back,
+                        (face, false) => face,
+                    });
+            let key = PeelPipelineKey {
+                mesh_key,
+                layer_0_cull,
+                alpha_mask: mask_slot.is_some(),
+            };
             let pipeline_id = match pipelines.specialize(
                 &params.pipeline_cache,
                 &params.pipeline,
@@ -599,7 +674,7 @@ fn queue_peel_meshes(
                 OpaqueNoLightmap3dBatchSetKey {
                     pipeline: pipeline_id,
                     draw_function,
-                    material_bind_group_index: None,
+                    material_bind_group_index: mask_slot,
                     slabs,
                 },
                 OpaqueNoLightmap3dBinKey {
@@ -723,6 +798,69 @@ fn prepare_peel_bind_groups(
             layers: groups,
             prepass_copy,
         });
+    }
+}
+
+/// Marks a camera whose depth layers are written in full this frame: its peel has bind
+/// groups, every pipeline and alpha mask of its phase is ready (a phase item whose
+/// pipeline is still compiling would silently be missing from the layers), and, on the
+/// half-resolution grid, the downsample stage copies them. Without the mark the HBAO
+/// stage computes single-layer AO from the prepass, never AO from stale layers.
+#[derive(Component)]
+pub(crate) struct LayersWritten;
+
+/// What [`mark_written_layers`] reads about each camera.
+type WrittenLayersQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static ExtractedView,
+        &'static SsaoViewResources,
+        Has<PeelBindGroups>,
+        Option<&'static crate::downsample::DownsampleBindGroup>,
+        Has<LayersWritten>,
+    ),
+>;
+
+fn mark_written_layers(
+    mut commands: Commands,
+    views: WrittenLayersQuery,
+    phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
+    peel_pipeline: Res<PeelPipeline>,
+    downsample_pipeline: Res<crate::downsample::DownsamplePipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    masks: Res<PeelMaskBindGroups>,
+) {
+    let ready = |key: &OpaqueNoLightmap3dBatchSetKey| {
+        pipeline_cache.get_render_pipeline(key.pipeline).is_some()
+            && key
+                .material_bind_group_index
+                .is_none_or(|slot| masks.contains(slot))
+    };
+    for (entity, view, resources, has_bind_groups, downsample, marked) in &views {
+        let peeled = resources.layers.is_some()
+            && has_bind_groups
+            && pipeline_cache
+                .get_render_pipeline(peel_pipeline.prepass_copy)
+                .is_some()
+            && phases.get(&view.retained_view_entity).is_some_and(|phase| {
+                phase.multidrawable_meshes.keys().all(ready)
+                    && phase.batchable_meshes.keys().all(|(key, _)| ready(key))
+                    && phase.unbatchable_meshes.keys().all(|(key, _)| ready(key))
+            });
+        let written = peeled
+            && (resources.half.is_none()
+                || crate::downsample::writes_half_layers(
+                    downsample,
+                    &downsample_pipeline,
+                    &pipeline_cache,
+                ));
+        if written && !marked {
+            commands.entity(entity).insert(LayersWritten);
+        } else if !written && marked {
+            commands.entity(entity).remove::<LayersWritten>();
+        }
     }
 }
 

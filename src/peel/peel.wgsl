@@ -3,6 +3,12 @@
 // Reverse-Z: the depth test keeps the largest device depth, the nearest surface; the
 // layers are cleared to 0, "nothing". Layer 0 keeps the nearest surface, as the prepass
 // does; inside the viewport `prepass_copy.wgsl` then replaces it with the prepass itself.
+//
+// Every layer honours the material's alpha mask (ALPHA_MASK); layer 0 also culls the
+// faces the material culls (CULL_BACK_IN_LAYER_0, CULL_FRONT_IN_LAYER_0), so the border
+// shows what the prepass would draw there. Deeper layers keep both faces: behind a
+// closed object's front face lies its back face, where the object ends. The pipeline
+// itself culls nothing, so all layers share it.
 
 #import bevy_pbr::{mesh_bindings::mesh, skinning, morph}
 #import bevy_render::maths::affine3_to_square
@@ -23,6 +29,19 @@ struct PeelUniform {
 // Layer k − 1 (unused by layer 0).
 @group(0) @binding(1) var previous_layer: texture_depth_2d;
 
+#ifdef ALPHA_MASK
+// A fragment is kept where base_alpha × texture alpha at uv_transform · uv reaches the
+// cutoff, as Bevy's `prepass_alpha_discard` decides for `AlphaMode::Mask`.
+struct PeelMask {
+    uv_transform: mat3x3<f32>,
+    base_alpha: f32,
+    cutoff: f32,
+}
+@group(3) @binding(0) var<uniform> mask: PeelMask;
+@group(3) @binding(1) var mask_texture: texture_2d<f32>;
+@group(3) @binding(2) var mask_sampler: sampler;
+#endif
+
 struct Vertex {
     @builtin(instance_index) instance_index: u32,
     @location(0) position: vec3<f32>,
@@ -30,8 +49,18 @@ struct Vertex {
     @location(1) joint_indices: vec4<u32>,
     @location(2) joint_weights: vec4<f32>,
 #endif
+#ifdef VERTEX_UVS
+    @location(3) uv: vec2<f32>,
+#endif
 #ifdef MORPH_TARGETS
     @builtin(vertex_index) index: u32,
+#endif
+}
+
+struct VertexOutput {
+    @builtin(position) position: vec4<f32>,
+#ifdef VERTEX_UVS
+    @location(0) uv: vec2<f32>,
 #endif
 }
 
@@ -52,7 +81,7 @@ fn morphed_position(vertex: Vertex) -> vec3<f32> {
 #endif
 
 @vertex
-fn vertex(vertex: Vertex) -> @builtin(position) vec4<f32> {
+fn vertex(vertex: Vertex) -> VertexOutput {
 #ifdef MORPH_TARGETS
     let position = morphed_position(vertex);
 #else
@@ -67,7 +96,12 @@ fn vertex(vertex: Vertex) -> @builtin(position) vec4<f32> {
 #else
     let world_from_local = affine3_to_square(mesh[vertex.instance_index].world_from_local);
 #endif
-    return peel.clip_from_world * (world_from_local * vec4<f32>(position, 1.0));
+    var out: VertexOutput;
+    out.position = peel.clip_from_world * (world_from_local * vec4<f32>(position, 1.0));
+#ifdef VERTEX_UVS
+    out.uv = vertex.uv;
+#endif
+    return out;
 }
 
 // View depth (distance in front of the eye) of a device depth. Projections map view
@@ -78,8 +112,30 @@ fn view_depth(depth: f32) -> f32 {
 }
 
 @fragment
-fn fragment(@builtin(position) frag: vec4<f32>) {
+fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
+    let frag = in.position;
+#ifdef ALPHA_MASK
+    var alpha = mask.base_alpha;
+#ifdef VERTEX_UVS
+    // Sampled before any discard: implicit derivatives need uniform control flow.
+    let uv = (mask.uv_transform * vec3<f32>(in.uv, 1.0)).xy;
+    alpha *= textureSample(mask_texture, mask_sampler, uv).a;
+#endif
+    if alpha < mask.cutoff {
+        discard;
+    }
+#endif
     if peel.layer == 0u {
+#ifdef CULL_BACK_IN_LAYER_0
+        if !front_facing {
+            discard;
+        }
+#endif
+#ifdef CULL_FRONT_IN_LAYER_0
+        if front_facing {
+            discard;
+        }
+#endif
         return;
     }
     let previous = textureLoad(previous_layer, vec2<i32>(frag.xy), 0);

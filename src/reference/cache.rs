@@ -8,13 +8,13 @@ use std::{
 
 use bevy::prelude::*;
 
-use super::{Reference, ReferenceSettings, ReferenceView, Tracer};
+use super::{Reference, ReferenceSettings, ReferenceView, SceneGeometry, Tracer};
 
 /// Bumped whenever the tracer's output for the same input changes.
-const FORMAT_VERSION: u32 = 1;
+const FORMAT_VERSION: u32 = 2;
 
-/// Caches references in a directory, keyed by the scene's triangles, the view, the radius,
-/// the estimator and the sample count.
+/// Caches references in a directory, keyed by the scene's geometry (triangles and alpha
+/// masks), the view, the radius, the estimator and the sample count.
 pub struct ReferenceCache {
     dir: PathBuf,
 }
@@ -28,7 +28,7 @@ impl ReferenceCache {
     /// The cached reference, or a new trace stored for next time.
     pub fn get_or_render(
         &self,
-        triangles: &[[Vec3; 3]],
+        geometry: &SceneGeometry,
         tracer: impl FnOnce() -> Tracer,
         view: &ReferenceView,
         settings: &ReferenceSettings,
@@ -36,7 +36,7 @@ impl ReferenceCache {
     ) -> Reference {
         let path = self
             .dir
-            .join(format!("{:016x}.ref", key(triangles, view, settings)));
+            .join(format!("{:016x}.ref", key(geometry, view, settings)));
         if let Some(reference) = read(&path, view, settings) {
             return reference;
         }
@@ -51,14 +51,14 @@ impl ReferenceCache {
     }
 }
 
-fn key(triangles: &[[Vec3; 3]], view: &ReferenceView, settings: &ReferenceSettings) -> u64 {
+fn key(geometry: &SceneGeometry, view: &ReferenceView, settings: &ReferenceSettings) -> u64 {
     let mut hasher = std::hash::DefaultHasher::new();
     FORMAT_VERSION.hash(&mut hasher);
-    let floats = triangles
-        .iter()
-        .flatten()
-        .flat_map(|v| v.to_array())
-        .chain(view.clip_from_view.to_cols_array())
+    geometry.hash_into(&mut hasher);
+    let floats = view
+        .clip_from_view
+        .to_cols_array()
+        .into_iter()
         .chain(view.world_from_view.to_cols_array())
         .chain([settings.radius]);
     for f in floats {
@@ -117,11 +117,11 @@ mod tests {
 
     #[test]
     fn a_cached_reference_reads_back_identically() {
-        let triangles = [[
+        let geometry = SceneGeometry::opaque(vec![[
             Vec3::new(-5.0, -5.0, 0.0),
             Vec3::new(5.0, -5.0, 0.0),
             Vec3::new(0.0, 5.0, 0.0),
-        ]];
+        ]]);
         let view = ReferenceView {
             size: UVec2::new(8, 4),
             clip_from_view: Mat4::perspective_infinite_reverse_rh(1.0, 2.0, 0.1),
@@ -135,14 +135,14 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mlssao-cache-test-{}", std::process::id()));
         let cache = ReferenceCache::new(&dir);
         let first = cache.get_or_render(
-            &triangles,
-            || Tracer::new(&triangles),
+            &geometry,
+            || Tracer::from_geometry(&geometry),
             &view,
             &settings,
             false,
         );
         let second = cache.get_or_render(
-            &triangles,
+            &geometry,
             || panic!("the second call must come from the cache"),
             &view,
             &settings,

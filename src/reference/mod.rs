@@ -1,7 +1,8 @@
 //! A CPU ray-traced ambient occlusion reference, and metrics that compare AO images with it.
 //!
-//! The reference traces exactly the triangles Bevy draws ([`scene_triangles`] reads the
-//! `Assets<Mesh>` and `GlobalTransform`s of the main world) from the same camera
+//! The reference traces exactly what Bevy's depth prepass draws ([`scene_geometry`] reads
+//! the `Assets<Mesh>`, `GlobalTransform`s and `StandardMaterial`s of the main world; hits
+//! that an alpha-masked material discards are passed through) from the same camera
 //! ([`ReferenceView::from_camera`], any Bevy projection, including the infinite reverse-Z
 //! perspective): one primary ray per pixel centre, then hemisphere rays of length R around
 //! the geometric normal of the first hit. Two estimators ([`Estimator`]):
@@ -17,11 +18,13 @@
 //! default).
 //!
 //! Cost: `width × height × (samples + 1)` rays; about 3 M rays/s on two cores, so a
-//! 640×360 reference at 256 samples takes about 20 s.
+//! 640×360 reference at 256 samples takes about 20 s. Alpha-masked triangles cost a texture
+//! lookup per candidate hit.
 
 mod cache;
 pub mod images;
 pub mod metrics;
+mod scene;
 
 use std::{
     io::{IsTerminal, Write},
@@ -31,7 +34,6 @@ use std::{
 
 use bevy::{
     math::{Vec3A, Vec4Swizzles},
-    mesh::{Indices, PrimitiveTopology, VertexAttributeValues},
     prelude::*,
 };
 use obvhs::{
@@ -43,6 +45,21 @@ use obvhs::{
 use rayon::prelude::*;
 
 pub use cache::ReferenceCache;
+pub use scene::{SceneGeometry, scene_geometry};
+
+use scene::{AlphaMask, MaskedTriangle};
+
+/// Float rounding the hemisphere rays' origin offset must clear, in units of
+/// `f32::EPSILON ×` the scene's largest coordinate magnitude M. A hit point rebuilt on its
+/// triangle is exact to a few ulps of M, and the intersection test's own rounding is of
+/// the same order, so 16 leaves a margin of several times both.
+const PRECISION_OFFSET: f32 = 16.0;
+
+/// Most the hemisphere rays' origin offset may be, as a fraction of R. Lifting the origin
+/// by ε misses occluders within ε of the surface and shifts hit distances by about ε, an
+/// AO error of the order of ε / R: 10⁻³ stays well below the Monte Carlo noise of any
+/// practical sample count (`0.5 / √N ≥ 0.0078` for N ≤ 4096).
+const RADIUS_OFFSET: f32 = 1e-3;
 
 /// How the reference weights the hemisphere.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Reflect)]
@@ -155,18 +172,39 @@ impl Reference {
     }
 }
 
-/// A BVH over world-space triangles.
+/// A BVH over world-space triangles, with their alpha masks.
 pub struct Tracer {
     bvh: CwBvh,
     /// The triangles in BVH order.
     triangles: Vec<Triangle>,
-    /// Ray origin offset off the surface, in world units.
-    epsilon: f32,
+    /// Each triangle's mask in BVH order, or empty when no triangle is masked.
+    masked: Vec<Option<MaskedTriangle>>,
+    masks: Vec<AlphaMask>,
+    /// Distance off a surface that clears the scene's float rounding, in world units:
+    /// `PRECISION_OFFSET × f32::EPSILON ×` its largest coordinate magnitude.
+    precision: f32,
 }
 
 impl Tracer {
-    /// Builds the BVH. `triangles` are in world space.
+    /// Builds the BVH over opaque triangles in world space.
     pub fn new(triangles: &[[Vec3; 3]]) -> Self {
+        Self::build(triangles, &[], Vec::new())
+    }
+
+    /// Builds the BVH over a scene's geometry, alpha masks included.
+    pub fn from_geometry(geometry: &SceneGeometry) -> Self {
+        Self::build(
+            &geometry.triangles,
+            &geometry.masked,
+            geometry.masks.clone(),
+        )
+    }
+
+    fn build(
+        triangles: &[[Vec3; 3]],
+        masked: &[Option<MaskedTriangle>],
+        masks: Vec<AlphaMask>,
+    ) -> Self {
         let tris: Vec<Triangle> = triangles
             .iter()
             .map(|t| Triangle {
@@ -180,43 +218,79 @@ impl Tracer {
             BvhBuildParams::medium_build(),
             &mut Duration::default(),
         );
-        let ordered = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| tris[i as usize])
-            .collect();
-        let (min, max) = triangles.iter().flatten().fold(
-            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
-        );
-        let diagonal = if triangles.is_empty() {
-            1.0
+        let order = &bvh.primitive_indices;
+        let ordered = order.iter().map(|&i| tris[i as usize]).collect();
+        let masked = if masked.is_empty() {
+            Vec::new()
         } else {
-            (max - min).length()
+            order.iter().map(|&i| masked[i as usize]).collect()
         };
+        let magnitude = triangles
+            .iter()
+            .flatten()
+            .fold(0.0f32, |m, v| m.max(v.abs().max_element()));
         Self {
             bvh,
             triangles: ordered,
-            epsilon: (diagonal * 1e-5).max(1e-7),
+            masked,
+            masks,
+            precision: (PRECISION_OFFSET * f32::EPSILON * magnitude).max(f32::MIN_POSITIVE),
         }
     }
 
-    /// Closest hit along a ray: distance and the hit triangle's geometric normal.
+    /// Closest hit along a ray: distance and the hit triangle's geometric normal. Hits that
+    /// an alpha mask discards do not count.
     pub fn closest_hit(&self, origin: Vec3, direction: Vec3, max: f32) -> Option<(f32, Vec3)> {
+        self.trace(origin, direction, max).map(|(t, id)| {
+            let normal: Vec3A = self.triangles[id].compute_normal();
+            (t, normal.into())
+        })
+    }
+
+    /// Closest kept hit along a ray: distance and triangle (BVH order).
+    fn trace(&self, origin: Vec3, direction: Vec3, max: f32) -> Option<(f32, usize)> {
         let mut hit = RayHit::none();
         let ray = Ray::new(origin.into(), direction.into(), 0.0, max);
+        // The traversal keeps the nearest finite t, so a discarded hit returns infinity and
+        // the ray goes on to farther triangles.
         self.bvh
-            .ray_traverse(ray, &mut hit, |ray, id| self.triangles[id].intersect(ray))
-            .then(|| {
-                let normal: Vec3A = self.triangles[hit.primitive_id as usize].compute_normal();
-                (hit.t, normal.into())
+            .ray_traverse(ray, &mut hit, |ray, id| {
+                let t = self.triangles[id].intersect(ray);
+                if t.is_finite() && self.discards(id, ray, t) {
+                    f32::INFINITY
+                } else {
+                    t
+                }
             })
+            .then_some((hit.t, hit.primitive_id as usize))
+    }
+
+    /// Whether triangle `id`'s alpha mask discards the hit at distance `t` along `ray`.
+    fn discards(&self, id: usize, ray: &Ray, t: f32) -> bool {
+        let Some(Some(masked)) = self.masked.get(id) else {
+            return false;
+        };
+        let w = barycentric(&self.triangles[id], (ray.origin + ray.direction * t).into());
+        let uv = masked.uv[0] * w.x + masked.uv[1] * w.y + masked.uv[2] * w.z;
+        self.masks[masked.mask as usize].discards(uv)
+    }
+
+    /// The ray-origin offset off a surface for radius `radius`: enough to clear the
+    /// scene's float rounding, but at most `RADIUS_OFFSET × radius`, so that it stays small
+    /// against R in a large scene traced with a small radius.
+    fn offset(&self, radius: f32) -> f32 {
+        self.precision.min(RADIUS_OFFSET * radius.max(0.0))
     }
 
     /// AO at a surface point with unit normal `normal`, from `settings.samples` rays.
     /// `rotation` (two numbers in [0, 1)) decorrelates neighbouring pixels.
     /// `is_hidden(hit)` says whether an occluder at `hit` is invisible to the first depth
     /// layer; the second value returned ignores those occluders.
+    ///
+    /// The rays start `min(16 ulps of the scene's largest coordinate, 10⁻³ R)` off the
+    /// surface: clear of the surface's own rounding, and an AO bias of the order of 10⁻³ at
+    /// most. Where 10⁻³ R is below the scene's float precision (R within about a thousand
+    /// ulps of its coordinates), rays may hit their own surface.
     pub fn ambient_occlusion(
         &self,
         point: Vec3,
@@ -226,7 +300,7 @@ impl Tracer {
         is_hidden: impl Fn(Vec3) -> bool,
     ) -> (f32, f32) {
         let (tangent, bitangent) = normal.any_orthonormal_pair();
-        let origin = point + normal * self.epsilon;
+        let origin = point + normal * self.offset(settings.radius);
         let n = settings.samples.max(1);
         let (mut occlusion, mut first_layer_occlusion) = (0.0f64, 0.0f64);
         for i in 0..n {
@@ -276,13 +350,19 @@ impl Tracer {
             .map(|i| {
                 let pixel = UVec2::new((i % w) as u32, (i / w) as u32);
                 let (origin, dir) = view.primary_ray(&world_from_clip, pixel);
-                let (t, normal) = self.closest_hit(origin, dir, f32::INFINITY)?;
+                let (t, id) = self.trace(origin, dir, f32::INFINITY)?;
+                let triangle = &self.triangles[id];
+                let normal: Vec3 = triangle.compute_normal().into();
                 let normal = if normal.dot(dir) > 0.0 {
                     -normal
                 } else {
                     normal
                 };
-                Some((origin + dir * t, normal))
+                // `origin + dir · t` carries the rounding of t, which grows with the
+                // camera's distance; put the point back on the triangle's plane so that
+                // its error is that of the scene's coordinates, which the ray offset clears.
+                let p = origin + dir * t;
+                Some((p - normal * normal.dot(p - Vec3::from(triangle.v0)), normal))
             })
             .collect();
         let view_depth: Vec<f32> = hits
@@ -291,12 +371,12 @@ impl Tracer {
             .collect();
 
         // An occluder is hidden from the first layer when the surface seen at its pixel
-        // lies clearly in front of it.
+        // lies clearly in front of it (2 %, plus a slack of float rounding near the camera).
         let is_hidden = |q: Vec3| match view.pixel_of(&clip_from_world, q) {
             Some(px) => {
                 let seen = view_depth[px.y as usize * w + px.x as usize];
                 let depth = view.view_depth(q);
-                seen > 0.0 && depth > seen * 1.02 + self.epsilon * 10.0
+                seen > 0.0 && depth > seen * 1.02 + self.precision * 10.0
             }
             None => false,
         };
@@ -366,72 +446,33 @@ fn pixel_rotation(x: u32, y: u32) -> Vec2 {
     Vec2::new(a as f32 / 4_294_967_296.0, b as f32 / 4_294_967_296.0)
 }
 
-/// The world-space triangles of every mesh entity in `world`, as Bevy draws them.
-///
-/// Reads `Mesh3d` + `GlobalTransform` with the `Assets<Mesh>` (meshes must keep their
-/// main-world copy, which is Bevy's default). Skips hidden entities, meshes that are not
-/// triangle lists or strips, and `StandardMaterial`s with `AlphaMode::Blend` (Bevy's
-/// prepass does not draw them). Alpha-masked materials count as opaque.
-///
-/// The tracer is two-sided, while Bevy culls the back faces of single-sided materials: an
-/// open single-sided surface seen from behind is invisible in the render but occludes in
-/// the reference. Keep such surfaces facing the camera, or make them double-sided.
-pub fn scene_triangles(world: &mut World) -> Vec<[Vec3; 3]> {
-    let mut query = world.query::<(
-        &Mesh3d,
-        &GlobalTransform,
-        Option<&InheritedVisibility>,
-        Option<&MeshMaterial3d<StandardMaterial>>,
-    )>();
-    let meshes = world.resource::<Assets<Mesh>>();
-    let materials = world.get_resource::<Assets<StandardMaterial>>();
-    let mut triangles = Vec::new();
-    for (mesh, transform, visibility, material) in query.iter(world) {
-        if visibility.is_some_and(|v| !v.get()) {
-            continue;
-        }
-        let blended = material
-            .and_then(|m| materials?.get(&m.0))
-            .is_some_and(|m| matches!(m.alpha_mode, AlphaMode::Blend));
-        let Some(mesh) = meshes.get(&mesh.0).filter(|_| !blended) else {
-            continue;
-        };
-        let Some(VertexAttributeValues::Float32x3(positions)) =
-            mesh.attribute(Mesh::ATTRIBUTE_POSITION)
-        else {
-            continue;
-        };
-        let affine = transform.affine();
-        let positions: Vec<Vec3> = positions
-            .iter()
-            .map(|p| affine.transform_point3(Vec3::from(*p)))
-            .collect();
-        let indices: Vec<usize> = match mesh.indices() {
-            Some(Indices::U16(i)) => i.iter().map(|&i| i as usize).collect(),
-            Some(Indices::U32(i)) => i.iter().map(|&i| i as usize).collect(),
-            None => (0..positions.len()).collect(),
-        };
-        let corners = |a: usize, b: usize, c: usize| {
-            Some([*positions.get(a)?, *positions.get(b)?, *positions.get(c)?])
-        };
-        match mesh.primitive_topology() {
-            PrimitiveTopology::TriangleList => triangles.extend(
-                indices
-                    .chunks_exact(3)
-                    .filter_map(|t| corners(t[0], t[1], t[2])),
-            ),
-            PrimitiveTopology::TriangleStrip => {
-                triangles.extend(indices.windows(3).filter_map(|t| corners(t[0], t[1], t[2])))
-            }
-            _ => {}
-        }
-    }
-    triangles
+/// Barycentric weights of the corners `v0`, `v1`, `v2` at a point in the triangle's plane.
+fn barycentric(triangle: &Triangle, p: Vec3) -> Vec3 {
+    let (a, b, c) = (
+        Vec3::from(triangle.v0),
+        Vec3::from(triangle.v1),
+        Vec3::from(triangle.v2),
+    );
+    let (e1, e2, d) = (b - a, c - a, p - a);
+    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let (dp1, dp2) = (d.dot(e1), d.dot(e2));
+    let denominator = d11 * d22 - d12 * d12;
+    let v = (d22 * dp1 - d12 * dp2) / denominator;
+    let w = (d11 * dp2 - d12 * dp1) / denominator;
+    Vec3::new(1.0 - v - w, v, w)
 }
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use bevy::{
+        asset::RenderAssetUsages,
+        image::ImageAddressMode,
+        math::Affine2,
+        mesh::{Indices, PrimitiveTopology},
+        render::render_resource::{Extent3d, TextureDimension, TextureFormat},
+    };
+
+    use super::{scene::AlphaTexture, *};
 
     /// A floor (y = 0, x ≥ 0) meeting a wall (x = 0), both `size` wide: an "infinite"
     /// corner for radii much smaller than `size`.
@@ -571,5 +612,319 @@ mod tests {
             (centre - 5.0).abs() < 1e-3,
             "view depth {centre}, expected 5"
         );
+    }
+
+    /// Monte Carlo standard error of a [0, 1] estimate is at most 0.5 / √N; four of them
+    /// is a bound a correct tracer fails about once in 15 000 runs.
+    fn tolerance(samples: u32) -> f32 {
+        4.0 * 0.5 / (samples as f32).sqrt()
+    }
+
+    /// AO at a floor point (normal +Y).
+    fn floor_ao(tracer: &Tracer, point: Vec3, settings: &ReferenceSettings) -> f32 {
+        let rotation = Vec2::new(0.3, 0.7);
+        tracer
+            .ambient_occlusion(point, Vec3::Y, settings, rotation, |_| false)
+            .0
+    }
+
+    /// A quad mesh over `corners`, with UVs (0, 0), (1, 0), (1, 1), (0, 1) in that order.
+    fn quad_mesh(corners: [Vec3; 4]) -> Mesh {
+        Mesh::new(
+            PrimitiveTopology::TriangleList,
+            RenderAssetUsages::default(),
+        )
+        .with_inserted_attribute(
+            Mesh::ATTRIBUTE_POSITION,
+            corners.map(|c| c.to_array()).to_vec(),
+        )
+        .with_inserted_attribute(
+            Mesh::ATTRIBUTE_UV_0,
+            vec![[0.0f32, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+        )
+        .with_inserted_indices(Indices::U32(vec![0, 1, 2, 0, 2, 3]))
+    }
+
+    /// A one-row RGBA8 sRGB texture, white, with the given alpha per texel.
+    fn alpha_row(alpha: &[u8]) -> Image {
+        Image::new(
+            Extent3d {
+                width: alpha.len() as u32,
+                height: 1,
+                depth_or_array_layers: 1,
+            },
+            TextureDimension::D2,
+            alpha.iter().flat_map(|&a| [255, 255, 255, a]).collect(),
+            TextureFormat::Rgba8UnormSrgb,
+            RenderAssetUsages::default(),
+        )
+    }
+
+    /// An empty world with the assets [`scene_geometry`] reads.
+    fn asset_world() -> World {
+        let mut world = World::new();
+        world.insert_resource(Assets::<Mesh>::default());
+        world.insert_resource(Assets::<StandardMaterial>::default());
+        world.insert_resource(Assets::<Image>::default());
+        world
+    }
+
+    /// A visible mesh entity at the origin; without a material, opaque.
+    fn spawn(world: &mut World, mesh: Mesh, material: Option<StandardMaterial>) {
+        let mesh = world.resource_mut::<Assets<Mesh>>().add(mesh);
+        let mut entity = world.spawn((
+            Mesh3d(mesh),
+            GlobalTransform::IDENTITY,
+            InheritedVisibility::VISIBLE,
+        ));
+        if let Some(material) = material {
+            let material =
+                entity.world_scope(|w| w.resource_mut::<Assets<StandardMaterial>>().add(material));
+            entity.insert(MeshMaterial3d(material));
+        }
+    }
+
+    /// A masked material over `texture` (added to `world`'s images).
+    fn masked(world: &mut World, texture: Image, cutoff: f32) -> StandardMaterial {
+        StandardMaterial {
+            base_color_texture: Some(world.resource_mut::<Assets<Image>>().add(texture)),
+            alpha_mode: AlphaMode::Mask(cutoff),
+            ..default()
+        }
+    }
+
+    /// The corner of [`corner`] as mesh entities: an opaque floor, and a wall with the
+    /// material `wall` makes, whose u runs along z (u = 0 at z = −size) and v up the wall.
+    fn corner_world(size: f32, wall: impl FnOnce(&mut World) -> StandardMaterial) -> World {
+        let mut world = asset_world();
+        let material = wall(&mut world);
+        let floor = [(0.0, -size), (0.0, size), (size, size), (size, -size)]
+            .map(|(x, z)| Vec3::new(x, 0.0, z));
+        let wall = [(0.0, -size), (0.0, size), (size, size), (size, -size)]
+            .map(|(y, z)| Vec3::new(0.0, y, z));
+        spawn(&mut world, quad_mesh(floor), None);
+        spawn(&mut world, quad_mesh(wall), Some(material));
+        world
+    }
+
+    #[test]
+    fn a_cut_out_wall_occludes_nothing_and_a_kept_one_all() {
+        let samples = 4096;
+        let base_alpha = |alpha: f32| {
+            move |_: &mut World| StandardMaterial {
+                base_color: Color::WHITE.with_alpha(alpha),
+                alpha_mode: AlphaMode::Mask(0.5),
+                ..default()
+            }
+        };
+        type Wall = Box<dyn FnOnce(&mut World) -> StandardMaterial>;
+        // Bevy keeps a fragment where alpha ≥ cutoff, so alpha exactly at the cutoff stays.
+        let cases: [(&str, Wall, bool); 5] = [
+            (
+                "texture alpha 0",
+                Box::new(|w| masked(w, alpha_row(&[0]), 0.5)),
+                false,
+            ),
+            ("base alpha 0.4", Box::new(base_alpha(0.4)), false),
+            (
+                "texture alpha 1",
+                Box::new(|w| masked(w, alpha_row(&[255]), 0.5)),
+                true,
+            ),
+            (
+                "texture alpha at the cutoff",
+                Box::new(|w| masked(w, alpha_row(&[128]), 128.0 / 255.0)),
+                true,
+            ),
+            ("base alpha at the cutoff", Box::new(base_alpha(0.5)), true),
+        ];
+        for (name, wall, solid) in cases {
+            let tracer = Tracer::from_geometry(&scene_geometry(&mut corner_world(100.0, wall)));
+            for estimator in [Estimator::Cosine, Estimator::Hbao] {
+                let settings = ReferenceSettings {
+                    radius: 1.0,
+                    samples,
+                    estimator,
+                };
+                for a in [0.25, 0.5, 0.9] {
+                    let ao = floor_ao(&tracer, Vec3::new(a, 0.0, 0.0), &settings);
+                    if solid {
+                        let expected = corner_closed_form(estimator, a);
+                        assert!(
+                            (ao - expected).abs() <= tolerance(samples),
+                            "{name}, {estimator:?} at a = {a}: traced {ao}, closed form {expected}"
+                        );
+                    } else {
+                        assert_eq!(
+                            ao, 1.0,
+                            "{name}, {estimator:?} at a = {a}: the wall occludes"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_hole_in_a_masked_wall_occludes_nothing() {
+        // Alpha 0, 0, 1, 1 across u, filtered bilinearly: 0.5 (the cutoff) exactly at
+        // u = 0.5, z = 0. The hole is z < 0; a mirrored `uv_transform` moves it to z > 0.
+        let texture = alpha_row(&[0, 0, 255, 255]);
+        let mirror = Affine2::from_scale_angle_translation(Vec2::new(-1.0, 1.0), 0.0, Vec2::X);
+        let samples = 4096;
+        for (uv_transform, hole_side) in [(Affine2::IDENTITY, -1.0), (mirror, 1.0)] {
+            let world = &mut corner_world(100.0, |w| StandardMaterial {
+                uv_transform,
+                ..masked(w, texture.clone(), 0.5)
+            });
+            let geometry = scene_geometry(world);
+            assert_eq!(
+                geometry.masked_count(),
+                2,
+                "the wall's two triangles are masked"
+            );
+            let tracer = Tracer::from_geometry(&geometry);
+            for estimator in [Estimator::Cosine, Estimator::Hbao] {
+                let settings = ReferenceSettings {
+                    radius: 1.0,
+                    samples,
+                    estimator,
+                };
+                for a in [0.25, 0.5, 0.9] {
+                    // 50 units from the hole's edge, far beyond R.
+                    let hole = floor_ao(&tracer, Vec3::new(a, 0.0, 50.0 * hole_side), &settings);
+                    let solid = floor_ao(&tracer, Vec3::new(a, 0.0, -50.0 * hole_side), &settings);
+                    let expected = corner_closed_form(estimator, a);
+                    assert_eq!(hole, 1.0, "{estimator:?} at a = {a}: the hole occludes");
+                    assert!(
+                        (solid - expected).abs() <= tolerance(samples),
+                        "{estimator:?} at a = {a}: solid half traced {solid}, closed form {expected}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn primary_rays_see_through_cut_out_texels() {
+        // An opaque plane at z = 0 behind a masked quad at z = 2 whose half x < 0 (u < 0.5)
+        // is cut out, seen from z = 5.
+        let quad = |z: f32| {
+            [(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0)]
+                .map(|(x, y)| Vec3::new(x, y, z))
+        };
+        let mut world = asset_world();
+        let material = masked(&mut world, alpha_row(&[0, 0, 255, 255]), 0.5);
+        spawn(&mut world, quad_mesh(quad(0.0)), None);
+        spawn(&mut world, quad_mesh(quad(2.0)), Some(material));
+        let tracer = Tracer::from_geometry(&scene_geometry(&mut world));
+        let view = ReferenceView {
+            size: UVec2::new(16, 16),
+            clip_from_view: Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),
+            world_from_view: Mat4::from_translation(Vec3::new(0.0, 0.0, 5.0)),
+        };
+        let settings = ReferenceSettings {
+            radius: 0.5,
+            samples: 1,
+            estimator: Estimator::Cosine,
+        };
+        let reference = tracer.render(&view, &settings, false);
+        let (left, right) = (
+            reference.view_depth[8 * 16 + 2],
+            reference.view_depth[8 * 16 + 13],
+        );
+        assert!(
+            (left - 5.0).abs() < 1e-3,
+            "through the hole: depth {left}, expected 5"
+        );
+        assert!(
+            (right - 3.0).abs() < 1e-3,
+            "on the quad: depth {right}, expected 3"
+        );
+    }
+
+    #[test]
+    fn alpha_texture_filters_and_wraps_like_a_sampler() {
+        let texture = |address: ImageAddressMode, nearest: bool| AlphaTexture {
+            size: UVec2::new(2, 1),
+            alpha: vec![0.0, 1.0],
+            address_mode: [address; 2],
+            border_alpha: 0.0,
+            nearest,
+        };
+        // (address mode, nearest, u, alpha): texel centres at u = 0.25 and 0.75.
+        let cases = [
+            (ImageAddressMode::ClampToEdge, false, 0.25, 0.0),
+            (ImageAddressMode::ClampToEdge, false, 0.5, 0.5),
+            (ImageAddressMode::ClampToEdge, false, 0.625, 0.75),
+            (ImageAddressMode::ClampToEdge, false, 0.0, 0.0),
+            (ImageAddressMode::ClampToEdge, false, 1.0, 1.0),
+            (ImageAddressMode::Repeat, false, 0.0, 0.5),
+            (ImageAddressMode::Repeat, false, 1.25, 0.0),
+            (ImageAddressMode::MirrorRepeat, false, -0.25, 0.0),
+            (ImageAddressMode::MirrorRepeat, false, 1.25, 1.0),
+            (ImageAddressMode::ClampToBorder, false, 1.0, 0.5),
+            (ImageAddressMode::ClampToEdge, true, 0.49, 0.0),
+            (ImageAddressMode::ClampToEdge, true, 0.51, 1.0),
+        ];
+        for (address, nearest, u, expected) in cases {
+            let alpha = texture(address, nearest).sample(Vec2::new(u, 0.5));
+            assert!(
+                (alpha - expected).abs() < 1e-6,
+                "{address:?}, nearest {nearest}, u = {u}: alpha {alpha}, expected {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_small_radius_in_a_large_scene_keeps_its_closed_forms() {
+        // A scene 10⁴ units across traced with R = 10⁻³. A ray offset of 10⁻⁵ × the
+        // diagonal (about 0.14) would start the rays above a ceiling at 0.5 R.
+        let (size, radius, samples) = (5_000.0, 1e-3, 4096);
+        let tolerance = tolerance(samples);
+        let plane = |y: f32| {
+            let quad = [(-size, -size), (-size, size), (size, size), (size, -size)]
+                .map(|(x, z)| Vec3::new(x, y, z));
+            [[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]]
+        };
+        for estimator in [Estimator::Cosine, Estimator::Hbao] {
+            let settings = ReferenceSettings {
+                radius,
+                samples,
+                estimator,
+            };
+            let corner = Tracer::new(&corner(size));
+            for a in [0.25, 0.5, 0.9] {
+                let ao = floor_ao(&corner, Vec3::new(a * radius, 0.0, 0.0), &settings);
+                let expected = corner_closed_form(estimator, a);
+                assert!(
+                    (ao - expected).abs() <= tolerance,
+                    "corner, {estimator:?} at a = {a}: traced {ao}, closed form {expected}"
+                );
+            }
+            for b in [0.25, 0.5] {
+                let slab = Tracer::new(&[plane(0.0), plane(b * radius)].concat());
+                // Off the quads' diagonals, where a ray could slip between two triangles.
+                let ao = floor_ao(&slab, Vec3::new(size * 0.5, 0.0, 0.0), &settings);
+                let expected = slab_closed_form(estimator, b);
+                assert!(
+                    (ao - expected).abs() <= tolerance,
+                    "slab, {estimator:?} at b = {b}: traced {ao}, closed form {expected}"
+                );
+            }
+        }
+    }
+
+    /// Closed forms for a floor point under a parallel ceiling at height b·R (b in [0, 1]):
+    /// a direction at angle θ from the normal reaches the ceiling at distance b·R / cos θ,
+    /// within R when cos θ ≥ b.
+    /// - cosine-weighted, P(cos θ ≥ b) = 1 − b²: AO = b²;
+    /// - uniform solid angle, cos θ = x is uniform on [0, 1] and the occlusion is
+    ///   ∫_b^1 (1 − b²/x²) dx = (1 − b)²: AO = 1 − (1 − b)².
+    fn slab_closed_form(estimator: Estimator, b: f32) -> f32 {
+        match estimator {
+            Estimator::Cosine => b * b,
+            Estimator::Hbao => 1.0 - (1.0 - b).powi(2),
+        }
     }
 }

@@ -5,7 +5,7 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    SsaoUniform, SKY_DEPTH, DEBUG_REFINEMENT_MASK, view_depth,
+    SsaoUniform, SKY_DEPTH, DEBUG_REFINEMENT_MASK, REFINE_MAX_WORKGROUPS, view_depth,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -73,7 +73,9 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if refine {
         let index = atomicAdd(&refine_list.count, 1u);
         refine_list.pixels[index] = u32(pixel.x) | (u32(pixel.y) << 16u);
-        if index % REFINE_WORKGROUP == 0u {
+        // One more workgroup per REFINE_WORKGROUP pixels, up to the cap, past which the
+        // refine entry point strides over the rest.
+        if index % REFINE_WORKGROUP == 0u && index / REFINE_WORKGROUP < REFINE_MAX_WORKGROUPS {
             atomicAdd(&refine_list.dispatch_x, 1u);
         }
     }

@@ -15,6 +15,8 @@ pub struct SceneObject {
     pub color: Color,
     /// Drawn from both sides (thin sheets such as grass blades).
     pub double_sided: bool,
+    /// An alpha mask (`AlphaMode::Mask`) from a texture on the mesh's `UV_0`.
+    pub mask: Option<AlphaMask>,
 }
 
 impl SceneObject {
@@ -24,6 +26,62 @@ impl SceneObject {
             transform,
             color,
             double_sided: false,
+            mask: None,
+        }
+    }
+}
+
+/// A texture whose alpha decides where a surface exists: kept where the (bilinearly
+/// filtered) alpha reaches `cutoff`.
+#[derive(Clone)]
+pub struct AlphaMask {
+    /// Texels across and down.
+    pub size: UVec2,
+    /// One alpha per texel, rows from the top (v = 0).
+    pub alpha: Vec<u8>,
+    pub cutoff: f32,
+}
+
+impl AlphaMask {
+    /// An sRGB texture, white, with this alpha, filtered bilinearly and clamped at the
+    /// edges; kept in the main world too, where the reference reads it.
+    pub fn image(&self) -> Image {
+        use bevy::{
+            asset::RenderAssetUsages,
+            image::ImageSampler,
+            render::render_resource::{Extent3d, TextureDimension, TextureFormat},
+        };
+        let data = self
+            .alpha
+            .iter()
+            .flat_map(|&a| [255, 255, 255, a])
+            .collect();
+        let mut image = Image::new(
+            Extent3d {
+                width: self.size.x,
+                height: self.size.y,
+                depth_or_array_layers: 1,
+            },
+            TextureDimension::D2,
+            data,
+            TextureFormat::Rgba8UnormSrgb,
+            RenderAssetUsages::default(),
+        );
+        image.sampler = ImageSampler::linear();
+        image
+    }
+
+    /// Opaque above `v_hole` (a fraction of the height from the top), transparent below:
+    /// with `rows` texel rows, of which `v_hole · rows` must be a whole number so that the
+    /// filtered alpha crosses 0.5 exactly at v = v_hole.
+    pub fn hole_below(v_hole: f32, rows: u32) -> Self {
+        let opaque_rows = (v_hole * rows as f32).round() as u32;
+        Self {
+            size: UVec2::new(1, rows),
+            alpha: (0..rows)
+                .map(|row| if row < opaque_rows { 255 } else { 0 })
+                .collect(),
+            cutoff: 0.5,
         }
     }
 }
@@ -62,16 +120,35 @@ impl Scene {
         marker: M,
     ) {
         for object in self.objects {
+            let material = materials.add(StandardMaterial {
+                base_color: object.color,
+                perceptual_roughness: 0.9,
+                double_sided: object.double_sided,
+                cull_mode: (!object.double_sided)
+                    .then_some(bevy::render::render_resource::Face::Back),
+                alpha_mode: object
+                    .mask
+                    .as_ref()
+                    .map_or(AlphaMode::Opaque, |mask| AlphaMode::Mask(mask.cutoff)),
+                ..default()
+            });
+            if let Some(mask) = &object.mask {
+                // The image joins the material once commands apply, before any frame.
+                let image = mask.image();
+                let material = material.clone();
+                commands.queue(move |world: &mut World| {
+                    let image = world.resource_mut::<Assets<Image>>().add(image);
+                    if let Some(mut material) = world
+                        .resource_mut::<Assets<StandardMaterial>>()
+                        .get_mut(&material)
+                    {
+                        material.base_color_texture = Some(image);
+                    }
+                });
+            }
             commands.spawn((
                 Mesh3d(meshes.add(object.mesh)),
-                MeshMaterial3d(materials.add(StandardMaterial {
-                    base_color: object.color,
-                    perceptual_roughness: 0.9,
-                    double_sided: object.double_sided,
-                    cull_mode:
-                        (!object.double_sided).then_some(bevy::render::render_resource::Face::Back),
-                    ..default()
-                })),
+                MeshMaterial3d(material),
                 object.transform,
                 marker.clone(),
             ));
@@ -158,6 +235,133 @@ pub fn pole_before_crease() -> Scene {
         ],
         eye: Vec3::new(0.0, 1.6, 3.2),
         target: Vec3::new(0.0, 0.2, 0.0),
+    }
+}
+
+/// How the occluding panel of [`pole_before_masked_wall`] and
+/// [`panel_past_the_left_edge`] is made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Panel {
+    /// Opaque, whole.
+    Solid,
+    /// Whole, with an alpha mask that removes its lower part.
+    MaskedHole,
+    /// Opaque, its lower part cut off in the geometry: what `MaskedHole` must look like.
+    Cut,
+    /// Whole and opaque, single-sided, its back toward the camera: the prepass culls it.
+    BackFacing,
+    /// No panel.
+    None,
+}
+
+/// A vertical panel of `size`, standing on the floor at `base` and facing `normal`; the
+/// lower `hole` of its height is missing, masked or cut, as `kind` says.
+fn panel(kind: Panel, base: Vec3, size: Vec2, hole: f32, normal: Vec3) -> Option<SceneObject> {
+    // The rectangle mesh faces +z, with v = 0 at its top edge.
+    let facing = Quat::from_rotation_arc(Vec3::Z, normal);
+    let (height, mask) = match kind {
+        Panel::None => return None,
+        Panel::Solid | Panel::BackFacing => (size.y, None),
+        // 50 texel rows: the hole's edge falls on a texel boundary for hole = k / 50.
+        Panel::MaskedHole => (size.y, Some(AlphaMask::hole_below(1.0 - hole / size.y, 50))),
+        Panel::Cut => (size.y - hole, None),
+    };
+    let facing = if kind == Panel::BackFacing {
+        Quat::from_rotation_y(core::f32::consts::PI) * facing
+    } else {
+        facing
+    };
+    let mut object = SceneObject::new(
+        Rectangle::new(size.x, height).mesh().build(),
+        Transform::from_translation(base + Vec3::Y * (size.y - height * 0.5)).with_rotation(facing),
+        WALL,
+    );
+    object.mask = mask;
+    Some(object)
+}
+
+/// [`pole_before_crease`] with its back wall made as `kind` says, the lower 0.6 of it
+/// missing (masked or cut): the pole hides that part, so only the layers behind the
+/// first show whether it is there.
+pub fn pole_before_masked_wall(kind: Panel) -> Scene {
+    let mut scene = pole_before_crease();
+    scene.name = "pole_before_masked_wall";
+    scene.objects.remove(1);
+    scene
+        .objects
+        .extend(panel(kind, Vec3::ZERO, Vec2::new(40.0, 10.0), 0.6, Vec3::Z));
+    scene
+}
+
+/// [`plane`] with a 2 × 2 panel just past the left edge of the view, facing the centre,
+/// made as `kind` says (its lower half missing where masked or cut): it occludes the
+/// floor at the edge but shows in no pixel, so only the border shows it.
+pub fn panel_past_the_left_edge(kind: Panel) -> Scene {
+    let mut scene = plane();
+    scene.name = "panel_past_the_left_edge";
+    scene.objects.extend(panel(
+        kind,
+        Vec3::new(-5.75, 0.0, 0.0),
+        Vec2::new(2.0, 2.0),
+        1.0,
+        Vec3::X,
+    ));
+    scene
+}
+
+/// Crossed pairs of alpha-masked quads (foliage cards, as games draw plants) over a
+/// floor, with a stone among them: the masks' holes must not occlude.
+pub fn foliage() -> Scene {
+    // A card's texture: five tapering blades on a transparent ground, 32 × 32 texels.
+    let size = 32u32;
+    let alpha = (0..size * size)
+        .map(|i| {
+            let (x, y) = ((i % size) as f32 + 0.5, (i / size) as f32 + 0.5);
+            let height = 1.0 - y / size as f32;
+            let blade = ((x / size as f32) * 5.0).fract() - 0.5;
+            // Blades narrow from 0.8 of their pitch at the ground to nothing at the top.
+            if blade.abs() < 0.4 * (1.0 - height) {
+                255
+            } else {
+                0
+            }
+        })
+        .collect();
+    let mask = AlphaMask {
+        size: UVec2::splat(size),
+        alpha,
+        cutoff: 0.5,
+    };
+    let mut objects = vec![floor(20.0)];
+    for i in 0..24u32 {
+        // A deterministic scatter (Weyl sequence) on a 3 m × 2 m patch.
+        let u = (0.5 + i as f32 * 0.754_877_7).fract();
+        let v = (0.5 + i as f32 * 0.569_840_3).fract();
+        let base = Vec3::new(u * 3.0 - 1.5, 0.0, v * 2.0 - 1.2);
+        let yaw = i as f32 * 2.399_963;
+        let card_size = Vec2::new(0.5, 0.45 + 0.2 * (i as f32 * 0.618_034).fract());
+        for turn in [0.0, core::f32::consts::FRAC_PI_2] {
+            let mut card = SceneObject::new(
+                Rectangle::new(card_size.x, card_size.y).mesh().build(),
+                Transform::from_translation(base + Vec3::Y * card_size.y * 0.5)
+                    .with_rotation(Quat::from_rotation_y(yaw + turn)),
+                Color::srgb(0.3, 0.5, 0.2),
+            );
+            card.double_sided = true;
+            card.mask = Some(mask.clone());
+            objects.push(card);
+        }
+    }
+    objects.push(SceneObject::new(
+        Sphere::new(0.2).mesh().uv(32, 16),
+        Transform::from_xyz(0.2, 0.1, -0.1).with_scale(Vec3::new(1.3, 0.7, 1.0)),
+        Color::srgb(0.5, 0.5, 0.5),
+    ));
+    Scene {
+        name: "foliage",
+        objects,
+        eye: Vec3::new(0.0, 1.4, 2.8),
+        target: Vec3::new(0.0, 0.1, -0.2),
     }
 }
 
@@ -520,7 +724,14 @@ pub fn corridor() -> Scene {
 
 /// The built-in scenes of the trade-off report.
 pub fn report_scenes() -> Vec<Scene> {
-    vec![corner(), nave(), grass(), still_life(), corridor()]
+    vec![
+        corner(),
+        nave(),
+        grass(),
+        still_life(),
+        corridor(),
+        foliage(),
+    ]
 }
 
 /// A scene by name.
@@ -536,6 +747,7 @@ pub fn by_name(name: &str) -> Option<Scene> {
         grass,
         still_life,
         corridor,
+        foliage,
     ]
     .into_iter()
     .map(|f| f())

@@ -233,3 +233,49 @@ pub fn footprint_clamp_bounds_the_sample_reach(h: &mut Harness) {
     }
     assert_eq!(reach(h, Some(0.0)), 0.0, "max_footprint 0 took a sample");
 }
+
+/// A kernel just wider than the clamp (17 px against 16 px, 8 steps): the SDK's step
+/// rule leaves 8 steps of 17/9 px, whose jittered offsets reach 17 · (8 + jitter) / 9 px,
+/// past the clamp for jitter > 0.47. No sample may land there.
+pub fn footprint_clamp_holds_for_a_kernel_just_wider_than_it(h: &mut Harness) {
+    use bevy_multilayer_ssao::{SsaoDebugView, SsaoResolution};
+    let (width, height) = (160u32, 90u32);
+    // Orthographic, 9 units tall: 10 px per world unit at every depth, so R = 1.7 spans
+    // 17 px on every pixel.
+    let viewport_height = 9.0;
+    let radius = 17.0 * viewport_height / height as f32;
+    let clamp_px = 16.0;
+    let settings = MultiLayerSsao {
+        radius,
+        steps: 8,
+        max_footprint: Some(clamp_px / width as f32),
+        debug_view: SsaoDebugView::SampleReach,
+        resolution: SsaoResolution::Full,
+        ..MultiLayerSsao::default()
+    };
+    let projection = Projection::Orthographic(OrthographicProjection {
+        scaling_mode: ScalingMode::FixedVertical { viewport_height },
+        ..OrthographicProjection::default_3d()
+    });
+    let frame = h.render(
+        Shot::new(scenes::plane())
+            .size(width, height)
+            .projection(projection)
+            .ssao(Some(settings)),
+    );
+    assert_finite_unit(&frame, "sample reach");
+    let farthest_px = frame.ao().iter().copied().fold(0.0, f32::max) * width as f32;
+    // The reach is stored as R16Float: at 0.1 of the width its rounding is at most half
+    // an ulp, 2⁻¹⁵ ≈ 3.1e-5 of the width, 0.005 px here.
+    let rounding_px = 0.005;
+    assert!(
+        farthest_px <= clamp_px + rounding_px,
+        "a sample was taken {farthest_px} px away, past the {clamp_px} px clamp"
+    );
+    // Samples spread over the clamped radius: the farthest of 8 steps of 16/9 px, snapped
+    // to a texel centre, lies within 16/9 + 0.71 px of the clamp.
+    assert!(
+        farthest_px > clamp_px - 16.0 / 9.0 - 0.71,
+        "the farthest sample is only {farthest_px} px away: the kernel did not reach the clamp"
+    );
+}

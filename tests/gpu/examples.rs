@@ -1,6 +1,139 @@
-//! The examples' headless modes, run as a user would run them.
+//! The examples' headless modes, run as a user would run them, their images decoded and
+//! checked pixel by pixel.
 
 use std::{path::PathBuf, process::Command};
+
+/// An 8-bit sRGB image decoded from a PNG.
+struct Picture {
+    width: u32,
+    height: u32,
+    rgb: Vec<[u8; 3]>,
+}
+
+impl Picture {
+    fn decode(bytes: &[u8], what: &str) -> Self {
+        let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+        decoder.set_transformations(png::Transformations::normalize_to_color8());
+        let mut reader = decoder
+            .read_info()
+            .unwrap_or_else(|e| panic!("{what}: not a PNG: {e}"));
+        let mut buffer = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader
+            .next_frame(&mut buffer)
+            .unwrap_or_else(|e| panic!("{what}: bad PNG data: {e}"));
+        let channels = info.color_type.samples();
+        assert!(channels >= 3, "{what}: {:?}, not colour", info.color_type);
+        let rgb = buffer[..info.buffer_size()]
+            .chunks_exact(channels)
+            .map(|p| [p[0], p[1], p[2]])
+            .collect();
+        Self {
+            width: info.width,
+            height: info.height,
+            rgb,
+        }
+    }
+
+    /// The columns `x0..x0 + width` of every row.
+    fn crop(&self, x0: u32, width: u32) -> Self {
+        let rgb = (0..self.height)
+            .flat_map(|y| {
+                let start = (y * self.width + x0) as usize;
+                self.rgb[start..start + width as usize].iter().copied()
+            })
+            .collect();
+        Self {
+            width,
+            height: self.height,
+            rgb,
+        }
+    }
+}
+
+/// Sum of the three channels, 0..=765: a brightness in sRGB levels.
+fn level(p: [u8; 3]) -> i32 {
+    p.iter().map(|&c| c as i32).sum()
+}
+
+/// Bevy's deband dither moves each channel by up to one level, and rounding one more: two
+/// renders of the same light may differ by this much per channel, 6 in [`level`].
+const ROUNDING: i32 = 6;
+
+/// Fails unless `picture` shows a lit scene rather than a blank, black or one-colour
+/// image: the showcase's albedos (0.25 to 0.8 per channel) under sun and shade span
+/// hundreds of levels, while a blank image spreads over no more than [`ROUNDING`]. The
+/// 5th to 95th percentile spread must exceed 10 × that.
+fn assert_shows_a_scene(picture: &Picture, what: &str) {
+    let mut levels: Vec<i32> = picture.rgb.iter().map(|&p| level(p)).collect();
+    levels.sort_unstable();
+    let percentile = |q: usize| levels[(levels.len() - 1) * q / 100];
+    let spread = percentile(95) - percentile(5);
+    println!("    {what}: brightness spread {spread} (5th to 95th percentile)");
+    assert!(
+        spread > 10 * ROUNDING,
+        "{what}: brightness spreads over {spread} levels only: a blank image?"
+    );
+}
+
+/// The smallest and largest brightness in the 3×3 neighbourhood of each pixel.
+fn neighbourhood_range(picture: &Picture) -> Vec<(i32, i32)> {
+    let (w, h) = (picture.width as i32, picture.height as i32);
+    let at =
+        |x: i32, y: i32| level(picture.rgb[(y.clamp(0, h - 1) * w + x.clamp(0, w - 1)) as usize]);
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let around = (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| at(x + dx, y + dy)));
+            around.fold((i32::MAX, i32::MIN), |(lo, hi), l| (lo.min(l), hi.max(l)))
+        })
+        .collect()
+}
+
+/// Checks that `darker` (AO on) differs from `lighter` (AO off) as AO does: it scales the
+/// ambient light down and changes nothing else.
+///
+/// The examples' cameras without AO keep Bevy's default 4× MSAA, which AO switches off,
+/// so a silhouette pixel may show either side of the edge instead of their blend: a
+/// pixel is compared with the range of its 3×3 neighbourhood in `lighter`, which holds
+/// both sides. It may not be brighter than that range beyond [`ROUNDING`], and at least
+/// `min_darker` pixels must be darker than all of it beyond [`ROUNDING`].
+fn assert_only_darkens(darker: &Picture, lighter: &Picture, min_darker: usize, what: &str) {
+    assert_eq!(
+        (darker.width, darker.height),
+        (lighter.width, lighter.height),
+        "{what}: sizes differ"
+    );
+    let mut count = 0;
+    let mut brightest = i32::MIN;
+    for (&d, (lo, hi)) in darker.rgb.iter().zip(neighbourhood_range(lighter)) {
+        brightest = brightest.max(level(d) - hi);
+        if level(d) < lo - ROUNDING {
+            count += 1;
+        }
+    }
+    println!(
+        "    {what}: {count} of {} pixels darker, brightest {brightest} levels above its \
+         neighbourhood",
+        darker.rgb.len()
+    );
+    assert!(
+        brightest <= ROUNDING,
+        "{what}: a pixel is {brightest} levels brighter than its neighbourhood without AO"
+    );
+    assert!(
+        count >= min_darker,
+        "{what}: only {count} pixels got darker, expected at least {min_darker}"
+    );
+}
+
+/// Pixels whose brightness differs between `a` and `b` beyond [`ROUNDING`].
+fn pixels_differing(a: &Picture, b: &Picture) -> usize {
+    a.rgb
+        .iter()
+        .zip(&b.rgb)
+        .filter(|(p, q)| (level(**p) - level(**q)).abs() > ROUNDING)
+        .count()
+}
 
 /// Path of a built example (`cargo test` builds the examples next to the test binaries).
 pub fn example(name: &str) -> PathBuf {
@@ -38,28 +171,69 @@ fn run(name: &str, args: &[&str], out: &PathBuf) -> Vec<u8> {
 pub fn showcase_headless_differs_from_no_ao(_h: &mut crate::harness::Harness) {
     let dir = std::env::temp_dir();
     let pid = std::process::id();
+    let size = ["--headless", "--size", "160x90"];
     let with_ao = run(
         "showcase",
-        &["--headless", "--size", "160x90"],
+        &size,
         &dir.join(format!("mlssao-showcase-{pid}.png")),
     );
     let without = run(
         "showcase",
-        &["--headless", "--size", "160x90", "--no-ao"],
+        &[&size[..], &["--no-ao"]].concat(),
         &dir.join(format!("mlssao-showcase-noao-{pid}.png")),
     );
-    assert_ne!(
-        with_ao, without,
-        "the showcase looks the same with and without AO"
-    );
+    let with_ao = Picture::decode(&with_ao, "showcase");
+    let without = Picture::decode(&without, "showcase --no-ao");
+    assert_eq!((with_ao.width, with_ao.height), (160, 90));
+    assert_shows_a_scene(&with_ao, "showcase");
+    assert_shows_a_scene(&without, "showcase --no-ao");
+    // The crease of the floor and the back wall crosses the whole view: at least one
+    // row's worth of pixels is occluded.
+    assert_only_darkens(&with_ao, &without, 160, "showcase, AO against none");
 }
 
 pub fn compare_builtin_headless_writes_both_halves(_h: &mut crate::harness::Harness) {
     let out = std::env::temp_dir().join(format!("mlssao-compare-{}.png", std::process::id()));
     let bytes = run("compare_builtin", &["--headless", "--size", "96x54"], &out);
-    // A PNG's IHDR holds the width at bytes 16..20: the two halves side by side.
-    let width = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
-    assert_eq!(width, 2 * 96);
+    let strip = Picture::decode(&bytes, "compare_builtin");
+    // The two halves side by side: ours on the left, Bevy's on the right.
+    assert_eq!((strip.width, strip.height), (2 * 96, 54));
+    let ours = strip.crop(0, 96);
+    let bevy = strip.crop(96, 96);
+    assert_shows_a_scene(&ours, "compare_builtin, our half");
+    assert_shows_a_scene(&bevy, "compare_builtin, Bevy's half");
+    // Same camera, scene and lights: the halves differ only in how much each AO takes
+    // off the ambient light, so each is closer to the other than to a flat image of its
+    // own mean brightness (which the scene's contrast keeps far away).
+    let mean_deviation = |p: &Picture| {
+        let levels: Vec<f64> = p.rgb.iter().map(|&c| level(c) as f64).collect();
+        let mean = levels.iter().sum::<f64>() / levels.len() as f64;
+        levels.iter().map(|l| (l - mean).abs()).sum::<f64>() / levels.len() as f64
+    };
+    let between = ours
+        .rgb
+        .iter()
+        .zip(&bevy.rgb)
+        .map(|(&a, &b)| (level(a) - level(b)).abs() as f64)
+        .sum::<f64>()
+        / ours.rgb.len() as f64;
+    let contrast = mean_deviation(&ours).min(mean_deviation(&bevy));
+    println!(
+        "    compare_builtin: halves differ by {between:.1} levels on average, contrast {contrast:.1}"
+    );
+    assert!(
+        between < 0.5 * contrast,
+        "compare_builtin: the halves differ by {between:.1} levels on average, as much as \
+         the scene's own contrast ({contrast:.1}): not the same view"
+    );
+    // Two different AOs (radius 0.5 against Bevy's fixed 0.7285 among others) darken
+    // the creases by different amounts: the halves differ along at least one row.
+    let differing = pixels_differing(&ours, &bevy);
+    println!("    compare_builtin: {differing} pixels differ between the halves");
+    assert!(
+        differing >= 96,
+        "compare_builtin: the halves differ in {differing} pixels only"
+    );
 }
 
 /// Writes a glTF file with one mesh: a 2 × 2 floor meeting a 2 × 2 wall, so AO darkens
@@ -149,7 +323,19 @@ pub fn showcase_loads_a_gltf_scene(_h: &mut crate::harness::Harness) {
     let bevy = render(&["--bevy-ssao"], "bevy");
     let without = render(&["--no-ao"], "none");
     let _ = std::fs::remove_file(&gltf);
-    assert_ne!(ours, without, "our AO does not change the glTF scene");
-    assert_ne!(bevy, without, "Bevy's SSAO does not change the glTF scene");
-    assert_ne!(ours, bevy, "our AO and Bevy's give the same image");
+    let ours = Picture::decode(&ours, "glTF, our AO");
+    let bevy = Picture::decode(&bevy, "glTF, Bevy's SSAO");
+    let without = Picture::decode(&without, "glTF, no AO");
+    assert_shows_a_scene(&without, "glTF, no AO");
+    // The crease runs across the framed floor and wall, wider than half the view: at
+    // least half a row's worth of pixels is occluded, by either AO.
+    assert_only_darkens(&ours, &without, 80, "glTF, our AO against none");
+    assert_only_darkens(&bevy, &without, 80, "glTF, Bevy's SSAO against none");
+    // Our radius is 5 % of the scene's diagonal (0.17), Bevy's a fixed 0.7285: their
+    // darkened bands along the crease differ in width by far more than a pixel.
+    let differing = pixels_differing(&ours, &bevy);
+    assert!(
+        differing >= 80,
+        "our AO and Bevy's differ in {differing} pixels only"
+    );
 }

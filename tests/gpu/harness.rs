@@ -149,6 +149,20 @@ impl Frame {
         self.ao()[(pixel.y * self.ao_size.x + pixel.x) as usize]
     }
 
+    /// Where a world-space point lands in the viewport, in pixels (not rounded), if in
+    /// front of the camera.
+    pub fn project(&self, world: Vec3) -> Option<Vec2> {
+        let (camera, transform) = &self.camera;
+        camera.world_to_viewport(transform, world).ok()
+    }
+
+    /// The world-space ray through a viewport position, in pixels (`(x + 0.5, y + 0.5)`
+    /// is the centre of pixel (x, y)).
+    pub fn viewport_ray(&self, position: Vec2) -> Ray3d {
+        let (camera, transform) = &self.camera;
+        camera.viewport_to_world(transform, position).unwrap()
+    }
+
     /// The pixel a world-space point lands on, if it is on screen.
     pub fn pixel_of(&self, world: Vec3) -> Option<UVec2> {
         let (camera, transform) = &self.camera;
@@ -187,8 +201,11 @@ impl Harness {
     pub fn new() -> Self {
         let app = std::panic::catch_unwind(|| {
             let mut app = App::new();
+            // Games compile pipelines asynchronously; the tests do so where they check
+            // what happens before a pipeline is ready.
+            let synchronous = std::env::var_os(crate::layers::ASYNC_PIPELINES_ENV).is_none();
             app.add_plugins((
-                support::headless_plugins(),
+                support::headless_plugins_compiling(synchronous),
                 MultiLayerSsaoPlugin,
                 RenderDiagnosticsPlugin,
             ));
@@ -392,6 +409,37 @@ impl Harness {
             ao_size,
             camera: camera_state,
         }
+    }
+
+    /// Runs frames until no pipeline is waiting to compile (at most `max_frames`).
+    pub fn step_until_pipelines_are_ready(&mut self, max_frames: u32) {
+        use bevy::render::{RenderApp, render_resource::PipelineCache};
+        for _ in 0..max_frames {
+            self.step(1);
+            let render_world = self.app.sub_app(RenderApp).world();
+            if render_world
+                .resource::<PipelineCache>()
+                .waiting_pipelines()
+                .next()
+                .is_none()
+            {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        panic!("pipelines still compiling after {max_frames} frames");
+    }
+
+    /// The AO capture of `camera` from the next frame (one readback, no colour).
+    pub fn read_ao(&mut self, camera: Entity) -> Vec<f32> {
+        let capture = self
+            .app
+            .world()
+            .get::<SsaoCapture>(camera)
+            .expect("the camera has no AO capture")
+            .image
+            .clone();
+        support::read_r32(&mut self.app, capture)
     }
 
     /// The latest value of a diagnostic.

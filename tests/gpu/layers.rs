@@ -9,9 +9,9 @@ use bevy_multilayer_ssao::{
 
 use crate::{
     ao::assert_finite_unit,
-    harness::{Harness, Shot},
+    harness::{Frame, Harness, Shot},
     reference::render_with_reference,
-    scenes,
+    scenes::{self, Panel},
 };
 
 fn layered(layers: u32, border: SsaoBorder) -> MultiLayerSsao {
@@ -120,6 +120,11 @@ pub fn border_keeps_the_edges_as_accurate_as_the_interior(h: &mut Harness) {
     let (edge_auto, inside_auto) = (rmse(&frames[1], &bands.border), rmse(&frames[1], &interior));
     println!(
         "    corridor RMSE, border band / interior: no border {edge_none:.4} / {inside_none:.4}, auto {edge_auto:.4} / {inside_auto:.4}"
+    );
+    // The criterion must tell the border from none: without it the edges fail it.
+    assert!(
+        edge_none > 1.15 * inside_none,
+        "no border: border band RMSE {edge_none:.4} ≤ 1.15 × interior {inside_none:.4}, so this scene cannot show what the border does"
     );
     assert!(
         edge_auto <= 1.15 * inside_auto,
@@ -286,4 +291,176 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
             "{what} box: layer 1 differs from the static box's by up to {max} (mean {mean})"
         );
     }
+}
+
+/// Mean absolute AO difference of two frames.
+fn mean_difference(a: &Frame, b: &Frame) -> f32 {
+    a.ao_difference(b).1
+}
+
+/// A masked surface and the same surface cut to its mask differ only where a pixel centre
+/// falls exactly on the mask's edge (a texel boundary, where the filtered alpha crosses
+/// the cutoff at the cut's height): a few pixels of one row, against the hundreds the
+/// missing part adds when drawn solid. A tenth of the solid part's effect is far above
+/// the first and far below the second.
+const MASK_EDGE_SHARE: f32 = 0.1;
+
+/// Behind the pole lies the wall's lower 0.6, removed by an alpha mask: the layers behind
+/// the first must see through it as through a wall cut there, not as a solid wall.
+pub fn masked_holes_occlude_nothing_in_deeper_layers(h: &mut Harness) {
+    let settings = layered(3, SsaoBorder::NONE);
+    let mut render = |kind| {
+        let frame =
+            h.render(Shot::new(scenes::pole_before_masked_wall(kind)).ssao(Some(settings.clone())));
+        assert_finite_unit(&frame, &format!("{kind:?} wall"));
+        frame
+    };
+    let (masked, cut, solid) = (
+        render(Panel::MaskedHole),
+        render(Panel::Cut),
+        render(Panel::Solid),
+    );
+    let masked_vs_cut = mean_difference(&masked, &cut);
+    let solid_vs_cut = mean_difference(&solid, &cut);
+    println!(
+        "    wall behind the pole, mean AO difference to the cut wall: masked {masked_vs_cut:.5}, solid {solid_vs_cut:.5}"
+    );
+    // The solid lower wall must matter, or the comparison shows nothing.
+    assert!(
+        solid_vs_cut > 1e-3,
+        "the solid lower wall changes the AO by only {solid_vs_cut} on average"
+    );
+    assert!(
+        masked_vs_cut <= MASK_EDGE_SHARE * solid_vs_cut,
+        "the masked wall differs from the cut one by {masked_vs_cut} on average, the solid one by {solid_vs_cut}: the layers peel the hole as solid"
+    );
+}
+
+/// The border, for a panel past the left edge: the AO it gives each kind of panel.
+fn border_render(h: &mut Harness, kind: Panel) -> Frame {
+    let settings = MultiLayerSsao {
+        radius: 1.0,
+        border: SsaoBorder::Auto,
+        ..MultiLayerSsao::default()
+    };
+    let frame = h.render(Shot::new(scenes::panel_past_the_left_edge(kind)).ssao(Some(settings)));
+    assert_finite_unit(&frame, &format!("{kind:?} panel past the edge"));
+    frame
+}
+
+/// How much `frame` darkens the 4 leftmost columns against `base`, at most.
+fn edge_darkening(frame: &Frame, base: &Frame) -> f32 {
+    let width = frame.size.x as usize;
+    (0..frame.ao().len())
+        .filter(|i| i % width < 4)
+        .map(|i| base.ao()[i] - frame.ao()[i])
+        .fold(0.0f32, f32::max)
+}
+
+/// A panel past the left edge whose lower half an alpha mask removes: the border sees it
+/// as the panel cut to its upper half (which lies beyond the radius of the floor at the
+/// edge), not as the solid panel, which darkens the edge.
+pub fn masked_holes_occlude_nothing_in_the_border(h: &mut Harness) {
+    let none = border_render(h, Panel::None);
+    let (masked, cut, solid) = (
+        border_render(h, Panel::MaskedHole),
+        border_render(h, Panel::Cut),
+        border_render(h, Panel::Solid),
+    );
+    let (masked, cut, solid) = (
+        edge_darkening(&masked, &none),
+        edge_darkening(&cut, &none),
+        edge_darkening(&solid, &none),
+    );
+    println!("    edge darkening by the panel: masked {masked:.4}, cut {cut:.4}, solid {solid:.4}");
+    assert!(
+        solid > 0.05,
+        "the solid panel darkens the edge by only {solid}"
+    );
+    assert!(
+        (masked - cut).abs() <= MASK_EDGE_SHARE * solid,
+        "the masked panel darkens the edge by {masked}, the cut one by {cut}, the solid one by {solid}: the border peels the hole as solid"
+    );
+}
+
+/// Layer 0 in the border draws what the prepass would: a single-sided panel turned away
+/// from the camera is culled there, and changes the AO no more than no panel (within
+/// 1e-3, the R16Float AO's rounding near 1 being 2⁻¹¹); turned toward it, it darkens the
+/// edge.
+pub fn border_culls_the_faces_the_prepass_culls(h: &mut Harness) {
+    let none = border_render(h, Panel::None);
+    let back = border_render(h, Panel::BackFacing);
+    let front = border_render(h, Panel::Solid);
+    let (max, _) = back.ao_difference(&none);
+    let front = edge_darkening(&front, &none);
+    println!(
+        "    panel past the edge: back-facing changes AO by {max:.4}, front-facing darkens by {front:.4}"
+    );
+    assert!(
+        front > 0.05,
+        "the front-facing panel darkens the edge by only {front}"
+    );
+    assert!(
+        max <= 1e-3,
+        "the back-facing panel, which the prepass culls, changes the AO by up to {max}"
+    );
+}
+
+/// Set in the child process that [`first_frames_after_enabling_layers_are_never_stale`]
+/// starts, whose app compiles pipelines asynchronously.
+pub const ASYNC_PIPELINES_ENV: &str = "MLSSAO_TEST_ASYNC_PIPELINES";
+
+/// While the peel's pipelines compile (asynchronously, as in a game), layered AO would
+/// read layers nobody wrote: each frame after layers are switched on must show either
+/// the single-layer AO or the layered one. Runs itself again in a child process whose
+/// app compiles pipelines asynchronously.
+pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
+    if std::env::var_os(ASYNC_PIPELINES_ENV).is_none() {
+        let status = std::process::Command::new(std::env::current_exe().unwrap())
+            .env(ASYNC_PIPELINES_ENV, "1")
+            .arg("layers::first_frames_after_enabling_layers_are_never_stale")
+            .status()
+            .expect("the test binary did not start again");
+        assert!(
+            status.success(),
+            "the child with asynchronous pipelines failed: {status}"
+        );
+        return;
+    }
+    let shot = Shot::new(scenes::pole_before_crease()).ssao(Some(layered(1, SsaoBorder::NONE)));
+    let camera = h.spawn(shot);
+    h.step_until_pipelines_are_ready(2000);
+    let single = h.read_ao(camera);
+    let layers = layered(3, SsaoBorder::Auto);
+    h.world_mut().entity_mut(camera).insert(layers);
+    let mut frames = Vec::new();
+    for _ in 0..20 {
+        frames.push(h.read_ao(camera));
+    }
+    h.step_until_pipelines_are_ready(2000);
+    let layered_ao = h.read_ao(camera);
+    h.assert_no_render_errors("layers switched on");
+    let difference = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max)
+    };
+    assert!(
+        difference(&single, &layered_ao) > 0.05,
+        "three layers and a border do not change this scene's AO"
+    );
+    let mut fallbacks = 0;
+    for (i, frame) in frames.iter().enumerate() {
+        let (to_single, to_layered) = (difference(frame, &single), difference(frame, &layered_ao));
+        assert!(
+            to_single <= 1e-3 || to_layered <= 1e-3,
+            "frame {i} after switching layers on is neither the single-layer AO (off by {to_single}) nor the layered one (off by {to_layered})"
+        );
+        fallbacks += usize::from(to_single <= 1e-3);
+    }
+    println!(
+        "    {fallbacks} of {} frames fell back to one layer while the peel compiled",
+        frames.len()
+    );
 }

@@ -15,6 +15,7 @@ mod harness;
 mod layers;
 mod lighting;
 mod reference;
+mod registry;
 mod resolution;
 mod shaders;
 mod stress;
@@ -38,7 +39,10 @@ macro_rules! cases {
     };
 }
 
-const CPU_CASES: &[(&str, CpuCase)] = cases![shaders::every_permutation_composes_and_validates];
+const CPU_CASES: &[(&str, CpuCase)] = cases![
+    shaders::every_permutation_composes_and_validates,
+    registry::every_case_is_registered,
+];
 
 // Order matters in one way: `builtin_ssao_skipped_and_spans_recorded` checks that Bevy's
 // SSAO has never run in this app, so cases that run it come after.
@@ -52,9 +56,11 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::msaa_camera_renders_without_ao,
     ao::blur_smooths_and_can_be_switched_off,
     ao::footprint_clamp_bounds_the_sample_reach,
+    ao::footprint_clamp_holds_for_a_kernel_just_wider_than_it,
     resolution::dual_at_its_thresholds_matches_full_and_half,
     resolution::refinement_is_empty_on_a_plane_and_grows_on_grass,
     resolution::odd_sizes_keep_their_edges,
+    resolution::dual_refines_every_pixel_at_4k,
     ao::switching_to_builtin_ssao_on_the_same_camera,
     lighting::direct_light_is_untouched,
     lighting::ambient_changes_only_where_occluded,
@@ -80,6 +86,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     stress::gpu_memory_matches_allocations,
     stress::missing_prepass_renders_without_ao,
     reference::default_preset_close_to_reference_on_corner,
+    reference::default_preset_matches_the_corner_closed_form,
     reference::default_preset_close_to_reference_on_still_life,
     reference::dual_keeps_full_accuracy_on_grass,
     reference::tradeoff_tool_writes_the_csv,
@@ -90,6 +97,10 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::extra_layers_change_nothing_without_depth_complexity,
     layers::layer_debug_views_show_the_layers,
     layers::skinned_and_morphed_meshes_are_peeled,
+    layers::masked_holes_occlude_nothing_in_deeper_layers,
+    layers::masked_holes_occlude_nothing_in_the_border,
+    layers::border_culls_the_faces_the_prepass_culls,
+    layers::first_frames_after_enabling_layers_are_never_stale,
     examples::showcase_headless_differs_from_no_ao,
     examples::showcase_loads_a_gltf_scene,
     examples::compare_builtin_headless_writes_both_halves,

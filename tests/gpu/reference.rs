@@ -6,7 +6,7 @@ use bevy::prelude::*;
 use bevy_multilayer_ssao::{
     MultiLayerSsao,
     reference::{
-        Estimator, Reference, ReferenceSettings, ReferenceView, Tracer, metrics, scene_triangles,
+        Estimator, Reference, ReferenceSettings, ReferenceView, Tracer, metrics, scene_geometry,
     },
 };
 
@@ -36,8 +36,8 @@ pub fn render_with_reference(
                 world.get::<GlobalTransform>(camera).unwrap(),
             )
             .unwrap();
-            let triangles = scene_triangles(world);
-            reference = Some(Tracer::new(&triangles).render(
+            let geometry = scene_geometry(world);
+            reference = Some(Tracer::from_geometry(&geometry).render(
                 &view,
                 &ReferenceSettings {
                     radius: MultiLayerSsao::default().radius,
@@ -70,10 +70,24 @@ fn rmse_against_reference(
     )
 }
 
-/// RMSE of the default preset against the reference, and that of no AO.
-fn default_preset_rmse(h: &mut Harness, scene: scenes::Scene) -> (f32, f32) {
-    let (rmse, no_ao) = rmse_against_reference(h, scene, &[MultiLayerSsao::default()]);
-    (rmse[0], no_ao)
+/// Largest per-pixel standard error of a reference AO: each pixel averages `samples`
+/// values in [0, 1], whose standard deviation is at most 1/2 (the R2 sequence only lowers
+/// it).
+fn reference_noise(reference: &Reference) -> f32 {
+    0.5 / (reference.settings.samples as f32).sqrt()
+}
+
+/// RMSE of the default preset against the reference, that of no AO, and the reference's
+/// noise bound.
+fn default_preset_rmse(h: &mut Harness, scene: scenes::Scene) -> (f32, f32, f32) {
+    let (frames, reference) = render_with_reference(h, scene, &[MultiLayerSsao::default()]);
+    let bands = metrics::Bands::new(&reference);
+    let no_ao = vec![1.0; reference.ao.len()];
+    (
+        metrics::compare(&frames[0], &reference, &bands).rmse,
+        metrics::compare(&no_ao, &reference, &bands).rmse,
+        reference_noise(&reference),
+    )
 }
 
 /// On thin, high-frequency geometry, dual resolution keeps full resolution's accuracy
@@ -112,8 +126,15 @@ pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
     );
 }
 
-fn check_rmse(name: &str, rmse: f32, no_ao: f32, bound: f32) {
-    println!("    {name}: RMSE {rmse:.4} (no AO: {no_ao:.4})");
+/// Checks an RMSE against a reference whose per-pixel noise is at most `noise`.
+///
+/// An RMSE against a noisy reference is about sqrt(e² + noise²), e being the error
+/// against the exact integral. We ask our AO to be at least as accurate as the reference
+/// itself, e ≤ noise, so the measured RMSE stays within √2 · noise (0.0625 at 128 rays).
+/// The bound depends on the sample count alone, not on the scene or the GPU.
+fn check_rmse(name: &str, rmse: f32, no_ao: f32, noise: f32) {
+    let bound = core::f32::consts::SQRT_2 * noise;
+    println!("    {name}: RMSE {rmse:.4}, bound {bound:.4} (no AO: {no_ao:.4})");
     assert!(rmse <= bound, "{name}: RMSE {rmse} above {bound}");
     assert!(
         rmse < 0.5 * no_ao,
@@ -121,20 +142,157 @@ fn check_rmse(name: &str, rmse: f32, no_ao: f32, bound: f32) {
     );
 }
 
-// Bounds from measurement on lavapipe at 160×90 with a 128-ray reference: corner 0.039,
-// still_life 0.058. The bounds leave 30 % headroom or more; each measured RMSE includes the
-// reference's own noise (at most 0.5/√128 ≈ 0.044 per pixel, less with the R2 sequence).
-const CORNER_BOUND: f32 = 0.055;
-const STILL_LIFE_BOUND: f32 = 0.08;
-
 pub fn default_preset_close_to_reference_on_corner(h: &mut Harness) {
-    let (rmse, no_ao) = default_preset_rmse(h, scenes::corner());
-    check_rmse("corner", rmse, no_ao, CORNER_BOUND);
+    let (rmse, no_ao, noise) = default_preset_rmse(h, scenes::corner());
+    check_rmse("corner", rmse, no_ao, noise);
+}
+
+/// W(r) = 1 − r²/R² with r in units of R, 0 beyond R.
+fn falloff(r: f64) -> f64 {
+    (1.0 - r * r).max(0.0)
+}
+
+/// The HBAO definition's AO (uniform solid angle, falloff W) of a floor point a·R from an
+/// infinite wall: the component x of a uniform direction toward the wall is uniform on
+/// [−1, 1] and the ray hits at a·R / x, so AO = 1 − ½ ∫ₐ¹ W(a / x) dx = 1 − (1 − a)² / 2
+/// (`corner_closed_form` in `src/reference`). `loss(r)` replaces W(r) to bound how much
+/// occlusion the shader's discretisation drops.
+fn corner_occlusion(a: f64, loss: impl Fn(f64) -> f64) -> f64 {
+    const N: usize = 2000;
+    let dx = (1.0 - a) / N as f64;
+    (0..N)
+        .map(|i| loss(a / (a + (i as f64 + 0.5) * dx)) * dx / 2.0)
+        .sum()
+}
+
+/// The default preset on the 90° corner, against the closed form of the integral it
+/// discretises, on floor rows at a = 0.25, 0.5 and 0.9 (distance from the wall in R).
+///
+/// The continuous HBAO integral equals the closed form here: every surface within R is
+/// visible, and in each slice the wall rises from the crease, so the occluded elevations
+/// are one interval from the tangent up to the horizon. The shader departs from it in
+/// ways that can only brighten, bounded below; two-sided terms are the blur's curvature
+/// and the sampling noise.
+pub fn default_preset_matches_the_corner_closed_form(h: &mut Harness) {
+    let settings = MultiLayerSsao::default();
+    let (radius, bias) = (settings.radius, settings.angle_bias as f64);
+    // 640×360: R covers about 60 pixels across and 30 rows of floor.
+    let (width, height) = (640, 360);
+    let scene = scenes::corner();
+    let (eye, look_at) = (scene.eye, scene.target);
+    let frame = h.render(
+        Shot::new(scene)
+            .size(width, height)
+            .ssao(Some(settings.clone())),
+    );
+    let floor_at_row = |x: f32, y: u32| {
+        let ray = frame.viewport_ray(Vec2::new(x, y as f32 + 0.5));
+        let t = -ray.origin.y / ray.direction.y;
+        ray.origin + *ray.direction * t
+    };
+    for a in [0.25f32, 0.5, 0.9] {
+        let target = Vec3::new(0.0, 0.0, a * radius);
+        let row = frame.pixel_of(target).expect("floor point off screen").y;
+        let centre = floor_at_row(width as f32 / 2.0, row);
+        let a_row = (centre.z / radius) as f64;
+        // The kernel of a pixel spans R_px on screen; keep it on screen and the pixels
+        // within the middle half of the width.
+        let p0 = frame.project(centre).unwrap();
+        let r_px = (frame.project(centre + Vec3::X * radius).unwrap() - p0).length();
+        let columns = (width / 4)..(3 * width / 4);
+        assert!(r_px < (width / 4) as f32, "the kernel reaches off screen");
+        let row_ao: Vec<f64> = columns
+            .clone()
+            .map(|x| frame.ao_at(UVec2::new(x, row)) as f64)
+            .collect();
+        // A camera without roll sees a row of constant floor z.
+        let edge = floor_at_row(columns.start as f32 + 0.5, row);
+        assert!(
+            (edge.z - centre.z).abs() < 1e-4 * radius,
+            "row is not at one a"
+        );
+
+        // The angle bias: a sample counts only where it rises above the tangent plane by
+        // the bias b (and each slice's horizon starts b above its tangent, a subset of the
+        // same directions), so the occlusion lost is at most that of the band of
+        // elevations [0, b] above the floor. Directions at azimuth φ from the wall's
+        // normal reach it within R for |φ| < acos a, at a·R / cos φ (farther within the
+        // band), and the band holds sin b of each azimuth's solid angle:
+        //     lost ≤ sin b / 2π ∫ (1 − a² / cos² φ) dφ = sin b · (acos a − a√(1 − a²)) / π.
+        let bias_loss = bias.sin() * (a_row.acos() - a_row * (1.0 - a_row * a_row).sqrt())
+            / std::f64::consts::PI;
+
+        // Discretisation. Along a slice the wall's samples rise in elevation and distance
+        // together, so each rise of the horizon is weighted by W at its upper end: W(r)
+        // of every occluded direction is replaced by W of the next sample beyond it. With
+        // 8 steps of R_px / 9 (the SDK rule) and the per-pixel jitter, averaged over the
+        // row, the next sample lies u · step farther on screen, u uniform in [0, 1), plus
+        // up to √2 px of snapping to half-resolution texels. A screen length s at a wall
+        // point at distance D from the eye, seen at ψ from its normal, is at most
+        // s · D / (f cos ψ) on the wall; with R_px = R · f / z (z the row's view depth),
+        // in units of R that is s / R_px · (D / z) / cos ψ. The farthest sample lies at
+        // 8/9 R_px − √2 px or more on screen: at least that times cos θ (θ: the pixel's
+        // angle off the optical axis) in units of R from the pixel. Beyond that,
+        // everything may be lost.
+        let z = (centre - eye).dot((look_at - eye).normalize()) as f64;
+        let wall_corner = Vec3::new(edge.x.abs() + radius, 0.0, 0.0);
+        let distance = ((edge - eye).length() + radius) as f64;
+        let cos_psi = ((eye.z - wall_corner.z) / (wall_corner - eye).length()) as f64;
+        let cos_theta = z / (edge - eye).length() as f64;
+        let per_px = (distance / z) / cos_psi / r_px as f64;
+        let step = r_px as f64 / 9.0 * per_px;
+        let snap = std::f64::consts::SQRT_2 * per_px;
+        let reach = (8.0 / 9.0 - std::f64::consts::SQRT_2 / r_px as f64) * cos_theta;
+        let discretisation_loss = corner_occlusion(a_row, |r| {
+            if r >= reach {
+                return falloff(r);
+            }
+            const U: usize = 64;
+            (0..U)
+                .map(|i| falloff(r) - falloff(r + (i as f64 + 0.5) / U as f64 * step + snap))
+                .sum::<f64>()
+                / U as f64
+        });
+
+        // Blur (σ = 2.5 px, ≤ 4 px) and the 2×2 upsampling mix rows at other a: a
+        // symmetric mix of variance v rows² moves a profile of curvature |f''| ≤ 1 (per a²)
+        // by at most ½ v da², da being a's change per row. v ≤ 4.96 (the blur's spatial
+        // weights; its depth weights fall with distance) + 1 (linear interpolation
+        // between texels 2 rows apart).
+        let next = floor_at_row(width as f32 / 2.0, row + 1);
+        let da = ((centre.z - next.z) / radius).abs() as f64;
+        let mixing = 0.5 * (4.96 + 1.0) * da * da;
+
+        // Noise: rotation and jitter differ per pixel; the blur and upsampling correlate
+        // neighbours over less than 16 columns, so 16-column blocks are independent
+        // samples of the row's mean. Four standard errors.
+        let blocks: Vec<f64> = row_ao
+            .chunks_exact(16)
+            .map(|b| b.iter().sum::<f64>() / 16.0)
+            .collect();
+        let n = blocks.len() as f64;
+        let mean = blocks.iter().sum::<f64>() / n;
+        let variance = blocks.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let noise = 4.0 * (variance / n).sqrt();
+
+        let exact = 1.0 - (1.0 - a_row).powi(2) / 2.0;
+        let low = exact - mixing - noise;
+        let high = exact + bias_loss + discretisation_loss + mixing + noise;
+        println!(
+            "    a = {a_row:.3}: GPU {mean:.4}, closed form {exact:.4}, band [{low:.4}, {high:.4}] \
+             (bias {bias_loss:.4}, steps {discretisation_loss:.4}, mixing {mixing:.4}, noise {noise:.4})"
+        );
+        assert!(
+            (low..=high).contains(&mean),
+            "corner floor at a = {a_row:.3}: GPU AO {mean:.4} outside [{low:.4}, {high:.4}] \
+             around the closed form {exact:.4}"
+        );
+    }
 }
 
 pub fn default_preset_close_to_reference_on_still_life(h: &mut Harness) {
-    let (rmse, no_ao) = default_preset_rmse(h, scenes::still_life());
-    check_rmse("still_life", rmse, no_ao, STILL_LIFE_BOUND);
+    let (rmse, no_ao, noise) = default_preset_rmse(h, scenes::still_life());
+    check_rmse("still_life", rmse, no_ao, noise);
 }
 
 /// Splits one CSV line, honouring double quotes.

@@ -51,6 +51,27 @@ pub fn dual_at_its_thresholds_matches_full_and_half(h: &mut Harness) {
     );
 }
 
+/// At 3840×2160, Dual at threshold 0 refines all 8.3 M pixels, more than one indirect
+/// dispatch of 64-pixel workgroups reaches (65 535 in x): it still equals Full.
+pub fn dual_refines_every_pixel_at_4k(h: &mut Harness) {
+    let shot = |resolution| {
+        Shot::new(scenes::showcase())
+            .size(3840, 2160)
+            .ssao(Some(MultiLayerSsao {
+                resolution,
+                ..default()
+            }))
+    };
+    let full = h.render(shot(SsaoResolution::Full));
+    let all = h.render(shot(dual(0.0)));
+    assert_finite_unit(&all, "Dual at 4K");
+    let (max, mean) = all.ao_difference(&full);
+    assert!(
+        max <= 1e-3,
+        "Dual at threshold 0 differs from Full at 4K by up to {max} (mean {mean})"
+    );
+}
+
 /// The fraction of pixels the refinement mask marks.
 fn refined_fraction(h: &mut Harness, scene: scenes::Scene, threshold: f32) -> (f32, Frame) {
     let mask = h.render(Shot::new(scene).ssao(Some(MultiLayerSsao {

@@ -215,7 +215,8 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
         assert!(frame.ao().iter().all(|ao| ao.is_nan()), "{what}: AO ran");
         assert!(frame.color.iter().any(|c| c[0] > 0), "{what}: black image");
     }
-    for (width, height) in [(16, 1), (641, 359), (2048, 8)] {
+    // 3840×2160 passes the indirect dispatch's workgroup limit where Dual refines much.
+    for (width, height) in [(16, 1), (641, 359), (2048, 8), (3840, 2160)] {
         for resolution in [
             SsaoResolution::Full,
             SsaoResolution::Half,
