@@ -74,8 +74,9 @@
 //!   morphed alike, with the camera's temporal jitter if it has one. Lightmapped meshes
 //!   are left out of the layers behind the first and of the border (the mesh bind group
 //!   Bevy binds for them needs a layout it does not expose). A `StandardMaterial`'s
-//!   alpha mask (`AlphaMode::Mask`: base colour alpha × base colour texture alpha at
-//!   `uv_transform · UV_0`) holds in every layer and in the border; other materials'
+//!   alpha mask (`AlphaMode::Mask`, and `AlphaToCoverage`, masked at 0.05 as the
+//!   prepass does without MSAA: base colour alpha × base colour texture alpha at
+//!   `uv_transform · uv`) holds in every layer and in the border; other materials'
 //!   masks hold only in the first layer inside the viewport, which is the prepass. In
 //!   the border the first layer culls the faces a `StandardMaterial` culls, as the
 //!   prepass does (other materials: both faces); the layers behind it keep both faces,

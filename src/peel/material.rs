@@ -12,9 +12,11 @@
 //!   draws them unless their own `specialize` changes it. Deeper layers are always
 //!   two-sided: behind a closed object's front face lies its back face, which is where
 //!   the object ends and what a layer behind the front must find.
-//! - **Alpha masks** of `StandardMaterial`s with `AlphaMode::Mask(cutoff)`, in every
+//! - **Alpha masks** of `StandardMaterial`s with `AlphaMode::Mask(cutoff)` (and
+//!   `AlphaToCoverage`, which Bevy's prepass masks at 0.05 without MSAA), in every
 //!   layer: a fragment whose `base_color.alpha × base_color_texture.a` (at `uv_transform ·
-//!   UV_0`) is below the cutoff is discarded, as Bevy's `prepass_alpha_discard` does.
+//!   uv`, on the material's `base_color_channel`) is below the cutoff is discarded, as
+//!   Bevy's `prepass_alpha_discard` does.
 //!   Other alpha-masked materials are peeled solid.
 
 use bevy::{
@@ -63,6 +65,8 @@ pub(crate) struct PeelMask {
     pub base_alpha: f32,
     pub texture: Option<AssetId<Image>>,
     pub uv_transform: Affine2,
+    /// The texture is read with the mesh's second UV set (`UV_1`), not its first.
+    pub uv_b: bool,
 }
 
 /// The materials of the meshes the peel may draw, extracted each frame while any camera
@@ -95,14 +99,19 @@ fn peel_material(material: &StandardMaterial) -> PeelMaterial {
     PeelMaterial {
         cull_mode: material.cull_mode,
         mask: match material.alpha_mode {
-            AlphaMode::Mask(cutoff) => Some(PeelMask {
-                cutoff,
-                base_alpha: material.base_color.alpha(),
-                texture: material.base_color_texture.as_ref().map(Handle::id),
-                uv_transform: material.uv_transform,
-            }),
+            AlphaMode::Mask(cutoff) => Some(cutoff),
+            // Without MSAA (which the AO requires) Bevy's prepass discards alpha-to-coverage
+            // fragments below its premultiplied-alpha cutoff, 0.05.
+            AlphaMode::AlphaToCoverage => Some(0.05),
             _ => None,
-        },
+        }
+        .map(|cutoff| PeelMask {
+            cutoff,
+            base_alpha: material.base_color.alpha(),
+            texture: material.base_color_texture.as_ref().map(Handle::id),
+            uv_transform: material.uv_transform,
+            uv_b: material.base_color_channel == bevy::mesh::UvChannel::Uv1,
+        }),
     }
 }
 
@@ -185,8 +194,7 @@ pub(crate) fn prepare_peel_mask_bind_groups(
     pipeline_cache: Res<PipelineCache>,
     pipeline: Res<super::PeelPipeline>,
     materials: Res<PeelMaterials>,
-    images: Res<RenderAssets<GpuImage>>,
-    fallback: Res<FallbackImage>,
+    (images, fallback): (Res<RenderAssets<GpuImage>>, Res<FallbackImage>),
     mut bind_groups: ResMut<PeelMaskBindGroups>,
 ) {
     let bind_groups = &mut *bind_groups;

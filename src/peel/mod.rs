@@ -389,8 +389,15 @@ pub(crate) struct PeelPipelineKey {
     /// The faces layer 0 culls, as the prepass would (already flipped for views that
     /// invert culling).
     layer_0_cull: Option<Face>,
-    /// The material has an alpha mask (group 3).
-    alpha_mask: bool,
+    /// The material has an alpha mask (group 3), read with which UV set.
+    alpha_mask: Option<MaskUv>,
+}
+
+/// The UV set an alpha mask's texture is read with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum MaskUv {
+    Uv0,
+    Uv1,
 }
 
 impl SpecializedMeshPipeline for PeelPipeline {
@@ -428,12 +435,16 @@ impl SpecializedMeshPipeline for PeelPipeline {
         }
         let mut bind_group_layouts =
             vec![self.layout.clone(), self.empty_layout.clone(), mesh_layout];
-        if peel_key.alpha_mask {
+        if let Some(uv) = peel_key.alpha_mask {
             shader_defs.push("ALPHA_MASK".into());
+            let uv = match uv {
+                MaskUv::Uv0 => Mesh::ATTRIBUTE_UV_0,
+                MaskUv::Uv1 => Mesh::ATTRIBUTE_UV_1,
+            };
             // Without UVs the base colour's alpha alone decides.
-            if layout.0.contains(Mesh::ATTRIBUTE_UV_0) {
+            if layout.0.contains(uv.clone()) {
                 shader_defs.push("VERTEX_UVS".into());
-                vertex_attributes.push(Mesh::ATTRIBUTE_UV_0.at_shader_location(3));
+                vertex_attributes.push(uv.at_shader_location(3));
             }
             bind_group_layouts.push(self.mask_layout.clone());
         }
@@ -656,7 +667,10 @@ fn queue_peel_meshes(
             let key = PeelPipelineKey {
                 mesh_key,
                 layer_0_cull,
-                alpha_mask: mask_slot.is_some(),
+                alpha_mask: peel_material
+                    .mask
+                    .filter(|_| mask_slot.is_some())
+                    .map(|mask| if mask.uv_b { MaskUv::Uv1 } else { MaskUv::Uv0 }),
             };
             let pipeline_id = match pipelines.specialize(
                 &params.pipeline_cache,

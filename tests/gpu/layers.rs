@@ -410,11 +410,15 @@ pub fn border_culls_the_faces_the_prepass_culls(h: &mut Harness) {
 /// starts, whose app compiles pipelines asynchronously.
 pub const ASYNC_PIPELINES_ENV: &str = "MLSSAO_TEST_ASYNC_PIPELINES";
 
-/// While the peel's pipelines compile (asynchronously, as in a game), layered AO would
-/// read layers nobody wrote: each frame after layers are switched on must show either
-/// the single-layer AO or the layered one. Runs itself again in a child process whose
-/// app compiles pipelines asynchronously.
+/// While some of the peel's pipelines compile (asynchronously, as in a game), the layers
+/// miss the meshes they draw: each frame after layers are switched on must show either
+/// the single-layer AO or the complete layered one. Three layers reach the wall hidden
+/// behind the pole (their pipelines compiled earlier); a box just past the left edge,
+/// seen only by the border, has a vertex layout (no UVs) the peel has not drawn yet, so
+/// its pipeline compiles after the switch. Runs itself again in a child process whose app
+/// compiles pipelines asynchronously.
 pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
+    use bevy::prelude::*;
     if std::env::var_os(ASYNC_PIPELINES_ENV).is_none() {
         let status = std::process::Command::new(std::env::current_exe().unwrap())
             .env(ASYNC_PIPELINES_ENV, "1")
@@ -427,11 +431,28 @@ pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
         );
         return;
     }
-    let shot = Shot::new(scenes::pole_before_crease()).ssao(Some(layered(1, SsaoBorder::NONE)));
-    let camera = h.spawn(shot);
+    let layers = layered(3, SsaoBorder::Auto);
+    let camera = h.spawn(Shot::new(scenes::pole_before_crease()).ssao(Some(layers.clone())));
+    h.step_until_pipelines_are_ready(2000);
+    h.world_mut()
+        .entity_mut(camera)
+        .insert(layered(1, SsaoBorder::NONE));
+    // The box stands 0.2 past the left edge, within the radius of the floor there (from
+    // the camera of `pole_before_crease`, the edge crosses z = 0.3 at x ≈ −2.43).
+    let world = h.world_mut();
+    let mut mesh = Mesh::from(Cuboid::new(0.4, 0.8, 0.4));
+    mesh.remove_attribute(Mesh::ATTRIBUTE_UV_0);
+    let mesh = world.resource_mut::<Assets<Mesh>>().add(mesh);
+    let material = world
+        .resource_mut::<Assets<StandardMaterial>>()
+        .add(StandardMaterial::default());
+    world.spawn((
+        Mesh3d(mesh),
+        MeshMaterial3d(material),
+        Transform::from_xyz(-2.83, 0.4, 0.3),
+    ));
     h.step_until_pipelines_are_ready(2000);
     let single = h.read_ao(camera);
-    let layers = layered(3, SsaoBorder::Auto);
     h.world_mut().entity_mut(camera).insert(layers);
     let mut frames = Vec::new();
     for _ in 0..20 {
