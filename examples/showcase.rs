@@ -7,8 +7,8 @@
 //! cargo run --example showcase -- --scene path/to/model.glb   # your own scene
 //! ```
 //!
-//! In the window: `1` to `6` switch scenes (showcase, corner, nave, grass, still_life,
-//! corridor), `Space` cycles the AO between ours, Bevy's built-in SSAO and none, `P`
+//! In the window: `1` to `7` switch scenes (showcase, corner, nave, grass, still_life,
+//! corridor, foliage), `Space` cycles the AO between ours, Bevy's built-in SSAO and none, `P`
 //! cycles the presets, `+`/`-` scale the radius, `R` cycles the resolution (full, half,
 //! dual), `[`/`]` step the dual threshold, `W` switches its window, `F` cycles the
 //! footprint clamp (none, 10 %, 5 %), `L` cycles the depth layers (1, 2, 3, 4, 8), `B`
@@ -53,14 +53,15 @@ const PRESETS: [Preset; 3] = [
     ("quality", MultiLayerSsao::quality),
 ];
 
-/// The scenes the keys 1 to 6 select.
-const SCENES: [&str; 6] = [
+/// The scenes the keys 1 to 7 select.
+const SCENES: [&str; 7] = [
     "showcase",
     "corner",
     "nave",
     "grass",
     "still_life",
     "corridor",
+    "foliage",
 ];
 
 /// Which ambient occlusion the camera has.
@@ -438,7 +439,7 @@ fn spawn_window_camera(mut commands: Commands) {
     ));
 }
 
-/// Keys 1 to 6 replace the scene and move the camera to its default pose.
+/// Keys 1 to 7 replace the scene and move the camera to its default pose.
 fn switch_scene(world: &mut World) {
     let keys = world.resource::<ButtonInput<KeyCode>>();
     let digits = [
@@ -448,6 +449,7 @@ fn switch_scene(world: &mut World) {
         KeyCode::Digit4,
         KeyCode::Digit5,
         KeyCode::Digit6,
+        KeyCode::Digit7,
     ];
     let Some(index) = digits.iter().position(|k| keys.just_pressed(*k)) else {
         return;

@@ -442,7 +442,7 @@ impl SpecializedMeshPipeline for PeelPipeline {
                 MaskUv::Uv1 => Mesh::ATTRIBUTE_UV_1,
             };
             // Without UVs the base colour's alpha alone decides.
-            if layout.0.contains(uv.clone()) {
+            if layout.0.contains(uv) {
                 shader_defs.push("VERTEX_UVS".into());
                 vertex_attributes.push(uv.at_shader_location(3));
             }

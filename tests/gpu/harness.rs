@@ -242,6 +242,22 @@ impl Harness {
         ours.fold((0, 0), |(bytes, count), a| (bytes + a.size, count + 1))
     }
 
+    /// Label and size of every live GPU allocation, from wgpu's allocator report.
+    pub fn allocations(&self) -> Vec<(String, u64)> {
+        let report = self
+            .app
+            .world()
+            .resource::<RenderDevice>()
+            .wgpu_device()
+            .generate_allocator_report()
+            .expect("this backend gives no allocator report");
+        report
+            .allocations
+            .iter()
+            .map(|a| (a.name.clone(), a.size))
+            .collect()
+    }
+
     /// The adapter's name, for reports.
     pub fn adapter_name(&self) -> String {
         self.app

@@ -121,10 +121,28 @@ pub fn border_keeps_the_edges_as_accurate_as_the_interior(h: &mut Harness) {
     println!(
         "    corridor RMSE, border band / interior: no border {edge_none:.4} / {inside_none:.4}, auto {edge_auto:.4} / {inside_auto:.4}"
     );
-    // The criterion must tell the border from none: without it the edges fail it.
+    // The baseline must be measurably worse, or the border might do nothing. Both images
+    // are compared with one reference, whose per-pixel noise σ ≤ 0.5/√128 enters the
+    // difference of their mean squared errors only through −2 (a − b) · noise: over the
+    // band's N pixels, a standard error of 2σ · rms(a − b) / √N. Ask for four of them.
+    let band: Vec<usize> = (0..bands.border.len())
+        .filter(|&i| bands.border[i])
+        .collect();
+    let rms_ab = (band
+        .iter()
+        .map(|&i| (frames[0][i] - frames[1][i]).powi(2))
+        .sum::<f32>()
+        / band.len() as f32)
+        .sqrt();
+    let sigma = 0.5 / (reference.settings.samples as f32).sqrt();
+    let standard_error = 2.0 * sigma * rms_ab / (band.len() as f32).sqrt();
+    println!(
+        "    border band: MSE without border − with it {:.6}, standard error {standard_error:.6}",
+        edge_none.powi(2) - edge_auto.powi(2)
+    );
     assert!(
-        edge_none > 1.15 * inside_none,
-        "no border: border band RMSE {edge_none:.4} ≤ 1.15 × interior {inside_none:.4}, so this scene cannot show what the border does"
+        edge_none.powi(2) - edge_auto.powi(2) > 4.0 * standard_error,
+        "without a border the border band's RMSE ({edge_none:.4}) is not measurably above the one with it ({edge_auto:.4})"
     );
     assert!(
         edge_auto <= 1.15 * inside_auto,

@@ -166,7 +166,8 @@ fn corner_occlusion(a: f64, loss: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// The default preset on the 90° corner, against the closed form of the integral it
-/// discretises, on floor rows at a = 0.25, 0.5 and 0.9 (distance from the wall in R).
+/// discretises, on the floor rows nearest a = 0.25, 0.5 and 0.9 (distance from the wall
+/// in R), each compared at its own a.
 ///
 /// The continuous HBAO integral equals the closed form here: every surface within R is
 /// visible, and in each slice the wall rises from the crease, so the occluded elevations
@@ -227,13 +228,13 @@ pub fn default_preset_matches_the_corner_closed_form(h: &mut Harness) {
         // of every occluded direction is replaced by W of the next sample beyond it. With
         // 8 steps of R_px / 9 (the SDK rule) and the per-pixel jitter, averaged over the
         // row, the next sample lies u · step farther on screen, u uniform in [0, 1), plus
-        // up to √2 px of snapping to half-resolution texels. A screen length s at a wall
-        // point at distance D from the eye, seen at ψ from its normal, is at most
-        // s · D / (f cos ψ) on the wall; with R_px = R · f / z (z the row's view depth),
-        // in units of R that is s / R_px · (D / z) / cos ψ. The farthest sample lies at
-        // 8/9 R_px − √2 px or more on screen: at least that times cos θ (θ: the pixel's
-        // angle off the optical axis) in units of R from the pixel. Beyond that,
-        // everything may be lost.
+        // up to 1.5 √2 px of snapping (to the top-left pixel of a half-resolution texel).
+        // A screen length s at a wall point at distance D from the eye, seen at ψ from
+        // its normal, is at most s · D / (f cos ψ) on the wall; with R_px = R · f / z (z
+        // the row's view depth), in units of R that is s / R_px · (D / z) / cos ψ. The
+        // farthest sample lies 8/9 R_px − 1.5 √2 px or more away on screen, so at least
+        // that times cos θ (θ: the pixel's angle off the optical axis) in the world.
+        // Beyond it, everything may be lost.
         let z = (centre - eye).dot((look_at - eye).normalize()) as f64;
         let wall_corner = Vec3::new(edge.x.abs() + radius, 0.0, 0.0);
         let distance = ((edge - eye).length() + radius) as f64;
@@ -241,8 +242,9 @@ pub fn default_preset_matches_the_corner_closed_form(h: &mut Harness) {
         let cos_theta = z / (edge - eye).length() as f64;
         let per_px = (distance / z) / cos_psi / r_px as f64;
         let step = r_px as f64 / 9.0 * per_px;
-        let snap = std::f64::consts::SQRT_2 * per_px;
-        let reach = (8.0 / 9.0 - std::f64::consts::SQRT_2 / r_px as f64) * cos_theta;
+        let snap_px = 1.5 * std::f64::consts::SQRT_2;
+        let snap = snap_px * per_px;
+        let reach = (8.0 / 9.0 - snap_px / r_px as f64) * cos_theta;
         let discretisation_loss = corner_occlusion(a_row, |r| {
             if r >= reach {
                 return falloff(r);
@@ -254,18 +256,26 @@ pub fn default_preset_matches_the_corner_closed_form(h: &mut Harness) {
                 / U as f64
         });
 
-        // Blur (σ = 2.5 px, ≤ 4 px) and the 2×2 upsampling mix rows at other a: a
-        // symmetric mix of variance v rows² moves a profile of curvature |f''| ≤ 1 (per a²)
-        // by at most ½ v da², da being a's change per row. v ≤ 4.96 (the blur's spatial
-        // weights; its depth weights fall with distance) + 1 (linear interpolation
-        // between texels 2 rows apart).
+        // The vertical blur and the 2×2 upsampling mix rows at other a: a symmetric mix of
+        // variance v rows² moves a profile of curvature |f''| ≤ 1 (per a²) by at most
+        // ½ v da², da being a's change per row. v is at most that of the blur's spatial
+        // weights exp2(−r² / 2σ²), σ = (radius + 1) / 2 (its depth weights fall with
+        // distance), plus 1 for linear interpolation between texels 2 rows apart.
+        let sigma = (settings.blur_radius as f64 + 1.0) / 2.0;
+        let taps = -(settings.blur_radius as i32)..=settings.blur_radius as i32;
+        let weights: Vec<(f64, f64)> = taps
+            .map(|r| (r as f64, (-(r * r) as f64 / (2.0 * sigma * sigma)).exp2()))
+            .collect();
+        let blur_variance = weights.iter().map(|(r, w)| w * r * r).sum::<f64>()
+            / weights.iter().map(|(_, w)| w).sum::<f64>();
         let next = floor_at_row(width as f32 / 2.0, row + 1);
         let da = ((centre.z - next.z) / radius).abs() as f64;
-        let mixing = 0.5 * (4.96 + 1.0) * da * da;
+        let mixing = 0.5 * (blur_variance + 1.0) * da * da;
 
-        // Noise: rotation and jitter differ per pixel; the blur and upsampling correlate
-        // neighbours over less than 16 columns, so 16-column blocks are independent
-        // samples of the row's mean. Four standard errors.
+        // Noise: rotation and jitter differ per pixel (and snapping moves samples off
+        // their slice to either side, which the rotation averages out); the blur and
+        // upsampling correlate neighbours over less than 16 columns, so 16-column blocks
+        // are independent samples of the row's mean. Four standard errors.
         let blocks: Vec<f64> = row_ao
             .chunks_exact(16)
             .map(|b| b.iter().sum::<f64>() / 16.0)

@@ -121,10 +121,12 @@ fn combinations(axes: &[Axis]) -> Vec<Vec<Def>> {
     })
 }
 
-/// The naga capabilities every adapter Bevy runs on grants: none. The crate requests no
-/// wgpu feature, and Bevy's `WgpuSettings` requests only
-/// `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES` (which maps to no naga capability) beyond
-/// what the adapter happens to offer (`wgpu_naga_bridge::features_to_naga_capabilities`).
+/// The naga capabilities the crate can count on: none. It requests no wgpu feature;
+/// Bevy's `WgpuSettings` requires only `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES` (which
+/// lets the AO be stored as `r16float` and maps to no naga capability) and otherwise takes
+/// whatever the adapter offers, which may be nothing more
+/// (`wgpu_naga_bridge::features_to_naga_capabilities`). The Bevy modules the shaders
+/// import need none either.
 const CAPABILITIES: Capabilities = Capabilities::empty();
 
 /// Source directory of a dependency: in cargo's registry, where the build unpacked it, or

@@ -22,7 +22,7 @@
 //! | `layers_and_border_toggled_for_a_hundred_frames` | layers 1/2/8 × border none/6 px/auto × Full/Dual, changed every 3 frames | no layer texture with one layer and no border; live textures bounded; none left after going back |
 //! | `despawned_camera_releases_its_textures` | camera despawned | no texture left |
 //! | `target_resized_every_frame` | the image target resized each frame | |
-//! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport; 3 layers with a 7 px border; Dual with 2 layers and an auto border on an odd viewport | driver allocations match `gpu_memory`, then 0 |
+//! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport; 3 layers with a 7 px border; Dual with 2 layers and an auto border on an odd viewport | the allocations that come with the AO are exactly the expected ones, each at least its bytes; `gpu_memory` is their sum to the byte; none left after removal |
 //! | `missing_prepass_renders_without_ao` | `NormalPrepass` removed | image equals the no-AO one |
 
 use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
@@ -742,6 +742,122 @@ pub fn target_resized_every_frame(h: &mut Harness) {
     assert_finite_unit(&frame, "after resizing");
 }
 
+/// A per-camera GPU allocation as the design describes it: its label and the bytes of its
+/// texels (or of a buffer's contents).
+#[derive(Debug)]
+struct ExpectedAllocation {
+    label: &'static str,
+    bytes: u64,
+}
+
+/// A texture of `size` with `mips` mip levels and `texel` bytes per texel.
+fn texture(label: &'static str, size: UVec2, mips: u32, texel: u64) -> ExpectedAllocation {
+    let texels: u64 = (0..mips)
+        .map(|level| {
+            let mip = (size >> level).max(UVec2::ONE);
+            mip.x as u64 * mip.y as u64
+        })
+        .sum();
+    ExpectedAllocation {
+        label,
+        bytes: texels * texel,
+    }
+}
+
+/// Every allocation a camera with `settings` (no debug view) and `viewport` needs, with
+/// AO textures of `texel` bytes: what the plugin's stages and Bevy's SSAO plugin create,
+/// written down from their texture descriptors, independently of `gpu_memory`.
+fn expected_allocations(
+    settings: &MultiLayerSsao,
+    viewport: URect,
+    texel: u64,
+) -> Vec<ExpectedAllocation> {
+    let size = viewport.size();
+    let half = (size + UVec2::ONE) / 2;
+    // Bevy's `prepare_ssao_textures`: the AO reaches its PBR through these.
+    let mut all = vec![
+        texture("ssao_preprocessed_depth_texture", size, 5, texel),
+        texture("ssao_noisy_texture", size, 1, texel),
+        texture("ssao_texture", size, 1, texel),
+        texture("ssao_depth_differences_texture", size, 1, 4),
+    ];
+    if settings.blur_radius > 0 {
+        all.push(texture("multilayer_ssao_blur_intermediate", size, 1, texel));
+    }
+    if viewport.min != UVec2::ZERO {
+        all.push(texture("multilayer_ssao_offset_ao", viewport.max, 1, texel));
+    }
+    if settings.resolution != SsaoResolution::Full {
+        all.push(texture("multilayer_ssao_half_depth", half, 1, 4));
+        all.push(texture("multilayer_ssao_half_normal", half, 1, 8));
+        all.push(texture("multilayer_ssao_half_ao", half, 1, texel));
+    }
+    if matches!(settings.resolution, SsaoResolution::Dual { .. }) {
+        // Dispatch arguments and count, then one packed pixel each; the count's copy.
+        let list = 16 + 4 * size.x as u64 * size.y as u64;
+        all.push(ExpectedAllocation {
+            label: "multilayer_ssao_refine_list",
+            bytes: list,
+        });
+        all.push(ExpectedAllocation {
+            label: "multilayer_ssao_refined_count_readback",
+            bytes: 4,
+        });
+    }
+    let border = match settings.border {
+        SsaoBorder::Pixels(pixels) => pixels,
+        SsaoBorder::Auto => (SsaoBorder::AUTO_FRACTION * size.x as f32).ceil() as u32,
+    }
+    .next_multiple_of(2);
+    if settings.layers > 1 || border > 0 {
+        // Depth32Float layers; R32Float copies on the half-resolution grid.
+        let layers = settings.layers as u64;
+        let full = size + UVec2::splat(2 * border);
+        all.push(texture("multilayer_ssao_depth_layers", full, 1, 4 * layers));
+        if settings.resolution != SsaoResolution::Full {
+            let grid = half + UVec2::splat(border);
+            let label = "multilayer_ssao_half_depth_layers";
+            all.push(texture(label, grid, 1, 4 * layers));
+        }
+    }
+    all
+}
+
+/// Label and size of each live allocation that belongs to ambient occlusion (ours, or
+/// Bevy's SSAO textures), sorted.
+fn ao_allocations(h: &Harness) -> Vec<(String, u64)> {
+    let mut ours: Vec<_> = h
+        .allocations()
+        .into_iter()
+        .filter(|(label, _)| label.starts_with("multilayer_ssao_") || label.starts_with("ssao_"))
+        .collect();
+    ours.sort();
+    ours
+}
+
+/// `after` without one allocation of each label in `before` (plugin-wide resources).
+fn added_since(before: &[(String, u64)], after: &[(String, u64)]) -> Vec<(String, u64)> {
+    let mut left: Vec<&String> = before.iter().map(|(label, _)| label).collect();
+    after
+        .iter()
+        .filter(|(label, _)| {
+            let found = left.iter().position(|l| *l == label);
+            found.map(|i| left.remove(i)).is_none()
+        })
+        .cloned()
+        .collect()
+}
+
+/// `gpu_memory` counts exactly the bytes of the allocations a camera's AO makes.
+///
+/// Drivers pad each texture (lavapipe: rows to 64 bytes, heights to 4, per mip level:
+/// up to 6.5 KB on a 100×70 depth pyramid), more than the smallest texture the crate
+/// allocates (a 50×35 `R16Float` half-resolution AO, 3.5 KB; the refine count's copy
+/// is a 4-byte buffer), so no tolerance on the total could tell a forgotten texture from
+/// padding. Instead: the allocations that appear with the component are exactly the
+/// expected ones, label for label; each takes at least its expected bytes, and less than
+/// twice them plus a 64 KiB page (no driver pads more); and `gpu_memory` equals their sum
+/// to the byte, so leaving out any allocation fails by its whole size.
 pub fn gpu_memory_matches_allocations(h: &mut Harness) {
     let format = *h.world_mut().resource::<SsaoTextureFormat>();
     let size = UVec2::new(160, 90);
@@ -805,17 +921,14 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
     for (name, settings, viewport) in cases {
         h.spawn_scene(scenes::corner(), size, 0.0);
         h.step(CACHE_FRAMES);
-        assert_eq!(
-            h.allocated(AO_TEXTURES).1,
-            0,
-            "{name}: AO textures before the camera"
-        );
         let target = h.new_target(size);
         let mut shot = Shot::new(scenes::corner()).size(size.x, size.y).ssao(None);
         if let Some((position, extent)) = viewport {
             shot = shot.viewport(position, extent);
         }
         let camera = h.spawn_camera(&shot, target);
+        h.step(CACHE_FRAMES);
+        let before = ao_allocations(h);
         h.world_mut().entity_mut(camera).insert(settings.clone());
         h.step(CACHE_FRAMES);
         let rect = h
@@ -823,23 +936,40 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             .get::<Camera>(camera)
             .and_then(Camera::physical_viewport_rect)
             .unwrap_or(URect::from_corners(UVec2::ZERO, size));
-        let expected = settings.gpu_memory(rect, format).total();
-        let (allocated, count) = h.allocated(AO_TEXTURES);
-        println!(
-            "    {name}: gpu_memory {expected} bytes, driver allocated {allocated} bytes in {count} allocations"
+        let added = added_since(&before, &ao_allocations(h));
+        let mut expected = expected_allocations(&settings, rect, format.bytes_per_texel());
+        expected.sort_by_key(|e| e.label);
+        let labels = |all: Vec<&str>| all.join(", ");
+        assert_eq!(
+            labels(added.iter().map(|(l, _)| l.as_str()).collect()),
+            labels(expected.iter().map(|e| e.label).collect()),
+            "{name}: the allocations that came with the AO are not the expected ones"
         );
-        // The driver rounds each texture up to its alignment: never less than the texels,
-        // and (lavapipe: under 5 KiB) at most 16 KiB more per texture.
-        assert!(
-            allocated >= expected && allocated <= expected + 16384 * count as u64,
-            "{name}: gpu_memory says {expected} bytes, the driver allocated {allocated} in {count} allocations"
+        for ((label, reserved), e) in added.iter().zip(&expected) {
+            assert!(
+                *reserved >= e.bytes && *reserved < 2 * e.bytes + 65536,
+                "{name}: {label} reserves {reserved} bytes for {} expected",
+                e.bytes
+            );
+        }
+        let bytes: u64 = expected.iter().map(|e| e.bytes).sum();
+        let reserved: u64 = added.iter().map(|(_, size)| size).sum();
+        let counted = settings.gpu_memory(rect, format).total();
+        println!(
+            "    {name}: gpu_memory {counted} bytes, {} allocations of {bytes} bytes \
+             (the driver reserved {reserved})",
+            added.len()
+        );
+        assert_eq!(
+            counted, bytes,
+            "{name}: gpu_memory counts {counted} bytes, the allocations take {bytes}"
         );
         h.world_mut().entity_mut(camera).remove::<MultiLayerSsao>();
         h.step(CACHE_FRAMES);
-        let (left, count) = h.allocated(AO_TEXTURES);
+        let left = added_since(&before, &ao_allocations(h));
         assert!(
-            count == 0,
-            "{name}: {count} AO textures ({left} bytes) left after removal"
+            left.is_empty(),
+            "{name}: {left:?} left after removing the component"
         );
     }
     h.assert_no_render_errors("gpu memory");
