@@ -393,7 +393,10 @@ fn set_camera_ao(world: &mut World, camera: Entity, showcase: &Showcase) {
                 .insert((ScreenSpaceAmbientOcclusion::default(), Msaa::Off));
         }
         AoMode::Off => {
-            entity.remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>();
+            // MSAA stays off, as both AOs need, so the modes differ by the AO alone.
+            entity
+                .remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>()
+                .insert(Msaa::Off);
         }
     }
 }

@@ -7,8 +7,9 @@
 //!     [--configs LIST] [--out DIR]
 //! ```
 //!
-//! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor` (all five without
-//!   the flag), or a glTF file, framed from its bounding box unless `--camera` is given.
+//! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor`, `foliage`
+//!   (all six without the flag), or a glTF file, framed from its bounding box unless
+//!   `--camera` is given.
 //! - `--configs`: comma-separated names: `default` (the default preset), `presets` (and
 //!   `full`, `quality_full`: the `balanced` and `quality` samples at full resolution),
 //!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the default preset with

@@ -125,8 +125,8 @@ pub struct MultiLayerSsao {
     /// behind it. `StandardMaterial` alpha masks hold in every layer.
     ///
     /// Range: `1..=8`. Default: `1` (no peeling pass, no layer texture). Each layer costs
-    /// about one more depth prepass (all of the camera's opaque meshes drawn again; 1.1
-    /// to 2.1 prepasses on lavapipe), 4 bytes per pixel of the layers' size (see
+    /// about one more depth prepass (all of the camera's opaque meshes drawn again; 1.3
+    /// to 2.8 prepasses on lavapipe), 4 bytes per pixel of the layers' size (see
     /// [`border`](Self::border)), another 4 per texel of their half-resolution copy in
     /// `Half` and `Dual`, and a depth fetch per sample in the AO pass. Lightmapped meshes
     /// are left out of the layers behind the first and of the border.
@@ -329,7 +329,7 @@ impl MultiLayerSsao {
 
     /// 4 directions × 8 steps at [`Half`](SsaoResolution::Half) resolution, a 4-pixel
     /// blur. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360) it is faster and
-    /// more accurate than 4 × 4 samples at full resolution on every scene, at 23–35 % of
+    /// more accurate than 4 × 4 samples at full resolution on every scene, at 21–38 % of
     /// the full-resolution cost for at most 3 % more RMSE against the ray-traced
     /// reference.
     pub fn fast() -> Self {
@@ -342,7 +342,7 @@ impl MultiLayerSsao {
     /// 4 directions × 8 steps at [`Dual`](SsaoResolution::Dual) resolution (threshold
     /// 0.1, 3×3 window), a 4-pixel blur. The default. In the trade-off report
     /// (BENCHMARKS.md, lavapipe, 640×360) its RMSE is within 0.8 % of full resolution's on
-    /// every scene, at 43–65 % of the cost, and 94 % on grass, where two thirds of the
+    /// every scene, at 42–75 % of the cost, and 118 % on grass, where two thirds of the
     /// pixels need refining. At full resolution 4 × 8 has 4–13 % less RMSE than the HBAO
     /// SDK's 8 × 6 for less time: steps matter more than directions.
     pub fn balanced() -> Self {
@@ -369,8 +369,9 @@ impl MultiLayerSsao {
     /// tighter threshold (0.05) and a 5×5 window, a 6-pixel blur, 3 depth
     /// [`layers`](Self::layers) and [`SsaoBorder::Auto`]: the most accurate preset, for
     /// stills and fast GPUs. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360)
-    /// the layers and the border take 4–18 % off the RMSE of the same samples with one
-    /// layer and no border, at 1.9 to 3.4 times their GPU time; at 1920×1080 it takes
+    /// the layers and the border take 0.5–18 % off the RMSE of the same samples with one
+    /// layer and no border (least on alpha-masked foliage), at 1.7 to 3.4 times their GPU
+    /// time; at 1920×1080 it takes
     /// 92.4 MB of texture memory (see [`gpu_memory`](Self::gpu_memory)).
     pub fn quality() -> Self {
         Self {

@@ -167,8 +167,6 @@ pub(crate) fn prepare_downsample_bind_groups(
     }
 }
 
-/// The `Core3d` system of the downsample stage: after the prepass, before HBAO, for
-/// cameras in `Half` or `Dual` resolution.
 /// Whether the downsample stage writes a camera's half-resolution layers this frame.
 pub(crate) fn writes_half_layers(
     bind_group: Option<&DownsampleBindGroup>,
@@ -184,6 +182,8 @@ pub(crate) fn writes_half_layers(
             .is_some()
 }
 
+/// The `Core3d` system of the downsample stage: after the prepass, before HBAO, for
+/// cameras in `Half` or `Dual` resolution.
 pub(crate) fn downsample(
     view: ViewQuery<(&SsaoViewResources, &DownsampleBindGroup)>,
     pipeline: Res<DownsamplePipeline>,

@@ -428,7 +428,12 @@ impl SpecializedMeshPipeline for PeelPipeline {
                 batch_size,
             ));
         }
-        match peel_key.layer_0_cull {
+        // Culling applies to triangles only; lines and points are always front-facing.
+        let triangles = matches!(
+            key.primitive_topology(),
+            PrimitiveTopology::TriangleList | PrimitiveTopology::TriangleStrip
+        );
+        match peel_key.layer_0_cull.filter(|_| triangles) {
             Some(Face::Back) => shader_defs.push("CULL_BACK_IN_LAYER_0".into()),
             Some(Face::Front) => shader_defs.push("CULL_FRONT_IN_LAYER_0".into()),
             None => {}
@@ -846,11 +851,15 @@ fn mark_written_layers(
     pipeline_cache: Res<PipelineCache>,
     masks: Res<PeelMaskBindGroups>,
 ) {
+    // A pipeline that failed to compile is never retried and never drawn: waiting for it
+    // would keep the camera on one layer for good, so only compiling ones count.
     let ready = |key: &OpaqueNoLightmap3dBatchSetKey| {
-        pipeline_cache.get_render_pipeline(key.pipeline).is_some()
-            && key
-                .material_bind_group_index
-                .is_none_or(|slot| masks.contains(slot))
+        !matches!(
+            pipeline_cache.get_render_pipeline_state(key.pipeline),
+            CachedPipelineState::Queued | CachedPipelineState::Creating(_)
+        ) && key
+            .material_bind_group_index
+            .is_none_or(|slot| masks.contains(slot))
     };
     for (entity, view, resources, has_bind_groups, downsample, marked) in &views {
         let peeled = resources.layers.is_some()

@@ -228,18 +228,12 @@ impl Harness {
     /// Bytes and count of the live GPU allocations whose label is one of `labels`, from
     /// wgpu's allocator report (sizes as the driver reserved them).
     pub fn allocated(&self, labels: &[&str]) -> (u64, usize) {
-        let report = self
-            .app
-            .world()
-            .resource::<RenderDevice>()
-            .wgpu_device()
-            .generate_allocator_report()
-            .expect("this backend gives no allocator report");
-        let ours = report
-            .allocations
+        self.allocations()
             .iter()
-            .filter(|a| labels.contains(&a.name.as_str()));
-        ours.fold((0, 0), |(bytes, count), a| (bytes + a.size, count + 1))
+            .filter(|(name, _)| labels.contains(&name.as_str()))
+            .fold((0, 0), |(bytes, count), (_, size)| {
+                (bytes + size, count + 1)
+            })
     }
 
     /// Label and size of every live GPU allocation, from wgpu's allocator report.
