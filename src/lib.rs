@@ -35,7 +35,8 @@
 //! Each stage is a system in the camera's `Core3d` schedule, in a module named after it
 //! (`src/<stage>/`, its shader beside it), and records a GPU time span (see
 //! [`diagnostics`]). Stages a camera's settings do not need do not run, and their
-//! textures are not allocated. The first five run after `Core3dSystems::Prepass` and before
+//! textures are not allocated. Each is one [`MultiLayerSsaoSystems`] set, ordered once in
+//! the plugin; the first five run after `Core3dSystems::Prepass` and before
 //! `Core3dSystems::MainPass`:
 //!
 //! 1. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
@@ -118,7 +119,12 @@ mod refined_fraction;
 mod settings;
 mod upsample;
 
-use bevy::{prelude::*, render::RenderApp};
+use bevy::{
+    core_pipeline::{Core3dSystems, schedule::Core3d, tonemapping::tonemapping},
+    ecs::schedule::SystemSet,
+    prelude::*,
+    render::RenderApp,
+};
 
 pub use capture::SsaoCapture;
 pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
@@ -126,6 +132,28 @@ pub use settings::{
     MultiLayerSsao, OutOfRangeField, RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
     SsaoSettingsError,
 };
+
+/// The plugin's stages in each camera's `Core3d` schedule, in the order they run: the
+/// first six after Bevy's prepass and before its main pass, `Debug` after tonemapping.
+/// Order your own passes against them (for example, a pass that reads the final AO goes
+/// `.after(MultiLayerSsaoSystems::Blur)`). A stage the settings do not need does no work.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MultiLayerSsaoSystems {
+    /// Depth peeling: the layers and the border (more than one layer, or a border).
+    Peel,
+    /// Half-resolution copies of depth, normals and layers (`Half` and `Dual`).
+    Downsample,
+    /// HBAO, on every pixel or on the half-resolution grid.
+    Hbao,
+    /// Joint-bilateral upsampling, and dual resolution's refine list (`Half` and `Dual`).
+    Upsample,
+    /// Dual resolution's full-resolution recomputation of the listed pixels.
+    Refine,
+    /// The depth-aware separable blur (`blur_radius > 0`).
+    Blur,
+    /// The debug views, drawn over the tonemapped image.
+    Debug,
+}
 
 /// Adds multi-layer screen-space ambient occlusion to every camera with a
 /// [`MultiLayerSsao`] component.
@@ -161,6 +189,28 @@ impl Plugin for MultiLayerSsaoPlugin {
         let format = prepare::finish(render_app);
         app.insert_resource(format);
         let render_app = app.sub_app_mut(RenderApp);
+        // The one place the stages are ordered.
+        render_app
+            .configure_sets(
+                Core3d,
+                (
+                    MultiLayerSsaoSystems::Peel,
+                    MultiLayerSsaoSystems::Downsample,
+                    MultiLayerSsaoSystems::Hbao,
+                    MultiLayerSsaoSystems::Upsample,
+                    MultiLayerSsaoSystems::Refine,
+                    MultiLayerSsaoSystems::Blur,
+                )
+                    .chain()
+                    .after(Core3dSystems::Prepass)
+                    .before(Core3dSystems::MainPass),
+            )
+            .configure_sets(
+                Core3d,
+                MultiLayerSsaoSystems::Debug
+                    .in_set(Core3dSystems::PostProcess)
+                    .after(tonemapping),
+            );
         peel::finish(render_app);
         hbao::finish(render_app);
         downsample::finish(render_app);

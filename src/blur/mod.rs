@@ -38,11 +38,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
             Render,
             prepare_blur_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
         )
-        .add_systems(
-            Core3d,
-            blur.after(crate::hbao::hbao_refine)
-                .before(bevy::core_pipeline::Core3dSystems::MainPass),
-        );
+        .add_systems(Core3d, blur.in_set(crate::MultiLayerSsaoSystems::Blur));
 }
 
 /// The two blur pipelines (one per axis) and their shared layout.

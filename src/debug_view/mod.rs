@@ -6,7 +6,7 @@
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{Core3dSystems, FullscreenShader, schedule::Core3d, tonemapping::tonemapping},
+    core_pipeline::{FullscreenShader, schedule::Core3d},
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
@@ -42,9 +42,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         )
         .add_systems(
             Core3d,
-            debug_view
-                .in_set(Core3dSystems::PostProcess)
-                .after(tonemapping),
+            debug_view.in_set(crate::MultiLayerSsaoSystems::Debug),
         );
 }
 

@@ -38,9 +38,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         )
         .add_systems(
             Core3d,
-            downsample
-                .after(crate::peel::peel)
-                .before(crate::hbao::hbao),
+            downsample.in_set(crate::MultiLayerSsaoSystems::Downsample),
         );
 }
 

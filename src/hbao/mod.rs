@@ -7,10 +7,7 @@
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{
-        prepass::ViewPrepassTextures,
-        schedule::{Core3d, Core3dSystems},
-    },
+    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
@@ -47,9 +44,8 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .add_systems(
             Core3d,
             (
-                hbao.after(Core3dSystems::Prepass)
-                    .before(Core3dSystems::MainPass),
-                hbao_refine.after(hbao).before(Core3dSystems::MainPass),
+                hbao.in_set(crate::MultiLayerSsaoSystems::Hbao),
+                hbao_refine.in_set(crate::MultiLayerSsaoSystems::Refine),
             ),
         );
 }

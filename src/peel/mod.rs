@@ -26,7 +26,7 @@ use bevy::{
             DepthPrepass, MotionVectorPrepass, NormalPrepass, OpaqueNoLightmap3dBatchSetKey,
             OpaqueNoLightmap3dBinKey, ViewPrepassTextures,
         },
-        schedule::{Core3d, Core3dSystems},
+        schedule::Core3d,
     },
     ecs::system::SystemParam,
     material::RenderPhaseType,
@@ -122,11 +122,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
                     .before(crate::hbao::prepare_hbao_bind_groups),
             ),
         )
-        .add_systems(
-            Core3d,
-            peel.after(Core3dSystems::Prepass)
-                .before(Core3dSystems::MainPass),
-        );
+        .add_systems(Core3d, peel.in_set(crate::MultiLayerSsaoSystems::Peel));
 }
 
 /// Widens the culling frustum of every camera whose layers have a border, so meshes that

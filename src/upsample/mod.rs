@@ -41,9 +41,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         )
         .add_systems(
             Core3d,
-            upsample
-                .after(crate::hbao::hbao)
-                .before(crate::hbao::hbao_refine),
+            upsample.in_set(crate::MultiLayerSsaoSystems::Upsample),
         );
 }
 
