@@ -14,8 +14,8 @@
 //!
 //! Directions follow the R2 low-discrepancy sequence with a per-pixel Cranley–Patterson
 //! rotation. Pixels run in parallel (rayon) over a BVH from `obvhs`; results can be cached
-//! on disk ([`ReferenceCache`]). Available with the `reference` cargo feature (on by
-//! default).
+//! on disk ([`ReferenceCache`]). Available with the `reference` cargo feature (off by
+//! default, so games do not compile it).
 //!
 //! Cost: `width × height × (samples + 1)` rays; about 3 M rays/s on two cores, so a
 //! 640×360 reference at 256 samples takes about 20 s. Alpha-masked triangles cost a texture

@@ -10,6 +10,7 @@ mod scenes;
 mod support;
 
 mod ao;
+mod dependencies;
 mod examples;
 mod harness;
 mod layers;
@@ -42,6 +43,7 @@ macro_rules! cases {
 const CPU_CASES: &[(&str, CpuCase)] = cases![
     shaders::every_permutation_composes_and_validates,
     registry::every_case_is_registered,
+    dependencies::a_game_compiles_bevy_and_nothing_else_of_ours,
 ];
 
 // Order matters in one way: `builtin_ssao_skipped_and_spans_recorded` checks that Bevy's
