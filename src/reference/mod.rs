@@ -514,15 +514,9 @@ mod tests {
     fn corner_matches_closed_form_within_monte_carlo_error() {
         let tracer = Tracer::new(&corner(100.0));
         let samples = 4096;
-        // Monte Carlo standard error of a [0, 1] estimate is at most 0.5 / √N; four of
-        // them is a bound a correct tracer fails about once in 15 000 runs.
-        let tolerance = 4.0 * 0.5 / (samples as f32).sqrt();
-        for estimator in [Estimator::Cosine, Estimator::Hbao] {
-            let settings = ReferenceSettings {
-                radius: 1.0,
-                samples,
-                estimator,
-            };
+        let tolerance = tolerance(samples);
+        for settings in both_estimators(1.0, samples) {
+            let estimator = settings.estimator;
             // The crease itself (a → 0), points on the floor, one beyond the radius.
             for a in [0.002, 0.25, 0.5, 0.9, 1.5] {
                 let point = Vec3::new(a * settings.radius, 0.0, 0.0);
@@ -618,6 +612,15 @@ mod tests {
     /// is a bound a correct tracer fails about once in 15 000 runs.
     fn tolerance(samples: u32) -> f32 {
         4.0 * 0.5 / (samples as f32).sqrt()
+    }
+
+    /// The settings of both estimators at `radius` and `samples`.
+    fn both_estimators(radius: f32, samples: u32) -> [ReferenceSettings; 2] {
+        [Estimator::Cosine, Estimator::Hbao].map(|estimator| ReferenceSettings {
+            radius,
+            samples,
+            estimator,
+        })
     }
 
     /// AO at a floor point (normal +Y).
@@ -740,12 +743,8 @@ mod tests {
         ];
         for (name, wall, solid) in cases {
             let tracer = Tracer::from_geometry(&scene_geometry(&mut corner_world(100.0, wall)));
-            for estimator in [Estimator::Cosine, Estimator::Hbao] {
-                let settings = ReferenceSettings {
-                    radius: 1.0,
-                    samples,
-                    estimator,
-                };
+            for settings in both_estimators(1.0, samples) {
+                let estimator = settings.estimator;
                 for a in [0.25, 0.5, 0.9] {
                     let ao = floor_ao(&tracer, Vec3::new(a, 0.0, 0.0), &settings);
                     if solid {
@@ -784,12 +783,8 @@ mod tests {
                 "the wall's two triangles are masked"
             );
             let tracer = Tracer::from_geometry(&geometry);
-            for estimator in [Estimator::Cosine, Estimator::Hbao] {
-                let settings = ReferenceSettings {
-                    radius: 1.0,
-                    samples,
-                    estimator,
-                };
+            for settings in both_estimators(1.0, samples) {
+                let estimator = settings.estimator;
                 for a in [0.25, 0.5, 0.9] {
                     // 50 units from the hole's edge, far beyond R.
                     let hole = floor_ao(&tracer, Vec3::new(a, 0.0, 50.0 * hole_side), &settings);
@@ -887,12 +882,8 @@ mod tests {
                 .map(|(x, z)| Vec3::new(x, y, z));
             [[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]]
         };
-        for estimator in [Estimator::Cosine, Estimator::Hbao] {
-            let settings = ReferenceSettings {
-                radius,
-                samples,
-                estimator,
-            };
+        for settings in both_estimators(radius, samples) {
+            let estimator = settings.estimator;
             let corner = Tracer::new(&corner(size));
             for a in [0.25, 0.5, 0.9] {
                 let ao = floor_ao(&corner, Vec3::new(a * radius, 0.0, 0.0), &settings);
