@@ -12,13 +12,20 @@
 //!   `--camera` is given.
 //! - `--configs`: comma-separated names: `default` (the default preset), `presets` (and
 //!   `full`, `quality_full`: the `balanced` and `quality` samples at full resolution),
-//!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the default preset with
-//!   `max_footprint` 10 % and 5 %), `resolution` (`half`, and `dual_t<T>` / `dual5_t<T>`:
-//!   Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05, 0.1, 0.2, 0.5, 1), `layers`
-//!   (`lN` and `lN_auto`: the default preset with N = 1, 2, 3, 4, 8 depth layers, without
-//!   a border and with `border = Auto`; `l1` is `balanced`; and `quality_l1`), `bevy`
-//!   (Bevy's SSAO at each quality level), `all` (everything,
-//!   the default), or single names such as `fast`, `d8s4`, `bevy_high`.
+//!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the
+//!   default preset with `max_footprint` 10 % and 5 %), `resolution` (`half`, and
+//!   `dual_t<T>` / `dual5_t<T>`: Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05,
+//!   0.1, 0.2, 0.5, 1), `layers` (`lN` and `lN_auto`: the default preset with N = 1, 2, 3,
+//!   4, 8 depth layers, without a border and with `border = Auto`; `l1` is `balanced`; and
+//!   `quality_l1`), `estimators` (`<E>_lN` and `<E>_lN_auto`: the default preset with the
+//!   occlusion estimator E = `horizon` (with the HBAO SDK's 10° angle bias and falloff 1),
+//!   `bitmask`, `ray_marched` at N = 1, 2, 3, 4 layers, without and with `border = Auto`
+//!   (the default estimator, `cosine_horizon`, is `lN`); `cosine_horizon_b<B>_f<F>`: the cosine
+//!   horizon at one layer without a border, angle bias B = 0, 5, 10 degrees, falloff
+//!   F = 0, 0.5, 1; and, to compare with, `balanced`, its `lN` and `lN_auto` for N = 1 to
+//!   4, and `bevy_high`), `bevy` (Bevy's SSAO at each quality
+//!   level), `all` (everything, the default), or single names such as `fast`, `d8s4`,
+//!   `bitmask_l3_auto`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
 //!   fair; for a glTF scene without `--radius`, 5 % of the scene's diagonal.
 //! - `--spp`: reference rays per pixel (default 256); references are cached in
@@ -28,6 +35,18 @@
 //! (`<scene>/ao_<config>.png`, 16-bit, 65535 = unoccluded), the references
 //! (`<scene>/reference_<estimator>.png`), the sky mask (`<scene>/sky.png`) and an image
 //! strip (`<scene>/strip.png`: no AO, Bevy SSAO High, ours, reference, error heat map).
+//!
+//! `tradeoff.csv` has one line per scene, configuration and reference (`estimator`:
+//! `cosine` or `hbao`). Its last column, `ao_estimator`, is the configuration's occlusion
+//! estimator (`OcclusionEstimator::name`: `horizon`, `cosine_horizon`, `bitmask`,
+//! `ray_marched`), or `bevy` for Bevy's SSAO; it comes after `device` so that readers of
+//! the earlier columns by position still work.
+//!
+//! Besides the tables of every row, stage times, the dual-resolution cost model and the
+//! layers, `report.md` has, per scene: the lowest RMSE any of our rows reaches within
+//! `balanced`'s GPU time (against `balanced` and Bevy's High), each estimator at one layer
+//! and at three layers with the border (overall, hidden-occluder and halo RMSE), and the
+//! cosine horizon's angle bias and falloff.
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
@@ -42,8 +61,8 @@ use bevy::{
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo, view::Msaa},
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder, SsaoCapture,
-    SsaoResolution, diagnostics,
+    MultiLayerSsao, MultiLayerSsaoPlugin, OcclusionEstimator, RefinementWindow, SsaoBorder,
+    SsaoCapture, SsaoResolution, diagnostics,
     reference::{
         Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
         metrics,
@@ -58,10 +77,22 @@ const PREPASS_SPAN: &str = "early prepass";
 /// The dual-resolution thresholds the report measures.
 const DUAL_THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
 
+/// The borders the layer and estimator rows are measured with, and their names' suffixes.
+const BORDERS: [(&str, SsaoBorder); 2] = [("", SsaoBorder::NONE), ("_auto", SsaoBorder::Auto)];
+/// The depth layer counts each occlusion estimator is measured at: 8 layers would double
+/// the estimator rows' time for what `l8` already shows of the horizon estimator.
+const ESTIMATOR_LAYER_COUNTS: [u32; 4] = [1, 2, 3, 4];
+/// The cosine horizon's angle biases (degrees) and falloffs the tuning rows measure, on one
+/// layer without a border; `balanced` has 10 degrees and falloff 1.
+const COSINE_TUNING_ANGLE_BIASES: [u32; 3] = [0, 5, 10];
+const COSINE_TUNING_FALLOFFS: [f32; 3] = [0.0, 0.5, 1.0];
+/// The `ao_estimator` column of Bevy's SSAO rows.
+const BEVY_AO_ESTIMATOR: &str = "bevy";
+
 /// Bevy 0.19.1's SSAO radius, which it does not let users change.
 const BEVY_SSAO_RADIUS: f32 = 0.7285;
-const WARMUP_FRAMES: usize = 6;
-const MEASURED_FRAMES: usize = 20;
+const WARMUP_FRAMES: usize = 4;
+const MEASURED_FRAMES: usize = 10;
 
 struct Args {
     scene: Option<String>,
@@ -206,7 +237,7 @@ fn all_configs() -> Vec<Config> {
     }
     // Depth layers and the border on the default preset (`l1` is `balanced` itself).
     for layers in LAYER_COUNTS {
-        for (suffix, border) in [("", SsaoBorder::NONE), ("_auto", SsaoBorder::Auto)] {
+        for (suffix, border) in BORDERS {
             if layers == 1 && border == SsaoBorder::NONE {
                 continue;
             }
@@ -236,6 +267,47 @@ fn all_configs() -> Vec<Config> {
             ..MultiLayerSsao::quality()
         },
     ));
+    // The other occlusion estimators on the default preset's settings, at each layer count,
+    // without and with the border (the default estimator's rows are `balanced` and `lN`).
+    // The horizon estimator gets the HBAO SDK's angle bias and falloff, as the seed had.
+    let default_estimator = MultiLayerSsao::balanced().estimator;
+    for estimator in OcclusionEstimator::ALL {
+        if estimator == default_estimator {
+            continue;
+        }
+        let base = match estimator {
+            OcclusionEstimator::Horizon => hbao_sdk_horizon(),
+            _ => MultiLayerSsao::balanced(),
+        };
+        for layers in ESTIMATOR_LAYER_COUNTS {
+            for (suffix, border) in BORDERS {
+                configs.push(ours(
+                    &estimator_config_name(estimator, layers, suffix),
+                    MultiLayerSsao {
+                        estimator,
+                        layers,
+                        border,
+                        ..base.clone()
+                    },
+                ));
+            }
+        }
+    }
+    // The cosine horizon's angle bias and falloff, which the horizon estimator's defaults
+    // were chosen for, not the cosine-weighted AO it estimates.
+    for degrees in COSINE_TUNING_ANGLE_BIASES {
+        for falloff in COSINE_TUNING_FALLOFFS {
+            configs.push(ours(
+                &cosine_tuning_name(degrees, falloff),
+                MultiLayerSsao {
+                    estimator: OcclusionEstimator::CosineHorizon,
+                    angle_bias: (degrees as f32).to_radians(),
+                    falloff,
+                    ..MultiLayerSsao::balanced()
+                },
+            ));
+        }
+    }
     for (name, quality) in [
         ("bevy_low", Quality::Low),
         ("bevy_medium", Quality::Medium),
@@ -248,6 +320,67 @@ fn all_configs() -> Vec<Config> {
         });
     }
     configs
+}
+
+/// The default preset with the seed's estimator: HBAO's horizons with the HBAO SDK's
+/// 10° angle bias and falloff 1.
+fn hbao_sdk_horizon() -> MultiLayerSsao {
+    MultiLayerSsao {
+        estimator: OcclusionEstimator::Horizon,
+        angle_bias: 10f32.to_radians(),
+        falloff: 1.0,
+        ..MultiLayerSsao::balanced()
+    }
+}
+
+/// The name of the row with `estimator` on the default preset with `layers` layers and the
+/// border of `border_suffix` (see [`BORDERS`]): `<estimator>_l<N><suffix>`, except for the
+/// default preset's own estimator, whose rows are `balanced` (one layer, no border) and
+/// `l<N><suffix>`.
+fn estimator_config_name(
+    estimator: OcclusionEstimator,
+    layers: u32,
+    border_suffix: &str,
+) -> String {
+    if estimator != MultiLayerSsao::balanced().estimator {
+        format!("{}_l{layers}{border_suffix}", estimator.name())
+    } else if layers == 1 && border_suffix.is_empty() {
+        "balanced".into()
+    } else {
+        format!("l{layers}{border_suffix}")
+    }
+}
+
+/// The name of the cosine-horizon tuning row: `cosine_horizon_b<degrees>_f<falloff>`.
+fn cosine_tuning_name(angle_bias_degrees: u32, falloff: f32) -> String {
+    format!(
+        "{}_b{angle_bias_degrees}_f{falloff}",
+        OcclusionEstimator::CosineHorizon.name()
+    )
+}
+
+/// Whether `name` is one of the cosine-horizon tuning rows.
+fn is_cosine_tuning(name: &str) -> bool {
+    COSINE_TUNING_ANGLE_BIASES.into_iter().any(|degrees| {
+        COSINE_TUNING_FALLOFFS
+            .into_iter()
+            .any(|falloff| cosine_tuning_name(degrees, falloff) == name)
+    })
+}
+
+/// The configurations of the `estimators` group: every estimator at each of
+/// [`ESTIMATOR_LAYER_COUNTS`] without and with the border (the horizon's are `balanced` and
+/// `lN`), the cosine-horizon tuning rows, and `bevy_high`, which the report compares the
+/// estimators with.
+fn in_estimator_group(name: &str) -> bool {
+    let grid_row = OcclusionEstimator::ALL.into_iter().any(|estimator| {
+        ESTIMATOR_LAYER_COUNTS.into_iter().any(|layers| {
+            BORDERS
+                .iter()
+                .any(|(suffix, _)| estimator_config_name(estimator, layers, suffix) == name)
+        })
+    });
+    grid_row || is_cosine_tuning(name) || name == "bevy_high"
 }
 
 /// The configurations of the `layers` group: `balanced` (one layer), the `lN` and
@@ -280,6 +413,7 @@ fn select_configs(list: &str) -> Vec<Config> {
                 .collect(),
             "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
             "layers" => all.iter().filter(|c| in_layer_group(&c.name)).collect(),
+            "estimators" => all.iter().filter(|c| in_estimator_group(&c.name)).collect(),
             "resolution" => all
                 .iter()
                 .filter(|c| c.name == "half" || c.name.starts_with("dual"))
@@ -339,10 +473,13 @@ struct Row {
     size: UVec2,
     gpu_ms: Option<f64>,
     metrics: metrics::Metrics,
+    /// The reference the metrics are against.
     estimator: Estimator,
+    /// Our [`OcclusionEstimator::name`], or [`BEVY_AO_ESTIMATOR`].
+    ao_estimator: &'static str,
 }
 
-const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device";
+const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator";
 
 fn opt<T: std::fmt::Display>(value: Option<T>) -> String {
     value.map_or_else(String::new, |v| v.to_string())
@@ -376,6 +513,8 @@ fn csv_line(row: &Row, device: &str) -> String {
         opt(row.refined_fraction.map(|r| format!("{r:.5}"))),
         row.estimator.name().into(),
         format!("\"{}\"", device.replace('"', "'")),
+        // Last, so that the earlier columns keep their positions.
+        row.ao_estimator.into(),
     ]
     .join(",")
 }
@@ -655,6 +794,10 @@ fn run_scene(
             ),
             Method::Bevy(_) => (None, "full", None),
         };
+        let ao_estimator = match &config.method {
+            Method::Ours(settings) => settings.estimator.name(),
+            Method::Bevy(_) => BEVY_AO_ESTIMATOR,
+        };
         // Bevy's depth prepass is measured alongside, and not counted in the AO's time.
         let mut spans = spans;
         spans.push(PREPASS_SPAN);
@@ -711,11 +854,12 @@ fn run_scene(
                 gpu_ms,
                 metrics,
                 estimator: *estimator,
+                ao_estimator,
             });
         }
         let m = &rows[rows.len() - 2].metrics;
         println!(
-            "  {:12} gpu {:>9} ms  rmse {:.4}  bias {:+.4}  ssim {:.3}",
+            "  {:22} gpu {:>9} ms  rmse {:.4}  bias {:+.4}  ssim {:.3}",
             config.name,
             gpu_ms.map_or_else(|| "-".into(), |g| format!("{g:.2}")),
             m.rmse,
@@ -758,10 +902,7 @@ fn write_or_warn(result: std::io::Result<()>) {
 /// Each of our configurations' stage times, and the dual-resolution cost model: Dual's
 /// time against Half's plus the refined fraction of Full's.
 fn write_stage_tables(md: &mut String, rows: &[Row]) {
-    let ours: Vec<&Row> = rows
-        .iter()
-        .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
-        .collect();
+    let ours = our_cosine_rows(rows);
     let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
     let _ = writeln!(md, "\n## Stage times (GPU ms)\n");
     let _ = writeln!(
@@ -878,6 +1019,237 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
     }
 }
 
+/// `numerator / denominator` to two decimals, or a dash where either is missing or the
+/// denominator is not positive.
+fn ratio_cell(numerator: Option<f32>, denominator: Option<f32>) -> String {
+    match (numerator, denominator) {
+        (Some(n), Some(d)) if d > 0.0 => format!("{:.2}", n / d),
+        _ => "–".into(),
+    }
+}
+
+/// The scenes of `rows`, in the order they ran.
+fn scene_names(rows: &[&Row]) -> Vec<String> {
+    let mut scenes: Vec<String> = Vec::new();
+    for row in rows {
+        if !scenes.contains(&row.scene) {
+            scenes.push(row.scene.clone());
+        }
+    }
+    scenes
+}
+
+/// Per scene, the most accurate of our rows (any estimator, any settings) that costs no more
+/// GPU time than `balanced`: what the default's budget can buy, against the default and
+/// Bevy's High.
+fn write_budget_table(md: &mut String, rows: &[Row]) {
+    let cosine: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.estimator == Estimator::Cosine)
+        .collect();
+    let find = |scene: &str, config: &str| {
+        cosine
+            .iter()
+            .find(|r| r.scene == scene && r.config == config)
+            .copied()
+    };
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    let mut lines = Vec::new();
+    for scene in scene_names(&cosine) {
+        let Some(balanced) = find(&scene, "balanced") else {
+            continue;
+        };
+        let Some(budget) = balanced.gpu_ms else {
+            continue;
+        };
+        let within_budget = cosine.iter().filter(|r| {
+            r.scene == scene && r.method == "mlssao" && r.gpu_ms.is_some_and(|t| t <= budget)
+        });
+        // `balanced` itself is within its budget, so there always is a best row.
+        let Some(best) = within_budget.min_by(|a, b| a.metrics.rmse.total_cmp(&b.metrics.rmse))
+        else {
+            continue;
+        };
+        let bevy_high = find(&scene, "bevy_high");
+        let bevy_rmse = bevy_high.map(|r| r.metrics.rmse);
+        lines.push(format!(
+            "| {scene} | {budget:.2} | {:.4} | {} | {} | {:.4} | {:+.4} | {} | {} | {} | {} | {} |",
+            balanced.metrics.rmse,
+            best.config,
+            best.ao_estimator,
+            best.metrics.rmse,
+            best.metrics.bias,
+            ms(best.gpu_ms),
+            ratio_cell(Some(best.metrics.rmse), Some(balanced.metrics.rmse)),
+            f(bevy_rmse),
+            ms(bevy_high.and_then(|r| r.gpu_ms)),
+            ratio_cell(Some(best.metrics.rmse), bevy_rmse),
+        ));
+    }
+    // With `balanced` the only row of ours, the table would only repeat it.
+    if lines.is_empty()
+        || cosine
+            .iter()
+            .all(|r| r.method != "mlssao" || r.config == "balanced")
+    {
+        return;
+    }
+    let _ = writeln!(md, "\n## Lowest RMSE within `balanced`'s GPU time\n");
+    let _ = writeln!(
+        md,
+        "Per scene, the row of ours (any estimator and settings) with the lowest RMSE among those whose GPU time is at \
+         most `balanced`'s. GPU times are single runs, so a row close to the budget may fall on either side of it.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | `balanced` GPU ms | `balanced` RMSE | best config | estimator | RMSE | bias | GPU ms | RMSE / `balanced` | Bevy High RMSE | Bevy High GPU ms | RMSE / Bevy High |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for line in lines {
+        let _ = writeln!(md, "{line}");
+    }
+}
+
+/// Our rows, measured against the cosine-weighted reference.
+fn our_cosine_rows(rows: &[Row]) -> Vec<&Row> {
+    rows.iter()
+        .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
+        .collect()
+}
+
+/// The row of `config` on `scene` among `rows`.
+fn find_row<'a>(rows: &[&'a Row], scene: &str, config: &str) -> Option<&'a Row> {
+    rows.iter()
+        .find(|r| r.scene == scene && r.config == config)
+        .copied()
+}
+
+/// Per scene, each occlusion estimator at one layer and at three layers with the border:
+/// accuracy overall and in the bands the layers are for (occluders hidden behind the first
+/// surface, halos), and what the layers cost.
+fn write_estimator_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let find = |scene: &str, config: &str| find_row(&ours, scene, config);
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    let mut lines = Vec::new();
+    let mut shows_other_estimators = false;
+    for scene in scene_names(&ours) {
+        for estimator in OcclusionEstimator::ALL {
+            let one_layer = find(&scene, &estimator_config_name(estimator, 1, ""));
+            // Three layers with the border where it ran, else without.
+            let three_layers = find(&scene, &estimator_config_name(estimator, 3, "_auto"))
+                .or_else(|| find(&scene, &estimator_config_name(estimator, 3, "")));
+            for (row, layered) in [(one_layer, false), (three_layers, true)] {
+                let Some(row) = row else {
+                    continue;
+                };
+                shows_other_estimators |= estimator != MultiLayerSsao::balanced().estimator;
+                let m = &row.metrics;
+                let (hidden_ratio, halo_ratio) = match one_layer {
+                    Some(one) if layered => (
+                        ratio_cell(m.rmse_hidden, one.metrics.rmse_hidden),
+                        ratio_cell(m.rmse_halo, one.metrics.rmse_halo),
+                    ),
+                    _ => ("–".into(), "–".into()),
+                };
+                lines.push(format!(
+                    "| {scene} | {} | {} | {} | {} | {} | {:.4} | {:+.4} | {} | {} | {hidden_ratio} | {halo_ratio} |",
+                    estimator.name(),
+                    row.config,
+                    row.layers,
+                    row.border,
+                    ms(row.gpu_ms),
+                    m.rmse,
+                    m.bias,
+                    f(m.rmse_hidden),
+                    f(m.rmse_halo),
+                ));
+            }
+        }
+    }
+    // Without the other estimators' rows this is the layer table's again.
+    if !shows_other_estimators {
+        return;
+    }
+    let _ = writeln!(md, "\n## Occlusion estimators\n");
+    let _ = writeln!(
+        md,
+        "Each estimator on the default preset's settings, with one layer and no border, and with three layers and \
+         `border = Auto`. `hidden` and `halo` are the RMSE in the hidden-occluder and halo bands; the last two columns \
+         divide the three-layer row's by the one-layer row's (below 1: the layers help).\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | estimator | config | layers | border | GPU ms | RMSE | bias | RMSE hidden | RMSE halo | hidden / 1 layer | halo / 1 layer |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for line in lines {
+        let _ = writeln!(md, "{line}");
+    }
+}
+
+/// Per scene, the cosine horizon's RMSE, bias and GPU time at each angle bias and falloff
+/// (one layer, no border).
+fn write_cosine_tuning_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let find = |scene: &str, config: &str| find_row(&ours, scene, config);
+    let mut lines = Vec::new();
+    for scene in scene_names(&ours) {
+        for degrees in COSINE_TUNING_ANGLE_BIASES {
+            let cells: Vec<Option<&Row>> = COSINE_TUNING_FALLOFFS
+                .into_iter()
+                .map(|falloff| find(&scene, &cosine_tuning_name(degrees, falloff)))
+                .collect();
+            if cells.iter().all(Option::is_none) {
+                continue;
+            }
+            let cells: Vec<String> = cells
+                .into_iter()
+                .map(|row| {
+                    row.map_or_else(
+                        || "–".into(),
+                        |r| {
+                            format!(
+                                "{:.4} / {:+.4} / {}",
+                                r.metrics.rmse,
+                                r.metrics.bias,
+                                r.gpu_ms.map_or_else(|| "–".into(), |g| format!("{g:.2}"))
+                            )
+                        },
+                    )
+                })
+                .collect();
+            lines.push(format!("| {scene} | {degrees}° | {} |", cells.join(" | ")));
+        }
+    }
+    if lines.is_empty() {
+        return;
+    }
+    let _ = writeln!(md, "\n## Cosine horizon: angle bias and falloff\n");
+    let _ = writeln!(
+        md,
+        "`cosine_horizon_b<degrees>_f<falloff>`: one layer, no border, otherwise the default preset (which has 10° and \
+         falloff 1, as `cosine_horizon_l1`). Each cell: RMSE / bias / GPU ms.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | angle bias | {} |",
+        COSINE_TUNING_FALLOFFS
+            .map(|f| format!("falloff {f}"))
+            .join(" | ")
+    );
+    let _ = writeln!(
+        md,
+        "|---|---|{}",
+        "---|".repeat(COSINE_TUNING_FALLOFFS.len())
+    );
+    for line in lines {
+        let _ = writeln!(md, "{line}");
+    }
+}
+
 fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
     let mut md = String::new();
     let date = std::process::Command::new("date")
@@ -933,6 +1305,9 @@ fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
     }
     write_stage_tables(&mut md, rows);
     write_layer_table(&mut md, rows);
+    write_budget_table(&mut md, rows);
+    write_estimator_table(&mut md, rows);
+    write_cosine_tuning_table(&mut md, rows);
     let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
     for strip in strips {
         let relative = strip
@@ -950,7 +1325,8 @@ fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
     std::fs::write(args.out.join("report.md"), md).expect("cannot write report.md");
 }
 
-/// Error against GPU time, one panel per scene, with the Pareto front over all methods.
+/// Error against GPU time, one panel per scene, with the Pareto front over all methods and
+/// one colour per occlusion estimator (Bevy's SSAO in red).
 fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
     use plotters::prelude::*;
 
@@ -961,6 +1337,19 @@ fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
     );
     let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
     scenes.dedup();
+    let palette: [(&str, RGBColor); 5] = [
+        (OcclusionEstimator::Horizon.name(), BLUE),
+        (
+            OcclusionEstimator::CosineHorizon.name(),
+            RGBColor(0, 150, 0),
+        ),
+        (
+            OcclusionEstimator::VisibilityBitmask.name(),
+            RGBColor(190, 0, 190),
+        ),
+        (OcclusionEstimator::RayMarched.name(), RGBColor(230, 130, 0)),
+        (BEVY_AO_ESTIMATOR, RED),
+    ];
     let panel = (520u32, 380u32);
     let columns = scenes.len().clamp(1, 3) as u32;
     let rows_of_panels = (scenes.len() as u32).div_ceil(columns).max(1);
@@ -971,14 +1360,14 @@ fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
         root.fill(&WHITE).ok();
         let areas = root.split_evenly((rows_of_panels as usize, columns as usize));
         for (scene, area) in scenes.iter().zip(areas) {
-            let points: Vec<(f64, f64, bool, &str)> = rows
+            let points: Vec<(f64, f64, &str, &str)> = rows
                 .iter()
                 .filter(|r| r.scene == *scene && r.estimator == Estimator::Cosine)
                 .filter_map(|r| {
                     Some((
                         r.gpu_ms?,
                         r.metrics.rmse as f64,
-                        r.method == "mlssao",
+                        r.ao_estimator,
                         r.config.as_str(),
                     ))
                 })
@@ -1018,17 +1407,42 @@ fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
             chart
                 .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
                 .ok();
-            chart
-                .draw_series(points.iter().map(|p| {
-                    let color = if p.2 { BLUE } else { RED };
-                    Circle::new((p.0, p.1), 4, color.filled())
-                }))
-                .ok();
+            let mut estimators_drawn = 0;
+            for (ao_estimator, color) in palette {
+                let group: Vec<(f64, f64)> = points
+                    .iter()
+                    .filter(|p| p.2 == ao_estimator)
+                    .map(|p| (p.0, p.1))
+                    .collect();
+                if group.is_empty() {
+                    continue;
+                }
+                estimators_drawn += 1;
+                if let Ok(series) = chart.draw_series(
+                    group
+                        .into_iter()
+                        .map(|point| Circle::new(point, 4, color.filled())),
+                ) {
+                    series
+                        .label(ao_estimator)
+                        .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
+                }
+            }
+            if estimators_drawn > 1 {
+                chart
+                    .configure_series_labels()
+                    .label_font(("sans-serif", 11))
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .ok();
+            }
+            // The grid and the tuning rows stay unlabelled: too many, and in their tables.
             chart
                 .draw_series(
                     points
                         .iter()
-                        .filter(|p| !p.3.starts_with('d'))
+                        .filter(|p| !p.3.starts_with('d') && !is_cosine_tuning(p.3))
                         .map(|p| Text::new(p.3.to_string(), (p.0, p.1), ("sans-serif", 11))),
                 )
                 .ok();

@@ -103,6 +103,11 @@ struct SsaoUniform {
     border: u32,
     // DEBUG_DEPTH_LAYER: the layer shown.
     debug_layer: u32,
+    // The peel's minimum view-depth gap between layers, in world units.
+    layer_separation: f32,
+    // View depth assumed occupied behind a surface whose back was not captured, in
+    // world units (the bitmask and ray-marched estimators).
+    thickness: f32,
 }
 
 const DEBUG_SAMPLE_REACH: u32 = 1u;

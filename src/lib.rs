@@ -5,7 +5,8 @@
 //! This crate implements the ambient occlusion of Bavoil & Sainz, *Multi-Layer
 //! Dual-Resolution Screen-Space Ambient Occlusion* (SIGGRAPH 2009), on the horizon-based
 //! estimator of Bavoil, Sainz & Dimitrov, *Image-Space Horizon-Based Ambient Occlusion*
-//! (SIGGRAPH 2008): HBAO from up to 8 depth-peeled layers
+//! (SIGGRAPH 2008), or on one of three cosine-weighted estimators that use what the
+//! layers know (see [`OcclusionEstimator`]): AO from up to 8 depth-peeled layers
 //! ([`MultiLayerSsao::layers`]) rendered with an enlarged frustum
 //! ([`MultiLayerSsao::border`]), at full, half or dual resolution (see
 //! [`SsaoResolution`]), with the footprint clamping of the paper
@@ -40,12 +41,14 @@
 //! `Core3dSystems::MainPass`:
 //!
 //! 1. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
-//!    per depth layer into a `Depth32Float` array, with the projection and the culling
+//!    per depth layer into a `Depth32Float` array (and, for the estimators that need it,
+//!    each surface's facing into an `R8Uint` array), with the projection and the culling
 //!    frustum widened by the border. It is a binned render phase on the camera's own view,
 //!    so Bevy's GPU preprocessing, culling and batching serve it as they serve the prepass.
 //! 2. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
 //!    of each 2×2; and the layers on the same grid.
-//! 3. `hbao`: horizon-based AO from the depth and normal prepasses (and the layers), on
+//! 3. `hbao`: AO from the depth and normal prepasses (and the layers) with the camera's
+//!    [`OcclusionEstimator`], its pipeline compiled when a camera first needs it, on
 //!    every pixel or on the half-resolution grid; in `Dual`, also the refinement of the
 //!    listed pixels at full resolution (an indirect dispatch, after the upsample).
 //! 4. `upsample` (`Half`, `Dual`): joint-bilateral upsampling guided by full-resolution
@@ -85,6 +88,20 @@
 //!   all written (the peel's pipelines still compiling) gets single-layer AO. Do not add `OcclusionCulling` to a
 //!   camera with layers: it culls the hidden meshes the layers exist for (the plugin
 //!   warns once when it finds both).
+//! - Facing: with more than one layer and an estimator that tells an object's front from
+//!   its back ([`OcclusionEstimator::VisibilityBitmask`], [`OcclusionEstimator::RayMarched`]),
+//!   the peel also records, per layer texel, whether the surface is a front or a back face
+//!   (the rasterizer's winding, so a mesh's triangles must wind outward, as glTF requires).
+//!   Space is occupied from a front face to the next layer when that is a back face (the
+//!   object's own back). Any other surface (an open, single-sided mesh such as a plane or
+//!   a leaf card, seen from either side; an object thinner than the layer separation,
+//!   whose back face the peel skipped; the last layer) is taken to be
+//!   [`MultiLayerSsao::thickness`] deep, but no deeper than the next surface.
+//!   Intersecting meshes give two front faces in a row: the first object is then cut off
+//!   at the second's front, so the part of it inside the second is lost. Layer 0
+//!   inside the viewport takes the facing of the
+//!   peel's first surface, which is the prepass's wherever the peel draws what the prepass
+//!   draws (see above).
 //! - With a border, the camera's culling [`Frustum`](bevy::camera::primitives::Frustum) is
 //!   widened every frame (after Bevy computes it), so its other passes also process the
 //!   meshes in the border, which the rasterizer then discards.
@@ -129,8 +146,8 @@ use bevy::{
 pub use capture::SsaoCapture;
 pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
 pub use settings::{
-    MultiLayerSsao, OutOfRangeField, RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
-    SsaoSettingsError,
+    MultiLayerSsao, OcclusionEstimator, OutOfRangeField, RefinementWindow, SsaoBorder,
+    SsaoDebugView, SsaoResolution, SsaoSettingsError,
 };
 
 /// The plugin's stages in each camera's `Core3d` schedule, in the order they run: the

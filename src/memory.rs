@@ -43,7 +43,9 @@ pub struct SsaoGpuMemory {
     /// that does not start at the target's origin, an AO texture reaching from the origin
     /// to the viewport's far corner; the half-resolution grid and the refine list (`Half`
     /// and `Dual`); and the depth layers, 4 bytes per layer pixel (with `Half` and `Dual`,
-    /// another 4 per layer texel of their half-resolution copy).
+    /// another 4 per layer texel of their half-resolution copy; with more than one layer
+    /// and an estimator that tells front from back faces, another byte per layer pixel
+    /// for the facing).
     pub plugin: u64,
     /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
     /// Bevy's PBR through one of them: a 5-level depth pyramid, two AO textures and an
@@ -78,8 +80,8 @@ impl MultiLayerSsao {
     /// For a 1920×1080 viewport at the target's origin in `R16Float`, `fast` takes 33.5 MB
     /// (11.4 MB of the plugin's own: the blur's intermediate and the half-resolution
     /// grid), `balanced` 41.8 MB (19.7 MB of the plugin's own, with the dual-resolution
-    /// refine list), `quality` 92.4 MB (70.3 MB of the plugin's own, 50.6 MB of them its
-    /// 3 depth layers with a 192-pixel border); 22.1 MB of each is Bevy's SSAO textures.
+    /// refine list), `quality` 102.5 MB (80.4 MB of the plugin's own, 60.7 MB of them its
+    /// 3 depth layers with a 192-pixel border and their facing); 22.1 MB of each is Bevy's SSAO textures.
     /// At full resolution with the blur and one layer, 26.3 MB.
     ///
     /// ```
@@ -136,7 +138,13 @@ impl MultiLayerSsao {
                 SsaoResolution::Full => 0,
                 _ => texels(crate::prepare::half_size(size) + border, 1),
             };
-            settings.layers as u64 * (full + half_grid) * 4
+            // R8Uint facing per layer pixel, for the estimators that need it.
+            let facing = if crate::peel::records_facing(&settings) {
+                full
+            } else {
+                0
+            };
+            settings.layers as u64 * ((full + half_grid) * 4 + facing)
         } else {
             0
         };
@@ -161,9 +169,10 @@ mod tests {
         let blur = pixels * 2;
         let half_grid = 960 * 540 * (4 + 8 + 2);
         let refine_list = 16 + pixels * 4 + 4;
-        // quality: 3 layers with a 192 px border (10 % of 1920), and their half-resolution
-        // copy (960 + 192) × (540 + 192).
-        let layers = 3 * (2304 * 1464 + 1152 * 732) * 4;
+        // quality: 3 layers with a 192 px border (10 % of 1920), their half-resolution
+        // copy (960 + 192) × (540 + 192), and (for its bitmask estimator) one byte of
+        // facing per layer pixel.
+        let layers = 3 * (2304 * 1464 + 1152 * 732) * 4 + 3 * 2304 * 1464;
         for (preset, plugin) in [
             (MultiLayerSsao::fast(), blur + half_grid),
             (MultiLayerSsao::balanced(), blur + half_grid + refine_list),

@@ -128,6 +128,8 @@ pub(crate) struct SsaoUniform {
     pub layer_count: u32,
     pub border: u32,
     pub debug_layer: u32,
+    pub layer_separation: f32,
+    pub thickness: f32,
 }
 
 /// [`SsaoUniform::debug_flags`]: write the farthest sample's distance instead of the AO.
@@ -200,6 +202,8 @@ impl SsaoUniform {
                 crate::SsaoDebugView::DepthLayer(k) => k,
                 _ => 0,
             },
+            layer_separation: settings.layer_separation,
+            thickness: settings.thickness,
         }
     }
 }
@@ -248,8 +252,21 @@ pub(crate) struct LayerTextures {
     /// All layers as one 2D array view, for the AO stage.
     pub array_view: TextureView,
     /// The layers on the half-resolution grid (`Half` and `Dual`) as one 2D array view:
-    /// `R32Float`, `ceil(size / 2) + border` texels per layer.
+    /// `R32Float`, `ceil(size / 2) + border` texels per layer, negative for back faces
+    /// when there is [`facing`](Self::facing).
     pub half_array_view: Option<TextureView>,
+    /// Which way each layer texel's surface faces, for the estimators that need it
+    /// (more than one layer only).
+    pub facing: Option<LayerFacing>,
+}
+
+/// The facing of every layer texel: `R8Uint`, 1 for a front face, 0 for a back face (or
+/// nothing), the same size and layer count as the depth layers.
+pub(crate) struct LayerFacing {
+    /// One 2D view per layer: the peel's colour attachments.
+    pub layer_views: Vec<TextureView>,
+    /// All layers as one 2D array view, for the downsample and AO stages.
+    pub array_view: TextureView,
 }
 
 /// The half-resolution grid of a camera: the depth and normal-prepass values of one
@@ -279,6 +296,8 @@ pub(crate) const REFINE_LIST_LABEL: &str = "multilayer_ssao_refine_list";
 
 /// The label of the depth layers.
 pub(crate) const LAYERS_LABEL: &str = "multilayer_ssao_depth_layers";
+/// The label of the depth layers' facing.
+pub(crate) const LAYER_FACING_LABEL: &str = "multilayer_ssao_layer_facing";
 /// The label of the depth layers on the half-resolution grid.
 pub(crate) const HALF_LAYERS_LABEL: &str = "multilayer_ssao_half_depth_layers";
 
@@ -337,8 +356,8 @@ pub(crate) fn layer_border(
     Some(wanted.min(fitting))
 }
 
-/// The depth layers of a `size` viewport with `border` pixels and `count` layers, and
-/// their half-resolution copy when `half`.
+/// The depth layers of a `size` viewport with `border` pixels and `count` layers, their
+/// half-resolution copy when `half`, and their facing when `facing`.
 fn layer_textures(
     texture_cache: &mut TextureCache,
     device: &RenderDevice,
@@ -346,6 +365,7 @@ fn layer_textures(
     border: u32,
     count: u32,
     half: bool,
+    facing: bool,
 ) -> LayerTextures {
     let layer_size = size + UVec2::splat(2 * border);
     let extent = |size: UVec2| bevy::render::render_resource::Extent3d {
@@ -373,16 +393,37 @@ fn layer_textures(
             ..default()
         })
     };
-    let layer_views = (0..count)
-        .map(|layer| {
-            depth.texture.create_view(&TextureViewDescriptor {
-                dimension: Some(TextureViewDimension::D2),
-                base_array_layer: layer,
-                array_layer_count: Some(1),
-                ..default()
+    let layer_views = |texture: &CachedTexture| {
+        (0..count)
+            .map(|layer| {
+                texture.texture.create_view(&TextureViewDescriptor {
+                    dimension: Some(TextureViewDimension::D2),
+                    base_array_layer: layer,
+                    array_layer_count: Some(1),
+                    ..default()
+                })
             })
-        })
-        .collect();
+            .collect()
+    };
+    let facing = facing.then(|| {
+        let texture = texture_cache.get(
+            device,
+            TextureDescriptor {
+                label: Some(LAYER_FACING_LABEL),
+                size: extent(layer_size),
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: TextureDimension::D2,
+                format: TextureFormat::R8Uint,
+                usage: TextureUsages::RENDER_ATTACHMENT | TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+        );
+        LayerFacing {
+            layer_views: layer_views(&texture),
+            array_view: array_view(&texture),
+        }
+    });
     let half = half.then(|| {
         texture_cache.get(
             device,
@@ -403,7 +444,8 @@ fn layer_textures(
         count,
         array_view: array_view(&depth),
         half_array_view: half.as_ref().map(array_view),
-        layer_views,
+        layer_views: layer_views(&depth),
+        facing,
     }
 }
 
@@ -486,6 +528,7 @@ fn prepare_ssao_view_resources(
                 border,
                 view.settings.layers,
                 half.is_some(),
+                view.settings.layers > 1 && view.settings.estimator.uses_facing(),
             )
         });
         let mut entity_commands = commands.entity(entity);

@@ -37,7 +37,8 @@ use bevy::{
 /// # Cost
 ///
 /// The AO pass costs about `directions × steps` depth fetches per pixel (times the
-/// number of [`layers`](Self::layers)), the blur `2 × (2 × blur_radius + 1)` fetches per
+/// number of [`layers`](Self::layers)), with more arithmetic per fetch for the bitmask and
+/// ray-marched [`estimator`](Self::estimator)s; the blur `2 × (2 × blur_radius + 1)` fetches per
 /// pixel. The pass reads the depth and normal prepasses, which the camera would not
 /// otherwise need to render. More than one layer, or a [`border`](Self::border), adds
 /// the peel pass: the camera's opaque meshes drawn once more per layer.
@@ -65,14 +66,22 @@ pub struct MultiLayerSsao {
     /// Angle added to the tangent plane before a sample counts as occluding, in radians.
     ///
     /// Hides the false occlusion that tessellation and depth precision cause on flat and
-    /// curved surfaces. Range: `0.0..=π/3` (0° to 60°). Default: `π/18` (10°, as in the
-    /// HBAO SDK). Free.
+    /// curved surfaces. Range: `0.0..=π/3` (0° to 60°). Default: `0.0`, which the
+    /// trade-off report found best for the presets'
+    /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon); the HBAO SDK uses `π/18`
+    /// (10°) with [`Horizon`](OcclusionEstimator::Horizon). Not used by the bitmask and
+    /// ray-marched estimators. Free.
     pub angle_bias: f32,
     /// How strongly occlusion fades with distance: the weight of a sample at distance `r`
     /// is `W(r) = 1 − falloff · r² / R²`.
     ///
     /// `1.0` is the HBAO falloff (Bavoil et al. 2008), `0.0` gives full weight up to the
-    /// radius. Range: `0.0..=1.0`. Default: `1.0`. Free.
+    /// radius, as the cosine-weighted reference does. With
+    /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon) it pulls each sample's horizon
+    /// toward the tangent plane by `1 − W(r)`, as XeGTAO does. Range: `0.0..=1.0`.
+    /// Default: `0.0` (the HBAO SDK uses `1.0` with
+    /// [`Horizon`](OcclusionEstimator::Horizon)). Not used by the bitmask and ray-marched
+    /// estimators. Free.
     pub falloff: f32,
     /// Multiplier on the occlusion: `AO = 1 − intensity · occlusion`, before `power`.
     ///
@@ -150,10 +159,95 @@ pub struct MultiLayerSsao {
     /// Default: [`SsaoBorder::NONE`]. Costs `(1 + 2B / width) · (1 + 2B / height)` times
     /// the layers' pixels.
     pub border: SsaoBorder,
+    /// How the samples are turned into occlusion: HBAO's horizons, horizons weighted by
+    /// the cosine to the normal, a visibility bitmask, or marched rays.
+    ///
+    /// Default: [`OcclusionEstimator::CosineHorizon`] (`quality`:
+    /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask)). See
+    /// [`OcclusionEstimator`] for what each estimates and costs.
+    pub estimator: OcclusionEstimator,
+    /// How far behind a surface the occupied space is assumed to reach, in world units
+    /// (view depth), where no back face tells where the object ends.
+    ///
+    /// Only [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) and
+    /// [`RayMarched`](OcclusionEstimator::RayMarched) use it: with one layer for every
+    /// surface, and with layers for a front face whose next layer is not a back face.
+    /// Light passes behind anything thinner than it. Range: `1e-6..=1e6`. Default:
+    /// `0.25` (half the default radius). Free.
+    pub thickness: f32,
     /// What the camera shows: the lit image, or a debug view.
     ///
     /// Default: [`SsaoDebugView::None`]. A debug view costs one extra full-screen pass.
     pub debug_view: SsaoDebugView,
+}
+
+/// How [`MultiLayerSsao`] turns its depth samples into occlusion.
+///
+/// Every estimator takes its samples along `directions` screen-space directions of
+/// `steps` samples each, within the world-space radius, from every depth layer; they
+/// differ in what they count as blocked and how they weight it. The
+/// ray-traced reference of the trade-off report (BENCHMARKS.md) measures the
+/// cosine-weighted AO within the radius (the share of cosine-distributed rays that hit
+/// something within R), which the last three estimate.
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[reflect(Default, Debug, PartialEq, Hash, Clone)]
+pub enum OcclusionEstimator {
+    /// HBAO (Bavoil, Sainz & Dimitrov 2008): per direction the highest horizon,
+    /// everything below it solid, weighted uniformly in the sine of the elevation with
+    /// [`falloff`](MultiLayerSsao::falloff) and above the tangent plane by
+    /// [`angle_bias`](MultiLayerSsao::angle_bias). Estimates the HBAO definition, which
+    /// is brighter than cosine-weighted AO. The seed's estimator; pair it with the HBAO
+    /// SDK's `angle_bias = π/18` and `falloff = 1.0`.
+    Horizon,
+    /// The same horizon search, each slice's occluded arc weighted by the cosine to the
+    /// normal projected onto the slice, as in GTAO (Jimenez et al. 2016): estimates the
+    /// cosine-weighted AO. Pairs of opposite directions form a slice, so an odd
+    /// `directions` is rounded up to even. About the cost of `Horizon`, plus a few
+    /// transcendental functions per slice. The default.
+    #[default]
+    CosineHorizon,
+    /// A bitmask of 32 angular sectors per slice (Therrien, Levesque & Gilet 2023),
+    /// cosine-weighted: each sample marks the sectors between a surface's front and its
+    /// back, the back being the next layer's back face where the layers captured one,
+    /// else the front plus [`thickness`](MultiLayerSsao::thickness). Light passes behind
+    /// thin objects and under gaps. Slices as in `CosineHorizon`; a little more
+    /// arithmetic per sample, and with more than one layer one byte per layer texel for
+    /// the facing of each surface.
+    VisibilityBitmask,
+    /// Rays in cosine-distributed directions around the normal, `directions` rays of
+    /// `steps` points each, marched in view space out to the radius; a ray is blocked at
+    /// the first point inside an occupied depth interval of any layer (from a front face
+    /// to the next back face, or to the front plus
+    /// [`thickness`](MultiLayerSsao::thickness)). Estimates the cosine-weighted AO the
+    /// way the reference does, but from the layers' samples; noisier than the slice
+    /// estimators for the same sample count. Facing costs as for `VisibilityBitmask`.
+    RayMarched,
+}
+
+impl OcclusionEstimator {
+    /// Every estimator.
+    pub const ALL: [Self; 4] = [
+        Self::Horizon,
+        Self::CosineHorizon,
+        Self::VisibilityBitmask,
+        Self::RayMarched,
+    ];
+
+    /// Lower-case name, as used in reports (`horizon`, `cosine_horizon`, `bitmask`,
+    /// `ray_marched`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Horizon => "horizon",
+            Self::CosineHorizon => "cosine_horizon",
+            Self::VisibilityBitmask => "bitmask",
+            Self::RayMarched => "ray_marched",
+        }
+    }
+
+    /// Whether the estimator needs to know which way each layer's surface faces.
+    pub(crate) fn uses_facing(self) -> bool {
+        matches!(self, Self::VisibilityBitmask | Self::RayMarched)
+    }
 }
 
 /// Where [`MultiLayerSsao`] computes the AO (the dual-resolution half of Bavoil & Sainz
@@ -324,14 +418,14 @@ impl MultiLayerSsao {
     pub const LAYERS_RANGE: (u32, u32) = (1, 8);
     /// Valid range of [`layer_separation`](Self::layer_separation), in world units.
     pub const LAYER_SEPARATION_RANGE: (f32, f32) = (1e-6, 1e6);
+    /// Valid range of [`thickness`](Self::thickness), in world units.
+    pub const THICKNESS_RANGE: (f32, f32) = (1e-6, 1e6);
     /// Valid range of [`SsaoBorder::Pixels`], in pixels.
     pub const BORDER_RANGE: (u32, u32) = (0, 1024);
 
-    /// 4 directions × 8 steps at [`Half`](SsaoResolution::Half) resolution, a 4-pixel
-    /// blur. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360) it is faster and
-    /// more accurate than 4 × 4 samples at full resolution on every scene, at 21–38 % of
-    /// the full-resolution cost for at most 3 % more RMSE against the ray-traced
-    /// reference.
+    /// [`balanced`](Self::balanced)'s samples at [`Half`](SsaoResolution::Half)
+    /// resolution: about a quarter of the AO pass, for less detail on thin geometry (see
+    /// BENCHMARKS.md).
     pub fn fast() -> Self {
         Self {
             resolution: SsaoResolution::Half,
@@ -339,19 +433,19 @@ impl MultiLayerSsao {
         }
     }
 
-    /// 4 directions × 8 steps at [`Dual`](SsaoResolution::Dual) resolution (threshold
-    /// 0.1, 3×3 window), a 4-pixel blur. The default. In the trade-off report
-    /// (BENCHMARKS.md, lavapipe, 640×360) its RMSE is within 0.8 % of full resolution's on
-    /// every scene, at 42–75 % of the cost, and 118 % on grass, where two thirds of the
-    /// pixels need refining. At full resolution 4 × 8 has 4–13 % less RMSE than the HBAO
-    /// SDK's 8 × 6 for less time: steps matter more than directions.
+    /// 4 directions (2 slices) × 8 steps of the
+    /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon) estimator, without angle bias
+    /// or falloff, at [`Dual`](SsaoResolution::Dual) resolution (threshold 0.1, 3×3
+    /// window), a 4-pixel blur. The default. The trade-off report (BENCHMARKS.md) chose the
+    /// estimator and its parameters: at about HBAO's cost it estimates the cosine-weighted
+    /// AO the reference measures, and removes most of HBAO's brightness bias.
     pub fn balanced() -> Self {
         Self {
             radius: 0.5,
             directions: 4,
             steps: 8,
-            angle_bias: core::f32::consts::PI / 18.0,
-            falloff: 1.0,
+            angle_bias: 0.0,
+            falloff: 0.0,
             intensity: 1.0,
             power: 1.0,
             blur_radius: 4,
@@ -361,18 +455,21 @@ impl MultiLayerSsao {
             layers: 1,
             layer_separation: 0.05,
             border: SsaoBorder::NONE,
+            estimator: OcclusionEstimator::CosineHorizon,
+            thickness: 0.25,
             debug_view: SsaoDebugView::None,
         }
     }
 
-    /// 8 directions × 16 steps at [`Dual`](SsaoResolution::Dual) resolution with a
-    /// tighter threshold (0.05) and a 5×5 window, a 6-pixel blur, 3 depth
-    /// [`layers`](Self::layers) and [`SsaoBorder::Auto`]: the most accurate preset, for
-    /// stills and fast GPUs. In the trade-off report (BENCHMARKS.md, lavapipe, 640×360)
-    /// the layers and the border take 0.5–18 % off the RMSE of the same samples with one
-    /// layer and no border (least on alpha-masked foliage), at 1.7 to 3.4 times their GPU
-    /// time; at 1920×1080 it takes
-    /// 92.4 MB of texture memory (see [`gpu_memory`](Self::gpu_memory)).
+    /// 8 directions (4 slices) × 16 steps of the
+    /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) estimator at
+    /// [`Dual`](SsaoResolution::Dual) resolution with a tighter threshold (0.05) and a 5×5
+    /// window, a 6-pixel blur, 3 depth [`layers`](Self::layers) and [`SsaoBorder::Auto`]:
+    /// the most accurate preset, for stills and fast GPUs. The bitmask lets the layers
+    /// count what they occupy (light passes behind thin objects, hidden occluders count);
+    /// in the trade-off report (BENCHMARKS.md) it is the most accurate configuration on the
+    /// scenes with depth complexity, at several times `balanced`'s GPU time. See
+    /// [`gpu_memory`](Self::gpu_memory) for its texture memory.
     pub fn quality() -> Self {
         Self {
             directions: 8,
@@ -384,6 +481,7 @@ impl MultiLayerSsao {
             },
             layers: 3,
             border: SsaoBorder::Auto,
+            estimator: OcclusionEstimator::VisibilityBitmask,
             ..Self::balanced()
         }
     }
@@ -483,6 +581,8 @@ impl MultiLayerSsao {
                 }
                 SsaoBorder::Auto => SsaoBorder::Auto,
             },
+            estimator: self.estimator,
+            thickness: clamp_f32(self.thickness, Self::THICKNESS_RANGE, default.thickness),
             debug_view: match self.debug_view {
                 SsaoDebugView::DepthLayer(k) => {
                     SsaoDebugView::DepthLayer(k.min(self.clamped_layers() - 1))
@@ -517,6 +617,7 @@ impl MultiLayerSsao {
             self.layer_separation,
             Self::LAYER_SEPARATION_RANGE,
         );
+        check_f32("thickness", self.thickness, Self::THICKNESS_RANGE);
         if let Some(footprint) = self.max_footprint {
             check_f32("max_footprint", footprint, Self::MAX_FOOTPRINT_RANGE);
         }
@@ -650,9 +751,13 @@ mod tests {
             layers: 0,
             layer_separation: -1.0,
             border: SsaoBorder::Pixels(5000),
+            estimator: OcclusionEstimator::RayMarched,
+            thickness: f32::NAN,
             debug_view: SsaoDebugView::DepthLayer(3),
         };
         let fixed = bad.clamped();
+        assert_eq!(fixed.thickness, MultiLayerSsao::default().thickness);
+        assert_eq!(fixed.estimator, OcclusionEstimator::RayMarched);
         assert_eq!(fixed.layers, 1);
         assert_eq!(fixed.layer_separation, 1e-6);
         assert_eq!(fixed.border, SsaoBorder::Pixels(1024));

@@ -24,9 +24,13 @@ fn downsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
 
 // The depth layers on the half-resolution grid, border included: half-resolution layer
 // texel t is layer pixel 2t (the border is even, so grid texel t − border / 2 keeps its
-// top-left pixel, as above).
+// top-left pixel, as above). With LAYER_FACING a back face's depth is stored negated:
+// the sign is exact, and depths are never negative.
 @group(0) @binding(1) var layer_textures: texture_depth_2d_array;
 @group(0) @binding(2) var half_layers: texture_storage_2d_array<r32float, write>;
+#ifdef LAYER_FACING
+@group(0) @binding(3) var layer_facing: texture_2d_array<u32>;
+#endif
 
 @compute @workgroup_size(8, 8, 1)
 fn downsample_layers(@builtin(global_invocation_id) global_id: vec3<u32>) {
@@ -35,7 +39,12 @@ fn downsample_layers(@builtin(global_invocation_id) global_id: vec3<u32>) {
     }
     let t = vec2<i32>(global_id.xy);
     for (var k = 0u; k < settings.layer_count; k++) {
-        let depth = textureLoad(layer_textures, 2 * t, k, 0);
+        var depth = textureLoad(layer_textures, 2 * t, k, 0);
+#ifdef LAYER_FACING
+        if textureLoad(layer_facing, 2 * t, k, 0).r == 0u {
+            depth = -depth;
+        }
+#endif
         textureStore(half_layers, t, k, vec4<f32>(depth));
     }
 }

@@ -20,7 +20,7 @@ use bevy::{
 };
 
 use crate::{
-    compute::{ComputeDispatch, Workgroups, record_timed},
+    compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
     prepare::{SsaoUniform, SsaoViewResources, StageBindings, half_size},
 };
@@ -48,6 +48,9 @@ pub(crate) struct DownsamplePipeline {
     pipeline: CachedComputePipelineId,
     layers_layout: BindGroupLayoutDescriptor,
     layers_pipeline: CachedComputePipelineId,
+    /// The layers with their facing, packed into the sign (`LAYER_FACING`).
+    facing_layers_layout: BindGroupLayoutDescriptor,
+    facing_layers_pipeline: CachedComputePipelineId,
 }
 
 impl FromWorld for DownsamplePipeline {
@@ -65,41 +68,60 @@ impl FromWorld for DownsamplePipeline {
                 ),
             ),
         );
-        let layers_layout = BindGroupLayoutDescriptor::new(
+        let layers_entries = [
+            uniform_buffer::<SsaoUniform>(true),
+            texture_2d_array(TextureSampleType::Depth),
+            texture_storage_2d_array(TextureFormat::R32Float, StorageTextureAccess::WriteOnly),
+        ];
+        let layers_layout = compute_layout(
             "multilayer_ssao_downsample_layers_bind_group_layout",
-            &BindGroupLayoutEntries::sequential(
-                ShaderStages::COMPUTE,
-                (
-                    uniform_buffer::<SsaoUniform>(true),
-                    texture_2d_array(TextureSampleType::Depth),
-                    texture_storage_2d_array(
-                        TextureFormat::R32Float,
-                        StorageTextureAccess::WriteOnly,
-                    ),
-                ),
-            ),
+            &layers_entries,
+        );
+        let facing_layers_layout = compute_layout(
+            "multilayer_ssao_downsample_facing_layers_bind_group_layout",
+            &[
+                layers_entries.as_slice(),
+                &[texture_2d_array(TextureSampleType::Uint)],
+            ]
+            .concat(),
         );
         let shader = load_embedded_asset!(world, "downsample.wgsl");
         let cache = world.resource::<PipelineCache>();
-        let queue =
-            |label: &'static str, layout: &BindGroupLayoutDescriptor, entry: &'static str| {
-                cache.queue_compute_pipeline(ComputePipelineDescriptor {
-                    label: Some(label.into()),
-                    layout: vec![layout.clone()],
-                    shader: shader.clone(),
-                    entry_point: Some(entry.into()),
-                    ..default()
-                })
-            };
+        let queue = |label: &'static str,
+                     layout: &BindGroupLayoutDescriptor,
+                     entry: &'static str,
+                     shader_defs: Vec<bevy::shader::ShaderDefVal>| {
+            cache.queue_compute_pipeline(ComputePipelineDescriptor {
+                label: Some(label.into()),
+                layout: vec![layout.clone()],
+                shader: shader.clone(),
+                shader_defs,
+                entry_point: Some(entry.into()),
+                ..default()
+            })
+        };
         Self {
-            pipeline: queue("multilayer_ssao_downsample_pipeline", &layout, "downsample"),
+            pipeline: queue(
+                "multilayer_ssao_downsample_pipeline",
+                &layout,
+                "downsample",
+                vec![],
+            ),
             layers_pipeline: queue(
                 "multilayer_ssao_downsample_layers_pipeline",
                 &layers_layout,
                 "downsample_layers",
+                vec![],
+            ),
+            facing_layers_pipeline: queue(
+                "multilayer_ssao_downsample_facing_layers_pipeline",
+                &facing_layers_layout,
+                "downsample_layers",
+                vec!["LAYER_FACING".into()],
             ),
             layout,
             layers_layout,
+            facing_layers_layout,
         }
     }
 }
@@ -109,6 +131,8 @@ impl FromWorld for DownsamplePipeline {
 pub(crate) struct DownsampleBindGroup {
     prepass: BindGroup,
     layers: Option<BindGroup>,
+    /// Whether `layers` carries the facing too.
+    facing: bool,
 }
 
 pub(crate) fn prepare_downsample_bind_groups(
@@ -142,25 +166,37 @@ pub(crate) fn prepare_downsample_bind_groups(
                 &half.normal.default_view,
             )),
         );
+        let facing = resources
+            .layers
+            .as_ref()
+            .and_then(|layers| layers.facing.as_ref());
         let layers = resources.layers.as_ref().and_then(|layers| {
             let half_view = layers.half_array_view.as_ref()?;
-            Some(
-                bindings.device.create_bind_group(
-                    "multilayer_ssao_downsample_layers_bind_group",
-                    &bindings
-                        .pipeline_cache
-                        .get_bind_group_layout(&pipeline.layers_layout),
-                    &BindGroupEntries::sequential((
-                        ssao_binding.clone(),
-                        &layers.array_view,
-                        half_view,
-                    )),
-                ),
-            )
+            let mut entries = sequential_entries([
+                ssao_binding.clone(),
+                layers.array_view.into_binding(),
+                half_view.into_binding(),
+            ]);
+            let layout = match facing {
+                Some(facing) => {
+                    entries.push(BindGroupEntry {
+                        binding: 3,
+                        resource: facing.array_view.into_binding(),
+                    });
+                    &pipeline.facing_layers_layout
+                }
+                None => &pipeline.layers_layout,
+            };
+            Some(bindings.device.create_bind_group(
+                "multilayer_ssao_downsample_layers_bind_group",
+                &bindings.pipeline_cache.get_bind_group_layout(layout),
+                &entries,
+            ))
         });
         commands.entity(entity).insert(DownsampleBindGroup {
             prepass: prepass_bind_group,
             layers,
+            facing: facing.is_some(),
         });
     }
 }
@@ -171,13 +207,25 @@ pub(crate) fn writes_half_layers(
     pipeline: &DownsamplePipeline,
     pipeline_cache: &PipelineCache,
 ) -> bool {
-    bind_group.is_some_and(|bind_group| bind_group.layers.is_some())
-        && pipeline_cache
-            .get_compute_pipeline(pipeline.pipeline)
-            .is_some()
-        && pipeline_cache
-            .get_compute_pipeline(pipeline.layers_pipeline)
-            .is_some()
+    bind_group.is_some_and(|bind_group| {
+        bind_group.layers.is_some()
+            && pipeline_cache
+                .get_compute_pipeline(pipeline.layers_pipeline_for(bind_group))
+                .is_some()
+    }) && pipeline_cache
+        .get_compute_pipeline(pipeline.pipeline)
+        .is_some()
+}
+
+impl DownsamplePipeline {
+    /// The pipeline that downsamples a camera's layers.
+    fn layers_pipeline_for(&self, bind_group: &DownsampleBindGroup) -> CachedComputePipelineId {
+        if bind_group.facing {
+            self.facing_layers_pipeline
+        } else {
+            self.layers_pipeline
+        }
+    }
 }
 
 /// The `Core3d` system of the downsample stage: after the prepass, before HBAO, for
@@ -201,7 +249,8 @@ pub(crate) fn downsample(
         offsets: &offsets,
         workgroups: Workgroups::Covering(half),
     }];
-    let layers_pipeline = pipeline_cache.get_compute_pipeline(pipeline.layers_pipeline);
+    let layers_pipeline =
+        pipeline_cache.get_compute_pipeline(pipeline.layers_pipeline_for(bind_groups));
     if let (Some(bind_group), Some(layers), Some(layers_pipeline)) =
         (&bind_groups.layers, &resources.layers, layers_pipeline)
     {

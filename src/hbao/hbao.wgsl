@@ -22,7 +22,7 @@
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
     SsaoUniform, SKY_DEPTH, DEBUG_SAMPLE_REACH, DEBUG_REFINEMENT_MASK, DEBUG_DEPTH_LAYER,
-    DEBUG_BORDER, view_position, view_ray, clip_w, view_depth,
+    DEBUG_BORDER, ViewRay, view_position, view_ray, clip_w, view_depth,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -62,17 +62,31 @@ fn output_texel(t: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origin) +
 
 // The depth layers: (size + 2 · border) pixels per layer at full resolution; at half
 // resolution one texel per 2×2 of them (the downsample stage), border / 2 on each side.
+// With LAYER_FACING each layer texel also says whether its surface is a back face: an
+// R8Uint array at full resolution (1 = front), the sign of the stored depth at half
+// resolution (negative = back).
 #ifdef MULTI_LAYER
 #ifdef HALF_RESOLUTION
 @group(0) @binding(6) var layer_textures: texture_2d_array<f32>;
 fn load_layer(t: vec2<i32>, k: u32) -> f32 {
-    return textureLoad(layer_textures, t + border_texels(), k, 0).r;
+    return abs(textureLoad(layer_textures, t + border_texels(), k, 0).r);
 }
+#ifdef LAYER_FACING
+fn layer_is_back_face(t: vec2<i32>, k: u32) -> bool {
+    return textureLoad(layer_textures, t + border_texels(), k, 0).r < 0.0;
+}
+#endif
 #else
 @group(0) @binding(6) var layer_textures: texture_depth_2d_array;
 fn load_layer(t: vec2<i32>, k: u32) -> f32 {
     return textureLoad(layer_textures, t + border_texels(), k, 0);
 }
+#ifdef LAYER_FACING
+@group(0) @binding(7) var layer_facing: texture_2d_array<u32>;
+fn layer_is_back_face(t: vec2<i32>, k: u32) -> bool {
+    return textureLoad(layer_facing, t + border_texels(), k, 0).r == 0u;
+}
+#endif
 #endif
 fn layer_count() -> u32 { return settings.layer_count; }
 // The border in grid texels.
@@ -80,6 +94,11 @@ fn border_texels() -> i32 { return i32(settings.border) / GRID_SCALE; }
 #else
 fn layer_count() -> u32 { return 1u; }
 fn border_texels() -> i32 { return 0; }
+#endif
+
+#ifndef LAYER_FACING
+// Without facing every surface counts as a front face.
+fn layer_is_back_face(t: vec2<i32>, k: u32) -> bool { return false; }
 #endif
 
 // Device depth of layer k at grid texel t, which may lie in the border (0: nothing).
@@ -176,17 +195,58 @@ fn layer_debug_view(t: vec2<i32>) -> f32 {
     return depth_shade(t, layer_depth(t, k));
 }
 
-// The occlusion a sample at `sample_uv` with device depth `depth` adds to the horizon
-// `sin_h` of the centre `p` (normal `n`), raising the horizon when it rises above it:
-// W(r) · (sin s − sin h) if it lies within the radius and clears the tangent plane.
-fn horizon_rise(
+// What every estimator needs to know about the pixel it computes AO for.
+struct Kernel {
+    // The grid texel, and its full-resolution pixel's centre.
+    t: vec2<i32>,
+    pixel_center: vec2<f32>,
+    // View-space position, unit normal (facing the eye) and unit vector toward the eye.
     p: vec3<f32>,
     n: vec3<f32>,
-    sample_uv: vec2<f32>,
-    depth: f32,
-    sin_h: ptr<function, f32>,
-) -> f32 {
-    let v = view_position(view.view_from_clip, sample_uv, depth) - p;
+    toward_eye: vec3<f32>,
+    // Per-pixel noise in [0, 1): the directions' rotation and the steps' jitter.
+    rotation: f32,
+    jitter: f32,
+    // The steps along a direction, and their spacing in full-resolution pixels.
+    num_steps: u32,
+    step_px: f32,
+    // How far the ray-marched estimator's rays reach, in world units: the radius, or less
+    // where the kernel is capped at the viewport's diagonal.
+    ray_reach: f32,
+}
+
+// The grid texel a step `offset_px` pixels along `dir` lands on; `*distance_px` is set to
+// its full-resolution pixel's distance from the centre, or −1 for a sample that is not
+// taken (off the layers, the centre itself, or past the footprint clamp).
+fn step_texel(kernel: Kernel, dir: vec2<f32>, offset_px: f32, distance_px: ptr<function, f32>) -> vec2<i32> {
+    let scale = f32(GRID_SCALE);
+    let grid = vec2<i32>(grid_size());
+    let border = border_texels();
+    let texel = vec2<i32>(floor((kernel.pixel_center + dir * offset_px) / scale));
+    *distance_px = -1.0;
+    // Samples may reach into the layers' border, if there is one.
+    if any(texel < vec2<i32>(-border)) || any(texel >= grid + border) || all(texel == kernel.t) {
+        return texel;
+    }
+    // Snapping to a texel centre moves a sample by up to 0.71 texel, so one offset just
+    // inside the clamp may land just past it: drop it.
+    let sample_px = length(vec2<f32>(texel * GRID_SCALE) + 0.5 - kernel.pixel_center);
+    if sample_px <= settings.max_footprint_px {
+        *distance_px = sample_px;
+    }
+    return texel;
+}
+
+fn sample_uv(texel: vec2<i32>) -> vec2<f32> {
+    return (vec2<f32>(texel * GRID_SCALE) + 0.5) / vec2<f32>(settings.size);
+}
+
+// ---------------------------------------------------------------------------------------
+// Horizon (HBAO): the occlusion a sample at `uv` with device depth `depth` adds to the
+// horizon `sin_h` of the centre, raising the horizon when it rises above it:
+// W(r) · (sin s − sin h) if it lies within the radius and clears the tangent plane.
+fn horizon_rise(kernel: Kernel, uv: vec2<f32>, depth: f32, sin_h: ptr<function, f32>) -> f32 {
+    let v = view_position(view.view_from_clip, uv, depth) - kernel.p;
     let dist_squared = dot(v, v);
     if dist_squared >= settings.radius * settings.radius || dist_squared <= 0.0 {
         return 0.0;
@@ -197,7 +257,7 @@ fn horizon_rise(
     // directions where the tangent plane has another elevation; a sample must also clear
     // the tangent plane itself by the bias, or a tilted plane would occlude itself where
     // the kernel spans few pixels.
-    let above_tangent_plane = dot(n, v) * inv_dist > settings.sin_angle_bias;
+    let above_tangent_plane = dot(kernel.n, v) * inv_dist > settings.sin_angle_bias;
     if sin_s <= *sin_h || !above_tangent_plane {
         return 0.0;
     }
@@ -205,6 +265,389 @@ fn horizon_rise(
         * (sin_s - *sin_h);
     *sin_h = sin_s;
     return rise;
+}
+
+// HBAO's occlusion summed over `directions` directions, and the farthest sample's
+// distance in pixels.
+fn horizon_occlusion(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
+    let inv_size = 1.0 / vec2<f32>(settings.size);
+    var occlusion = 0.0;
+    for (var d = 0u; d < settings.directions; d++) {
+        let angle = (f32(d) + kernel.rotation) * (TAU / f32(settings.directions));
+        let dir = vec2<f32>(cos(angle), sin(angle));
+        let uv_step = (kernel.pixel_center + dir * kernel.step_px) * inv_size;
+        let sin_t = tangent_sine(kernel.p, kernel.n, uv_step, dir);
+        let cos_t = sqrt(max(1.0 - sin_t * sin_t, 0.0));
+        // sin(t + bias); the horizon starts there, at most straight up.
+        var sin_h = min(sin_t * settings.cos_angle_bias + cos_t * settings.sin_angle_bias, 1.0);
+        for (var s = 0u; s < kernel.num_steps; s++) {
+            // At most step · (num_steps + 1): within the radius, and within the clamp.
+            var distance_px: f32;
+            let texel = step_texel(
+                kernel,
+                dir,
+                kernel.step_px * (f32(s) + 1.0 + kernel.jitter),
+                &distance_px,
+            );
+            if distance_px < 0.0 {
+                continue;
+            }
+            *reach_px = max(*reach_px, distance_px);
+            let uv = sample_uv(texel);
+            // Every layer's surface at this texel, nearest first, is a candidate.
+            for (var k = 0u; k < layer_count(); k++) {
+                let depth = layer_depth(texel, k);
+                if depth <= SKY_DEPTH {
+                    // Nothing here, nor in the layers behind.
+                    break;
+                }
+                occlusion += horizon_rise(kernel, uv, depth, &sin_h);
+            }
+        }
+    }
+    return occlusion / f32(settings.directions);
+}
+
+// ---------------------------------------------------------------------------------------
+// Occupied depth intervals. The layers hold, per texel, surfaces nearest first, each a
+// front or a back face (LAYER_FACING). Space is occupied from a front face to the next
+// layer when that is a back face: the object's own back. Any other surface (an open,
+// single-sided mesh such as a plane or a leaf card, seen from either side; an object
+// thinner than the peel's separation, whose back face was skipped; the last layer) is
+// taken to be `thickness` deep, but never deeper than the next surface. Without facing,
+// no surface pairs with the next, so each is `thickness` deep (or up to the next).
+
+// The next occupied interval at `texel` (view depths of its front and back, along the
+// view ray through `uv`), starting at layer `*k`; `front < 0` when none is left.
+fn next_interval(texel: vec2<i32>, uv: vec2<f32>, k: ptr<function, u32>) -> vec2<f32> {
+    let count = layer_count();
+    let none = vec2<f32>(-1.0, -1.0);
+    if *k >= count {
+        return none;
+    }
+    let depth = layer_depth(texel, *k);
+    if depth <= SKY_DEPTH {
+        *k = count;
+        return none;
+    }
+    let z = view_depth(view.view_from_clip, uv, depth);
+    let front_face = !layer_is_back_face(texel, *k);
+    *k += 1u;
+    var back = z + settings.thickness;
+    if *k < count {
+        let next_depth = layer_depth(texel, *k);
+        if next_depth > SKY_DEPTH {
+            let next = view_depth(view.view_from_clip, uv, next_depth);
+            if front_face && layer_is_back_face(texel, *k) {
+                back = next;
+                *k += 1u;
+            } else {
+                back = min(back, next);
+            }
+        }
+    }
+    return vec2<f32>(z, back);
+}
+
+// The point at view depth `z` on the view ray through `uv`.
+fn point_at_depth(ray: ViewRay, z: f32) -> vec3<f32> {
+    // Along the ray, view depth −position.z grows linearly: solve for its parameter.
+    let s = (-z - ray.origin.z) / ray.direction.z;
+    return ray.origin + ray.direction * s;
+}
+
+// ---------------------------------------------------------------------------------------
+// Slices (CosineHorizon, VisibilityBitmask): each pair of opposite screen directions,
+// with the view vector V, spans a plane through the pixel. Angles θ in it are measured
+// from V, positive toward the direction. With the normal's projection n_p onto the plane
+// at angle γ, cosine-weighted visibility is (Jimenez et al. 2016)
+//     V = 1/π ∫ |n_p| ∫ visible(θ) cos(θ − γ) |sin θ| dθ dφ,
+// the inner integral over the hemisphere θ ∈ [γ − π/2, γ + π/2]. Its antiderivative:
+
+fn arc_integral(theta: f32, gamma: f32) -> f32 {
+    // ∫₀^θ cos(t − γ) |sin t| dt.
+    let h = 0.5 * theta * sin(gamma) - 0.25 * cos(2.0 * theta - gamma) + 0.25 * cos(gamma);
+    return select(h, -h, theta < 0.0);
+}
+
+// A slice's plane: the unit vectors V and D (in the plane, perpendicular to V, toward
+// the screen direction), the normal's angle γ and its projected length.
+struct Slice {
+    v: vec3<f32>,
+    d: vec3<f32>,
+    gamma: f32,
+    normal_length: f32,
+}
+
+fn make_slice(kernel: Kernel, dir: vec2<f32>) -> Slice {
+    let v = kernel.toward_eye;
+    // Screen y runs down, view y up.
+    let direction = vec3<f32>(dir.x, -dir.y, 0.0);
+    let d = normalize(direction - v * dot(direction, v));
+    let axis = cross(d, v);
+    let projected = kernel.n - axis * dot(kernel.n, axis);
+    let normal_length = length(projected);
+    let gamma = atan2(dot(projected, d), dot(projected, v));
+    return Slice(v, d, gamma, normal_length);
+}
+
+// The angle in the slice of the direction from the pixel to `q`.
+fn slice_angle(s: Slice, kernel: Kernel, q: vec3<f32>) -> f32 {
+    let w = q - kernel.p;
+    return atan2(dot(w, s.d), dot(w, s.v));
+}
+
+const HALF_PI: f32 = 1.5707963267948966;
+const PI: f32 = 3.141592653589793;
+
+#ifdef ESTIMATOR_COSINE_HORIZON
+// The cosine of the angle from V of a sample at `uv`, depth `depth`, or `low` (the side's
+// lowest horizon) when it is out of range; the falloff pulls it toward `low`.
+fn horizon_cosine(kernel: Kernel, s: Slice, uv: vec2<f32>, depth: f32, low: f32) -> f32 {
+    let w = view_position(view.view_from_clip, uv, depth) - kernel.p;
+    let dist_squared = dot(w, w);
+    if dist_squared >= settings.radius * settings.radius || dist_squared <= 0.0 {
+        return low;
+    }
+    let inv_dist = inverseSqrt(dist_squared);
+    // As in HBAO, a sample must clear the tangent plane by the bias.
+    if dot(kernel.n, w) * inv_dist <= settings.sin_angle_bias {
+        return low;
+    }
+    let weight = 1.0 - settings.falloff * dist_squared * settings.inv_radius_squared;
+    return mix(low, dot(w, s.v) * inv_dist, weight);
+}
+#endif
+
+#ifdef ESTIMATOR_BITMASK
+const SECTORS: u32 = 32u;
+
+// The sectors of the slice's hemisphere between the angles `a` and `b`: sector i spans
+// γ − π/2 + [i, i + 1) · π / 32. Its ends round to the nearest sector boundary, so that
+// partial coverage is counted without bias on average over the rotated slices.
+fn sector_bits(s: Slice, a: f32, b: f32) -> u32 {
+    let lo = (min(a, b) - (s.gamma - HALF_PI)) / PI;
+    let hi = (max(a, b) - (s.gamma - HALF_PI)) / PI;
+    let first = u32(clamp(round(lo * f32(SECTORS)), 0.0, f32(SECTORS)));
+    let last = u32(clamp(round(hi * f32(SECTORS)), 0.0, f32(SECTORS)));
+    if last <= first {
+        return 0u;
+    }
+    let count = last - first;
+    let run = select((1u << count) - 1u, 0xffffffffu, count >= 32u);
+    return run << first;
+}
+
+// The sectors a surface interval [front, back] at a sample texel hides from the pixel:
+// the part of the segment between its points inside the sphere of radius R.
+fn interval_bits(kernel: Kernel, s: Slice, ray: ViewRay, interval: vec2<f32>) -> u32 {
+    let a = point_at_depth(ray, interval.x);
+    let b = point_at_depth(ray, interval.y);
+    // |a + u (b − a) − p|² ≤ R², u ∈ [0, 1].
+    let e = b - a;
+    let f = a - kernel.p;
+    let qa = dot(e, e);
+    let qb = dot(e, f);
+    let qc = dot(f, f) - settings.radius * settings.radius;
+    var u0 = 0.0;
+    var u1 = 1.0;
+    if qa > 0.0 {
+        let discriminant = qb * qb - qa * qc;
+        if discriminant <= 0.0 {
+            return 0u;
+        }
+        let root = sqrt(discriminant);
+        u0 = max((-qb - root) / qa, 0.0);
+        u1 = min((-qb + root) / qa, 1.0);
+    } else if qc > 0.0 {
+        return 0u;
+    }
+    if u1 <= u0 {
+        return 0u;
+    }
+    return sector_bits(s, slice_angle(s, kernel, a + e * u0), slice_angle(s, kernel, a + e * u1));
+}
+
+// Cosine-weighted share of the slice's hemisphere in the sectors of `mask`, walked one
+// run of set bits at a time.
+fn occluded_arc(s: Slice, mask: u32) -> f32 {
+    var m = mask;
+    var sum = 0.0;
+    let base = s.gamma - HALF_PI;
+    let width = PI / f32(SECTORS);
+    while m != 0u {
+        let first = firstTrailingBit(m);
+        let rest = ~(m >> first);
+        let count = select(firstTrailingBit(rest), SECTORS - first, rest == 0u);
+        let last = first + count;
+        sum += arc_integral(base + f32(last) * width, s.gamma)
+            - arc_integral(base + f32(first) * width, s.gamma);
+        m = select(m & ~(((1u << count) - 1u) << first), 0u, last >= SECTORS);
+    }
+    return sum;
+}
+#endif
+
+// Cosine-weighted visibility over ceil(directions / 2) slices (CosineHorizon,
+// VisibilityBitmask), each walked to both sides: Σ |n_p| · visible arc over
+// Σ |n_p| · hemisphere arc, so that a plane gets exactly 1 for any slice count (the
+// expectation of both sums is the GTAO integral's, and their ratio converges to it).
+fn slice_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
+    let slices = (settings.directions + 1u) / 2u;
+    var visible = 0.0;
+    var total = 0.0;
+    for (var i = 0u; i < slices; i++) {
+        let angle = (f32(i) + kernel.rotation) * (PI / f32(slices));
+        let dir = vec2<f32>(cos(angle), sin(angle));
+        let s = make_slice(kernel, dir);
+        let lowest = s.gamma - HALF_PI;
+        let highest = s.gamma + HALF_PI;
+#ifdef ESTIMATOR_COSINE_HORIZON
+        // Side +: angles up to γ + π/2 − bias; side −: down to γ − π/2 + bias.
+        let low_plus = cos(highest - settings_angle_bias());
+        let low_minus = cos(lowest + settings_angle_bias());
+        var cos_plus = low_plus;
+        var cos_minus = low_minus;
+#endif
+#ifdef ESTIMATOR_BITMASK
+        var mask = 0u;
+#endif
+        for (var side = 0; side < 2; side++) {
+            let side_dir = select(dir, -dir, side == 1);
+            for (var st = 0u; st < kernel.num_steps; st++) {
+                var distance_px: f32;
+                let texel = step_texel(
+                    kernel,
+                    side_dir,
+                    kernel.step_px * (f32(st) + 1.0 + kernel.jitter),
+                    &distance_px,
+                );
+                if distance_px < 0.0 {
+                    continue;
+                }
+                *reach_px = max(*reach_px, distance_px);
+                let uv = sample_uv(texel);
+#ifdef ESTIMATOR_COSINE_HORIZON
+                for (var k = 0u; k < layer_count(); k++) {
+                    let depth = layer_depth(texel, k);
+                    if depth <= SKY_DEPTH {
+                        break;
+                    }
+                    if side == 0 {
+                        cos_plus = max(cos_plus, horizon_cosine(kernel, s, uv, depth, low_plus));
+                    } else {
+                        cos_minus = max(cos_minus, horizon_cosine(kernel, s, uv, depth, low_minus));
+                    }
+                }
+#endif
+#ifdef ESTIMATOR_BITMASK
+                let ray = view_ray(view.view_from_clip, uv);
+                var k = 0u;
+                loop {
+                    let interval = next_interval(texel, uv, &k);
+                    if interval.x < 0.0 {
+                        break;
+                    }
+                    mask |= interval_bits(kernel, s, ray, interval);
+                }
+#endif
+            }
+        }
+        let hemisphere = arc_integral(highest, s.gamma) - arc_integral(lowest, s.gamma);
+        var arc = hemisphere;
+#ifdef ESTIMATOR_COSINE_HORIZON
+        // Occluded: from each side's horizon down to where its search began, the bias
+        // above the tangent plane (the bias band itself counts as visible, as in HBAO).
+        let top = highest - settings_angle_bias();
+        let bottom = lowest + settings_angle_bias();
+        let h_plus = min(acos(clamp(cos_plus, -1.0, 1.0)), top);
+        let h_minus = max(-acos(clamp(cos_minus, -1.0, 1.0)), bottom);
+        arc -= arc_integral(top, s.gamma) - arc_integral(h_plus, s.gamma);
+        arc -= arc_integral(h_minus, s.gamma) - arc_integral(bottom, s.gamma);
+#endif
+#ifdef ESTIMATOR_BITMASK
+        arc -= occluded_arc(s, mask);
+#endif
+        visible += s.normal_length * max(arc, 0.0);
+        total += s.normal_length * hemisphere;
+    }
+    return select(1.0, visible / total, total > 0.0);
+}
+
+// ---------------------------------------------------------------------------------------
+// RayMarched: `directions` cosine-distributed rays around the normal, each marched out
+// to R (or as far as the viewport's diagonal reaches on screen) in `steps` points; a ray is blocked at the first point inside an occupied interval
+// of a layer at the texel it projects to. Points closer than one texel's footprint to
+// the front of an interval do not count, so a surface never blocks the rays leaving it
+// where the texel grid misplaces it by up to half a texel.
+#ifdef ESTIMATOR_RAY_MARCHED
+fn ray_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
+    // A basis around the normal.
+    let helper = select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), abs(kernel.n.x) > 0.7);
+    let b1 = normalize(cross(kernel.n, helper));
+    let b2 = cross(kernel.n, b1);
+    let size = vec2<f32>(settings.size);
+    let grid = vec2<i32>(grid_size());
+    let border = border_texels();
+    var blocked = 0u;
+    for (var i = 0u; i < settings.directions; i++) {
+        // Stratified in the cosine-weighted disk's radius², golden-ratio spread in angle,
+        // both rotated per pixel.
+        let u1 = (f32(i) + kernel.jitter) / f32(settings.directions);
+        let u2 = fract(kernel.rotation + f32(i) * 0.6180339887498949);
+        let r = sqrt(u1);
+        let phi = TAU * u2;
+        let omega = b1 * (r * cos(phi)) + b2 * (r * sin(phi)) + kernel.n * sqrt(max(1.0 - u1, 0.0));
+        var hit = false;
+        for (var st = 0u; st < settings.steps && !hit; st++) {
+            let travel = kernel.ray_reach * (f32(st) + kernel.jitter + 0.5)
+                / (f32(settings.steps) + 0.5);
+            let q = kernel.p + omega * travel;
+            let clip = view.clip_from_view * vec4<f32>(q, 1.0);
+            if clip.w <= 0.0 {
+                break;
+            }
+            let ndc = clip.xy / clip.w;
+            let pixel = vec2<f32>(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5) * size;
+            let texel = vec2<i32>(floor(pixel / f32(GRID_SCALE)));
+            if any(texel < vec2<i32>(-border)) || any(texel >= grid + border) {
+                break;
+            }
+            let offset_px = length(vec2<f32>(texel * GRID_SCALE) + 0.5 - kernel.pixel_center);
+            if offset_px > settings.max_footprint_px {
+                break;
+            }
+            if all(texel == kernel.t) {
+                continue;
+            }
+            *reach_px = max(*reach_px, offset_px);
+            let uv = sample_uv(texel);
+            let zq = -q.z;
+            // One grid texel's footprint at the point's depth, in world units.
+            let texel_world = f32(GRID_SCALE) * max(clip_w(view.clip_from_view, q), 0.0)
+                / settings.pixels_per_unit;
+            var k = 0u;
+            loop {
+                let interval = next_interval(texel, uv, &k);
+                if interval.x < 0.0 {
+                    break;
+                }
+                if zq > interval.x + texel_world && zq < interval.y {
+                    hit = true;
+                    break;
+                }
+            }
+        }
+        if hit {
+            blocked += 1u;
+        }
+    }
+    return 1.0 - f32(blocked) / f32(settings.directions);
+}
+#endif
+
+fn settings_angle_bias() -> f32 {
+    return atan2(settings.sin_angle_bias, settings.cos_angle_bias);
 }
 
 // The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
@@ -218,7 +661,6 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
         return unoccluded();
     }
     let size = settings.size;
-    let grid = vec2<i32>(grid_size());
     let scale = f32(GRID_SCALE);
     let inv_size = 1.0 / vec2<f32>(size);
     // Offsets and radii are in full-resolution pixels; samples snap to grid texels.
@@ -233,7 +675,8 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     // for huge radii, overflow the integer texel coordinates): spread them over the
     // viewport instead. W(r) still uses the world-space distance.
     let diagonal_px = length(vec2<f32>(size));
-    let radius_px = min(settings.radius * settings.pixels_per_unit / w, diagonal_px);
+    let unclamped_radius_px = settings.radius * settings.pixels_per_unit / w;
+    let radius_px = min(unclamped_radius_px, diagonal_px);
     if !(min(radius_px, settings.max_footprint_px) >= scale) {
         // The kernel (or its clamp) covers less than a grid texel, or the projection
         // degenerated: no neighbour can be sampled, so nothing occludes.
@@ -241,6 +684,8 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     }
 
     let grid_center = vec2<f32>(t) + 0.5;
+    // Offsets into the noise decorrelate its three uses; any offsets that are not
+    // multiples of the noise's period would do.
     let rotation = interleaved_gradient_noise(grid_center);
     let jitter = interleaved_gradient_noise(grid_center + vec2<f32>(47.0, 17.0));
     let dither = interleaved_gradient_noise(grid_center + vec2<f32>(23.0, 71.0));
@@ -262,62 +707,36 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
         num_steps = clamp(u32(floor(steps_within_clamp + dither)), 1u, num_steps);
         step_px = max_footprint_px / f32(num_steps + 1u);
     }
-    let border = border_texels();
+    let ray_reach = settings.radius * min(radius_px / unclamped_radius_px, 1.0);
+    let kernel = Kernel(
+        t,
+        pixel_center,
+        p,
+        n,
+        toward_eye,
+        rotation,
+        jitter,
+        num_steps,
+        step_px,
+        ray_reach,
+    );
 
-    var occlusion = 0.0;
     // The farthest sample taken, in full-resolution pixels (sample reach debug view).
     var reach_px = 0.0;
-    for (var d = 0u; d < settings.directions; d++) {
-        let angle = (f32(d) + rotation) * (TAU / f32(settings.directions));
-        let dir = vec2<f32>(cos(angle), sin(angle));
-
-        let sin_t = tangent_sine(p, n, (pixel_center + dir * step_px) * inv_size, dir);
-        let cos_t = sqrt(max(1.0 - sin_t * sin_t, 0.0));
-        // sin(t + bias); the horizon starts there, at most straight up.
-        var sin_h = min(sin_t * settings.cos_angle_bias + cos_t * settings.sin_angle_bias, 1.0);
-
-        for (var s = 0u; s < num_steps; s++) {
-            // At most step · (num_steps + 1): within the radius, and within the clamp.
-            let offset_px = step_px * (f32(s) + 1.0 + jitter);
-            let texel = vec2<i32>(floor((pixel_center + dir * offset_px) / scale));
-            // Samples may reach into the layers' border, if there is one.
-            if any(texel < vec2<i32>(-border)) || any(texel >= grid + border)
-                || all(texel == t) {
-                continue;
-            }
-            let sample_center = vec2<f32>(texel * GRID_SCALE) + 0.5;
-            // Snapping to a texel centre moves a sample by up to 0.71 texel, so one
-            // offset just inside the clamp may land just past it: drop it.
-            let sample_px = length(sample_center - pixel_center);
-            if sample_px > max_footprint_px {
-                continue;
-            }
-            reach_px = max(reach_px, sample_px);
-            let sample_uv = sample_center * inv_size;
-            // Layer 0, then (with layers) every deeper layer's surface at this texel,
-            // nearest first, is a candidate.
-            let depth0 = layer_depth(texel, 0u);
-            if depth0 <= SKY_DEPTH {
-                continue;
-            }
-            occlusion += horizon_rise(p, n, sample_uv, depth0, &sin_h);
-#ifdef MULTI_LAYER
-            for (var k = 1u; k < settings.layer_count; k++) {
-                let depth = load_layer(texel, k);
-                if depth <= SKY_DEPTH {
-                    // Nothing here, nor in the layers behind.
-                    break;
-                }
-                occlusion += horizon_rise(p, n, sample_uv, depth, &sin_h);
-            }
+#ifdef ESTIMATOR_RAY_MARCHED
+    let occlusion = 1.0 - ray_visibility(kernel, &reach_px);
+#else ifdef ESTIMATOR_COSINE_HORIZON
+    let occlusion = 1.0 - slice_visibility(kernel, &reach_px);
+#else ifdef ESTIMATOR_BITMASK
+    let occlusion = 1.0 - slice_visibility(kernel, &reach_px);
+#else
+    let occlusion = horizon_occlusion(kernel, &reach_px);
 #endif
-        }
-    }
 
     if (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u {
         return reach_px / f32(size.x);
     }
-    return pow(saturate(1.0 - settings.intensity * occlusion / f32(settings.directions)), settings.power);
+    return pow(saturate(1.0 - settings.intensity * occlusion), settings.power);
 }
 
 // Every texel of the grid.

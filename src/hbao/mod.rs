@@ -25,8 +25,10 @@ use bevy::{
 };
 
 use crate::{
+    OcclusionEstimator,
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{HBAO_SPAN, REFINE_SPAN},
+    extract::SsaoView,
     prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings, half_size},
 };
 
@@ -37,6 +39,7 @@ pub(crate) fn build(app: &mut App) {
 pub(crate) fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<HbaoPipeline>()
+        .init_resource::<SpecializedComputePipelines<HbaoPipeline>>()
         .add_systems(
             Render,
             prepare_hbao_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
@@ -50,38 +53,57 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         );
 }
 
-/// The HBAO compute pipelines: on every pixel, on the half-resolution grid, and on the
-/// pixels of the dual-resolution refine list; each from the prepass depth alone, or
-/// from the depth layers too (shader def `MULTI_LAYER`).
+/// The HBAO compute pipelines, specialized per [`HbaoPipelineKey`] when a camera first
+/// needs one: a camera that never asks for an estimator or a grid does not compile it.
 #[derive(Resource)]
 pub(crate) struct HbaoPipeline {
-    variants: [HbaoVariant; 6],
+    shader: Handle<Shader>,
+    format: AoFormat,
+    /// Bind group layouts by grid and [`LayerBindings`].
+    layouts: [[BindGroupLayoutDescriptor; 3]; 3],
 }
 
-/// One HBAO pipeline and its bind group layout.
-struct HbaoVariant {
-    layout: BindGroupLayoutDescriptor,
-    pipeline: CachedComputePipelineId,
-}
-
-/// Where the AO is computed, the index into [`HbaoPipeline::variants`] without layers
-/// (with layers, add [`MULTI_LAYER_VARIANTS`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Where the AO is computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) enum HbaoGrid {
+    /// Every pixel.
     Full = 0,
+    /// The half-resolution grid.
     Half = 1,
+    /// The pixels of the dual-resolution refine list.
     Refine = 2,
 }
 
-const MULTI_LAYER_VARIANTS: usize = 3;
+/// Which depth layers the pass reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum LayerBindings {
+    /// The prepass depth alone.
+    None = 0,
+    /// The depth layers (shader def `MULTI_LAYER`).
+    Depth = 1,
+    /// The depth layers and which way each surface faces (`LAYER_FACING` too): an R8Uint
+    /// array at full resolution, the sign of the half-resolution layers' depth.
+    DepthAndFacing = 2,
+}
+
+/// One HBAO pipeline variant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct HbaoPipelineKey {
+    pub grid: HbaoGrid,
+    pub layers: LayerBindings,
+    pub estimator: OcclusionEstimator,
+}
+
 /// The binding of the refine list.
 const REFINE_LIST_BINDING: u32 = 5;
 /// The binding of the depth layers (`MULTI_LAYER`).
 const LAYERS_BINDING: u32 = 6;
+/// The binding of the full-resolution layers' facing (`LAYER_FACING`).
+const FACING_BINDING: u32 = 7;
 
 impl HbaoPipeline {
-    fn variant(&self, grid: HbaoGrid, multi_layer: bool) -> &HbaoVariant {
-        &self.variants[grid as usize + if multi_layer { MULTI_LAYER_VARIANTS } else { 0 }]
+    fn layout(&self, grid: HbaoGrid, layers: LayerBindings) -> &BindGroupLayoutDescriptor {
+        &self.layouts[grid as usize][layers as usize]
     }
 }
 
@@ -99,88 +121,87 @@ impl FromWorld for HbaoPipeline {
             storage_buffer_read_only_sized(false, None),
         );
         let depth_layers = (LAYERS_BINDING, texture_2d_array(TextureSampleType::Depth));
+        let facing = (FACING_BINDING, texture_2d_array(TextureSampleType::Uint));
         let half_layers = (
             LAYERS_BINDING,
             texture_2d_array(TextureSampleType::Float { filterable: false }),
         );
-        let cache = world.resource::<PipelineCache>();
-        let shader = load_embedded_asset!(world, "hbao.wgsl");
-        let variant = |label: &'static str,
-                       entries: &[BindGroupLayoutEntryBuilder],
-                       extra: &[(u32, BindGroupLayoutEntryBuilder)],
-                       grid: HbaoGrid,
-                       multi_layer: bool| {
-            let layout = compute_layout_with(label, entries, extra);
-            let mut shader_defs = format.shader_defs();
-            if grid == HbaoGrid::Half {
-                shader_defs.push("HALF_RESOLUTION".into());
-            }
-            if multi_layer {
-                shader_defs.push("MULTI_LAYER".into());
-            }
-            let pipeline = cache.queue_compute_pipeline(ComputePipelineDescriptor {
-                label: Some(label.into()),
-                layout: vec![layout.clone()],
-                shader: shader.clone(),
-                shader_defs,
-                entry_point: Some(
-                    if grid == HbaoGrid::Refine {
-                        "hbao_refine"
-                    } else {
-                        "hbao"
-                    }
-                    .into(),
-                ),
-                ..default()
-            });
-            HbaoVariant { layout, pipeline }
+        let full_layouts = |label: &'static str, list: &[(u32, BindGroupLayoutEntryBuilder)]| {
+            let with = |extra: &[(u32, BindGroupLayoutEntryBuilder)]| {
+                compute_layout_with(label, &full_entries, &[list, extra].concat())
+            };
+            [
+                with(&[]),
+                with(&[depth_layers]),
+                with(&[depth_layers, facing]),
+            ]
+        };
+        let half = |extra: &[(u32, BindGroupLayoutEntryBuilder)]| {
+            compute_layout_with("multilayer_ssao_hbao_half", &half_entries, extra)
         };
         Self {
-            variants: [
-                variant(
-                    "multilayer_ssao_hbao",
-                    &full_entries,
-                    &[],
-                    HbaoGrid::Full,
-                    false,
-                ),
-                variant(
-                    "multilayer_ssao_hbao_half",
-                    &half_entries,
-                    &[],
-                    HbaoGrid::Half,
-                    false,
-                ),
-                variant(
-                    "multilayer_ssao_hbao_refine",
-                    &full_entries,
-                    &[list],
-                    HbaoGrid::Refine,
-                    false,
-                ),
-                variant(
-                    "multilayer_ssao_hbao_layers",
-                    &full_entries,
-                    &[depth_layers],
-                    HbaoGrid::Full,
-                    true,
-                ),
-                variant(
-                    "multilayer_ssao_hbao_half_layers",
-                    &half_entries,
-                    &[half_layers],
-                    HbaoGrid::Half,
-                    true,
-                ),
-                variant(
-                    "multilayer_ssao_hbao_refine_layers",
-                    &full_entries,
-                    &[list, depth_layers],
-                    HbaoGrid::Refine,
-                    true,
-                ),
+            shader: load_embedded_asset!(world, "hbao.wgsl"),
+            format,
+            layouts: [
+                full_layouts("multilayer_ssao_hbao", &[]),
+                // At half resolution the facing is the sign of the layers' depth.
+                [half(&[]), half(&[half_layers]), half(&[half_layers])],
+                full_layouts("multilayer_ssao_hbao_refine", &[list]),
             ],
         }
+    }
+}
+
+impl SpecializedComputePipeline for HbaoPipeline {
+    type Key = HbaoPipelineKey;
+
+    fn specialize(&self, key: Self::Key) -> ComputePipelineDescriptor {
+        let mut shader_defs = self.format.shader_defs();
+        if key.grid == HbaoGrid::Half {
+            shader_defs.push("HALF_RESOLUTION".into());
+        }
+        if key.layers != LayerBindings::None {
+            shader_defs.push("MULTI_LAYER".into());
+        }
+        if key.layers == LayerBindings::DepthAndFacing {
+            shader_defs.push("LAYER_FACING".into());
+        }
+        if let Some(def) = estimator_shader_def(key.estimator) {
+            shader_defs.push(def.into());
+        }
+        ComputePipelineDescriptor {
+            label: Some(
+                format!(
+                    "multilayer_ssao_hbao_{:?}_{:?}_{}",
+                    key.grid,
+                    key.layers,
+                    key.estimator.name()
+                )
+                .into(),
+            ),
+            layout: vec![self.layout(key.grid, key.layers).clone()],
+            shader: self.shader.clone(),
+            shader_defs,
+            entry_point: Some(
+                if key.grid == HbaoGrid::Refine {
+                    "hbao_refine"
+                } else {
+                    "hbao"
+                }
+                .into(),
+            ),
+            ..default()
+        }
+    }
+}
+
+/// The shader def that selects `estimator` in `hbao.wgsl` (none for HBAO's horizons).
+pub(crate) fn estimator_shader_def(estimator: OcclusionEstimator) -> Option<&'static str> {
+    match estimator {
+        OcclusionEstimator::Horizon => None,
+        OcclusionEstimator::CosineHorizon => Some("ESTIMATOR_COSINE_HORIZON"),
+        OcclusionEstimator::VisibilityBitmask => Some("ESTIMATOR_BITMASK"),
+        OcclusionEstimator::RayMarched => Some("ESTIMATOR_RAY_MARCHED"),
     }
 }
 
@@ -189,15 +210,14 @@ impl FromWorld for HbaoPipeline {
 pub(crate) struct HbaoBindGroup {
     bind_group: BindGroup,
     half: bool,
-    multi_layer: bool,
+    pipeline: CachedComputePipelineId,
 }
 
-/// The bind group of a camera's dual-resolution refinement, and whether it reads the
-/// depth layers.
+/// The bind group of a camera's dual-resolution refinement, and the pipeline it is for.
 #[derive(Component)]
 pub(crate) struct RefineBindGroup {
     bind_group: BindGroup,
-    multi_layer: bool,
+    pipeline: CachedComputePipelineId,
 }
 
 /// Logs once if Bevy's AO texture is not in the format our pipelines were built for.
@@ -225,6 +245,7 @@ type HbaoViewQuery<'w, 's> = Query<
     (
         Entity,
         &'static SsaoViewResources,
+        &'static SsaoView,
         &'static ViewPrepassTextures,
         &'static ScreenSpaceAmbientOcclusionResources,
         Option<&'static RefineList>,
@@ -232,16 +253,19 @@ type HbaoViewQuery<'w, 's> = Query<
     ),
 >;
 
-/// `entries`, and the depth layers when there are any.
+/// `entries`, and the depth layers (and their facing) that `layers` binds.
 fn with_layers<'a>(
     mut entries: Vec<BindGroupEntry<'a>>,
     layers: Option<&'a TextureView>,
+    facing: Option<&'a TextureView>,
 ) -> Vec<BindGroupEntry<'a>> {
-    if let Some(view) = layers {
-        entries.push(BindGroupEntry {
-            binding: LAYERS_BINDING,
-            resource: view.into_binding(),
-        });
+    for (binding, view) in [(LAYERS_BINDING, layers), (FACING_BINDING, facing)] {
+        if let Some(view) = view {
+            entries.push(BindGroupEntry {
+                binding,
+                resource: view.into_binding(),
+            });
+        }
     }
     entries
 }
@@ -250,20 +274,21 @@ pub(crate) fn prepare_hbao_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     pipeline: Res<HbaoPipeline>,
+    mut pipelines: ResMut<SpecializedComputePipelines<HbaoPipeline>>,
     views: HbaoViewQuery,
 ) {
     let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
         return;
     };
-    let create = |label, grid, multi_layer, entries: &[BindGroupEntry]| {
-        let layout = &pipeline.variant(grid, multi_layer).layout;
+    let create = |label, grid, layers, entries: &[BindGroupEntry]| {
+        let layout = pipeline.layout(grid, layers);
         bindings.device.create_bind_group(
             label,
             &bindings.pipeline_cache.get_bind_group_layout(layout),
             entries,
         )
     };
-    for (entity, resources, prepass, ssao_resources, refine_list, layers_written) in &views {
+    for (entity, resources, view, prepass, ssao_resources, refine_list, layers_written) in &views {
         let mut entity_commands = commands.entity(entity);
         let (Some(depth), Some(normal), Some(output)) = (
             prepass.depth_view(),
@@ -275,7 +300,24 @@ pub(crate) fn prepare_hbao_bind_groups(
         };
         // Layers not written in full this frame would be stale: use the prepass alone.
         let layers = resources.layers.as_ref().filter(|_| layers_written);
-        let multi_layer = layers.is_some();
+        let layer_bindings = match layers {
+            None => LayerBindings::None,
+            Some(layers) if layers.facing.is_some() => LayerBindings::DepthAndFacing,
+            Some(_) => LayerBindings::Depth,
+        };
+        let facing = layers.and_then(|layers| layers.facing.as_ref());
+        let estimator = view.settings.estimator;
+        let mut specialize = |grid| {
+            pipelines.specialize(
+                &bindings.pipeline_cache,
+                &pipeline,
+                HbaoPipelineKey {
+                    grid,
+                    layers: layer_bindings,
+                    estimator,
+                },
+            )
+        };
         let full = sequential_entries([
             view_binding.clone(),
             ssao_binding.clone(),
@@ -283,33 +325,44 @@ pub(crate) fn prepare_hbao_bind_groups(
             normal.into_binding(),
             output.into_binding(),
         ]);
-        let bind_group = match &resources.half {
-            Some(half) => create(
-                "multilayer_ssao_hbao_half_bind_group",
+        let (grid, bind_group) = match &resources.half {
+            Some(half) => (
                 HbaoGrid::Half,
-                multi_layer,
-                &with_layers(
-                    sequential_entries([
-                        view_binding.clone(),
-                        ssao_binding.clone(),
-                        half.depth.default_view.into_binding(),
-                        half.normal.default_view.into_binding(),
-                        half.ao.default_view.into_binding(),
-                    ]),
-                    layers.and_then(|layers| layers.half_array_view.as_ref()),
+                create(
+                    "multilayer_ssao_hbao_half_bind_group",
+                    HbaoGrid::Half,
+                    layer_bindings,
+                    &with_layers(
+                        sequential_entries([
+                            view_binding.clone(),
+                            ssao_binding.clone(),
+                            half.depth.default_view.into_binding(),
+                            half.normal.default_view.into_binding(),
+                            half.ao.default_view.into_binding(),
+                        ]),
+                        layers.and_then(|layers| layers.half_array_view.as_ref()),
+                        None,
+                    ),
                 ),
             ),
-            None => create(
-                "multilayer_ssao_hbao_bind_group",
+            None => (
                 HbaoGrid::Full,
-                multi_layer,
-                &with_layers(full.clone(), layers.map(|layers| &layers.array_view)),
+                create(
+                    "multilayer_ssao_hbao_bind_group",
+                    HbaoGrid::Full,
+                    layer_bindings,
+                    &with_layers(
+                        full.clone(),
+                        layers.map(|layers| &layers.array_view),
+                        facing.map(|facing| &facing.array_view),
+                    ),
+                ),
             ),
         };
         entity_commands.insert(HbaoBindGroup {
             bind_group,
             half: resources.half.is_some(),
-            multi_layer,
+            pipeline: specialize(grid),
         });
         match refine_list {
             Some(list) => {
@@ -322,12 +375,16 @@ pub(crate) fn prepare_hbao_bind_groups(
                 let bind_group = create(
                     "multilayer_ssao_hbao_refine_bind_group",
                     HbaoGrid::Refine,
-                    multi_layer,
-                    &with_layers(entries, layers.map(|layers| &layers.array_view)),
+                    layer_bindings,
+                    &with_layers(
+                        entries,
+                        layers.map(|layers| &layers.array_view),
+                        facing.map(|facing| &facing.array_view),
+                    ),
                 );
                 entity_commands.insert(RefineBindGroup {
                     bind_group,
-                    multi_layer,
+                    pipeline: specialize(HbaoGrid::Refine),
                 });
             }
             None => {
@@ -341,18 +398,16 @@ pub(crate) fn prepare_hbao_bind_groups(
 /// on every pixel or on the half-resolution grid.
 pub(crate) fn hbao(
     view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &HbaoBindGroup)>,
-    pipeline: Res<HbaoPipeline>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group) = view.into_inner();
-    let (grid, size) = if bind_group.half {
-        (HbaoGrid::Half, half_size(resources.size))
+    let size = if bind_group.half {
+        half_size(resources.size)
     } else {
-        (HbaoGrid::Full, resources.size)
+        resources.size
     };
-    let id = pipeline.variant(grid, bind_group.multi_layer).pipeline;
-    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
+    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(bind_group.pipeline) else {
         return;
     };
     record_timed(
@@ -378,15 +433,11 @@ pub(crate) fn hbao_refine(
         &RefineBindGroup,
         &RefineList,
     )>,
-    pipeline: Res<HbaoPipeline>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group, list) = view.into_inner();
-    let id = pipeline
-        .variant(HbaoGrid::Refine, bind_group.multi_layer)
-        .pipeline;
-    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(id) else {
+    let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(bind_group.pipeline) else {
         return;
     };
     record_timed(

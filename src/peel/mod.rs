@@ -94,6 +94,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .add_render_command::<AoPeel3d, DrawPeel>()
         .init_resource::<SpecializedMeshPipelines<PeelPipeline>>()
         .init_resource::<NewPeelPhases>()
+        .init_resource::<PeelPhaseFacing>()
         .init_resource::<PendingPeelQueues>()
         .init_resource::<PeelUniforms>()
         .init_resource::<PeelMaterials>()
@@ -302,9 +303,25 @@ pub(crate) struct PeelPipeline {
     shader: Handle<Shader>,
     /// Stands in for the previous layer in layer 0's bind group, which reads none.
     no_previous_layer: TextureView,
-    /// Writes the prepass depth into layer 0's inner rectangle.
+    /// Writes the prepass depth into layer 0's inner rectangle: without, and with, the
+    /// facing attachment (which it leaves as the peel wrote it).
     prepass_copy: CachedRenderPipelineId,
+    prepass_copy_with_facing: CachedRenderPipelineId,
     prepass_copy_layout: BindGroupLayoutDescriptor,
+}
+
+/// The format of the layers' facing attachment (1 = front face).
+const FACING_FORMAT: TextureFormat = TextureFormat::R8Uint;
+
+impl PeelPipeline {
+    /// The prepass copy that fits a pass with (`facing`) or without the facing attachment.
+    fn prepass_copy(&self, facing: bool) -> CachedRenderPipelineId {
+        if facing {
+            self.prepass_copy_with_facing
+        } else {
+            self.prepass_copy
+        }
+    }
 }
 
 fn init_peel_pipeline(world: &mut World) {
@@ -344,17 +361,19 @@ fn init_peel_pipeline(world: &mut World) {
             (uniform_buffer::<SsaoUniform>(true), texture_depth_2d()),
         ),
     );
-    let prepass_copy =
+    let copy_shader = load_embedded_asset!(world, "prepass_copy.wgsl");
+    let fullscreen = world.resource::<FullscreenShader>().to_vertex_state();
+    let queue_prepass_copy = |label: &'static str, targets: Vec<Option<ColorTargetState>>| {
         world
             .resource::<PipelineCache>()
             .queue_render_pipeline(RenderPipelineDescriptor {
-                label: Some("multilayer_ssao_prepass_copy_pipeline".into()),
+                label: Some(label.into()),
                 layout: vec![prepass_copy_layout.clone()],
-                vertex: world.resource::<FullscreenShader>().to_vertex_state(),
+                vertex: fullscreen.clone(),
                 fragment: Some(FragmentState {
-                    shader: load_embedded_asset!(world, "prepass_copy.wgsl"),
+                    shader: copy_shader.clone(),
                     entry_point: Some("copy_prepass_depth".into()),
-                    targets: vec![],
+                    targets,
                     ..default()
                 }),
                 depth_stencil: Some(DepthStencilState {
@@ -365,7 +384,19 @@ fn init_peel_pipeline(world: &mut World) {
                     bias: DepthBiasState::default(),
                 }),
                 ..default()
-            });
+            })
+    };
+    let prepass_copy = queue_prepass_copy("multilayer_ssao_prepass_copy_pipeline", vec![]);
+    // Layer 0's facing inside the viewport stays the peel's: its first surface is the
+    // prepass's wherever the peel draws what the prepass draws.
+    let prepass_copy_with_facing = queue_prepass_copy(
+        "multilayer_ssao_prepass_copy_with_facing_pipeline",
+        vec![Some(ColorTargetState {
+            format: FACING_FORMAT,
+            blend: None,
+            write_mask: ColorWrites::empty(),
+        })],
+    );
     world.insert_resource(PeelPipeline {
         mesh_pipeline,
         layout,
@@ -374,6 +405,7 @@ fn init_peel_pipeline(world: &mut World) {
         shader,
         no_previous_layer,
         prepass_copy,
+        prepass_copy_with_facing,
         prepass_copy_layout,
     });
 }
@@ -387,6 +419,8 @@ pub(crate) struct PeelPipelineKey {
     layer_0_cull: Option<Face>,
     /// The material has an alpha mask (group 3), read with which UV set.
     alpha_mask: Option<MaskUv>,
+    /// The layers record which way each surface faces (a colour attachment).
+    facing: bool,
 }
 
 /// The UV set an alpha mask's texture is read with.
@@ -449,6 +483,15 @@ impl SpecializedMeshPipeline for PeelPipeline {
             }
             bind_group_layouts.push(self.mask_layout.clone());
         }
+        let mut targets = Vec::new();
+        if peel_key.facing {
+            shader_defs.push("LAYER_FACING".into());
+            targets.push(Some(ColorTargetState {
+                format: FACING_FORMAT,
+                blend: None,
+                write_mask: ColorWrites::ALL,
+            }));
+        }
         let vertex_buffer_layout = layout.0.get_layout(&vertex_attributes)?;
         Ok(RenderPipelineDescriptor {
             label: Some("multilayer_ssao_peel_pipeline".into()),
@@ -463,7 +506,7 @@ impl SpecializedMeshPipeline for PeelPipeline {
                 shader: self.shader.clone(),
                 shader_defs,
                 entry_point: Some("fragment".into()),
-                targets: vec![],
+                targets,
             }),
             primitive: PrimitiveState {
                 topology: key.primitive_topology(),
@@ -490,6 +533,11 @@ impl SpecializedMeshPipeline for PeelPipeline {
 #[derive(Resource, Default)]
 struct NewPeelPhases(HashSet<RetainedViewEntity>);
 
+/// The peel phases whose layers record facing. Every item of a phase draws into the same
+/// attachments, so a view whose facing changes gets a new phase, queued in full.
+#[derive(Resource, Default)]
+struct PeelPhaseFacing(HashSet<RetainedViewEntity>);
+
 /// Meshes whose assets were not ready when they were queued.
 #[derive(Resource, Default, Deref, DerefMut)]
 struct PendingPeelQueues(PendingQueues);
@@ -512,17 +560,27 @@ fn extract_peel_phases(
     cameras: Extract<PeelCameraQuery>,
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
     mut new_phases: ResMut<NewPeelPhases>,
+    mut facing_phases: ResMut<PeelPhaseFacing>,
     gpu_preprocessing_support: Res<GpuPreprocessingSupport>,
     mut live: Local<HashSet<RetainedViewEntity>>,
 ) {
     live.clear();
     for (entity, camera, settings, no_indirect_drawing, (msaa, depth, normal)) in &cameras {
         let width = camera.physical_viewport_size().map_or(0, |size| size.x);
-        if !gets_ambient_occlusion(camera, msaa, depth, normal) || !settings.clamped().peels(width)
-        {
+        let settings = settings.clamped();
+        if !gets_ambient_occlusion(camera, msaa, depth, normal) || !settings.peels(width) {
             continue;
         }
         let view = RetainedViewEntity::new(entity.into(), None, 0);
+        let facing = records_facing(&settings);
+        if facing != facing_phases.0.contains(&view) {
+            phases.remove(&view);
+            if facing {
+                facing_phases.0.insert(view);
+            } else {
+                facing_phases.0.remove(&view);
+            }
+        }
         if !phases.contains_key(&view) {
             new_phases.0.insert(view);
         }
@@ -536,6 +594,13 @@ fn extract_peel_phases(
     }
     phases.retain(|view, _| live.contains(view));
     new_phases.0.retain(|view| live.contains(view));
+    facing_phases.0.retain(|view| live.contains(view));
+}
+
+/// Whether a camera's layers record which way each surface faces: with more than one
+/// layer, for the estimators that tell an object's front from its back.
+pub(crate) fn records_facing(settings: &MultiLayerSsao) -> bool {
+    settings.layers > 1 && settings.estimator.uses_facing()
 }
 
 /// What [`queue_peel_meshes`] reads about meshes and materials.
@@ -579,6 +644,7 @@ fn queue_peel_meshes(
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
     mut new_phases: ResMut<NewPeelPhases>,
     mut pending_queues: ResMut<PendingPeelQueues>,
+    facing_phases: Res<PeelPhaseFacing>,
     views: Query<(
         &ExtractedView,
         &RenderVisibleEntities,
@@ -595,6 +661,7 @@ fn queue_peel_meshes(
         let Some(visible_meshes) = visible_entities.get::<Mesh3d>() else {
             continue;
         };
+        let facing = facing_phases.0.contains(&view.retained_view_entity);
         let pending = pending_queues.prepare_for_new_frame(view.retained_view_entity);
         let to_queue: Vec<(Entity, MainEntity)> = if new_phases.0.remove(&view.retained_view_entity)
         {
@@ -672,6 +739,7 @@ fn queue_peel_meshes(
                     .mask
                     .filter(|_| mask_slot.is_some())
                     .map(|mask| if mask.uv_b { MaskUv::Uv1 } else { MaskUv::Uv0 }),
+                facing,
             };
             let pipeline_id = match pipelines.specialize(
                 &params.pipeline_cache,
@@ -858,11 +926,11 @@ fn mark_written_layers(
             .is_none_or(|slot| masks.contains(slot))
     };
     for (entity, view, resources, has_bind_groups, downsample, marked) in &views {
-        let peeled = resources.layers.is_some()
-            && has_bind_groups
-            && pipeline_cache
-                .get_render_pipeline(peel_pipeline.prepass_copy)
+        let peeled = resources.layers.as_ref().is_some_and(|layers| {
+            pipeline_cache
+                .get_render_pipeline(peel_pipeline.prepass_copy(layers.facing.is_some()))
                 .is_some()
+        }) && has_bind_groups
             && phases.get(&view.retained_view_entity).is_some_and(|phase| {
                 phase.multidrawable_meshes.keys().all(ready)
                     && phase.batchable_meshes.keys().all(|(key, _)| ready(key))
@@ -897,10 +965,12 @@ pub(crate) fn peel(
 ) {
     let view_entity = view.entity();
     let (extracted_view, resources, bind_groups) = view.into_inner();
-    let (Some(layers), Some(phase), Some(prepass_copy)) = (
-        &resources.layers,
+    let Some(layers) = &resources.layers else {
+        return;
+    };
+    let (Some(phase), Some(prepass_copy)) = (
         phases.get(&extracted_view.retained_view_entity),
-        pipeline_cache.get_render_pipeline(peel_pipeline.prepass_copy),
+        pipeline_cache.get_render_pipeline(peel_pipeline.prepass_copy(layers.facing.is_some())),
     ) else {
         return;
     };
@@ -915,9 +985,24 @@ pub(crate) fn peel(
         .zip(&bind_groups.layers)
         .enumerate()
     {
+        let facing: Vec<_> = layers
+            .facing
+            .iter()
+            .map(|facing| {
+                Some(RenderPassColorAttachment {
+                    view: &facing.layer_views[layer],
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: Operations {
+                        load: LoadOp::Clear(Default::default()),
+                        store: StoreOp::Store,
+                    },
+                })
+            })
+            .collect();
         let mut pass = ctx.begin_tracked_render_pass(RenderPassDescriptor {
             label: Some("multilayer_ssao_peel"),
-            color_attachments: &[],
+            color_attachments: &facing,
             depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
                 view: layer_view,
                 depth_ops: Some(Operations {

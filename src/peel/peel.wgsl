@@ -111,8 +111,16 @@ fn view_depth(depth: f32) -> f32 {
     return -p.z / p.w;
 }
 
-@fragment
-fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
+#ifdef LAYER_FACING
+// Which way the kept surface faces, for the estimators that tell an object's front from
+// its back: 1 for a front face, 0 for a back face (and where nothing was drawn).
+struct FragmentOutput {
+    @location(0) facing: u32,
+}
+#endif
+
+// Whether the fragment is kept, before the layer's depth test.
+fn kept(in: VertexOutput, front_facing: bool) -> bool {
     let frag = in.position;
 #ifdef ALPHA_MASK
     var alpha = mask.base_alpha;
@@ -122,25 +130,40 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
     alpha *= textureSample(mask_texture, mask_sampler, uv).a;
 #endif
     if alpha < mask.cutoff {
-        discard;
+        return false;
     }
 #endif
     if peel.layer == 0u {
 #ifdef CULL_BACK_IN_LAYER_0
         if !front_facing {
-            discard;
+            return false;
         }
 #endif
 #ifdef CULL_FRONT_IN_LAYER_0
         if front_facing {
-            discard;
+            return false;
         }
 #endif
-        return;
+        return true;
     }
     let previous = textureLoad(previous_layer, vec2<i32>(frag.xy), 0);
     // Nothing in the previous layer: nothing behind it either.
-    if previous <= 0.0 || view_depth(frag.z) < view_depth(previous) + peel.separation {
+    return previous > 0.0 && view_depth(frag.z) >= view_depth(previous) + peel.separation;
+}
+
+#ifdef LAYER_FACING
+@fragment
+fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) -> FragmentOutput {
+    if !kept(in, front_facing) {
+        discard;
+    }
+    return FragmentOutput(select(0u, 1u, front_facing));
+}
+#else
+@fragment
+fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
+    if !kept(in, front_facing) {
         discard;
     }
 }
+#endif

@@ -238,6 +238,36 @@ pub fn pole_before_crease() -> Scene {
     }
 }
 
+/// Radius of the pole of [`thin_pole_over_floor`]: 0.05 of the default AO radius (0.5).
+pub const THIN_POLE_RADIUS: f32 = 0.025;
+/// Gap between the floor and the underside of the pole of [`thin_pole_over_floor`]: 0.4 of
+/// the default AO radius.
+pub const THIN_POLE_GAP: f32 = 0.2;
+
+/// A pole of radius [`THIN_POLE_RADIUS`] lying along the x axis, [`THIN_POLE_GAP`] above
+/// the floor and 20 long (past both sides of the view), seen from above and in front: the
+/// floor under it (its foot line is z = 0) shows beside it, about 20 rows below its image at
+/// 320×180. Light reaches that floor through the gap, which a horizon search takes for solid.
+pub fn thin_pole_over_floor() -> Scene {
+    Scene {
+        name: "thin_pole_over_floor",
+        objects: vec![
+            floor(20.0),
+            SceneObject::new(
+                Cylinder::new(THIN_POLE_RADIUS, 20.0)
+                    .mesh()
+                    .resolution(24)
+                    .build(),
+                Transform::from_xyz(0.0, THIN_POLE_GAP + THIN_POLE_RADIUS, 0.0)
+                    .with_rotation(Quat::from_rotation_z(core::f32::consts::FRAC_PI_2)),
+                Color::srgb(0.6, 0.3, 0.2),
+            ),
+        ],
+        eye: Vec3::new(0.0, 1.2, 1.6),
+        target: Vec3::new(0.0, 0.1, 0.0),
+    }
+}
+
 /// How the occluding panel of [`pole_before_masked_wall`] and
 /// [`panel_past_the_left_edge`] is made.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

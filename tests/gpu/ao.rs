@@ -1,7 +1,7 @@
 //! The AO values themselves, read back from the capture.
 
 use bevy::{camera::ScalingMode, prelude::*, render::view::Msaa};
-use bevy_multilayer_ssao::{MultiLayerSsao, diagnostics};
+use bevy_multilayer_ssao::{MultiLayerSsao, OcclusionEstimator, diagnostics};
 
 use crate::{
     harness::{Frame, Harness, Shot},
@@ -29,17 +29,31 @@ fn floor_profile(frame: &Frame, zs: &[f32], x: f32) -> Vec<(f32, UVec2, f32)> {
         .collect()
 }
 
+/// A plane occludes nothing, with every estimator (default preset otherwise; `Horizon`
+/// with the HBAO SDK's angle bias and falloff, which its documentation pairs it with:
+/// without a bias, texel snapping on a grazing plane lifts samples above the tangent).
 pub fn flat_plane_is_unoccluded(h: &mut Harness) {
-    let frame = h.render(Shot::new(scenes::plane()));
-    assert_finite_unit(&frame, "plane");
-    let (worst, &min) = frame
-        .ao()
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .unwrap();
-    let at = UVec2::new(worst as u32 % frame.size.x, worst as u32 / frame.size.x);
-    assert!(min >= 0.98, "plane AO {min} < 0.98 at pixel {at}");
+    for estimator in OcclusionEstimator::ALL {
+        let name = estimator.name();
+        let mut settings = MultiLayerSsao {
+            estimator,
+            ..MultiLayerSsao::default()
+        };
+        if estimator == OcclusionEstimator::Horizon {
+            settings.angle_bias = std::f32::consts::PI / 18.0;
+            settings.falloff = 1.0;
+        }
+        let frame = h.render(Shot::new(scenes::plane()).ssao(Some(settings)));
+        assert_finite_unit(&frame, &format!("plane, {name}"));
+        let (worst, &min) = frame
+            .ao()
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap();
+        let at = UVec2::new(worst as u32 % frame.size.x, worst as u32 / frame.size.x);
+        assert!(min >= 0.98, "plane, {name}: AO {min} < 0.98 at pixel {at}");
+    }
 }
 
 /// Floor next to the crease is darker than one radius away, and AO rises with distance.

@@ -280,6 +280,7 @@ impl Harness {
         let name = shot.scene.name;
         let camera = self.spawn(shot);
         self.step(3);
+        self.settle();
         let frame = self.read_back(camera);
         self.assert_no_render_errors(name);
         if let Some(dir) = std::env::var_os("SSAO_TEST_DUMP") {
@@ -422,6 +423,27 @@ impl Harness {
     }
 
     /// Runs frames until no pipeline is waiting to compile (at most `max_frames`).
+    /// Steps until no pipeline is waiting to compile, then once more, so that the frame
+    /// after uses every pipeline the settings need. Pipelines are specialized when a
+    /// camera first needs them, and some only once others are ready (the layered AO
+    /// variant once the peel's are), so a fixed number of frames would not do.
+    pub fn settle(&mut self) {
+        use bevy::render::{RenderApp, render_resource::PipelineCache};
+        for _ in 0..30 {
+            let render_world = self.app.sub_app(RenderApp).world();
+            let waiting = render_world
+                .resource::<PipelineCache>()
+                .waiting_pipelines()
+                .next()
+                .is_some();
+            self.step(1);
+            if !waiting {
+                return;
+            }
+        }
+        panic!("pipelines still compiling after 30 frames");
+    }
+
     pub fn step_until_pipelines_are_ready(&mut self, max_frames: u32) {
         use bevy::render::{RenderApp, render_resource::PipelineCache};
         for _ in 0..max_frames {

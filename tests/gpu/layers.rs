@@ -3,7 +3,7 @@
 //! scene has nothing behind its first surface.
 
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, SsaoBorder, SsaoDebugView,
+    MultiLayerSsao, OcclusionEstimator, SsaoBorder, SsaoDebugView,
     reference::metrics::{self, Bands, Metrics},
 };
 
@@ -151,17 +151,28 @@ pub fn border_keeps_the_edges_as_accurate_as_the_interior(h: &mut Harness) {
 }
 
 /// Where nothing lies behind the first surface, more layers change nothing: on the plane
-/// (8 layers) and in the corner (2), within 1e-3 of one layer.
+/// (8 layers) and in the corner (2), within 1e-3 of one layer, with every estimator. The
+/// corner's floor runs on behind the wall, in the second layer, but in the floor's own
+/// plane, where the floor pixels' hemispheres end, and behind the wall pixels' ones. The
+/// layer-aware estimators take the wall, whose next layer is that floor and not a back
+/// face, as deep as their thickness but no deeper than that floor: what this cuts off lies
+/// below the floor's plane, where no hemisphere reaches either.
 pub fn extra_layers_change_nothing_without_depth_complexity(h: &mut Harness) {
-    for (scene, layers) in [(scenes::plane(), 8), (scenes::corner(), 2)] {
-        let name = scene.name;
-        let one = h.render(Shot::new(scene.clone()).ssao(Some(layered(1, SsaoBorder::NONE))));
-        let more = h.render(Shot::new(scene).ssao(Some(layered(layers, SsaoBorder::NONE))));
-        let (mean, max) = one.ao_difference(&more);
-        assert!(
-            max < 1e-3,
-            "{name}: {layers} layers differ from one by up to {max} (mean {mean})"
-        );
+    for estimator in OcclusionEstimator::ALL {
+        let settings = |layers| MultiLayerSsao {
+            estimator,
+            ..layered(layers, SsaoBorder::NONE)
+        };
+        for (scene, layers) in [(scenes::plane(), 8), (scenes::corner(), 2)] {
+            let name = format!("{}, {}", scene.name, estimator.name());
+            let one = h.render(Shot::new(scene.clone()).ssao(Some(settings(1))));
+            let more = h.render(Shot::new(scene).ssao(Some(settings(layers))));
+            let (mean, max) = one.ao_difference(&more);
+            assert!(
+                max < 1e-3,
+                "{name}: {layers} layers differ from one by up to {max} (mean {mean})"
+            );
+        }
     }
 }
 

@@ -11,6 +11,7 @@ mod support;
 
 mod ao;
 mod dependencies;
+mod estimators;
 mod examples;
 mod harness;
 mod layers;
@@ -88,7 +89,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     stress::gpu_memory_matches_allocations,
     stress::missing_prepass_renders_without_ao,
     reference::default_preset_close_to_reference_on_corner,
-    reference::default_preset_matches_the_corner_closed_form,
+    reference::horizon_matches_the_corner_closed_form,
     reference::default_preset_close_to_reference_on_still_life,
     reference::dual_keeps_full_accuracy_on_grass,
     reference::tradeoff_tool_writes_the_csv,
@@ -103,6 +104,11 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::masked_holes_occlude_nothing_in_the_border,
     layers::border_culls_the_faces_the_prepass_culls,
     layers::first_frames_after_enabling_layers_are_never_stale,
+    estimators::cosine_horizon_matches_the_corner_closed_form,
+    estimators::bitmask_matches_the_corner_closed_form,
+    estimators::ray_marched_matches_the_corner_closed_form,
+    estimators::layer_aware_estimators_let_light_under_a_thin_pole,
+    estimators::layer_aware_estimators_recover_hidden_occluders,
     examples::showcase_headless_differs_from_no_ao,
     examples::showcase_loads_a_gltf_scene,
     examples::compare_builtin_headless_writes_both_halves,

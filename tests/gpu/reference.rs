@@ -11,25 +11,29 @@ use bevy_multilayer_ssao::{
 };
 
 use crate::{
-    harness::{Harness, Shot},
+    harness::{Frame, Harness, Shot},
     scenes,
 };
 
-/// The AO of each of `settings` on `scene`, and the HBAO-definition reference (the
-/// integral our estimator discretises, 128 rays per pixel) with the default radius.
-pub fn render_with_reference(
+/// The frame of each of `settings`, rendered as `shot` makes it, and the reference traced
+/// with `reference` for the first camera: every shot must show the same scene from the
+/// same camera.
+pub fn render_frames_with_reference(
     h: &mut Harness,
-    scene: scenes::Scene,
+    shot: impl Fn(&MultiLayerSsao) -> Shot,
     settings: &[MultiLayerSsao],
-) -> (Vec<Vec<f32>>, Reference) {
+    reference: ReferenceSettings,
+) -> (Vec<Frame>, Reference) {
     let mut frames = Vec::new();
-    let mut reference = None;
+    let mut traced = None;
     for settings in settings {
-        let camera = h.spawn(Shot::new(scene.clone()).ssao(Some(settings.clone())));
+        let shot = shot(settings);
+        let name = shot.scene.name;
+        let camera = h.spawn(shot);
         h.step(3);
-        frames.push(h.read_back(camera).ao().to_vec());
-        h.assert_no_render_errors(scene.name);
-        if reference.is_none() {
+        frames.push(h.read_back(camera));
+        h.assert_no_render_errors(name);
+        if traced.is_none() {
             let world = h.world_mut();
             let view = ReferenceView::from_camera(
                 world.get::<Camera>(camera).unwrap(),
@@ -37,18 +41,44 @@ pub fn render_with_reference(
             )
             .unwrap();
             let geometry = scene_geometry(world);
-            reference = Some(Tracer::from_geometry(&geometry).render(
-                &view,
-                &ReferenceSettings {
-                    radius: MultiLayerSsao::default().radius,
-                    samples: 128,
-                    estimator: Estimator::Hbao,
-                },
-                false,
-            ));
+            traced = Some(Tracer::from_geometry(&geometry).render(&view, &reference, false));
         }
     }
-    (frames, reference.expect("no settings to compare"))
+    (frames, traced.expect("no settings to compare"))
+}
+
+/// The AO of each of `settings` on `scene`, and the reference of the integral their
+/// estimator discretises (the HBAO definition for `Horizon`, else cosine-weighted AO; 128
+/// rays per pixel) with the default radius.
+pub fn render_with_reference(
+    h: &mut Harness,
+    scene: scenes::Scene,
+    settings: &[MultiLayerSsao],
+) -> (Vec<Vec<f32>>, Reference) {
+    let estimator = reference_estimator(&settings[0]);
+    assert!(
+        settings.iter().all(|s| reference_estimator(s) == estimator),
+        "settings compared with one reference must estimate the same integral"
+    );
+    let (frames, reference) = render_frames_with_reference(
+        h,
+        |settings| Shot::new(scene.clone()).ssao(Some(settings.clone())),
+        settings,
+        ReferenceSettings {
+            radius: MultiLayerSsao::default().radius,
+            samples: 128,
+            estimator,
+        },
+    );
+    (frames.iter().map(|f| f.ao().to_vec()).collect(), reference)
+}
+
+/// The reference integral an occlusion estimator discretises.
+fn reference_estimator(settings: &MultiLayerSsao) -> Estimator {
+    match settings.estimator {
+        bevy_multilayer_ssao::OcclusionEstimator::Horizon => Estimator::Hbao,
+        _ => Estimator::Cosine,
+    }
 }
 
 /// RMSE of each of `settings` on `scene` against the reference of
@@ -94,8 +124,15 @@ fn default_preset_rmse(h: &mut Harness, scene: scenes::Scene) -> (f32, f32, f32)
 /// (within 10 %) and half resolution loses it.
 pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
     use bevy_multilayer_ssao::SsaoResolution;
+    // HBAO with the SDK's bias and falloff, against its own reference: there the grass's
+    // thin blades show in Full and are lost in Half. (The default cosine horizon's error
+    // on grass is dominated by what no resolution fixes, so Half costs it nothing there,
+    // and the comparison would not show whether Dual keeps Full's detail.)
     let with = |resolution| MultiLayerSsao {
         resolution,
+        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon,
+        angle_bias: std::f32::consts::PI / 18.0,
+        falloff: 1.0,
         ..MultiLayerSsao::default()
     };
     let (rmse, no_ao) = rmse_against_reference(
@@ -165,7 +202,7 @@ fn corner_occlusion(a: f64, loss: impl Fn(f64) -> f64) -> f64 {
         .sum()
 }
 
-/// The default preset on the 90° corner, against the closed form of the integral it
+/// HBAO on the 90° corner, against the closed form of the integral it
 /// discretises, on the floor rows nearest a = 0.25, 0.5 and 0.9 (distance from the wall
 /// in R), each compared at its own a.
 ///
@@ -174,8 +211,15 @@ fn corner_occlusion(a: f64, loss: impl Fn(f64) -> f64) -> f64 {
 /// are one interval from the tangent up to the horizon. The shader departs from it in
 /// ways that can only brighten, bounded below; two-sided terms are the blur's curvature
 /// and the sampling noise.
-pub fn default_preset_matches_the_corner_closed_form(h: &mut Harness) {
-    let settings = MultiLayerSsao::default();
+pub fn horizon_matches_the_corner_closed_form(h: &mut Harness) {
+    // The seed's HBAO: the default preset's samples with the HBAO SDK's angle bias and
+    // falloff.
+    let settings = MultiLayerSsao {
+        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon,
+        angle_bias: std::f32::consts::PI / 18.0,
+        falloff: 1.0,
+        ..MultiLayerSsao::default()
+    };
     let (radius, bias) = (settings.radius, settings.angle_bias as f64);
     // 640×360: R covers about 60 pixels across and 30 rows of floor.
     let (width, height) = (640, 360);
@@ -202,10 +246,6 @@ pub fn default_preset_matches_the_corner_closed_form(h: &mut Harness) {
         let r_px = (frame.project(centre + Vec3::X * radius).unwrap() - p0).length();
         let columns = (width / 4)..(3 * width / 4);
         assert!(r_px < (width / 4) as f32, "the kernel reaches off screen");
-        let row_ao: Vec<f64> = columns
-            .clone()
-            .map(|x| frame.ao_at(UVec2::new(x, row)) as f64)
-            .collect();
         // A camera without roll sees a row of constant floor z.
         let edge = floor_at_row(columns.start as f32 + 0.5, row);
         assert!(
@@ -276,14 +316,7 @@ pub fn default_preset_matches_the_corner_closed_form(h: &mut Harness) {
         // their slice to either side, which the rotation averages out); the blur and
         // upsampling correlate neighbours over less than 16 columns, so 16-column blocks
         // are independent samples of the row's mean. Four standard errors.
-        let blocks: Vec<f64> = row_ao
-            .chunks_exact(16)
-            .map(|b| b.iter().sum::<f64>() / 16.0)
-            .collect();
-        let n = blocks.len() as f64;
-        let mean = blocks.iter().sum::<f64>() / n;
-        let variance = blocks.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / (n - 1.0);
-        let noise = 4.0 * (variance / n).sqrt();
+        let (mean, noise) = crate::estimators::row_mean_and_noise(&frame, row, &columns);
 
         let exact = 1.0 - (1.0 - a_row).powi(2) / 2.0;
         let low = exact - mixing - noise;
@@ -350,7 +383,7 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
     let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("no tradeoff.csv");
     let mut lines = csv.lines();
     let header = csv_fields(lines.next().unwrap());
-    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device";
+    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator";
     assert_eq!(header, csv_fields(expected));
     let rows: Vec<Vec<String>> = lines.map(csv_fields).collect();
     // Two configurations, each against both estimators.

@@ -56,6 +56,32 @@ macro_rules! optional {
 /// `AoFormat::shader_defs`).
 const AO_FORMAT: Axis = optional!(Flag("AO_FORMAT_R16FLOAT"));
 
+/// The AO pass's estimator (none: `Horizon`) with the layers it reads: at most one
+/// estimator; the layers (`MULTI_LAYER`: more than one, or a border) with any of them; each
+/// layer's facing (`LAYER_FACING`) only with the layers, for the estimators that tell an
+/// object's front from its back (`hbao/mod.rs`, `estimator_shader_def` and
+/// `LayerBindings`). One axis, so that no combination sets two estimators.
+const ESTIMATOR_AND_LAYERS: Axis = &[
+    &[],
+    &[Flag("MULTI_LAYER")],
+    &[Flag("ESTIMATOR_COSINE_HORIZON")],
+    &[Flag("ESTIMATOR_COSINE_HORIZON"), Flag("MULTI_LAYER")],
+    &[Flag("ESTIMATOR_BITMASK")],
+    &[Flag("ESTIMATOR_BITMASK"), Flag("MULTI_LAYER")],
+    &[
+        Flag("ESTIMATOR_BITMASK"),
+        Flag("MULTI_LAYER"),
+        Flag("LAYER_FACING"),
+    ],
+    &[Flag("ESTIMATOR_RAY_MARCHED")],
+    &[Flag("ESTIMATOR_RAY_MARCHED"), Flag("MULTI_LAYER")],
+    &[
+        Flag("ESTIMATOR_RAY_MARCHED"),
+        Flag("MULTI_LAYER"),
+        Flag("LAYER_FACING"),
+    ],
+];
+
 /// Each entry shader under `src/` with the choices its pipelines make. Every combination
 /// (one alternative of each axis) is composed and validated; add a def here as soon as a
 /// pipeline can set it.
@@ -65,7 +91,7 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
         &[
             AO_FORMAT,
             optional!(Flag("HALF_RESOLUTION")),
-            optional!(Flag("MULTI_LAYER")),
+            ESTIMATOR_AND_LAYERS,
         ],
     ),
     (
@@ -90,10 +116,15 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
                 &[Flag("CULL_BACK_IN_LAYER_0")],
                 &[Flag("CULL_FRONT_IN_LAYER_0")],
             ],
+            // Each layer's facing, for the estimators that use it.
+            optional!(Flag("LAYER_FACING")),
         ],
     ),
     ("peel/prepass_copy.wgsl", &[]),
-    ("downsample/downsample.wgsl", &[]),
+    (
+        "downsample/downsample.wgsl",
+        &[optional!(Flag("LAYER_FACING"))],
+    ),
     (
         "upsample/upsample.wgsl",
         &[AO_FORMAT, optional!(Flag("DUAL"))],
@@ -105,6 +136,27 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
     ("capture/capture.wgsl", &[]),
     ("debug_view/debug_view.wgsl", &[]),
 ];
+
+/// Panics on a combination no pipeline sets, so that a change to [`PERMUTATIONS`] cannot
+/// validate one by mistake: two estimators at once, or the AO pass reading the layers'
+/// facing without the layers or for an estimator that does not use it.
+fn check_combination(file_path: &str, chosen: &[Def]) {
+    let has = |name: &str| chosen.iter().any(|d| d.name() == name);
+    let estimators = chosen
+        .iter()
+        .filter(|d| d.name().starts_with("ESTIMATOR_"))
+        .count();
+    assert!(
+        estimators <= 1,
+        "{file_path} {chosen:?}: more than one estimator"
+    );
+    if file_path == "hbao/hbao.wgsl" && has("LAYER_FACING") {
+        assert!(
+            has("MULTI_LAYER") && (has("ESTIMATOR_BITMASK") || has("ESTIMATOR_RAY_MARCHED")),
+            "{file_path} {chosen:?}: facing without the layers, or for an estimator that does not use it"
+        );
+    }
+}
 
 /// Every combination of one alternative per axis.
 fn combinations(axes: &[Axis]) -> Vec<Vec<Def>> {
@@ -324,6 +376,7 @@ pub fn every_permutation_composes_and_validates() {
         );
 
         for chosen in combinations(axes) {
+            check_combination(file_path, &chosen);
             let shader_defs: HashMap<String, ShaderDefValue> = chosen
                 .iter()
                 .map(|d| (d.name().to_string(), d.value()))

@@ -3,18 +3,23 @@
 //! [`assert_finite_unit`], that each AO value is finite and in [0, 1]. The capture starts
 //! as NaN, so a pixel the stages never write fails that check too.
 //!
+//! The rows marked "every estimator" run each [`OcclusionEstimator`] (default preset
+//! otherwise); they are the cheap ones, at 160×90. The target sizes run the other
+//! estimators on a subset (see the table), since the full set would take four times the
+//! slowest row.
+//!
 //! | Case | Extremes | Also checks |
 //! |---|---|---|
-//! | `scene_scale_does_not_change_ao` | `corner` ×1e-4 and ×1e4, radius and near plane alike | AO matches the unscaled one |
-//! | `radius_extremes` | radius 1e-6 and 1e6, scene unscaled | 1e-6: AO exactly 1; 1e6: occluded |
-//! | `near_plane_extremes` | near plane 1e-5 and 10 | 1e-5: AO matches near 0.1; 10: all clipped, AO 1 |
-//! | `geometry_at_the_depth_extremes` | a wall at view depth 1e6, a quad just past the near plane | |
-//! | `camera_inside_a_mesh` | eye inside a double-sided box | |
-//! | `field_of_view_extremes` | vertical field of view 1° and 170° | |
-//! | `orthographic_extremes` | orthographic views 1e-3 and 1e4 units tall | |
-//! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15; 16×1, 641×359, 2048×8 in Full, Half and Dual, and with 3 layers and an auto border | under 16 px: no AO, not black; else every pixel written |
-//! | `settings_at_their_limits` | every setting at its minimum and maximum (footprint 0 and 1, layers 1 and 8, border 0 and 1024 px, layer separation 1e-6 and 1e6 included), the last of 8 layers' debug view, Half, Dual at thresholds 0 and 1 with both windows | intensity 0: AO 1; power p: AO₁ᵖ |
-//! | `out_of_range_settings_are_clamped` | NaN, ±inf, negative radius, 0 directions, … | `validate` names each field |
+//! | `scene_scale_does_not_change_ao` | `corner` ×1e-4 and ×1e4, radius, thickness and near plane alike; every estimator | AO matches the unscaled one |
+//! | `radius_extremes` | radius 1e-6 and 1e6 (thickness alike), scene unscaled; every estimator | 1e-6: AO exactly 1; 1e6: occluded (but for the ray marcher) |
+//! | `near_plane_extremes` | near plane 1e-5 and 10; every estimator | 1e-5: AO matches near 0.1; 10: all clipped, AO 1 |
+//! | `geometry_at_the_depth_extremes` | a wall at view depth 1e6, a quad just past the near plane; every estimator | |
+//! | `camera_inside_a_mesh` | eye inside a double-sided box, 1 and 3 layers; every estimator | |
+//! | `field_of_view_extremes` | vertical field of view 1° and 170°; every estimator | |
+//! | `orthographic_extremes` | orthographic views 1e-3 and 1e4 units tall; every estimator | |
+//! | `tiny_odd_and_thin_targets` | 1×1, 2×2, 3×3, 15×15; 16×1, 641×359, 2048×8, 3840×2160 in Full, Half and Dual, and with 3 layers and an auto border; the other estimators on 16×1, 641×359 and 2048×8 in Dual, with 1 layer and with 3 and an auto border | under 16 px: no AO, not black; else every pixel written |
+//! | `settings_at_their_limits` | every setting at its minimum and maximum (footprint 0 and 1, layers 1 and 8, border 0 and 1024 px, layer separation 1e-6 and 1e6 included), the last of 8 layers' debug view, Half, Dual at thresholds 0 and 1 with both windows; for the other estimators, directions and steps at both ends, 8 layers with an auto border, thickness 1e-6 and 1e6 | intensity 0: AO 1; power p: AO₁ᵖ |
+//! | `out_of_range_settings_are_clamped` | NaN, ±inf, negative radius, 0 directions, …; NaN and negative thickness with the bitmask | `validate` names each field |
 //! | `hdr_does_not_change_ao` | `Hdr` on and off | same AO |
 //! | `split_screen_matches_single_cameras` | two viewports on one target: `fast`, and `quality` in Dual resolution | each half's AO and colour equal a lone camera's |
 //! | `several_cameras_at_once` | three cameras, three image targets, three presets | each equals a lone camera's AO |
@@ -22,12 +27,13 @@
 //! | `layers_and_border_toggled_for_a_hundred_frames` | layers 1/2/8 × border none/6 px/auto × Full/Dual, changed every 3 frames | no layer texture with one layer and no border; live textures bounded; none left after going back |
 //! | `despawned_camera_releases_its_textures` | camera despawned | no texture left |
 //! | `target_resized_every_frame` | the image target resized each frame | |
-//! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport; 3 layers with a 7 px border; Dual with 2 layers and an auto border on an odd viewport | the allocations that come with the AO are exactly the expected ones, each at least its bytes; `gpu_memory` is their sum to the byte; none left after removal |
+//! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport; 3 layers with a 7 px border; Dual with 2 layers and an auto border on an odd viewport; the layers' facing: 3 layers with the bitmask, 2 layers and a 7 px border with the ray marcher, and none for one layer with a border | the allocations that come with the AO are exactly the expected ones, each at least its bytes; `gpu_memory` is their sum to the byte; none left after removal |
 //! | `missing_prepass_renders_without_ao` | `NormalPrepass` removed | image equals the no-AO one |
 
 use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution, SsaoTextureFormat,
+    MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder, SsaoDebugView,
+    SsaoResolution, SsaoTextureFormat,
 };
 
 use crate::{
@@ -52,12 +58,14 @@ const AO_TEXTURES: &[&str] = &[
     "ssao_depth_differences_texture",
     "multilayer_ssao_depth_layers",
     "multilayer_ssao_half_depth_layers",
+    "multilayer_ssao_layer_facing",
 ];
 
 /// Labels of the depth layers' textures.
 const LAYER_TEXTURES: &[&str] = &[
     "multilayer_ssao_depth_layers",
     "multilayer_ssao_half_depth_layers",
+    "multilayer_ssao_layer_facing",
 ];
 
 /// Frames after which Bevy's texture cache has dropped textures nobody asks for (it keeps
@@ -79,6 +87,21 @@ fn no_blur() -> MultiLayerSsao {
     }
 }
 
+/// The default preset with `estimator`.
+fn with_estimator(estimator: OcclusionEstimator) -> MultiLayerSsao {
+    MultiLayerSsao {
+        estimator,
+        ..default()
+    }
+}
+
+/// The estimators other than the default one.
+fn other_estimators() -> impl Iterator<Item = OcclusionEstimator> {
+    OcclusionEstimator::ALL
+        .into_iter()
+        .filter(|e| *e != OcclusionEstimator::default())
+}
+
 fn assert_unoccluded(frame: &Frame, what: &str) {
     assert_finite_unit(frame, what);
     assert!(
@@ -89,62 +112,88 @@ fn assert_unoccluded(frame: &Frame, what: &str) {
 }
 
 pub fn scene_scale_does_not_change_ao(h: &mut Harness) {
-    let render = |h: &mut Harness, scale: f32| {
-        let settings = MultiLayerSsao {
-            radius: MultiLayerSsao::default().radius * scale,
-            ..default()
+    for estimator in OcclusionEstimator::ALL {
+        let name = estimator.name();
+        let render = |h: &mut Harness, scale: f32| {
+            let base = with_estimator(estimator);
+            let settings = MultiLayerSsao {
+                radius: base.radius * scale,
+                thickness: base.thickness * scale,
+                ..base
+            };
+            let frame = h.render(
+                Shot::new(scenes::corner().scaled(scale))
+                    .projection(perspective(45.0, 0.1 * scale))
+                    .ssao(Some(settings)),
+            );
+            assert_finite_unit(&frame, &format!("corner ×{scale}, {name}"));
+            frame
         };
-        let frame = h.render(
-            Shot::new(scenes::corner().scaled(scale))
-                .projection(perspective(45.0, 0.1 * scale))
-                .ssao(Some(settings)),
-        );
-        assert_finite_unit(&frame, &format!("corner ×{scale}"));
-        frame
-    };
-    let unscaled = render(h, 1.0);
-    assert!(unscaled.min_ao() < 0.8, "the corner shows no occlusion");
-    for scale in [1e-4, 1e4] {
-        let scaled = render(h, scale);
-        let (max, mean) = unscaled.ao_difference(&scaled);
-        // Every quantity the AO depends on scales with the scene, so only rounding of
-        // vertex positions and depths (relative 1e-7) differs: it can move a triangle
-        // edge by a pixel somewhere, which the mean absorbs, but nothing more.
+        let unscaled = render(h, 1.0);
         assert!(
-            mean < 2e-3 && max < 0.25,
-            "corner ×{scale}: AO differs from the unscaled one by {mean} on average, {max} at most"
+            unscaled.min_ao() < 0.8,
+            "{name}: the corner shows no occlusion"
         );
+        for scale in [1e-4, 1e4] {
+            let scaled = render(h, scale);
+            let (max, mean) = unscaled.ao_difference(&scaled);
+            // Every quantity the AO depends on scales with the scene, so only rounding of
+            // vertex positions and depths (relative 1e-7) differs: it can move a triangle
+            // edge by a pixel somewhere, which the mean absorbs, but nothing more.
+            assert!(
+                mean < 2e-3 && max < 0.25,
+                "corner ×{scale}, {name}: AO differs from the unscaled one by {mean} on average, {max} at most"
+            );
+        }
     }
 }
 
 pub fn radius_extremes(h: &mut Harness) {
-    let with_radius = |radius| MultiLayerSsao {
-        radius,
-        ..default()
-    };
-    let tiny = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e-6))));
-    assert_unoccluded(&tiny, "radius 1e-6");
-    let huge = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e6))));
-    assert_finite_unit(&huge, "radius 1e6");
-    assert!(
-        huge.min_ao() < 0.8,
-        "radius 1e6: nothing is occluded (min AO {})",
-        huge.min_ao()
-    );
+    for estimator in OcclusionEstimator::ALL {
+        let name = estimator.name();
+        // As thick as the kernel is wide, so that the wall is solid for the estimators that
+        // use the thickness, as it is for the others.
+        let with_radius = |radius| MultiLayerSsao {
+            radius,
+            thickness: radius,
+            ..with_estimator(estimator)
+        };
+        let tiny = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e-6))));
+        assert_unoccluded(&tiny, &format!("radius 1e-6, {name}"));
+        let huge = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e6))));
+        assert_finite_unit(&huge, &format!("radius 1e6, {name}"));
+        // Every estimator spreads its steps over the viewport's diagonal at most (the ray
+        // marcher shortens its rays to what that reaches), so it still samples the crease.
+        assert!(
+            huge.min_ao() < 0.8,
+            "radius 1e6, {name}: nothing is occluded (min AO {})",
+            huge.min_ao()
+        );
+    }
 }
 
 pub fn near_plane_extremes(h: &mut Harness) {
-    let usual = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 0.1)));
-    let tiny = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 1e-5)));
-    assert_finite_unit(&tiny, "near 1e-5");
-    let (max, mean) = usual.ao_difference(&tiny);
-    assert!(
-        mean < 2e-3,
-        "near 1e-5: AO differs from near 0.1 by {mean} on average ({max} at most)"
-    );
-    // The corner is a few units away: a near plane at 10 clips all of it.
-    let far = h.render(Shot::new(scenes::corner()).projection(perspective(45.0, 10.0)));
-    assert_unoccluded(&far, "near 10");
+    for estimator in OcclusionEstimator::ALL {
+        let name = estimator.name();
+        let shot = |near| {
+            Shot::new(scenes::corner())
+                .projection(perspective(45.0, near))
+                .ssao(Some(with_estimator(estimator)))
+        };
+        let usual = h.render(shot(0.1));
+        let tiny = h.render(shot(1e-5));
+        assert_finite_unit(&tiny, &format!("near 1e-5, {name}"));
+        let (max, mean) = usual.ao_difference(&tiny);
+        assert!(
+            mean < 2e-3,
+            "near 1e-5, {name}: AO differs from near 0.1 by {mean} on average ({max} at most)"
+        );
+        // The corner's floor (±20) and wall (±20, 10 high) reach at most
+        // √(20² + 1.6² + 23.2²) ≈ 30.7 units from the eye at (0, 1.6, 3.2): a near plane
+        // at 100 clips all of it. (At 10, the far floor and the wall's top stay.)
+        let far = h.render(shot(100.0));
+        assert_unoccluded(&far, &format!("near 100, {name}"));
+    }
 }
 
 pub fn geometry_at_the_depth_extremes(h: &mut Harness) {
@@ -164,9 +213,22 @@ pub fn geometry_at_the_depth_extremes(h: &mut Harness) {
     let far_wall = facing(1e6, 2e6, Vec3::ZERO);
     let near_quad = facing(0.1 * 1.001, 0.02, -right * 0.03);
     scene.objects.extend([far_wall, near_quad]);
-    let frame = h.render(Shot::new(scene).projection(perspective(45.0, 0.1)));
-    assert_finite_unit(&frame, "geometry at depth 1e6 and at the near plane");
-    assert!(frame.min_ao() < 0.8, "the corner lost its occlusion");
+    for estimator in OcclusionEstimator::ALL {
+        let name = estimator.name();
+        let frame = h.render(
+            Shot::new(scene.clone())
+                .projection(perspective(45.0, 0.1))
+                .ssao(Some(with_estimator(estimator))),
+        );
+        assert_finite_unit(
+            &frame,
+            &format!("geometry at depth 1e6 and at the near plane, {name}"),
+        );
+        assert!(
+            frame.min_ao() < 0.8,
+            "{name}: the corner lost its occlusion"
+        );
+    }
 }
 
 pub fn camera_inside_a_mesh(h: &mut Harness) {
@@ -178,18 +240,35 @@ pub fn camera_inside_a_mesh(h: &mut Harness) {
     );
     inside.double_sided = true;
     scene.objects.push(inside);
-    let frame = h.render(Shot::new(scene));
-    assert_finite_unit(&frame, "camera inside a box");
-    assert!(
-        frame.color.iter().any(|c| c[0] > 0),
-        "camera inside a box: black image"
-    );
+    // With layers, the box's far side is a back face with no front before it.
+    for (estimator, layers) in OcclusionEstimator::ALL
+        .into_iter()
+        .flat_map(|e| [(e, 1), (e, 3)])
+    {
+        let what = format!("camera inside a box, {}, {layers} layers", estimator.name());
+        let settings = MultiLayerSsao {
+            layers,
+            ..with_estimator(estimator)
+        };
+        let frame = h.render(Shot::new(scene.clone()).ssao(Some(settings)));
+        assert_finite_unit(&frame, &what);
+        assert!(frame.color.iter().any(|c| c[0] > 0), "{what}: black image");
+    }
 }
 
 pub fn field_of_view_extremes(h: &mut Harness) {
-    for fov in [1.0, 170.0] {
-        let frame = h.render(Shot::new(scenes::showcase()).projection(perspective(fov, 0.1)));
-        assert_finite_unit(&frame, &format!("field of view {fov}°"));
+    for estimator in OcclusionEstimator::ALL {
+        for fov in [1.0, 170.0] {
+            let frame = h.render(
+                Shot::new(scenes::showcase())
+                    .projection(perspective(fov, 0.1))
+                    .ssao(Some(with_estimator(estimator))),
+            );
+            assert_finite_unit(
+                &frame,
+                &format!("field of view {fov}°, {}", estimator.name()),
+            );
+        }
     }
 }
 
@@ -201,8 +280,17 @@ pub fn orthographic_extremes(h: &mut Harness) {
             },
             ..OrthographicProjection::default_3d()
         });
-        let frame = h.render(Shot::new(scenes::showcase()).projection(projection));
-        assert_finite_unit(&frame, &format!("orthographic, {height} units tall"));
+        for estimator in OcclusionEstimator::ALL {
+            let frame = h.render(
+                Shot::new(scenes::showcase())
+                    .projection(projection.clone())
+                    .ssao(Some(with_estimator(estimator))),
+            );
+            assert_finite_unit(
+                &frame,
+                &format!("orthographic, {height} units tall, {}", estimator.name()),
+            );
+        }
     }
 }
 
@@ -244,6 +332,35 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
                 .ssao(Some(layered)),
         );
         assert_finite_unit(&frame, &format!("{width}×{height}, 3 layers, border auto"));
+    }
+    // The other estimators where their code differs from the default one's: the AO pass at
+    // half and full resolution (Dual runs both), with and without layers and their facing.
+    // The 4K frame is left out: what it tests, the refine dispatch, does not depend on the
+    // estimator, and it is the slowest row.
+    for estimator in other_estimators() {
+        for (width, height) in [(16, 1), (641, 359), (2048, 8)] {
+            for layers in [1, 3] {
+                let settings = MultiLayerSsao {
+                    resolution: SsaoResolution::DUAL,
+                    layers,
+                    border: if layers > 1 {
+                        SsaoBorder::Auto
+                    } else {
+                        SsaoBorder::NONE
+                    },
+                    ..with_estimator(estimator)
+                };
+                let frame = h.render(
+                    Shot::new(scenes::showcase())
+                        .size(width, height)
+                        .ssao(Some(settings)),
+                );
+                assert_finite_unit(
+                    &frame,
+                    &format!("{width}×{height}, {}, {layers} layers", estimator.name()),
+                );
+            }
+        }
     }
 }
 
@@ -368,6 +485,53 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
     all
 }
 
+/// What changes the other estimators' work, at the ends of its range, one estimator at a
+/// time: the sample counts (one direction is a single slice for the slice estimators), 8
+/// layers with their facing and a border, and the thickness where it is used.
+fn estimator_limit_settings() -> Vec<(String, MultiLayerSsao)> {
+    let (directions, steps) = (
+        MultiLayerSsao::DIRECTIONS_RANGE,
+        MultiLayerSsao::STEPS_RANGE,
+    );
+    let mut all = Vec::new();
+    for estimator in other_estimators() {
+        let name = estimator.name();
+        let base = with_estimator(estimator);
+        for (d, s) in [(directions.0, steps.0), (directions.1, steps.1)] {
+            all.push((
+                format!("{name}, directions = {d}, steps = {s}"),
+                MultiLayerSsao {
+                    directions: d,
+                    steps: s,
+                    ..base.clone()
+                },
+            ));
+        }
+        all.push((
+            format!("{name}, 8 layers, border auto"),
+            MultiLayerSsao {
+                layers: 8,
+                border: SsaoBorder::Auto,
+                ..base.clone()
+            },
+        ));
+        if estimator != OcclusionEstimator::CosineHorizon {
+            let (thinnest, thickest) = MultiLayerSsao::THICKNESS_RANGE;
+            for thickness in [thinnest, thickest] {
+                all.push((
+                    format!("{name}, thickness = {thickness}, 3 layers"),
+                    MultiLayerSsao {
+                        thickness,
+                        layers: 3,
+                        ..base.clone()
+                    },
+                ));
+            }
+        }
+    }
+    all
+}
+
 pub fn settings_at_their_limits(h: &mut Harness) {
     let mut cases = limit_settings();
     for (name, resolution) in [
@@ -395,6 +559,7 @@ pub fn settings_at_their_limits(h: &mut Harness) {
             },
         ));
     }
+    cases.extend(estimator_limit_settings());
     for (name, settings) in cases {
         let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(settings)));
         assert_finite_unit(&frame, &name);
@@ -439,6 +604,7 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
         layers: 99,
         layer_separation: f32::NAN,
         border: SsaoBorder::Pixels(5000),
+        thickness: f32::NAN,
         ..default()
     };
     let error = bad.validate().expect_err("these settings are out of range");
@@ -456,6 +622,7 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
         "layers",
         "layer_separation",
         "border",
+        "thickness",
     ] {
         assert!(
             named.contains(&field),
@@ -477,6 +644,26 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
     };
     let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(negative)));
     assert_finite_unit(&frame, "negative radius");
+    // The thickness, with an estimator that uses it.
+    for thickness in [f32::NAN, -1.0] {
+        let bad = MultiLayerSsao {
+            thickness,
+            ..with_estimator(OcclusionEstimator::VisibilityBitmask)
+        };
+        let error = bad.validate().expect_err("this thickness is out of range");
+        assert!(
+            error.fields.iter().any(|f| f.name == "thickness"),
+            "validate() does not name the thickness {thickness}: {error}"
+        );
+        let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(bad.clone())));
+        assert_finite_unit(&frame, &format!("thickness {thickness}"));
+        let clamped = h.render(Shot::new(scenes::showcase()).ssao(Some(bad.clamped())));
+        let (max, _) = frame.ao_difference(&clamped);
+        assert!(
+            max == 0.0,
+            "thickness {thickness} differs from its clamped value by {max}"
+        );
+    }
 }
 
 pub fn hdr_does_not_change_ao(h: &mut Harness) {
@@ -493,8 +680,13 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
     let half = UVec2::new(80, 90);
     let left = MultiLayerSsao::fast();
     // Dual resolution on the right checks that each of its stages keeps to the viewport.
+    // The rasterizer interpolates depth a last bit differently for a viewport at x = 80
+    // than at 0; the bitmask's sector rounding would turn that into whole sectors (up to
+    // π/32 of a slice), so the right camera takes the quality preset's layers and border
+    // with the cosine horizon, which is continuous in its inputs.
     let right = MultiLayerSsao {
         resolution: SsaoResolution::DUAL,
+        estimator: OcclusionEstimator::CosineHorizon,
         ..MultiLayerSsao::quality()
     };
 
@@ -518,6 +710,7 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
     let left_camera = h.spawn_camera(&shot(&left, 0), target.clone());
     let right_camera = h.spawn_camera(&shot(&right, half.x), target);
     h.step(3);
+    h.settle();
     let left_split = h.read_back(left_camera);
     let right_split = h.read_back(right_camera);
     h.assert_no_render_errors("split screen");
@@ -622,12 +815,13 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
         most = most.max(h.allocated(AO_TEXTURES).1);
     }
     h.assert_no_render_errors("component churn");
-    // `quality`, the largest of these settings, takes 12 AO allocations: 4 of Bevy's, the
-    // blur's, 3 half-resolution textures, the refine list and its readback, 2 layer
-    // textures. Textures the cache has handed back are reused when the settings return,
+    // `quality`, the largest of these settings, takes 13 AO allocations: 4 of Bevy's, the
+    // blur's, 3 half-resolution textures, the refine list and its readback, 3 layer
+    // textures (the depth layers, their half-resolution copy, and the facing its bitmask
+    // estimator reads). Textures the cache has handed back are reused when the settings return,
     // so more than one such set at once means something accumulates.
     assert!(
-        most <= 12,
+        most <= 13,
         "up to {most} AO textures lived at once for one camera"
     );
     let frame = h.read_back(camera);
@@ -671,6 +865,9 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
             } else {
                 SsaoResolution::DUAL
             };
+            // Switching to or from an estimator that records facing rebuilds the peel's
+            // phase and its attachments.
+            settings.estimator = OcclusionEstimator::ALL[(step % 4) as usize];
         }
         h.step(1);
         let (_, layers) = h.allocated(LAYER_TEXTURES);
@@ -684,7 +881,10 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
         most <= 22,
         "up to {most} AO textures lived at once for one camera"
     );
-    assert_finite_unit(&h.read_back(camera), "after toggling layers and border");
+    assert_finite_unit(
+        &h.read_back(camera),
+        "after toggling layers, border and estimator",
+    );
     let mut entity = h.world_mut().entity_mut(camera);
     let mut settings = entity.get_mut::<MultiLayerSsao>().unwrap();
     settings.layers = 1;
@@ -819,6 +1019,16 @@ fn expected_allocations(
             let label = "multilayer_ssao_half_depth_layers";
             all.push(texture(label, grid, 1, 4 * layers));
         }
+        // R8Uint: whether each layer texel's surface faces the camera, for the estimators
+        // that tell an object's front from its back, when there is more than one layer (at
+        // half resolution it is the sign of the R32Float copies).
+        let facing = matches!(
+            settings.estimator,
+            OcclusionEstimator::VisibilityBitmask | OcclusionEstimator::RayMarched
+        );
+        if facing && settings.layers > 1 {
+            all.push(texture("multilayer_ssao_layer_facing", full, 1, layers));
+        }
     }
     all
 }
@@ -916,6 +1126,32 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
                 ..default()
             },
             Some((UVec2::new(3, 0), UVec2::new(151, 89))),
+        ),
+        (
+            "dual resolution, 3 layers, bitmask",
+            MultiLayerSsao {
+                layers: 3,
+                ..with_estimator(OcclusionEstimator::VisibilityBitmask)
+            },
+            None,
+        ),
+        (
+            "full resolution, 2 layers, 7 px border, ray marched",
+            MultiLayerSsao {
+                layers: 2,
+                border: SsaoBorder::Pixels(7),
+                resolution: SsaoResolution::Full,
+                ..with_estimator(OcclusionEstimator::RayMarched)
+            },
+            None,
+        ),
+        (
+            "dual resolution, 1 layer, auto border, bitmask",
+            MultiLayerSsao {
+                border: SsaoBorder::Auto,
+                ..with_estimator(OcclusionEstimator::VisibilityBitmask)
+            },
+            None,
         ),
     ];
     for (name, settings, viewport) in cases {
