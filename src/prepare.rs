@@ -528,7 +528,7 @@ fn prepare_ssao_view_resources(
                 border,
                 view.settings.layers,
                 half.is_some(),
-                view.settings.layers > 1 && view.settings.estimator.uses_facing(),
+                crate::peel::records_facing(&view.settings),
             )
         });
         let mut entity_commands = commands.entity(entity);
