@@ -29,7 +29,10 @@ use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{HBAO_SPAN, REFINE_SPAN},
     extract::SsaoView,
-    prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings, half_size},
+    prepare::{
+        AoFormat, LayerTextures, RefineList, SsaoUniform, SsaoViewResources, StageBindings,
+        half_size,
+    },
 };
 
 pub(crate) fn build(app: &mut App) {
@@ -253,6 +256,63 @@ type HbaoViewQuery<'w, 's> = Query<
     ),
 >;
 
+/// Which depth layers the HBAO pass binds for `layers`.
+fn layer_bindings(layers: Option<&LayerTextures>) -> LayerBindings {
+    match layers {
+        None => LayerBindings::None,
+        Some(layers) if layers.facing.is_some() => LayerBindings::DepthAndFacing,
+        Some(_) => LayerBindings::Depth,
+    }
+}
+
+/// The HBAO variant a camera needs this frame, up to the layers it binds.
+struct Variant {
+    grid: HbaoGrid,
+    refine: bool,
+    estimator: OcclusionEstimator,
+}
+
+/// The pipelines of one [`Variant`]: its main pass, and its refinement in Dual.
+struct VariantPipelines {
+    main: CachedComputePipelineId,
+    refine: Option<CachedComputePipelineId>,
+}
+
+impl Variant {
+    fn specialize(
+        &self,
+        pipelines: &mut SpecializedComputePipelines<HbaoPipeline>,
+        cache: &PipelineCache,
+        pipeline: &HbaoPipeline,
+        layers: LayerBindings,
+    ) -> VariantPipelines {
+        let mut id = |grid| {
+            pipelines.specialize(
+                cache,
+                pipeline,
+                HbaoPipelineKey {
+                    grid,
+                    layers,
+                    estimator: self.estimator,
+                },
+            )
+        };
+        VariantPipelines {
+            main: id(self.grid),
+            refine: self.refine.then(|| id(HbaoGrid::Refine)),
+        }
+    }
+}
+
+impl VariantPipelines {
+    fn ready(&self, cache: &PipelineCache) -> bool {
+        cache.get_compute_pipeline(self.main).is_some()
+            && self
+                .refine
+                .is_none_or(|id| cache.get_compute_pipeline(id).is_some())
+    }
+}
+
 /// `entries`, and the depth layers (and their facing) that `layers` binds.
 fn with_layers<'a>(
     mut entries: Vec<BindGroupEntry<'a>>,
@@ -299,25 +359,39 @@ pub(crate) fn prepare_hbao_bind_groups(
             continue;
         };
         // Layers not written in full this frame would be stale: use the prepass alone.
-        let layers = resources.layers.as_ref().filter(|_| layers_written);
-        let layer_bindings = match layers {
-            None => LayerBindings::None,
-            Some(layers) if layers.facing.is_some() => LayerBindings::DepthAndFacing,
-            Some(_) => LayerBindings::Depth,
+        let written = resources.layers.as_ref().filter(|_| layers_written);
+        let grid = if resources.half.is_some() {
+            HbaoGrid::Half
+        } else {
+            HbaoGrid::Full
         };
-        let facing = layers.and_then(|layers| layers.facing.as_ref());
-        let estimator = view.settings.estimator;
-        let mut specialize = |grid| {
-            pipelines.specialize(
+        let variant = Variant {
+            grid,
+            refine: refine_list.is_some(),
+            estimator: view.settings.estimator,
+        };
+        let mut ids = variant.specialize(
+            &mut pipelines,
+            &bindings.pipeline_cache,
+            &pipeline,
+            layer_bindings(written),
+        );
+        // All of a frame's HBAO dispatches come from one variant. While a layered
+        // variant compiles (as when layers are switched on), Dual would otherwise mix
+        // layered half-resolution AO with single-layer refinement, or the reverse.
+        let layers = if written.is_some() && !ids.ready(&bindings.pipeline_cache) {
+            ids = variant.specialize(
+                &mut pipelines,
                 &bindings.pipeline_cache,
                 &pipeline,
-                HbaoPipelineKey {
-                    grid,
-                    layers: layer_bindings,
-                    estimator,
-                },
-            )
+                LayerBindings::None,
+            );
+            None
+        } else {
+            written
         };
+        let layer_bindings = layer_bindings(layers);
+        let facing = layers.and_then(|layers| layers.facing.as_ref());
         let full = sequential_entries([
             view_binding.clone(),
             ssao_binding.clone(),
@@ -325,47 +399,41 @@ pub(crate) fn prepare_hbao_bind_groups(
             normal.into_binding(),
             output.into_binding(),
         ]);
-        let (grid, bind_group) = match &resources.half {
-            Some(half) => (
+        let bind_group = match &resources.half {
+            Some(half) => create(
+                "multilayer_ssao_hbao_half_bind_group",
                 HbaoGrid::Half,
-                create(
-                    "multilayer_ssao_hbao_half_bind_group",
-                    HbaoGrid::Half,
-                    layer_bindings,
-                    &with_layers(
-                        sequential_entries([
-                            view_binding.clone(),
-                            ssao_binding.clone(),
-                            half.depth.default_view.into_binding(),
-                            half.normal.default_view.into_binding(),
-                            half.ao.default_view.into_binding(),
-                        ]),
-                        layers.and_then(|layers| layers.half_array_view.as_ref()),
-                        None,
-                    ),
+                layer_bindings,
+                &with_layers(
+                    sequential_entries([
+                        view_binding.clone(),
+                        ssao_binding.clone(),
+                        half.depth.default_view.into_binding(),
+                        half.normal.default_view.into_binding(),
+                        half.ao.default_view.into_binding(),
+                    ]),
+                    layers.and_then(|layers| layers.half_array_view.as_ref()),
+                    None,
                 ),
             ),
-            None => (
+            None => create(
+                "multilayer_ssao_hbao_bind_group",
                 HbaoGrid::Full,
-                create(
-                    "multilayer_ssao_hbao_bind_group",
-                    HbaoGrid::Full,
-                    layer_bindings,
-                    &with_layers(
-                        full.clone(),
-                        layers.map(|layers| &layers.array_view),
-                        facing.map(|facing| &facing.array_view),
-                    ),
+                layer_bindings,
+                &with_layers(
+                    full.clone(),
+                    layers.map(|layers| &layers.array_view),
+                    facing.map(|facing| &facing.array_view),
                 ),
             ),
         };
         entity_commands.insert(HbaoBindGroup {
             bind_group,
             half: resources.half.is_some(),
-            pipeline: specialize(grid),
+            pipeline: ids.main,
         });
-        match refine_list {
-            Some(list) => {
+        match refine_list.zip(ids.refine) {
+            Some((list, refine_pipeline)) => {
                 // The full-resolution bindings, the list, and the layers.
                 let mut entries = full;
                 entries.push(BindGroupEntry {
@@ -384,7 +452,7 @@ pub(crate) fn prepare_hbao_bind_groups(
                 );
                 entity_commands.insert(RefineBindGroup {
                     bind_group,
-                    pipeline: specialize(HbaoGrid::Refine),
+                    pipeline: refine_pipeline,
                 });
             }
             None => {
