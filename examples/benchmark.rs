@@ -19,6 +19,7 @@
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
+#[path = "../tests/common/support.rs"]
 mod support;
 
 use bevy::{
@@ -74,15 +75,15 @@ fn main() {
     use ScreenSpaceAmbientOcclusionQualityLevel as Q;
     let configs = [
         Config::NoAo,
-        Config::Ours("ours fast", MultiLayerSsao::fast()),
-        Config::Ours("ours balanced", MultiLayerSsao::balanced()),
-        Config::Ours("ours quality", MultiLayerSsao::quality()),
+        Config::Ours("ours fast", MultiLayerSsao::FAST),
+        Config::Ours("ours balanced", MultiLayerSsao::BALANCED),
+        Config::Ours("ours quality", MultiLayerSsao::QUALITY),
         Config::Ours(
             "ours quality, one layer, no border",
             MultiLayerSsao {
                 layers: 1,
                 border: bevy_multilayer_ssao::SsaoBorder::NONE,
-                ..MultiLayerSsao::quality()
+                ..MultiLayerSsao::QUALITY
             },
         ),
         Config::Bevy("bevy low", Q::Low),
@@ -150,7 +151,7 @@ fn main() {
         directions: 32,
         steps: 32,
         radius: 1.5,
-        ..MultiLayerSsao::balanced()
+        ..MultiLayerSsao::BALANCED
     };
     println!();
     println!(

@@ -12,6 +12,7 @@
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
+#[path = "../tests/common/support.rs"]
 mod support;
 
 use bevy::{
@@ -100,7 +101,7 @@ fn spawn_cameras(world: &mut World, size: UVec2) -> Halves {
             ComparedCamera,
         )
     };
-    world.spawn((camera(&halves.ours), MultiLayerSsao::balanced()));
+    world.spawn((camera(&halves.ours), MultiLayerSsao::BALANCED));
     world.spawn((
         camera(&halves.builtin),
         ScreenSpaceAmbientOcclusion {

@@ -8,25 +8,30 @@
 //! ```
 //!
 //! In the window: `1` to `7` switch scenes (showcase, corner, nave, grass, still_life,
-//! corridor, foliage), `Space` cycles the AO between ours, Bevy's built-in SSAO and none, `P`
-//! cycles the presets, `+`/`-` scale the radius, `R` cycles the resolution (full, half,
-//! dual), `[`/`]` step the dual threshold, `W` switches its window, `F` cycles the
-//! footprint clamp (none, 10 %, 5 %), `L` cycles the depth layers (1, 2, 3, 4, 8), `B`
-//! switches the border (none, auto), `V` cycles the debug views (AO alone, sample reach,
-//! refinement mask, each depth layer, the border), `S` saves a screenshot, the arrow keys
-//! orbit the camera. The panel shows the settings, each stage's GPU time, the refined
-//! fraction and the AO's texture memory.
+//! corridor, foliage), `8` opens Khronos' Flight Helmet if `assets/FlightHelmet/` holds it
+//! (see `assets/README.md`), `Space` cycles the AO between ours, Bevy's built-in SSAO and
+//! none, `C` splits the screen (the right half without AO, then with Bevy's SSAO, then no
+//! split), `A` switches the lighting (ambient light alone, where AO is the only shading, or
+//! a sun with a weaker ambient light), `P` cycles the presets, `+`/`-` scale the radius, `R`
+//! cycles the resolution (full, half, dual), `[`/`]` step the dual threshold, `W` switches
+//! its window, `F` cycles the footprint clamp (none, 10 %, 5 %), `L` cycles the depth
+//! layers (1, 2, 3, 4, 8), `B` switches the border (none, auto), `V` cycles the debug views
+//! (AO alone, sample reach, refinement mask, each depth layer, the border), `S` saves a
+//! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
+//! GPU time, the refined fraction and the AO's texture memory.
 //!
-//! Options for both modes: `--scene NAME|PATH.gltf|PATH.glb`, `--preset
+//! Options for both modes: `--scene NAME|flight_helmet|PATH.gltf|PATH.glb`, `--preset
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
 //! bounding box diagonal), `--resolution full|half|dual`, `--footprint F` (a fraction of
 //! the width), `--layers N` (1 to 8), `--border PIXELS|auto`, `--bevy-ssao` (start with
-//! Bevy's SSAO), `--no-ao`. Headless
+//! Bevy's SSAO), `--no-ao`, `--split off|ao-off|bevy`, `--lighting ambient|sun` (default
+//! ambient). Headless
 //! options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default 640x360),
 //! `--debug-view [ao|reach|mask|layerK|border]` (the AO alone if none is named).
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
+#[path = "../tests/common/support.rs"]
 mod support;
 
 use bevy::{
@@ -42,15 +47,15 @@ use bevy_multilayer_ssao::{
     SsaoResolution, SsaoTextureFormat, diagnostics,
 };
 
-type Preset = (&'static str, fn() -> MultiLayerSsao);
+type Preset = (&'static str, MultiLayerSsao);
 
 /// The dual-resolution thresholds `[` and `]` step through.
 const THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
 
 const PRESETS: [Preset; 3] = [
-    ("fast", MultiLayerSsao::fast),
-    ("balanced", MultiLayerSsao::balanced),
-    ("quality", MultiLayerSsao::quality),
+    ("fast", MultiLayerSsao::FAST),
+    ("balanced", MultiLayerSsao::BALANCED),
+    ("quality", MultiLayerSsao::QUALITY),
 ];
 
 /// The scenes the keys 1 to 7 select.
@@ -64,13 +69,95 @@ const SCENES: [&str; 7] = [
     "foliage",
 ];
 
-/// Which ambient occlusion the camera has.
+/// The glTF scene the key `8` and `--scene flight_helmet` open: Khronos' "Flight Helmet"
+/// sample (CC0), which is not shipped with the crate; assets/README.md says where to get it.
+const FLIGHT_HELMET: &str = "flight_helmet";
+
+/// Where [`FLIGHT_HELMET`] is looked for.
+const FLIGHT_HELMET_PATH: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/FlightHelmet/FlightHelmet.gltf"
+);
+
+/// Which ambient occlusion a camera has.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum AoMode {
     Ours,
     BevySsao,
     Off,
 }
+
+impl AoMode {
+    fn name(self) -> &'static str {
+        match self {
+            AoMode::Ours => "ours",
+            AoMode::BevySsao => "Bevy's SSAO",
+            AoMode::Off => "no AO",
+        }
+    }
+}
+
+/// What the right half of the screen shows (`C`, `--split`), beside the AO of the
+/// left half that `Space` picks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Split {
+    /// One camera, the whole screen.
+    Off,
+    /// The right half without AO.
+    AoOff,
+    /// The right half with Bevy's built-in SSAO.
+    Bevy,
+}
+
+impl Split {
+    /// The AO of the right half, if the screen is split.
+    fn right(self) -> Option<AoMode> {
+        match self {
+            Split::Off => None,
+            Split::AoOff => Some(AoMode::Off),
+            Split::Bevy => Some(AoMode::BevySsao),
+        }
+    }
+}
+
+/// How the scene is lit (`A`, `--lighting`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Lighting {
+    /// Ambient light alone: AO is the only shading, so its effect is plain to see.
+    Ambient,
+    /// A shadowing sun and a weaker ambient light, as in a game.
+    Sun,
+}
+
+impl Lighting {
+    /// The sun's illuminance, in lux.
+    fn sun_lux(self) -> f32 {
+        match self {
+            Lighting::Ambient => 0.0,
+            Lighting::Sun => 4000.0,
+        }
+    }
+
+    fn ambient(self) -> AmbientLight {
+        AmbientLight {
+            color: Color::WHITE,
+            brightness: match self {
+                Lighting::Ambient => 4000.0,
+                Lighting::Sun => 1500.0,
+            },
+            ..default()
+        }
+    }
+}
+
+/// The camera of the left half (or the whole screen); the right half's camera is a
+/// [`SplitCamera`].
+#[derive(Component)]
+struct MainCamera;
+
+/// The camera of the right half of a split screen.
+#[derive(Component)]
+struct SplitCamera;
 
 /// What is on screen and how it is rendered.
 #[derive(Resource, Clone)]
@@ -85,6 +172,8 @@ struct Showcase {
     max_footprint: Option<f32>,
     layers: u32,
     border: SsaoBorder,
+    split: Split,
+    lighting: Lighting,
     /// The point the camera orbits.
     orbit_target: Vec3,
 }
@@ -94,9 +183,10 @@ impl Showcase {
         let name = support::arg_value("--scene").unwrap_or_else(|| "showcase".into());
         let scene = match SCENES.iter().position(|s| *s == name) {
             Some(index) => Ok(index),
+            None if name == FLIGHT_HELMET => Err(flight_helmet().unwrap_or_else(|e| exit_with(&e))),
             None if support::is_gltf_path(&name) => Err(name),
             None => exit_with(&format!(
-                "unknown scene `{name}`: use one of {SCENES:?} or a .gltf/.glb path"
+                "unknown scene `{name}`: use one of {SCENES:?}, {FLIGHT_HELMET} or a .gltf/.glb path"
             )),
         };
         let preset_name = support::arg_value("--preset").unwrap_or_else(|| "balanced".into());
@@ -115,7 +205,7 @@ impl Showcase {
         } else {
             AoMode::Ours
         };
-        let radius = support::arg_value("--radius").map_or(PRESETS[preset].1().radius, |r| {
+        let radius = support::arg_value("--radius").map_or(PRESETS[preset].1.radius, |r| {
             r.parse()
                 .unwrap_or_else(|_| exit_with(&format!("--radius {r}: not a number")))
         });
@@ -127,7 +217,7 @@ impl Showcase {
             debug_view: debug_view_from_args(),
             // Without the flag, the preset's own resolution.
             resolution: match support::arg_value("--resolution").as_deref() {
-                None => PRESETS[preset].1().resolution,
+                None => PRESETS[preset].1.resolution,
                 Some("full") => SsaoResolution::Full,
                 Some("half") => SsaoResolution::Half,
                 Some("dual") => SsaoResolution::DUAL,
@@ -139,16 +229,31 @@ impl Showcase {
                 f.parse()
                     .unwrap_or_else(|_| exit_with(&format!("--footprint {f}: not a number")))
             }),
-            layers: support::arg_value("--layers").map_or(PRESETS[preset].1().layers, |n| {
+            layers: support::arg_value("--layers").map_or(PRESETS[preset].1.layers, |n| {
                 n.parse()
                     .unwrap_or_else(|_| exit_with(&format!("--layers {n}: not a whole number")))
             }),
             border: match support::arg_value("--border").as_deref() {
-                None => PRESETS[preset].1().border,
+                None => PRESETS[preset].1.border,
                 Some("auto") => SsaoBorder::Auto,
                 Some(pixels) => SsaoBorder::Pixels(pixels.parse().unwrap_or_else(|_| {
                     exit_with(&format!("--border {pixels}: use a pixel count or auto"))
                 })),
+            },
+            split: match support::arg_value("--split").as_deref() {
+                None | Some("off") => Split::Off,
+                Some("ao-off") => Split::AoOff,
+                Some("bevy") => Split::Bevy,
+                Some(other) => {
+                    exit_with(&format!("unknown split `{other}`: use off, ao-off or bevy"))
+                }
+            },
+            lighting: match support::arg_value("--lighting").as_deref() {
+                None | Some("ambient") => Lighting::Ambient,
+                Some("sun") => Lighting::Sun,
+                Some(other) => {
+                    exit_with(&format!("unknown lighting `{other}`: use ambient or sun"))
+                }
             },
             orbit_target: Vec3::ZERO,
         }
@@ -169,7 +274,7 @@ impl Showcase {
             max_footprint: self.max_footprint,
             layers: self.layers,
             border: self.border,
-            ..PRESETS[self.preset].1()
+            ..PRESETS[self.preset].1
         }
     }
 }
@@ -191,6 +296,17 @@ fn debug_view_from_args() -> SsaoDebugView {
                 "unknown debug view `{other}`: use ao, reach, mask, layerK or border"
             )),
         },
+    }
+}
+
+/// The path of [`FLIGHT_HELMET`], or what to do to get it.
+fn flight_helmet() -> Result<String, String> {
+    if std::path::Path::new(FLIGHT_HELMET_PATH).is_file() {
+        Ok(FLIGHT_HELMET_PATH.into())
+    } else {
+        Err(format!(
+            "{FLIGHT_HELMET}: {FLIGHT_HELMET_PATH} is missing; assets/README.md says where to download it"
+        ))
     }
 }
 
@@ -227,6 +343,7 @@ fn main() {
                     switch_scene,
                     controls,
                     apply_settings,
+                    lay_out_split,
                     orbit,
                     update_panel,
                 )
@@ -257,18 +374,17 @@ fn run_headless(mut showcase: Showcase) {
     app.add_plugins((
         support::headless_plugins().set(asset_plugin()),
         MultiLayerSsaoPlugin,
-    ));
+    ))
+    .add_systems(Update, lay_out_split);
     support::finish_headless(&mut app);
 
     let world = app.world_mut();
     let target = support::render_target(&mut world.resource_mut::<Assets<Image>>(), width, height);
-    let camera = world
-        .spawn((
-            Camera3d::default(),
-            RenderTarget::from(target.clone()),
-            ambient_light(),
-        ))
-        .id();
+    world.spawn((
+        Camera3d::default(),
+        RenderTarget::from(target.clone()),
+        MainCamera,
+    ));
     world.insert_resource(showcase.clone());
     spawn_scene(world);
     if let Some(pending) = world.remove_resource::<PendingGltf>() {
@@ -279,7 +395,7 @@ fn run_headless(mut showcase: Showcase) {
     }
     let world = app.world_mut();
     world.insert_resource(showcase.clone());
-    set_camera_ao(world, camera, &showcase);
+    apply_showcase(world, &showcase);
 
     // Let meshes, materials and pipelines get ready, then take the picture.
     for _ in 0..4 {
@@ -304,16 +420,16 @@ fn run_headless(mut showcase: Showcase) {
 /// scene is framed once it has loaded).
 fn spawn_scene(world: &mut World) {
     support::despawn_all::<SceneMesh>(world);
+    let showcase = world.resource::<Showcase>().clone();
     world.spawn((
         DirectionalLight {
-            illuminance: 4000.0,
+            illuminance: showcase.lighting.sun_lux(),
             shadow_maps_enabled: true,
             ..default()
         },
         Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
         SceneMesh,
     ));
-    let showcase = world.resource::<Showcase>().clone();
     match &showcase.scene {
         Ok(index) => {
             let scene = scenes::by_name(SCENES[*index]).unwrap();
@@ -378,10 +494,11 @@ fn frame_loaded_gltf(world: &mut World) {
     }
 }
 
-/// Gives `camera` the AO `showcase` asks for, and takes the others away.
-fn set_camera_ao(world: &mut World, camera: Entity, showcase: &Showcase) {
+/// Gives `camera` the AO `mode` with `showcase`'s settings, and takes the others away.
+fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Showcase) {
     let mut entity = world.entity_mut(camera);
-    match showcase.mode {
+    entity.insert(showcase.lighting.ambient());
+    match mode {
         AoMode::Ours => {
             entity
                 .remove::<ScreenSpaceAmbientOcclusion>()
@@ -401,27 +518,88 @@ fn set_camera_ao(world: &mut World, camera: Entity, showcase: &Showcase) {
     }
 }
 
-/// Applies the [`Showcase`] to the camera whenever it changes.
+/// Applies the [`Showcase`] to the cameras and the sun whenever it changes: the split
+/// camera comes and goes with the split, and each half gets its own AO.
 fn apply_settings(world: &mut World) {
     let showcase = world.resource_ref::<Showcase>();
     if !showcase.is_changed() {
         return;
     }
     let showcase = Showcase::clone(&showcase);
-    let cameras: Vec<Entity> = world
-        .query_filtered::<Entity, With<Camera3d>>()
+    apply_showcase(world, &showcase);
+}
+
+/// Gives the cameras and the sun what `showcase` asks for.
+fn apply_showcase(world: &mut World, showcase: &Showcase) {
+    let Ok((main, pose, target)) = world
+        .query_filtered::<(Entity, &Transform, &RenderTarget), With<MainCamera>>()
+        .single(world)
+        .map(|(entity, pose, target)| (entity, *pose, target.clone()))
+    else {
+        return;
+    };
+    set_camera_ao(world, main, showcase.mode, showcase);
+    let split = world
+        .query_filtered::<Entity, With<SplitCamera>>()
         .iter(world)
-        .collect();
-    for camera in cameras {
-        set_camera_ao(world, camera, &showcase);
+        .next();
+    match (showcase.split.right(), split) {
+        (Some(mode), split) => {
+            let split = split.unwrap_or_else(|| {
+                world
+                    .spawn((
+                        Camera3d::default(),
+                        Camera {
+                            order: 1,
+                            // The left camera clears the whole target first.
+                            clear_color: ClearColorConfig::None,
+                            ..default()
+                        },
+                        target,
+                        pose,
+                        SplitCamera,
+                    ))
+                    .id()
+            });
+            set_camera_ao(world, split, mode, showcase);
+        }
+        (None, Some(split)) => {
+            world.entity_mut(split).despawn();
+            world.entity_mut(main).get_mut::<Camera>().unwrap().viewport = None;
+        }
+        (None, None) => {}
+    }
+    let mut suns = world.query::<&mut DirectionalLight>();
+    for mut sun in suns.iter_mut(world) {
+        sun.illuminance = showcase.lighting.sun_lux();
     }
 }
 
-fn ambient_light() -> AmbientLight {
-    AmbientLight {
-        color: Color::WHITE,
-        brightness: 1500.0,
-        ..default()
+/// Gives each half of a split screen its viewport, following the target's size.
+fn lay_out_split(
+    mut main: Query<&mut Camera, (With<MainCamera>, Without<SplitCamera>)>,
+    mut split: Query<&mut Camera, With<SplitCamera>>,
+) {
+    let (Ok(mut main), Ok(mut split)) = (main.single_mut(), split.single_mut()) else {
+        return;
+    };
+    let Some(size) = main.physical_target_size() else {
+        return;
+    };
+    let left = UVec2::new(size.x / 2, size.y);
+    let right = UVec2::new(size.x - left.x, size.y);
+    let viewport = |position, size| {
+        Some(bevy::camera::Viewport {
+            physical_position: position,
+            physical_size: size,
+            ..default()
+        })
+    };
+    if main.viewport.as_ref().map(|v| v.physical_size) != Some(left) {
+        main.viewport = viewport(UVec2::ZERO, left);
+    }
+    if split.viewport.as_ref().map(|v| v.physical_size) != Some(right) {
+        split.viewport = viewport(UVec2::new(left.x, 0), right);
     }
 }
 
@@ -429,7 +607,7 @@ fn ambient_light() -> AmbientLight {
 struct Panel;
 
 fn spawn_window_camera(mut commands: Commands) {
-    commands.spawn((Camera3d::default(), ambient_light()));
+    commands.spawn((Camera3d::default(), MainCamera, IsDefaultUiCamera));
     commands.spawn((
         Text::default(),
         Node {
@@ -442,7 +620,8 @@ fn spawn_window_camera(mut commands: Commands) {
     ));
 }
 
-/// Keys 1 to 7 replace the scene and move the camera to its default pose.
+/// Keys 1 to 7 replace the scene and move the camera to its default pose; 8 opens
+/// [`FLIGHT_HELMET`] if it is there.
 fn switch_scene(world: &mut World) {
     let keys = world.resource::<ButtonInput<KeyCode>>();
     let digits = [
@@ -454,13 +633,21 @@ fn switch_scene(world: &mut World) {
         KeyCode::Digit6,
         KeyCode::Digit7,
     ];
-    let Some(index) = digits.iter().position(|k| keys.just_pressed(*k)) else {
-        return;
+    let scene = match digits.iter().position(|k| keys.just_pressed(*k)) {
+        Some(index) => Ok(index),
+        None if keys.just_pressed(KeyCode::Digit8) => match flight_helmet() {
+            Ok(path) => Err(path),
+            Err(missing) => {
+                warn!("{missing}");
+                return;
+            }
+        },
+        None => return,
     };
     world.remove_resource::<PendingGltf>();
     let mut showcase = world.resource_mut::<Showcase>();
-    showcase.scene = Ok(index);
-    showcase.radius = PRESETS[showcase.preset].1().radius;
+    showcase.scene = scene;
+    showcase.radius = PRESETS[showcase.preset].1.radius;
     spawn_scene(world);
 }
 
@@ -477,10 +664,23 @@ fn controls(
             AoMode::Off => AoMode::Ours,
         };
     }
+    if keys.just_pressed(KeyCode::KeyC) {
+        showcase.split = match showcase.split {
+            Split::Off => Split::AoOff,
+            Split::AoOff => Split::Bevy,
+            Split::Bevy => Split::Off,
+        };
+    }
+    if keys.just_pressed(KeyCode::KeyA) {
+        showcase.lighting = match showcase.lighting {
+            Lighting::Ambient => Lighting::Sun,
+            Lighting::Sun => Lighting::Ambient,
+        };
+    }
     if keys.just_pressed(KeyCode::KeyP) {
         // A preset brings its own resolution; the radius stays (it suits the scene).
         showcase.preset = (showcase.preset + 1) % PRESETS.len();
-        let preset = PRESETS[showcase.preset].1();
+        let preset = &PRESETS[showcase.preset].1;
         showcase.resolution = preset.resolution;
         showcase.layers = preset.layers;
         showcase.border = preset.border;
@@ -590,7 +790,7 @@ fn update_panel(
     showcase: Res<Showcase>,
     store: Res<DiagnosticsStore>,
     format: Option<Res<SsaoTextureFormat>>,
-    cameras: Query<(&Camera, Option<&MultiLayerSsao>), With<Camera3d>>,
+    cameras: Query<(&Camera, Option<&MultiLayerSsao>), With<MainCamera>>,
     mut panel: Query<&mut Text, With<Panel>>,
 ) {
     let Ok((camera, settings)) = cameras.single() else {
@@ -602,8 +802,16 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-6] scene  [Space] ours / Bevy SSAO / off  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [B] border  [V] debug view";
-    let scene = showcase.scene_name();
+    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [B] border  [V] debug view";
+    let scene = match showcase.split.right() {
+        Some(right) => format!(
+            "{}, split: {} left, {} right",
+            showcase.scene_name(),
+            showcase.mode.name(),
+            right.name()
+        ),
+        None => showcase.scene_name().to_string(),
+    };
     let text = match (showcase.mode, settings) {
         (AoMode::Ours, Some(s)) => {
             let memory = match (camera.physical_viewport_rect(), format) {

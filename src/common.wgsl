@@ -5,7 +5,8 @@
 // orthographic projections; nothing assumes a finite far plane or a linear depth buffer.
 #define_import_path bevy_multilayer_ssao::common
 
-// Depth values at or below this are sky: nothing was drawn there.
+// Depth values at or below this are sky: nothing was drawn there. Reverse-Z puts the far
+// plane (infinity for perspective) at exactly 0, the value the prepass and layers clear to.
 const SKY_DEPTH: f32 = 0.0;
 
 // Texture coordinates (0..1, y down) to normalized device coordinates (-1..1, y up).
@@ -51,6 +52,8 @@ fn view_ray(view_from_clip: mat4x4<f32>, uv: vec2<f32>) -> ViewRay {
 
 // Converts an sRGB-encoded value to linear, so that a value written to an sRGB target
 // displays as itself.
+// The constants are the sRGB transfer function's (IEC 61966-2-1): linear segment below
+// 0.04045 with slope 1 / 12.92, above it the offset 0.055 and exponent 2.4.
 fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 {
         return c / 12.92;
@@ -58,61 +61,76 @@ fn srgb_to_linear(c: f32) -> f32 {
     return pow((c + 0.055) / 1.055, 2.4);
 }
 
-// Per-camera settings, written by `SsaoUniform` in `src/prepare.rs` (same field order).
-struct SsaoUniform {
-    // Kernel radius R in world units, and 1 / R².
+// Per-camera settings. Rust twin: `AoSettingsUniform` (a `ShaderType`, one per camera in a
+// dynamic uniform buffer); encase lays it out by WGSL's rules, so field order and types
+// must match it exactly. Units: "world" = world units, "px" = full-resolution pixels.
+struct AoSettings {
+    // Kernel radius R (world), the `radius` setting.
     radius: f32,
+    // 1 / R² (world⁻²), precomputed for W(r).
     inv_radius_squared: f32,
-    // W(r) = 1 − falloff · r² / R².
+    // Falloff strength (unitless, 0..1): W(r) = 1 − falloff · r² / R².
     falloff: f32,
-    // sin and cos of the angle bias.
+    // sin and cos of the angle bias (the `angle_bias` setting, radians, 0..π/3).
     sin_angle_bias: f32,
     cos_angle_bias: f32,
+    // Occlusion multiplier (unitless): AO = 1 − intensity · occlusion.
     intensity: f32,
+    // Exponent on the final AO (unitless): AO^power.
     power: f32,
+    // Directions per pixel (rays for RayMarched; slices are half as many, rounded up).
     directions: u32,
+    // Samples per direction (at most; fewer where the kernel spans fewer texels).
     steps: u32,
+    // Half-width of the separable blur (px); 0 switches the blur off.
     blur_radius: i32,
+    // Depth-edge sharpness (unitless): a tap's depth weight is exp2(−(Δz / z · sharpness)²),
+    // in the blur and in the upsample's depth weight.
     blur_sharpness: f32,
-    // 1 / (2σ²) of the blur's spatial Gaussian, σ = (blur_radius + 1) / 2.
+    // 1 / (2σ²) of the blur's spatial Gaussian (px⁻²), σ = (blur_radius + 1) / 2.
     blur_inv_two_sigma_squared: f32,
-    // The camera's physical viewport: its size in pixels, and its top-left corner in
+    // The camera's physical viewport: its size (px), and its top-left corner in
     // render target pixels. The prepass textures and the AO texture Bevy's PBR reads are
     // addressed in target pixels (origin + local pixel); uv and NDC span the viewport.
     size: vec2<u32>,
     origin: vec2<u32>,
-    // Pixels per world unit at clip w = 1: 0.5 · height · clip_from_view[1][1].
+    // Pixels per world unit at clip w = 1 (px / world): 0.5 · height · clip_from_view[1][1].
     pixels_per_unit: f32,
-    // Samples farther than this many pixels from the centre are not taken (a huge value
-    // when the footprint is not clamped).
+    // Footprint clamp (px): `max_footprint` × viewport width; samples farther from the
+    // centre are not taken. f32::MAX when the footprint is not clamped.
     max_footprint_px: f32,
+    // Bit set of the DEBUG_* flags below (0: the AO itself).
     // DEBUG_SAMPLE_REACH: store the farthest sample's distance / viewport width, not AO.
     // DEBUG_REFINEMENT_MASK: store 0 where dual resolution recomputes AO, 1 elsewhere.
     debug_flags: u32,
-    // Half-resolution grid: ceil(size / 2).
+    // Half-resolution grid size (texels): ceil(size / 2).
     half_size: vec2<u32>,
     // Dual resolution: a pixel is recomputed where the half-resolution AO's range in its
-    // window exceeds `refine_threshold` (always at 0, never at 1); the window spans
-    // ±refine_window_radius half-resolution texels.
+    // window exceeds `refine_threshold` (AO units, 0..1; always at 0, never at 1, and 1
+    // outside Dual); the window spans ±refine_window_radius half-resolution texels (1: 3×3,
+    // 2: 5×5).
     refine_threshold: f32,
     refine_window_radius: i32,
-    // Depth layers the AO sees (1: the prepass depth only).
+    // Depth layers the AO sees (count, 1..8; 1: the prepass depth only).
     layer_count: u32,
-    // Pixels the layers extend past each side of the viewport (even): viewport pixel i
-    // is layer pixel i + border.
+    // Pixels the layers extend past each side of the viewport (px, even; 0 without
+    // layers): viewport pixel i is layer pixel i + border.
     border: u32,
-    // DEBUG_DEPTH_LAYER: the layer shown.
+    // DEBUG_DEPTH_LAYER: the index of the layer shown (0 = first surface; 0 in other views).
     debug_layer: u32,
-    // The peel's minimum view-depth gap between layers, in world units.
+    // The peel's minimum view-depth gap between layers (world).
     layer_separation: f32,
-    // View depth assumed occupied behind a surface whose back was not captured, in
-    // world units (the bitmask and ray-marched estimators).
+    // View depth assumed occupied behind a surface whose back was not captured (world;
+    // the bitmask and ray-marched estimators).
     thickness: f32,
 }
 
+// Bits of `debug_flags`, one per debug view (distinct powers of two so they can be tested
+// with &); the values must match the Rust side's DEBUG_* constants.
 const DEBUG_SAMPLE_REACH: u32 = 1u;
 const DEBUG_REFINEMENT_MASK: u32 = 2u;
-// Store depth layer `debug_layer` as grey levels, 1 / (1 + z / 8R).
+// Store depth layer `debug_layer` as grey levels, 1 / (1 + z / 8R) (hbao.wgsl's
+// `depth_shade`).
 const DEBUG_DEPTH_LAYER: u32 = 4u;
 // Store the first layer of the whole enlarged frustum, scaled to the viewport, the
 // border at half brightness.

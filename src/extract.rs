@@ -6,6 +6,11 @@
 //! on the render entity only (never in the main world), so Bevy specializes the mesh
 //! pipelines for AO and allocates the texture; our last stage writes into it, and
 //! [`suppress_builtin_ssao_compute`] keeps Bevy's own AO compute from running.
+//!
+//! A camera gets ambient occlusion while its render entity carries [`AoView`]. When it
+//! stops, this module takes back [`AoView`] and the hand-off; every stage then removes its
+//! own per-camera components in [`ViewCleanupSystems`] (with [`remove_without_ao_view`]),
+//! so this module knows nothing of the stages.
 
 use bevy::{
     camera::Camera3d,
@@ -29,13 +34,38 @@ use crate::MultiLayerSsao;
 /// Render-world settings of a camera that gets our ambient occlusion, clamped to their
 /// ranges.
 #[derive(Component, Clone, Debug)]
-pub(crate) struct SsaoView {
+pub(crate) struct AoView {
     pub settings: MultiLayerSsao,
+}
+
+/// Where each stage removes its per-camera components from the render entities of cameras
+/// that no longer get ambient occlusion (see [`remove_without_ao_view`]): right after the
+/// extracted commands take their [`AoView`] away, before any system of ours prepares or
+/// reads those components, so no stage ever runs with stale bind groups.
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub(crate) struct ViewCleanupSystems;
+
+/// Removes the per-camera component `C` of a stage from every render entity that no longer
+/// has an [`AoView`], as Bevy's `SyncComponentPlugin` removes an extracted component's
+/// target. Each stage adds it, in [`ViewCleanupSystems`], for each of its own components.
+pub(crate) fn remove_without_ao_view<C: Component>(
+    mut commands: Commands,
+    stale: Query<Entity, (With<C>, Without<AoView>)>,
+) {
+    for entity in &stale {
+        commands.entity(entity).remove::<C>();
+    }
 }
 
 pub(crate) fn finish(render_app: &mut SubApp) {
     render_app
-        .add_systems(ExtractSchedule, extract_ssao_cameras)
+        .configure_sets(
+            Render,
+            ViewCleanupSystems
+                .after(RenderSystems::ExtractCommands)
+                .before(RenderSystems::PrepareAssets),
+        )
+        .add_systems(ExtractSchedule, extract_ao_cameras)
         .add_systems(
             Render,
             suppress_builtin_ssao_compute
@@ -85,6 +115,9 @@ pub(crate) fn gets_ambient_occlusion(
             .is_some_and(|size| size.max_element() >= MIN_VIEWPORT_EDGE)
 }
 
+/// What [`gets_ambient_occlusion`] asks of a camera besides the camera itself.
+pub(crate) type UsableCamera = (Option<&'static Msaa>, Has<DepthPrepass>, Has<NormalPrepass>);
+
 type CameraQuery<'w, 's> = Query<
     'w,
     's,
@@ -102,11 +135,11 @@ type CameraQuery<'w, 's> = Query<
     With<Camera3d>,
 >;
 
-fn extract_ssao_cameras(
+fn extract_ao_cameras(
     mut commands: Commands,
     cameras: Extract<CameraQuery>,
     builtin_cameras: Extract<Query<(), With<ScreenSpaceAmbientOcclusion>>>,
-    extracted: Query<(Entity, &MainEntity), With<SsaoView>>,
+    extracted: Query<(Entity, &MainEntity), With<AoView>>,
     mut reported: Local<Reported>,
 ) {
     let mut live = HashSet::new();
@@ -165,7 +198,7 @@ fn extract_ssao_cameras(
 
         live.insert(render);
         commands.entity(render).insert((
-            SsaoView {
+            AoView {
                 settings: settings.clamped(),
             },
             ScreenSpaceAmbientOcclusion::default(),
@@ -173,7 +206,8 @@ fn extract_ssao_cameras(
     }
 
     // Cameras whose component was removed, or that stopped qualifying: take back the
-    // hand-off so Bevy's PBR stops sampling a texture nobody writes.
+    // hand-off so Bevy's PBR stops sampling a texture nobody writes. Without their
+    // `AoView`, the stages remove their own components (`ViewCleanupSystems`).
     for (render, main) in &extracted {
         if live.contains(&render) {
             continue;
@@ -181,20 +215,7 @@ fn extract_ssao_cameras(
         // A camera that also has Bevy's own SSAO keeps Bevy's components.
         let still_has_builtin = builtin_cameras.contains(main.id());
         let mut entity = commands.entity(render);
-        entity.remove::<(
-            SsaoView,
-            crate::prepare::SsaoViewResources,
-            crate::prepare::RefineList,
-        )>();
-        entity.remove::<(
-            crate::hbao::HbaoBindGroup,
-            crate::blur::BlurBindGroups,
-            crate::debug_view::DebugViewDraw,
-            crate::downsample::DownsampleBindGroup,
-            crate::upsample::UpsampleBindGroup,
-            crate::hbao::RefineBindGroup,
-            crate::peel::PeelBindGroups,
-        )>();
+        entity.remove::<AoView>();
         if !still_has_builtin {
             entity.remove::<(
                 ScreenSpaceAmbientOcclusion,
@@ -222,7 +243,7 @@ fn extract_ssao_cameras(
 /// Removes the pipeline id Bevy's SSAO prepares for our cameras, so its `Core3d` system
 /// finds no view to run on. Runs after `Prepare`, where Bevy (re)inserts the id.
 fn suppress_builtin_ssao_compute(world: &mut World) {
-    let mut views = world.query_filtered::<Entity, (With<SsaoView>, With<SsaoPipelineId>)>();
+    let mut views = world.query_filtered::<Entity, (With<AoView>, With<SsaoPipelineId>)>();
     let entities: Vec<Entity> = views.iter(world).collect();
     for entity in entities {
         world.entity_mut(entity).remove::<SsaoPipelineId>();

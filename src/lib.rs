@@ -119,6 +119,7 @@
 //! about 6·10⁻⁸ · (far − near). Sky (depth 0) is never treated as geometry, and AO is 1
 //! wherever the kernel covers less than a pixel.
 
+mod ao_texture;
 mod blur;
 mod capture;
 mod compute;
@@ -129,12 +130,13 @@ mod extract;
 mod hbao;
 mod memory;
 mod peel;
-mod prepare;
 #[cfg(feature = "reference")]
 pub mod reference;
 mod refined_fraction;
 mod settings;
+mod uniform;
 mod upsample;
+mod view_resources;
 
 use bevy::{
     core_pipeline::{Core3dSystems, schedule::Core3d, tonemapping::tonemapping},
@@ -145,9 +147,11 @@ use bevy::{
 
 pub use capture::SsaoCapture;
 pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
+#[allow(deprecated)]
+pub use settings::SsaoSettingsError;
 pub use settings::{
-    MultiLayerSsao, OcclusionEstimator, OutOfRangeField, RefinementWindow, SsaoBorder,
-    SsaoDebugView, SsaoResolution, SsaoSettingsError,
+    MultiLayerSsao, MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField, RefinementWindow,
+    SsaoBorder, SsaoDebugView, SsaoResolution,
 };
 
 /// The plugin's stages in each camera's `Core3d` schedule, in the order they run: the
@@ -199,14 +203,17 @@ impl Plugin for MultiLayerSsaoPlugin {
         let Some(render_app) = app.get_sub_app_mut(RenderApp) else {
             return;
         };
-        if !prepare::gpu_is_supported(render_app.world()) {
+        if !ao_texture::gpu_is_supported(render_app.world()) {
             return;
         }
         extract::finish(render_app);
-        let format = prepare::finish(render_app);
+        let format = ao_texture::finish(render_app);
+        view_resources::finish(render_app);
         app.insert_resource(format);
         let render_app = app.sub_app_mut(RenderApp);
-        // The one place the stages are ordered.
+        // The one place the stages are ordered. Each stage's `finish` adds its systems,
+        // among them the removal of its per-camera components from cameras that no longer
+        // get AO (`extract::ViewCleanupSystems`).
         render_app
             .configure_sets(
                 Core3d,

@@ -123,7 +123,7 @@ impl MultiLayerSsao {
         let half = match settings.resolution {
             SsaoResolution::Full => 0,
             SsaoResolution::Half | SsaoResolution::Dual { .. } => {
-                texels(crate::prepare::half_size(size), 1) * (4 + 8 + texel)
+                texels(crate::uniform::half_size(size), 1) * (4 + 8 + texel)
             }
         };
         let refine = match settings.resolution {
@@ -136,7 +136,7 @@ impl MultiLayerSsao {
             let full = texels(size + 2 * border, 1);
             let half_grid = match settings.resolution {
                 SsaoResolution::Full => 0,
-                _ => texels(crate::prepare::half_size(size) + border, 1),
+                _ => texels(crate::uniform::half_size(size) + border, 1),
             };
             // R8Uint facing per layer pixel, for the estimators that need it.
             let facing = if crate::peel::records_facing(&settings) {
@@ -174,10 +174,10 @@ mod tests {
         // facing per layer pixel.
         let layers = 3 * (2304 * 1464 + 1152 * 732) * 4 + 3 * 2304 * 1464;
         for (preset, plugin) in [
-            (MultiLayerSsao::fast(), blur + half_grid),
-            (MultiLayerSsao::balanced(), blur + half_grid + refine_list),
+            (MultiLayerSsao::FAST, blur + half_grid),
+            (MultiLayerSsao::BALANCED, blur + half_grid + refine_list),
             (
-                MultiLayerSsao::quality(),
+                MultiLayerSsao::QUALITY,
                 blur + half_grid + refine_list + layers,
             ),
         ] {

@@ -23,7 +23,7 @@ use bevy::{
     },
 };
 
-use crate::{diagnostics::REFINED_FRACTION, prepare::RefineList};
+use crate::{diagnostics::REFINED_FRACTION, upsample::RefineList};
 
 /// The readback buffer's state.
 const IDLE: u32 = 0;

@@ -1,6 +1,6 @@
 //! The [`MultiLayerSsao`] camera component, its presets and its validation.
 
-use core::fmt;
+use core::{fmt, ops::RangeInclusive};
 
 use bevy::{
     core_pipeline::prepass::{DepthPrepass, NormalPrepass},
@@ -21,12 +21,12 @@ use bevy::{
 /// 4× MSAA, which this AO does not support yet). A camera whose MSAA is switched back on
 /// afterwards renders without ambient occlusion and logs one error.
 ///
-/// Build it from a preset ([`fast`](Self::fast), [`balanced`](Self::balanced) = the
-/// default, [`quality`](Self::quality)) and change single fields with struct update syntax:
+/// Build it from a preset ([`FAST`](Self::FAST), [`BALANCED`](Self::BALANCED) = the
+/// default, [`QUALITY`](Self::QUALITY)) and change single fields with struct update syntax:
 ///
 /// ```
 /// # use bevy_multilayer_ssao::MultiLayerSsao;
-/// let ao = MultiLayerSsao { radius: 0.5, ..MultiLayerSsao::quality() };
+/// let ao = MultiLayerSsao { radius: 0.5, ..MultiLayerSsao::QUALITY };
 /// assert!(ao.validate().is_ok());
 /// ```
 ///
@@ -119,7 +119,8 @@ pub struct MultiLayerSsao {
     /// Where the AO is computed: every pixel, one pixel in four, or one in four refined at
     /// full resolution where the AO varies.
     ///
-    /// Default: [`SsaoResolution::Full`]. See [`SsaoResolution`] for the cost of each.
+    /// Default: [`SsaoResolution::DUAL`] ([`FAST`](Self::FAST): [`SsaoResolution::Half`]).
+    /// See [`SsaoResolution`] for the cost of each.
     pub resolution: SsaoResolution,
     /// Number of depth layers the AO sees, the first surface included.
     ///
@@ -134,8 +135,9 @@ pub struct MultiLayerSsao {
     /// behind it. `StandardMaterial` alpha masks hold in every layer.
     ///
     /// Range: `1..=8`. Default: `1` (no peeling pass, no layer texture). Each layer costs
-    /// about one more depth prepass (all of the camera's opaque meshes drawn again; 1.3
-    /// to 2.8 prepasses on lavapipe), 4 bytes per pixel of the layers' size (see
+    /// about one more depth prepass (all of the camera's opaque meshes drawn again; the
+    /// measured cost per layer is in BENCHMARKS.md, "Depth layers and border"), 4 bytes per
+    /// pixel of the layers' size (see
     /// [`border`](Self::border)), another 4 per texel of their half-resolution copy in
     /// `Half` and `Dual`, and a depth fetch per sample in the AO pass. Lightmapped meshes
     /// are left out of the layers behind the first and of the border.
@@ -188,7 +190,8 @@ pub struct MultiLayerSsao {
 /// differ in what they count as blocked and how they weight it. The
 /// ray-traced reference of the trade-off report (BENCHMARKS.md) measures the
 /// cosine-weighted AO within the radius (the share of cosine-distributed rays that hit
-/// something within R), which the last three estimate.
+/// something within R), which the last three estimate. BENCHMARKS.md ("Occlusion
+/// estimators") gives each one's error and GPU time per scene, at one layer and at three.
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[reflect(Default, Debug, PartialEq, Hash, Clone)]
 pub enum OcclusionEstimator {
@@ -196,7 +199,7 @@ pub enum OcclusionEstimator {
     /// everything below it solid, weighted uniformly in the sine of the elevation with
     /// [`falloff`](MultiLayerSsao::falloff) and above the tangent plane by
     /// [`angle_bias`](MultiLayerSsao::angle_bias). Estimates the HBAO definition, which
-    /// is brighter than cosine-weighted AO. The seed's estimator; pair it with the HBAO
+    /// is brighter than cosine-weighted AO. The estimator of version 0.1; pair it with the HBAO
     /// SDK's `angle_bias = π/18` and `falloff = 1.0`.
     Horizon,
     /// The same horizon search, each slice's occluded arc weighted by the cosine to the
@@ -386,52 +389,50 @@ fn switch_msaa_off(mut world: DeferredWorld, context: HookContext) {
 
 impl Default for MultiLayerSsao {
     fn default() -> Self {
-        Self::balanced()
+        Self::BALANCED
     }
 }
 
 impl MultiLayerSsao {
     /// Valid range of [`radius`](Self::radius), in world units.
-    pub const RADIUS_RANGE: (f32, f32) = (1e-6, 1e6);
+    pub const RADIUS_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
     /// Valid range of [`directions`](Self::directions).
-    pub const DIRECTIONS_RANGE: (u32, u32) = (1, 32);
+    pub const DIRECTIONS_RANGE: RangeInclusive<u32> = 1..=32;
     /// Valid range of [`steps`](Self::steps).
-    pub const STEPS_RANGE: (u32, u32) = (1, 32);
+    pub const STEPS_RANGE: RangeInclusive<u32> = 1..=32;
     /// Valid range of [`angle_bias`](Self::angle_bias), in radians.
-    pub const ANGLE_BIAS_RANGE: (f32, f32) = (0.0, core::f32::consts::FRAC_PI_3);
+    pub const ANGLE_BIAS_RANGE: RangeInclusive<f32> = 0.0..=core::f32::consts::FRAC_PI_3;
     /// Valid range of [`falloff`](Self::falloff).
-    pub const FALLOFF_RANGE: (f32, f32) = (0.0, 1.0);
+    pub const FALLOFF_RANGE: RangeInclusive<f32> = 0.0..=1.0;
     /// Valid range of [`intensity`](Self::intensity).
-    pub const INTENSITY_RANGE: (f32, f32) = (0.0, 4.0);
+    pub const INTENSITY_RANGE: RangeInclusive<f32> = 0.0..=4.0;
     /// Valid range of [`power`](Self::power).
-    pub const POWER_RANGE: (f32, f32) = (0.1, 8.0);
+    pub const POWER_RANGE: RangeInclusive<f32> = 0.1..=8.0;
     /// Valid range of [`blur_radius`](Self::blur_radius), in pixels.
-    pub const BLUR_RADIUS_RANGE: (u32, u32) = (0, 16);
+    pub const BLUR_RADIUS_RANGE: RangeInclusive<u32> = 0..=16;
     /// Valid range of [`blur_sharpness`](Self::blur_sharpness).
-    pub const BLUR_SHARPNESS_RANGE: (f32, f32) = (0.0, 1000.0);
+    pub const BLUR_SHARPNESS_RANGE: RangeInclusive<f32> = 0.0..=1000.0;
     /// Valid range of [`max_footprint`](Self::max_footprint), as a fraction of the
     /// viewport's width.
-    pub const MAX_FOOTPRINT_RANGE: (f32, f32) = (0.0, 1.0);
+    pub const MAX_FOOTPRINT_RANGE: RangeInclusive<f32> = 0.0..=1.0;
     /// Valid range of the [`SsaoResolution::Dual`] threshold.
-    pub const THRESHOLD_RANGE: (f32, f32) = (0.0, 1.0);
+    pub const THRESHOLD_RANGE: RangeInclusive<f32> = 0.0..=1.0;
     /// Valid range of [`layers`](Self::layers).
-    pub const LAYERS_RANGE: (u32, u32) = (1, 8);
+    pub const LAYERS_RANGE: RangeInclusive<u32> = 1..=8;
     /// Valid range of [`layer_separation`](Self::layer_separation), in world units.
-    pub const LAYER_SEPARATION_RANGE: (f32, f32) = (1e-6, 1e6);
+    pub const LAYER_SEPARATION_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
     /// Valid range of [`thickness`](Self::thickness), in world units.
-    pub const THICKNESS_RANGE: (f32, f32) = (1e-6, 1e6);
+    pub const THICKNESS_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
     /// Valid range of [`SsaoBorder::Pixels`], in pixels.
-    pub const BORDER_RANGE: (u32, u32) = (0, 1024);
+    pub const BORDER_RANGE: RangeInclusive<u32> = 0..=1024;
 
-    /// [`balanced`](Self::balanced)'s samples at [`Half`](SsaoResolution::Half)
+    /// [`BALANCED`](Self::BALANCED)'s samples at [`Half`](SsaoResolution::Half)
     /// resolution: about a quarter of the AO pass, for less detail on thin geometry (see
     /// BENCHMARKS.md).
-    pub fn fast() -> Self {
-        Self {
-            resolution: SsaoResolution::Half,
-            ..Self::balanced()
-        }
-    }
+    pub const FAST: Self = Self {
+        resolution: SsaoResolution::Half,
+        ..Self::BALANCED
+    };
 
     /// 4 directions (2 slices) × 8 steps of the
     /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon) estimator, without angle bias
@@ -439,27 +440,25 @@ impl MultiLayerSsao {
     /// window), a 4-pixel blur. The default. The trade-off report (BENCHMARKS.md) chose the
     /// estimator and its parameters: at about HBAO's cost it estimates the cosine-weighted
     /// AO the reference measures, and removes most of HBAO's brightness bias.
-    pub fn balanced() -> Self {
-        Self {
-            radius: 0.5,
-            directions: 4,
-            steps: 8,
-            angle_bias: 0.0,
-            falloff: 0.0,
-            intensity: 1.0,
-            power: 1.0,
-            blur_radius: 4,
-            blur_sharpness: 40.0,
-            max_footprint: None,
-            resolution: SsaoResolution::DUAL,
-            layers: 1,
-            layer_separation: 0.05,
-            border: SsaoBorder::NONE,
-            estimator: OcclusionEstimator::CosineHorizon,
-            thickness: 0.25,
-            debug_view: SsaoDebugView::None,
-        }
-    }
+    pub const BALANCED: Self = Self {
+        radius: 0.5,
+        directions: 4,
+        steps: 8,
+        angle_bias: 0.0,
+        falloff: 0.0,
+        intensity: 1.0,
+        power: 1.0,
+        blur_radius: 4,
+        blur_sharpness: 40.0,
+        max_footprint: None,
+        resolution: SsaoResolution::DUAL,
+        layers: 1,
+        layer_separation: 0.05,
+        border: SsaoBorder::NONE,
+        estimator: OcclusionEstimator::CosineHorizon,
+        thickness: 0.25,
+        debug_view: SsaoDebugView::None,
+    };
 
     /// 8 directions (4 slices) × 16 steps of the
     /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) estimator at
@@ -470,20 +469,39 @@ impl MultiLayerSsao {
     /// in the trade-off report (BENCHMARKS.md) it is the most accurate configuration on the
     /// scenes with depth complexity, at several times `balanced`'s GPU time. See
     /// [`gpu_memory`](Self::gpu_memory) for its texture memory.
+    pub const QUALITY: Self = Self {
+        directions: 8,
+        steps: 16,
+        blur_radius: 6,
+        resolution: SsaoResolution::Dual {
+            threshold: 0.05,
+            window: RefinementWindow::Texels5x5,
+        },
+        layers: 3,
+        border: SsaoBorder::Auto,
+        estimator: OcclusionEstimator::VisibilityBitmask,
+        ..Self::BALANCED
+    };
+
+    /// The [`FAST`](Self::FAST) preset.
+    #[deprecated(since = "0.2.0", note = "use the constant `MultiLayerSsao::FAST`")]
+    pub fn fast() -> Self {
+        Self::FAST
+    }
+
+    /// The [`BALANCED`](Self::BALANCED) preset, which [`Default`] also returns.
+    #[deprecated(
+        since = "0.2.0",
+        note = "use the constant `MultiLayerSsao::BALANCED` or `MultiLayerSsao::default()`"
+    )]
+    pub fn balanced() -> Self {
+        Self::BALANCED
+    }
+
+    /// The [`QUALITY`](Self::QUALITY) preset.
+    #[deprecated(since = "0.2.0", note = "use the constant `MultiLayerSsao::QUALITY`")]
     pub fn quality() -> Self {
-        Self {
-            directions: 8,
-            steps: 16,
-            blur_radius: 6,
-            resolution: SsaoResolution::Dual {
-                threshold: 0.05,
-                window: RefinementWindow::Texels5x5,
-            },
-            layers: 3,
-            border: SsaoBorder::Auto,
-            estimator: OcclusionEstimator::VisibilityBitmask,
-            ..Self::balanced()
-        }
+        Self::QUALITY
     }
 
     /// Whether the blur stage runs: a non-zero radius, and a debug view that shows AO.
@@ -511,7 +529,7 @@ impl MultiLayerSsao {
     /// [`layers`](Self::layers) clamped into its range.
     fn clamped_layers(&self) -> u32 {
         self.layers
-            .clamp(Self::LAYERS_RANGE.0, Self::LAYERS_RANGE.1)
+            .clamp(*Self::LAYERS_RANGE.start(), *Self::LAYERS_RANGE.end())
     }
 
     /// Whether the depth layers are rendered: more than one layer, or a border.
@@ -523,13 +541,13 @@ impl MultiLayerSsao {
     ///
     /// Returns all offending fields at once. Rendering never needs this: out-of-range
     /// values are clamped (see [`clamped`](Self::clamped)).
-    pub fn validate(&self) -> Result<(), SsaoSettingsError> {
+    pub fn validate(&self) -> Result<(), MultiLayerSsaoError> {
         let mut fields = Vec::new();
         self.for_each_out_of_range(|field| fields.push(field));
         if fields.is_empty() {
             Ok(())
         } else {
-            Err(SsaoSettingsError { fields })
+            Err(MultiLayerSsaoError { fields })
         }
     }
 
@@ -541,27 +559,33 @@ impl MultiLayerSsao {
         let default = Self::default();
         Self {
             radius: clamp_f32(self.radius, Self::RADIUS_RANGE, default.radius),
-            directions: self
-                .directions
-                .clamp(Self::DIRECTIONS_RANGE.0, Self::DIRECTIONS_RANGE.1),
-            steps: self.steps.clamp(Self::STEPS_RANGE.0, Self::STEPS_RANGE.1),
+            directions: self.directions.clamp(
+                *Self::DIRECTIONS_RANGE.start(),
+                *Self::DIRECTIONS_RANGE.end(),
+            ),
+            steps: self
+                .steps
+                .clamp(*Self::STEPS_RANGE.start(), *Self::STEPS_RANGE.end()),
             angle_bias: clamp_f32(self.angle_bias, Self::ANGLE_BIAS_RANGE, default.angle_bias),
             falloff: clamp_f32(self.falloff, Self::FALLOFF_RANGE, default.falloff),
             intensity: clamp_f32(self.intensity, Self::INTENSITY_RANGE, default.intensity),
             power: clamp_f32(self.power, Self::POWER_RANGE, default.power),
-            blur_radius: self
-                .blur_radius
-                .clamp(Self::BLUR_RADIUS_RANGE.0, Self::BLUR_RADIUS_RANGE.1),
+            blur_radius: self.blur_radius.clamp(
+                *Self::BLUR_RADIUS_RANGE.start(),
+                *Self::BLUR_RADIUS_RANGE.end(),
+            ),
             blur_sharpness: clamp_f32(
                 self.blur_sharpness,
                 Self::BLUR_SHARPNESS_RANGE,
                 default.blur_sharpness,
             ),
             // A non-finite clamp means none.
-            max_footprint: self
-                .max_footprint
-                .filter(|v| v.is_finite())
-                .map(|v| v.clamp(Self::MAX_FOOTPRINT_RANGE.0, Self::MAX_FOOTPRINT_RANGE.1)),
+            max_footprint: self.max_footprint.filter(|v| v.is_finite()).map(|v| {
+                v.clamp(
+                    *Self::MAX_FOOTPRINT_RANGE.start(),
+                    *Self::MAX_FOOTPRINT_RANGE.end(),
+                )
+            }),
             resolution: match self.resolution {
                 SsaoResolution::Dual { threshold, window } => SsaoResolution::Dual {
                     threshold: clamp_f32(threshold, Self::THRESHOLD_RANGE, 0.1),
@@ -576,9 +600,9 @@ impl MultiLayerSsao {
                 default.layer_separation,
             ),
             border: match self.border {
-                SsaoBorder::Pixels(pixels) => {
-                    SsaoBorder::Pixels(pixels.clamp(Self::BORDER_RANGE.0, Self::BORDER_RANGE.1))
-                }
+                SsaoBorder::Pixels(pixels) => SsaoBorder::Pixels(
+                    pixels.clamp(*Self::BORDER_RANGE.start(), *Self::BORDER_RANGE.end()),
+                ),
                 SsaoBorder::Auto => SsaoBorder::Auto,
             },
             estimator: self.estimator,
@@ -593,12 +617,13 @@ impl MultiLayerSsao {
     }
 
     fn for_each_out_of_range(&self, mut report: impl FnMut(OutOfRangeField)) {
-        let mut check_f32 = |name: &'static str, value: f32, range: (f32, f32)| {
-            if !(value.is_finite() && value >= range.0 && value <= range.1) {
+        let mut check_f32 = |name: &'static str, value: f32, range: RangeInclusive<f32>| {
+            // NaN is in no range.
+            if !range.contains(&value) {
                 report(OutOfRangeField {
                     name,
                     value: value.to_string(),
-                    range: format!("{}..={}", range.0, range.1),
+                    range: format!("{}..={}", range.start(), range.end()),
                 });
             }
         };
@@ -624,12 +649,12 @@ impl MultiLayerSsao {
         if let SsaoResolution::Dual { threshold, .. } = self.resolution {
             check_f32("resolution.threshold", threshold, Self::THRESHOLD_RANGE);
         }
-        let mut check_u32 = |name: &'static str, value: u32, range: (u32, u32)| {
-            if !(range.0..=range.1).contains(&value) {
+        let mut check_u32 = |name: &'static str, value: u32, range: RangeInclusive<u32>| {
+            if !range.contains(&value) {
                 report(OutOfRangeField {
                     name,
                     value: value.to_string(),
-                    range: format!("{}..={}", range.0, range.1),
+                    range: format!("{}..={}", range.start(), range.end()),
                 });
             }
         };
@@ -641,14 +666,14 @@ impl MultiLayerSsao {
             check_u32("border", pixels, Self::BORDER_RANGE);
         }
         if let SsaoDebugView::DepthLayer(k) = self.debug_view {
-            check_u32("debug_view.layer", k, (0, self.clamped_layers() - 1));
+            check_u32("debug_view.layer", k, 0..=self.clamped_layers() - 1);
         }
     }
 }
 
-fn clamp_f32(value: f32, range: (f32, f32), fallback: f32) -> f32 {
+fn clamp_f32(value: f32, range: RangeInclusive<f32>, fallback: f32) -> f32 {
     if value.is_finite() {
-        value.clamp(range.0, range.1)
+        value.clamp(*range.start(), *range.end())
     } else {
         fallback
     }
@@ -677,12 +702,12 @@ impl fmt::Display for OutOfRangeField {
 
 /// The error [`MultiLayerSsao::validate`] returns: every field outside its range.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SsaoSettingsError {
+pub struct MultiLayerSsaoError {
     /// The offending fields, in declaration order of their kind (floats, then integers).
     pub fields: Vec<OutOfRangeField>,
 }
 
-impl fmt::Display for SsaoSettingsError {
+impl fmt::Display for MultiLayerSsaoError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "invalid MultiLayerSsao settings: ")?;
         for (i, field) in self.fields.iter().enumerate() {
@@ -695,7 +720,11 @@ impl fmt::Display for SsaoSettingsError {
     }
 }
 
-impl core::error::Error for SsaoSettingsError {}
+impl core::error::Error for MultiLayerSsaoError {}
+
+/// The former name of [`MultiLayerSsaoError`].
+#[deprecated(since = "0.2.0", note = "renamed to `MultiLayerSsaoError`")]
+pub type SsaoSettingsError = MultiLayerSsaoError;
 
 #[cfg(test)]
 mod tests {
@@ -704,13 +733,23 @@ mod tests {
     #[test]
     fn presets_are_valid() {
         for preset in [
-            MultiLayerSsao::fast(),
-            MultiLayerSsao::balanced(),
-            MultiLayerSsao::quality(),
+            MultiLayerSsao::FAST,
+            MultiLayerSsao::BALANCED,
+            MultiLayerSsao::QUALITY,
         ] {
             assert_eq!(preset.validate(), Ok(()));
             assert_eq!(preset.clamped(), preset);
         }
+    }
+
+    /// The functions of 0.1 stay for one release and give exactly the constants.
+    #[test]
+    #[allow(deprecated)]
+    fn deprecated_preset_functions_are_the_constants() {
+        assert_eq!(MultiLayerSsao::fast(), MultiLayerSsao::FAST);
+        assert_eq!(MultiLayerSsao::balanced(), MultiLayerSsao::BALANCED);
+        assert_eq!(MultiLayerSsao::quality(), MultiLayerSsao::QUALITY);
+        assert_eq!(MultiLayerSsao::default(), MultiLayerSsao::BALANCED);
     }
 
     #[test]

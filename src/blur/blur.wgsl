@@ -7,10 +7,10 @@
 // centre's depth, which keeps one sharpness right for every scene scale.
 
 #import bevy_render::view::View
-#import bevy_multilayer_ssao::common::{SsaoUniform, SKY_DEPTH, view_depth}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, view_depth}
 
 @group(0) @binding(0) var<uniform> view: View;
-@group(0) @binding(1) var<uniform> settings: SsaoUniform;
+@group(0) @binding(1) var<uniform> settings: AoSettings;
 @group(0) @binding(2) var depth_texture: texture_depth_2d;
 @group(0) @binding(3) var ao_input: texture_2d<f32>;
 #ifdef AO_FORMAT_R16FLOAT
@@ -32,6 +32,8 @@ fn input_texel(pixel: vec2<i32>) -> vec2<i32> { return pixel; }
 fn output_texel(pixel: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origin) + pixel; }
 #endif
 
+// View depth of a viewport pixel; −1 (a depth no surface in front of the eye has) marks
+// sky, which the `z <= 0` tests below skip.
 fn linear_depth(pixel: vec2<i32>, inv_size: vec2<f32>) -> f32 {
     let depth = textureLoad(depth_texture, vec2<i32>(settings.origin) + pixel, 0);
     if depth <= SKY_DEPTH {
@@ -40,6 +42,7 @@ fn linear_depth(pixel: vec2<i32>, inv_size: vec2<f32>) -> f32 {
     return view_depth(view.view_from_clip, (vec2<f32>(pixel) + 0.5) * inv_size, depth);
 }
 
+// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
 @compute @workgroup_size(8, 8, 1)
 fn blur(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let size = vec2<i32>(settings.size);
@@ -71,6 +74,7 @@ fn blur(@builtin(global_invocation_id) global_id: vec3<u32>) {
                 continue;
             }
             let dz = (z - center_z) * relative_sharpness;
+            // exp2 as in HBAO+'s blur, so the Gaussian's actual σ is σ / √ln 2 ≈ 1.2 σ.
             let weight = exp2(-spatial - dz * dz);
             total += weight * textureLoad(ao_input, input_texel(tap), 0).r;
             total_weight += weight;

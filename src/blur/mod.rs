@@ -21,10 +21,12 @@ use bevy::{
 };
 
 use crate::{
+    ao_texture::{AoFormat, output_view_if_compatible},
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
-    hbao::output_view_if_compatible,
-    prepare::{AoFormat, SsaoUniform, SsaoViewResources, StageBindings},
+    extract::{ViewCleanupSystems, remove_without_ao_view},
+    uniform::{AoSettingsUniform, StageBindings},
+    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 pub(crate) fn build(app: &mut App) {
@@ -36,7 +38,10 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<BlurPipelines>()
         .add_systems(
             Render,
-            prepare_blur_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
+            (
+                remove_without_ao_view::<BlurBindGroups>.in_set(ViewCleanupSystems),
+                prepare_blur_bind_groups.in_set(StageBindGroupSystems),
+            ),
         )
         .add_systems(Core3d, blur.in_set(crate::MultiLayerSsaoSystems::Blur));
 }
@@ -58,7 +63,7 @@ impl FromWorld for BlurPipelines {
                 ShaderStages::COMPUTE,
                 (
                     uniform_buffer::<ViewUniform>(true),
-                    uniform_buffer::<SsaoUniform>(true),
+                    uniform_buffer::<AoSettingsUniform>(true),
                     texture_depth_2d(),
                     texture_2d(TextureSampleType::Float { filterable: false }),
                     texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
@@ -105,12 +110,12 @@ fn prepare_blur_bind_groups(
     pipelines: Res<BlurPipelines>,
     views: Query<(
         Entity,
-        &SsaoViewResources,
+        &AoViewResources,
         &ViewPrepassTextures,
         &ScreenSpaceAmbientOcclusionResources,
     )>,
 ) {
-    let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
+    let Some((view_binding, settings_binding)) = bindings.uniforms() else {
         return;
     };
     let layout = bindings
@@ -131,7 +136,7 @@ fn prepare_blur_bind_groups(
                 &layout,
                 &BindGroupEntries::sequential((
                     view_binding.clone(),
-                    ssao_binding.clone(),
+                    settings_binding.clone(),
                     depth,
                     input,
                     output,
@@ -150,7 +155,7 @@ fn prepare_blur_bind_groups(
 /// The `Core3d` system of the blur stage. Runs after the HBAO stage, only for
 /// cameras with a non-zero `blur_radius`.
 pub(crate) fn blur(
-    view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &BlurBindGroups)>,
+    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &BlurBindGroups)>,
     pipelines: Res<BlurPipelines>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,

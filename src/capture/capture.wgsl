@@ -3,9 +3,11 @@
 
 @group(0) @binding(0) var ao_texture: texture_2d<f32>;
 @group(0) @binding(1) var capture: texture_storage_2d<r32float, write>;
-// Where the viewport's top-left pixel is in `ao_texture` (xy; zw unused).
+// Where the viewport's top-left pixel is in `ao_texture` (xy; zw unused padding, filling
+// the 16-byte uniform buffer the Rust side creates and binds).
 @group(0) @binding(2) var<uniform> origin: vec4<u32>;
 
+// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
 @compute @workgroup_size(8, 8, 1)
 fn capture_ao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let available = textureDimensions(ao_texture) - min(origin.xy, textureDimensions(ao_texture));

@@ -7,17 +7,21 @@
 
 use bevy::{
     asset::{RenderAssetUsages, embedded_asset, load_embedded_asset},
+    camera::Camera3d,
     core_pipeline::{Core3dSystems, schedule::Core3d},
-    pbr::ScreenSpaceAmbientOcclusionResources,
+    pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionResources},
+    platform::collections::HashSet,
     prelude::*,
     render::{
-        GpuResourceAppExt, Render,
+        Extract, ExtractSchedule, GpuResourceAppExt, Render,
+        camera::ExtractedCamera,
         render_asset::RenderAssets,
         render_resource::{
             binding_types::{texture_2d, texture_storage_2d, uniform_buffer_sized},
             *,
         },
         renderer::{RenderContext, RenderDevice, ViewQuery},
+        sync_world::RenderEntity,
         texture::GpuImage,
     },
 };
@@ -26,12 +30,7 @@ use crate::{
     MultiLayerSsao,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::CAPTURE_SPAN,
-};
-use bevy::{
-    camera::Camera3d,
-    pbr::ScreenSpaceAmbientOcclusion,
-    platform::collections::HashSet,
-    render::{Extract, ExtractSchedule, camera::ExtractedCamera, sync_world::RenderEntity},
+    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 /// Copies the camera's final ambient occlusion into `image` every frame, after the main
@@ -82,7 +81,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .add_systems(ExtractSchedule, extract_captures)
         .add_systems(
             Render,
-            prepare_capture_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
+            prepare_capture_bind_groups.in_set(StageBindGroupSystems),
         )
         .add_systems(
             Core3d,
@@ -180,7 +179,7 @@ fn prepare_capture_bind_groups(
         Entity,
         &CaptureTarget,
         &ScreenSpaceAmbientOcclusionResources,
-        Option<&crate::prepare::SsaoViewResources>,
+        Option<&AoViewResources>,
     )>,
 ) {
     for (entity, target, ssao_resources, ours) in &views {

@@ -3,9 +3,9 @@
 // it. The AO is written so that it is displayed as itself on an sRGB target.
 
 #import bevy_core_pipeline::fullscreen_vertex_shader::FullscreenVertexOutput
-#import bevy_multilayer_ssao::common::{SsaoUniform, srgb_to_linear}
+#import bevy_multilayer_ssao::common::{AoSettings, srgb_to_linear}
 
-@group(0) @binding(0) var<uniform> settings: SsaoUniform;
+@group(0) @binding(0) var<uniform> settings: AoSettings;
 // Addressed in render target pixels, like the fragment position.
 @group(0) @binding(1) var ao_texture: texture_2d<f32>;
 @group(0) @binding(2) var source: texture_2d<f32>;

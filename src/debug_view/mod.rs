@@ -24,8 +24,9 @@ use bevy::{
 use crate::{
     SsaoDebugView,
     diagnostics::DEBUG_VIEW_SPAN,
-    extract::SsaoView,
-    prepare::{SsaoUniform, SsaoViewResources, StageBindings},
+    extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
+    uniform::{AoSettingsUniform, StageBindings},
+    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 pub(crate) fn build(app: &mut App) {
@@ -38,7 +39,10 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<SpecializedRenderPipelines<DebugViewPipeline>>()
         .add_systems(
             Render,
-            prepare_debug_view.in_set(crate::prepare::StageBindGroupSystems),
+            (
+                remove_without_ao_view::<DebugViewDraw>.in_set(ViewCleanupSystems),
+                prepare_debug_view.in_set(StageBindGroupSystems),
+            ),
         )
         .add_systems(
             Core3d,
@@ -61,7 +65,7 @@ impl FromWorld for DebugViewPipeline {
             &BindGroupLayoutEntries::sequential(
                 ShaderStages::FRAGMENT,
                 (
-                    uniform_buffer::<SsaoUniform>(true),
+                    uniform_buffer::<AoSettingsUniform>(true),
                     texture_2d(TextureSampleType::Float { filterable: false }),
                     texture_2d(TextureSampleType::Float { filterable: false }),
                 ),
@@ -110,7 +114,7 @@ fn prepare_debug_view(
     pipeline: Res<DebugViewPipeline>,
     pipeline_cache: Res<PipelineCache>,
     mut pipelines: ResMut<SpecializedRenderPipelines<DebugViewPipeline>>,
-    views: Query<(Entity, &SsaoView, &ViewTarget), With<SsaoViewResources>>,
+    views: Query<(Entity, &AoView, &ViewTarget), With<AoViewResources>>,
 ) {
     for (entity, view, target) in &views {
         if view.settings.debug_view == SsaoDebugView::None {
@@ -134,7 +138,7 @@ pub(crate) fn debug_view(
     view: ViewQuery<(
         &ViewTarget,
         &DebugViewDraw,
-        &SsaoViewResources,
+        &AoViewResources,
         &ScreenSpaceAmbientOcclusionResources,
     )>,
     layout: Res<DebugViewPipeline>,
@@ -142,7 +146,7 @@ pub(crate) fn debug_view(
     mut ctx: RenderContext,
 ) {
     let (target, draw, resources, ssao_resources) = view.into_inner();
-    let (Some(pipeline), Some((_, ssao_binding))) = (
+    let (Some(pipeline), Some((_, settings_binding))) = (
         bindings.pipeline_cache.get_render_pipeline(draw.pipeline),
         bindings.uniforms(),
     ) else {
@@ -158,7 +162,7 @@ pub(crate) fn debug_view(
             .pipeline_cache
             .get_bind_group_layout(&layout.layout),
         &BindGroupEntries::sequential((
-            ssao_binding,
+            settings_binding,
             &ssao_resources
                 .screen_space_ambient_occlusion_texture
                 .default_view,

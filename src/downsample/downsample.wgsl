@@ -2,14 +2,17 @@
 // normal-prepass value of its top-left pixel. One sample, never an average: an average of
 // depths across an edge is a surface that does not exist.
 
-#import bevy_multilayer_ssao::common::SsaoUniform
+#import bevy_multilayer_ssao::common::AoSettings
 
-@group(0) @binding(0) var<uniform> settings: SsaoUniform;
+@group(0) @binding(0) var<uniform> settings: AoSettings;
 @group(0) @binding(1) var depth_texture: texture_depth_2d;
 @group(0) @binding(2) var normal_texture: texture_2d<f32>;
+// r32float holds the Depth32Float value bit for bit; rgba16float's 11-bit significand is
+// enough to keep every level of the 10-bit (Rgb10a2Unorm) normal prepass apart.
 @group(0) @binding(3) var half_depth: texture_storage_2d<r32float, write>;
 @group(0) @binding(4) var half_normal: texture_storage_2d<rgba16float, write>;
 
+// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
 @compute @workgroup_size(8, 8, 1)
 fn downsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if any(global_id.xy >= settings.half_size) {
@@ -32,6 +35,7 @@ fn downsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
 @group(0) @binding(3) var layer_facing: texture_2d_array<u32>;
 #endif
 
+// 8 × 8, as above.
 @compute @workgroup_size(8, 8, 1)
 fn downsample_layers(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if any(global_id.xy >= settings.half_size + settings.border) {

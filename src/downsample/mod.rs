@@ -22,7 +22,10 @@ use bevy::{
 use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
-    prepare::{SsaoUniform, SsaoViewResources, StageBindings, half_size},
+    extract::{ViewCleanupSystems, remove_without_ao_view},
+    peel::LayerTextures,
+    uniform::{AoSettingsUniform, StageBindings, half_size},
+    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 pub(crate) fn build(app: &mut App) {
@@ -34,7 +37,10 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<DownsamplePipeline>()
         .add_systems(
             Render,
-            prepare_downsample_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
+            (
+                remove_without_ao_view::<DownsampleBindGroup>.in_set(ViewCleanupSystems),
+                prepare_downsample_bind_groups.in_set(StageBindGroupSystems),
+            ),
         )
         .add_systems(
             Core3d,
@@ -60,7 +66,7 @@ impl FromWorld for DownsamplePipeline {
             &BindGroupLayoutEntries::sequential(
                 ShaderStages::COMPUTE,
                 (
-                    uniform_buffer::<SsaoUniform>(true),
+                    uniform_buffer::<AoSettingsUniform>(true),
                     texture_depth_2d(),
                     texture_2d(TextureSampleType::Float { filterable: false }),
                     texture_storage_2d(TextureFormat::R32Float, StorageTextureAccess::WriteOnly),
@@ -69,7 +75,7 @@ impl FromWorld for DownsamplePipeline {
             ),
         );
         let layers_entries = [
-            uniform_buffer::<SsaoUniform>(true),
+            uniform_buffer::<AoSettingsUniform>(true),
             texture_2d_array(TextureSampleType::Depth),
             texture_storage_2d_array(TextureFormat::R32Float, StorageTextureAccess::WriteOnly),
         ];
@@ -139,12 +145,17 @@ pub(crate) fn prepare_downsample_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     pipeline: Res<DownsamplePipeline>,
-    views: Query<(Entity, &SsaoViewResources, &ViewPrepassTextures)>,
+    views: Query<(
+        Entity,
+        &AoViewResources,
+        Option<&LayerTextures>,
+        &ViewPrepassTextures,
+    )>,
 ) {
-    let Some((_, ssao_binding)) = bindings.uniforms() else {
+    let Some((_, settings_binding)) = bindings.uniforms() else {
         return;
     };
-    for (entity, resources, prepass) in &views {
+    for (entity, resources, layer_textures, prepass) in &views {
         let (Some(half), Some(depth), Some(normal)) = (
             resources.half.as_ref(),
             prepass.depth_view(),
@@ -159,21 +170,18 @@ pub(crate) fn prepare_downsample_bind_groups(
                 .pipeline_cache
                 .get_bind_group_layout(&pipeline.layout),
             &BindGroupEntries::sequential((
-                ssao_binding.clone(),
+                settings_binding.clone(),
                 depth,
                 normal,
                 &half.depth.default_view,
                 &half.normal.default_view,
             )),
         );
-        let facing = resources
-            .layers
-            .as_ref()
-            .and_then(|layers| layers.facing.as_ref());
-        let layers = resources.layers.as_ref().and_then(|layers| {
+        let facing = layer_textures.and_then(|layers| layers.facing.as_ref());
+        let layers = layer_textures.and_then(|layers| {
             let half_view = layers.half_array_view.as_ref()?;
             let mut entries = sequential_entries([
-                ssao_binding.clone(),
+                settings_binding.clone(),
                 layers.array_view.into_binding(),
                 half_view.into_binding(),
             ]);
@@ -231,12 +239,16 @@ impl DownsamplePipeline {
 /// The `Core3d` system of the downsample stage: after the prepass, before HBAO, for
 /// cameras in `Half` or `Dual` resolution.
 pub(crate) fn downsample(
-    view: ViewQuery<(&SsaoViewResources, &DownsampleBindGroup)>,
+    view: ViewQuery<(
+        &AoViewResources,
+        Option<&LayerTextures>,
+        &DownsampleBindGroup,
+    )>,
     pipeline: Res<DownsamplePipeline>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
-    let (resources, bind_groups) = view.into_inner();
+    let (resources, layer_textures, bind_groups) = view.into_inner();
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
         return;
     };
@@ -252,7 +264,7 @@ pub(crate) fn downsample(
     let layers_pipeline =
         pipeline_cache.get_compute_pipeline(pipeline.layers_pipeline_for(bind_groups));
     if let (Some(bind_group), Some(layers), Some(layers_pipeline)) =
-        (&bind_groups.layers, &resources.layers, layers_pipeline)
+        (&bind_groups.layers, layer_textures, layers_pipeline)
     {
         dispatches.push(ComputeDispatch {
             label: "multilayer_ssao_downsample_layers",

@@ -21,12 +21,12 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    SsaoUniform, SKY_DEPTH, DEBUG_SAMPLE_REACH, DEBUG_REFINEMENT_MASK, DEBUG_DEPTH_LAYER,
+    AoSettings, SKY_DEPTH, DEBUG_SAMPLE_REACH, DEBUG_REFINEMENT_MASK, DEBUG_DEPTH_LAYER,
     DEBUG_BORDER, ViewRay, view_position, view_ray, clip_w, view_depth,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
-@group(0) @binding(1) var<uniform> settings: SsaoUniform;
+@group(0) @binding(1) var<uniform> settings: AoSettings;
 #ifdef AO_FORMAT_R16FLOAT
 @group(0) @binding(4) var ao_output: texture_storage_2d<r16float, write>;
 #else
@@ -40,6 +40,7 @@
 // Device depth and normal-prepass values of the grid's pixels (the downsample stage).
 @group(0) @binding(2) var depth_texture: texture_2d<f32>;
 @group(0) @binding(3) var normal_texture: texture_2d<f32>;
+// Full-resolution pixels per grid texel along each axis: one texel per 2×2 block.
 const GRID_SCALE: i32 = 2;
 fn grid_size() -> vec2<u32> { return settings.half_size; }
 fn load_depth(t: vec2<i32>) -> f32 { return textureLoad(depth_texture, t, 0).r; }
@@ -48,6 +49,7 @@ fn output_texel(t: vec2<i32>) -> vec2<i32> { return t; }
 #else
 @group(0) @binding(2) var depth_texture: texture_depth_2d;
 @group(0) @binding(3) var normal_texture: texture_2d<f32>;
+// Full-resolution pixels per grid texel: the grid is the viewport itself.
 const GRID_SCALE: i32 = 1;
 fn grid_size() -> vec2<u32> { return settings.size; }
 fn load_depth(t: vec2<i32>) -> f32 {
@@ -111,7 +113,9 @@ fn layer_depth(t: vec2<i32>, k: u32) -> f32 {
 }
 
 // Full-resolution pixels the upsample stage marked for recomputation (dual resolution),
-// packed x | y << 16; the refine dispatch reads its size from `dispatch_x`.
+// packed x | y << 16 (16 bits each: a viewport lies in a render target, and adapters'
+// largest texture side is far below 65 536 px); the refine dispatch reads its size from
+// `dispatch_x`.
 struct RefineList {
     dispatch_x: u32,
     dispatch_y: u32,
@@ -121,10 +125,13 @@ struct RefineList {
 }
 @group(0) @binding(5) var<storage, read> refine_list: RefineList;
 
+// 2π: the full circle the HBAO directions and the ray marcher's azimuths span.
 const TAU: f32 = 6.283185307179586;
 
-// Interleaved gradient noise (Jimenez 2014): a per-pixel value in [0, 1) whose 3×3
-// neighbourhoods are well spread, so the blur removes the pattern.
+// Interleaved gradient noise (Jimenez 2014, "Next Generation Post Processing in Call of
+// Duty: Advanced Warfare", SIGGRAPH course): a per-pixel value in [0, 1) whose 3×3
+// neighbourhoods are well spread, so the blur removes the pattern. The three magic numbers
+// (0.06711056, 0.00583715, 52.9829189) are that talk's, taken unchanged.
 fn interleaved_gradient_noise(pixel: vec2<f32>) -> f32 {
     return fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
 }
@@ -135,6 +142,8 @@ fn view_normal(t: vec2<i32>, toward_eye: vec3<f32>) -> vec3<f32> {
     let world_normal = load_normal(t).xyz * 2.0 - 1.0;
     var n = (view.view_from_world * vec4<f32>(world_normal, 0.0)).xyz;
     let len = length(n);
+    // Division guard. The Rgb10a2Unorm prepass cannot store 0.5 exactly, so a decoded
+    // normal is never shorter than √3 / 1023 ≈ 1.7e-3: 1e-4 only catches degenerate input.
     if len < 1e-4 {
         return toward_eye;
     }
@@ -150,6 +159,8 @@ fn tangent_sine(p: vec3<f32>, n: vec3<f32>, uv_step: vec2<f32>, screen_dir: vec2
     let ray = view_ray(view.view_from_clip, uv_step);
     let denom = dot(n, ray.direction);
     var tangent: vec3<f32>;
+    // |cos| between n and the ray above 1e-4 (the plane more than ~0.006° from edge-on):
+    // below it the ray parameter 1 / denom explodes. The threshold is a tuning choice.
     if abs(denom) > 1e-4 * length(ray.direction) {
         tangent = ray.origin + ray.direction * (dot(n, p - ray.origin) / denom) - p;
     } else {
@@ -161,6 +172,7 @@ fn tangent_sine(p: vec3<f32>, n: vec3<f32>, uv_step: vec2<f32>, screen_dir: vec2
     if len <= 0.0 {
         return 0.0;
     }
+    // Rounding can push the ratio just past ±1; a sine must stay in [−1, 1].
     return clamp(tangent.z / len, -1.0, 1.0);
 }
 
@@ -169,7 +181,8 @@ fn unoccluded() -> f32 {
     return select(1.0, 0.0, (settings.debug_flags & DEBUG_SAMPLE_REACH) != 0u);
 }
 
-// Grey level of a depth in the layer debug views: 1 / (1 + z / 8R), 0 for nothing.
+// Grey level of a depth in the layer debug views: 1 / (1 + z / 8R), 0 for nothing. The 8
+// is a display tuning choice: mid grey at eight kernel radii from the eye.
 fn depth_shade(t: vec2<i32>, depth: f32) -> f32 {
     if depth <= SKY_DEPTH {
         return 0.0;
@@ -189,6 +202,7 @@ fn layer_debug_view(t: vec2<i32>) -> f32 {
         let e = vec2<i32>(floor((vec2<f32>(t) + 0.5) * enlarged / vec2<f32>(grid))) - b;
         let shade = depth_shade(e, layer_depth(e, 0u));
         let inside = all(e >= vec2<i32>(0)) && all(e < grid);
+        // The border at half brightness (0.5), to tell it from the viewport.
         return select(0.5 * shade, shade, inside);
     }
     let k = min(settings.debug_layer, layer_count() - 1u);
@@ -397,6 +411,7 @@ fn slice_angle(s: Slice, kernel: Kernel, q: vec3<f32>) -> f32 {
     return atan2(dot(w, s.d), dot(w, s.v));
 }
 
+// π/2 and π: a slice's hemisphere spans γ ± π/2, and its slices share a half circle.
 const HALF_PI: f32 = 1.5707963267948966;
 const PI: f32 = 3.141592653589793;
 
@@ -420,6 +435,8 @@ fn horizon_cosine(kernel: Kernel, s: Slice, uv: vec2<f32>, depth: f32, low: f32)
 #endif
 
 #ifdef ESTIMATOR_BITMASK
+// Angular sectors per slice: one bit each of one u32 mask, the visibility bitmask of
+// Therrien, Levesque & Gilet 2023 (u32 is WGSL's widest integer; π / 32 ≈ 5.6° a sector).
 const SECTORS: u32 = 32u;
 
 // The sectors of the slice's hemisphere between the angles `a` and `b`: sector i spans
@@ -434,6 +451,7 @@ fn sector_bits(s: Slice, a: f32, b: f32) -> u32 {
         return 0u;
     }
     let count = last - first;
+    // All 32 bits set by hand: WGSL takes shift amounts modulo 32, so 1u << 32 would be 1.
     let run = select((1u << count) - 1u, 0xffffffffu, count >= 32u);
     return run << first;
 }
@@ -582,7 +600,8 @@ fn slice_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
 // where the texel grid misplaces it by up to half a texel.
 #ifdef ESTIMATOR_RAY_MARCHED
 fn ray_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
-    // A basis around the normal.
+    // A basis around the normal, crossed with whichever of x and y is farther from it: with
+    // the switch at |n.x| = 0.7 ≈ 1/√2 the cross product is never shorter than about 0.7.
     let helper = select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), abs(kernel.n.x) > 0.7);
     let b1 = normalize(cross(kernel.n, helper));
     let b2 = cross(kernel.n, b1);
@@ -592,7 +611,10 @@ fn ray_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
     var blocked = 0u;
     for (var i = 0u; i < settings.directions; i++) {
         // Stratified in the cosine-weighted disk's radius², golden-ratio spread in angle,
-        // both rotated per pixel.
+        // both rotated per pixel. 0.618… = 1/φ: stepping by it mod 1 spreads azimuths
+        // evenly for any count, and with the stratified u1 makes (u1, u2) a Fibonacci
+        // lattice. r = √u1 and the height √(1 − u1) lift a uniform disk point onto a
+        // cosine-distributed direction (Malley's method).
         let u1 = (f32(i) + kernel.jitter) / f32(settings.directions);
         let u2 = fract(kernel.rotation + f32(i) * 0.6180339887498949);
         let r = sqrt(u1);
@@ -600,6 +622,9 @@ fn ray_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
         let omega = b1 * (r * cos(phi)) + b2 * (r * sin(phi)) + kernel.n * sqrt(max(1.0 - u1, 0.0));
         var hit = false;
         for (var st = 0u; st < settings.steps && !hit; st++) {
+            // Jittered strata of width reach / (steps + 0.5) covering [width / 2, reach):
+            // no point on the surface itself, none past R. The half-stratum offset is a
+            // tuning choice.
             let travel = kernel.ray_reach * (f32(st) + kernel.jitter + 0.5)
                 / (f32(settings.steps) + 0.5);
             let q = kernel.p + omega * travel;
@@ -608,6 +633,7 @@ fn ray_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
                 break;
             }
             let ndc = clip.xy / clip.w;
+            // NDC to uv (the inverse of `uv_to_ndc`), then to pixels.
             let pixel = vec2<f32>(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5) * size;
             let texel = vec2<i32>(floor(pixel / f32(GRID_SCALE)));
             if any(texel < vec2<i32>(-border)) || any(texel >= grid + border) {
@@ -669,7 +695,9 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     let toward_eye = -normalize(view_ray(view.view_from_clip, pixel_center * inv_size).direction);
     let n = view_normal(t, toward_eye);
 
-    // Project the world radius to pixels at this depth.
+    // Project the world radius to pixels at this depth. The 1e-30 floor (near f32's
+    // smallest normal, 1.2e-38, so no real w is touched) keeps the divisor positive: a
+    // point at or behind the eye gets a huge radius, capped below, never a negative one.
     let w = max(clip_w(view.clip_from_view, p), 1e-30);
     // A kernel wider than the viewport's diagonal would put its samples off screen (and,
     // for huge radii, overflow the integer texel coordinates): spread them over the
@@ -684,8 +712,8 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     }
 
     let grid_center = vec2<f32>(t) + 0.5;
-    // Offsets into the noise decorrelate its three uses; any offsets that are not
-    // multiples of the noise's period would do.
+    // Offsets into the noise decorrelate its three uses. (47, 17) and (23, 71) are
+    // arbitrary, a tuning choice: any shift that does not map the pattern onto itself does.
     let rotation = interleaved_gradient_noise(grid_center);
     let jitter = interleaved_gradient_noise(grid_center + vec2<f32>(47.0, 17.0));
     let dither = interleaved_gradient_noise(grid_center + vec2<f32>(23.0, 71.0));
@@ -704,6 +732,8 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     let max_footprint_px = settings.max_footprint_px;
     if radius_px > max_footprint_px {
         let steps_within_clamp = max_footprint_px / step_px;
+        // At least one step, as `max_footprint`'s documentation promises; at most the
+        // unclamped count.
         num_steps = clamp(u32(floor(steps_within_clamp + dither)), 1u, num_steps);
         step_px = max_footprint_px / f32(num_steps + 1u);
     }
@@ -739,7 +769,8 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     return pow(saturate(1.0 - settings.intensity * occlusion), settings.power);
 }
 
-// Every texel of the grid.
+// Every texel of the grid. 8 × 8 = 64 invocations, a common size (a multiple of 32- and
+// 64-wide GPU SIMD); must match WORKGROUP_SIZE in `src/compute.rs`, which sizes dispatches.
 @compute @workgroup_size(8, 8, 1)
 fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if any(global_id.xy >= grid_size()) {
@@ -759,7 +790,8 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
 // The full-resolution pixels in the refine list (dual resolution), 64 per workgroup.
 // The upsample stage caps the dispatch at REFINE_MAX_WORKGROUPS (`common.wgsl`), the
 // smallest workgroup count per dimension every GPU allows, so a list longer than
-// 64 × 65 535 pixels (a 4K frame refined in full) is walked with a grid stride.
+// 64 × 65 535 pixels (a 4K frame refined in full) is walked with a grid stride. The 64
+// must match REFINE_WORKGROUP in `upsample.wgsl`, which counts the workgroups.
 @compute @workgroup_size(64, 1, 1)
 fn hbao_refine(
     @builtin(global_invocation_id) global_id: vec3<u32>,
@@ -768,9 +800,11 @@ fn hbao_refine(
     if (settings.debug_flags & DEBUG_REFINEMENT_MASK) != 0u {
         return;
     }
+    // 64: this entry point's workgroup size.
     let stride = workgroups.x * 64u;
     for (var i = global_id.x; i < refine_list.count; i += stride) {
         let packed = refine_list.pixels[i];
+        // Unpacks x | y << 16 (the upsample stage's packing).
         let t = vec2<i32>(vec2<u32>(packed & 0xffffu, packed >> 16u));
         textureStore(ao_output, output_texel(t), vec4<f32>(ambient_occlusion(t)));
     }

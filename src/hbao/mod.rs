@@ -26,13 +26,14 @@ use bevy::{
 
 use crate::{
     OcclusionEstimator,
+    ao_texture::{AoFormat, output_view_if_compatible},
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{HBAO_SPAN, REFINE_SPAN},
-    extract::SsaoView,
-    prepare::{
-        AoFormat, LayerTextures, RefineList, SsaoUniform, SsaoViewResources, StageBindings,
-        half_size,
-    },
+    extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
+    peel::{LayerTextures, LayersWritten},
+    uniform::{AoSettingsUniform, StageBindings, half_size},
+    upsample::RefineList,
+    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 pub(crate) fn build(app: &mut App) {
@@ -45,7 +46,14 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_resource::<SpecializedComputePipelines<HbaoPipeline>>()
         .add_systems(
             Render,
-            prepare_hbao_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
+            (
+                (
+                    remove_without_ao_view::<HbaoBindGroup>,
+                    remove_without_ao_view::<RefineBindGroup>,
+                )
+                    .in_set(ViewCleanupSystems),
+                prepare_hbao_bind_groups.in_set(StageBindGroupSystems),
+            ),
         )
         .add_systems(
             Core3d,
@@ -116,7 +124,7 @@ impl FromWorld for HbaoPipeline {
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
         let output = texture_storage_2d(format.0, StorageTextureAccess::WriteOnly);
         let view = uniform_buffer::<ViewUniform>(true);
-        let settings = uniform_buffer::<SsaoUniform>(true);
+        let settings = uniform_buffer::<AoSettingsUniform>(true);
         let full_entries = [view, settings, texture_depth_2d(), float(), output];
         let half_entries = [view, settings, float(), float(), output];
         let list = (
@@ -223,36 +231,19 @@ pub(crate) struct RefineBindGroup {
     pipeline: CachedComputePipelineId,
 }
 
-/// Logs once if Bevy's AO texture is not in the format our pipelines were built for.
-pub(crate) fn output_view_if_compatible(
-    resources: &ScreenSpaceAmbientOcclusionResources,
-    format: AoFormat,
-) -> Option<&TextureView> {
-    let texture = &resources.screen_space_ambient_occlusion_texture;
-    if texture.texture.format() == format.0 {
-        Some(&texture.default_view)
-    } else {
-        bevy::log::error_once!(
-            "Bevy's SSAO texture is {:?}, MultiLayerSsao expected {:?}: ambient occlusion is skipped.",
-            texture.texture.format(),
-            format.0
-        );
-        None
-    }
-}
-
 /// What a view's HBAO bind groups are made of.
 type HbaoViewQuery<'w, 's> = Query<
     'w,
     's,
     (
         Entity,
-        &'static SsaoViewResources,
-        &'static SsaoView,
+        &'static AoViewResources,
+        &'static AoView,
         &'static ViewPrepassTextures,
         &'static ScreenSpaceAmbientOcclusionResources,
+        Option<&'static LayerTextures>,
         Option<&'static RefineList>,
-        Has<crate::peel::LayersWritten>,
+        Has<LayersWritten>,
     ),
 >;
 
@@ -337,7 +328,7 @@ pub(crate) fn prepare_hbao_bind_groups(
     mut pipelines: ResMut<SpecializedComputePipelines<HbaoPipeline>>,
     views: HbaoViewQuery,
 ) {
-    let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
+    let Some((view_binding, settings_binding)) = bindings.uniforms() else {
         return;
     };
     let create = |label, grid, layers, entries: &[BindGroupEntry]| {
@@ -348,7 +339,17 @@ pub(crate) fn prepare_hbao_bind_groups(
             entries,
         )
     };
-    for (entity, resources, view, prepass, ssao_resources, refine_list, layers_written) in &views {
+    for (
+        entity,
+        resources,
+        view,
+        prepass,
+        ssao_resources,
+        layer_textures,
+        refine_list,
+        layers_written,
+    ) in &views
+    {
         let mut entity_commands = commands.entity(entity);
         let (Some(depth), Some(normal), Some(output)) = (
             prepass.depth_view(),
@@ -359,7 +360,7 @@ pub(crate) fn prepare_hbao_bind_groups(
             continue;
         };
         // Layers not written in full this frame would be stale: use the prepass alone.
-        let written = resources.layers.as_ref().filter(|_| layers_written);
+        let written = layer_textures.filter(|_| layers_written);
         let grid = if resources.half.is_some() {
             HbaoGrid::Half
         } else {
@@ -394,7 +395,7 @@ pub(crate) fn prepare_hbao_bind_groups(
         let facing = layers.and_then(|layers| layers.facing.as_ref());
         let full = sequential_entries([
             view_binding.clone(),
-            ssao_binding.clone(),
+            settings_binding.clone(),
             depth.into_binding(),
             normal.into_binding(),
             output.into_binding(),
@@ -407,7 +408,7 @@ pub(crate) fn prepare_hbao_bind_groups(
                 &with_layers(
                     sequential_entries([
                         view_binding.clone(),
-                        ssao_binding.clone(),
+                        settings_binding.clone(),
                         half.depth.default_view.into_binding(),
                         half.normal.default_view.into_binding(),
                         half.ao.default_view.into_binding(),
@@ -465,7 +466,7 @@ pub(crate) fn prepare_hbao_bind_groups(
 /// The `Core3d` system of the HBAO stage. Runs after the prepass and before the main pass,
 /// on every pixel or on the half-resolution grid.
 pub(crate) fn hbao(
-    view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &HbaoBindGroup)>,
+    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &HbaoBindGroup)>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
@@ -497,7 +498,7 @@ pub(crate) fn hbao(
 pub(crate) fn hbao_refine(
     view: ViewQuery<(
         &ViewUniformOffset,
-        &SsaoViewResources,
+        &AoViewResources,
         &RefineBindGroup,
         &RefineList,
     )>,

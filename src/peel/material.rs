@@ -40,7 +40,7 @@ use bevy::{
     },
 };
 
-use super::AoPeel3d;
+use super::{phase::AoPeel3d, pipeline::PeelPipeline};
 
 /// The faces layer 0 culls, and the alpha mask, of one material.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -192,7 +192,7 @@ pub(crate) fn prepare_peel_mask_bind_groups(
     device: Res<RenderDevice>,
     queue: Res<RenderQueue>,
     pipeline_cache: Res<PipelineCache>,
-    pipeline: Res<super::PeelPipeline>,
+    pipeline: Res<PeelPipeline>,
     materials: Res<PeelMaterials>,
     (images, fallback): (Res<RenderAssets<GpuImage>>, Res<FallbackImage>),
     mut bind_groups: ResMut<PeelMaskBindGroups>,

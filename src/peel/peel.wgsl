@@ -147,7 +147,8 @@ fn kept(in: VertexOutput, front_facing: bool) -> bool {
         return true;
     }
     let previous = textureLoad(previous_layer, vec2<i32>(frag.xy), 0);
-    // Nothing in the previous layer: nothing behind it either.
+    // Nothing in the previous layer (0, the layers' clear value and SKY_DEPTH in
+    // common.wgsl): nothing behind it either.
     return previous > 0.0 && view_depth(frag.z) >= view_depth(previous) + peel.separation;
 }
 
@@ -157,6 +158,7 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) -> Frag
     if !kept(in, front_facing) {
         discard;
     }
+    // 1 front, 0 back: the R8Uint facing convention the Rust side and hbao.wgsl share.
     return FragmentOutput(select(0u, 1u, front_facing));
 }
 #else

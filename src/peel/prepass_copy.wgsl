@@ -4,9 +4,9 @@
 // peel has filled the border.
 
 #import bevy_core_pipeline::fullscreen_vertex_shader::FullscreenVertexOutput
-#import bevy_multilayer_ssao::common::SsaoUniform
+#import bevy_multilayer_ssao::common::AoSettings
 
-@group(0) @binding(0) var<uniform> settings: SsaoUniform;
+@group(0) @binding(0) var<uniform> settings: AoSettings;
 @group(0) @binding(1) var prepass_depth: texture_depth_2d;
 
 @fragment

@@ -1,6 +1,9 @@
 //! The upsample stage of `Half` and `Dual` resolution: joint-bilateral upsampling of the
 //! half-resolution AO into the texture Bevy's PBR samples; in `Dual`, also the list of
-//! pixels whose AO the HBAO stage recomputes at full resolution.
+//! pixels whose AO the HBAO stage recomputes at full resolution (its buffer is in
+//! `refine_list.rs`).
+
+mod refine_list;
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
@@ -8,7 +11,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        GpuResourceAppExt, Render,
+        GpuResourceAppExt, Render, RenderSystems,
         render_resource::{
             binding_types::{
                 storage_buffer_sized, texture_2d, texture_depth_2d, texture_storage_2d,
@@ -22,11 +25,16 @@ use bevy::{
 };
 
 use crate::{
+    ao_texture::{AoFormat, output_view_if_compatible},
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::UPSAMPLE_SPAN,
-    hbao::output_view_if_compatible,
-    prepare::{AoFormat, RefineList, SsaoUniform, SsaoViewResources, StageBindings},
+    extract::{ViewCleanupSystems, remove_without_ao_view},
+    uniform::{AoSettingsUniform, StageBindings},
+    view_resources::{AoViewResources, StageBindGroupSystems},
 };
+use refine_list::prepare_refine_list;
+
+pub(crate) use refine_list::RefineList;
 
 pub(crate) fn build(app: &mut App) {
     embedded_asset!(app, "upsample.wgsl");
@@ -37,7 +45,15 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .init_gpu_resource::<UpsamplePipelines>()
         .add_systems(
             Render,
-            prepare_upsample_bind_groups.in_set(crate::prepare::StageBindGroupSystems),
+            (
+                (
+                    remove_without_ao_view::<UpsampleBindGroup>,
+                    remove_without_ao_view::<RefineList>,
+                )
+                    .in_set(ViewCleanupSystems),
+                prepare_refine_list.in_set(RenderSystems::PrepareResources),
+                prepare_upsample_bind_groups.in_set(StageBindGroupSystems),
+            ),
         )
         .add_systems(
             Core3d,
@@ -61,7 +77,7 @@ impl FromWorld for UpsamplePipelines {
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
         let half_entries = [
             uniform_buffer::<ViewUniform>(true),
-            uniform_buffer::<SsaoUniform>(true),
+            uniform_buffer::<AoSettingsUniform>(true),
             texture_depth_2d(),
             float(),
             float(),
@@ -118,13 +134,13 @@ fn prepare_upsample_bind_groups(
     pipelines: Res<UpsamplePipelines>,
     views: Query<(
         Entity,
-        &SsaoViewResources,
+        &AoViewResources,
         &ViewPrepassTextures,
         &ScreenSpaceAmbientOcclusionResources,
         Option<&RefineList>,
     )>,
 ) {
-    let Some((view_binding, ssao_binding)) = bindings.uniforms() else {
+    let Some((view_binding, settings_binding)) = bindings.uniforms() else {
         return;
     };
     for (entity, resources, prepass, ssao_resources, refine_list) in &views {
@@ -139,7 +155,7 @@ fn prepare_upsample_bind_groups(
         };
         let half_entries = [
             view_binding.clone(),
-            ssao_binding.clone(),
+            settings_binding.clone(),
             depth.into_binding(),
             normal.into_binding(),
             half.depth.default_view.into_binding(),
@@ -174,7 +190,7 @@ fn prepare_upsample_bind_groups(
 /// The `Core3d` system of the upsample stage: after HBAO, before the refinement and the
 /// blur, for cameras in `Half` or `Dual` resolution.
 pub(crate) fn upsample(
-    view: ViewQuery<(&ViewUniformOffset, &SsaoViewResources, &UpsampleBindGroup)>,
+    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &UpsampleBindGroup)>,
     pipelines: Res<UpsamplePipelines>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,

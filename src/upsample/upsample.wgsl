@@ -5,11 +5,11 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    SsaoUniform, SKY_DEPTH, DEBUG_REFINEMENT_MASK, REFINE_MAX_WORKGROUPS, view_depth,
+    AoSettings, SKY_DEPTH, DEBUG_REFINEMENT_MASK, REFINE_MAX_WORKGROUPS, view_depth,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
-@group(0) @binding(1) var<uniform> settings: SsaoUniform;
+@group(0) @binding(1) var<uniform> settings: AoSettings;
 @group(0) @binding(2) var depth_texture: texture_depth_2d;
 @group(0) @binding(3) var normal_texture: texture_2d<f32>;
 @group(0) @binding(4) var half_depth: texture_2d<f32>;
@@ -30,15 +30,19 @@ struct RefineList {
     pixels: array<u32>,
 }
 @group(0) @binding(8) var<storage, read_write> refine_list: RefineList;
-// Workgroup size of the HBAO stage's refine entry point.
+// Workgroup size of the HBAO stage's refine entry point (`hbao_refine`'s
+// @workgroup_size(64, 1, 1)); the two must match.
 const REFINE_WORKGROUP: u32 = 64u;
 #endif
 
+// The normal prepass stores n · 0.5 + 0.5. The 1e-8 floor on |n|² (|n| = 1e-4, the guard
+// of `view_normal` in hbao.wgsl) keeps inverseSqrt finite; 10-bit normals never get there.
 fn decode_normal(encoded: vec4<f32>) -> vec3<f32> {
     let n = encoded.xyz * 2.0 - 1.0;
     return n * inverseSqrt(max(dot(n, n), 1e-8));
 }
 
+// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
 @compute @workgroup_size(8, 8, 1)
 fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let size = settings.size;
@@ -56,7 +60,8 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let frac = vec2<f32>(pixel % 2) * 0.5;
 
 #ifdef DUAL
-    // The range of the half-resolution AO in the window around `base`.
+    // The range of the half-resolution AO in the window around `base`, starting from the
+    // empty range (AO lies in [0, 1]).
     var lo = 1.0;
     var hi = 0.0;
     let r = settings.refine_window_radius;
@@ -72,6 +77,7 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
         || (settings.refine_threshold < 1.0 && hi - lo > settings.refine_threshold);
     if refine {
         let index = atomicAdd(&refine_list.count, 1u);
+        // 16 bits per coordinate (see `RefineList` in hbao.wgsl, which unpacks it).
         refine_list.pixels[index] = u32(pixel.x) | (u32(pixel.y) << 16u);
         // One more workgroup per REFINE_WORKGROUP pixels, up to the cap, past which the
         // refine entry point strides over the rest.
@@ -98,12 +104,15 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let uv = (vec2<f32>(pixel) + 0.5) * inv_size;
     let z = view_depth(view.view_from_clip, uv, depth);
     let n = decode_normal(textureLoad(normal_texture, target_pixel, 0));
+    // The blur's depth weight, reused. 1e-30: a positive floor near f32's smallest normal
+    // (1.2e-38) that no real view depth reaches, so the division cannot go infinite.
     let relative_sharpness = settings.blur_sharpness / max(z, 1e-30);
 
     var total = 0.0;
     var total_weight = 0.0;
     // The candidate of nearest depth, should every weight vanish.
     var nearest_ao = 1.0;
+    // ≈ f32's largest value (3.40282e38): any candidate is nearer.
     var nearest_dz = 3.4e38;
     for (var j = 0; j < 2; j++) {
         for (var i = 0; i < 2; i++) {
@@ -123,15 +132,21 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
             // little, so edges can borrow from it), depth and normal similarity.
             let bx = select(1.0 - frac.x, frac.x, i == 1);
             let by = select(1.0 - frac.y, frac.y, j == 1);
+            // The 1e-3 floor is a tuning choice: small beside the 0.25 to 1 of the texels
+            // the pixel lies toward.
             let bilinear = max(bx * by, 1e-3);
             let d = dz * relative_sharpness;
             let t_n = decode_normal(textureLoad(half_normal, t, 0));
+            // cos⁸ of the angle between the normals (0.5 at about 23°, 0 from 90°); the
+            // exponent 8 is a tuning choice.
             let normal_weight = pow(max(dot(n, t_n), 0.0), 8.0);
             let weight = bilinear * exp2(-d * d) * normal_weight;
             total += weight * ao;
             total_weight += weight;
         }
     }
+    // A total weight below 1e-6 (a tuning choice, which also rules out 0 / 0) means every
+    // candidate was rejected: take the nearest-depth one instead.
     let ao = select(nearest_ao, total / total_weight, total_weight > 1e-6);
     textureStore(ao_output, target_pixel, vec4<f32>(saturate(ao)));
 }

@@ -109,9 +109,9 @@ pub fn pole_darkens_floor_at_its_foot(h: &mut Harness) {
 pub fn presets_give_finite_ao_in_unit_range(h: &mut Harness) {
     for (name, preset) in [
         ("default", MultiLayerSsao::default()),
-        ("fast", MultiLayerSsao::fast()),
-        ("balanced", MultiLayerSsao::balanced()),
-        ("quality", MultiLayerSsao::quality()),
+        ("fast", MultiLayerSsao::FAST),
+        ("balanced", MultiLayerSsao::BALANCED),
+        ("quality", MultiLayerSsao::QUALITY),
     ] {
         let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(preset)));
         assert_finite_unit(&frame, name);

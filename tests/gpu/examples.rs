@@ -193,7 +193,8 @@ fn run(name: &str, args: &[&str], out: &PathBuf) -> Vec<u8> {
 pub fn showcase_headless_differs_from_no_ao(_h: &mut crate::harness::Harness) {
     let dir = std::env::temp_dir();
     let pid = std::process::id();
-    let size = ["--headless", "--size", "160x90"];
+    // The lit scene's reasoning below (albedos under sun and shade) needs the sun.
+    let size = ["--headless", "--size", "160x90", "--lighting", "sun"];
     let with_ao = run(
         "showcase",
         &size,
@@ -258,9 +259,151 @@ pub fn compare_builtin_headless_writes_both_halves(_h: &mut crate::harness::Harn
     );
 }
 
+/// The split view puts AO beside none: the same camera on both halves, so they differ by
+/// AO alone, and the ambient lighting preset lets AO take more light off than the sun's.
+pub fn showcase_split_view_shows_ao_beside_none(_h: &mut crate::harness::Harness) {
+    let dir = std::env::temp_dir();
+    let pid = std::process::id();
+    let render = |lighting: &str| {
+        let args = [
+            "--headless",
+            "--size",
+            "160x90",
+            "--split",
+            "ao-off",
+            "--lighting",
+            lighting,
+        ];
+        let out = dir.join(format!("mlssao-split-{lighting}-{pid}.png"));
+        let picture = Picture::decode(&run("showcase", &args, &out), "showcase --split");
+        (picture.crop(0, 80), picture.crop(80, 80))
+    };
+    let mut darkening = Vec::new();
+    for lighting in ["ambient", "sun"] {
+        let (ours, none) = render(lighting);
+        let what = format!("split view under {lighting} light");
+        assert_shows_a_scene(&none, &what);
+        // Each half is a 80 × 90 view of the showcase room from the same pose. The floor's
+        // creases with the side wall and the back wall together cross its 80 columns, each
+        // darkening at least one pixel off the crease's own edge.
+        assert_only_darkens(&ours, &none, 80, &what);
+        let mean =
+            |p: &Picture| p.rgb.iter().map(|&c| level(c) as f64).sum::<f64>() / p.rgb.len() as f64;
+        darkening.push(mean(&none) - mean(&ours));
+        println!(
+            "    {what}: AO takes {:.1} levels off on average",
+            darkening[darkening.len() - 1]
+        );
+    }
+    // AO scales the ambient light only. The ambient preset has 4000 of it and no sun,
+    // the sun preset 1500 and a sun that AO leaves alone, so AO darkens more under the
+    // ambient preset wherever the tonemapper keeps some of the difference.
+    assert!(
+        darkening[0] > darkening[1],
+        "AO takes {:.1} levels off under ambient light, {:.1} under the sun: the ambient \
+         preset does not show AO better",
+        darkening[0],
+        darkening[1]
+    );
+}
+
+/// A glTF file whose texture is a JPEG, as most published scenes have, loads in the
+/// examples, and its texture shows: Bevy's glTF loader rejects `image/jpeg` unless the
+/// examples' build enables Bevy's `jpeg` feature.
+pub fn showcase_loads_a_jpeg_textured_gltf(_h: &mut crate::harness::Harness) {
+    let dir = std::env::temp_dir();
+    let pid = std::process::id();
+    let gltf = dir.join(format!("mlssao-jpeg-corner-{pid}.gltf"));
+    let jpeg = dir.join(format!("mlssao-jpeg-corner-{pid}.jpg"));
+    // A flat orange texture: red well above green, green well above blue.
+    const ORANGE: [u8; 3] = [230, 120, 30];
+    let texture = image::RgbImage::from_pixel(16, 16, image::Rgb(ORANGE));
+    texture
+        .save_with_format(&jpeg, image::ImageFormat::Jpeg)
+        .expect("cannot write the JPEG texture");
+    let texture = jpeg.file_name().and_then(|n| n.to_str()).unwrap();
+    write_corner_gltf(&gltf, Some((texture, "image/jpeg")));
+    let out = dir.join(format!("mlssao-jpeg-{pid}.png"));
+    let bytes = run(
+        "showcase",
+        &[
+            "--headless",
+            "--size",
+            "160x90",
+            "--scene",
+            gltf.to_str().unwrap(),
+        ],
+        &out,
+    );
+    let _ = std::fs::remove_file(&gltf);
+    let _ = std::fs::remove_file(&jpeg);
+    let picture = Picture::decode(&bytes, "JPEG-textured glTF");
+    assert_shows_a_scene(&picture, "JPEG-textured glTF");
+    // White light on the orange albedo keeps the channels' order (tonemapping acts on
+    // each channel monotonically, and the background is grey): the framed floor and wall
+    // cover most of the view, so most pixels are orange. Without the texture the
+    // material is white and no pixel is.
+    let orange = picture
+        .rgb
+        .iter()
+        .filter(|[r, g, b]| *r as i32 > *g as i32 + 20 && *g as i32 > *b as i32 + 10)
+        .count();
+    println!(
+        "    JPEG-textured glTF: {orange} of {} pixels orange",
+        picture.rgb.len()
+    );
+    assert!(
+        orange * 4 >= picture.rgb.len(),
+        "the JPEG texture does not show: {orange} of {} pixels are orange",
+        picture.rgb.len()
+    );
+}
+
+/// A scene whose texture is in a format the examples' build leaves out (WebP) fails to
+/// load with an error that names Bevy's feature for it.
+pub fn missing_image_format_names_its_feature(_h: &mut crate::harness::Harness) {
+    let dir = std::env::temp_dir();
+    let pid = std::process::id();
+    let gltf = dir.join(format!("mlssao-webp-corner-{pid}.gltf"));
+    let webp = dir.join(format!("mlssao-webp-corner-{pid}.webp"));
+    // Never decoded: without the feature no loader reads it.
+    std::fs::write(&webp, b"RIFF\0\0\0\0WEBP").unwrap();
+    let texture = webp.file_name().and_then(|n| n.to_str()).unwrap();
+    write_corner_gltf(&gltf, Some((texture, "image/webp")));
+    let output = Command::new(example("showcase"))
+        .args([
+            "--headless",
+            "--size",
+            "32x18",
+            "--scene",
+            gltf.to_str().unwrap(),
+        ])
+        .output()
+        .expect("the showcase did not start");
+    let _ = std::fs::remove_file(&gltf);
+    let _ = std::fs::remove_file(&webp);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let message = stderr
+        .lines()
+        .skip_while(|line| !line.starts_with("cannot load"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    println!("    WebP texture: {message}");
+    assert!(
+        !output.status.success(),
+        "the showcase rendered a scene whose texture it cannot read"
+    );
+    assert!(
+        message.contains("`webp` cargo feature"),
+        "the error does not name the `webp` feature:\n{stderr}"
+    );
+}
+
 /// Writes a glTF file with one mesh: a 2 × 2 floor meeting a 2 × 2 wall, so AO darkens
-/// the crease. Positions, normals and indices sit in a base64 buffer inside the JSON.
-fn write_corner_gltf(path: &std::path::Path) {
+/// the crease. Positions, normals, texture coordinates and indices sit in a base64
+/// buffer inside the JSON; `texture` (a file name beside it, and its MIME type) becomes
+/// the base colour.
+fn write_corner_gltf(path: &std::path::Path, texture: Option<(&str, &str)>) {
     type Quad = ([f32; 3], [f32; 3], [f32; 3], [f32; 3]);
     let quads: [Quad; 2] = [
         // (corner, edge u, edge v, normal): floor y = 0, wall z = −1.
@@ -277,11 +420,13 @@ fn write_corner_gltf(path: &std::path::Path) {
             [0.0, 0.0, 1.0],
         ),
     ];
-    let (mut positions, mut normals, mut indices) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut positions, mut normals, mut uvs, mut indices) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (i, (corner, u, v, normal)) in quads.iter().enumerate() {
         for (a, b) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
             positions.extend((0..3).map(|k| corner[k] + a * u[k] + b * v[k]));
             normals.extend_from_slice(normal);
+            uvs.extend([a, b]);
         }
         let base = 4 * i as u16;
         indices.extend([0, 1, 2, 0, 2, 3].map(|k| base + k));
@@ -291,17 +436,31 @@ fn write_corner_gltf(path: &std::path::Path) {
         .flat_map(|f: &f32| f.to_le_bytes())
         .collect();
     bytes.extend(normals.iter().flat_map(|f: &f32| f.to_le_bytes()));
+    bytes.extend(uvs.iter().flat_map(|f: &f32| f.to_le_bytes()));
     bytes.extend(indices.iter().flat_map(|i: &u16| i.to_le_bytes()));
-    let (p_len, i_len) = (positions.len() * 4, indices.len() * 2);
+    let (p_len, t_len, i_len) = (positions.len() * 4, uvs.len() * 4, indices.len() * 2);
+    let material = match texture {
+        Some((uri, mime)) => format!(
+            r#","materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0}},"metallicFactor":0}}}}],
+"textures":[{{"source":0}}],"images":[{{"uri":"{uri}","mimeType":"{mime}"}}]"#
+        ),
+        None => String::new(),
+    };
+    let material_index = if texture.is_some() {
+        r#","material":0"#
+    } else {
+        ""
+    };
     let json = format!(
         r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
-"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"NORMAL":1}},"indices":2}}]}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"NORMAL":1,"TEXCOORD_0":2}},"indices":3{material_index}}}]}}],
 "buffers":[{{"byteLength":{total},"uri":"data:application/octet-stream;base64,{data}"}}],
-"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":{p_len}}},{{"buffer":0,"byteOffset":{p_len},"byteLength":{p_len}}},{{"buffer":0,"byteOffset":{n_end},"byteLength":{i_len}}}],
-"accessors":[{{"bufferView":0,"componentType":5126,"count":8,"type":"VEC3","min":[-1,0,-1],"max":[1,2,1]}},{{"bufferView":1,"componentType":5126,"count":8,"type":"VEC3"}},{{"bufferView":2,"componentType":5123,"count":12,"type":"SCALAR"}}]}}"#,
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":{p_len}}},{{"buffer":0,"byteOffset":{p_len},"byteLength":{p_len}}},{{"buffer":0,"byteOffset":{t_start},"byteLength":{t_len}}},{{"buffer":0,"byteOffset":{i_start},"byteLength":{i_len}}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":8,"type":"VEC3","min":[-1,0,-1],"max":[1,2,1]}},{{"bufferView":1,"componentType":5126,"count":8,"type":"VEC3"}},{{"bufferView":2,"componentType":5126,"count":8,"type":"VEC2"}},{{"bufferView":3,"componentType":5123,"count":12,"type":"SCALAR"}}]{material}}}"#,
         total = bytes.len(),
         data = base64(&bytes),
-        n_end = 2 * p_len,
+        t_start = 2 * p_len,
+        i_start = 2 * p_len + t_len,
     );
     std::fs::write(path, json).unwrap();
 }
@@ -330,10 +489,18 @@ pub fn showcase_loads_a_gltf_scene(_h: &mut crate::harness::Harness) {
     let dir = std::env::temp_dir();
     let pid = std::process::id();
     let gltf = dir.join(format!("mlssao-corner-{pid}.gltf"));
-    write_corner_gltf(&gltf);
+    write_corner_gltf(&gltf, None);
     let gltf_arg = gltf.to_str().unwrap();
     let render = |extra: &[&str], name: &str| {
-        let mut args = vec!["--headless", "--size", "160x90", "--scene", gltf_arg];
+        let mut args = vec![
+            "--headless",
+            "--size",
+            "160x90",
+            "--scene",
+            gltf_arg,
+            "--lighting",
+            "sun",
+        ];
         args.extend_from_slice(extra);
         run(
             "showcase",

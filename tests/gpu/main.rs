@@ -6,7 +6,7 @@
 
 #[path = "../common/scenes.rs"]
 mod scenes;
-#[path = "../../examples/support/mod.rs"]
+#[path = "../common/support.rs"]
 mod support;
 
 mod ao;
@@ -111,6 +111,9 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     estimators::layer_aware_estimators_recover_hidden_occluders,
     examples::showcase_headless_differs_from_no_ao,
     examples::showcase_loads_a_gltf_scene,
+    examples::showcase_loads_a_jpeg_textured_gltf,
+    examples::missing_image_format_names_its_feature,
+    examples::showcase_split_view_shows_ao_beside_none,
     examples::compare_builtin_headless_writes_both_halves,
 ];
 

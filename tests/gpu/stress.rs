@@ -372,8 +372,8 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         all.push((format!("{name} = {value}"), settings));
     };
     for v in [
-        MultiLayerSsao::DIRECTIONS_RANGE.0,
-        MultiLayerSsao::DIRECTIONS_RANGE.1,
+        *MultiLayerSsao::DIRECTIONS_RANGE.start(),
+        *MultiLayerSsao::DIRECTIONS_RANGE.end(),
     ] {
         push(
             "directions",
@@ -384,7 +384,10 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
             },
         );
     }
-    for v in [MultiLayerSsao::STEPS_RANGE.0, MultiLayerSsao::STEPS_RANGE.1] {
+    for v in [
+        *MultiLayerSsao::STEPS_RANGE.start(),
+        *MultiLayerSsao::STEPS_RANGE.end(),
+    ] {
         push(
             "steps",
             v.to_string(),
@@ -395,8 +398,8 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         );
     }
     for v in [
-        MultiLayerSsao::LAYERS_RANGE.0,
-        MultiLayerSsao::LAYERS_RANGE.1,
+        *MultiLayerSsao::LAYERS_RANGE.start(),
+        *MultiLayerSsao::LAYERS_RANGE.end(),
     ] {
         push(
             "layers",
@@ -408,8 +411,8 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         );
     }
     for v in [
-        MultiLayerSsao::BORDER_RANGE.0,
-        MultiLayerSsao::BORDER_RANGE.1,
+        *MultiLayerSsao::BORDER_RANGE.start(),
+        *MultiLayerSsao::BORDER_RANGE.end(),
     ] {
         push(
             "border",
@@ -432,8 +435,8 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         },
     );
     for v in [
-        MultiLayerSsao::BLUR_RADIUS_RANGE.0,
-        MultiLayerSsao::BLUR_RADIUS_RANGE.1,
+        *MultiLayerSsao::BLUR_RADIUS_RANGE.start(),
+        *MultiLayerSsao::BLUR_RADIUS_RANGE.end(),
     ] {
         push(
             "blur_radius",
@@ -445,7 +448,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         );
     }
     type Setter = fn(&mut MultiLayerSsao, f32);
-    let f32_fields: [(&str, (f32, f32), Setter); 7] = [
+    let f32_fields: [(&str, std::ops::RangeInclusive<f32>, Setter); 7] = [
         (
             "layer_separation",
             MultiLayerSsao::LAYER_SEPARATION_RANGE,
@@ -475,8 +478,8 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
             |s, v| s.max_footprint = Some(v),
         ),
     ];
-    for (name, (min, max), set) in f32_fields {
-        for v in [min, max] {
+    for (name, range, set) in f32_fields {
+        for v in [*range.start(), *range.end()] {
             let mut settings = base.clone();
             set(&mut settings, v);
             push(name, v.to_string(), settings);
@@ -497,7 +500,10 @@ fn estimator_limit_settings() -> Vec<(String, MultiLayerSsao)> {
     for estimator in other_estimators() {
         let name = estimator.name();
         let base = with_estimator(estimator);
-        for (d, s) in [(directions.0, steps.0), (directions.1, steps.1)] {
+        for (d, s) in [
+            (*directions.start(), *steps.start()),
+            (*directions.end(), *steps.end()),
+        ] {
             all.push((
                 format!("{name}, directions = {d}, steps = {s}"),
                 MultiLayerSsao {
@@ -516,8 +522,8 @@ fn estimator_limit_settings() -> Vec<(String, MultiLayerSsao)> {
             },
         ));
         if estimator != OcclusionEstimator::CosineHorizon {
-            let (thinnest, thickest) = MultiLayerSsao::THICKNESS_RANGE;
-            for thickness in [thinnest, thickest] {
+            let thickness_range = MultiLayerSsao::THICKNESS_RANGE;
+            for thickness in [*thickness_range.start(), *thickness_range.end()] {
                 all.push((
                     format!("{name}, thickness = {thickness}, 3 layers"),
                     MultiLayerSsao {
@@ -577,7 +583,7 @@ pub fn settings_at_their_limits(h: &mut Harness) {
         ..no_blur()
     };
     let linear = h.render(Shot::new(scenes::showcase()).ssao(Some(power(1.0))));
-    let max_power = MultiLayerSsao::POWER_RANGE.1;
+    let max_power = *MultiLayerSsao::POWER_RANGE.end();
     let steep = h.render(Shot::new(scenes::showcase()).ssao(Some(power(max_power))));
     for (i, (a, b)) in linear.ao().iter().zip(steep.ao()).enumerate() {
         // R16Float keeps 11 significant bits: a and a^8 each carry up to 5e-4 of rounding,
@@ -678,7 +684,7 @@ pub fn hdr_does_not_change_ao(h: &mut Harness) {
 pub fn split_screen_matches_single_cameras(h: &mut Harness) {
     let size = UVec2::new(160, 90);
     let half = UVec2::new(80, 90);
-    let left = MultiLayerSsao::fast();
+    let left = MultiLayerSsao::FAST;
     // Dual resolution on the right checks that each of its stages keeps to the viewport.
     // The rasterizer interpolates depth a last bit differently for a viewport at x = 80
     // than at 0; the bitmask's sector rounding would turn that into whole sectors (up to
@@ -687,7 +693,7 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
     let right = MultiLayerSsao {
         resolution: SsaoResolution::DUAL,
         estimator: OcclusionEstimator::CosineHorizon,
-        ..MultiLayerSsao::quality()
+        ..MultiLayerSsao::QUALITY
     };
 
     let alone = |h: &mut Harness, settings: &MultiLayerSsao| {
@@ -743,9 +749,9 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
 
 pub fn several_cameras_at_once(h: &mut Harness) {
     let presets = [
-        MultiLayerSsao::fast(),
-        MultiLayerSsao::balanced(),
-        MultiLayerSsao::quality(),
+        MultiLayerSsao::FAST,
+        MultiLayerSsao::BALANCED,
+        MultiLayerSsao::QUALITY,
     ];
     let alone: Vec<Frame> = presets
         .iter()
@@ -796,7 +802,7 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
                 entity.remove::<MultiLayerSsao>();
             }
             1 => {
-                entity.insert(MultiLayerSsao::fast());
+                entity.insert(MultiLayerSsao::FAST);
             }
             2 => {
                 entity.get_mut::<MultiLayerSsao>().unwrap().blur_radius = 0;
@@ -808,7 +814,7 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
                 entity.get_mut::<MultiLayerSsao>().unwrap().resolution = SsaoResolution::Half;
             }
             _ => {
-                entity.insert(MultiLayerSsao::quality());
+                entity.insert(MultiLayerSsao::QUALITY);
             }
         }
         h.step(1);

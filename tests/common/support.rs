@@ -1,5 +1,5 @@
-//! Helpers shared by the examples: a headless app pumped frame by frame, and an image
-//! render target.
+//! Helpers shared by the examples and the GPU tests: a headless app pumped frame by frame,
+//! and an image render target.
 
 #![allow(dead_code)]
 
@@ -282,13 +282,59 @@ pub enum Loading {
 }
 
 pub fn loading(world: &World, handle: &UntypedHandle) -> Loading {
+    use bevy::asset::{LoadState, RecursiveDependencyLoadState};
     let server = world.resource::<AssetServer>();
     if server.is_loaded_with_dependencies(handle) {
         Loading::Ready
-    } else if let Some(bevy::asset::LoadState::Failed(error)) = server.get_load_state(handle) {
-        Loading::Failed(error.to_string())
+    } else if let Some(LoadState::Failed(error)) = server.get_load_state(handle) {
+        Loading::Failed(with_feature_hint(error.to_string()))
+    } else if let Some(RecursiveDependencyLoadState::Failed(error)) =
+        server.get_recursive_dependency_load_state(handle)
+    {
+        // A texture the scene refers to by file failed, not the scene itself.
+        Loading::Failed(with_feature_hint(error.to_string()))
     } else {
         Loading::Pending
+    }
+}
+
+/// Bevy's cargo feature for each image format a glTF scene may use, and the names its
+/// MIME type and file extensions contain.
+const IMAGE_FEATURES: [(&str, &[&str]); 10] = [
+    ("png", &["png"]),
+    ("jpeg", &["jpeg", "jpg"]),
+    ("ktx2", &["ktx2"]),
+    ("webp", &["webp"]),
+    ("basis-universal", &["basis"]),
+    ("dds", &["dds"]),
+    ("tga", &["tga"]),
+    ("bmp", &["bmp"]),
+    ("exr", &["exr"]),
+    ("hdr", &["hdr"]),
+];
+
+/// `error`, and which of Bevy's cargo features would read the image format it names, if
+/// it is Bevy's error for a format it was built without: the glTF loader's "invalid image
+/// mime type: image/webp", or the asset server's "no `AssetLoader` found for the following
+/// extension: webp" for a texture in a file of its own. The examples' build enables
+/// `png`, `jpeg` and `ktx2`.
+pub fn with_feature_hint(error: String) -> String {
+    let lower = error.to_lowercase();
+    let Some((_, format)) = ["invalid image mime type:", "no `assetloader` found for"]
+        .iter()
+        .find_map(|marker| lower.split_once(marker))
+    else {
+        return error;
+    };
+    match IMAGE_FEATURES
+        .iter()
+        .find(|(_, names)| names.iter().any(|name| format.contains(name)))
+    {
+        Some((feature, _)) => format!(
+            "{error}\n(this image format needs Bevy's `{feature}` cargo feature: add it to the \
+             features of the `bevy` dependency in Cargo.toml)"
+        ),
+        None => error,
     }
 }
 

@@ -1,0 +1,103 @@
+//! The speed–accuracy trade-off report: our configurations and Bevy's built-in SSAO on the
+//! same scenes, on the same device, in one process, against a CPU ray-traced reference.
+//!
+//! ```text
+//! cargo run --example tradeoff -- [--scene NAME|PATH.gltf|PATH.glb]
+//!     [--camera EX,EY,EZ:TX,TY,TZ] [--fov DEG] [--radius R] [--size WxH] [--spp N]
+//!     [--configs LIST] [--out DIR]
+//! ```
+//!
+//! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor`, `foliage`
+//!   (all six without the flag), `flight_helmet` (the FlightHelmet glTF in
+//!   `assets/FlightHelmet/`, not among the six), or a glTF file; a glTF scene is framed
+//!   from its bounding box unless `--camera` is given.
+//! - `--configs`: comma-separated names: `default` (the default preset), `presets` (and
+//!   `full`, `quality_full`: the `balanced` and `quality` samples at full resolution),
+//!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the
+//!   default preset with `max_footprint` 10 % and 5 %), `resolution` (`half`, and
+//!   `dual_t<T>` / `dual5_t<T>`: Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05,
+//!   0.1, 0.2, 0.5, 1), `layers` (`lN` and `lN_auto`: the default preset with N = 1, 2, 3,
+//!   4, 8 depth layers, without a border and with `border = Auto`; `l1` is `balanced`; and
+//!   `quality_l1`), `estimators` (`<E>_lN` and `<E>_lN_auto`: the default preset with the
+//!   occlusion estimator E = `horizon` (with the HBAO SDK's 10° angle bias and falloff 1),
+//!   `bitmask`, `ray_marched` at N = 1, 2, 3, 4 layers, without and with `border = Auto`
+//!   (the default estimator, `cosine_horizon`, is `lN`); `cosine_horizon_b<B>_f<F>`: the cosine
+//!   horizon at one layer without a border, angle bias B = 0, 5, 10 degrees, falloff
+//!   F = 0, 0.5, 1; and, to compare with, `balanced`, its `lN` and `lN_auto` for N = 1 to
+//!   4, and `bevy_high`), `bevy` (Bevy's SSAO at each quality
+//!   level), `all` (everything, the default), or single names such as `fast`, `d8s4`,
+//!   `bitmask_l3_auto`, `bevy_high`.
+//! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
+//!   fair; for a glTF scene (`flight_helmet` included) without `--radius`, 5 % of the
+//!   scene's diagonal.
+//! - `--spp`: reference rays per pixel (default 256); references are cached in
+//!   `DIR/cache`.
+//!
+//! Writes `tradeoff.csv`, `report.md`, `pareto.png` and, per scene, the AO images
+//! (`<scene>/ao_<config>.png`, 16-bit, 65535 = unoccluded), the references
+//! (`<scene>/reference_<estimator>.png`), the sky mask (`<scene>/sky.png`) and an image
+//! strip (`<scene>/strip.png`: no AO, Bevy SSAO High, ours, reference, error heat map).
+//!
+//! `tradeoff.csv` has one line per scene, configuration and reference (`estimator`:
+//! `cosine` or `hbao`). Its last column, `ao_estimator`, is the configuration's occlusion
+//! estimator (`OcclusionEstimator::name`: `horizon`, `cosine_horizon`, `bitmask`,
+//! `ray_marched`), or `bevy` for Bevy's SSAO; it comes after `device` so that readers of
+//! the earlier columns by position still work.
+//!
+//! Besides the tables of every row, stage times, the dual-resolution cost model and the
+//! layers, `report.md` has, per scene: the lowest RMSE any of our rows reaches within
+//! `balanced`'s GPU time (against `balanced` and Bevy's High), each estimator at one layer
+//! and at three layers with the border (overall, hidden-occluder and halo RMSE), and the
+//! cosine horizon's angle bias and falloff.
+
+//!
+//! The tool's modules, one concern each: `args` (the command line), `configs` (the
+//! matrix of configurations), `runner` (the scenes and the frames measured on them),
+//! `rows` (the metrics rows and `tradeoff.csv`) and `report` (`report.md` and
+//! `pareto.png`).
+
+#[path = "../../tests/common/scenes.rs"]
+mod scenes;
+#[path = "../../tests/common/support.rs"]
+mod support;
+
+mod args;
+mod configs;
+mod report;
+mod rows;
+mod runner;
+
+use bevy::render::renderer::RenderAdapterInfo;
+use bevy_multilayer_ssao::reference::ReferenceCache;
+
+fn main() {
+    let args = args::parse_args();
+    let configs = configs::select_configs(&args.configs);
+
+    let mut app = runner::headless_app();
+    let device = app.world().resource::<RenderAdapterInfo>().name.clone();
+    let cache = ReferenceCache::new(args.out.join("cache"));
+    std::fs::create_dir_all(&args.out).expect("cannot create the output directory");
+
+    let scene_names: Vec<String> = match &args.scene {
+        Some(scene) => vec![scene.clone()],
+        None => scenes::report_scenes()
+            .iter()
+            .map(|s| s.name.to_string())
+            .collect(),
+    };
+
+    let mut rows = Vec::new();
+    let mut strips = Vec::new();
+    for scene_name in &scene_names {
+        let setup = runner::load_scene(&mut app, scene_name, &args);
+        println!("scene {}: radius {}", setup.name, setup.radius);
+        let scene_rows = runner::run_scene(&mut app, &setup, &args, &configs, &cache, &mut strips);
+        rows.extend(scene_rows);
+    }
+
+    rows::write_csv(&args.out.join("tradeoff.csv"), &rows, &device);
+    report::write_report(&args, &device, &rows, &strips);
+    report::plot_pareto(&args.out.join("pareto.png"), &rows);
+    println!("wrote {}", args.out.display());
+}

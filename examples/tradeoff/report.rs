@@ -1,0 +1,585 @@
+//! The report and the plot: `report.md` (every row against the cosine-weighted reference,
+//! then the stage times and the dual-resolution cost model, the depth layers, the lowest
+//! RMSE within `balanced`'s GPU time, the occlusion estimators and the cosine horizon's
+//! tuning, and each scene's strip) and `pareto.png` (error against GPU time per scene),
+//! both from the rows the runner measured.
+
+use std::fmt::Write as _;
+
+use bevy::math::UVec2;
+use bevy_multilayer_ssao::{
+    MultiLayerSsao, OcclusionEstimator, diagnostics,
+    reference::{Estimator, images},
+};
+use plotters::prelude::*;
+
+use crate::{
+    args::Args,
+    configs::{
+        COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, cosine_tuning_name,
+        estimator_config_name, in_layer_group, is_cosine_tuning,
+    },
+    rows::{BEVY_AO_ESTIMATOR, Row},
+    runner::{BEVY_SSAO_RADIUS, MEASURED_FRAMES, Strip, WARMUP_FRAMES, write_or_warn},
+};
+
+/// Writes `report.md` in the output directory: the table of every row against the
+/// cosine-weighted reference, the other tables, the Pareto plot and each scene's strip.
+pub(crate) fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
+    let mut md = String::new();
+    let date = std::process::Command::new("date")
+        .arg("+%Y-%m-%d")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .unwrap_or_default();
+    let _ = writeln!(md, "# Trade-off report\n");
+    let _ = writeln!(
+        md,
+        "Device: **{device}**. Date: {}. Size {}×{}, reference {} rays per pixel.\n",
+        date.trim(),
+        args.size.x,
+        args.size.y,
+        args.spp
+    );
+    let _ = writeln!(
+        md,
+        "Metrics against the cosine-weighted reference (rows for the HBAO-definition reference are in `tradeoff.csv`). \
+         GPU time: median over {MEASURED_FRAMES} frames after {WARMUP_FRAMES} warm-up frames, summed over our AO stages \
+         (`render/multilayer_ssao_*/elapsed_gpu`) or Bevy's `render/ssao/elapsed_gpu`. Bevy 0.19.1's SSAO radius is fixed \
+         at {BEVY_SSAO_RADIUS} world units; the built-in scenes use that radius for our AO and the reference too. \
+         Bias > 0 means too dark.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | config | method | directions×steps | GPU ms | RMSE | bias | SSIM | p95 | RMSE halo | RMSE border | RMSE hidden |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    for row in rows.iter().filter(|r| r.estimator == Estimator::Cosine) {
+        let m = &row.metrics;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {:.4} | {:+.4} | {:.3} | {:.4} | {} | {} | {} |",
+            row.scene,
+            row.config,
+            row.method,
+            match (row.directions, row.steps) {
+                (Some(d), Some(s)) => format!("{d}×{s}"),
+                _ => "–".into(),
+            },
+            row.gpu_ms.map_or_else(|| "–".into(), |g| format!("{g:.2}")),
+            m.rmse,
+            m.bias,
+            m.ssim,
+            m.p95,
+            f(m.rmse_halo),
+            f(m.rmse_border),
+            f(m.rmse_hidden)
+        );
+    }
+    write_stage_tables(&mut md, rows);
+    write_layer_table(&mut md, rows);
+    write_budget_table(&mut md, rows);
+    write_estimator_table(&mut md, rows);
+    write_cosine_tuning_table(&mut md, rows);
+    let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
+    for strip in strips {
+        let relative = strip
+            .path
+            .strip_prefix(&args.out)
+            .unwrap_or(&strip.path)
+            .display()
+            .to_string();
+        let _ = writeln!(
+            md,
+            "**{}**: no AO, Bevy SSAO High, ours (balanced), reference (cosine), error of ours (red = too dark, blue = too bright)\n\n![{}]({relative})\n",
+            strip.scene, strip.scene
+        );
+    }
+    std::fs::write(args.out.join("report.md"), md).expect("cannot write report.md");
+}
+
+/// Each of our configurations' stage times, and the dual-resolution cost model: Dual's
+/// time against Half's plus the refined fraction of Full's.
+fn write_stage_tables(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let _ = writeln!(md, "\n## Stage times (GPU ms)\n");
+    let _ = writeln!(
+        md,
+        "| scene | config | {} | total | refined |",
+        diagnostics::AO_SPANS
+            .map(|s| s.trim_start_matches("multilayer_ssao_"))
+            .join(" | ")
+    );
+    let _ = writeln!(md, "|{}", "---|".repeat(diagnostics::AO_SPANS.len() + 4));
+    for row in &ours {
+        let stages: Vec<String> = row.stage_ms.iter().map(|v| ms(*v)).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |",
+            row.scene,
+            row.config,
+            stages.join(" | "),
+            ms(row.gpu_ms),
+            row.refined_fraction
+                .map_or_else(|| "–".into(), |f| format!("{:.1} %", f * 100.0))
+        );
+    }
+    let find = |scene: &str, config: &str| {
+        ours.iter()
+            .find(|r| r.scene == scene && r.config == config)
+            .copied()
+    };
+    let _ = writeln!(md, "\n## Dual-resolution cost model\n");
+    let _ = writeln!(
+        md,
+        "Dual at threshold 0.1 (3×3) against Half + refined fraction × Full: the difference is what classification, \
+         compaction and the indirect dispatch cost on top.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | Full ms | Half ms | Dual ms | refined | Half + f × Full | Dual − model |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let mut scenes: Vec<&str> = ours.iter().map(|r| r.scene.as_str()).collect();
+    scenes.dedup();
+    for scene in scenes {
+        let (Some(full), Some(half), Some(dual)) = (
+            find(scene, "full"),
+            find(scene, "half"),
+            find(scene, "dual_t0.1"),
+        ) else {
+            continue;
+        };
+        let (Some(tf), Some(th), Some(td), Some(f)) =
+            (full.gpu_ms, half.gpu_ms, dual.gpu_ms, dual.refined_fraction)
+        else {
+            continue;
+        };
+        let model = th + f * tf;
+        let _ = writeln!(
+            md,
+            "| {scene} | {tf:.2} | {th:.2} | {td:.2} | {:.1} % | {model:.2} | {:+.2} |",
+            f * 100.0,
+            td - model
+        );
+    }
+}
+
+/// Depth layers and the border: accuracy per band, the peel stage's time, and each
+/// layer's cost against Bevy's depth prepass.
+fn write_layer_table(md: &mut String, rows: &[Row]) {
+    let layered: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
+        // The group, and `quality` to compare `quality_l1` with.
+        .filter(|r| in_layer_group(&r.config) || r.config == "quality")
+        .collect();
+    if layered.iter().all(|r| r.config == "balanced") {
+        return;
+    }
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    let _ = writeln!(md, "\n## Depth layers and border\n");
+    let _ = writeln!(
+        md,
+        "The default preset with N layers, without a border and with `border = Auto`. `peel` is the peel stage's GPU time, \
+         `prepass` Bevy's depth prepass in the same frames; `peel / layer` is the peel's time per layer as a multiple of the prepass.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | config | layers | border | GPU ms | peel ms | prepass ms | peel / layer | RMSE | RMSE halo | RMSE border | RMSE hidden |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for row in layered {
+        let peel = row.stage_ms.first().copied().flatten();
+        let per_layer = match (peel, row.prepass_ms) {
+            (Some(peel), Some(prepass)) if prepass > 0.0 => {
+                format!("{:.2}", peel / row.layers as f64 / prepass)
+            }
+            _ => "–".into(),
+        };
+        let m = &row.metrics;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {per_layer} | {:.4} | {} | {} | {} |",
+            row.scene,
+            row.config,
+            row.layers,
+            row.border,
+            ms(row.gpu_ms),
+            ms(peel),
+            ms(row.prepass_ms),
+            m.rmse,
+            f(m.rmse_halo),
+            f(m.rmse_border),
+            f(m.rmse_hidden),
+        );
+    }
+}
+
+/// Per scene, the most accurate of our rows (any estimator, any settings) that costs no more
+/// GPU time than `balanced`: what the default's budget can buy, against the default and
+/// Bevy's High.
+fn write_budget_table(md: &mut String, rows: &[Row]) {
+    let cosine: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.estimator == Estimator::Cosine)
+        .collect();
+    let find = |scene: &str, config: &str| {
+        cosine
+            .iter()
+            .find(|r| r.scene == scene && r.config == config)
+            .copied()
+    };
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    let mut lines = Vec::new();
+    for scene in scene_names(&cosine) {
+        let Some(balanced) = find(&scene, "balanced") else {
+            continue;
+        };
+        let Some(budget) = balanced.gpu_ms else {
+            continue;
+        };
+        let within_budget = cosine.iter().filter(|r| {
+            r.scene == scene && r.method == "mlssao" && r.gpu_ms.is_some_and(|t| t <= budget)
+        });
+        // `balanced` itself is within its budget, so there always is a best row.
+        let Some(best) = within_budget.min_by(|a, b| a.metrics.rmse.total_cmp(&b.metrics.rmse))
+        else {
+            continue;
+        };
+        let bevy_high = find(&scene, "bevy_high");
+        let bevy_rmse = bevy_high.map(|r| r.metrics.rmse);
+        lines.push(format!(
+            "| {scene} | {budget:.2} | {:.4} | {} | {} | {:.4} | {:+.4} | {} | {} | {} | {} | {} |",
+            balanced.metrics.rmse,
+            best.config,
+            best.ao_estimator,
+            best.metrics.rmse,
+            best.metrics.bias,
+            ms(best.gpu_ms),
+            ratio_cell(Some(best.metrics.rmse), Some(balanced.metrics.rmse)),
+            f(bevy_rmse),
+            ms(bevy_high.and_then(|r| r.gpu_ms)),
+            ratio_cell(Some(best.metrics.rmse), bevy_rmse),
+        ));
+    }
+    // With `balanced` the only row of ours, the table would only repeat it.
+    if lines.is_empty()
+        || cosine
+            .iter()
+            .all(|r| r.method != "mlssao" || r.config == "balanced")
+    {
+        return;
+    }
+    let _ = writeln!(md, "\n## Lowest RMSE within `balanced`'s GPU time\n");
+    let _ = writeln!(
+        md,
+        "Per scene, the row of ours (any estimator and settings) with the lowest RMSE among those whose GPU time is at \
+         most `balanced`'s. GPU times are single runs, so a row close to the budget may fall on either side of it.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | `balanced` GPU ms | `balanced` RMSE | best config | estimator | RMSE | bias | GPU ms | RMSE / `balanced` | Bevy High RMSE | Bevy High GPU ms | RMSE / Bevy High |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for line in lines {
+        let _ = writeln!(md, "{line}");
+    }
+}
+
+/// Per scene, each occlusion estimator at one layer and at three layers with the border:
+/// accuracy overall and in the bands the layers are for (occluders hidden behind the first
+/// surface, halos), and what the layers cost.
+fn write_estimator_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let find = |scene: &str, config: &str| find_row(&ours, scene, config);
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    let mut lines = Vec::new();
+    let mut shows_other_estimators = false;
+    for scene in scene_names(&ours) {
+        for estimator in OcclusionEstimator::ALL {
+            let one_layer = find(&scene, &estimator_config_name(estimator, 1, ""));
+            // Three layers with the border where it ran, else without.
+            let three_layers = find(&scene, &estimator_config_name(estimator, 3, "_auto"))
+                .or_else(|| find(&scene, &estimator_config_name(estimator, 3, "")));
+            for (row, layered) in [(one_layer, false), (three_layers, true)] {
+                let Some(row) = row else {
+                    continue;
+                };
+                shows_other_estimators |= estimator != MultiLayerSsao::BALANCED.estimator;
+                let m = &row.metrics;
+                let (hidden_ratio, halo_ratio) = match one_layer {
+                    Some(one) if layered => (
+                        ratio_cell(m.rmse_hidden, one.metrics.rmse_hidden),
+                        ratio_cell(m.rmse_halo, one.metrics.rmse_halo),
+                    ),
+                    _ => ("–".into(), "–".into()),
+                };
+                lines.push(format!(
+                    "| {scene} | {} | {} | {} | {} | {} | {:.4} | {:+.4} | {} | {} | {hidden_ratio} | {halo_ratio} |",
+                    estimator.name(),
+                    row.config,
+                    row.layers,
+                    row.border,
+                    ms(row.gpu_ms),
+                    m.rmse,
+                    m.bias,
+                    f(m.rmse_hidden),
+                    f(m.rmse_halo),
+                ));
+            }
+        }
+    }
+    // Without the other estimators' rows this is the layer table's again.
+    if !shows_other_estimators {
+        return;
+    }
+    let _ = writeln!(md, "\n## Occlusion estimators\n");
+    let _ = writeln!(
+        md,
+        "Each estimator on the default preset's settings, with one layer and no border, and with three layers and \
+         `border = Auto`. `hidden` and `halo` are the RMSE in the hidden-occluder and halo bands; the last two columns \
+         divide the three-layer row's by the one-layer row's (below 1: the layers help).\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | estimator | config | layers | border | GPU ms | RMSE | bias | RMSE hidden | RMSE halo | hidden / 1 layer | halo / 1 layer |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for line in lines {
+        let _ = writeln!(md, "{line}");
+    }
+}
+
+/// Per scene, the cosine horizon's RMSE, bias and GPU time at each angle bias and falloff
+/// (one layer, no border).
+fn write_cosine_tuning_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let find = |scene: &str, config: &str| find_row(&ours, scene, config);
+    let mut lines = Vec::new();
+    for scene in scene_names(&ours) {
+        for degrees in COSINE_TUNING_ANGLE_BIASES {
+            let cells: Vec<Option<&Row>> = COSINE_TUNING_FALLOFFS
+                .into_iter()
+                .map(|falloff| find(&scene, &cosine_tuning_name(degrees, falloff)))
+                .collect();
+            if cells.iter().all(Option::is_none) {
+                continue;
+            }
+            let cells: Vec<String> = cells
+                .into_iter()
+                .map(|row| {
+                    row.map_or_else(
+                        || "–".into(),
+                        |r| {
+                            format!(
+                                "{:.4} / {:+.4} / {}",
+                                r.metrics.rmse,
+                                r.metrics.bias,
+                                r.gpu_ms.map_or_else(|| "–".into(), |g| format!("{g:.2}"))
+                            )
+                        },
+                    )
+                })
+                .collect();
+            lines.push(format!("| {scene} | {degrees}° | {} |", cells.join(" | ")));
+        }
+    }
+    if lines.is_empty() {
+        return;
+    }
+    let _ = writeln!(md, "\n## Cosine horizon: angle bias and falloff\n");
+    let _ = writeln!(
+        md,
+        "`cosine_horizon_b<degrees>_f<falloff>`: one layer, no border, otherwise the default preset (which has 10° and \
+         falloff 1, as `cosine_horizon_l1`). Each cell: RMSE / bias / GPU ms.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | angle bias | {} |",
+        COSINE_TUNING_FALLOFFS
+            .map(|f| format!("falloff {f}"))
+            .join(" | ")
+    );
+    let _ = writeln!(
+        md,
+        "|---|---|{}",
+        "---|".repeat(COSINE_TUNING_FALLOFFS.len())
+    );
+    for line in lines {
+        let _ = writeln!(md, "{line}");
+    }
+}
+
+/// Our rows, measured against the cosine-weighted reference.
+fn our_cosine_rows(rows: &[Row]) -> Vec<&Row> {
+    rows.iter()
+        .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
+        .collect()
+}
+
+/// The row of `config` on `scene` among `rows`.
+fn find_row<'a>(rows: &[&'a Row], scene: &str, config: &str) -> Option<&'a Row> {
+    rows.iter()
+        .find(|r| r.scene == scene && r.config == config)
+        .copied()
+}
+
+/// The scenes of `rows`, in the order they ran.
+fn scene_names(rows: &[&Row]) -> Vec<String> {
+    let mut scenes: Vec<String> = Vec::new();
+    for row in rows {
+        if !scenes.contains(&row.scene) {
+            scenes.push(row.scene.clone());
+        }
+    }
+    scenes
+}
+
+/// `numerator / denominator` to two decimals, or a dash where either is missing or the
+/// denominator is not positive.
+fn ratio_cell(numerator: Option<f32>, denominator: Option<f32>) -> String {
+    match (numerator, denominator) {
+        (Some(n), Some(d)) if d > 0.0 => format!("{:.2}", n / d),
+        _ => "–".into(),
+    }
+}
+
+/// Error against GPU time, one panel per scene, with the Pareto front over all methods and
+/// one colour per occlusion estimator (Bevy's SSAO in red).
+pub(crate) fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
+    let _ = plotters::style::register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        bevy::text::DEFAULT_FONT_DATA,
+    );
+    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+    scenes.dedup();
+    let palette: [(&str, RGBColor); 5] = [
+        (OcclusionEstimator::Horizon.name(), BLUE),
+        (
+            OcclusionEstimator::CosineHorizon.name(),
+            RGBColor(0, 150, 0),
+        ),
+        (
+            OcclusionEstimator::VisibilityBitmask.name(),
+            RGBColor(190, 0, 190),
+        ),
+        (OcclusionEstimator::RayMarched.name(), RGBColor(230, 130, 0)),
+        (BEVY_AO_ESTIMATOR, RED),
+    ];
+    let panel = (520u32, 380u32);
+    let columns = scenes.len().clamp(1, 3) as u32;
+    let rows_of_panels = (scenes.len() as u32).div_ceil(columns).max(1);
+    let size = (panel.0 * columns, panel.1 * rows_of_panels);
+    let mut buffer = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
+        root.fill(&WHITE).ok();
+        let areas = root.split_evenly((rows_of_panels as usize, columns as usize));
+        for (scene, area) in scenes.iter().zip(areas) {
+            let points: Vec<(f64, f64, &str, &str)> = rows
+                .iter()
+                .filter(|r| r.scene == *scene && r.estimator == Estimator::Cosine)
+                .filter_map(|r| {
+                    Some((
+                        r.gpu_ms?,
+                        r.metrics.rmse as f64,
+                        r.ao_estimator,
+                        r.config.as_str(),
+                    ))
+                })
+                .collect();
+            if points.is_empty() {
+                continue;
+            }
+            let max_x = points.iter().map(|p| p.0).fold(0.0, f64::max) * 1.1 + 1e-3;
+            let max_y = points.iter().map(|p| p.1).fold(0.0, f64::max) * 1.15 + 1e-3;
+            let Ok(mut chart) = ChartBuilder::on(&area)
+                .caption(*scene, ("sans-serif", 18))
+                .margin(10)
+                .x_label_area_size(32)
+                .y_label_area_size(48)
+                .build_cartesian_2d(0.0..max_x, 0.0..max_y)
+            else {
+                continue;
+            };
+            chart
+                .configure_mesh()
+                .x_desc("GPU time (ms)")
+                .y_desc("RMSE vs reference")
+                .label_style(("sans-serif", 12))
+                .draw()
+                .ok();
+            // Pareto front: sorted by time, keep points that lower the error.
+            let mut sorted = points.clone();
+            sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut front = Vec::new();
+            let mut best = f64::MAX;
+            for p in &sorted {
+                if p.1 < best {
+                    best = p.1;
+                    front.push((p.0, p.1));
+                }
+            }
+            chart
+                .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
+                .ok();
+            let mut estimators_drawn = 0;
+            for (ao_estimator, color) in palette {
+                let group: Vec<(f64, f64)> = points
+                    .iter()
+                    .filter(|p| p.2 == ao_estimator)
+                    .map(|p| (p.0, p.1))
+                    .collect();
+                if group.is_empty() {
+                    continue;
+                }
+                estimators_drawn += 1;
+                if let Ok(series) = chart.draw_series(
+                    group
+                        .into_iter()
+                        .map(|point| Circle::new(point, 4, color.filled())),
+                ) {
+                    series
+                        .label(ao_estimator)
+                        .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
+                }
+            }
+            if estimators_drawn > 1 {
+                chart
+                    .configure_series_labels()
+                    .label_font(("sans-serif", 11))
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .ok();
+            }
+            // The grid and the tuning rows stay unlabelled: too many, and in their tables.
+            chart
+                .draw_series(
+                    points
+                        .iter()
+                        .filter(|p| !p.3.starts_with('d') && !is_cosine_tuning(p.3))
+                        .map(|p| Text::new(p.3.to_string(), (p.0, p.1), ("sans-serif", 11))),
+                )
+                .ok();
+        }
+        root.present().ok();
+    }
+    let rgba: Vec<[u8; 4]> = buffer
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2], 255])
+        .collect();
+    write_or_warn(images::write_rgb_png(
+        path,
+        UVec2::new(size.0, size.1),
+        &rgba,
+    ));
+}

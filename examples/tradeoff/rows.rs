@@ -1,0 +1,95 @@
+//! The metrics rows: one [`Row`] per scene, configuration and reference, what each says
+//! about its configuration, its GPU times and its accuracy, and their lines in
+//! `tradeoff.csv`, whose columns the tests and earlier readers rely on.
+
+use std::path::Path;
+
+use bevy::math::UVec2;
+use bevy_multilayer_ssao::reference::{Estimator, metrics};
+
+/// The `ao_estimator` column of Bevy's SSAO rows.
+pub(crate) const BEVY_AO_ESTIMATOR: &str = "bevy";
+
+/// One row of the CSV.
+pub(crate) struct Row {
+    pub(crate) scene: String,
+    pub(crate) config: String,
+    pub(crate) method: &'static str,
+    pub(crate) directions: Option<u32>,
+    pub(crate) steps: Option<u32>,
+    /// Our `max_footprint`, when clamped.
+    pub(crate) footprint: Option<f32>,
+    /// `full`, `half` or `dual` (Bevy's SSAO: `full`).
+    pub(crate) resolution: &'static str,
+    /// The dual-resolution threshold.
+    pub(crate) threshold: Option<f32>,
+    /// The refined fraction reported by the diagnostic (dual resolution).
+    pub(crate) refined_fraction: Option<f64>,
+    /// GPU time of each of our stages ([`diagnostics::AO_SPANS`]), where it ran.
+    pub(crate) stage_ms: Vec<Option<f64>>,
+    /// GPU time of Bevy's depth prepass in the same frames.
+    pub(crate) prepass_ms: Option<f64>,
+    /// Depth layers (Bevy's SSAO: 1).
+    pub(crate) layers: u32,
+    /// `0`, `auto` or a pixel count.
+    pub(crate) border: String,
+    pub(crate) radius: f32,
+    pub(crate) size: UVec2,
+    pub(crate) gpu_ms: Option<f64>,
+    pub(crate) metrics: metrics::Metrics,
+    /// The reference the metrics are against.
+    pub(crate) estimator: Estimator,
+    /// Our [`OcclusionEstimator::name`], or [`BEVY_AO_ESTIMATOR`].
+    pub(crate) ao_estimator: &'static str,
+}
+
+const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator";
+
+fn opt<T: std::fmt::Display>(value: Option<T>) -> String {
+    value.map_or_else(String::new, |v| v.to_string())
+}
+
+fn csv_line(row: &Row, device: &str) -> String {
+    let m = &row.metrics;
+    let f = |v: f32| format!("{v:.5}");
+    [
+        row.scene.clone(),
+        row.config.clone(),
+        row.method.into(),
+        row.layers.to_string(),
+        row.resolution.into(),
+        opt(row.threshold),
+        opt(row.footprint),
+        row.border.clone(),
+        opt(row.directions),
+        opt(row.steps),
+        format!("{}", row.radius),
+        row.size.x.to_string(),
+        row.size.y.to_string(),
+        row.gpu_ms.map_or_else(String::new, |g| format!("{g:.3}")),
+        f(m.rmse),
+        f(m.bias),
+        f(m.ssim),
+        f(m.p95),
+        opt(m.rmse_halo.map(f)),
+        opt(m.rmse_border.map(f)),
+        opt(m.rmse_hidden.map(f)),
+        opt(row.refined_fraction.map(|r| format!("{r:.5}"))),
+        row.estimator.name().into(),
+        format!("\"{}\"", device.replace('"', "'")),
+        // Last, so that the earlier columns keep their positions.
+        row.ao_estimator.into(),
+    ]
+    .join(",")
+}
+
+/// Writes `tradeoff.csv` at `path`: the header, then one line per row.
+pub(crate) fn write_csv(path: &Path, rows: &[Row], device: &str) {
+    let mut csv = String::from(CSV_HEADER);
+    csv.push('\n');
+    for row in rows {
+        csv.push_str(&csv_line(row, device));
+        csv.push('\n');
+    }
+    std::fs::write(path, csv).expect("cannot write tradeoff.csv");
+}

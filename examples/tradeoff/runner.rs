@@ -1,0 +1,546 @@
+//! The frame runner: the headless app, the scenes (built-in, named glTF scenes such as
+//! `flight_helmet`, or a glTF file) spawned and framed in it, their references traced from
+//! exactly what Bevy draws, and every configuration rendered, timed and compared with the
+//! references on one camera, writing each scene's images and its strip on the way.
+
+use std::path::{Path, PathBuf};
+
+use bevy::{
+    camera::RenderTarget,
+    pbr::ScreenSpaceAmbientOcclusion,
+    prelude::*,
+    render::{diagnostic::RenderDiagnosticsPlugin, view::Msaa},
+};
+use bevy_multilayer_ssao::{
+    MultiLayerSsao, MultiLayerSsaoPlugin, SsaoBorder, SsaoCapture, SsaoResolution, diagnostics,
+    reference::{
+        Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
+        metrics,
+    },
+};
+
+use crate::{
+    args::{Args, usage},
+    configs::{Config, Method},
+    rows::{BEVY_AO_ESTIMATOR, Row},
+    scenes, support,
+};
+
+/// Bevy's span of the depth prepass, which the peel stage repeats once per layer.
+const PREPASS_SPAN: &str = "early prepass";
+
+/// Bevy 0.19.1's SSAO radius, which it does not let users change.
+pub(crate) const BEVY_SSAO_RADIUS: f32 = 0.7285;
+pub(crate) const WARMUP_FRAMES: usize = 4;
+pub(crate) const MEASURED_FRAMES: usize = 10;
+
+/// The glTF scenes `--scene` knows by name, and their files (from the crate's root, so the
+/// tool runs from any directory). They load as a glTF path given to `--scene` does, and
+/// are not among the built-in scenes run without `--scene`. `flight_helmet` is Khronos'
+/// "Flight Helmet" sample (CC0), which is not shipped with the crate; assets/README.md
+/// says where to get it.
+const GLTF_SCENES: [(&str, &str); 1] = [(
+    "flight_helmet",
+    concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/FlightHelmet/FlightHelmet.gltf"
+    ),
+)];
+
+/// Tags what one scene spawns, so the next scene starts clean.
+#[derive(Component, Clone)]
+struct SceneEntity;
+
+pub(crate) struct SceneSetup {
+    pub(crate) name: String,
+    pub(crate) eye: Vec3,
+    pub(crate) target: Vec3,
+    pub(crate) radius: f32,
+}
+
+/// Everything the report shows for one scene.
+pub(crate) struct Strip {
+    pub(crate) scene: String,
+    pub(crate) path: PathBuf,
+}
+
+/// The camera one scene is measured through, and the images it renders into.
+struct SceneCamera {
+    entity: Entity,
+    /// The lit colour image.
+    target: Handle<Image>,
+    /// Our AO alone, through [`SsaoCapture`].
+    capture: Handle<Image>,
+}
+
+/// What every configuration of one scene is measured with and compared against.
+struct SceneRun<'a> {
+    setup: &'a SceneSetup,
+    size: UVec2,
+    /// Where the scene's images go.
+    dir: PathBuf,
+    camera: SceneCamera,
+    /// The cosine-weighted reference, then the HBAO-definition one.
+    references: Vec<(Estimator, Reference)>,
+    /// Each reference's bands, in the same order.
+    bands: Vec<metrics::Bands>,
+}
+
+impl SceneRun<'_> {
+    /// The cosine-weighted reference, which the strip and the printed metrics show.
+    fn cosine(&self) -> &Reference {
+        &self.references[0].1
+    }
+}
+
+/// The strip's images that the configurations' runs gather.
+struct StripImages {
+    lit_without_ao: Vec<[u8; 4]>,
+    /// Lit with `balanced`, and `balanced`'s AO.
+    lit_ours: Option<Vec<[u8; 4]>>,
+    ao_ours: Option<Vec<f32>>,
+    /// Lit with Bevy's SSAO High.
+    lit_bevy: Option<Vec<[u8; 4]>>,
+}
+
+/// What a configuration's rows say about its settings.
+struct ConfigColumns {
+    method: &'static str,
+    directions: Option<u32>,
+    steps: Option<u32>,
+    layers: u32,
+    /// `0`, `auto` or a pixel count.
+    border: String,
+    footprint: Option<f32>,
+    /// `full`, `half` or `dual`.
+    resolution: &'static str,
+    threshold: Option<f32>,
+    ao_estimator: &'static str,
+}
+
+impl ConfigColumns {
+    fn of(method: &Method) -> Self {
+        match method {
+            Method::Ours(settings) => Self {
+                method: "mlssao",
+                directions: Some(settings.directions),
+                steps: Some(settings.steps),
+                layers: settings.layers,
+                border: match settings.border {
+                    SsaoBorder::Auto => "auto".to_string(),
+                    SsaoBorder::Pixels(pixels) => pixels.to_string(),
+                },
+                footprint: settings.max_footprint,
+                resolution: match settings.resolution {
+                    SsaoResolution::Full => "full",
+                    SsaoResolution::Half => "half",
+                    SsaoResolution::Dual { .. } => "dual",
+                },
+                threshold: match settings.resolution {
+                    SsaoResolution::Dual { threshold, .. } => Some(threshold),
+                    _ => None,
+                },
+                ao_estimator: settings.estimator.name(),
+            },
+            Method::Bevy(_) => Self {
+                method: "bevy_ssao",
+                directions: None,
+                steps: None,
+                layers: 1,
+                border: "0".to_string(),
+                footprint: None,
+                resolution: "full",
+                threshold: None,
+                ao_estimator: BEVY_AO_ESTIMATOR,
+            },
+        }
+    }
+}
+
+/// The headless app every scene is rendered in, with our AO and the render diagnostics.
+pub(crate) fn headless_app() -> App {
+    let mut app = App::new();
+    app.add_plugins((
+        // Scenes may be given as paths anywhere on disk.
+        support::headless_plugins().set(AssetPlugin {
+            unapproved_path_mode: bevy::asset::UnapprovedPathMode::Allow,
+            ..default()
+        }),
+        MultiLayerSsaoPlugin,
+        RenderDiagnosticsPlugin,
+    ));
+    support::finish_headless(&mut app);
+    app
+}
+
+/// Spawns a built-in scene, a named glTF scene or a glTF file and frames the camera.
+pub(crate) fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
+    let world = app.world_mut();
+    support::despawn_all::<SceneEntity>(world);
+    world.spawn((
+        DirectionalLight {
+            illuminance: 3000.0,
+            shadow_maps_enabled: true,
+            ..default()
+        },
+        Transform::from_xyz(3.0, 8.0, 5.0).looking_at(Vec3::ZERO, Vec3::Y),
+        SceneEntity,
+    ));
+
+    if let Some(scene) = scenes::by_name(name) {
+        let (eye, target) = args.camera.unwrap_or((scene.eye, scene.target));
+        let scene_name = scene.name.to_string();
+        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
+            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
+                let mut commands = world.commands();
+                scene.spawn(&mut commands, &mut meshes, &mut materials, SceneEntity);
+            });
+        });
+        world.flush();
+        return SceneSetup {
+            name: scene_name,
+            eye,
+            target,
+            radius: args.radius.unwrap_or(BEVY_SSAO_RADIUS),
+        };
+    }
+
+    if let Some((scene_name, path)) = GLTF_SCENES.into_iter().find(|(n, _)| *n == name) {
+        if !Path::new(path).is_file() {
+            usage(&format!(
+                "{scene_name}: {path} is missing; assets/README.md says where to download it"
+            ));
+        }
+        return load_gltf(app, path, scene_name.to_string(), args);
+    }
+
+    if !support::is_gltf_path(name) {
+        usage(&format!(
+            "unknown scene `{name}`: use corner, nave, grass, still_life, corridor, foliage, flight_helmet or a .gltf/.glb path"
+        ));
+    }
+    let scene_name = Path::new(name)
+        .file_stem()
+        .map_or_else(|| "gltf".into(), |s| s.to_string_lossy().into_owned());
+    load_gltf(app, name, scene_name, args)
+}
+
+/// Spawns the glTF file at `path` as the scene `name` and, unless `--camera` is given,
+/// frames the camera from its bounding box; the radius is 5 % of the box's diagonal
+/// unless `--radius` is given.
+fn load_gltf(app: &mut App, path: &str, name: String, args: &Args) -> SceneSetup {
+    let loaded = support::spawn_gltf(app.world_mut(), path, SceneEntity)
+        .and_then(|handle| support::wait_until_loaded(app, &handle));
+    let path = Path::new(path);
+    if let Err(error) = loaded {
+        usage(&format!("cannot load {}: {error}", path.display()));
+    }
+    let geometry = bevy_multilayer_ssao::reference::scene_geometry(app.world_mut());
+    let triangles = geometry.triangles();
+    if triangles.is_empty() {
+        usage(&format!("{} has no triangles", path.display()));
+    }
+    let (min, max) = triangles.iter().flatten().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+    );
+    let (framed_eye, framed_target, diagonal) = support::frame_bounds(min, max);
+    let (eye, target) = args.camera.unwrap_or((framed_eye, framed_target));
+    SceneSetup {
+        name,
+        eye,
+        target,
+        radius: args.radius.unwrap_or(diagonal * 0.05),
+    }
+}
+
+/// Measures every configuration on the scene: its references, then each configuration's
+/// rows against them, then the strip.
+pub(crate) fn run_scene(
+    app: &mut App,
+    setup: &SceneSetup,
+    args: &Args,
+    configs: &[Config],
+    cache: &ReferenceCache,
+    strips: &mut Vec<Strip>,
+) -> Vec<Row> {
+    let camera = spawn_camera(app, setup, args);
+    let references = render_references(app, camera.entity, setup, args, cache);
+    let bands: Vec<metrics::Bands> = references
+        .iter()
+        .map(|(_, r)| metrics::Bands::new(r))
+        .collect();
+    let run = SceneRun {
+        setup,
+        size: args.size,
+        dir: args.out.join(&setup.name),
+        camera,
+        references,
+        bands,
+    };
+    let sky = write_references(&run);
+
+    let mut strip_images = StripImages {
+        lit_without_ao: support::read_color(app, run.camera.target.clone()),
+        lit_ours: None,
+        ao_ours: None,
+        lit_bevy: None,
+    };
+    let mut rows = Vec::new();
+    for config in configs {
+        rows.extend(run_config(app, &run, config, &mut strip_images));
+    }
+    app.world_mut().despawn(run.camera.entity);
+
+    strips.push(write_strip(&run, &sky, &strip_images));
+    rows
+}
+
+/// Spawns the scene's camera, rendering into a colour image and capturing our AO, and
+/// renders a few frames before anything is read from it.
+fn spawn_camera(app: &mut App, setup: &SceneSetup, args: &Args) -> SceneCamera {
+    let size = args.size;
+    let target = support::render_target(
+        &mut app.world_mut().resource_mut::<Assets<Image>>(),
+        size.x,
+        size.y,
+    );
+    let capture = app
+        .world_mut()
+        .resource_mut::<Assets<Image>>()
+        .add(SsaoCapture::new_image(size.x, size.y));
+    let entity = app
+        .world_mut()
+        .spawn((
+            Camera3d::default(),
+            RenderTarget::from(target.clone()),
+            Projection::Perspective(PerspectiveProjection {
+                fov: args.fov_degrees.to_radians(),
+                ..default()
+            }),
+            Transform::from_translation(setup.eye).looking_at(setup.target, Vec3::Y),
+            Msaa::Off,
+            AmbientLight {
+                color: Color::WHITE,
+                brightness: 1500.0,
+                ..default()
+            },
+            SsaoCapture {
+                image: capture.clone(),
+            },
+            SceneEntity,
+        ))
+        .id();
+    for _ in 0..3 {
+        support::pump(app);
+    }
+    SceneCamera {
+        entity,
+        target,
+        capture,
+    }
+}
+
+/// The scene's references seen through `camera`, cosine-weighted first, then the HBAO
+/// definition; traced, or read from `cache`.
+fn render_references(
+    app: &mut App,
+    camera: Entity,
+    setup: &SceneSetup,
+    args: &Args,
+    cache: &ReferenceCache,
+) -> Vec<(Estimator, Reference)> {
+    // The reference, from exactly what Bevy draws.
+    let geometry = bevy_multilayer_ssao::reference::scene_geometry(app.world_mut());
+    let view = {
+        let world = app.world();
+        ReferenceView::from_camera(
+            world.get::<Camera>(camera).unwrap(),
+            world.get::<GlobalTransform>(camera).unwrap(),
+        )
+        .expect("the camera has no size")
+    };
+    let mut tracer = None;
+    [Estimator::Cosine, Estimator::Hbao]
+        .into_iter()
+        .map(|estimator| {
+            let settings = ReferenceSettings {
+                radius: setup.radius,
+                samples: args.spp,
+                estimator,
+            };
+            let reference = cache.get_or_render(
+                &geometry,
+                || {
+                    tracer
+                        .take()
+                        .unwrap_or_else(|| Tracer::from_geometry(&geometry))
+                },
+                &view,
+                &settings,
+                true,
+            );
+            (estimator, reference)
+        })
+        .collect()
+}
+
+/// Writes the scene's references and its sky mask, and returns the mask.
+fn write_references(run: &SceneRun<'_>) -> Vec<bool> {
+    for (estimator, reference) in &run.references {
+        write_or_warn(images::write_ao_png(
+            &run.dir.join(format!("reference_{}.png", estimator.name())),
+            run.size,
+            &reference.ao,
+        ));
+    }
+    let cosine = run.cosine();
+    let sky: Vec<bool> = (0..cosine.ao.len()).map(|i| cosine.is_sky(i)).collect();
+    write_or_warn(images::write_mask_png(
+        &run.dir.join("sky.png"),
+        run.size,
+        &sky,
+    ));
+    sky
+}
+
+/// Puts `method`'s AO on `camera` in place of the previous configuration's (ours with the
+/// scene's `radius`), and returns the spans that time it.
+fn apply_method(app: &mut App, camera: Entity, method: &Method, radius: f32) -> Vec<&'static str> {
+    let mut entity = app.world_mut().entity_mut(camera);
+    entity.remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>();
+    match method {
+        Method::Ours(settings) => {
+            entity.insert(MultiLayerSsao {
+                radius,
+                ..settings.clone()
+            });
+            diagnostics::AO_SPANS.to_vec()
+        }
+        Method::Bevy(quality_level) => {
+            entity.insert(ScreenSpaceAmbientOcclusion {
+                quality_level: *quality_level,
+                ..default()
+            });
+            vec!["ssao"]
+        }
+    }
+}
+
+/// Renders `config` on the scene's camera and returns its rows, one per reference: its GPU
+/// times, and its AO (written to `ao_<config>.png`) compared with each reference. Keeps
+/// the images of `balanced` and `bevy_high` that the strip shows.
+fn run_config(
+    app: &mut App,
+    run: &SceneRun<'_>,
+    config: &Config,
+    strip_images: &mut StripImages,
+) -> Vec<Row> {
+    let mut spans = apply_method(app, run.camera.entity, &config.method, run.setup.radius);
+    let columns = ConfigColumns::of(&config.method);
+    // Bevy's depth prepass is measured alongside, and not counted in the AO's time.
+    spans.push(PREPASS_SPAN);
+    let mut measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
+    let prepass_ms = measured.span_ms.pop().flatten();
+    // The stages the mode does not run have no time; none at all means no timestamps.
+    let gpu_ms = measured
+        .span_ms
+        .iter()
+        .flatten()
+        .copied()
+        .reduce(|a, b| a + b);
+    let stage_ms = match &config.method {
+        Method::Ours(_) => measured.span_ms.clone(),
+        Method::Bevy(_) => Vec::new(),
+    };
+    let refined_fraction = (columns.resolution == "dual").then(|| {
+        app.world()
+            .resource::<bevy::diagnostic::DiagnosticsStore>()
+            .get(&diagnostics::REFINED_FRACTION)
+            .and_then(|d| d.value())
+            .unwrap_or(f64::NAN)
+    });
+    let ao = support::read_r32(app, run.camera.capture.clone());
+    write_or_warn(images::write_ao_png(
+        &run.dir.join(format!("ao_{}.png", config.name)),
+        run.size,
+        &ao,
+    ));
+    if config.name == "balanced" {
+        strip_images.lit_ours = Some(support::read_color(app, run.camera.target.clone()));
+        strip_images.ao_ours = Some(ao.clone());
+    } else if config.name == "bevy_high" {
+        strip_images.lit_bevy = Some(support::read_color(app, run.camera.target.clone()));
+    }
+    let mut rows = Vec::new();
+    for ((estimator, reference), bands) in run.references.iter().zip(&run.bands) {
+        let metrics = metrics::compare(&ao, reference, bands);
+        rows.push(Row {
+            scene: run.setup.name.clone(),
+            config: config.name.clone(),
+            method: columns.method,
+            directions: columns.directions,
+            steps: columns.steps,
+            footprint: columns.footprint,
+            resolution: columns.resolution,
+            threshold: columns.threshold,
+            refined_fraction,
+            stage_ms: stage_ms.clone(),
+            prepass_ms,
+            layers: columns.layers,
+            border: columns.border.clone(),
+            radius: run.setup.radius,
+            size: run.size,
+            gpu_ms,
+            metrics,
+            estimator: *estimator,
+            ao_estimator: columns.ao_estimator,
+        });
+    }
+    // The row against the cosine-weighted reference, the first.
+    let m = &rows[0].metrics;
+    println!(
+        "  {:22} gpu {:>9} ms  rmse {:.4}  bias {:+.4}  ssim {:.3}",
+        config.name,
+        gpu_ms.map_or_else(|| "-".into(), |g| format!("{g:.2}")),
+        m.rmse,
+        m.bias,
+        m.ssim
+    );
+    rows
+}
+
+/// Writes the scene's strip, `strip.png`: no AO | Bevy SSAO High | ours (default preset) |
+/// reference | error of ours.
+fn write_strip(run: &SceneRun<'_>, sky: &[bool], strip_images: &StripImages) -> Strip {
+    let size = run.size;
+    let cosine = run.cosine();
+    // no AO | Bevy SSAO High | ours (default preset) | reference | error of ours
+    let reference_rgba = images::ao_to_rgba(&cosine.ao);
+    let geometry: Vec<bool> = sky.iter().map(|s| !s).collect();
+    let heat = strip_images
+        .ao_ours
+        .as_ref()
+        .map(|ao| images::error_heat_map(ao, &cosine.ao, &geometry, 0.3));
+    let blank = vec![[0, 0, 0, 255]; (size.x * size.y) as usize];
+    let panels: Vec<&[[u8; 4]]> = vec![
+        &strip_images.lit_without_ao,
+        strip_images.lit_bevy.as_deref().unwrap_or(&blank),
+        strip_images.lit_ours.as_deref().unwrap_or(&blank),
+        &reference_rgba,
+        heat.as_deref().unwrap_or(&blank),
+    ];
+    let (strip_size, strip) = images::strip(size, &panels);
+    let path = run.dir.join("strip.png");
+    write_or_warn(images::write_rgb_png(&path, strip_size, &strip));
+    Strip {
+        scene: run.setup.name.clone(),
+        path,
+    }
+}
+
+pub(crate) fn write_or_warn(result: std::io::Result<()>) {
+    if let Err(error) = result {
+        eprintln!("tradeoff: could not write an image: {error}");
+    }
+}

@@ -1,0 +1,191 @@
+//! The peel's per-camera textures ([`LayerTextures`]): the depth layers, which way each
+//! layer texel's surface faces, and the layers on the half-resolution grid, made every
+//! frame for each camera whose settings need layers.
+
+use bevy::{
+    prelude::*,
+    render::{
+        camera::ExtractedCamera,
+        render_resource::{
+            TextureDescriptor, TextureDimension, TextureFormat, TextureUsages, TextureView,
+            TextureViewDescriptor, TextureViewDimension,
+        },
+        renderer::RenderDevice,
+        texture::{CachedTexture, TextureCache},
+        view::ExtractedView,
+    },
+};
+
+use super::records_facing;
+use crate::{
+    SsaoResolution,
+    extract::AoView,
+    uniform::half_size,
+    view_resources::{layer_border, viewport_size},
+};
+
+/// A camera's depth layers, when its settings ask for more than one layer or a border:
+/// `count` layers of `(size + 2 · border)` pixels, viewport pixel `i` at layer pixel
+/// `i + border`.
+#[derive(Component)]
+pub(crate) struct LayerTextures {
+    /// Pixels past each side of the viewport (even).
+    pub border: u32,
+    /// Number of layers.
+    pub count: u32,
+    /// One 2D view per layer of the `Depth32Float` layer texture: the peel's depth attachments and previous-layer reads.
+    pub layer_views: Vec<TextureView>,
+    /// All layers as one 2D array view, for the AO stage.
+    pub array_view: TextureView,
+    /// The layers on the half-resolution grid (`Half` and `Dual`) as one 2D array view:
+    /// `R32Float`, `ceil(size / 2) + border` texels per layer, negative for back faces
+    /// when there is [`facing`](Self::facing).
+    pub half_array_view: Option<TextureView>,
+    /// Which way each layer texel's surface faces, for the estimators that need it
+    /// (more than one layer only).
+    pub facing: Option<LayerFacing>,
+}
+
+/// The facing of every layer texel: `R8Uint`, 1 for a front face, 0 for a back face (or
+/// nothing), the same size and layer count as the depth layers.
+pub(crate) struct LayerFacing {
+    /// One 2D view per layer: the peel's colour attachments.
+    pub layer_views: Vec<TextureView>,
+    /// All layers as one 2D array view, for the downsample and AO stages.
+    pub array_view: TextureView,
+}
+
+/// The label of the depth layers.
+pub(crate) const LAYERS_LABEL: &str = "multilayer_ssao_depth_layers";
+/// The label of the depth layers' facing.
+pub(crate) const LAYER_FACING_LABEL: &str = "multilayer_ssao_layer_facing";
+/// The label of the depth layers on the half-resolution grid.
+pub(crate) const HALF_LAYERS_LABEL: &str = "multilayer_ssao_half_depth_layers";
+
+/// Gives every camera whose settings need layers its [`LayerTextures`] for this frame, and
+/// takes them from the others. It serves the cameras
+/// [`AoViewResources`](crate::view_resources::AoViewResources) are made for, on the same
+/// condition ([`viewport_size`]), so a camera has layers only while it has those.
+pub(super) fn prepare_layer_textures(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    mut texture_cache: ResMut<TextureCache>,
+    views: Query<(Entity, &AoView, &ExtractedCamera), With<ExtractedView>>,
+) {
+    for (entity, view, camera) in &views {
+        let layers = viewport_size(camera).and_then(|size| {
+            let border = layer_border(
+                &view.settings,
+                size,
+                device.limits().max_texture_dimension_2d,
+            )?;
+            Some(layer_textures(
+                &mut texture_cache,
+                &device,
+                size,
+                border,
+                view.settings.layers,
+                view.settings.resolution != SsaoResolution::Full,
+                records_facing(&view.settings),
+            ))
+        });
+        if let Some(layers) = layers {
+            commands.entity(entity).insert(layers);
+        } else {
+            commands.entity(entity).remove::<LayerTextures>();
+        }
+    }
+}
+
+/// The depth layers of a `size` viewport with `border` pixels and `count` layers, their
+/// half-resolution copy when `half`, and their facing when `facing`.
+fn layer_textures(
+    texture_cache: &mut TextureCache,
+    device: &RenderDevice,
+    size: UVec2,
+    border: u32,
+    count: u32,
+    half: bool,
+    facing: bool,
+) -> LayerTextures {
+    let layer_size = size + UVec2::splat(2 * border);
+    let extent = |size: UVec2| bevy::render::render_resource::Extent3d {
+        width: size.x,
+        height: size.y,
+        depth_or_array_layers: count,
+    };
+    let depth = texture_cache.get(
+        device,
+        TextureDescriptor {
+            label: Some(LAYERS_LABEL),
+            size: extent(layer_size),
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: TextureDimension::D2,
+            format: TextureFormat::Depth32Float,
+            usage: TextureUsages::RENDER_ATTACHMENT | TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        },
+    );
+    let array_view = |texture: &CachedTexture| {
+        texture.texture.create_view(&TextureViewDescriptor {
+            dimension: Some(TextureViewDimension::D2Array),
+            array_layer_count: Some(count),
+            ..default()
+        })
+    };
+    let layer_views = |texture: &CachedTexture| {
+        (0..count)
+            .map(|layer| {
+                texture.texture.create_view(&TextureViewDescriptor {
+                    dimension: Some(TextureViewDimension::D2),
+                    base_array_layer: layer,
+                    array_layer_count: Some(1),
+                    ..default()
+                })
+            })
+            .collect()
+    };
+    let facing = facing.then(|| {
+        let texture = texture_cache.get(
+            device,
+            TextureDescriptor {
+                label: Some(LAYER_FACING_LABEL),
+                size: extent(layer_size),
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: TextureDimension::D2,
+                format: TextureFormat::R8Uint,
+                usage: TextureUsages::RENDER_ATTACHMENT | TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+        );
+        LayerFacing {
+            layer_views: layer_views(&texture),
+            array_view: array_view(&texture),
+        }
+    });
+    let half = half.then(|| {
+        texture_cache.get(
+            device,
+            TextureDescriptor {
+                label: Some(HALF_LAYERS_LABEL),
+                size: extent(half_size(size) + UVec2::splat(border)),
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: TextureDimension::D2,
+                format: TextureFormat::R32Float,
+                usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+        )
+    });
+    LayerTextures {
+        border,
+        count,
+        array_view: array_view(&depth),
+        half_array_view: half.as_ref().map(array_view),
+        layer_views: layer_views(&depth),
+        facing,
+    }
+}

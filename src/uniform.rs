@@ -1,0 +1,228 @@
+//! The settings uniform: a camera's clamped settings as the shaders read them
+//! ([`AoSettingsUniform`], whose WGSL twin is `AoSettings` in `src/common.wgsl`), all
+//! cameras' in one dynamic uniform buffer, and the bindings every stage's bind groups take
+//! from it ([`StageBindings`]).
+
+use bevy::{
+    ecs::system::SystemParam,
+    prelude::*,
+    render::{
+        render_resource::{BindingResource, DynamicUniformBuffer, PipelineCache, ShaderType},
+        renderer::RenderDevice,
+        view::ViewUniforms,
+    },
+};
+
+use crate::ao_texture::AoFormat;
+
+/// The settings as the shaders see them. Its WGSL twin is `AoSettings` in
+/// `src/common.wgsl`: the fields must stay in the same order, with the same types.
+///
+/// "World units" are the scene's; "pixels" are full-resolution pixels of the camera's
+/// physical viewport.
+#[derive(ShaderType, Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct AoSettingsUniform {
+    /// The kernel radius R, in world units (the `radius` setting).
+    pub radius: f32,
+    /// 1 / R², in world units⁻², for the falloff weight W(r).
+    pub inv_radius_squared: f32,
+    /// The falloff strength, unitless (0 to 1): W(r) = 1 − falloff · r² / R².
+    pub falloff: f32,
+    /// The sine of the angle bias (the `angle_bias` setting, in radians, 0 to π/3).
+    pub sin_angle_bias: f32,
+    /// The cosine of the angle bias.
+    pub cos_angle_bias: f32,
+    /// The occlusion multiplier, unitless: AO = 1 − intensity · occlusion.
+    pub intensity: f32,
+    /// The exponent on the final AO, unitless: AO^power.
+    pub power: f32,
+    /// Screen-space directions per pixel, a count (rays for the ray-marched estimator;
+    /// slices are half as many).
+    pub directions: u32,
+    /// Samples per direction, a count (at most: fewer where the kernel spans fewer
+    /// texels).
+    pub steps: u32,
+    /// The half-width of the separable blur, in pixels; 0 switches the blur off.
+    pub blur_radius: i32,
+    /// The depth-edge sharpness, unitless: a tap's depth weight is
+    /// exp2(−(Δz / z · sharpness)²), in the blur and in the upsample's depth weight.
+    pub blur_sharpness: f32,
+    /// 1 / (2σ²) of the blur's spatial Gaussian, in pixels⁻², with
+    /// σ = (blur_radius + 1) / 2.
+    pub blur_inv_two_sigma_squared: f32,
+    /// The physical viewport's size, in pixels.
+    pub size: UVec2,
+    /// The physical viewport's top-left corner, in render target pixels: the prepass
+    /// textures and the AO texture Bevy's PBR reads are addressed at `origin` plus the
+    /// viewport pixel.
+    pub origin: UVec2,
+    /// Pixels per world unit at clip w = 1 (see [`pixels_per_unit`]).
+    pub pixels_per_unit: f32,
+    /// The footprint clamp, in pixels: `max_footprint` × the viewport width; samples
+    /// farther from the centre are not taken. `f32::MAX` when the footprint is not clamped.
+    pub max_footprint_px: f32,
+    /// A bit set of the `DEBUG_*` flags ([`DEBUG_SAMPLE_REACH`] and the others below); 0
+    /// writes the AO itself.
+    pub debug_flags: u32,
+    /// The half-resolution grid's size, in texels: `ceil(size / 2)` (see [`half_size`]).
+    pub half_size: UVec2,
+    /// Dual resolution: a pixel is recomputed where the half-resolution AO's range in its
+    /// window exceeds this, in AO units (0 to 1: every pixel at 0, none at 1); 1 outside
+    /// `Dual`.
+    pub refine_threshold: f32,
+    /// Dual resolution: the window's radius, in half-resolution texels (1: 3×3, 2: 5×5); 1
+    /// outside `Dual`.
+    pub refine_window_radius: i32,
+    /// The depth layers the AO sees, a count (1 to 8; 1: the prepass depth only).
+    pub layer_count: u32,
+    /// The pixels the layers extend past each side of the viewport (even; 0 without
+    /// layers): viewport pixel `i` is layer pixel `i + border`.
+    pub border: u32,
+    /// The index of the layer [`DEBUG_DEPTH_LAYER`] shows (0 = the first surface; 0 for
+    /// the other views).
+    pub debug_layer: u32,
+    /// The peel's minimum view-depth gap between layers, in world units.
+    pub layer_separation: f32,
+    /// The view depth taken to be occupied behind a surface whose back the layers did not
+    /// capture, in world units (the bitmask and ray-marched estimators).
+    pub thickness: f32,
+}
+
+/// [`AoSettingsUniform::debug_flags`]: write the farthest sample's distance instead of the AO.
+pub(crate) const DEBUG_SAMPLE_REACH: u32 = 1;
+/// [`AoSettingsUniform::debug_flags`]: write the refinement mask instead of the AO.
+pub(crate) const DEBUG_REFINEMENT_MASK: u32 = 2;
+/// [`AoSettingsUniform::debug_flags`]: write depth layer `debug_layer` instead of the AO.
+pub(crate) const DEBUG_DEPTH_LAYER: u32 = 4;
+/// [`AoSettingsUniform::debug_flags`]: write the enlarged frustum's first layer instead of the AO.
+pub(crate) const DEBUG_BORDER: u32 = 8;
+
+/// The half-resolution grid of a `size` viewport: one texel per 2×2 pixels, rounded up.
+pub(crate) fn half_size(size: UVec2) -> UVec2 {
+    (size + UVec2::ONE) / 2
+}
+
+impl AoSettingsUniform {
+    /// Builds the uniform for a camera whose physical viewport covers `size` pixels from
+    /// `origin` (in render target pixels) and whose projection is `clip_from_view`, from
+    /// already clamped settings; `border` is the layers' border in pixels (0 without
+    /// layers).
+    pub fn new(
+        settings: &crate::MultiLayerSsao,
+        size: UVec2,
+        origin: UVec2,
+        clip_from_view: &Mat4,
+        border: u32,
+    ) -> Self {
+        let radius = settings.radius;
+        let sigma = (settings.blur_radius as f32 + 1.0) * 0.5;
+        let (sin_bias, cos_bias) = settings.angle_bias.sin_cos();
+        Self {
+            radius,
+            inv_radius_squared: 1.0 / (radius * radius),
+            falloff: settings.falloff,
+            sin_angle_bias: sin_bias,
+            cos_angle_bias: cos_bias,
+            intensity: settings.intensity,
+            power: settings.power,
+            directions: settings.directions,
+            steps: settings.steps,
+            blur_radius: settings.blur_radius as i32,
+            blur_sharpness: settings.blur_sharpness,
+            blur_inv_two_sigma_squared: 1.0 / (2.0 * sigma * sigma),
+            size,
+            origin,
+            pixels_per_unit: pixels_per_unit(size, clip_from_view),
+            max_footprint_px: settings
+                .max_footprint
+                .map_or(f32::MAX, |fraction| fraction * size.x as f32),
+            debug_flags: match settings.debug_view {
+                crate::SsaoDebugView::SampleReach => DEBUG_SAMPLE_REACH,
+                crate::SsaoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
+                crate::SsaoDebugView::DepthLayer(_) => DEBUG_DEPTH_LAYER,
+                crate::SsaoDebugView::Border => DEBUG_BORDER,
+                _ => 0,
+            },
+            half_size: half_size(size),
+            refine_threshold: match settings.resolution {
+                crate::SsaoResolution::Dual { threshold, .. } => threshold,
+                _ => 1.0,
+            },
+            refine_window_radius: match settings.resolution {
+                crate::SsaoResolution::Dual { window, .. } => window.radius(),
+                _ => 1,
+            },
+            layer_count: settings.layers,
+            border,
+            debug_layer: match settings.debug_view {
+                crate::SsaoDebugView::DepthLayer(k) => k,
+                _ => 0,
+            },
+            layer_separation: settings.layer_separation,
+            thickness: settings.thickness,
+        }
+    }
+}
+
+/// Pixels covered by one world unit at clip `w = 1`: `0.5 · height · clip_from_view[1][1]`.
+///
+/// Divided by a point's clip `w` (its view depth for perspective, 1 for orthographic) it
+/// projects the world-space radius to pixels.
+pub(crate) fn pixels_per_unit(size: UVec2, clip_from_view: &Mat4) -> f32 {
+    0.5 * size.y as f32 * clip_from_view.y_axis.y.abs()
+}
+
+/// All cameras' [`AoSettingsUniform`]s, in one dynamic uniform buffer.
+#[derive(Resource, Default)]
+pub(crate) struct AoSettingsUniforms(pub DynamicUniformBuffer<AoSettingsUniform>);
+
+/// What every stage's bind group preparation needs: the device, the pipeline cache, the
+/// AO format and the two per-view uniform buffers.
+#[derive(SystemParam)]
+pub(crate) struct StageBindings<'w> {
+    pub device: Res<'w, RenderDevice>,
+    pub pipeline_cache: Res<'w, PipelineCache>,
+    pub format: Res<'w, AoFormat>,
+    view_uniforms: Res<'w, ViewUniforms>,
+    settings_uniforms: Res<'w, AoSettingsUniforms>,
+}
+
+impl StageBindings<'_> {
+    /// The view and settings uniform bindings, once both buffers exist.
+    pub fn uniforms(&self) -> Option<(BindingResource<'_>, BindingResource<'_>)> {
+        Some((
+            self.view_uniforms.uniforms.binding()?,
+            self.settings_uniforms.0.binding()?,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radius_projects_to_pixels_for_perspective_and_orthographic() {
+        let size = UVec2::new(320, 180);
+        // 90° vertical field of view: the view spans ±1 at depth 1, i.e. 90 px per unit.
+        let perspective =
+            Mat4::perspective_infinite_reverse_rh(core::f32::consts::FRAC_PI_2, 16.0 / 9.0, 0.1);
+        assert!((pixels_per_unit(size, &perspective) - 90.0).abs() < 1e-3);
+        // An orthographic view 10 units tall: 18 px per unit.
+        let orthographic = Mat4::orthographic_rh(-8.0, 8.0, -5.0, 5.0, 0.0, 100.0);
+        assert!((pixels_per_unit(size, &orthographic) - 18.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn uniform_of_a_preset_is_finite() {
+        let u = AoSettingsUniform::new(
+            &crate::MultiLayerSsao::default(),
+            UVec2::new(8, 8),
+            UVec2::ZERO,
+            &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),
+            0,
+        );
+        assert!(u.inv_radius_squared.is_finite() && u.blur_inv_two_sigma_squared.is_finite());
+        assert!((u.sin_angle_bias.powi(2) + u.cos_angle_bias.powi(2) - 1.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,241 @@
+//! The per-camera resources the stages share ([`AoViewResources`]): the camera's viewport,
+//! where its settings uniform is, and the textures its settings need (the blur's
+//! intermediate, the half-resolution grid, and the AO texture of a viewport that does not
+//! start at the target's origin, which [`hand_off_ao_texture`] puts in place of Bevy's).
+//!
+//! What only one stage uses is that stage's own: the depth layers are the peel's, the
+//! refine list the dual-resolution upsample's, and the bind groups each stage's.
+
+use bevy::{
+    prelude::*,
+    render::{
+        Render, RenderSystems,
+        camera::ExtractedCamera,
+        render_resource::{TextureDescriptor, TextureDimension, TextureFormat, TextureUsages},
+        renderer::{RenderDevice, RenderQueue},
+        texture::{CachedTexture, TextureCache},
+        view::ExtractedView,
+    },
+};
+
+use crate::{
+    ao_texture::AoFormat,
+    extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
+    uniform::{AoSettingsUniform, AoSettingsUniforms, half_size},
+};
+
+/// Sets up the per-camera resources and where the stages prepare their bind groups.
+pub(crate) fn finish(render_app: &mut SubApp) {
+    render_app
+        .init_resource::<AoSettingsUniforms>()
+        .configure_sets(
+            Render,
+            StageBindGroupSystems
+                .in_set(RenderSystems::PrepareBindGroups)
+                .after(hand_off_ao_texture),
+        )
+        .add_systems(
+            Render,
+            (
+                prepare_ao_view_resources.in_set(RenderSystems::PrepareResources),
+                hand_off_ao_texture
+                    .in_set(RenderSystems::PrepareBindGroups)
+                    .before(bevy::pbr::prepare_mesh_view_bind_groups),
+                remove_without_ao_view::<AoViewResources>.in_set(ViewCleanupSystems),
+            ),
+        );
+}
+
+/// Where every stage prepares its bind groups: after the AO texture is in place
+/// ([`hand_off_ao_texture`]), so all of them bind the one Bevy's PBR reads.
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub(crate) struct StageBindGroupSystems;
+
+/// Per-camera resources: where its uniform is, and the textures its settings need.
+#[derive(Component)]
+pub(crate) struct AoViewResources {
+    /// The physical viewport's size in pixels.
+    pub size: UVec2,
+    /// The physical viewport's top-left corner in render target pixels.
+    pub origin: UVec2,
+    pub uniform_offset: u32,
+    /// Intermediate of the separable blur, viewport-sized and addressed from the
+    /// viewport's corner; only with `blur_radius > 0`.
+    pub blur_intermediate: Option<CachedTexture>,
+    /// The AO texture handed to Bevy's PBR when the viewport does not start at the
+    /// target's origin (see [`hand_off_ao_texture`]); sized `origin + size`.
+    pub offset_ao_texture: Option<CachedTexture>,
+    /// The half-resolution grid's textures, in `Half` and `Dual` resolution.
+    pub half: Option<HalfResolutionTextures>,
+}
+
+/// The half-resolution grid of a camera: the depth and normal-prepass values of one
+/// pixel in each 2×2, and the AO computed there.
+pub(crate) struct HalfResolutionTextures {
+    pub depth: CachedTexture,
+    pub normal: CachedTexture,
+    pub ao: CachedTexture,
+}
+
+/// Labels of the per-camera GPU resources this plugin creates: the half-resolution grid's.
+pub(crate) const HALF_DEPTH_LABEL: &str = "multilayer_ssao_half_depth";
+pub(crate) const HALF_NORMAL_LABEL: &str = "multilayer_ssao_half_normal";
+pub(crate) const HALF_AO_LABEL: &str = "multilayer_ssao_half_ao";
+
+/// The label of the AO texture of a viewport that does not start at the target's origin.
+pub(crate) const OFFSET_AO_TEXTURE_LABEL: &str = "multilayer_ssao_offset_ao";
+/// The label of the blur's intermediate texture.
+pub(crate) const BLUR_INTERMEDIATE_LABEL: &str = "multilayer_ssao_blur_intermediate";
+
+/// A per-camera texture the stages write from compute shaders and read back.
+fn storage_texture(
+    texture_cache: &mut TextureCache,
+    device: &RenderDevice,
+    label: &'static str,
+    size: UVec2,
+    format: TextureFormat,
+) -> CachedTexture {
+    texture_cache.get(
+        device,
+        TextureDescriptor {
+            label: Some(label),
+            size: bevy::render::render_resource::Extent3d {
+                width: size.x,
+                height: size.y,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: TextureDimension::D2,
+            format,
+            usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        },
+    )
+}
+
+/// The physical viewport's size of a camera, if it has pixels. A camera with an
+/// [`AoView`] and an [`ExtractedView`] gets its per-camera resources (these, and each
+/// stage's own) exactly when this is `Some`.
+pub(crate) fn viewport_size(camera: &ExtractedCamera) -> Option<UVec2> {
+    camera.physical_viewport_size.filter(|s| s.x > 0 && s.y > 0)
+}
+
+/// The layers' border for a `size` viewport: the settings' (see
+/// [`MultiLayerSsao::border`](crate::MultiLayerSsao::border)), reduced so a layer fits
+/// the GPU's largest 2D texture. `None` when the settings need no layers.
+pub(crate) fn layer_border(
+    settings: &crate::MultiLayerSsao,
+    size: UVec2,
+    max_texture_size: u32,
+) -> Option<u32> {
+    if !settings.peels(size.x) {
+        return None;
+    }
+    let wanted = settings.border_pixels(size.x);
+    let fitting = (max_texture_size.saturating_sub(size.max_element()) / 2) & !1;
+    if wanted > fitting {
+        bevy::log::warn_once!(
+            "MultiLayerSsao border of {wanted} px reduced to {fitting} px: a {}×{} viewport's layers would exceed the GPU's largest texture ({max_texture_size} px).",
+            size.x,
+            size.y
+        );
+    }
+    Some(wanted.min(fitting))
+}
+
+fn prepare_ao_view_resources(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    queue: Res<RenderQueue>,
+    format: Res<AoFormat>,
+    mut uniforms: ResMut<AoSettingsUniforms>,
+    mut texture_cache: ResMut<TextureCache>,
+    views: Query<(Entity, &AoView, &ExtractedCamera, &ExtractedView)>,
+) {
+    uniforms.0.clear();
+    for (entity, view, camera, extracted_view) in &views {
+        let Some(size) = viewport_size(camera) else {
+            // Last frame's resources would point into this frame's uniform buffer at an
+            // offset it may no longer have: drop them, and the stages skip the camera.
+            commands.entity(entity).remove::<AoViewResources>();
+            continue;
+        };
+        let origin = camera
+            .viewport
+            .as_ref()
+            .map_or(UVec2::ZERO, |viewport| viewport.physical_position);
+        let border = layer_border(
+            &view.settings,
+            size,
+            device.limits().max_texture_dimension_2d,
+        );
+        let uniform = AoSettingsUniform::new(
+            &view.settings,
+            size,
+            origin,
+            &extracted_view.clip_from_view,
+            border.unwrap_or(0),
+        );
+        let uniform_offset = uniforms.0.push(&uniform);
+        let blur_intermediate = view.settings.blurs().then(|| {
+            storage_texture(
+                &mut texture_cache,
+                &device,
+                BLUR_INTERMEDIATE_LABEL,
+                size,
+                format.0,
+            )
+        });
+        let offset_ao_texture = (origin != UVec2::ZERO).then(|| {
+            storage_texture(
+                &mut texture_cache,
+                &device,
+                OFFSET_AO_TEXTURE_LABEL,
+                origin + size,
+                format.0,
+            )
+        });
+        let resolution = view.settings.resolution;
+        let half = (resolution != crate::SsaoResolution::Full).then(|| {
+            let half = half_size(size);
+            let mut texture =
+                |label, format| storage_texture(&mut texture_cache, &device, label, half, format);
+            HalfResolutionTextures {
+                depth: texture(HALF_DEPTH_LABEL, TextureFormat::R32Float),
+                normal: texture(HALF_NORMAL_LABEL, TextureFormat::Rgba16Float),
+                ao: texture(HALF_AO_LABEL, format.0),
+            }
+        });
+        commands.entity(entity).insert(AoViewResources {
+            size,
+            origin,
+            uniform_offset,
+            blur_intermediate,
+            offset_ao_texture,
+            half,
+        });
+    }
+    uniforms.0.write_buffer(&device, &queue);
+}
+
+/// Hands Bevy's PBR an AO texture that reaches a viewport not starting at the target's
+/// origin.
+///
+/// Bevy's PBR (0.19) reads the AO texture at render target pixel coordinates, but
+/// allocates it viewport-sized, so the pixels of such a viewport fall outside it. Every
+/// stage addresses the AO texture in target pixels; for these cameras it is ours, sized
+/// `origin + size`, put in place of Bevy's before the mesh view bind groups are built.
+/// Runs before every stage's bind group preparation.
+pub(crate) fn hand_off_ao_texture(
+    mut views: Query<(
+        &AoViewResources,
+        &mut bevy::pbr::ScreenSpaceAmbientOcclusionResources,
+    )>,
+) {
+    for (resources, mut ssao_resources) in &mut views {
+        if let Some(texture) = &resources.offset_ao_texture {
+            ssao_resources.screen_space_ambient_occlusion_texture = texture.clone();
+        }
+    }
+}
