@@ -27,7 +27,8 @@
 //! Bevy's SSAO), `--no-ao`, `--split off|ao-off|bevy`, `--lighting ambient|sun` (default
 //! ambient). Headless
 //! options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default 640x360),
-//! `--debug-view [ao|reach|mask|layerK|border]` (the AO alone if none is named).
+//! `--debug-view [ao|reach|mask|layerK|border]` (the AO alone if none is named). Window
+//! option: `--screenshot FILE.png` saves the window once the scene is ready, then exits.
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
@@ -335,6 +336,7 @@ fn main() {
                 bevy::render::diagnostic::RenderDiagnosticsPlugin,
             ))
             .insert_resource(showcase)
+            .insert_resource(WindowScreenshot(support::arg_value("--screenshot")))
             .add_systems(Startup, (spawn_window_camera, spawn_scene).chain())
             .add_systems(
                 Update,
@@ -346,6 +348,7 @@ fn main() {
                     lay_out_split,
                     orbit,
                     update_panel,
+                    take_window_screenshot,
                 )
                     .chain(),
             )
@@ -760,6 +763,42 @@ fn controls(
         commands
             .spawn(Screenshot::primary_window())
             .observe(save_to_disk(path));
+    }
+}
+
+/// `--screenshot FILE.png` in the window: the file to save the window to once the scene
+/// has had time to load and its pipelines to compile, after which the showcase exits.
+#[derive(Resource)]
+struct WindowScreenshot(Option<String>);
+
+/// Frames the window renders before [`WindowScreenshot`] is taken: enough for a glTF scene
+/// to load and every pipeline to compile on a software renderer.
+const SCREENSHOT_AFTER_FRAMES: u32 = 120;
+
+fn take_window_screenshot(
+    mut commands: Commands,
+    shot: Res<WindowScreenshot>,
+    pending: Option<Res<PendingGltf>>,
+    mut frames: Local<u32>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    let Some(path) = &shot.0 else {
+        return;
+    };
+    if pending.is_some() {
+        return;
+    }
+    *frames += 1;
+    if *frames == SCREENSHOT_AFTER_FRAMES {
+        let _ = std::fs::remove_file(path);
+        commands
+            .spawn(Screenshot::primary_window())
+            .observe(save_to_disk(path.clone()));
+    } else if *frames > SCREENSHOT_AFTER_FRAMES
+        && std::fs::metadata(path).is_ok_and(|m| m.len() > 0)
+    {
+        println!("wrote {path}");
+        exit.write(AppExit::Success);
     }
 }
 

@@ -77,12 +77,10 @@ impl MultiLayerSsao {
     ///
     /// Out-of-range settings are first clamped, as for rendering; a border the GPU's
     /// largest texture cannot hold is counted in full. An empty viewport takes nothing.
-    /// For a 1920×1080 viewport at the target's origin in `R16Float`, `fast` takes 33.5 MB
-    /// (11.4 MB of the plugin's own: the blur's intermediate and the half-resolution
-    /// grid), `balanced` 41.8 MB (19.7 MB of the plugin's own, with the dual-resolution
-    /// refine list), `quality` 102.5 MB (80.4 MB of the plugin's own, 60.7 MB of them its
-    /// 3 depth layers with a 192-pixel border and their facing); 22.1 MB of each is Bevy's SSAO textures.
-    /// At full resolution with the blur and one layer, 26.3 MB.
+    /// Bevy's own SSAO textures, which carry the AO to PBR, are counted apart from the
+    /// plugin's (the blur's intermediate, the half-resolution grid, the dual-resolution
+    /// refine list, the depth layers and their facing); BENCHMARKS.md ("Texture memory per
+    /// camera") lists both for each preset at 1920×1080.
     ///
     /// ```
     /// # use bevy::math::{URect, UVec2};

@@ -315,15 +315,19 @@ const IMAGE_FEATURES: [(&str, &[&str]); 10] = [
 
 /// `error`, and which of Bevy's cargo features would read the image format it names, if
 /// it is Bevy's error for a format it was built without: the glTF loader's "invalid image
-/// mime type: image/webp", or the asset server's "no `AssetLoader` found for the following
-/// extension: webp" for a texture in a file of its own. The examples' build enables
+/// mime type: image/webp", the image loader's "invalid image extension: webp" for a
+/// texture in a file of its own, or the asset server's "no `AssetLoader` found for the
+/// following extension: webp". The examples' build enables
 /// `png`, `jpeg` and `ktx2`.
 pub fn with_feature_hint(error: String) -> String {
     let lower = error.to_lowercase();
-    let Some((_, format)) = ["invalid image mime type:", "no `assetloader` found for"]
-        .iter()
-        .find_map(|marker| lower.split_once(marker))
-    else {
+    let Some((_, format)) = [
+        "invalid image mime type:",
+        "invalid image extension:",
+        "no `assetloader` found for",
+    ]
+    .iter()
+    .find_map(|marker| lower.split_once(marker)) else {
         return error;
     };
     match IMAGE_FEATURES
