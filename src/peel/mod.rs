@@ -258,7 +258,7 @@ fn prepare_peel_bind_groups(
 }
 
 /// Marks a camera whose depth layers are written in full this frame: its peel has bind
-/// groups, no visible mesh waits to be queued, every pipeline and alpha mask of its phase
+/// groups, every pipeline and alpha mask of its phase
 /// is ready (a phase item whose pipeline is still compiling would silently be missing
 /// from the layers), and, on the
 /// half-resolution grid, the downsample stage copies them. Without the mark the HBAO
@@ -284,10 +284,7 @@ type WrittenLayersQuery<'w, 's> = Query<
 fn mark_written_layers(
     mut commands: Commands,
     views: WrittenLayersQuery,
-    (phases, pending_queues): (
-        Res<ViewBinnedRenderPhases<AoPeel3d>>,
-        Res<PendingPeelQueues>,
-    ),
+    phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
     peel_pipeline: Res<PeelPipeline>,
     downsample_pipeline: Res<crate::downsample::DownsamplePipeline>,
     pipeline_cache: Res<PipelineCache>,
@@ -309,13 +306,8 @@ fn mark_written_layers(
                 .get_render_pipeline(peel_pipeline.prepass_copy(layers.facing.is_some()))
                 .is_some()
         }) && has_bind_groups
-            // A mesh whose material or instance has not reached the render world yet is
-            // not in the phase at all, as when it has just come into the border's view.
-            && pending_queues
-                .0
-                .0
-                .get(&view.retained_view_entity)
-                .is_none_or(|pending| pending.current_frame.is_empty())
+            // A visible mesh still waiting for its material is in no phase, but Bevy's
+            // prepass leaves it out as well, so the layers agree with layer 0.
             && phases.get(&view.retained_view_entity).is_some_and(|phase| {
                 phase.multidrawable_meshes.keys().all(ready)
                     && phase.batchable_meshes.keys().all(|(key, _)| ready(key))
