@@ -13,6 +13,12 @@
 //! frame (update plus waiting for the GPU), and the adapter's name. Compare configurations
 //! within one run only: absolute times depend on the machine and its load.
 //!
+//! `--scaling` prints the scaling table instead: each stage's GPU time at 320×180,
+//! 640×360, 1280×720 and 1920×1080 on the dense scenes of about 10 k, 100 k and 1 M
+//! triangles (`scenes::DENSE_SCENES`), for `BALANCED` with 1 and 3 layers, and the slopes:
+//! the AO stages' time per megapixel, and the peel's per million triangles per layer it
+//! draws. `--frames` defaults to 5 there (after 2 warm-up frames).
+//!
 //! On Mesa's lavapipe, timestamps measure CPU execution and work is attributed to spans
 //! loosely (a stage's time can land in its neighbour's span); there, compare the sum of
 //! the stages and the whole-frame time against the "no AO" row.
@@ -40,6 +46,10 @@ enum Config {
 }
 
 fn main() {
+    if support::has_flag("--scaling") {
+        scaling();
+        return;
+    }
     let (width, height) = support::arg_value("--size")
         .and_then(|s| {
             let (w, h) = s.split_once('x')?;
@@ -199,4 +209,157 @@ fn main() {
             .map_or_else(|| "-".into(), |ms| format!("{ms:.3}"));
         println!("| {layers} | {name} | {hbao} | {:.3} |", measured.frame_ms);
     }
+}
+
+/// The sizes of the scaling table.
+const SCALING_SIZES: [(u32, u32); 4] = [(320, 180), (640, 360), (1280, 720), (1920, 1080)];
+
+/// The AO stages, whose work follows the pixel count: every span but the peel's.
+fn ao_spans() -> Vec<&'static str> {
+    diagnostics::AO_SPANS
+        .iter()
+        .copied()
+        .filter(|span| *span != diagnostics::PEEL_SPAN)
+        .collect()
+}
+
+/// Least-squares slope of `y` over `x`.
+fn slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (mx, my) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
+    let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(a, b), (x, y)| {
+        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
+    });
+    if sxx > 0.0 { sxy / sxx } else { f64::NAN }
+}
+
+/// `--scaling`: each stage's GPU time over sizes and triangle counts, and the slopes.
+fn scaling() {
+    let frames: usize = support::arg_value("--frames")
+        .and_then(|f| f.parse().ok())
+        .unwrap_or(5)
+        .max(1);
+    let mut app = App::new();
+    app.add_plugins((
+        support::headless_plugins(),
+        MultiLayerSsaoPlugin,
+        RenderDiagnosticsPlugin,
+    ));
+    support::finish_headless(&mut app);
+    let adapter = app.world().resource::<RenderAdapterInfo>().name.clone();
+    let three_layers = MultiLayerSsao {
+        layers: 3,
+        ..MultiLayerSsao::BALANCED
+    };
+    let configs = [
+        ("balanced", MultiLayerSsao::BALANCED),
+        ("balanced, 3 layers", three_layers),
+    ];
+    let spans = diagnostics::AO_SPANS;
+    println!("dense scenes, median of {frames} frames after 2, adapter: {adapter}");
+    println!(
+        "| scene | triangles | size | configuration | {} | sum of stages | whole frame, wall clock |",
+        spans.join(" | ")
+    );
+    println!("|---|---|---|---|{}---|---|", "---|".repeat(spans.len()));
+    // (megapixels, AO stages' ms) of one layer on the middle scene, and (million
+    // triangles, peel ms per peeled layer) of three layers at the smallest size.
+    let (mut per_pixel, mut per_triangle) = (Vec::new(), Vec::new());
+    for (name, target_triangles) in scenes::DENSE_SCENES {
+        let scene = scenes::dense_relief(name, target_triangles);
+        let triangles: usize = scene
+            .objects
+            .iter()
+            .map(|o| o.mesh.indices().map_or(0, |i| i.len() / 3))
+            .sum();
+        let pose = scene.camera_transform();
+        let world = app.world_mut();
+        support::despawn_all::<Name>(world);
+        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
+            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
+                let mut commands = world.commands();
+                scene.spawn(
+                    &mut commands,
+                    &mut meshes,
+                    &mut materials,
+                    Name::new("scene"),
+                );
+                commands.spawn((
+                    DirectionalLight::default(),
+                    Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+                    Name::new("sun"),
+                ));
+            });
+        });
+        world.flush();
+        for (width, height) in SCALING_SIZES {
+            let target = support::render_target(
+                &mut app.world_mut().resource_mut::<Assets<Image>>(),
+                width,
+                height,
+            );
+            for (config, settings) in &configs {
+                let world = app.world_mut();
+                support::despawn_all::<BenchCamera>(world);
+                world.spawn((
+                    Camera3d::default(),
+                    RenderTarget::from(target.clone()),
+                    pose,
+                    bevy::render::view::Msaa::Off,
+                    settings.clone(),
+                    BenchCamera,
+                ));
+                let measured = support::measure(&mut app, &spans, 2, frames);
+                let cells: Vec<String> = measured
+                    .span_ms
+                    .iter()
+                    .map(|ms| ms.map_or_else(|| "-".into(), |ms| format!("{ms:.3}")))
+                    .collect();
+                let stage = |span: &str| {
+                    spans
+                        .iter()
+                        .position(|s| *s == span)
+                        .and_then(|i| measured.span_ms[i])
+                        .unwrap_or(0.0)
+                };
+                let total: f64 = measured.span_ms.iter().flatten().sum();
+                println!(
+                    "| {name} | {triangles} | {width}x{height} | {config} | {} | {total:.3} | {:.3} |",
+                    cells.join(" | "),
+                    measured.frame_ms
+                );
+                let megapixels = (width * height) as f64 / 1e6;
+                if settings.layers == 1 && name == scenes::DENSE_SCENES[1].0 {
+                    let ao: f64 = ao_spans().iter().map(|s| stage(s)).sum();
+                    per_pixel.push((megapixels, ao));
+                }
+                if settings.layers == 3 && (width, height) == SCALING_SIZES[0] {
+                    // The peel draws the scene once per layer, the first included (whose
+                    // inside is then replaced by the prepass depth).
+                    let peeled = settings.layers as f64;
+                    per_triangle.push((
+                        triangles as f64 / 1e6,
+                        stage(diagnostics::PEEL_SPAN) / peeled,
+                    ));
+                }
+            }
+            app.world_mut()
+                .resource_mut::<Assets<Image>>()
+                .remove(&target);
+        }
+    }
+    println!();
+    println!(
+        "AO stages (all but the peel), balanced, {}: {:.3} ms per megapixel",
+        scenes::DENSE_SCENES[1].0,
+        slope(&per_pixel)
+    );
+    println!(
+        "peel, 3 layers at {}x{}: {:.3} ms per million triangles per peeled layer",
+        SCALING_SIZES[0].0,
+        SCALING_SIZES[0].1,
+        slope(&per_triangle)
+    );
 }

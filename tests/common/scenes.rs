@@ -752,6 +752,82 @@ pub fn corridor() -> Scene {
     }
 }
 
+/// The dense scenes of the scaling table: a name, and about how many triangles each has.
+pub const DENSE_SCENES: [(&str, u32); 3] = [
+    ("dense_10k", 10_000),
+    ("dense_100k", 100_000),
+    ("dense_1m", 1_000_000),
+];
+
+/// Height of the dense scenes' relief at `(x, z)`, and its gradient: two octaves of
+/// sines, so every scale of crease appears and the normals are exact.
+fn relief(x: f32, z: f32) -> (f32, f32, f32) {
+    let h =
+        0.25 * (3.0 * x).sin() * (2.5 * z).cos() + 0.12 * (7.0 * x + 1.0).sin() * (6.0 * z).sin();
+    let dx =
+        0.75 * (3.0 * x).cos() * (2.5 * z).cos() + 0.84 * (7.0 * x + 1.0).cos() * (6.0 * z).sin();
+    let dz =
+        -0.625 * (3.0 * x).sin() * (2.5 * z).sin() + 0.72 * (7.0 * x + 1.0).sin() * (6.0 * z).cos();
+    (h, dx, dz)
+}
+
+/// A 4 × 4 sheet subdivided into about `triangles` triangles and displaced by [`relief`],
+/// 0.4 above a floor before a back wall and a side wall: the triangle count grows without
+/// changing what is on screen, so the capture's cost can be measured per triangle. The
+/// sheet's folds hide the floor under it, which the deeper layers see.
+pub fn dense_relief(name: &'static str, triangles: u32) -> Scene {
+    // Two triangles per grid cell; the floor and walls add 6.
+    let cells = ((triangles as f32 / 2.0).sqrt().ceil() as u32).max(1);
+    let vertices = cells + 1;
+    let (mut positions, mut normals, mut indices) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..vertices {
+        for i in 0..vertices {
+            let x = -2.0 + 4.0 * i as f32 / cells as f32;
+            let z = -2.0 + 4.0 * j as f32 / cells as f32;
+            let (h, dx, dz) = relief(x, z);
+            positions.push([x, 0.4 + h, z]);
+            normals.push(Vec3::new(-dx, 1.0, -dz).normalize().to_array());
+        }
+    }
+    for j in 0..cells {
+        for i in 0..cells {
+            let a = j * vertices + i;
+            let (b, c, d) = (a + 1, a + vertices, a + vertices + 1);
+            // Counter-clockwise seen from above (+y).
+            indices.extend([a, c, b, b, c, d]);
+        }
+    }
+    let mesh = Mesh::new(
+        bevy::render::render_resource::PrimitiveTopology::TriangleList,
+        bevy::asset::RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+    .with_inserted_indices(bevy::mesh::Indices::U32(indices));
+    let mut sheet = SceneObject::new(
+        mesh,
+        Transform::from_xyz(0.0, 0.0, 2.5),
+        Color::srgb(0.7, 0.55, 0.4),
+    );
+    // Seen from above and, through its folds, from below.
+    sheet.double_sided = true;
+    Scene {
+        name,
+        objects: vec![
+            floor(6.0),
+            back_wall(6.0, 3.0),
+            SceneObject::new(
+                Plane3d::new(Vec3::X, Vec2::new(1.5, 3.0)).mesh().build(),
+                Transform::from_xyz(-3.0, 1.5, 3.0),
+                WALL,
+            ),
+            sheet,
+        ],
+        eye: Vec3::new(1.5, 3.2, 7.5),
+        target: Vec3::new(0.0, 0.3, 2.5),
+    }
+}
+
 /// The built-in scenes of the trade-off report.
 pub fn report_scenes() -> Vec<Scene> {
     vec![
