@@ -229,26 +229,36 @@ struct Kernel {
     ray_reach: f32,
 }
 
-// The grid texel a step `offset_px` pixels along `dir` lands on; `*distance_px` is set to
-// its full-resolution pixel's distance from the centre, or −1 for a sample that is not
-// taken (off the layers, the centre itself, or past the footprint clamp).
-fn step_texel(kernel: Kernel, dir: vec2<f32>, offset_px: f32, distance_px: ptr<function, f32>) -> vec2<i32> {
+// Step `index` along `dir` (at step_px · (index + 1 + jitter), so at most
+// step_px · (num_steps + 1): within the radius, and within the clamp): sets `*texel` to the
+// grid texel it lands on and returns whether that sample is taken (not off the layers, not
+// the centre itself, not past the footprint clamp), widening `*reach_px` to its
+// full-resolution pixel's distance from the centre when it is.
+fn step_texel(
+    kernel: Kernel,
+    dir: vec2<f32>,
+    index: u32,
+    reach_px: ptr<function, f32>,
+    texel: ptr<function, vec2<i32>>,
+) -> bool {
     let scale = f32(GRID_SCALE);
     let grid = vec2<i32>(grid_size());
     let border = border_texels();
-    let texel = vec2<i32>(floor((kernel.pixel_center + dir * offset_px) / scale));
-    *distance_px = -1.0;
+    let offset_px = kernel.step_px * (f32(index) + 1.0 + kernel.jitter);
+    let t = vec2<i32>(floor((kernel.pixel_center + dir * offset_px) / scale));
+    *texel = t;
     // Samples may reach into the layers' border, if there is one.
-    if any(texel < vec2<i32>(-border)) || any(texel >= grid + border) || all(texel == kernel.t) {
-        return texel;
+    if any(t < vec2<i32>(-border)) || any(t >= grid + border) || all(t == kernel.t) {
+        return false;
     }
     // Snapping to a texel centre moves a sample by up to 0.71 texel, so one offset just
     // inside the clamp may land just past it: drop it.
-    let sample_px = length(vec2<f32>(texel * GRID_SCALE) + 0.5 - kernel.pixel_center);
-    if sample_px <= settings.max_footprint_px {
-        *distance_px = sample_px;
+    let sample_px = length(vec2<f32>(t * GRID_SCALE) + 0.5 - kernel.pixel_center);
+    if sample_px > settings.max_footprint_px {
+        return false;
     }
-    return texel;
+    *reach_px = max(*reach_px, sample_px);
+    return true;
 }
 
 fn sample_uv(texel: vec2<i32>) -> vec2<f32> {
@@ -295,18 +305,10 @@ fn horizon_occlusion(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
         // sin(t + bias); the horizon starts there, at most straight up.
         var sin_h = min(sin_t * settings.cos_angle_bias + cos_t * settings.sin_angle_bias, 1.0);
         for (var s = 0u; s < kernel.num_steps; s++) {
-            // At most step · (num_steps + 1): within the radius, and within the clamp.
-            var distance_px: f32;
-            let texel = step_texel(
-                kernel,
-                dir,
-                kernel.step_px * (f32(s) + 1.0 + kernel.jitter),
-                &distance_px,
-            );
-            if distance_px < 0.0 {
+            var texel: vec2<i32>;
+            if !step_texel(kernel, dir, s, reach_px, &texel) {
                 continue;
             }
-            *reach_px = max(*reach_px, distance_px);
             let uv = sample_uv(texel);
             // Every layer's surface at this texel, nearest first, is a candidate.
             for (var k = 0u; k < layer_count(); k++) {
@@ -533,17 +535,10 @@ fn slice_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
         for (var side = 0; side < 2; side++) {
             let side_dir = select(dir, -dir, side == 1);
             for (var st = 0u; st < kernel.num_steps; st++) {
-                var distance_px: f32;
-                let texel = step_texel(
-                    kernel,
-                    side_dir,
-                    kernel.step_px * (f32(st) + 1.0 + kernel.jitter),
-                    &distance_px,
-                );
-                if distance_px < 0.0 {
+                var texel: vec2<i32>;
+                if !step_texel(kernel, side_dir, st, reach_px, &texel) {
                     continue;
                 }
-                *reach_px = max(*reach_px, distance_px);
                 let uv = sample_uv(texel);
 #ifdef ESTIMATOR_COSINE_HORIZON
                 for (var k = 0u; k < layer_count(); k++) {
