@@ -51,11 +51,8 @@ fn main() {
         return;
     }
     let (width, height) = support::arg_value("--size")
-        .and_then(|s| {
-            let (w, h) = s.split_once('x')?;
-            Some((w.parse().ok()?, h.parse().ok()?))
-        })
-        .unwrap_or((640u32, 360u32));
+        .and_then(|s| support::parse_size(&s))
+        .map_or((640, 360), |size| (size.x, size.y));
     let frames: usize = support::arg_value("--frames")
         .and_then(|f| f.parse().ok())
         .unwrap_or(24)
@@ -277,23 +274,12 @@ fn scaling() {
         let pose = scene.camera_transform();
         let world = app.world_mut();
         support::despawn_all::<Name>(world);
-        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
-            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
-                let mut commands = world.commands();
-                scene.spawn(
-                    &mut commands,
-                    &mut meshes,
-                    &mut materials,
-                    Name::new("scene"),
-                );
-                commands.spawn((
-                    DirectionalLight::default(),
-                    Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-                    Name::new("sun"),
-                ));
-            });
-        });
-        world.flush();
+        scene.spawn_in_world(world, Name::new("scene"));
+        world.spawn((
+            DirectionalLight::default(),
+            Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+            Name::new("sun"),
+        ));
         for (width, height) in SCALING_SIZES {
             let target = support::render_target(
                 &mut app.world_mut().resource_mut::<Assets<Image>>(),

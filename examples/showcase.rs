@@ -70,15 +70,8 @@ const SCENES: [&str; 7] = [
     "foliage",
 ];
 
-/// The glTF scene the key `8` and `--scene flight_helmet` open: Khronos' "Flight Helmet"
-/// sample (CC0), which is not shipped with the crate; assets/README.md says where to get it.
+/// The glTF scene the key `8` opens (one of `support::GLTF_SCENES`).
 const FLIGHT_HELMET: &str = "flight_helmet";
-
-/// Where [`FLIGHT_HELMET`] is looked for.
-const FLIGHT_HELMET_PATH: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/assets/FlightHelmet/FlightHelmet.gltf"
-);
 
 /// Which ambient occlusion a camera has.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -184,11 +177,13 @@ impl Showcase {
         let name = support::arg_value("--scene").unwrap_or_else(|| "showcase".into());
         let scene = match SCENES.iter().position(|s| *s == name) {
             Some(index) => Ok(index),
-            None if name == FLIGHT_HELMET => Err(flight_helmet().unwrap_or_else(|e| exit_with(&e))),
-            None if support::is_gltf_path(&name) => Err(name),
-            None => exit_with(&format!(
-                "unknown scene `{name}`: use one of {SCENES:?}, {FLIGHT_HELMET} or a .gltf/.glb path"
-            )),
+            None => match support::named_gltf(&name) {
+                Some(path) => Err(path.unwrap_or_else(|missing| exit_with(&missing)).into()),
+                None if support::is_gltf_path(&name) => Err(name),
+                None => exit_with(&format!(
+                    "unknown scene `{name}`: use one of {SCENES:?}, {FLIGHT_HELMET} or a .gltf/.glb path"
+                )),
+            },
         };
         let preset_name = support::arg_value("--preset").unwrap_or_else(|| "balanced".into());
         let preset = PRESETS
@@ -300,17 +295,6 @@ fn debug_view_from_args() -> SsaoDebugView {
     }
 }
 
-/// The path of [`FLIGHT_HELMET`], or what to do to get it.
-fn flight_helmet() -> Result<String, String> {
-    if std::path::Path::new(FLIGHT_HELMET_PATH).is_file() {
-        Ok(FLIGHT_HELMET_PATH.into())
-    } else {
-        Err(format!(
-            "{FLIGHT_HELMET}: {FLIGHT_HELMET_PATH} is missing; assets/README.md says where to download it"
-        ))
-    }
-}
-
 fn exit_with(message: &str) -> ! {
     eprintln!("{message}");
     std::process::exit(2);
@@ -367,11 +351,8 @@ struct SceneMesh;
 fn run_headless(mut showcase: Showcase) {
     let out = support::arg_value("--out").unwrap_or_else(|| "showcase.png".into());
     let (width, height) = support::arg_value("--size")
-        .and_then(|s| {
-            let (w, h) = s.split_once('x')?;
-            Some((w.parse().ok()?, h.parse().ok()?))
-        })
-        .unwrap_or((640, 360));
+        .and_then(|s| support::parse_size(&s))
+        .map_or((640, 360), |size| (size.x, size.y));
 
     let mut app = App::new();
     app.add_plugins((
@@ -427,7 +408,8 @@ fn spawn_scene(world: &mut World) {
     world.spawn((
         DirectionalLight {
             illuminance: showcase.lighting.sun_lux(),
-            shadow_maps_enabled: true,
+            // No shadow maps for a sun that gives no light.
+            shadow_maps_enabled: showcase.lighting == Lighting::Sun,
             ..default()
         },
         Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
@@ -438,13 +420,7 @@ fn spawn_scene(world: &mut World) {
             let scene = scenes::by_name(SCENES[*index]).unwrap();
             let pose = scene.camera_transform();
             world.resource_mut::<Showcase>().orbit_target = scene.target;
-            world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
-                world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
-                    let mut commands = world.commands();
-                    scene.spawn(&mut commands, &mut meshes, &mut materials, SceneMesh);
-                });
-            });
-            world.flush();
+            scene.spawn_in_world(world, SceneMesh);
             set_camera_pose(world, pose);
         }
         Err(path) => match support::spawn_gltf(world, path, SceneMesh) {
@@ -575,6 +551,7 @@ fn apply_showcase(world: &mut World, showcase: &Showcase) {
     let mut suns = world.query::<&mut DirectionalLight>();
     for mut sun in suns.iter_mut(world) {
         sun.illuminance = showcase.lighting.sun_lux();
+        sun.shadow_maps_enabled = showcase.lighting == Lighting::Sun;
     }
 }
 
@@ -638,13 +615,15 @@ fn switch_scene(world: &mut World) {
     ];
     let scene = match digits.iter().position(|k| keys.just_pressed(*k)) {
         Some(index) => Ok(index),
-        None if keys.just_pressed(KeyCode::Digit8) => match flight_helmet() {
-            Ok(path) => Err(path),
-            Err(missing) => {
-                warn!("{missing}");
-                return;
+        None if keys.just_pressed(KeyCode::Digit8) => {
+            match support::named_gltf(FLIGHT_HELMET).expect("a named glTF scene") {
+                Ok(path) => Err(path.into()),
+                Err(missing) => {
+                    warn!("{missing}");
+                    return;
+                }
             }
-        },
+        }
         None => return,
     };
     world.remove_resource::<PendingGltf>();

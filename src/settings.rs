@@ -528,8 +528,7 @@ impl MultiLayerSsao {
 
     /// [`layers`](Self::layers) clamped into its range.
     fn clamped_layers(&self) -> u32 {
-        self.layers
-            .clamp(*Self::LAYERS_RANGE.start(), *Self::LAYERS_RANGE.end())
+        self.layers.clamp_into(&Self::LAYERS_RANGE)
     }
 
     /// Whether the depth layers are rendered: more than one layer, or a border.
@@ -559,33 +558,23 @@ impl MultiLayerSsao {
         let default = Self::default();
         Self {
             radius: clamp_f32(self.radius, Self::RADIUS_RANGE, default.radius),
-            directions: self.directions.clamp(
-                *Self::DIRECTIONS_RANGE.start(),
-                *Self::DIRECTIONS_RANGE.end(),
-            ),
-            steps: self
-                .steps
-                .clamp(*Self::STEPS_RANGE.start(), *Self::STEPS_RANGE.end()),
+            directions: self.directions.clamp_into(&Self::DIRECTIONS_RANGE),
+            steps: self.steps.clamp_into(&Self::STEPS_RANGE),
             angle_bias: clamp_f32(self.angle_bias, Self::ANGLE_BIAS_RANGE, default.angle_bias),
             falloff: clamp_f32(self.falloff, Self::FALLOFF_RANGE, default.falloff),
             intensity: clamp_f32(self.intensity, Self::INTENSITY_RANGE, default.intensity),
             power: clamp_f32(self.power, Self::POWER_RANGE, default.power),
-            blur_radius: self.blur_radius.clamp(
-                *Self::BLUR_RADIUS_RANGE.start(),
-                *Self::BLUR_RADIUS_RANGE.end(),
-            ),
+            blur_radius: self.blur_radius.clamp_into(&Self::BLUR_RADIUS_RANGE),
             blur_sharpness: clamp_f32(
                 self.blur_sharpness,
                 Self::BLUR_SHARPNESS_RANGE,
                 default.blur_sharpness,
             ),
             // A non-finite clamp means none.
-            max_footprint: self.max_footprint.filter(|v| v.is_finite()).map(|v| {
-                v.clamp(
-                    *Self::MAX_FOOTPRINT_RANGE.start(),
-                    *Self::MAX_FOOTPRINT_RANGE.end(),
-                )
-            }),
+            max_footprint: self
+                .max_footprint
+                .filter(|v| v.is_finite())
+                .map(|v| v.clamp_into(&Self::MAX_FOOTPRINT_RANGE)),
             resolution: match self.resolution {
                 SsaoResolution::Dual { threshold, window } => SsaoResolution::Dual {
                     threshold: clamp_f32(threshold, Self::THRESHOLD_RANGE, 0.1),
@@ -600,9 +589,9 @@ impl MultiLayerSsao {
                 default.layer_separation,
             ),
             border: match self.border {
-                SsaoBorder::Pixels(pixels) => SsaoBorder::Pixels(
-                    pixels.clamp(*Self::BORDER_RANGE.start(), *Self::BORDER_RANGE.end()),
-                ),
+                SsaoBorder::Pixels(pixels) => {
+                    SsaoBorder::Pixels(pixels.clamp_into(&Self::BORDER_RANGE))
+                }
                 SsaoBorder::Auto => SsaoBorder::Auto,
             },
             estimator: self.estimator,
@@ -671,9 +660,25 @@ impl MultiLayerSsao {
     }
 }
 
+/// `value.clamp_into(&range)`: the value clamped into an inclusive range.
+trait ClampInto: PartialOrd + Copy {
+    fn clamp_into(self, range: &RangeInclusive<Self>) -> Self {
+        if self < *range.start() {
+            *range.start()
+        } else if self > *range.end() {
+            *range.end()
+        } else {
+            self
+        }
+    }
+}
+
+impl ClampInto for u32 {}
+impl ClampInto for f32 {}
+
 fn clamp_f32(value: f32, range: RangeInclusive<f32>, fallback: f32) -> f32 {
     if value.is_finite() {
-        value.clamp(*range.start(), *range.end())
+        value.clamp_into(&range)
     } else {
         fallback
     }

@@ -123,7 +123,9 @@ pub(crate) fn viewport_size(camera: &ExtractedCamera) -> Option<UVec2> {
 
 /// The layers' border for a `size` viewport: the settings' (see
 /// [`MultiLayerSsao::border`](crate::MultiLayerSsao::border)), reduced so a layer fits
-/// the GPU's largest 2D texture. `None` when the settings need no layers.
+/// the GPU's largest 2D texture. `None` when the settings need no layers. A pure function
+/// of its arguments: the settings uniform and the peel's layer textures each call it for
+/// the same camera, and agree because of that.
 pub(crate) fn layer_border(
     settings: &crate::MultiLayerSsao,
     size: UVec2,

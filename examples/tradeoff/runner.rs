@@ -34,19 +34,6 @@ pub(crate) const BEVY_SSAO_RADIUS: f32 = 0.7285;
 pub(crate) const WARMUP_FRAMES: usize = 4;
 pub(crate) const MEASURED_FRAMES: usize = 10;
 
-/// The glTF scenes `--scene` knows by name, and their files (from the crate's root, so the
-/// tool runs from any directory). They load as a glTF path given to `--scene` does, and
-/// are not among the built-in scenes run without `--scene`. `flight_helmet` is Khronos'
-/// "Flight Helmet" sample (CC0), which is not shipped with the crate; assets/README.md
-/// says where to get it.
-const GLTF_SCENES: [(&str, &str); 1] = [(
-    "flight_helmet",
-    concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/assets/FlightHelmet/FlightHelmet.gltf"
-    ),
-)];
-
 /// Tags what one scene spawns, so the next scene starts clean.
 #[derive(Component, Clone)]
 struct SceneEntity;
@@ -190,13 +177,7 @@ pub(crate) fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
     if let Some(scene) = scenes::by_name(name) {
         let (eye, target) = args.camera.unwrap_or((scene.eye, scene.target));
         let scene_name = scene.name.to_string();
-        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
-            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
-                let mut commands = world.commands();
-                scene.spawn(&mut commands, &mut meshes, &mut materials, SceneEntity);
-            });
-        });
-        world.flush();
+        scene.spawn_in_world(world, SceneEntity);
         return SceneSetup {
             name: scene_name,
             eye,
@@ -205,13 +186,11 @@ pub(crate) fn load_scene(app: &mut App, name: &str, args: &Args) -> SceneSetup {
         };
     }
 
-    if let Some((scene_name, path)) = GLTF_SCENES.into_iter().find(|(n, _)| *n == name) {
-        if !Path::new(path).is_file() {
-            usage(&format!(
-                "{scene_name}: {path} is missing; assets/README.md says where to download it"
-            ));
-        }
-        return load_gltf(app, path, scene_name.to_string(), args);
+    // A glTF scene known by name loads as a glTF path given to `--scene` does, and is
+    // not among the built-in scenes run without `--scene`.
+    if let Some(path) = support::named_gltf(name) {
+        let path = path.unwrap_or_else(|missing| usage(&missing));
+        return load_gltf(app, path, name.to_string(), args);
     }
 
     if !support::is_gltf_path(name) {

@@ -41,7 +41,7 @@ pub(crate) struct PeelPipeline {
 }
 
 /// The format of the layers' facing attachment (1 = front face).
-const FACING_FORMAT: TextureFormat = TextureFormat::R8Uint;
+pub(super) const FACING_FORMAT: TextureFormat = TextureFormat::R8Uint;
 
 impl PeelPipeline {
     /// The prepass copy that fits a pass with (`facing`) or without the facing attachment.

@@ -111,6 +111,17 @@ impl Scene {
         self
     }
 
+    /// [`spawn`](Self::spawn) straight into `world`, its commands applied.
+    pub fn spawn_in_world<M: Component + Clone>(self, world: &mut World, marker: M) {
+        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
+            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
+                let mut commands = world.commands();
+                self.spawn(&mut commands, &mut meshes, &mut materials, marker);
+            });
+        });
+        world.flush();
+    }
+
     /// Spawns every object with a `StandardMaterial`, each tagged with `marker`.
     pub fn spawn<M: Component + Clone>(
         self,

@@ -255,6 +255,30 @@ pub fn is_gltf_path(name: &str) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
 }
 
+/// The glTF scenes the examples know by name, and their files (from the crate's root, so
+/// the tools run from any directory). `flight_helmet` is Khronos' "Flight Helmet" sample
+/// (CC0), which is not shipped with the crate; assets/README.md says where to get it.
+pub const GLTF_SCENES: [(&str, &str); 1] = [(
+    "flight_helmet",
+    concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/FlightHelmet/FlightHelmet.gltf"
+    ),
+)];
+
+/// The file of the glTF scene called `name` in [`GLTF_SCENES`]: `None` for another name,
+/// an error saying where to get it when the file is missing.
+pub fn named_gltf(name: &str) -> Option<Result<&'static str, String>> {
+    let (name, path) = GLTF_SCENES.into_iter().find(|(n, _)| *n == name)?;
+    Some(if std::path::Path::new(path).is_file() {
+        Ok(path)
+    } else {
+        Err(format!(
+            "{name}: {path} is missing; assets/README.md says where to download it"
+        ))
+    })
+}
+
 /// Starts loading the first scene of the glTF file at `path` and spawns it tagged with
 /// `marker`. The app's `AssetPlugin` must allow unapproved paths, as the file may be
 /// anywhere on disk.

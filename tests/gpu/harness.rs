@@ -304,13 +304,7 @@ impl Harness {
     pub fn spawn_scene(&mut self, scene: Scene, size: UVec2, directional: f32) -> Handle<Image> {
         let world = self.app.world_mut();
         support::despawn_all::<TestEntity>(world);
-        world.resource_scope(|world, mut meshes: Mut<Assets<Mesh>>| {
-            world.resource_scope(|world, mut materials: Mut<Assets<StandardMaterial>>| {
-                let mut commands = world.commands();
-                scene.spawn(&mut commands, &mut meshes, &mut materials, TestEntity);
-            });
-        });
-        world.flush();
+        scene.spawn_in_world(world, TestEntity);
         if directional > 0.0 {
             world.spawn((
                 DirectionalLight {
@@ -422,20 +416,24 @@ impl Harness {
         }
     }
 
-    /// Runs frames until no pipeline is waiting to compile (at most `max_frames`).
+    /// Whether any pipeline is still waiting to compile.
+    fn pipelines_waiting(&self) -> bool {
+        use bevy::render::{RenderApp, render_resource::PipelineCache};
+        let render_world = self.app.sub_app(RenderApp).world();
+        render_world
+            .resource::<PipelineCache>()
+            .waiting_pipelines()
+            .next()
+            .is_some()
+    }
+
     /// Steps until no pipeline is waiting to compile, then once more, so that the frame
     /// after uses every pipeline the settings need. Pipelines are specialized when a
     /// camera first needs them, and some only once others are ready (the layered AO
     /// variant once the peel's are), so a fixed number of frames would not do.
     pub fn settle(&mut self) {
-        use bevy::render::{RenderApp, render_resource::PipelineCache};
         for _ in 0..30 {
-            let render_world = self.app.sub_app(RenderApp).world();
-            let waiting = render_world
-                .resource::<PipelineCache>()
-                .waiting_pipelines()
-                .next()
-                .is_some();
+            let waiting = self.pipelines_waiting();
             self.step(1);
             if !waiting {
                 return;
@@ -444,17 +442,11 @@ impl Harness {
         panic!("pipelines still compiling after 30 frames");
     }
 
+    /// Runs frames until no pipeline is waiting to compile (at most `max_frames`).
     pub fn step_until_pipelines_are_ready(&mut self, max_frames: u32) {
-        use bevy::render::{RenderApp, render_resource::PipelineCache};
         for _ in 0..max_frames {
             self.step(1);
-            let render_world = self.app.sub_app(RenderApp).world();
-            if render_world
-                .resource::<PipelineCache>()
-                .waiting_pipelines()
-                .next()
-                .is_none()
-            {
+            if !self.pipelines_waiting() {
                 return;
             }
             std::thread::sleep(std::time::Duration::from_millis(10));
