@@ -15,19 +15,21 @@
 //! a sun with a weaker ambient light), `P` cycles the presets, `+`/`-` scale the radius, `R`
 //! cycles the resolution (full, half, dual), `[`/`]` step the dual threshold, `W` switches
 //! its window, `F` cycles the footprint clamp (none, 10 %, 5 %), `L` cycles the depth
-//! layers (1, 2, 3, 4, 8), `B` switches the border (none, auto), `V` cycles the debug views
-//! (AO alone, sample reach, refinement mask, each depth layer, the border), `S` saves a
+//! layers (1, 2, 3, 4, 8), `K` switches how they are captured (peeled, single pass), `B`
+//! switches the border (none, auto), `V` cycles the debug views (AO alone, sample reach,
+//! refinement mask, each depth layer, each layer's facing, the border), `S` saves a
 //! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
 //! GPU time, the refined fraction and the AO's texture memory.
 //!
 //! Options for both modes: `--scene NAME|flight_helmet|PATH.gltf|PATH.glb`, `--preset
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
 //! bounding box diagonal), `--resolution full|half|dual`, `--footprint F` (a fraction of
-//! the width), `--layers N` (1 to 8), `--border PIXELS|auto`, `--bevy-ssao` (start with
+//! the width), `--layers N` (1 to 8), `--capture peel|single-pass`, `--border PIXELS|auto`,
+//! `--bevy-ssao` (start with
 //! Bevy's SSAO), `--no-ao`, `--split off|ao-off|bevy`, `--lighting ambient|sun` (default
 //! ambient). Headless
 //! options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default 640x360),
-//! `--debug-view [ao|reach|mask|layerK|border]` (the AO alone if none is named). Window
+//! `--debug-view [ao|reach|mask|layerK|facingK|border]` (the AO alone if none is named). Window
 //! option: `--screenshot FILE.png` saves the window once the scene is ready, then exits.
 
 #[path = "../tests/common/scenes.rs"]
@@ -44,8 +46,8 @@ use bevy::{
     render::view::screenshot::{Screenshot, save_to_disk},
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder, SsaoDebugView,
-    SsaoResolution, SsaoTextureFormat, diagnostics,
+    LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder,
+    SsaoDebugView, SsaoResolution, SsaoTextureFormat, diagnostics,
 };
 
 type Preset = (&'static str, MultiLayerSsao);
@@ -165,6 +167,7 @@ struct Showcase {
     resolution: SsaoResolution,
     max_footprint: Option<f32>,
     layers: u32,
+    layer_capture: LayerCapture,
     border: SsaoBorder,
     split: Split,
     lighting: Lighting,
@@ -229,6 +232,12 @@ impl Showcase {
                 n.parse()
                     .unwrap_or_else(|_| exit_with(&format!("--layers {n}: not a whole number")))
             }),
+            layer_capture: match support::arg_value("--capture").as_deref() {
+                None => PRESETS[preset].1.layer_capture,
+                Some("peel") => LayerCapture::DepthPeeling,
+                Some("single-pass") => LayerCapture::SinglePass,
+                Some(other) => exit_with(&format!("--capture {other}: use peel or single-pass")),
+            },
             border: match support::arg_value("--border").as_deref() {
                 None => PRESETS[preset].1.border,
                 Some("auto") => SsaoBorder::Auto,
@@ -269,13 +278,14 @@ impl Showcase {
             resolution: self.resolution,
             max_footprint: self.max_footprint,
             layers: self.layers,
+            layer_capture: self.layer_capture,
             border: self.border,
             ..PRESETS[self.preset].1
         }
     }
 }
 
-/// `--debug-view [ao|reach|mask|layerK|border]`: the AO alone when no view is named.
+/// `--debug-view [ao|reach|mask|layerK|facingK|border]`: the AO alone when no view is named.
 fn debug_view_from_args() -> SsaoDebugView {
     if !support::has_flag("--debug-view") {
         return SsaoDebugView::None;
@@ -286,12 +296,16 @@ fn debug_view_from_args() -> SsaoDebugView {
         Some("reach") => SsaoDebugView::SampleReach,
         Some("mask") => SsaoDebugView::RefinementMask,
         Some("border") => SsaoDebugView::Border,
-        Some(other) => match other.strip_prefix("layer").map(str::parse) {
-            Some(Ok(k)) => SsaoDebugView::DepthLayer(k),
-            _ => exit_with(&format!(
-                "unknown debug view `{other}`: use ao, reach, mask, layerK or border"
-            )),
-        },
+        Some(other) => {
+            let layer = |prefix: &str| other.strip_prefix(prefix).and_then(|k| k.parse().ok());
+            match (layer("layer"), layer("facing")) {
+                (Some(k), _) => SsaoDebugView::DepthLayer(k),
+                (_, Some(k)) => SsaoDebugView::LayerFacing(k),
+                _ => exit_with(&format!(
+                    "unknown debug view `{other}`: use ao, reach, mask, layerK, facingK or border"
+                )),
+            }
+        }
     }
 }
 
@@ -665,6 +679,7 @@ fn controls(
         let preset = &PRESETS[showcase.preset].1;
         showcase.resolution = preset.resolution;
         showcase.layers = preset.layers;
+        showcase.layer_capture = preset.layer_capture;
         showcase.border = preset.border;
     }
     if keys.just_pressed(KeyCode::KeyV) {
@@ -675,7 +690,9 @@ fn controls(
             SsaoDebugView::SampleReach => SsaoDebugView::RefinementMask,
             SsaoDebugView::RefinementMask => SsaoDebugView::DepthLayer(0),
             SsaoDebugView::DepthLayer(k) if k < last_layer => SsaoDebugView::DepthLayer(k + 1),
-            SsaoDebugView::DepthLayer(_) => SsaoDebugView::Border,
+            SsaoDebugView::DepthLayer(_) => SsaoDebugView::LayerFacing(0),
+            SsaoDebugView::LayerFacing(k) if k < last_layer => SsaoDebugView::LayerFacing(k + 1),
+            SsaoDebugView::LayerFacing(_) => SsaoDebugView::Border,
             SsaoDebugView::Border => SsaoDebugView::None,
         };
     }
@@ -688,9 +705,17 @@ fn controls(
             _ => 1,
         };
         let last_layer = showcase.layers - 1;
-        if let SsaoDebugView::DepthLayer(k) = &mut showcase.debug_view {
+        if let SsaoDebugView::DepthLayer(k) | SsaoDebugView::LayerFacing(k) =
+            &mut showcase.debug_view
+        {
             *k = (*k).min(last_layer);
         }
+    }
+    if keys.just_pressed(KeyCode::KeyK) {
+        showcase.layer_capture = match showcase.layer_capture {
+            LayerCapture::DepthPeeling => LayerCapture::SinglePass,
+            LayerCapture::SinglePass => LayerCapture::DepthPeeling,
+        };
     }
     if keys.just_pressed(KeyCode::KeyB) {
         showcase.border = match showcase.border {
@@ -820,7 +845,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [B] border  [V] debug view";
+    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [K] capture  [B] border  [V] debug view";
     let scene = match showcase.split.right() {
         Some(right) => format!(
             "{}, split: {} left, {} right",
@@ -851,13 +876,14 @@ fn update_panel(
                 SsaoBorder::Pixels(pixels) => format!("{pixels} px"),
             };
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers, border {border}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}), border {border}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,
                 s.radius,
                 s.blur_radius,
                 s.layers,
+                s.layer_capture,
                 s.resolution,
                 s.debug_view,
                 gpu_ms(diagnostics::PEEL_SPAN),

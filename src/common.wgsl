@@ -116,7 +116,7 @@ struct AoSettings {
     // Pixels the layers extend past each side of the viewport (px, even; 0 without
     // layers): viewport pixel i is layer pixel i + border.
     border: u32,
-    // DEBUG_DEPTH_LAYER: the index of the layer shown (0 = first surface; 0 in other views).
+    // DEBUG_DEPTH_LAYER, DEBUG_LAYER_FACING: the index of the layer shown (0 = first surface; 0 in other views).
     debug_layer: u32,
     // The peel's minimum view-depth gap between layers (world).
     layer_separation: f32,
@@ -135,6 +135,8 @@ const DEBUG_DEPTH_LAYER: u32 = 4u;
 // Store the first layer of the whole enlarged frustum, scaled to the viewport, the
 // border at half brightness.
 const DEBUG_BORDER: u32 = 8u;
+// Store which way depth layer `debug_layer` faces: 1 front, 0.5 back, 0 nothing.
+const DEBUG_LAYER_FACING: u32 = 16u;
 
 // The most workgroups the dual-resolution refine dispatch counts in x: WebGPU's minimum
 // of `max_compute_workgroups_per_dimension`, so every adapter accepts the dispatch.

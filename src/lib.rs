@@ -150,8 +150,8 @@ pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
 #[allow(deprecated)]
 pub use settings::SsaoSettingsError;
 pub use settings::{
-    MultiLayerSsao, MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField, RefinementWindow,
-    SsaoBorder, SsaoDebugView, SsaoResolution,
+    LayerCapture, MultiLayerSsao, MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField,
+    RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
 };
 
 /// The plugin's stages in each camera's `Core3d` schedule, in the order they run: the

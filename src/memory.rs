@@ -45,7 +45,8 @@ pub struct SsaoGpuMemory {
     /// and `Dual`); and the depth layers, 4 bytes per layer pixel (with `Half` and `Dual`,
     /// another 4 per layer texel of their half-resolution copy; with more than one layer
     /// and an estimator that tells front from back faces, another byte per layer pixel
-    /// for the facing).
+    /// for the facing; with [`LayerCapture::SinglePass`](crate::LayerCapture), the lists of
+    /// surfaces, another 4 bytes per layer pixel).
     pub plugin: u64,
     /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
     /// Bevy's PBR through one of them: a 5-level depth pyramid, two AO textures and an
@@ -142,7 +143,13 @@ impl MultiLayerSsao {
             } else {
                 0
             };
-            settings.layers as u64 * ((full + half_grid) * 4 + facing)
+            // The single-pass capture's lists: `layers` u32 entries per layer pixel (where
+            // the GPU cannot capture in one pass, the layers are peeled without them).
+            let list = match settings.layer_capture {
+                crate::LayerCapture::SinglePass => full * 4,
+                crate::LayerCapture::DepthPeeling => 0,
+            };
+            settings.layers as u64 * ((full + half_grid) * 4 + facing + list)
         } else {
             0
         };

@@ -149,6 +149,14 @@ pub struct MultiLayerSsao {
     /// behind it to matter, as the deep G-buffer's minimum separation does (Mara et al.
     /// 2016). Range: `1e-6..=1e6`. Default: `0.05`. Free.
     pub layer_separation: f32,
+    /// How the depth layers are captured: one pass per layer (depth peeling), or every
+    /// layer in one pass.
+    ///
+    /// Only used when the layers are rendered (more than one layer, or a
+    /// [`border`](Self::border)). Default: [`LayerCapture::DepthPeeling`]. See
+    /// [`LayerCapture`] for what each costs; both give the same layers wherever a texel
+    /// holds no more surfaces than there are layers.
+    pub layer_capture: LayerCapture,
     /// Extra pixels rendered around the viewport on every side, so samples near the
     /// screen's edges find the occluders just outside it.
     ///
@@ -312,6 +320,42 @@ impl RefinementWindow {
     }
 }
 
+/// How [`MultiLayerSsao`]'s depth layers are captured.
+///
+/// Both draw the camera's opaque meshes over the widened frustum of the
+/// [`border`](MultiLayerSsao::border), with the same vertex shader, culling and alpha masks,
+/// and layer 0 inside the viewport is the prepass depth itself. They keep, per texel, the
+/// nearest surface at least [`layer_separation`](MultiLayerSsao::layer_separation) behind the
+/// previous layer's.
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[reflect(Default, Debug, PartialEq, Hash, Clone)]
+pub enum LayerCapture {
+    /// Depth peeling (Everitt 2001): the meshes are drawn once per layer, each pass
+    /// keeping the nearest surface behind the previous layer with the depth test. Costs
+    /// one geometry pass per layer (about one depth prepass each), and needs nothing of
+    /// the GPU beyond rendering.
+    #[default]
+    DepthPeeling,
+    /// A k-buffer (Bavoil et al. 2007): the meshes are drawn once, and every fragment is
+    /// inserted with storage-buffer atomics into a per-texel list of the `layers` nearest
+    /// surfaces, which one full-screen pass per layer then turns into the layers. Inside
+    /// the viewport, where layer 0 is the prepass, the separation is applied on
+    /// insertion: a fragment less than the separation behind the prepass depth is not
+    /// inserted (but for the prepass's own surface, whose facing some estimators need).
+    /// Between deeper layers it is applied on reading the list, so where a texel holds
+    /// more surfaces than list entries, a surface within the separation of a deeper layer
+    /// can take the place of one behind it; with fewer, the layers are the peeled ones.
+    /// Depths keep 21 of their 23 mantissa bits (relative error below 5 · 10⁻⁷), the
+    /// other two hold the facing.
+    ///
+    /// Costs one geometry pass with an atomic insertion per fragment, and
+    /// `4 × layers` bytes per layer pixel for the list. Needs fragment-shader storage
+    /// writes (wgpu's `FRAGMENT_WRITABLE_STORAGE`) and a storage binding that holds the
+    /// list; on a GPU without them, or where the list would exceed the largest storage
+    /// binding, the layers are peeled instead, with one warning.
+    SinglePass,
+}
+
 /// How many pixels [`MultiLayerSsao`]'s depth layers extend past each side of the
 /// viewport (the guard band of Bavoil & Sainz 2009).
 ///
@@ -374,6 +418,14 @@ pub enum SsaoDebugView {
     /// no surface. `k` is clamped to the layers there are. Replaces the lit image; the
     /// blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture) receives these values.
     DepthLayer(u32),
+    /// Which way depth layer `k`'s surface faces: white for a front face, mid grey
+    /// (0.5) for a back face, black where the layer holds no surface. Facing is recorded
+    /// only with more than one layer and an estimator that tells front from back
+    /// ([`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask),
+    /// [`RayMarched`](OcclusionEstimator::RayMarched)); otherwise every surface shows as
+    /// a front face. `k` is clamped to the layers there are. Replaces the lit image; the
+    /// blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture) receives these values.
+    LayerFacing(u32),
     /// The first layer of the whole enlarged frustum, viewport and border, scaled to fit
     /// the viewport, grey levels as in [`DepthLayer`](Self::DepthLayer), the border at
     /// half brightness. Without a border it is the viewport's first layer. Replaces the
@@ -454,6 +506,7 @@ impl MultiLayerSsao {
         resolution: SsaoResolution::DUAL,
         layers: 1,
         layer_separation: 0.05,
+        layer_capture: LayerCapture::DepthPeeling,
         border: SsaoBorder::NONE,
         estimator: OcclusionEstimator::CosineHorizon,
         thickness: 0.25,
@@ -588,6 +641,7 @@ impl MultiLayerSsao {
                 Self::LAYER_SEPARATION_RANGE,
                 default.layer_separation,
             ),
+            layer_capture: self.layer_capture,
             border: match self.border {
                 SsaoBorder::Pixels(pixels) => {
                     SsaoBorder::Pixels(pixels.clamp_into(&Self::BORDER_RANGE))
@@ -599,6 +653,9 @@ impl MultiLayerSsao {
             debug_view: match self.debug_view {
                 SsaoDebugView::DepthLayer(k) => {
                     SsaoDebugView::DepthLayer(k.min(self.clamped_layers() - 1))
+                }
+                SsaoDebugView::LayerFacing(k) => {
+                    SsaoDebugView::LayerFacing(k.min(self.clamped_layers() - 1))
                 }
                 other => other,
             },
@@ -794,6 +851,7 @@ mod tests {
             },
             layers: 0,
             layer_separation: -1.0,
+            layer_capture: LayerCapture::SinglePass,
             border: SsaoBorder::Pixels(5000),
             estimator: OcclusionEstimator::RayMarched,
             thickness: f32::NAN,

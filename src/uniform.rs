@@ -96,6 +96,8 @@ pub(crate) const DEBUG_REFINEMENT_MASK: u32 = 2;
 pub(crate) const DEBUG_DEPTH_LAYER: u32 = 4;
 /// [`AoSettingsUniform::debug_flags`]: write the enlarged frustum's first layer instead of the AO.
 pub(crate) const DEBUG_BORDER: u32 = 8;
+/// [`AoSettingsUniform::debug_flags`]: write which way layer `debug_layer` faces instead of the AO.
+pub(crate) const DEBUG_LAYER_FACING: u32 = 16;
 
 /// The half-resolution grid of a `size` viewport: one texel per 2×2 pixels, rounded up.
 pub(crate) fn half_size(size: UVec2) -> UVec2 {
@@ -141,6 +143,7 @@ impl AoSettingsUniform {
                 crate::SsaoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
                 crate::SsaoDebugView::DepthLayer(_) => DEBUG_DEPTH_LAYER,
                 crate::SsaoDebugView::Border => DEBUG_BORDER,
+                crate::SsaoDebugView::LayerFacing(_) => DEBUG_LAYER_FACING,
                 _ => 0,
             },
             half_size: half_size(size),
@@ -155,7 +158,7 @@ impl AoSettingsUniform {
             layer_count: settings.layers,
             border,
             debug_layer: match settings.debug_view {
-                crate::SsaoDebugView::DepthLayer(k) => k,
+                crate::SsaoDebugView::DepthLayer(k) | crate::SsaoDebugView::LayerFacing(k) => k,
                 _ => 0,
             },
             layer_separation: settings.layer_separation,

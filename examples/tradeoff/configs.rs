@@ -6,7 +6,7 @@
 
 use bevy::pbr::ScreenSpaceAmbientOcclusionQualityLevel as Quality;
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder, SsaoResolution,
+    LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder, SsaoResolution,
 };
 
 use crate::args::usage;
@@ -129,6 +129,35 @@ fn all_configs() -> Vec<Config> {
             ));
         }
     }
+    // The same layers and borders captured in one pass: `sp_lN` beside `lN`.
+    for layers in LAYER_COUNTS {
+        for (suffix, border) in BORDERS {
+            if layers == 1 && border == SsaoBorder::NONE {
+                continue;
+            }
+            configs.push(ours(
+                &single_pass_name(layers, suffix),
+                MultiLayerSsao {
+                    layers,
+                    border,
+                    layer_capture: LayerCapture::SinglePass,
+                    ..MultiLayerSsao::BALANCED
+                },
+            ));
+        }
+    }
+    // The quality preset with the other capture.
+    let other_capture = match MultiLayerSsao::QUALITY.layer_capture {
+        LayerCapture::DepthPeeling => ("quality_sp", LayerCapture::SinglePass),
+        LayerCapture::SinglePass => ("quality_peel", LayerCapture::DepthPeeling),
+    };
+    configs.push(ours(
+        other_capture.0,
+        MultiLayerSsao {
+            layer_capture: other_capture.1,
+            ..MultiLayerSsao::QUALITY
+        },
+    ));
     configs.push(ours(
         "l1_p2",
         MultiLayerSsao {
@@ -229,6 +258,21 @@ pub(crate) fn estimator_config_name(
     }
 }
 
+/// The name of the row with the default preset's `layers` and border of `border_suffix`
+/// captured in one pass: `sp_l<N><suffix>`.
+pub(crate) fn single_pass_name(layers: u32, border_suffix: &str) -> String {
+    format!("sp_l{layers}{border_suffix}")
+}
+
+/// The configurations of the `capture` group: `balanced`, the layer rows peeled (`lN`,
+/// `lN_auto`) and captured in one pass (`sp_lN`, `sp_lN_auto`), and `quality` with both
+/// captures.
+fn in_capture_group(name: &str) -> bool {
+    in_layer_group(name) && name != "quality_l1"
+        || name.starts_with("sp_l")
+        || ["quality", "quality_sp", "quality_peel"].contains(&name)
+}
+
 /// The name of the cosine-horizon tuning row: `cosine_horizon_b<degrees>_f<falloff>`.
 pub(crate) fn cosine_tuning_name(angle_bias_degrees: u32, falloff: f32) -> String {
     format!(
@@ -291,6 +335,7 @@ pub(crate) fn select_configs(list: &str) -> Vec<Config> {
                 .collect(),
             "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
             "layers" => all.iter().filter(|c| in_layer_group(&c.name)).collect(),
+            "capture" => all.iter().filter(|c| in_capture_group(&c.name)).collect(),
             "estimators" => all.iter().filter(|c| in_estimator_group(&c.name)).collect(),
             "resolution" => all
                 .iter()

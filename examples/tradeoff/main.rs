@@ -24,7 +24,10 @@
 //!   (the default estimator, `cosine_horizon`, is `lN`); `cosine_horizon_b<B>_f<F>`: the cosine
 //!   horizon at one layer without a border, angle bias B = 0, 5, 10 degrees, falloff
 //!   F = 0, 0.5, 1; and, to compare with, `balanced`, its `lN` and `lN_auto` for N = 1 to
-//!   4, and `bevy_high`), `bevy` (Bevy's SSAO at each quality
+//!   4, and `bevy_high`), `capture` (`sp_lN` and `sp_lN_auto`: the `lN` rows with the
+//!   layers captured in one pass; `quality_sp`: `quality` captured in one pass (or
+//!   `quality_peel`, peeled, where `quality` captures in one pass); and, to compare with,
+//!   `balanced`, `lN`, `lN_auto` and `quality`), `bevy` (Bevy's SSAO at each quality
 //!   level), `all` (everything, the default), or single names such as `fast`, `d8s4`,
 //!   `bitmask_l3_auto`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is

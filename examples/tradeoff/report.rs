@@ -80,6 +80,7 @@ pub(crate) fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[St
     }
     write_stage_tables(&mut md, rows);
     write_layer_table(&mut md, rows);
+    write_capture_table(&mut md, rows);
     write_budget_table(&mut md, rows);
     write_estimator_table(&mut md, rows);
     write_cosine_tuning_table(&mut md, rows);
@@ -216,6 +217,65 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
             f(m.rmse_halo),
             f(m.rmse_border),
             f(m.rmse_hidden),
+        );
+    }
+}
+
+/// Per scene and layer row, the layers peeled (`lN`) beside the same layers captured in one
+/// pass (`sp_lN`): the capture stage's time, the whole AO's time as a multiple of
+/// `balanced`'s (one layer, no capture), and the RMSE of both.
+fn write_capture_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let pairs: Vec<(&Row, &Row)> = ours
+        .iter()
+        .filter(|r| r.config.starts_with("sp_l"))
+        .filter_map(|single| {
+            let peeled = find_row(&ours, &single.scene, &single.config["sp_".len()..])?;
+            Some((peeled, *single))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let _ = writeln!(md, "\n## Layer capture: peeled and single-pass\n");
+    let _ = writeln!(
+        md,
+        "`lN` peels its N layers (one geometry pass per layer), `sp_lN` captures the same layers in one pass. `capture ms` is \
+         the peel stage's GPU time (either capture), `× balanced` the whole AO's GPU time over `balanced`'s (one layer, no \
+         border, no capture) in the same run.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | layers | border | peeled capture ms | single-pass capture ms | single / peeled | peeled × balanced | single-pass × balanced | peeled RMSE | single-pass RMSE | ΔRMSE |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for (peeled, single) in pairs {
+        let balanced = find_row(&ours, &single.scene, "balanced").and_then(|r| r.gpu_ms);
+        let times = |r: &Row| {
+            let total = r.gpu_ms.zip(balanced).map(|(t, b)| t / b);
+            (r.stage_ms.first().copied().flatten(), total)
+        };
+        let (peeled_capture, peeled_total) = times(peeled);
+        let (single_capture, single_total) = times(single);
+        let ratio = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:+.4} |",
+            single.scene,
+            single.layers,
+            single.border,
+            ms(peeled_capture),
+            ms(single_capture),
+            ratio_cell(
+                single_capture.map(|v| v as f32),
+                peeled_capture.map(|v| v as f32)
+            ),
+            ratio(peeled_total),
+            ratio(single_total),
+            peeled.metrics.rmse,
+            single.metrics.rmse,
+            single.metrics.rmse - peeled.metrics.rmse,
         );
     }
 }

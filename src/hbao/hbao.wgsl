@@ -22,7 +22,7 @@
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
     AoSettings, SKY_DEPTH, DEBUG_SAMPLE_REACH, DEBUG_REFINEMENT_MASK, DEBUG_DEPTH_LAYER,
-    DEBUG_BORDER, ViewRay, view_position, view_ray, clip_w, view_depth,
+    DEBUG_BORDER, DEBUG_LAYER_FACING, ViewRay, view_position, view_ray, clip_w, view_depth,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -206,6 +206,12 @@ fn layer_debug_view(t: vec2<i32>) -> f32 {
         return select(0.5 * shade, shade, inside);
     }
     let k = min(settings.debug_layer, layer_count() - 1u);
+    if (settings.debug_flags & DEBUG_LAYER_FACING) != 0u {
+        if layer_depth(t, k) <= SKY_DEPTH {
+            return 0.0;
+        }
+        return select(1.0, 0.5, layer_is_back_face(t, k));
+    }
     return depth_shade(t, layer_depth(t, k));
 }
 
@@ -674,7 +680,7 @@ fn settings_angle_bias() -> f32 {
 // The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
 // distance as a fraction of the viewport's width).
 fn ambient_occlusion(t: vec2<i32>) -> f32 {
-    if (settings.debug_flags & (DEBUG_DEPTH_LAYER | DEBUG_BORDER)) != 0u {
+    if (settings.debug_flags & (DEBUG_DEPTH_LAYER | DEBUG_BORDER | DEBUG_LAYER_FACING)) != 0u {
         return layer_debug_view(t);
     }
     let depth = load_depth(t);

@@ -25,6 +25,7 @@ mod material;
 mod phase;
 mod pipeline;
 mod queue;
+mod single_pass;
 mod textures;
 
 use bevy::{
@@ -41,7 +42,8 @@ use bevy::{
         camera::TemporalJitter,
         diagnostic::RecordDiagnostics,
         render_phase::{
-            AddRenderCommand, BinnedRenderPhasePlugin, DrawFunctions, ViewBinnedRenderPhases,
+            AddRenderCommand, BinnedRenderPhasePlugin, DrawFunctions, TrackedRenderPass,
+            ViewBinnedRenderPhases,
         },
         render_resource::*,
         renderer::{RenderContext, RenderQueue, ViewQuery},
@@ -60,9 +62,10 @@ use frustum::{widen_frusta, widened_clip_from_view};
 use material::{
     PeelMaskBindGroups, PeelMaterials, extract_peel_materials, prepare_peel_mask_bind_groups,
 };
-use phase::{AoPeel3d, DrawPeel, NewPeelPhases, PeelPhaseFacing, extract_peel_phases};
+use phase::{AoPeel3d, DrawPeel, NewPeelPhases, PeelPhaseKinds, extract_peel_phases};
 use pipeline::{PeelPipeline, init_peel_pipeline};
 use queue::{LightmappedMeshes, PendingPeelQueues, extract_lightmapped_meshes, queue_peel_meshes};
+use single_pass::insert_single_pass_support;
 use textures::prepare_layer_textures;
 
 pub(crate) use textures::LayerTextures;
@@ -83,12 +86,13 @@ pub(crate) fn build(app: &mut App) {
 }
 
 pub(crate) fn finish(render_app: &mut SubApp) {
+    insert_single_pass_support(render_app.world_mut());
     render_app
         .init_resource::<DrawFunctions<AoPeel3d>>()
         .add_render_command::<AoPeel3d, DrawPeel>()
         .init_resource::<SpecializedMeshPipelines<PeelPipeline>>()
         .init_resource::<NewPeelPhases>()
-        .init_resource::<PeelPhaseFacing>()
+        .init_resource::<PeelPhaseKinds>()
         .init_resource::<PendingPeelQueues>()
         .init_resource::<PeelUniforms>()
         .init_resource::<PeelMaterials>()
@@ -133,20 +137,26 @@ pub(crate) fn records_facing(settings: &MultiLayerSsao) -> bool {
     settings.layers > 1 && settings.estimator.uses_facing()
 }
 
-/// What a layer's pass reads (`PeelUniform` in `peel.wgsl`).
+/// What a layer's pass reads (`PeelUniform` in `peel.wgsl`, which documents each field).
 #[derive(ShaderType, Clone, Copy)]
 struct PeelUniform {
     clip_from_world: Mat4,
     view_from_clip: Mat4,
     separation: f32,
     layer: u32,
+    border: u32,
+    slots: u32,
+    origin: UVec2,
+    viewport: UVec2,
+    grid: UVec2,
 }
 
 /// Every camera's [`PeelUniform`]s, one per layer.
 #[derive(Resource, Default)]
 struct PeelUniforms(DynamicUniformBuffer<PeelUniform>);
 
-/// A camera's per-layer bind groups and uniform offsets, and the bind group that copies
+/// A camera's per-layer bind groups and uniform offsets (with a single-pass capture, one
+/// bind group for the capture and every layer's resolve), and the bind group that copies
 /// the prepass depth into layer 0.
 #[derive(Component)]
 pub(crate) struct PeelBindGroups {
@@ -205,6 +215,11 @@ fn prepare_peel_bind_groups(
                     view_from_clip,
                     separation: view.settings.layer_separation,
                     layer,
+                    border: layers.border,
+                    slots: layers.count,
+                    origin: resources.origin,
+                    viewport: resources.size,
+                    grid: resources.size + UVec2::splat(2 * layers.border),
                 })
             })
             .collect();
@@ -221,6 +236,9 @@ fn prepare_peel_bind_groups(
     let copy_layout = bindings
         .pipeline_cache
         .get_bind_group_layout(&pipeline.prepass_copy_layout);
+    let single_pass_layout = bindings
+        .pipeline_cache
+        .get_bind_group_layout(&pipeline.single_pass_layout);
     for (entity, layer_offsets) in offsets {
         let Ok((_, _, _, layers, _, prepass, _)) = views.get(entity) else {
             continue;
@@ -229,10 +247,24 @@ fn prepare_peel_bind_groups(
             commands.entity(entity).remove::<PeelBindGroups>();
             continue;
         };
+        let single_pass = layers.list.as_ref().map(|list| {
+            device.create_bind_group(
+                "multilayer_ssao_single_pass_bind_group",
+                &single_pass_layout,
+                &BindGroupEntries::sequential((
+                    binding.clone(),
+                    prepass_depth,
+                    list.buffer.as_entire_binding(),
+                )),
+            )
+        });
         let groups = layer_offsets
             .into_iter()
             .enumerate()
             .map(|(layer, offset)| {
+                if let Some(bind_group) = &single_pass {
+                    return (bind_group.clone(), offset);
+                }
                 let previous = match layer {
                     0 => &pipeline.no_previous_layer,
                     _ => &layers.layer_views[layer - 1],
@@ -302,9 +334,8 @@ fn mark_written_layers(
     };
     for (entity, view, resources, layers, has_bind_groups, downsample, marked) in &views {
         let peeled = layers.is_some_and(|layers| {
-            pipeline_cache
-                .get_render_pipeline(peel_pipeline.prepass_copy(layers.facing.is_some()))
-                .is_some()
+            finishing_pipeline(layers, &peel_pipeline)
+                .is_some_and(|id| pipeline_cache.get_render_pipeline(id).is_some())
         }) && has_bind_groups
             // A visible mesh still waiting for its material is in no phase, but Bevy's
             // prepass leaves it out as well, so the layers agree with layer 0.
@@ -328,10 +359,26 @@ fn mark_written_layers(
     }
 }
 
+/// The pipeline that finishes a camera's layers after its phase is drawn: the prepass
+/// copy into layer 0 when peeling, the resolve of the lists in one pass (`None` where the
+/// GPU cannot run it, which no camera then asks for).
+fn finishing_pipeline(
+    layers: &LayerTextures,
+    pipeline: &PeelPipeline,
+) -> Option<CachedRenderPipelineId> {
+    let facing = layers.facing.is_some();
+    match layers.list {
+        Some(_) => pipeline.resolve(facing),
+        None => Some(pipeline.prepass_copy(facing)),
+    }
+}
+
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
 /// prepass (whose GPU preprocessing and culling it shares) and before the AO
-/// stages. Layer 0's inner rectangle is then overwritten with the prepass depth, so
-/// every layer behind it is peeled from exactly what single-layer AO sees.
+/// stages, layer 0's inner rectangle then overwritten with the prepass depth, so every
+/// layer behind it is peeled from exactly what single-layer AO sees. With a single-pass
+/// capture, one pass fills the lists of surfaces instead, and one full-screen pass per
+/// layer reads them into the layers.
 pub(crate) fn peel(
     world: &World,
     view: ViewQuery<(
@@ -350,63 +397,97 @@ pub(crate) fn peel(
     let Some(layers) = layers else {
         return;
     };
-    let (Some(phase), Some(prepass_copy)) = (
+    let (Some(phase), Some(finish)) = (
         phases.get(&extracted_view.retained_view_entity),
-        pipeline_cache.get_render_pipeline(peel_pipeline.prepass_copy(layers.facing.is_some())),
+        finishing_pipeline(layers, &peel_pipeline)
+            .and_then(|id| pipeline_cache.get_render_pipeline(id)),
     ) else {
         return;
     };
-    let inner = resources.size.as_vec2();
-    let border = layers.border as f32;
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), PEEL_SPAN);
-    for (layer, (layer_view, (bind_group, offset))) in layers
-        .layer_views
-        .iter()
-        .zip(&bind_groups.layers)
-        .enumerate()
-    {
-        let facing: Vec<_> = layers
-            .facing
-            .iter()
-            .map(|facing| {
-                Some(RenderPassColorAttachment {
-                    view: &facing.layer_views[layer],
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: Operations {
-                        load: LoadOp::Clear(Default::default()),
-                        store: StoreOp::Store,
-                    },
-                })
-            })
-            .collect();
-        let mut pass = ctx.begin_tracked_render_pass(RenderPassDescriptor {
-            label: Some("multilayer_ssao_peel"),
-            color_attachments: &facing,
-            depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
-                view: layer_view,
-                depth_ops: Some(Operations {
-                    load: LoadOp::Clear(0.0),
-                    store: StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        pass.set_bind_group(0, bind_group, &[*offset]);
-        if let Err(error) = phase.render(&mut pass, world, view_entity) {
-            error!("MultiLayerSsao peel pass failed: {error:?}");
-        }
-        if layer == 0 {
-            pass.set_viewport(border, border, inner.x, inner.y, 0.0, 1.0);
-            pass.set_render_pipeline(prepass_copy);
-            pass.set_bind_group(0, &bind_groups.prepass_copy, &[resources.uniform_offset]);
+    if let Some(list) = &layers.list {
+        ctx.command_encoder().clear_buffer(&list.buffer, 0, None);
+        // The list's order, not the depth test, keeps the nearest surfaces: layer 0's
+        // view is attached only to give the pass its size, and the resolve overwrites it.
+        let mut pass = begin_layer_pass(&mut ctx, layers, 0, false);
+        render_phase(&mut pass, phase, world, view_entity, &bind_groups.layers[0]);
+        drop(pass);
+        for (layer, (bind_group, offset)) in bind_groups.layers.iter().enumerate() {
+            let mut pass = begin_layer_pass(&mut ctx, layers, layer, true);
+            pass.set_render_pipeline(finish);
+            pass.set_bind_group(0, bind_group, &[*offset]);
             pass.draw(0..3, 0..1);
+        }
+    } else {
+        let inner = resources.size.as_vec2();
+        let border = layers.border as f32;
+        for (layer, bind_group) in bind_groups.layers.iter().enumerate() {
+            let mut pass = begin_layer_pass(&mut ctx, layers, layer, true);
+            render_phase(&mut pass, phase, world, view_entity, bind_group);
+            if layer == 0 {
+                pass.set_viewport(border, border, inner.x, inner.y, 0.0, 1.0);
+                pass.set_render_pipeline(finish);
+                pass.set_bind_group(0, &bind_groups.prepass_copy, &[resources.uniform_offset]);
+                pass.draw(0..3, 0..1);
+            }
         }
     }
     time_span.end(ctx.command_encoder());
+}
+
+/// Draws the camera's peel phase with `layer`'s group 0.
+fn render_phase<'w>(
+    pass: &mut TrackedRenderPass<'w>,
+    phase: &'w bevy::render::render_phase::BinnedRenderPhase<AoPeel3d>,
+    world: &'w World,
+    view_entity: Entity,
+    (bind_group, offset): &'w (BindGroup, u32),
+) {
+    pass.set_bind_group(0, bind_group, &[*offset]);
+    if let Err(error) = phase.render(pass, world, view_entity) {
+        error!("MultiLayerSsao peel pass failed: {error:?}");
+    }
+}
+
+/// A render pass into `layer`'s depth, cleared to "nothing", and into its facing when the
+/// layers record facing and `with_facing`.
+fn begin_layer_pass<'a>(
+    ctx: &'a mut RenderContext,
+    layers: &'a LayerTextures,
+    layer: usize,
+    with_facing: bool,
+) -> TrackedRenderPass<'a> {
+    let facing: Vec<_> = layers
+        .facing
+        .iter()
+        .filter(|_| with_facing)
+        .map(|facing| {
+            Some(RenderPassColorAttachment {
+                view: &facing.layer_views[layer],
+                depth_slice: None,
+                resolve_target: None,
+                ops: Operations {
+                    load: LoadOp::Clear(Default::default()),
+                    store: StoreOp::Store,
+                },
+            })
+        })
+        .collect();
+    ctx.begin_tracked_render_pass(RenderPassDescriptor {
+        label: Some("multilayer_ssao_peel"),
+        color_attachments: &facing,
+        depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
+            view: &layers.layer_views[layer],
+            depth_ops: Some(Operations {
+                load: LoadOp::Clear(0.0),
+                store: StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
 }

@@ -1,5 +1,8 @@
 // Depth peeling (Everitt 2001) into the layers multi-layer HBAO reads: layer k keeps, per
 // pixel, the nearest surface at least `separation` (view depth) behind layer k − 1.
+// With SINGLE_PASS, the same fragments are instead inserted into a per-texel list of the
+// nearest surfaces in one draw (a k-buffer, Bavoil et al. 2007), and `resolve_layer`
+// reads the lists into the same layers (see the end of this file).
 // Reverse-Z: the depth test keeps the largest device depth, the nearest surface; the
 // layers are cleared to 0, "nothing". Layer 0 keeps the nearest surface, as the prepass
 // does; inside the viewport `prepass_copy.wgsl` then replaces it with the prepass itself.
@@ -12,6 +15,7 @@
 
 #import bevy_pbr::{mesh_bindings::mesh, skinning, morph}
 #import bevy_render::maths::affine3_to_square
+#import bevy_core_pipeline::fullscreen_vertex_shader::FullscreenVertexOutput
 
 struct PeelUniform {
     // The camera's clip_from_world, scaled in x and y so its viewport lands on the
@@ -21,13 +25,31 @@ struct PeelUniform {
     view_from_clip: mat4x4<f32>,
     // Minimum view-depth gap to the previous layer, in world units.
     separation: f32,
-    // Which layer this pass renders.
+    // Which layer this pass renders (the resolve's layer with SINGLE_PASS).
     layer: u32,
+    // Pixels past each side of the viewport.
+    border: u32,
+    // Entries per texel of the lists (SINGLE_PASS).
+    slots: u32,
+    // The viewport's origin in the render target, where the prepass depth is addressed.
+    origin: vec2<u32>,
+    // The viewport's size, in pixels.
+    viewport: vec2<u32>,
+    // The layers' size, viewport and border.
+    grid: vec2<u32>,
 }
 
 @group(0) @binding(0) var<uniform> peel: PeelUniform;
+#ifdef SINGLE_PASS
+@group(0) @binding(1) var prepass_depth: texture_depth_2d;
+// `slots` entries per layer texel, slot s of texel (x, y) at (s · grid.y + y) · grid.x + x,
+// sorted nearest first (reverse-Z: largest first); 0 is an empty slot. An entry is the
+// device depth with its two lowest mantissa bits replaced by FACING_BIT and LAYER_0_BIT.
+@group(0) @binding(2) var<storage, read_write> layer_list: array<atomic<u32>>;
+#else
 // Layer k − 1 (unused by layer 0).
 @group(0) @binding(1) var previous_layer: texture_depth_2d;
+#endif
 
 #ifdef ALPHA_MASK
 // A fragment is kept where base_alpha × texture alpha at uv_transform · uv reaches the
@@ -119,9 +141,8 @@ struct FragmentOutput {
 }
 #endif
 
-// Whether the fragment is kept, before the layer's depth test.
-fn kept(in: VertexOutput, front_facing: bool) -> bool {
-    let frag = in.position;
+// Whether the material's alpha mask keeps the fragment.
+fn passes_alpha_mask(in: VertexOutput) -> bool {
 #ifdef ALPHA_MASK
     var alpha = mask.base_alpha;
 #ifdef VERTEX_UVS
@@ -133,18 +154,34 @@ fn kept(in: VertexOutput, front_facing: bool) -> bool {
         return false;
     }
 #endif
-    if peel.layer == 0u {
+    return true;
+}
+
+// Whether layer 0 keeps a face that faces this way: the faces the material culls are
+// left out of it, as the prepass leaves them out.
+fn in_layer_0(front_facing: bool) -> bool {
 #ifdef CULL_BACK_IN_LAYER_0
-        if !front_facing {
-            return false;
-        }
+    if !front_facing {
+        return false;
+    }
 #endif
 #ifdef CULL_FRONT_IN_LAYER_0
-        if front_facing {
-            return false;
-        }
+    if front_facing {
+        return false;
+    }
 #endif
-        return true;
+    return true;
+}
+
+#ifndef SINGLE_PASS
+// Whether the fragment is kept, before the layer's depth test.
+fn kept(in: VertexOutput, front_facing: bool) -> bool {
+    let frag = in.position;
+    if !passes_alpha_mask(in) {
+        return false;
+    }
+    if peel.layer == 0u {
+        return in_layer_0(front_facing);
     }
     let previous = textureLoad(previous_layer, vec2<i32>(frag.xy), 0);
     // Nothing in the previous layer (0, the layers' clear value and SKY_DEPTH in
@@ -167,5 +204,155 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
     if !kept(in, front_facing) {
         discard;
     }
+}
+#endif
+#endif // not SINGLE_PASS
+
+#ifdef SINGLE_PASS
+// An entry's bit 0: the surface faces the camera.
+const FACING_BIT: u32 = 1u;
+// An entry's bit 1: layer 0 keeps the surface (the material does not cull this face).
+const LAYER_0_BIT: u32 = 2u;
+// The entry's device depth: positive floats order as their bits do, so entries compare
+// as depths; the two bits above cost 2 of 23 mantissa bits (relative error < 2^-21).
+const DEPTH_BITS: u32 = 0xfffffffcu;
+// Relative view-depth difference within which a fragment is the prepass's own surface.
+const FIRST_SURFACE_MATCH: f32 = 1e-4;
+
+fn list_index(texel: vec2<u32>, slot: u32) -> u32 {
+    return (slot * peel.grid.y + texel.y) * peel.grid.x + texel.x;
+}
+
+fn in_viewport(texel: vec2<u32>) -> bool {
+    return all(texel >= vec2<u32>(peel.border)) && all(texel < peel.viewport + peel.border);
+}
+
+// The prepass depth at a layer texel inside the viewport.
+fn prepass_depth_at(texel: vec2<u32>) -> f32 {
+    let pixel = vec2<i32>(texel) - i32(peel.border) + vec2<i32>(peel.origin);
+    return textureLoad(prepass_depth, pixel, 0);
+}
+
+fn entry_depth(entry: u32) -> f32 {
+    return bitcast<f32>(entry & DEPTH_BITS);
+}
+
+// Inserts the fragment into its texel's list: each slot keeps the larger (nearer) of its
+// entry and the one coming down, and passes the other on, so the list stays sorted and
+// holds the `slots` nearest entries whatever order the fragments arrive in.
+@fragment
+fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
+    if !passes_alpha_mask(in) {
+        discard;
+    }
+    let texel = vec2<u32>(in.position.xy);
+    let layer_0 = in_layer_0(front_facing);
+    if in_viewport(texel) {
+        // Layer 0 is the prepass here. Only surfaces the separation behind it can be
+        // deeper layers, so nothing in front of that is inserted, nothing behind the sky,
+        // and nothing at all with one layer: a border alone costs only its ring.
+        let first = prepass_depth_at(texel);
+        if first <= 0.0 || peel.slots == 1u {
+            discard;
+        }
+        let first_depth = view_depth(first);
+        let depth = view_depth(in.position.z);
+        var inserted = depth >= first_depth + peel.separation;
+#ifdef LAYER_FACING
+        // Which way layer 0 faces is that of the surface the prepass drew, the nearest
+        // one layer 0 keeps: inserted too, found by its depth. Two pipelines compute it
+        // with the same matrices grouped differently, a few f32 roundings apart (about
+        // 1e-6 relative); FIRST_SURFACE_MATCH leaves room for that and for nothing a
+        // separation would keep apart.
+        inserted = inserted
+            || (layer_0 && abs(depth - first_depth) <= FIRST_SURFACE_MATCH * first_depth);
+#endif
+        if !inserted {
+            discard;
+        }
+    }
+    var entry = (bitcast<u32>(in.position.z) & DEPTH_BITS)
+        | select(0u, LAYER_0_BIT, layer_0)
+        | select(0u, FACING_BIT, front_facing);
+    for (var slot = 0u; slot < peel.slots; slot++) {
+        let previous = atomicMax(&layer_list[list_index(texel, slot)], entry);
+        if previous == 0u {
+            break;
+        }
+        entry = min(previous, entry);
+    }
+}
+
+struct ResolveOutput {
+    @builtin(frag_depth) depth: f32,
+#ifdef LAYER_FACING
+    // As peeling writes it: 1 front, 0 back or nothing.
+    @location(0) facing: u32,
+#endif
+}
+
+// Layer `peel.layer` of a texel, read from its list as peeling would find it: layer 0 is
+// the prepass inside the viewport and the nearest entry layer 0 keeps in the border;
+// each deeper layer is the nearest entry at least the separation behind the layer before.
+@fragment
+fn resolve_layer(in: FullscreenVertexOutput) -> ResolveOutput {
+    let texel = vec2<u32>(in.position.xy);
+    var out: ResolveOutput;
+    out.depth = 0.0;
+#ifdef LAYER_FACING
+    out.facing = 0u;
+#endif
+    // The layer the next entry taken would be, and the view depth of the last one taken.
+    var layer = 0u;
+    var last_depth = 0.0;
+    if in_viewport(texel) {
+        let first = prepass_depth_at(texel);
+        last_depth = view_depth(first);
+        if peel.layer == 0u {
+            out.depth = first;
+#ifdef LAYER_FACING
+            for (var slot = 0u; slot < peel.slots; slot++) {
+                let entry = atomicLoad(&layer_list[list_index(texel, slot)]);
+                if entry == 0u || view_depth(entry_depth(entry)) >= last_depth + peel.separation {
+                    break;
+                }
+                if (entry & LAYER_0_BIT) != 0u {
+                    out.facing = entry & FACING_BIT;
+                    break;
+                }
+            }
+#endif
+            return out;
+        }
+        if first <= 0.0 {
+            return out;
+        }
+        layer = 1u;
+    }
+    for (var slot = 0u; slot < peel.slots; slot++) {
+        let entry = atomicLoad(&layer_list[list_index(texel, slot)]);
+        if entry == 0u {
+            break;
+        }
+        let depth = view_depth(entry_depth(entry));
+        let taken = select(
+            depth >= last_depth + peel.separation,
+            (entry & LAYER_0_BIT) != 0u,
+            layer == 0u,
+        );
+        if !taken {
+            continue;
+        }
+        if layer == peel.layer {
+            out.depth = entry_depth(entry);
+#ifdef LAYER_FACING
+            out.facing = entry & FACING_BIT;
+#endif
+            return out;
+        }
+        last_depth = depth;
+        layer += 1u;
+    }
+    return out;
 }
 #endif

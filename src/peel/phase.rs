@@ -7,7 +7,7 @@ use core::ops::Range;
 use bevy::{
     core_pipeline::prepass::{OpaqueNoLightmap3dBatchSetKey, OpaqueNoLightmap3dBinKey},
     pbr::{DrawMesh, SetMeshBindGroup, SetMeshViewEmptyBindGroup},
-    platform::collections::HashSet,
+    platform::collections::{HashMap, HashSet},
     prelude::*,
     render::{
         Extract,
@@ -17,15 +17,21 @@ use bevy::{
             PhaseItemExtraIndex, SetItemPipeline, ViewBinnedRenderPhases,
         },
         render_resource::CachedRenderPipelineId,
+        renderer::RenderDevice,
         sync_world::MainEntity,
         view::{NoIndirectDrawing, RetainedViewEntity},
     },
 };
 
-use super::{material::SetPeelMaskBindGroup, records_facing};
+use super::{
+    material::SetPeelMaskBindGroup,
+    records_facing,
+    single_pass::{SinglePassSupport, captures_in_one_pass},
+};
 use crate::{
     MultiLayerSsao,
     extract::{UsableCamera, gets_ambient_occlusion},
+    view_resources::layer_border,
 };
 
 /// The depth-peeling phase: a camera's opaque and alpha-masked meshes, rendered once per
@@ -117,10 +123,22 @@ pub(super) type DrawPeel = (
 #[derive(Resource, Default)]
 pub(super) struct NewPeelPhases(pub(super) HashSet<RetainedViewEntity>);
 
-/// The peel phases whose layers record facing. Every item of a phase draws into the same
-/// attachments, so a view whose facing changes gets a new phase, queued in full.
+/// What every item of a camera's peel phase is specialized for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct PeelPhaseKind {
+    /// The layers record which way each surface faces.
+    pub facing: bool,
+    /// The layers are captured in one pass ([`LayerCapture::SinglePass`](crate::LayerCapture)
+    /// on a GPU that can).
+    pub single_pass: bool,
+}
+
+/// Each peel phase's [`PeelPhaseKind`]. Every item of a phase draws into the same
+/// attachments with the same group 0, so a view whose kind changes gets a new phase,
+/// queued in full. The layer textures and the pass follow the kind recorded here, so all
+/// agree within a frame.
 #[derive(Resource, Default)]
-pub(super) struct PeelPhaseFacing(pub(super) HashSet<RetainedViewEntity>);
+pub(crate) struct PeelPhaseKinds(pub(crate) HashMap<RetainedViewEntity, PeelPhaseKind>);
 
 type PeelCameraQuery<'w, 's> = Query<
     'w,
@@ -140,26 +158,32 @@ pub(super) fn extract_peel_phases(
     cameras: Extract<PeelCameraQuery>,
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
     mut new_phases: ResMut<NewPeelPhases>,
-    mut facing_phases: ResMut<PeelPhaseFacing>,
+    mut kinds: ResMut<PeelPhaseKinds>,
     gpu_preprocessing_support: Res<GpuPreprocessingSupport>,
+    single_pass_support: Res<SinglePassSupport>,
+    device: Res<RenderDevice>,
     mut live: Local<HashSet<RetainedViewEntity>>,
 ) {
     live.clear();
     for (entity, camera, settings, no_indirect_drawing, (msaa, depth, normal)) in &cameras {
-        let width = camera.physical_viewport_size().map_or(0, |size| size.x);
+        let size = camera.physical_viewport_size().unwrap_or_default();
         let settings = settings.clamped();
-        if !gets_ambient_occlusion(camera, msaa, depth, normal) || !settings.peels(width) {
+        if !gets_ambient_occlusion(camera, msaa, depth, normal) || !settings.peels(size.x) {
             continue;
         }
         let view = RetainedViewEntity::new(entity.into(), None, 0);
-        let facing = records_facing(&settings);
-        if facing != facing_phases.0.contains(&view) {
+        let border = layer_border(&settings, size, device.limits().max_texture_dimension_2d)
+            .unwrap_or_default();
+        let kind = PeelPhaseKind {
+            facing: records_facing(&settings),
+            single_pass: captures_in_one_pass(
+                &settings,
+                size + UVec2::splat(2 * border),
+                &single_pass_support,
+            ),
+        };
+        if kinds.0.insert(view, kind) != Some(kind) {
             phases.remove(&view);
-            if facing {
-                facing_phases.0.insert(view);
-            } else {
-                facing_phases.0.remove(&view);
-            }
         }
         if !phases.contains_key(&view) {
             new_phases.0.insert(view);
@@ -174,5 +198,5 @@ pub(super) fn extract_peel_phases(
     }
     phases.retain(|view, _| live.contains(view));
     new_phases.0.retain(|view| live.contains(view));
-    facing_phases.0.retain(|view| live.contains(view));
+    kinds.0.retain(|view, _| live.contains(view));
 }

@@ -1,6 +1,8 @@
 //! The peel's pipelines: [`PeelPipeline`], the depth-only mesh pipeline every layer draws
-//! with, specialized per mesh layout and [`PeelPipelineKey`], and the full-screen
-//! pipelines that copy the prepass depth into layer 0 (`prepass_copy.wgsl`).
+//! with, specialized per mesh layout and [`PeelPipelineKey`], the full-screen pipelines
+//! that copy the prepass depth into layer 0 (`prepass_copy.wgsl`), and, for the
+//! single-pass capture, the mesh pipeline that fills the lists of surfaces and the
+//! full-screen pipelines that read them into the layers.
 
 use bevy::{
     asset::load_embedded_asset,
@@ -12,14 +14,14 @@ use bevy::{
     prelude::*,
     render::{
         render_resource::{
-            binding_types::{texture_depth_2d, uniform_buffer},
+            binding_types::{storage_buffer_sized, texture_depth_2d, uniform_buffer},
             *,
         },
         renderer::RenderDevice,
     },
 };
 
-use super::{PeelUniform, material};
+use super::{PeelUniform, material, single_pass::SinglePassSupport};
 use crate::uniform::AoSettingsUniform;
 
 /// The peel's mesh pipelines, specialized per mesh layout.
@@ -38,6 +40,12 @@ pub(crate) struct PeelPipeline {
     prepass_copy: CachedRenderPipelineId,
     prepass_copy_with_facing: CachedRenderPipelineId,
     pub(super) prepass_copy_layout: BindGroupLayoutDescriptor,
+    /// Group 0 of the single-pass capture and of its resolve: the layer's uniform, the
+    /// prepass depth and the lists of surfaces.
+    pub(super) single_pass_layout: BindGroupLayoutDescriptor,
+    /// Reads the lists into a layer, without and with the facing attachment; `None` on a
+    /// GPU that cannot capture in one pass.
+    resolve: Option<[CachedRenderPipelineId; 2]>,
 }
 
 /// The format of the layers' facing attachment (1 = front face).
@@ -52,10 +60,17 @@ impl PeelPipeline {
             self.prepass_copy
         }
     }
+
+    /// The pass that reads the lists of surfaces into a layer, with (`facing`) or without
+    /// the facing attachment.
+    pub(super) fn resolve(&self, facing: bool) -> Option<CachedRenderPipelineId> {
+        self.resolve.map(|ids| ids[usize::from(facing)])
+    }
 }
 
 pub(super) fn init_peel_pipeline(world: &mut World) {
     let mesh_pipeline = world.resource::<MeshPipeline>().clone();
+    let single_pass_supported = world.resource::<SinglePassSupport>().is_supported();
     let layout = BindGroupLayoutDescriptor::new(
         "multilayer_ssao_peel_bind_group_layout",
         &BindGroupLayoutEntries::sequential(
@@ -120,6 +135,55 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
             })
     };
     let prepass_copy = queue_prepass_copy("multilayer_ssao_prepass_copy_pipeline", vec![]);
+    let single_pass_layout = BindGroupLayoutDescriptor::new(
+        "multilayer_ssao_single_pass_bind_group_layout",
+        &BindGroupLayoutEntries::sequential(
+            ShaderStages::VERTEX_FRAGMENT,
+            (
+                uniform_buffer::<PeelUniform>(true),
+                texture_depth_2d(),
+                // Read and written by fragment shaders only: a writable binding visible to
+                // vertex shaders would need a feature of its own.
+                storage_buffer_sized(false, None).visibility(ShaderStages::FRAGMENT),
+            ),
+        ),
+    );
+    // Compiled only where the GPU can run them: they write storage from fragment shaders.
+    let resolve = single_pass_supported.then(|| {
+        [false, true].map(|facing| {
+            let mut shader_defs = vec!["SINGLE_PASS".into()];
+            let mut targets = Vec::new();
+            if facing {
+                shader_defs.push("LAYER_FACING".into());
+                targets.push(Some(ColorTargetState {
+                    format: FACING_FORMAT,
+                    blend: None,
+                    write_mask: ColorWrites::ALL,
+                }));
+            }
+            world
+                .resource::<PipelineCache>()
+                .queue_render_pipeline(RenderPipelineDescriptor {
+                    label: Some("multilayer_ssao_layer_list_resolve_pipeline".into()),
+                    layout: vec![single_pass_layout.clone()],
+                    vertex: fullscreen.clone(),
+                    fragment: Some(FragmentState {
+                        shader: shader.clone(),
+                        shader_defs,
+                        entry_point: Some("resolve_layer".into()),
+                        targets,
+                    }),
+                    depth_stencil: Some(DepthStencilState {
+                        format: TextureFormat::Depth32Float,
+                        depth_write_enabled: Some(true),
+                        depth_compare: Some(CompareFunction::Always),
+                        stencil: StencilState::default(),
+                        bias: DepthBiasState::default(),
+                    }),
+                    ..default()
+                })
+        })
+    });
     // Layer 0's facing inside the viewport stays the peel's: its first surface is the
     // prepass's wherever the peel draws what the prepass draws.
     let prepass_copy_with_facing = queue_prepass_copy(
@@ -140,6 +204,8 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
         prepass_copy,
         prepass_copy_with_facing,
         prepass_copy_layout,
+        single_pass_layout,
+        resolve,
     });
 }
 
@@ -152,8 +218,11 @@ pub(crate) struct PeelPipelineKey {
     pub(super) layer_0_cull: Option<Face>,
     /// The material has an alpha mask (group 3), read with which UV set.
     pub(super) alpha_mask: Option<MaskUv>,
-    /// The layers record which way each surface faces (a colour attachment).
+    /// The layers record which way each surface faces (a colour attachment when peeling;
+    /// in one pass, layer 0's facing candidates are inserted into the lists).
     pub(super) facing: bool,
+    /// The fragments are inserted into the lists of surfaces instead of depth-tested.
+    pub(super) single_pass: bool,
 }
 
 /// The UV set an alpha mask's texture is read with.
@@ -201,8 +270,13 @@ impl SpecializedMeshPipeline for PeelPipeline {
             Some(Face::Front) => shader_defs.push("CULL_FRONT_IN_LAYER_0".into()),
             None => {}
         }
-        let mut bind_group_layouts =
-            vec![self.layout.clone(), self.empty_layout.clone(), mesh_layout];
+        let group_0 = if peel_key.single_pass {
+            shader_defs.push("SINGLE_PASS".into());
+            self.single_pass_layout.clone()
+        } else {
+            self.layout.clone()
+        };
+        let mut bind_group_layouts = vec![group_0, self.empty_layout.clone(), mesh_layout];
         if let Some(uv) = peel_key.alpha_mask {
             shader_defs.push("ALPHA_MASK".into());
             let uv = match uv {
@@ -219,6 +293,8 @@ impl SpecializedMeshPipeline for PeelPipeline {
         let mut targets = Vec::new();
         if peel_key.facing {
             shader_defs.push("LAYER_FACING".into());
+        }
+        if peel_key.facing && !peel_key.single_pass {
             targets.push(Some(ColorTargetState {
                 format: FACING_FORMAT,
                 blend: None,
@@ -249,10 +325,16 @@ impl SpecializedMeshPipeline for PeelPipeline {
                 cull_mode: None,
                 ..default()
             },
+            // The single-pass capture keeps its own order in the lists; its depth
+            // attachment (layer 0, which the resolve overwrites) only gives the pass a size.
             depth_stencil: Some(DepthStencilState {
                 format: TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(CompareFunction::GreaterEqual),
+                depth_write_enabled: Some(!peel_key.single_pass),
+                depth_compare: Some(if peel_key.single_pass {
+                    CompareFunction::Always
+                } else {
+                    CompareFunction::GreaterEqual
+                }),
                 stencil: StencilState::default(),
                 bias: DepthBiasState::default(),
             }),

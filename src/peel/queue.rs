@@ -29,7 +29,7 @@ use bevy::{
 
 use super::{
     material::PeelMaterials,
-    phase::{AoPeel3d, DrawPeel, NewPeelPhases, PeelPhaseFacing},
+    phase::{AoPeel3d, DrawPeel, NewPeelPhases, PeelPhaseKinds},
     pipeline::{MaskUv, PeelPipeline, PeelPipelineKey},
 };
 
@@ -78,7 +78,7 @@ pub(super) fn queue_peel_meshes(
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
     mut new_phases: ResMut<NewPeelPhases>,
     mut pending_queues: ResMut<PendingPeelQueues>,
-    facing_phases: Res<PeelPhaseFacing>,
+    kinds: Res<PeelPhaseKinds>,
     views: Query<(
         &ExtractedView,
         &RenderVisibleEntities,
@@ -95,7 +95,11 @@ pub(super) fn queue_peel_meshes(
         let Some(visible_meshes) = visible_entities.get::<Mesh3d>() else {
             continue;
         };
-        let facing = facing_phases.0.contains(&view.retained_view_entity);
+        let kind = kinds
+            .0
+            .get(&view.retained_view_entity)
+            .copied()
+            .unwrap_or_default();
         let pending = pending_queues.prepare_for_new_frame(view.retained_view_entity);
         let to_queue: Vec<(Entity, MainEntity)> = if new_phases.0.remove(&view.retained_view_entity)
         {
@@ -173,7 +177,8 @@ pub(super) fn queue_peel_meshes(
                     .mask
                     .filter(|_| mask_slot.is_some())
                     .map(|mask| if mask.uv_b { MaskUv::Uv1 } else { MaskUv::Uv0 }),
-                facing,
+                facing: kind.facing,
+                single_pass: kind.single_pass,
             };
             let pipeline_id = match pipelines.specialize(
                 &params.pipeline_cache,

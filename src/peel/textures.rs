@@ -16,7 +16,7 @@ use bevy::{
     },
 };
 
-use super::records_facing;
+use super::{phase::PeelPhaseKinds, records_facing, single_pass::LayerList};
 use crate::{
     SsaoResolution,
     extract::AoView,
@@ -44,6 +44,9 @@ pub(crate) struct LayerTextures {
     /// Which way each layer texel's surface faces, for the estimators that need it
     /// (more than one layer only).
     pub facing: Option<LayerFacing>,
+    /// The single-pass capture's list of surfaces per texel, when the camera captures its
+    /// layers in one pass.
+    pub list: Option<LayerList>,
 }
 
 /// The facing of every layer texel: `R8Uint`, 1 for a front face, 0 for a back face (or
@@ -70,16 +73,23 @@ pub(super) fn prepare_layer_textures(
     mut commands: Commands,
     device: Res<RenderDevice>,
     mut texture_cache: ResMut<TextureCache>,
-    views: Query<(Entity, &AoView, &ExtractedCamera), With<ExtractedView>>,
+    kinds: Res<PeelPhaseKinds>,
+    views: Query<(
+        Entity,
+        &AoView,
+        &ExtractedCamera,
+        &ExtractedView,
+        Option<&LayerTextures>,
+    )>,
 ) {
-    for (entity, view, camera) in &views {
+    for (entity, view, camera, extracted_view, previous) in &views {
         let layers = viewport_size(camera).and_then(|size| {
             let border = layer_border(
                 &view.settings,
                 size,
                 device.limits().max_texture_dimension_2d,
             )?;
-            Some(layer_textures(
+            let mut layers = layer_textures(
                 &mut texture_cache,
                 &device,
                 size,
@@ -87,7 +97,21 @@ pub(super) fn prepare_layer_textures(
                 view.settings.layers,
                 view.settings.resolution != SsaoResolution::Full,
                 records_facing(&view.settings),
-            ))
+            );
+            // As the phase was specialized: its items fill the list, or peel.
+            let single_pass = kinds
+                .0
+                .get(&extracted_view.retained_view_entity)
+                .is_some_and(|kind| kind.single_pass);
+            layers.list = single_pass.then(|| {
+                LayerList::reuse_or_create(
+                    previous.and_then(|layers| layers.list.as_ref()),
+                    &device,
+                    size + UVec2::splat(2 * border),
+                    view.settings.layers,
+                )
+            });
+            Some(layers)
         });
         if let Some(layers) = layers {
             commands.entity(entity).insert(layers);
@@ -187,5 +211,6 @@ fn layer_textures(
         half_array_view: half.as_ref().map(array_view),
         layer_views: layer_views(&depth),
         facing,
+        list: None,
     }
 }

@@ -209,6 +209,33 @@ pub fn corner() -> Scene {
     }
 }
 
+/// View depths behind the first panel of [`stacked_panels`]'s panels: one within the
+/// default layer separation (0.05) of the first, then four 0.3 apart.
+pub const STACKED_PANEL_DEPTHS: [f32; 6] = [0.0, 0.02, 0.3, 0.6, 0.9, 1.2];
+
+/// Six parallel panels facing the eye, each wider than the view, at
+/// [`STACKED_PANEL_DEPTHS`] behind the first (3 units from the eye), each a different
+/// colour: every texel holds six surfaces, more than the layers most settings have.
+pub fn stacked_panels() -> Scene {
+    let colours = [WALL, FLOOR, Color::srgb(0.6, 0.3, 0.2)];
+    Scene {
+        name: "stacked_panels",
+        objects: STACKED_PANEL_DEPTHS
+            .iter()
+            .enumerate()
+            .map(|(i, depth)| {
+                SceneObject::new(
+                    Plane3d::new(Vec3::Z, Vec2::new(10.0, 10.0)).mesh().build(),
+                    Transform::from_xyz(0.0, 0.0, -depth),
+                    colours[i % colours.len()],
+                )
+            })
+            .collect(),
+        eye: Vec3::new(0.0, 0.0, 3.0),
+        target: Vec3::ZERO,
+    }
+}
+
 /// A pole of radius 0.1 and height 2 standing on the floor at the origin.
 pub fn pole() -> Scene {
     Scene {

@@ -3,7 +3,8 @@
 //! scene has nothing behind its first surface.
 
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, OcclusionEstimator, SsaoBorder, SsaoDebugView,
+    LayerCapture, MultiLayerSsao, OcclusionEstimator, SsaoBorder, SsaoDebugView, SsaoResolution,
+    SsaoTextureFormat,
     reference::metrics::{self, Bands, Metrics},
 };
 
@@ -211,7 +212,7 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
 /// A skinned box moved by its joint and a morphed box moved by its morph target are
 /// peeled where they are drawn: their second layer (the box's back faces) equals that of
 /// a static box at the same place, also on a camera with a motion vector prepass (which
-/// changes the mesh bind group Bevy binds for them).
+/// changes the mesh bind group Bevy binds for them), with either capture.
 pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
     use bevy::{
         mesh::{
@@ -223,13 +224,14 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
     };
 
     let offset = Vec3::new(0.6, 1.2, 0.5);
-    let settings = MultiLayerSsao {
-        debug_view: SsaoDebugView::DepthLayer(1),
-        resolution: bevy_multilayer_ssao::SsaoResolution::Full,
-        ..layered(2, SsaoBorder::NONE)
-    };
     let box_mesh = || Mesh::from(Cuboid::new(0.6, 0.6, 0.6));
-    let mut render = |what: &str, motion_vectors: bool| {
+    let mut render = |what: &str, motion_vectors: bool, layer_capture| {
+        let settings = MultiLayerSsao {
+            debug_view: SsaoDebugView::DepthLayer(1),
+            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+            layer_capture,
+            ..layered(2, SsaoBorder::NONE)
+        };
         let camera = h.spawn(Shot::new(scenes::plane()).ssao(Some(settings.clone())));
         let world = h.world_mut();
         if motion_vectors {
@@ -298,27 +300,30 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
         }
         frame
     };
-    let fixed = render("static", false);
-    let skinned = render("skinned", false);
-    let morphed = render("morphed", false);
-    let skinned_motion = render("skinned", true);
-    let morphed_motion = render("morphed", true);
+    let fixed = render("static", false, LayerCapture::DepthPeeling);
     let back_faces = fixed.ao().iter().filter(|v| **v > 0.0).count();
     assert!(
         back_faces > 100,
         "the static box has only {back_faces} pixels in layer 1"
     );
-    for (what, frame) in [
-        ("skinned", &skinned),
-        ("morphed", &morphed),
-        ("skinned, motion vectors", &skinned_motion),
-        ("morphed, motion vectors", &morphed_motion),
-    ] {
-        let (mean, max) = frame.ao_difference(&fixed);
-        assert!(
-            max < 2e-3,
-            "{what} box: layer 1 differs from the static box's by up to {max} (mean {mean})"
-        );
+    for capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
+        for (what, motion_vectors) in [
+            ("static", false),
+            ("skinned", false),
+            ("morphed", false),
+            ("skinned", true),
+            ("morphed", true),
+        ] {
+            if capture == LayerCapture::DepthPeeling && what == "static" {
+                continue;
+            }
+            let frame = render(what, motion_vectors, capture);
+            let (max, mean) = frame.ao_difference(&fixed);
+            assert!(
+                max < 2e-3,
+                "{what} box ({capture:?}, motion vectors {motion_vectors}): layer 1 differs from the peeled static box's by up to {max} (mean {mean})"
+            );
+        }
     }
 }
 
@@ -513,4 +518,169 @@ pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
         "    {fallbacks} of {} frames fell back to one layer while the peel compiled",
         frames.len()
     );
+}
+
+/// Settings whose layers are the same whichever way they are captured, and whose every
+/// layer can be looked at exactly: full resolution (no half-resolution copy in between).
+fn exact_layers(layers: u32, border: SsaoBorder, estimator: OcclusionEstimator) -> MultiLayerSsao {
+    MultiLayerSsao {
+        resolution: SsaoResolution::Full,
+        estimator,
+        ..layered(layers, border)
+    }
+}
+
+/// `view` of `settings` on `scene`, with the layers peeled and captured in one pass.
+fn both_captures(
+    h: &mut Harness,
+    scene: scenes::Scene,
+    settings: &MultiLayerSsao,
+    view: SsaoDebugView,
+) -> (Frame, Frame) {
+    let mut render = |layer_capture| {
+        h.render(Shot::new(scene.clone()).ssao(Some(MultiLayerSsao {
+            layer_capture,
+            debug_view: view,
+            ..settings.clone()
+        })))
+    };
+    (
+        render(LayerCapture::DepthPeeling),
+        render(LayerCapture::SinglePass),
+    )
+}
+
+/// The spacing of the AO texture format's values, relative to the value: an `R16Float`
+/// ulp is at most 2⁻¹⁰ of the value it follows (10 mantissa bits), an `R32Float` one 2⁻²³.
+/// The debug views reach the test through that format.
+fn format_step(h: &mut Harness) -> f32 {
+    match *h.world_mut().resource::<SsaoTextureFormat>() {
+        SsaoTextureFormat::R16Float => 2f32.powi(-10),
+        SsaoTextureFormat::R32Float => 2f32.powi(-23),
+    }
+}
+
+/// Whether two captures of the same layer show the same surfaces. Both rasterize the same
+/// triangles with the same vertex shader and projection, so their fragments' depths are
+/// the same, and the list keeps 21 of a depth's 23 mantissa bits: a relative error below
+/// 2⁻²¹ ≈ 4.8e-7. Device depth is near / z for Bevy's infinite reverse-Z projection, so the
+/// view depth z has the same relative error, and the depth view's shade 1 / (1 + z / 8R)
+/// moves relatively by less than z does. The shade then reaches the test converted to the
+/// AO format, so two shades of one surface may land one `step` apart; a different surface is
+/// at least the separation (0.05) deeper, over 1 % of the shade here, far above one
+/// `R16Float` step (0.1 %).
+fn assert_same_depths(peeled: &Frame, single: &Frame, step: f32, what: &str) {
+    let tolerance = step + 4.8e-7;
+    for (i, (a, b)) in peeled.ao().iter().zip(single.ao()).enumerate() {
+        assert!(
+            (a - b).abs() <= tolerance * a.abs().max(b.abs()),
+            "{what}: pixel {i} shows {a} peeled and {b} captured in one pass"
+        );
+    }
+}
+
+/// Pixels whose layer holds a surface (the depth view is 0 where it holds none).
+fn covered(frame: &Frame) -> usize {
+    frame.ao().iter().filter(|v| **v > 0.0).count()
+}
+
+/// Behind the pole of `pole_before_crease` (a closed cylinder in front of a wall, 3
+/// layers, a 16-pixel border) no texel holds more than three surfaces: the pole's front
+/// and back, then the floor or the wall. There the single-pass capture must give the
+/// peeled layers texel for texel: every layer's depth (within the list's precision), the
+/// border's first layer, and every layer's facing exactly.
+pub fn single_pass_layers_equal_peeled_layers(h: &mut Harness) {
+    let settings = exact_layers(
+        3,
+        SsaoBorder::Pixels(16),
+        OcclusionEstimator::VisibilityBitmask,
+    );
+    let step = format_step(h);
+    for k in 0..3 {
+        let (peeled, single) = both_captures(
+            h,
+            scenes::pole_before_crease(),
+            &settings,
+            SsaoDebugView::DepthLayer(k),
+        );
+        assert_same_depths(&peeled, &single, step, &format!("layer {k}"));
+        // Layer 1 and 2 exist only behind the pole: a test of empty layers would prove
+        // nothing.
+        assert!(
+            covered(&single) > 500,
+            "layer {k} covers only {} pixels",
+            covered(&single)
+        );
+        let (peeled, single) = both_captures(
+            h,
+            scenes::pole_before_crease(),
+            &settings,
+            SsaoDebugView::LayerFacing(k),
+        );
+        let differing = peeled
+            .ao()
+            .iter()
+            .zip(single.ao())
+            .filter(|(a, b)| a != b)
+            .count();
+        assert_eq!(
+            differing, 0,
+            "layer {k}: {differing} pixels face another way"
+        );
+        if k == 1 {
+            let back = single.ao().iter().filter(|v| **v == 0.5).count();
+            assert!(
+                back > 500,
+                "layer 1 holds only {back} back faces (the pole's back)"
+            );
+        }
+    }
+    let (peeled, single) = both_captures(
+        h,
+        scenes::pole_before_crease(),
+        &settings,
+        SsaoDebugView::Border,
+    );
+    assert_same_depths(&peeled, &single, step, "the border's first layer");
+}
+
+/// Six panels, one 0.02 behind the first (within the separation, 0.05), then four 0.3
+/// apart; 3 layers. The single-pass list has three entries per texel for six surfaces: it
+/// must keep the nearest after the separation, the panels 3, 3.3 and 3.6 from the eye, as
+/// peeling does. The panels face the view axis, so each layer's view depth is the same
+/// over the whole view and its shade has a closed form. Without facing and with it (whose
+/// list also holds the first surface, for its facing).
+pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
+    let radius = MultiLayerSsao::default().radius;
+    let eye_distance = scenes::stacked_panels().eye.z;
+    let kept = [0, 2, 3].map(|panel| eye_distance + scenes::STACKED_PANEL_DEPTHS[panel]);
+    let step = format_step(h);
+    for estimator in [
+        OcclusionEstimator::CosineHorizon,
+        OcclusionEstimator::VisibilityBitmask,
+    ] {
+        let settings = exact_layers(3, SsaoBorder::NONE, estimator);
+        for (k, depth) in kept.iter().enumerate() {
+            let (peeled, single) = both_captures(
+                h,
+                scenes::stacked_panels(),
+                &settings,
+                SsaoDebugView::DepthLayer(k as u32),
+            );
+            let what = format!("{estimator:?}, layer {k}");
+            assert_same_depths(&peeled, &single, step, &what);
+            // The shade of a view depth z (SsaoDebugView::DepthLayer), converted to the AO
+            // format, which may truncate (lavapipe's R16Float stores do): at most a step;
+            // reconstructing z from a device depth costs a few f32 roundings, 1e-5 is far
+            // above them. Both are far below the 0.3 between panels (a 4 % change of the
+            // shade).
+            let expected = 1.0 / (1.0 + depth / (8.0 * radius));
+            for (i, v) in single.ao().iter().enumerate() {
+                assert!(
+                    (v - expected).abs() <= (step + 1e-5) * expected,
+                    "{what}: pixel {i} shows {v}, the panel {depth} away shows {expected}"
+                );
+            }
+        }
+    }
 }

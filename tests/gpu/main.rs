@@ -100,6 +100,8 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::extra_layers_change_nothing_without_depth_complexity,
     layers::layer_debug_views_show_the_layers,
     layers::skinned_and_morphed_meshes_are_peeled,
+    layers::single_pass_layers_equal_peeled_layers,
+    layers::single_pass_keeps_the_nearest_surfaces,
     layers::masked_holes_occlude_nothing_in_deeper_layers,
     layers::masked_holes_occlude_nothing_in_the_border,
     layers::border_culls_the_faces_the_prepass_culls,

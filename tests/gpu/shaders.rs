@@ -118,6 +118,8 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
             ],
             // Each layer's facing, for the estimators that use it.
             optional!(Flag("LAYER_FACING")),
+            // The single-pass capture into lists of surfaces, and their resolve.
+            optional!(Flag("SINGLE_PASS")),
         ],
     ),
     ("peel/prepass_copy.wgsl", &[]),

@@ -32,7 +32,7 @@
 
 use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder, SsaoDebugView,
+    LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder, SsaoDebugView,
     SsaoResolution, SsaoTextureFormat,
 };
 
@@ -59,13 +59,15 @@ const AO_TEXTURES: &[&str] = &[
     "multilayer_ssao_depth_layers",
     "multilayer_ssao_half_depth_layers",
     "multilayer_ssao_layer_facing",
+    "multilayer_ssao_layer_list",
 ];
 
-/// Labels of the depth layers' textures.
+/// Labels of the depth layers' textures, and of the single-pass capture's list buffer.
 const LAYER_TEXTURES: &[&str] = &[
     "multilayer_ssao_depth_layers",
     "multilayer_ssao_half_depth_layers",
     "multilayer_ssao_layer_facing",
+    "multilayer_ssao_layer_list",
 ];
 
 /// Frames after which Bevy's texture cache has dropped textures nobody asks for (it keeps
@@ -843,7 +845,8 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
 }
 
 /// `layers` and `border` changed every 3 frames for 100 frames, through every
-/// combination of 1, 2 and 8 layers with no border, 6 pixels and auto, in Full and Dual.
+/// combination of 1, 2 and 8 layers with no border, 6 pixels and auto, in Full and Dual,
+/// peeled and captured in one pass.
 pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
     let camera = h.spawn(
         Shot::new(scenes::showcase())
@@ -874,6 +877,12 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
             // Switching to or from an estimator that records facing rebuilds the peel's
             // phase and its attachments.
             settings.estimator = OcclusionEstimator::ALL[(step % 4) as usize];
+            // Switching the capture rebuilds the phase, its group 0 and the list.
+            settings.layer_capture = if step / 2 % 2 == 0 {
+                LayerCapture::DepthPeeling
+            } else {
+                LayerCapture::SinglePass
+            };
         }
         h.step(1);
         let (_, layers) = h.allocated(LAYER_TEXTURES);
@@ -882,9 +891,10 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
     }
     h.assert_no_render_errors("layers and border toggled");
     assert!(peeled, "no layer texture was ever allocated");
-    // Dual with layers has 11 AO textures; allow a second set kept for its 3 frames.
+    // Dual with layers has 11 AO textures (and, captured in one pass, the list, which is
+    // not cached); allow a second set of textures kept for the cache's 3 frames.
     assert!(
-        most <= 22,
+        most <= 23,
         "up to {most} AO textures lived at once for one camera"
     );
     assert_finite_unit(
@@ -1035,6 +1045,11 @@ fn expected_allocations(
         if facing && settings.layers > 1 {
             all.push(texture("multilayer_ssao_layer_facing", full, 1, layers));
         }
+        // The single-pass capture's lists: one u32 per layer per layer pixel (lavapipe
+        // can capture in one pass, so the camera does).
+        if settings.layer_capture == LayerCapture::SinglePass {
+            all.push(texture("multilayer_ssao_layer_list", full, 1, 4 * layers));
+        }
     }
     all
 }
@@ -1148,6 +1163,16 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
                 border: SsaoBorder::Pixels(7),
                 resolution: SsaoResolution::Full,
                 ..with_estimator(OcclusionEstimator::RayMarched)
+            },
+            None,
+        ),
+        (
+            "dual resolution, 3 layers, 7 px border, bitmask, single pass",
+            MultiLayerSsao {
+                layers: 3,
+                border: SsaoBorder::Pixels(7),
+                layer_capture: LayerCapture::SinglePass,
+                ..with_estimator(OcclusionEstimator::VisibilityBitmask)
             },
             None,
         ),
