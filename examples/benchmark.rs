@@ -19,6 +19,11 @@
 //! the AO stages' time per megapixel, and the peel's per million triangles per layer it
 //! draws. `--frames` defaults to 5 there (after 2 warm-up frames).
 //!
+//! `--capture` prints the layer capture comparison instead: on the same dense scenes at
+//! 320×180, `BALANCED` with one layer and a border and with three layers, without and
+//! with a border, the layers peeled and captured in one pass (`LayerCapture`), each
+//! configuration's summed stages and their ratio to `balanced`'s.
+//!
 //! On Mesa's lavapipe, timestamps measure CPU execution and work is attributed to spans
 //! loosely (a stage's time can land in its neighbour's span); there, compare the sum of
 //! the stages and the whole-frame time against the "no AO" row.
@@ -34,7 +39,9 @@ use bevy::{
     prelude::*,
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo},
 };
-use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, diagnostics};
+use bevy_multilayer_ssao::{
+    LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, SsaoBorder, diagnostics,
+};
 
 #[derive(Component)]
 struct BenchCamera;
@@ -48,6 +55,10 @@ enum Config {
 fn main() {
     if support::has_flag("--scaling") {
         scaling();
+        return;
+    }
+    if support::has_flag("--capture") {
+        capture_comparison();
         return;
     }
     let (width, height) = support::arg_value("--size")
@@ -232,12 +243,9 @@ fn slope(points: &[(f64, f64)]) -> f64 {
     if sxx > 0.0 { sxy / sxx } else { f64::NAN }
 }
 
-/// `--scaling`: each stage's GPU time over sizes and triangle counts, and the slopes.
-fn scaling() {
-    let frames: usize = support::arg_value("--frames")
-        .and_then(|f| f.parse().ok())
-        .unwrap_or(5)
-        .max(1);
+/// A headless app with the plugin and GPU timings, and its adapter's name, for the dense
+/// scenes' tables.
+fn dense_scene_app() -> (App, String) {
     let mut app = App::new();
     app.add_plugins((
         support::headless_plugins(),
@@ -246,6 +254,118 @@ fn scaling() {
     ));
     support::finish_headless(&mut app);
     let adapter = app.world().resource::<RenderAdapterInfo>().name.clone();
+    (app, adapter)
+}
+
+/// Replaces the app's scene with the dense scene `name` and a sun; returns its triangle
+/// count and its camera pose.
+fn spawn_dense_scene(app: &mut App, name: &'static str, triangles: u32) -> (usize, Transform) {
+    let scene = scenes::dense_relief(name, triangles);
+    let triangles = scene
+        .objects
+        .iter()
+        .map(|o| o.mesh.indices().map_or(0, |i| i.len() / 3))
+        .sum();
+    let pose = scene.camera_transform();
+    let world = app.world_mut();
+    support::despawn_all::<Name>(world);
+    scene.spawn_in_world(world, Name::new("scene"));
+    world.spawn((
+        DirectionalLight::default(),
+        Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
+        Name::new("sun"),
+    ));
+    (triangles, pose)
+}
+
+/// `--capture`: the layers peeled and captured in one pass on the dense scenes at
+/// 320×180, each configuration's stages summed and over `balanced`'s in the same run.
+fn capture_comparison() {
+    let frames: usize = support::arg_value("--frames")
+        .and_then(|f| f.parse().ok())
+        .unwrap_or(5)
+        .max(1);
+    let (mut app, adapter) = dense_scene_app();
+    let with = |layers, border, layer_capture| MultiLayerSsao {
+        layers,
+        border,
+        layer_capture,
+        ..MultiLayerSsao::BALANCED
+    };
+    let (peel, single) = (LayerCapture::DepthPeeling, LayerCapture::SinglePass);
+    let configs = [
+        ("balanced", MultiLayerSsao::BALANCED),
+        (
+            "1 layer, auto border, peeled",
+            with(1, SsaoBorder::Auto, peel),
+        ),
+        (
+            "1 layer, auto border, single pass",
+            with(1, SsaoBorder::Auto, single),
+        ),
+        ("3 layers, peeled", with(3, SsaoBorder::NONE, peel)),
+        ("3 layers, single pass", with(3, SsaoBorder::NONE, single)),
+        (
+            "3 layers, auto border, peeled",
+            with(3, SsaoBorder::Auto, peel),
+        ),
+        (
+            "3 layers, auto border, single pass",
+            with(3, SsaoBorder::Auto, single),
+        ),
+    ];
+    let spans = diagnostics::AO_SPANS;
+    let (width, height) = SCALING_SIZES[0];
+    println!(
+        "dense scenes at {width}x{height}, median of {frames} frames after 2, adapter: {adapter}"
+    );
+    println!("| scene | triangles | configuration | peel ms | sum of stages ms | × balanced |");
+    println!("|---|---|---|---|---|---|");
+    for (name, target_triangles) in scenes::DENSE_SCENES {
+        let (triangles, pose) = spawn_dense_scene(&mut app, name, target_triangles);
+        let target = support::render_target(
+            &mut app.world_mut().resource_mut::<Assets<Image>>(),
+            width,
+            height,
+        );
+        let mut balanced = None;
+        for (config, settings) in &configs {
+            let world = app.world_mut();
+            support::despawn_all::<BenchCamera>(world);
+            world.spawn((
+                Camera3d::default(),
+                RenderTarget::from(target.clone()),
+                pose,
+                bevy::render::view::Msaa::Off,
+                settings.clone(),
+                BenchCamera,
+            ));
+            let measured = support::measure(&mut app, &spans, 2, frames);
+            let total: f64 = measured.span_ms.iter().flatten().sum();
+            let balanced = *balanced.get_or_insert(total);
+            let peel = spans
+                .iter()
+                .position(|s| *s == diagnostics::PEEL_SPAN)
+                .and_then(|i| measured.span_ms[i])
+                .map_or_else(|| "-".into(), |ms| format!("{ms:.3}"));
+            println!(
+                "| {name} | {triangles} | {config} | {peel} | {total:.3} | {:.2} |",
+                total / balanced
+            );
+        }
+        app.world_mut()
+            .resource_mut::<Assets<Image>>()
+            .remove(&target);
+    }
+}
+
+/// `--scaling`: each stage's GPU time over sizes and triangle counts, and the slopes.
+fn scaling() {
+    let frames: usize = support::arg_value("--frames")
+        .and_then(|f| f.parse().ok())
+        .unwrap_or(5)
+        .max(1);
+    let (mut app, adapter) = dense_scene_app();
     let three_layers = MultiLayerSsao {
         layers: 3,
         ..MultiLayerSsao::BALANCED
@@ -265,21 +385,7 @@ fn scaling() {
     // triangles, peel ms per peeled layer) of three layers at the smallest size.
     let (mut per_pixel, mut per_triangle) = (Vec::new(), Vec::new());
     for (name, target_triangles) in scenes::DENSE_SCENES {
-        let scene = scenes::dense_relief(name, target_triangles);
-        let triangles: usize = scene
-            .objects
-            .iter()
-            .map(|o| o.mesh.indices().map_or(0, |i| i.len() / 3))
-            .sum();
-        let pose = scene.camera_transform();
-        let world = app.world_mut();
-        support::despawn_all::<Name>(world);
-        scene.spawn_in_world(world, Name::new("scene"));
-        world.spawn((
-            DirectionalLight::default(),
-            Transform::from_xyz(3.0, 6.0, 4.0).looking_at(Vec3::ZERO, Vec3::Y),
-            Name::new("sun"),
-        ));
+        let (triangles, pose) = spawn_dense_scene(&mut app, name, target_triangles);
         for (width, height) in SCALING_SIZES {
             let target = support::render_target(
                 &mut app.world_mut().resource_mut::<Assets<Image>>(),

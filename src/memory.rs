@@ -146,8 +146,8 @@ impl MultiLayerSsao {
             // The single-pass capture's lists: `layers` u32 entries per layer pixel (where
             // the GPU cannot capture in one pass, the layers are peeled without them).
             let list = match settings.layer_capture {
-                crate::LayerCapture::SinglePass => full * 4,
-                crate::LayerCapture::DepthPeeling => 0,
+                crate::LayerCapture::SinglePass if settings.layers > 1 => full * 4,
+                _ => 0,
             };
             settings.layers as u64 * ((full + half_grid) * 4 + facing + list)
         } else {

@@ -348,8 +348,10 @@ pub enum LayerCapture {
     /// Depths keep 21 of their 23 mantissa bits (relative error below 5 · 10⁻⁷), the
     /// other two hold the facing.
     ///
-    /// Costs one geometry pass with an atomic insertion per fragment, and
-    /// `4 × layers` bytes per layer pixel for the list. Needs fragment-shader storage
+    /// Costs one geometry pass with an atomic insertion per fragment (a fragment behind a
+    /// full list is left out after one load), and `4 × layers` bytes per layer pixel for
+    /// the list. With one layer (a border alone) the layers are peeled: one pass either
+    /// way, and the depth test is cheaper than the list. Needs fragment-shader storage
     /// writes (wgpu's `FRAGMENT_WRITABLE_STORAGE`) and a storage binding that holds the
     /// list; on a GPU without them, or where the list would exceed the largest storage
     /// binding, the layers are peeled instead, with one warning.

@@ -274,6 +274,11 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
     var entry = (bitcast<u32>(in.position.z) & DEPTH_BITS)
         | select(0u, LAYER_0_BIT, layer_0)
         | select(0u, FACING_BIT, front_facing);
+    // The last slot only ever grows: an entry no nearer than it now can never be kept,
+    // and is left out without an atomic operation (most fragments, once the list fills).
+    if atomicLoad(&layer_list[list_index(texel, peel.slots - 1u)]) >= entry {
+        discard;
+    }
     for (var slot = 0u; slot < peel.slots; slot++) {
         let previous = atomicMax(&layer_list[list_index(texel, slot)], entry);
         if previous == 0u {

@@ -68,7 +68,7 @@ pub(crate) fn list_bytes(layer_size: UVec2, layers: u32) -> u64 {
 }
 
 /// Whether a camera with these (clamped) settings and `layer_size` layers captures them in
-/// one pass: it asks for it, and the GPU can. Otherwise its layers are peeled, with one
+/// one pass: it asks for it, has more than one layer, and the GPU can. Otherwise its layers are peeled, with one
 /// warning saying why. A pure function of its arguments (but for the warning): the phase,
 /// the textures and the pass each ask it for the same camera, and agree because of that.
 pub(crate) fn captures_in_one_pass(
@@ -76,7 +76,9 @@ pub(crate) fn captures_in_one_pass(
     layer_size: UVec2,
     support: &SinglePassSupport,
 ) -> bool {
-    if settings.layer_capture != LayerCapture::SinglePass {
+    // One layer (a border alone) is one pass either way, and the peel's depth test keeps
+    // its nearest surface for less than the list's atomics.
+    if settings.layer_capture != LayerCapture::SinglePass || settings.layers == 1 {
         return false;
     }
     if let Some(missing) = &support.missing {

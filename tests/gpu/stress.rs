@@ -1046,8 +1046,8 @@ fn expected_allocations(
             all.push(texture("multilayer_ssao_layer_facing", full, 1, layers));
         }
         // The single-pass capture's lists: one u32 per layer per layer pixel (lavapipe
-        // can capture in one pass, so the camera does).
-        if settings.layer_capture == LayerCapture::SinglePass {
+        // can capture in one pass, so a camera with more than one layer does).
+        if settings.layer_capture == LayerCapture::SinglePass && settings.layers > 1 {
             all.push(texture("multilayer_ssao_layer_list", full, 1, 4 * layers));
         }
     }
