@@ -157,8 +157,7 @@ type PeelCameraQuery<'w, 's> = Query<
 pub(super) fn extract_peel_phases(
     cameras: Extract<PeelCameraQuery>,
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
-    mut new_phases: ResMut<NewPeelPhases>,
-    mut kinds: ResMut<PeelPhaseKinds>,
+    (mut new_phases, mut kinds): (ResMut<NewPeelPhases>, ResMut<PeelPhaseKinds>),
     gpu_preprocessing_support: Res<GpuPreprocessingSupport>,
     single_pass_support: Res<SinglePassSupport>,
     device: Res<RenderDevice>,

@@ -56,7 +56,8 @@ pub(super) fn insert_single_pass_support(world: &mut World) {
     }
     let support = SinglePassSupport {
         missing: (!missing.is_empty()).then(|| missing.join(" and ")),
-        max_list_bytes: u64::from(limits.max_storage_buffer_binding_size)
+        max_list_bytes: limits
+            .max_storage_buffer_binding_size
             .min(limits.max_buffer_size),
     };
     world.insert_resource(support);
@@ -140,3 +141,54 @@ impl LayerList {
 
 /// The label of the single-pass capture's lists.
 pub(crate) const LAYER_LIST_LABEL: &str = "multilayer_ssao_layer_list";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn single_pass(layers: u32) -> MultiLayerSsao {
+        MultiLayerSsao {
+            layers,
+            layer_capture: LayerCapture::SinglePass,
+            ..MultiLayerSsao::default()
+        }
+    }
+
+    const SIZE: UVec2 = UVec2::new(400, 200);
+
+    /// A GPU with what the capture needs, and a largest binding of `max_list_bytes`.
+    fn capable(max_list_bytes: u64) -> SinglePassSupport {
+        SinglePassSupport {
+            missing: None,
+            max_list_bytes,
+        }
+    }
+
+    #[test]
+    fn list_bytes_count_one_u32_per_layer_and_pixel() {
+        assert_eq!(list_bytes(SIZE, 3), 400 * 200 * 3 * 4);
+    }
+
+    #[test]
+    fn captures_in_one_pass_only_where_asked_and_possible() {
+        let fits = capable(list_bytes(SIZE, 3));
+        assert!(captures_in_one_pass(&single_pass(3), SIZE, &fits));
+        // Asked for peeling.
+        let peeled = MultiLayerSsao {
+            layer_capture: LayerCapture::DepthPeeling,
+            ..single_pass(3)
+        };
+        assert!(!captures_in_one_pass(&peeled, SIZE, &fits));
+        // One layer is peeled: one pass either way.
+        assert!(!captures_in_one_pass(&single_pass(1), SIZE, &fits));
+        // One byte over the largest binding.
+        let short = capable(list_bytes(SIZE, 3) - 1);
+        assert!(!captures_in_one_pass(&single_pass(3), SIZE, &short));
+        // A GPU without fragment-shader storage writes.
+        let lacking = SinglePassSupport {
+            missing: Some("fragment-shader storage writes".into()),
+            max_list_bytes: u64::MAX,
+        };
+        assert!(!captures_in_one_pass(&single_pass(3), SIZE, &lacking));
+    }
+}
