@@ -15,7 +15,8 @@
 //! a sun with a weaker ambient light), `P` cycles the presets, `+`/`-` scale the radius, `R`
 //! cycles the resolution (full, half, dual), `[`/`]` step the dual threshold, `W` switches
 //! its window, `F` cycles the footprint clamp (none, 10 %, 5 %), `L` cycles the depth
-//! layers (1, 2, 3, 4, 8), `K` switches how they are captured (peeled, single pass), `B`
+//! layers (1, 2, 3, 4, 8), `N` switches their automatic count (the layers being its
+//! maximum), `K` switches how they are captured (peeled, single pass), `B`
 //! switches the border (none, auto), `V` cycles the debug views (AO alone, sample reach,
 //! refinement mask, each depth layer, each layer's facing, the border), `S` saves a
 //! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
@@ -24,7 +25,8 @@
 //! Options for both modes: `--scene NAME|flight_helmet|PATH.gltf|PATH.glb`, `--preset
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
 //! bounding box diagonal), `--resolution full|half|dual`, `--footprint F` (a fraction of
-//! the width), `--layers N` (1 to 8), `--capture peel|single-pass`, `--border PIXELS|auto`,
+//! the width), `--layers N` (1 to 8), `--capture peel|single-pass`,
+//! `--auto-layers`, `--border PIXELS|auto`,
 //! `--bevy-ssao` (start with
 //! Bevy's SSAO), `--no-ao`, `--split off|ao-off|bevy`, `--lighting ambient|sun` (default
 //! ambient). Headless
@@ -168,6 +170,7 @@ struct Showcase {
     max_footprint: Option<f32>,
     layers: u32,
     layer_capture: LayerCapture,
+    auto_layers: bool,
     border: SsaoBorder,
     split: Split,
     lighting: Lighting,
@@ -238,6 +241,7 @@ impl Showcase {
                 Some("single-pass") => LayerCapture::SinglePass,
                 Some(other) => exit_with(&format!("--capture {other}: use peel or single-pass")),
             },
+            auto_layers: support::has_flag("--auto-layers") || PRESETS[preset].1.auto_layers,
             border: match support::arg_value("--border").as_deref() {
                 None => PRESETS[preset].1.border,
                 Some("auto") => SsaoBorder::Auto,
@@ -279,6 +283,7 @@ impl Showcase {
             max_footprint: self.max_footprint,
             layers: self.layers,
             layer_capture: self.layer_capture,
+            auto_layers: self.auto_layers,
             border: self.border,
             ..PRESETS[self.preset].1
         }
@@ -680,6 +685,7 @@ fn controls(
         showcase.resolution = preset.resolution;
         showcase.layers = preset.layers;
         showcase.layer_capture = preset.layer_capture;
+        showcase.auto_layers = preset.auto_layers;
         showcase.border = preset.border;
     }
     if keys.just_pressed(KeyCode::KeyV) {
@@ -710,6 +716,9 @@ fn controls(
         {
             *k = (*k).min(last_layer);
         }
+    }
+    if keys.just_pressed(KeyCode::KeyN) {
+        showcase.auto_layers = !showcase.auto_layers;
     }
     if keys.just_pressed(KeyCode::KeyK) {
         showcase.layer_capture = match showcase.layer_capture {
@@ -845,7 +854,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [K] capture  [B] border  [V] debug view";
+    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [N] auto layers  [K] capture  [B] border  [V] debug view";
     let scene = match showcase.split.right() {
         Some(right) => format!(
             "{}, split: {} left, {} right",
@@ -863,6 +872,10 @@ fn update_panel(
                 }
                 _ => "-".into(),
             };
+            let layers_in_use = store
+                .get(&diagnostics::LAYERS_IN_USE)
+                .and_then(|d| d.value())
+                .map_or_else(|| "-".into(), |n| format!("{n:.0}"));
             let refined = store
                 .get(&diagnostics::REFINED_FRACTION)
                 .and_then(|d| d.smoothed())
@@ -876,7 +889,7 @@ fn update_panel(
                 SsaoBorder::Pixels(pixels) => format!("{pixels} px"),
             };
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}), border {border}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,
@@ -884,6 +897,11 @@ fn update_panel(
                 s.blur_radius,
                 s.layers,
                 s.layer_capture,
+                if s.auto_layers {
+                    format!(", auto: {layers_in_use} in use")
+                } else {
+                    String::new()
+                },
                 s.resolution,
                 s.debug_view,
                 gpu_ms(diagnostics::PEEL_SPAN),

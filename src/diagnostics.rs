@@ -43,6 +43,13 @@ pub const AO_SPANS: [&str; 6] = [
 pub const REFINED_FRACTION: DiagnosticPath =
     DiagnosticPath::const_new("multilayer_ssao/refined_fraction");
 
+/// The diagnostic of the layers the automatic layer count
+/// ([`MultiLayerSsao::auto_layers`](crate::MultiLayerSsao::auto_layers)) found in use, averaged
+/// over the cameras that use it, a few frames late. Registered by the plugin; measured only
+/// while some camera uses it.
+pub const LAYERS_IN_USE: DiagnosticPath =
+    DiagnosticPath::const_new("multilayer_ssao/layers_in_use");
+
 /// The diagnostic path of a span's GPU time, e.g. `render/multilayer_ssao_hbao/elapsed_gpu`.
 pub fn elapsed_gpu_path(span: &str) -> DiagnosticPath {
     DiagnosticPath::new(format!("render/{span}/elapsed_gpu"))

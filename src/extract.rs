@@ -29,13 +29,16 @@ use bevy::{
     },
 };
 
-use crate::MultiLayerSsao;
+use crate::{MultiLayerSsao, layer_count::LayerCoverage};
 
 /// Render-world settings of a camera that gets our ambient occlusion, clamped to their
-/// ranges.
+/// ranges, with `layers` the layers it captures this frame (see
+/// [`MultiLayerSsao::auto_layers`]).
 #[derive(Component, Clone, Debug)]
 pub(crate) struct AoView {
     pub settings: MultiLayerSsao,
+    /// The layers its AO samples: `settings.layers`, or fewer with `auto_layers`.
+    pub sampled_layers: u32,
 }
 
 /// Where each stage removes its per-camera components from the render entities of cameras
@@ -140,6 +143,7 @@ fn extract_ao_cameras(
     cameras: Extract<CameraQuery>,
     builtin_cameras: Extract<Query<(), With<ScreenSpaceAmbientOcclusion>>>,
     extracted: Query<(Entity, &MainEntity), With<AoView>>,
+    coverage: Res<LayerCoverage>,
     mut reported: Local<Reported>,
 ) {
     let mut live = HashSet::new();
@@ -197,9 +201,11 @@ fn extract_ao_cameras(
         }
 
         live.insert(render);
+        let (settings, sampled_layers) = coverage.settings_for(main, settings);
         commands.entity(render).insert((
             AoView {
-                settings: settings.clamped(),
+                settings,
+                sampled_layers,
             },
             ScreenSpaceAmbientOcclusion::default(),
         ));

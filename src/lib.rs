@@ -128,6 +128,7 @@ pub mod diagnostics;
 mod downsample;
 mod extract;
 mod hbao;
+mod layer_count;
 mod memory;
 mod peel;
 #[cfg(feature = "reference")]
@@ -243,5 +244,6 @@ impl Plugin for MultiLayerSsaoPlugin {
         capture::finish(render_app);
         debug_view::finish(render_app);
         refined_fraction::finish(app);
+        peel::finish_coverage(app);
     }
 }

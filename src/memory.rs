@@ -77,7 +77,9 @@ impl MultiLayerSsao {
     /// AO textures in `format` (the [`SsaoTextureFormat`] resource).
     ///
     /// Out-of-range settings are first clamped, as for rendering; a border the GPU's
-    /// largest texture cannot hold is counted in full. An empty viewport takes nothing.
+    /// largest texture cannot hold is counted in full. With
+    /// [`auto_layers`](MultiLayerSsao::auto_layers) the layers are counted at their
+    /// maximum, [`layers`](MultiLayerSsao::layers): an upper bound. An empty viewport takes nothing.
     /// Bevy's own SSAO textures, which carry the AO to PBR, are counted apart from the
     /// plugin's (the blur's intermediate, the half-resolution grid, the dual-resolution
     /// refine list, the depth layers and their facing); BENCHMARKS.md ("Texture memory per

@@ -157,6 +157,21 @@ pub struct MultiLayerSsao {
     /// [`LayerCapture`] for what each costs; both give the same layers wherever a texel
     /// holds no more surfaces than there are layers.
     pub layer_capture: LayerCapture,
+    /// Whether the number of layers follows the scene, [`layers`](Self::layers) being the
+    /// most it may reach.
+    ///
+    /// The plugin counts on the GPU how many viewport pixels each layer holds (read back
+    /// a frame or two later, like the refined fraction), and from then on samples the
+    /// leading layers that each hold more than
+    /// [`AUTO_LAYER_MIN_COVERAGE`](Self::AUTO_LAYER_MIN_COVERAGE) of the pixels, and
+    /// captures one layer more, whose count says when the scene needs more. Where even
+    /// that one is covered, it captures and samples every layer up to `layers` until the
+    /// next count. Layer textures follow the layers captured. The count is the
+    /// [`LAYERS_IN_USE`](crate::diagnostics::LAYERS_IN_USE) diagnostic. Default: `false`.
+    /// Costs one small compute pass reading every layer once; saves the layers a scene
+    /// does not need (a closed object in front of a wall needs three, a room seen from
+    /// inside one).
+    pub auto_layers: bool,
     /// Extra pixels rendered around the viewport on every side, so samples near the
     /// screen's edges find the occluders just outside it.
     ///
@@ -475,6 +490,11 @@ impl MultiLayerSsao {
     pub const LAYERS_RANGE: RangeInclusive<u32> = 1..=8;
     /// Valid range of [`layer_separation`](Self::layer_separation), in world units.
     pub const LAYER_SEPARATION_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
+    /// The share of the viewport's pixels a layer must hold for
+    /// [`auto_layers`](Self::auto_layers) to keep sampling it: 1 %, so a layer that
+    /// matters to a visible part of the image stays while stray texels (a silhouette's
+    /// edge, a sliver behind a seam) do not cost a layer.
+    pub const AUTO_LAYER_MIN_COVERAGE: f32 = 0.01;
     /// Valid range of [`thickness`](Self::thickness), in world units.
     pub const THICKNESS_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
     /// Valid range of [`SsaoBorder::Pixels`], in pixels.
@@ -509,6 +529,7 @@ impl MultiLayerSsao {
         layers: 1,
         layer_separation: 0.05,
         layer_capture: LayerCapture::DepthPeeling,
+        auto_layers: false,
         border: SsaoBorder::NONE,
         estimator: OcclusionEstimator::CosineHorizon,
         thickness: 0.25,
@@ -644,6 +665,7 @@ impl MultiLayerSsao {
                 default.layer_separation,
             ),
             layer_capture: self.layer_capture,
+            auto_layers: self.auto_layers,
             border: match self.border {
                 SsaoBorder::Pixels(pixels) => {
                     SsaoBorder::Pixels(pixels.clamp_into(&Self::BORDER_RANGE))
@@ -854,6 +876,7 @@ mod tests {
             layers: 0,
             layer_separation: -1.0,
             layer_capture: LayerCapture::SinglePass,
+            auto_layers: true,
             border: SsaoBorder::Pixels(5000),
             estimator: OcclusionEstimator::RayMarched,
             thickness: f32::NAN,

@@ -172,13 +172,15 @@ fn prepare_ao_view_resources(
             size,
             device.limits().max_texture_dimension_2d,
         );
-        let uniform = AoSettingsUniform::new(
+        let mut uniform = AoSettingsUniform::new(
             &view.settings,
             size,
             origin,
             &extracted_view.clip_from_view,
             border.unwrap_or(0),
         );
+        // The automatic layer count may capture a layer more than the AO samples.
+        uniform.layer_count = view.sampled_layers;
         let uniform_offset = uniforms.0.push(&uniform);
         let blur_intermediate = view.settings.blurs().then(|| {
             storage_texture(

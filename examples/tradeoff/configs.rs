@@ -146,6 +146,25 @@ fn all_configs() -> Vec<Config> {
             ));
         }
     }
+    // The automatic layer count up to 8 layers, without and with the border, peeled and
+    // captured in one pass.
+    for (prefix, layer_capture) in [
+        ("auto_l8", LayerCapture::DepthPeeling),
+        ("sp_auto_l8", LayerCapture::SinglePass),
+    ] {
+        for (suffix, border) in BORDERS {
+            configs.push(ours(
+                &format!("{prefix}{suffix}"),
+                MultiLayerSsao {
+                    layers: 8,
+                    auto_layers: true,
+                    border,
+                    layer_capture,
+                    ..MultiLayerSsao::BALANCED
+                },
+            ));
+        }
+    }
     // The quality preset with the other capture.
     let other_capture = match MultiLayerSsao::QUALITY.layer_capture {
         LayerCapture::DepthPeeling => ("quality_sp", LayerCapture::SinglePass),
@@ -270,7 +289,14 @@ pub(crate) fn single_pass_name(layers: u32, border_suffix: &str) -> String {
 fn in_capture_group(name: &str) -> bool {
     in_layer_group(name) && name != "quality_l1"
         || name.starts_with("sp_l")
+        || is_auto_count(name)
         || ["quality", "quality_sp", "quality_peel"].contains(&name)
+}
+
+/// Whether `name` is one of the automatic layer count's rows (`auto_l8`, `sp_auto_l8`,
+/// each with `_auto` for the border).
+pub(crate) fn is_auto_count(name: &str) -> bool {
+    name.starts_with("auto_l") || name.starts_with("sp_auto_l")
 }
 
 /// The name of the cosine-horizon tuning row: `cosine_horizon_b<degrees>_f<falloff>`.

@@ -26,8 +26,10 @@
 //!   F = 0, 0.5, 1; and, to compare with, `balanced`, its `lN` and `lN_auto` for N = 1 to
 //!   4, and `bevy_high`), `capture` (`sp_lN` and `sp_lN_auto`: the `lN` rows with the
 //!   layers captured in one pass; `quality_sp`: `quality` captured in one pass (or
-//!   `quality_peel`, peeled, where `quality` captures in one pass); and, to compare with,
-//!   `balanced`, `lN`, `lN_auto` and `quality`), `bevy` (Bevy's SSAO at each quality
+//!   `quality_peel`, peeled, where `quality` captures in one pass); `auto_l8`, `auto_l8_auto`,
+//!   `sp_auto_l8`, `sp_auto_l8_auto`: the automatic layer count up to 8 layers, peeled and in
+//!   one pass, without and with the border; and, to compare with, `balanced`, `lN`,
+//!   `lN_auto` and `quality`), `bevy` (Bevy's SSAO at each quality
 //!   level), `all` (everything, the default), or single names such as `fast`, `d8s4`,
 //!   `bitmask_l3_auto`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is

@@ -17,7 +17,7 @@ use crate::{
     args::Args,
     configs::{
         COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, cosine_tuning_name,
-        estimator_config_name, in_layer_group, is_cosine_tuning,
+        estimator_config_name, in_layer_group, is_auto_count, is_cosine_tuning,
     },
     rows::{BEVY_AO_ESTIMATOR, Row},
     runner::{BEVY_SSAO_RADIUS, MEASURED_FRAMES, Strip, WARMUP_FRAMES, write_or_warn},
@@ -228,7 +228,7 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
     let ours = our_cosine_rows(rows);
     let pairs: Vec<(&Row, &Row)> = ours
         .iter()
-        .filter(|r| r.config.starts_with("sp_l"))
+        .filter(|r| r.config.starts_with("sp_"))
         .filter_map(|single| {
             let peeled = find_row(&ours, &single.scene, &single.config["sp_".len()..])?;
             Some((peeled, *single))
@@ -243,7 +243,8 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
         md,
         "`lN` peels its N layers (one geometry pass per layer), `sp_lN` captures the same layers in one pass. `capture ms` is \
          the peel stage's GPU time (either capture), `× balanced` the whole AO's GPU time over `balanced`'s (one layer, no \
-         border, no capture) in the same run.\n"
+         border, no capture) in the same run. `auto_l8` and `sp_auto_l8` count their layers automatically, up to the 8 in \
+         the `layers` column.\n"
     );
     let _ = writeln!(
         md,
@@ -263,7 +264,11 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
             md,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:+.4} |",
             single.scene,
-            single.layers,
+            if is_auto_count(&single.config) {
+                format!("auto ≤ {}", single.layers)
+            } else {
+                single.layers.to_string()
+            },
             single.border,
             ms(peeled_capture),
             ms(single_capture),

@@ -20,6 +20,7 @@
 //! (`pipeline.rs`), the layer textures (`textures.rs`) and the materials' culling and
 //! alpha masks (`material.rs`) have files of their own.
 
+mod coverage;
 mod frustum;
 mod material;
 mod phase;
@@ -71,6 +72,7 @@ use textures::prepare_layer_textures;
 pub(crate) use textures::LayerTextures;
 
 pub(crate) fn build(app: &mut App) {
+    coverage::build(app);
     embedded_asset!(app, "peel.wgsl");
     embedded_asset!(app, "prepass_copy.wgsl");
     app.add_plugins(BinnedRenderPhasePlugin::<AoPeel3d, MeshPipeline>::new(
@@ -114,11 +116,17 @@ pub(crate) fn finish(render_app: &mut SubApp) {
                     remove_without_ao_view::<PeelBindGroups>,
                     remove_without_ao_view::<LayerTextures>,
                     remove_without_ao_view::<LayersWritten>,
+                    remove_without_ao_view::<coverage::CoverageBuffers>,
+                    remove_without_ao_view::<coverage::CoverageBindGroup>,
                 )
                     .in_set(ViewCleanupSystems),
                 queue_peel_meshes.in_set(RenderSystems::QueueMeshes),
                 prepare_layer_textures.in_set(RenderSystems::PrepareResources),
-                (prepare_peel_bind_groups, prepare_peel_mask_bind_groups)
+                (
+                    prepare_peel_bind_groups,
+                    prepare_peel_mask_bind_groups,
+                    coverage::prepare_coverage_bind_groups,
+                )
                     .in_set(StageBindGroupSystems),
                 mark_written_layers
                     .in_set(RenderSystems::PrepareBindGroups)
@@ -129,6 +137,11 @@ pub(crate) fn finish(render_app: &mut SubApp) {
             ),
         )
         .add_systems(Core3d, peel.in_set(crate::MultiLayerSsaoSystems::Peel));
+}
+
+/// The layer coverage's shared counts (main and render world) and its readback.
+pub(crate) fn finish_coverage(app: &mut App) {
+    coverage::finish(app);
 }
 
 /// Whether a camera's layers record which way each surface faces: with more than one
@@ -386,14 +399,15 @@ pub(crate) fn peel(
         &AoViewResources,
         Option<&LayerTextures>,
         &PeelBindGroups,
+        Option<(&coverage::CoverageBindGroup, &coverage::CoverageBuffers)>,
     )>,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
-    peel_pipeline: Res<PeelPipeline>,
+    (peel_pipeline, coverage_pipeline): (Res<PeelPipeline>, Res<coverage::CoveragePipeline>),
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
     let view_entity = view.entity();
-    let (extracted_view, resources, layers, bind_groups) = view.into_inner();
+    let (extracted_view, resources, layers, bind_groups, coverage) = view.into_inner();
     let Some(layers) = layers else {
         return;
     };
@@ -433,6 +447,9 @@ pub(crate) fn peel(
                 pass.draw(0..3, 0..1);
             }
         }
+    }
+    if let Some(coverage) = coverage {
+        coverage::count_covered_pixels(&mut ctx, &pipeline_cache, &coverage_pipeline, coverage);
     }
     time_span.end(ctx.command_encoder());
 }

@@ -31,6 +31,7 @@ use super::{
 use crate::{
     MultiLayerSsao,
     extract::{UsableCamera, gets_ambient_occlusion},
+    layer_count::LayerCoverage,
     view_resources::layer_border,
 };
 
@@ -159,14 +160,18 @@ pub(super) fn extract_peel_phases(
     mut phases: ResMut<ViewBinnedRenderPhases<AoPeel3d>>,
     (mut new_phases, mut kinds): (ResMut<NewPeelPhases>, ResMut<PeelPhaseKinds>),
     gpu_preprocessing_support: Res<GpuPreprocessingSupport>,
-    single_pass_support: Res<SinglePassSupport>,
-    device: Res<RenderDevice>,
+    (single_pass_support, device, coverage): (
+        Res<SinglePassSupport>,
+        Res<RenderDevice>,
+        Res<LayerCoverage>,
+    ),
     mut live: Local<HashSet<RetainedViewEntity>>,
 ) {
     live.clear();
     for (entity, camera, settings, no_indirect_drawing, (msaa, depth, normal)) in &cameras {
         let size = camera.physical_viewport_size().unwrap_or_default();
-        let settings = settings.clamped();
+        // As the camera's `AoView` has them: the layers captured this frame.
+        let (settings, _) = coverage.settings_for(entity.into(), settings);
         if !gets_ambient_occlusion(camera, msaa, depth, normal) || !settings.peels(size.x) {
             continue;
         }

@@ -684,3 +684,106 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
         }
     }
 }
+
+/// At most 8 layers, counted automatically.
+fn auto_count(layer_capture: LayerCapture) -> MultiLayerSsao {
+    MultiLayerSsao {
+        layers: 8,
+        auto_layers: true,
+        layer_capture,
+        ..MultiLayerSsao::default()
+    }
+}
+
+/// Frames after which an automatic count has settled from any start. A count is recorded
+/// in one frame, mapped after its submission, read at the end of the next frame and used
+/// from the frame after: two frames per count. Growing takes two counts (the watching
+/// layer's, then every layer's), shrinking one; the diagnostic is published at the start
+/// of the following frame. 2 · 2 + 1 = 5, and one more for the first frame's pipelines.
+const AUTO_SETTLE_FRAMES: u32 = 6;
+
+/// The layers the automatic count reports in use, after `frames` frames.
+fn layers_in_use_after(h: &mut Harness, frames: u32) -> f64 {
+    h.step(frames);
+    h.diagnostic(&bevy_multilayer_ssao::diagnostics::LAYERS_IN_USE)
+        .expect("no layer count reported")
+}
+
+/// Bytes of live depth layer textures, and how many layers of `size` pixels they hold.
+fn depth_layers_held(h: &Harness, size: bevy::math::UVec2) -> u64 {
+    let (bytes, _) = h.allocated(&["multilayer_ssao_depth_layers"]);
+    bytes / (size.x as u64 * size.y as u64 * 4)
+}
+
+/// A plane has nothing behind its first surface: the automatic count uses one layer there,
+/// and holds textures for one more (the layer it watches), not for its maximum of 8. On
+/// `corner` the floor goes on behind the wall, where the rays through the wall's lower
+/// part meet it: two layers. A closed object in front of a wall (`pole_before_crease`:
+/// the pole's front, its back, the wall) needs at least three. Both captures.
+pub fn auto_layers_follow_the_depth_complexity(h: &mut Harness) {
+    for capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
+        for (scene, least, most) in [
+            (scenes::plane(), 1.0, 1.0),
+            (scenes::corner(), 2.0, 2.0),
+            (scenes::pole_before_crease(), 3.0, 8.0),
+        ] {
+            let name = scene.name;
+            let shot = Shot::new(scene).ssao(Some(auto_count(capture)));
+            let size = shot.size;
+            h.spawn(shot);
+            let in_use = layers_in_use_after(h, AUTO_SETTLE_FRAMES + 2);
+            assert!(
+                (least..=most).contains(&in_use),
+                "{name} ({capture:?}): {in_use} layers in use"
+            );
+            h.step(crate::stress::CACHE_FRAMES);
+            let held = depth_layers_held(h, size);
+            assert_eq!(
+                held as f64,
+                (in_use + 1.0).min(8.0),
+                "{name} ({capture:?}): textures for {held} layers with {in_use} in use"
+            );
+            h.assert_no_render_errors(name);
+        }
+    }
+}
+
+/// A box put on the plane, in view of a camera that had settled on one layer: within
+/// [`AUTO_SETTLE_FRAMES`] the count reaches the three layers the box needs (its front, its
+/// back, the floor behind it), and it goes back to one when the box goes.
+pub fn auto_layers_settle_after_the_scene_changes(h: &mut Harness) {
+    use bevy::prelude::*;
+    h.spawn(Shot::new(scenes::plane()).ssao(Some(auto_count(LayerCapture::DepthPeeling))));
+    assert_eq!(layers_in_use_after(h, AUTO_SETTLE_FRAMES + 2), 1.0);
+    let world = h.world_mut();
+    let mesh = world
+        .resource_mut::<Assets<Mesh>>()
+        .add(Cuboid::new(1.0, 1.0, 1.0));
+    let material = world
+        .resource_mut::<Assets<StandardMaterial>>()
+        .add(StandardMaterial::default());
+    let object = world
+        .spawn((
+            Mesh3d(mesh),
+            MeshMaterial3d(material),
+            Transform::from_xyz(0.0, 0.5, 0.0),
+        ))
+        .id();
+    let mut grown = None;
+    for frame in 1..=AUTO_SETTLE_FRAMES {
+        if layers_in_use_after(h, 1) >= 3.0 {
+            grown = Some(frame);
+            break;
+        }
+    }
+    println!("    three layers in use {grown:?} frames after the box appeared");
+    assert!(
+        grown.is_some(),
+        "{AUTO_SETTLE_FRAMES} frames after the box appeared, {} layers in use",
+        layers_in_use_after(h, 0)
+    );
+    h.world_mut().despawn(object);
+    let in_use = layers_in_use_after(h, AUTO_SETTLE_FRAMES);
+    assert_eq!(in_use, 1.0, "{in_use} layers in use after the box went");
+    h.assert_no_render_errors("auto layers, box added and removed");
+}

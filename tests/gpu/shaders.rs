@@ -123,6 +123,7 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
         ],
     ),
     ("peel/prepass_copy.wgsl", &[]),
+    ("peel/coverage.wgsl", &[]),
     (
         "downsample/downsample.wgsl",
         &[optional!(Flag("LAYER_FACING"))],

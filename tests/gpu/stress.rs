@@ -24,7 +24,7 @@
 //! | `split_screen_matches_single_cameras` | two viewports on one target: `fast`, and `quality` in Dual resolution | each half's AO and colour equal a lone camera's |
 //! | `several_cameras_at_once` | three cameras, three image targets, three presets | each equals a lone camera's AO |
 //! | `component_churn_for_a_hundred_frames` | added, changed (blur, resolution Full/Half/Dual), removed every frame | live textures bounded, none left after removal |
-//! | `layers_and_border_toggled_for_a_hundred_frames` | layers 1/2/8 × border none/6 px/auto × Full/Dual, changed every 3 frames | no layer texture with one layer and no border; live textures bounded; none left after going back |
+//! | `layers_and_border_toggled_for_a_hundred_frames` | layers 1/2/8 × border none/6 px/auto × Full/Dual × peeled/single pass × fixed/automatic count, changed every 3 frames | no layer texture with one layer and no border; live textures bounded; none left after going back |
 //! | `despawned_camera_releases_its_textures` | camera despawned | no texture left |
 //! | `target_resized_every_frame` | the image target resized each frame | |
 //! | `gpu_memory_matches_allocations` | Dual and Full, each with blur on and off; an offset viewport; Half; Dual on an odd offset viewport; 3 layers with a 7 px border; Dual with 2 layers and an auto border on an odd viewport; the layers' facing: 3 layers with the bitmask, 2 layers and a 7 px border with the ray marcher, and none for one layer with a border | the allocations that come with the AO are exactly the expected ones, each at least its bytes; `gpu_memory` is their sum to the byte; none left after removal |
@@ -62,17 +62,20 @@ const AO_TEXTURES: &[&str] = &[
     "multilayer_ssao_layer_list",
 ];
 
-/// Labels of the depth layers' textures, and of the single-pass capture's list buffer.
+/// Labels of the depth layers' textures, of the single-pass capture's list buffer and of
+/// the automatic layer count's buffers.
 const LAYER_TEXTURES: &[&str] = &[
     "multilayer_ssao_depth_layers",
     "multilayer_ssao_half_depth_layers",
     "multilayer_ssao_layer_facing",
     "multilayer_ssao_layer_list",
+    "multilayer_ssao_layer_coverage",
+    "multilayer_ssao_layer_coverage_readback",
 ];
 
 /// Frames after which Bevy's texture cache has dropped textures nobody asks for (it keeps
 /// them for 3 frames).
-const CACHE_FRAMES: u32 = 5;
+pub const CACHE_FRAMES: u32 = 5;
 
 fn perspective(fov_degrees: f32, near: f32) -> Projection {
     Projection::Perspective(PerspectiveProjection {
@@ -883,6 +886,8 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
             } else {
                 LayerCapture::SinglePass
             };
+            // The automatic count changes the layers captured on its own.
+            settings.auto_layers = step / 5 % 2 == 1;
         }
         h.step(1);
         let (_, layers) = h.allocated(LAYER_TEXTURES);
