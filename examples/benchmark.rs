@@ -278,6 +278,28 @@ fn spawn_dense_scene(app: &mut App, name: &'static str, triangles: u32) -> (usiz
     (triangles, pose)
 }
 
+/// Every AO span's median GPU time over `frames` frames (after 2) of one camera with
+/// `settings` at `pose`, rendering into `target`, in place of the previous one.
+fn measure_dense(
+    app: &mut App,
+    target: &Handle<Image>,
+    pose: Transform,
+    settings: &MultiLayerSsao,
+    frames: usize,
+) -> support::Measurement {
+    let world = app.world_mut();
+    support::despawn_all::<BenchCamera>(world);
+    world.spawn((
+        Camera3d::default(),
+        RenderTarget::from(target.clone()),
+        pose,
+        bevy::render::view::Msaa::Off,
+        settings.clone(),
+        BenchCamera,
+    ));
+    support::measure(app, &diagnostics::AO_SPANS, 2, frames)
+}
+
 /// `--capture`: the layers peeled and captured in one pass on the dense scenes at
 /// 320×180, each configuration's stages summed and over `balanced`'s in the same run.
 fn capture_comparison() {
@@ -330,17 +352,7 @@ fn capture_comparison() {
         );
         let mut balanced = None;
         for (config, settings) in &configs {
-            let world = app.world_mut();
-            support::despawn_all::<BenchCamera>(world);
-            world.spawn((
-                Camera3d::default(),
-                RenderTarget::from(target.clone()),
-                pose,
-                bevy::render::view::Msaa::Off,
-                settings.clone(),
-                BenchCamera,
-            ));
-            let measured = support::measure(&mut app, &spans, 2, frames);
+            let measured = measure_dense(&mut app, &target, pose, settings, frames);
             let total: f64 = measured.span_ms.iter().flatten().sum();
             let balanced = *balanced.get_or_insert(total);
             let peel = spans
@@ -393,17 +405,7 @@ fn scaling() {
                 height,
             );
             for (config, settings) in &configs {
-                let world = app.world_mut();
-                support::despawn_all::<BenchCamera>(world);
-                world.spawn((
-                    Camera3d::default(),
-                    RenderTarget::from(target.clone()),
-                    pose,
-                    bevy::render::view::Msaa::Off,
-                    settings.clone(),
-                    BenchCamera,
-                ));
-                let measured = support::measure(&mut app, &spans, 2, frames);
+                let measured = measure_dense(&mut app, &target, pose, settings, frames);
                 let cells: Vec<String> = measured
                     .span_ms
                     .iter()

@@ -111,19 +111,26 @@ fn init_coverage_pipeline(
     commands.insert_resource(CoveragePipeline { layout, pipeline });
 }
 
+/// What [`prepare_coverage_bind_groups`] reads about each camera.
+type CoverageViewQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static AoView,
+        &'static AoViewResources,
+        Option<&'static LayerTextures>,
+        Option<&'static CoverageBuffers>,
+    ),
+>;
+
 /// Gives every `auto_layers` camera with layers its counts and this frame's counting
 /// bind group, and takes them from the others.
 pub(super) fn prepare_coverage_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     pipeline: Res<CoveragePipeline>,
-    views: Query<(
-        Entity,
-        &AoView,
-        &AoViewResources,
-        Option<&LayerTextures>,
-        Option<&CoverageBuffers>,
-    )>,
+    views: CoverageViewQuery,
 ) {
     let settings_binding = bindings.uniforms().map(|(_, settings)| settings);
     for (entity, view, resources, layers, buffers) in &views {

@@ -386,6 +386,19 @@ fn finishing_pipeline(
     }
 }
 
+/// What the peel reads about its camera: the layers, their bind groups, and the automatic
+/// layer count's counting pass.
+type PeelView = (
+    &'static ExtractedView,
+    &'static AoViewResources,
+    Option<&'static LayerTextures>,
+    &'static PeelBindGroups,
+    Option<(
+        &'static coverage::CoverageBindGroup,
+        &'static coverage::CoverageBuffers,
+    )>,
+);
+
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
 /// prepass (whose GPU preprocessing and culling it shares) and before the AO
 /// stages, layer 0's inner rectangle then overwritten with the prepass depth, so every
@@ -394,13 +407,7 @@ fn finishing_pipeline(
 /// layer reads them into the layers.
 pub(crate) fn peel(
     world: &World,
-    view: ViewQuery<(
-        &ExtractedView,
-        &AoViewResources,
-        Option<&LayerTextures>,
-        &PeelBindGroups,
-        Option<(&coverage::CoverageBindGroup, &coverage::CoverageBuffers)>,
-    )>,
+    view: ViewQuery<PeelView>,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
     (peel_pipeline, coverage_pipeline): (Res<PeelPipeline>, Res<coverage::CoveragePipeline>),
     pipeline_cache: Res<PipelineCache>,

@@ -114,25 +114,17 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
     let queue_prepass_copy = |label: &'static str, targets: Vec<Option<ColorTargetState>>| {
         world
             .resource::<PipelineCache>()
-            .queue_render_pipeline(RenderPipelineDescriptor {
-                label: Some(label.into()),
-                layout: vec![prepass_copy_layout.clone()],
-                vertex: fullscreen.clone(),
-                fragment: Some(FragmentState {
+            .queue_render_pipeline(depth_writing_pass(
+                label,
+                prepass_copy_layout.clone(),
+                fullscreen.clone(),
+                FragmentState {
                     shader: copy_shader.clone(),
                     entry_point: Some("copy_prepass_depth".into()),
                     targets,
                     ..default()
-                }),
-                depth_stencil: Some(DepthStencilState {
-                    format: TextureFormat::Depth32Float,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(CompareFunction::Always),
-                    stencil: StencilState::default(),
-                    bias: DepthBiasState::default(),
-                }),
-                ..default()
-            })
+                },
+            ))
     };
     let prepass_copy = queue_prepass_copy("multilayer_ssao_prepass_copy_pipeline", vec![]);
     let single_pass_layout = BindGroupLayoutDescriptor::new(
@@ -163,25 +155,17 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
             }
             world
                 .resource::<PipelineCache>()
-                .queue_render_pipeline(RenderPipelineDescriptor {
-                    label: Some("multilayer_ssao_layer_list_resolve_pipeline".into()),
-                    layout: vec![single_pass_layout.clone()],
-                    vertex: fullscreen.clone(),
-                    fragment: Some(FragmentState {
+                .queue_render_pipeline(depth_writing_pass(
+                    "multilayer_ssao_layer_list_resolve_pipeline",
+                    single_pass_layout.clone(),
+                    fullscreen.clone(),
+                    FragmentState {
                         shader: shader.clone(),
                         shader_defs,
                         entry_point: Some("resolve_layer".into()),
                         targets,
-                    }),
-                    depth_stencil: Some(DepthStencilState {
-                        format: TextureFormat::Depth32Float,
-                        depth_write_enabled: Some(true),
-                        depth_compare: Some(CompareFunction::Always),
-                        stencil: StencilState::default(),
-                        bias: DepthBiasState::default(),
-                    }),
-                    ..default()
-                })
+                    },
+                ))
         })
     });
     // Layer 0's facing inside the viewport stays the peel's: its first surface is the
@@ -207,6 +191,30 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
         single_pass_layout,
         resolve,
     });
+}
+
+/// A full-screen pass that writes every texel of a layer's depth (`fragment` gives the
+/// depth): the prepass copy and the resolve of the lists.
+fn depth_writing_pass(
+    label: &'static str,
+    layout: BindGroupLayoutDescriptor,
+    vertex: VertexState,
+    fragment: FragmentState,
+) -> RenderPipelineDescriptor {
+    RenderPipelineDescriptor {
+        label: Some(label.into()),
+        layout: vec![layout],
+        vertex,
+        fragment: Some(fragment),
+        depth_stencil: Some(DepthStencilState {
+            format: TextureFormat::Depth32Float,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(CompareFunction::Always),
+            stencil: StencilState::default(),
+            bias: DepthBiasState::default(),
+        }),
+        ..default()
+    }
 }
 
 /// What a peel pipeline depends on besides the mesh's vertex layout.
