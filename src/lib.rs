@@ -45,6 +45,9 @@
 //!    each surface's facing into an `R8Uint` array), with the projection and the culling
 //!    frustum widened by the border. It is a binned render phase on the camera's own view,
 //!    so Bevy's GPU preprocessing, culling and batching serve it as they serve the prepass.
+//!    With [`LayerCapture::SinglePass`] the phase is drawn once into per-texel lists of the
+//!    nearest surfaces, which one full-screen pass per layer reads into the same arrays;
+//!    with [`MultiLayerSsao::auto_layers`] a compute pass then counts each layer's pixels.
 //! 2. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
 //!    of each 2×2; and the layers on the same grid.
 //! 3. `hbao`: AO from the depth and normal prepasses (and the layers) with the camera's
@@ -161,7 +164,8 @@ pub use settings::{
 /// `.after(MultiLayerSsaoSystems::Blur)`). A stage the settings do not need does no work.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum MultiLayerSsaoSystems {
-    /// Depth peeling: the layers and the border (more than one layer, or a border).
+    /// The depth layers and the border (more than one layer, or a border), peeled or
+    /// captured in one pass, and the automatic layer count's counting pass.
     Peel,
     /// Half-resolution copies of depth, normals and layers (`Half` and `Dual`).
     Downsample,

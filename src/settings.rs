@@ -127,7 +127,8 @@ pub struct MultiLayerSsao {
     /// A single depth buffer holds nothing behind the first surface, so surfaces hidden
     /// behind a foreground object cannot occlude (missing occlusion behind poles, halos
     /// around objects in front of walls). With more than one layer, a depth-peeling pass
-    /// renders the camera's opaque meshes once per layer, each layer keeping the nearest
+    /// renders the camera's opaque meshes once per layer (or once for all of them, see
+    /// [`layer_capture`](Self::layer_capture)), each layer keeping the nearest
     /// surface at least [`layer_separation`](Self::layer_separation) behind the previous
     /// one, and every sample takes the highest horizon over all layers (Bavoil & Sainz
     /// 2009). Front and back faces are both peeled behind the first layer, so a closed
