@@ -46,7 +46,9 @@ pub struct SsaoGpuMemory {
     /// another 4 per layer texel of their half-resolution copy; with more than one layer
     /// and an estimator that tells front from back faces, another byte per layer pixel
     /// for the facing; with [`LayerCapture::SinglePass`](crate::LayerCapture), the lists of
-    /// surfaces, another 4 bytes per layer pixel).
+    /// surfaces, another 4 bytes per layer pixel; with
+    /// [`skip_unreachable`](crate::MultiLayerSsao::skip_unreachable), 12 bytes per tile of
+    /// 16 × 16 layer pixels).
     pub plugin: u64,
     /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
     /// Bevy's PBR through one of them: a 5-level depth pyramid, two AO textures and an
@@ -151,7 +153,15 @@ impl MultiLayerSsao {
                 crate::LayerCapture::SinglePass if settings.layers > 1 => full * 4,
                 _ => 0,
             };
-            settings.layers as u64 * ((full + half_grid) * 4 + facing + list)
+            // The bounds of the surfaces that can occlude, per tile of the layers.
+            let reach = if settings.skip_unreachable {
+                let tiles = crate::peel::reach_tile_grid(size + 2 * border);
+                tiles.x as u64 * tiles.y as u64 * crate::peel::REACH_BYTES_PER_TILE
+                    + crate::peel::REACH_FAR_REACHING_BYTES
+            } else {
+                0
+            };
+            settings.layers as u64 * ((full + half_grid) * 4 + facing + list) + reach
         } else {
             0
         };

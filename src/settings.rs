@@ -173,6 +173,28 @@ pub struct MultiLayerSsao {
     /// does not need (a closed object in front of a wall needs three, a room seen from
     /// inside one).
     pub auto_layers: bool,
+    /// Whether the layers leave out surfaces too far behind every visible point to
+    /// occlude one.
+    ///
+    /// Before the capture, a compute pass reads the prepass depth in tiles of
+    /// 16 × 16 pixels and finds, for every layer texel, the farthest view depth that any
+    /// visible point whose kernel can reach the texel lies at, plus
+    /// [`radius`](Self::radius) and [`layer_separation`](Self::layer_separation). A
+    /// kernel's reach is its radius in pixels at the nearest depth of its tile (within
+    /// the [`max_footprint`](Self::max_footprint) clamp and the viewport's diagonal), so
+    /// the bound is conservative: a surface behind it is farther than `radius` from every
+    /// point whose samples can land on it, and the estimators give it no weight. The
+    /// capture then drops such surfaces, so the layers (and a single pass's lists) hold
+    /// only surfaces that can occlude, and the [automatic count](Self::auto_layers) counts
+    /// only those. Where the estimator tells front faces from back faces
+    /// ([`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask),
+    /// [`RayMarched`](OcclusionEstimator::RayMarched)), the nearest surface behind the
+    /// bound is kept too: it may be the back face that ends a reachable front face.
+    ///
+    /// Only used when the layers are rendered. Default: `true`. Costs two small compute
+    /// dispatches over the tiles, 12 bytes per tile, and one storage read per layer
+    /// fragment; the AO is the same as without it wherever the layers held every surface.
+    pub skip_unreachable: bool,
     /// Extra pixels rendered around the viewport on every side, so samples near the
     /// screen's edges find the occluders just outside it.
     ///
@@ -531,6 +553,7 @@ impl MultiLayerSsao {
         layer_separation: 0.05,
         layer_capture: LayerCapture::DepthPeeling,
         auto_layers: false,
+        skip_unreachable: true,
         border: SsaoBorder::NONE,
         estimator: OcclusionEstimator::CosineHorizon,
         thickness: 0.25,
@@ -667,6 +690,7 @@ impl MultiLayerSsao {
             ),
             layer_capture: self.layer_capture,
             auto_layers: self.auto_layers,
+            skip_unreachable: self.skip_unreachable,
             border: match self.border {
                 SsaoBorder::Pixels(pixels) => {
                     SsaoBorder::Pixels(pixels.clamp_into(&Self::BORDER_RANGE))
@@ -878,6 +902,7 @@ mod tests {
             layer_separation: -1.0,
             layer_capture: LayerCapture::SinglePass,
             auto_layers: true,
+            skip_unreachable: false,
             border: SsaoBorder::Pixels(5000),
             estimator: OcclusionEstimator::RayMarched,
             thickness: f32::NAN,

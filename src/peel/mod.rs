@@ -26,6 +26,7 @@ mod material;
 mod phase;
 mod pipeline;
 mod queue;
+mod reach;
 mod single_pass;
 mod textures;
 
@@ -69,10 +70,15 @@ use queue::{LightmappedMeshes, PendingPeelQueues, extract_lightmapped_meshes, qu
 use single_pass::insert_single_pass_support;
 use textures::prepare_layer_textures;
 
+pub(crate) use reach::{
+    BYTES_PER_TILE as REACH_BYTES_PER_TILE, FAR_REACHING_BYTES as REACH_FAR_REACHING_BYTES,
+    tile_grid as reach_tile_grid,
+};
 pub(crate) use textures::LayerTextures;
 
 pub(crate) fn build(app: &mut App) {
     coverage::build(app);
+    reach::build(app);
     embedded_asset!(app, "peel.wgsl");
     embedded_asset!(app, "prepass_copy.wgsl");
     app.add_plugins(BinnedRenderPhasePlugin::<AoPeel3d, MeshPipeline>::new(
@@ -89,6 +95,7 @@ pub(crate) fn build(app: &mut App) {
 
 pub(crate) fn finish(render_app: &mut SubApp) {
     insert_single_pass_support(render_app.world_mut());
+    reach::finish(render_app);
     render_app
         .init_resource::<DrawFunctions<AoPeel3d>>()
         .add_render_command::<AoPeel3d, DrawPeel>()
@@ -118,6 +125,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
                     remove_without_ao_view::<LayersWritten>,
                     remove_without_ao_view::<coverage::CoverageBuffers>,
                     remove_without_ao_view::<coverage::CoverageBindGroup>,
+                    remove_without_ao_view::<reach::ReachBindGroup>,
                 )
                     .in_set(ViewCleanupSystems),
                 queue_peel_meshes.in_set(RenderSystems::QueueMeshes),
@@ -126,6 +134,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
                     prepare_peel_bind_groups,
                     prepare_peel_mask_bind_groups,
                     coverage::prepare_coverage_bind_groups,
+                    reach::prepare_reach_bind_groups,
                 )
                     .in_set(StageBindGroupSystems),
                 mark_written_layers
@@ -162,6 +171,7 @@ struct PeelUniform {
     origin: UVec2,
     viewport: UVec2,
     grid: UVec2,
+    reach_tiles: UVec2,
 }
 
 /// Every camera's [`PeelUniform`]s, one per layer.
@@ -233,6 +243,10 @@ fn prepare_peel_bind_groups(
                     origin: resources.origin,
                     viewport: resources.size,
                     grid: resources.size + UVec2::splat(2 * layers.border),
+                    reach_tiles: layers
+                        .reach
+                        .as_ref()
+                        .map_or(UVec2::ZERO, |reach| reach.grid),
                 })
             })
             .collect();
@@ -260,6 +274,11 @@ fn prepare_peel_bind_groups(
             commands.entity(entity).remove::<PeelBindGroups>();
             continue;
         };
+        let reach_bounds = layers
+            .reach
+            .as_ref()
+            .map_or(&pipeline.no_reach_bounds, |reach| &reach.bounds)
+            .as_entire_binding();
         let single_pass = layers.list.as_ref().map(|list| {
             device.create_bind_group(
                 "multilayer_ssao_single_pass_bind_group",
@@ -268,6 +287,7 @@ fn prepare_peel_bind_groups(
                     binding.clone(),
                     prepass_depth,
                     list.buffer.as_entire_binding(),
+                    reach_bounds.clone(),
                 )),
             )
         });
@@ -285,7 +305,11 @@ fn prepare_peel_bind_groups(
                 let bind_group = device.create_bind_group(
                     "multilayer_ssao_peel_bind_group",
                     &layout,
-                    &BindGroupEntries::sequential((binding.clone(), previous)),
+                    &BindGroupEntries::sequential((
+                        binding.clone(),
+                        previous,
+                        reach_bounds.clone(),
+                    )),
                 );
                 (bind_group, offset)
             })
@@ -323,6 +347,7 @@ type WrittenLayersQuery<'w, 's> = Query<
         Has<PeelBindGroups>,
         Option<&'static crate::downsample::DownsampleBindGroup>,
         Has<LayersWritten>,
+        Has<reach::ReachBindGroup>,
     ),
 >;
 
@@ -334,6 +359,7 @@ fn mark_written_layers(
     downsample_pipeline: Res<crate::downsample::DownsamplePipeline>,
     pipeline_cache: Res<PipelineCache>,
     masks: Res<PeelMaskBindGroups>,
+    reach_pipeline: Res<reach::ReachPipeline>,
 ) {
     // A pipeline that failed to compile is never retried and never drawn: waiting for it
     // would keep the camera on one layer for good, so only compiling ones count.
@@ -345,10 +371,14 @@ fn mark_written_layers(
             .material_bind_group_index
             .is_none_or(|slot| masks.contains(slot))
     };
-    for (entity, view, resources, layers, has_bind_groups, downsample, marked) in &views {
+    for (entity, view, resources, layers, has_bind_groups, downsample, marked, has_reach) in &views
+    {
         let peeled = layers.is_some_and(|layers| {
             finishing_pipeline(layers, &peel_pipeline)
                 .is_some_and(|id| pipeline_cache.get_render_pipeline(id).is_some())
+                // Bounds never computed would skip every surface.
+                && (layers.reach.is_none()
+                    || (has_reach && reach_pipeline.is_ready(&pipeline_cache)))
         }) && has_bind_groups
             // A visible mesh still waiting for its material is in no phase, but Bevy's
             // prepass leaves it out as well, so the layers agree with layer 0.
@@ -397,6 +427,7 @@ type PeelView = (
         &'static coverage::CoverageBindGroup,
         &'static coverage::CoverageBuffers,
     )>,
+    Option<&'static reach::ReachBindGroup>,
 );
 
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
@@ -409,15 +440,22 @@ pub(crate) fn peel(
     world: &World,
     view: ViewQuery<PeelView>,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
-    (peel_pipeline, coverage_pipeline): (Res<PeelPipeline>, Res<coverage::CoveragePipeline>),
+    (peel_pipeline, coverage_pipeline, reach_pipeline): (
+        Res<PeelPipeline>,
+        Res<coverage::CoveragePipeline>,
+        Res<reach::ReachPipeline>,
+    ),
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
     let view_entity = view.entity();
-    let (extracted_view, resources, layers, bind_groups, coverage) = view.into_inner();
+    let (extracted_view, resources, layers, bind_groups, coverage, reach) = view.into_inner();
     let Some(layers) = layers else {
         return;
     };
+    if layers.reach.is_some() && (reach.is_none() || !reach_pipeline.is_ready(&pipeline_cache)) {
+        return;
+    }
     let (Some(phase), Some(finish)) = (
         phases.get(&extracted_view.retained_view_entity),
         finishing_pipeline(layers, &peel_pipeline)
@@ -428,6 +466,9 @@ pub(crate) fn peel(
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), PEEL_SPAN);
+    if let Some(reach) = reach {
+        reach::compute_reach_bounds(&mut ctx, &pipeline_cache, &reach_pipeline, reach);
+    }
     if let Some(list) = &layers.list {
         ctx.command_encoder().clear_buffer(&list.buffer, 0, None);
         // The list's order, not the depth test, keeps the nearest surfaces: layer 0's

@@ -37,6 +37,8 @@ struct PeelUniform {
     viewport: vec2<u32>,
     // The layers' size, viewport and border.
     grid: vec2<u32>,
+    // The tile grid of `reach_bounds`; 0 × 0 when the layers keep every surface.
+    reach_tiles: vec2<u32>,
 }
 
 @group(0) @binding(0) var<uniform> peel: PeelUniform;
@@ -46,10 +48,17 @@ struct PeelUniform {
 // sorted nearest first (reverse-Z: largest first); 0 is an empty slot. An entry is the
 // device depth with its two lowest mantissa bits replaced by FACING_BIT and LAYER_0_BIT.
 @group(0) @binding(2) var<storage, read_write> layer_list: array<atomic<u32>>;
+// Per tile of REACH_TILE × REACH_TILE layer texels, the farthest view depth at which a
+// surface can occlude a visible point (`reach.wgsl`).
+@group(0) @binding(3) var<storage, read> reach_bounds: array<f32>;
 #else
 // Layer k − 1 (unused by layer 0).
 @group(0) @binding(1) var previous_layer: texture_depth_2d;
+@group(0) @binding(2) var<storage, read> reach_bounds: array<f32>;
 #endif
+
+// TILE_SIZE in reach.rs.
+const REACH_TILE: u32 = 16u;
 
 #ifdef ALPHA_MASK
 // A fragment is kept where base_alpha × texture alpha at uv_transform · uv reaches the
@@ -173,12 +182,39 @@ fn in_layer_0(front_facing: bool) -> bool {
     return true;
 }
 
+// The farthest view depth at which a surface at this fragment's texel can occlude a
+// visible point (`MultiLayerSsao::skip_unreachable`, `reach.wgsl`); the largest f32 when
+// the layers keep every surface. Every estimator gives a surface behind it no weight.
+// Without facing, such surfaces are dropped. With facing, the nearest one per texel is
+// kept: it may be the back face that ends the occupied interval of a reachable front
+// face (and is otherwise as harmless as the ones dropped behind it), so the surfaces
+// within reach pair with the next one as they would with every surface kept.
+fn reach_bound(position: vec4<f32>) -> f32 {
+    if peel.reach_tiles.x == 0u {
+        return 3.4e38;
+    }
+    let tile = vec2<u32>(position.xy) / REACH_TILE;
+    return reach_bounds[tile.y * peel.reach_tiles.x + tile.x];
+}
+
 #ifndef SINGLE_PASS
 // Whether the fragment is kept, before the layer's depth test.
 fn kept(in: VertexOutput, front_facing: bool) -> bool {
     let frag = in.position;
     if !passes_alpha_mask(in) {
         return false;
+    }
+    let bound = reach_bound(frag);
+    if view_depth(frag.z) > bound {
+#ifdef LAYER_FACING
+        // Kept only as the first surface beyond the bound (see `reach_bound`).
+        if peel.layer > 0u
+            && view_depth(textureLoad(previous_layer, vec2<i32>(frag.xy), 0)) > bound {
+            return false;
+        }
+#else
+        return false;
+#endif
     }
     if peel.layer == 0u {
         return in_layer_0(front_facing);
@@ -245,6 +281,12 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
     if !passes_alpha_mask(in) {
         discard;
     }
+    let bound = reach_bound(in.position);
+#ifndef LAYER_FACING
+    if view_depth(in.position.z) > bound {
+        discard;
+    }
+#endif
     let texel = vec2<u32>(in.position.xy);
     let layer_0 = in_layer_0(front_facing);
     if in_viewport(texel) {
@@ -284,6 +326,13 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
         if previous == 0u {
             break;
         }
+#ifdef LAYER_FACING
+        // Of the surfaces beyond the bound only the nearest stays (see `reach_bound`):
+        // where two meet, the farther one, passed on, is dropped.
+        if view_depth(entry_depth(max(previous, entry))) > bound {
+            break;
+        }
+#endif
         entry = min(previous, entry);
     }
 }

@@ -14,7 +14,10 @@ use bevy::{
     prelude::*,
     render::{
         render_resource::{
-            binding_types::{storage_buffer_sized, texture_depth_2d, uniform_buffer},
+            binding_types::{
+                storage_buffer_read_only_sized, storage_buffer_sized, texture_depth_2d,
+                uniform_buffer,
+            },
             *,
         },
         renderer::RenderDevice,
@@ -35,6 +38,9 @@ pub(crate) struct PeelPipeline {
     shader: Handle<Shader>,
     /// Stands in for the previous layer in layer 0's bind group, which reads none.
     pub(super) no_previous_layer: TextureView,
+    /// Stands in for the bounds of [`reach`](super::reach) where the layers keep every
+    /// surface.
+    pub(super) no_reach_bounds: Buffer,
     /// Writes the prepass depth into layer 0's inner rectangle: without, and with, the
     /// facing attachment (which it leaves as the peel wrote it).
     prepass_copy: CachedRenderPipelineId,
@@ -75,7 +81,11 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
         "multilayer_ssao_peel_bind_group_layout",
         &BindGroupLayoutEntries::sequential(
             ShaderStages::VERTEX_FRAGMENT,
-            (uniform_buffer::<PeelUniform>(true), texture_depth_2d()),
+            (
+                uniform_buffer::<PeelUniform>(true),
+                texture_depth_2d(),
+                reach_bounds_entry(),
+            ),
         ),
     );
     let empty_layout = mesh_pipeline
@@ -98,6 +108,16 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
             view_formats: &[],
         })
         .create_view(&TextureViewDescriptor::default());
+    // Bound where the layers keep every surface, which the shader then never reads (a
+    // storage binding cannot be empty).
+    let no_reach_bounds = world
+        .resource::<RenderDevice>()
+        .create_buffer(&BufferDescriptor {
+            label: Some("multilayer_ssao_no_reach_bounds"),
+            size: 4,
+            usage: BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
     let shader = load_embedded_asset!(world, "peel.wgsl");
     let prepass_copy_layout = BindGroupLayoutDescriptor::new(
         "multilayer_ssao_prepass_copy_bind_group_layout",
@@ -137,6 +157,7 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
                 // Read and written by fragment shaders only: a writable binding visible to
                 // vertex shaders would need a feature of its own.
                 storage_buffer_sized(false, None).visibility(ShaderStages::FRAGMENT),
+                reach_bounds_entry(),
             ),
         ),
     );
@@ -185,12 +206,18 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
         mask_layout: material::mask_layout(),
         shader,
         no_previous_layer,
+        no_reach_bounds,
         prepass_copy,
         prepass_copy_with_facing,
         prepass_copy_layout,
         single_pass_layout,
         resolve,
     });
+}
+
+/// The layer fragments' read-only bounds of [`reach`](super::reach).
+fn reach_bounds_entry() -> BindGroupLayoutEntryBuilder {
+    storage_buffer_read_only_sized(false, None).visibility(ShaderStages::FRAGMENT)
 }
 
 /// A full-screen pass that writes every texel of a layer's depth (`fragment` gives the

@@ -16,7 +16,7 @@ use bevy::{
     },
 };
 
-use super::{phase::PeelPhaseKinds, records_facing, single_pass::LayerList};
+use super::{phase::PeelPhaseKinds, reach::ReachBuffers, records_facing, single_pass::LayerList};
 use crate::{
     SsaoResolution,
     extract::AoView,
@@ -47,6 +47,9 @@ pub(crate) struct LayerTextures {
     /// The single-pass capture's list of surfaces per texel, when the camera captures its
     /// layers in one pass.
     pub list: Option<LayerList>,
+    /// The bounds behind which the capture skips surfaces, with
+    /// [`skip_unreachable`](crate::MultiLayerSsao::skip_unreachable).
+    pub reach: Option<ReachBuffers>,
 }
 
 /// The facing of every layer texel: `R8Uint`, 1 for a front face, 0 for a back face (or
@@ -109,6 +112,13 @@ pub(super) fn prepare_layer_textures(
                     &device,
                     size + UVec2::splat(2 * border),
                     view.settings.layers,
+                )
+            });
+            layers.reach = view.settings.skip_unreachable.then(|| {
+                ReachBuffers::reuse_or_create(
+                    previous.and_then(|layers| layers.reach.as_ref()),
+                    &device,
+                    size + UVec2::splat(2 * border),
                 )
             });
             Some(layers)
@@ -212,5 +222,6 @@ fn layer_textures(
         layer_views: layer_views(&depth),
         facing,
         list: None,
+        reach: None,
     }
 }

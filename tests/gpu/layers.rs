@@ -659,7 +659,12 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
         OcclusionEstimator::CosineHorizon,
         OcclusionEstimator::VisibilityBitmask,
     ] {
-        let settings = exact_layers(3, SsaoBorder::NONE, estimator);
+        // Every surface is a candidate here: the panel 0.6 behind the first is out of the
+        // reach of every visible point (see `skipping_unreachable_surfaces_drops_the_far_panels`).
+        let settings = MultiLayerSsao {
+            skip_unreachable: false,
+            ..exact_layers(3, SsaoBorder::NONE, estimator)
+        };
         for (k, depth) in kept.iter().enumerate() {
             let (peeled, single) = both_captures(
                 h,
@@ -681,6 +686,113 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
                     "{what}: pixel {i} shows {v}, the panel {depth} away shows {expected}"
                 );
             }
+        }
+    }
+}
+
+/// Every visible point of `stacked_panels` is on the first panel, 3 from the eye, so no
+/// surface deeper than 3 + R + separation = 3.55 (defaults) can occlude one. With the rule
+/// the layers keep the panels at 3 and 3.3 (3.02 is within the separation), and nothing
+/// behind: without facing, nothing past the bound; with facing (the bitmask), the
+/// nearest surface past it, the panel at 3.6, as the possible back of what lies in front,
+/// and nothing after that. Closed forms as in `single_pass_keeps_the_nearest_surfaces`;
+/// both captures give the same.
+pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
+    let defaults = MultiLayerSsao::default();
+    let eye_distance = scenes::stacked_panels().eye.z;
+    let bound = eye_distance + defaults.radius + defaults.layer_separation;
+    let depth = |panel: usize| eye_distance + scenes::STACKED_PANEL_DEPTHS[panel];
+    assert!(
+        depth(2) < bound && depth(3) > bound,
+        "the panels no longer straddle the bound"
+    );
+    let step = format_step(h);
+    for (estimator, expected) in [
+        (
+            OcclusionEstimator::CosineHorizon,
+            [Some(depth(0)), Some(depth(2)), None, None],
+        ),
+        (
+            OcclusionEstimator::VisibilityBitmask,
+            [Some(depth(0)), Some(depth(2)), Some(depth(3)), None],
+        ),
+    ] {
+        let settings = exact_layers(4, SsaoBorder::NONE, estimator);
+        for (k, depth) in expected.iter().enumerate() {
+            let (peeled, single) = both_captures(
+                h,
+                scenes::stacked_panels(),
+                &settings,
+                SsaoDebugView::DepthLayer(k as u32),
+            );
+            let what = format!("{estimator:?}, layer {k}");
+            assert_same_depths(&peeled, &single, step, &what);
+            // 0 is the depth view of an empty layer.
+            let shade = depth.map_or(0.0, |z| 1.0 / (1.0 + z / (8.0 * defaults.radius)));
+            for (i, v) in single.ao().iter().enumerate() {
+                assert!(
+                    (v - shade).abs() <= (step + 1e-5) * shade,
+                    "{what}: pixel {i} shows {v}, expected {shade} ({depth:?})"
+                );
+            }
+        }
+    }
+}
+
+/// The rule leaves out only what no estimator weighs: on the hidden-occluder scene
+/// (`pole_before_crease`, the quality preset's 3 layers and border, at full resolution so
+/// that every AO texel is computed alike) the AO with it equals the AO without it, for an
+/// estimator without facing and one with, and both captures. Both runs sample the same
+/// layers wherever no texel held more than three surfaces within reach, so the AO agrees
+/// to the AO format's step; 1e-3 is the bound and above that. Not vacuous: without
+/// facing, the rule must empty part of layer 1 (the floor behind the wall, past every
+/// visible point's reach high up the wall).
+pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
+    for estimator in [
+        OcclusionEstimator::CosineHorizon,
+        OcclusionEstimator::VisibilityBitmask,
+    ] {
+        for layer_capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
+            let mut render = |skip_unreachable, debug_view| {
+                h.render(
+                    Shot::new(scenes::pole_before_crease()).ssao(Some(MultiLayerSsao {
+                        skip_unreachable,
+                        layer_capture,
+                        debug_view,
+                        estimator,
+                        resolution: SsaoResolution::Full,
+                        ..MultiLayerSsao::QUALITY
+                    })),
+                )
+            };
+            let what = format!("{estimator:?}, {layer_capture:?}");
+            let with = render(true, SsaoDebugView::AmbientOcclusion);
+            let without = render(false, SsaoDebugView::AmbientOcclusion);
+            let worst = with
+                .ao()
+                .iter()
+                .zip(without.ao())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            println!("    {what}: largest AO change from skipping {worst:.2e}");
+            assert!(
+                worst <= 1e-3,
+                "{what}: skipping unreachable surfaces changed the AO by {worst}"
+            );
+            if estimator == OcclusionEstimator::VisibilityBitmask {
+                // The floor behind the wall is the nearest surface past the bound there,
+                // kept as the possible back of what lies in front, and nothing lies
+                // behind it: `skipping_unreachable_surfaces_drops_the_far_panels` shows
+                // what facing drops.
+                continue;
+            }
+            let kept = covered(&render(true, SsaoDebugView::DepthLayer(1)));
+            let all = covered(&render(false, SsaoDebugView::DepthLayer(1)));
+            println!("    {what}: layer 1 covers {kept} pixels with the rule, {all} without");
+            assert!(
+                kept < all,
+                "{what}: the rule dropped nothing from layer 1 ({kept} of {all})"
+            );
         }
     }
 }

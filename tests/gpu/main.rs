@@ -102,6 +102,8 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::skinned_and_morphed_meshes_are_peeled,
     layers::single_pass_layers_equal_peeled_layers,
     layers::single_pass_keeps_the_nearest_surfaces,
+    layers::skipping_unreachable_surfaces_drops_the_far_panels,
+    layers::skipping_unreachable_surfaces_keeps_the_ao,
     layers::auto_layers_follow_the_depth_complexity,
     layers::auto_layers_settle_after_the_scene_changes,
     layers::masked_holes_occlude_nothing_in_deeper_layers,

@@ -1,0 +1,297 @@
+//! Which surfaces the layers can leave out
+//! ([`MultiLayerSsao::skip_unreachable`](crate::MultiLayerSsao::skip_unreachable)): before
+//! the capture, `reach.wgsl` bounds, per tile of the layers, how far behind the visible
+//! surfaces an occluder can lie, and the layer fragments behind that bound are discarded
+//! (`peel.wgsl`, `unreachable`).
+
+use bevy::{
+    asset::{embedded_asset, load_embedded_asset},
+    prelude::*,
+    render::{
+        RenderStartup,
+        render_resource::{
+            binding_types::{storage_buffer_sized, texture_depth_2d, uniform_buffer},
+            *,
+        },
+        renderer::{RenderContext, RenderDevice, RenderQueue},
+        view::ExtractedView,
+    },
+};
+
+use super::LayerTextures;
+use crate::{
+    extract::AoView,
+    uniform::{StageBindings, pixels_per_unit},
+    view_resources::AoViewResources,
+};
+
+/// Layer texels per tile side (`TILE` in `reach.wgsl`).
+pub(crate) const TILE_SIZE: u32 = 16;
+/// Bytes per tile: the tile's own bound and reach (8), and the bound it gets (4).
+pub(crate) const BYTES_PER_TILE: u64 = 12;
+/// Bytes of the largest bound of the tiles whose kernels reach farthest.
+pub(crate) const FAR_REACHING_BYTES: u64 = 4;
+/// The compute shaders' workgroup size per axis.
+const WORKGROUP_SIZE: u32 = 8;
+
+/// The tile grid of `layer_size` layer texels.
+pub(crate) fn tile_grid(layer_size: UVec2) -> UVec2 {
+    (layer_size + UVec2::splat(TILE_SIZE - 1)) / TILE_SIZE
+}
+
+/// A camera's buffers of bounds, kept while the tile grid keeps its size.
+pub(crate) struct ReachBuffers {
+    pub grid: UVec2,
+    tiles: Buffer,
+    /// Per tile, the farthest view depth an occluder can have there: the peel reads it.
+    pub bounds: Buffer,
+    far_reaching: Buffer,
+}
+
+impl ReachBuffers {
+    /// `previous` if it fits `layer_size` layers, new buffers otherwise.
+    pub(super) fn reuse_or_create(
+        previous: Option<&ReachBuffers>,
+        device: &RenderDevice,
+        layer_size: UVec2,
+    ) -> ReachBuffers {
+        let grid = tile_grid(layer_size);
+        if let Some(previous) = previous.filter(|previous| previous.grid == grid) {
+            return ReachBuffers {
+                grid,
+                tiles: previous.tiles.clone(),
+                bounds: previous.bounds.clone(),
+                far_reaching: previous.far_reaching.clone(),
+            };
+        }
+        let tiles = grid.x as u64 * grid.y as u64;
+        let buffer = |label: &'static str, size: u64, usage: BufferUsages| {
+            device.create_buffer(&BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: BufferUsages::STORAGE | usage,
+                mapped_at_creation: false,
+            })
+        };
+        ReachBuffers {
+            grid,
+            tiles: buffer(
+                "multilayer_ssao_reach_tiles",
+                tiles * 8,
+                BufferUsages::empty(),
+            ),
+            bounds: buffer(
+                "multilayer_ssao_reach_bounds",
+                tiles * 4,
+                BufferUsages::empty(),
+            ),
+            far_reaching: buffer(
+                "multilayer_ssao_reach_far",
+                FAR_REACHING_BYTES,
+                BufferUsages::COPY_DST,
+            ),
+        }
+    }
+}
+
+/// What the bounds' passes read (`ReachUniform` in `reach.wgsl`, which documents each
+/// field).
+#[derive(ShaderType, Clone, Copy)]
+pub(super) struct ReachUniform {
+    view_from_clip: Mat4,
+    w_from_depth: Vec2,
+    radius_px_at_unit_w: f32,
+    max_reach_px: f32,
+    snap_px: f32,
+    reach_depth: f32,
+    border: u32,
+    origin: UVec2,
+    viewport: UVec2,
+    tiles: UVec2,
+}
+
+/// Every camera's [`ReachUniform`].
+#[derive(Resource, Default)]
+pub(super) struct ReachUniforms(DynamicUniformBuffer<ReachUniform>);
+
+#[derive(Resource)]
+pub(crate) struct ReachPipeline {
+    layout: BindGroupLayoutDescriptor,
+    tile_bounds: CachedComputePipelineId,
+    dilate_bounds: CachedComputePipelineId,
+}
+
+impl ReachPipeline {
+    /// Whether both passes have compiled: until then no camera's layers are written, as
+    /// the capture would read bounds never computed.
+    pub(super) fn is_ready(&self, pipeline_cache: &PipelineCache) -> bool {
+        [self.tile_bounds, self.dilate_bounds]
+            .iter()
+            .all(|id| pipeline_cache.get_compute_pipeline(*id).is_some())
+    }
+}
+
+/// A camera's bounds passes this frame.
+#[derive(Component)]
+pub(crate) struct ReachBindGroup {
+    bind_group: BindGroup,
+    uniform_offset: u32,
+    workgroups: UVec2,
+    far_reaching: Buffer,
+}
+
+pub(super) fn build(app: &mut App) {
+    embedded_asset!(app, "reach.wgsl");
+}
+
+pub(super) fn finish(render_app: &mut SubApp) {
+    render_app
+        .init_resource::<ReachUniforms>()
+        .add_systems(RenderStartup, init_reach_pipeline);
+}
+
+fn init_reach_pipeline(
+    mut commands: Commands,
+    asset_server: Res<AssetServer>,
+    pipeline_cache: Res<PipelineCache>,
+) {
+    let layout = BindGroupLayoutDescriptor::new(
+        "multilayer_ssao_reach_bind_group_layout",
+        &BindGroupLayoutEntries::sequential(
+            ShaderStages::COMPUTE,
+            (
+                uniform_buffer::<ReachUniform>(true),
+                texture_depth_2d(),
+                storage_buffer_sized(false, None),
+                storage_buffer_sized(false, None),
+                storage_buffer_sized(false, None),
+            ),
+        ),
+    );
+    let shader = load_embedded_asset!(asset_server.into_inner(), "reach.wgsl");
+    let queue = |entry_point: &'static str| {
+        pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
+            label: Some(format!("multilayer_ssao_reach_{entry_point}_pipeline").into()),
+            layout: vec![layout.clone()],
+            shader: shader.clone(),
+            entry_point: Some(entry_point.into()),
+            ..default()
+        })
+    };
+    commands.insert_resource(ReachPipeline {
+        tile_bounds: queue("tile_bounds"),
+        dilate_bounds: queue("dilate_bounds"),
+        layout,
+    });
+}
+
+/// Gives every camera whose layers skip unreachable surfaces this frame's bounds bind
+/// group, and takes it from the others.
+#[allow(clippy::type_complexity)]
+pub(super) fn prepare_reach_bind_groups(
+    mut commands: Commands,
+    bindings: StageBindings,
+    queue: Res<RenderQueue>,
+    pipeline: Res<ReachPipeline>,
+    mut uniforms: ResMut<ReachUniforms>,
+    views: Query<(
+        Entity,
+        &AoView,
+        &AoViewResources,
+        &ExtractedView,
+        Option<&LayerTextures>,
+        &bevy::core_pipeline::prepass::ViewPrepassTextures,
+    )>,
+) {
+    uniforms.0.clear();
+    let mut offsets = Vec::new();
+    for (entity, view, resources, extracted_view, layers, _) in &views {
+        let Some((layers, reach)) =
+            layers.and_then(|layers| Some((layers, layers.reach.as_ref()?)))
+        else {
+            commands.entity(entity).remove::<ReachBindGroup>();
+            continue;
+        };
+        let settings = &view.settings;
+        let clip_from_view = extracted_view.clip_from_view;
+        let offset = uniforms.0.push(&ReachUniform {
+            view_from_clip: clip_from_view.inverse(),
+            // w = row 3 · (x, y, −z, 1) for a point at view depth z on the axis.
+            w_from_depth: Vec2::new(-clip_from_view.z_axis.w, clip_from_view.w_axis.w),
+            radius_px_at_unit_w: settings.radius * pixels_per_unit(resources.size, &clip_from_view),
+            max_reach_px: settings
+                .max_footprint
+                .map_or(f32::MAX, |fraction| fraction * resources.size.x as f32)
+                .min(resources.size.as_vec2().length()),
+            // A sample snaps to its grid texel (up to 2 pixels on the half grid) and a
+            // half-resolution layer texel holds one of its 2 × 2 pixels: 4 pixels cover both.
+            snap_px: 4.0,
+            reach_depth: settings.radius + settings.layer_separation,
+            border: layers.border,
+            origin: resources.origin,
+            viewport: resources.size,
+            tiles: reach.grid,
+        });
+        offsets.push((entity, offset));
+    }
+    uniforms.0.write_buffer(&bindings.device, &queue);
+    let Some(binding) = uniforms.0.binding() else {
+        return;
+    };
+    let layout = bindings
+        .pipeline_cache
+        .get_bind_group_layout(&pipeline.layout);
+    for (entity, uniform_offset) in offsets {
+        let Ok((_, _, _, _, Some(layers), prepass)) = views.get(entity) else {
+            continue;
+        };
+        let (Some(reach), Some(prepass_depth)) = (&layers.reach, prepass.depth_view()) else {
+            commands.entity(entity).remove::<ReachBindGroup>();
+            continue;
+        };
+        let bind_group = bindings.device.create_bind_group(
+            "multilayer_ssao_reach_bind_group",
+            &layout,
+            &BindGroupEntries::sequential((
+                binding.clone(),
+                prepass_depth,
+                reach.tiles.as_entire_binding(),
+                reach.bounds.as_entire_binding(),
+                reach.far_reaching.as_entire_binding(),
+            )),
+        );
+        commands.entity(entity).insert(ReachBindGroup {
+            bind_group,
+            uniform_offset,
+            workgroups: (reach.grid + UVec2::splat(WORKGROUP_SIZE - 1)) / WORKGROUP_SIZE,
+            far_reaching: reach.far_reaching.clone(),
+        });
+    }
+}
+
+/// Records a camera's bounds, before its layers are captured (once
+/// [`is_ready`](ReachPipeline::is_ready)).
+pub(super) fn compute_reach_bounds(
+    ctx: &mut RenderContext,
+    pipeline_cache: &PipelineCache,
+    pipeline: &ReachPipeline,
+    bind_group: &ReachBindGroup,
+) {
+    let (Some(tile_bounds), Some(dilate_bounds)) = (
+        pipeline_cache.get_compute_pipeline(pipeline.tile_bounds),
+        pipeline_cache.get_compute_pipeline(pipeline.dilate_bounds),
+    ) else {
+        return;
+    };
+    let encoder = ctx.command_encoder();
+    encoder.clear_buffer(&bind_group.far_reaching, 0, None);
+    let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
+        label: Some("multilayer_ssao_reach"),
+        timestamp_writes: None,
+    });
+    pass.set_bind_group(0, &bind_group.bind_group, &[bind_group.uniform_offset]);
+    for compute in [tile_bounds, dilate_bounds] {
+        pass.set_pipeline(compute);
+        pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);
+    }
+}
