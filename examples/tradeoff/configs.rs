@@ -165,6 +165,23 @@ fn all_configs() -> Vec<Config> {
             ));
         }
     }
+    // Without skipping unreachable surfaces, to measure the rule: `keep_` before the name.
+    for name in ["l3_auto", "sp_l3_auto", "auto_l8", "sp_auto_l8"] {
+        let Some(Method::Ours(settings)) = configs
+            .iter()
+            .find(|c| c.name == name)
+            .map(|c| c.method.clone())
+        else {
+            continue;
+        };
+        configs.push(ours(
+            &format!("{KEEP_PREFIX}{name}"),
+            MultiLayerSsao {
+                skip_unreachable: false,
+                ..settings
+            },
+        ));
+    }
     // The quality preset with the other capture.
     let other_capture = match MultiLayerSsao::QUALITY.layer_capture {
         LayerCapture::DepthPeeling => ("quality_sp", LayerCapture::SinglePass),
@@ -286,9 +303,14 @@ pub(crate) fn single_pass_name(layers: u32, border_suffix: &str) -> String {
 /// The configurations of the `capture` group: `balanced`, the layer rows peeled (`lN`,
 /// `lN_auto`) and captured in one pass (`sp_lN`, `sp_lN_auto`), and `quality` with both
 /// captures.
+/// The prefix of the rows that keep every surface
+/// ([`MultiLayerSsao::skip_unreachable`] off).
+pub(crate) const KEEP_PREFIX: &str = "keep_";
+
 fn in_capture_group(name: &str) -> bool {
     in_layer_group(name) && name != "quality_l1"
         || name.starts_with("sp_l")
+        || name.starts_with(KEEP_PREFIX)
         || is_auto_count(name)
         || ["quality", "quality_sp", "quality_peel"].contains(&name)
 }

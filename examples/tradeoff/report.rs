@@ -16,7 +16,7 @@ use plotters::prelude::*;
 use crate::{
     args::Args,
     configs::{
-        COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, cosine_tuning_name,
+        COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, KEEP_PREFIX, cosine_tuning_name,
         estimator_config_name, in_layer_group, is_auto_count, is_cosine_tuning,
     },
     rows::{BEVY_AO_ESTIMATOR, Row},
@@ -81,6 +81,7 @@ pub(crate) fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[St
     write_stage_tables(&mut md, rows);
     write_layer_table(&mut md, rows);
     write_capture_table(&mut md, rows);
+    write_skip_table(&mut md, rows);
     write_budget_table(&mut md, rows);
     write_estimator_table(&mut md, rows);
     write_cosine_tuning_table(&mut md, rows);
@@ -265,7 +266,7 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
             "| {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:+.4} |",
             single.scene,
             if is_auto_count(&single.config) {
-                format!("auto ≤ {}", single.layers)
+                auto_layers_cell(peeled, single)
             } else {
                 single.layers.to_string()
             },
@@ -281,6 +282,78 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
             peeled.metrics.rmse,
             single.metrics.rmse,
             single.metrics.rmse - peeled.metrics.rmse,
+        );
+    }
+}
+
+/// The layers in use of an automatic count's peeled and single-pass rows, out of their
+/// maximum.
+fn auto_layers_cell(peeled: &Row, single: &Row) -> String {
+    let in_use = |r: &Row| {
+        r.layers_in_use
+            .map_or_else(|| "–".into(), |v| format!("{v:.0}"))
+    };
+    format!(
+        "auto {} / {} of {}",
+        in_use(peeled),
+        in_use(single),
+        single.layers
+    )
+}
+
+/// Per scene, the rows that skip unreachable surfaces (the default) beside the same rows
+/// keeping every surface (`keep_`): the whole AO's GPU time, the capture's, the layers in
+/// use of the automatic count, and the RMSE, which the rule must not change.
+fn write_skip_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let pairs: Vec<(&Row, &Row)> = ours
+        .iter()
+        .filter(|r| r.config.starts_with(KEEP_PREFIX))
+        .filter_map(|kept| {
+            let skipped = find_row(&ours, &kept.scene, &kept.config[KEEP_PREFIX.len()..])?;
+            Some((skipped, *kept))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let _ = writeln!(md, "\n## Skipping unreachable surfaces\n");
+    let _ = writeln!(
+        md,
+        "Each row with `skip_unreachable` (the default) beside the same settings keeping every surface (`keep_`). \
+         `capture ms` is the peel stage's GPU time, the bounds' passes included; `in use` the automatic count's layers \
+         at the end of the measurement.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | config | GPU ms skipping / keeping | ratio | capture ms skipping / keeping | in use skipping / keeping | RMSE skipping / keeping | ΔRMSE |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    for (skipped, kept) in pairs {
+        let capture = |r: &Row| r.stage_ms.first().copied().flatten();
+        let in_use = |r: &Row| {
+            r.layers_in_use
+                .map_or_else(|| "–".into(), |v| format!("{v:.0}"))
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} / {} | {} | {} / {} | {} / {} | {:.4} / {:.4} | {:+.4} |",
+            skipped.scene,
+            skipped.config,
+            ms(skipped.gpu_ms),
+            ms(kept.gpu_ms),
+            ratio_cell(
+                skipped.gpu_ms.map(|v| v as f32),
+                kept.gpu_ms.map(|v| v as f32)
+            ),
+            ms(capture(skipped)),
+            ms(capture(kept)),
+            in_use(skipped),
+            in_use(kept),
+            skipped.metrics.rmse,
+            kept.metrics.rmse,
+            skipped.metrics.rmse - kept.metrics.rmse,
         );
     }
 }

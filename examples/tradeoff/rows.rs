@@ -25,6 +25,9 @@ pub(crate) struct Row {
     pub(crate) threshold: Option<f32>,
     /// The refined fraction reported by the diagnostic (dual resolution).
     pub(crate) refined_fraction: Option<f64>,
+    /// The layers in use at the end of the measurement, for the automatic layer count
+    /// (`diagnostics::LAYERS_IN_USE`).
+    pub(crate) layers_in_use: Option<f64>,
     /// GPU time of each of our stages ([`diagnostics::AO_SPANS`]), where it ran.
     pub(crate) stage_ms: Vec<Option<f64>>,
     /// GPU time of Bevy's depth prepass in the same frames.

@@ -439,6 +439,13 @@ fn run_config(
             .and_then(|d| d.value())
             .unwrap_or(f64::NAN)
     });
+    let layers_in_use = matches!(&config.method, Method::Ours(s) if s.auto_layers).then(|| {
+        app.world()
+            .resource::<bevy::diagnostic::DiagnosticsStore>()
+            .get(&diagnostics::LAYERS_IN_USE)
+            .and_then(|d| d.value())
+            .unwrap_or(f64::NAN)
+    });
     let ao = support::read_r32(app, run.camera.capture.clone());
     write_or_warn(images::write_ao_png(
         &run.dir.join(format!("ao_{}.png", config.name)),
@@ -464,6 +471,7 @@ fn run_config(
             resolution: columns.resolution,
             threshold: columns.threshold,
             refined_fraction,
+            layers_in_use,
             stage_ms: stage_ms.clone(),
             prepass_ms,
             layers: columns.layers,

@@ -1055,6 +1055,15 @@ fn expected_allocations(
         if settings.layer_capture == LayerCapture::SinglePass && settings.layers > 1 {
             all.push(texture("multilayer_ssao_layer_list", full, 1, 4 * layers));
         }
+        // The bounds of the surfaces that can occlude: per tile of 16 × 16 layer pixels, a
+        // tile's own bound and reach (two f32) and the bound it gets (one f32), and one u32
+        // for the kernels that reach farthest.
+        if settings.skip_unreachable {
+            let tiles = (full + UVec2::splat(15)) / 16;
+            all.push(texture("multilayer_ssao_reach_tiles", tiles, 1, 8));
+            all.push(texture("multilayer_ssao_reach_bounds", tiles, 1, 4));
+            all.push(texture("multilayer_ssao_reach_far", UVec2::ONE, 1, 4));
+        }
     }
     all
 }
