@@ -355,11 +355,13 @@ fn mark_written_layers(
     mut commands: Commands,
     views: WrittenLayersQuery,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
-    peel_pipeline: Res<PeelPipeline>,
-    downsample_pipeline: Res<crate::downsample::DownsamplePipeline>,
+    (peel_pipeline, reach_pipeline, downsample_pipeline): (
+        Res<PeelPipeline>,
+        Res<reach::ReachPipeline>,
+        Res<crate::downsample::DownsamplePipeline>,
+    ),
     pipeline_cache: Res<PipelineCache>,
     masks: Res<PeelMaskBindGroups>,
-    reach_pipeline: Res<reach::ReachPipeline>,
 ) {
     // A pipeline that failed to compile is never retried and never drawn: waiting for it
     // would keep the camera on one layer for good, so only compiling ones count.

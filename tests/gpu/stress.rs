@@ -62,8 +62,8 @@ const AO_TEXTURES: &[&str] = &[
     "multilayer_ssao_layer_list",
 ];
 
-/// Labels of the depth layers' textures, of the single-pass capture's list buffer and of
-/// the automatic layer count's buffers.
+/// Labels of the depth layers' textures, of the single-pass capture's list buffer, of
+/// the automatic layer count's buffers and of the bounds of the surfaces that can occlude.
 const LAYER_TEXTURES: &[&str] = &[
     "multilayer_ssao_depth_layers",
     "multilayer_ssao_half_depth_layers",
@@ -71,6 +71,9 @@ const LAYER_TEXTURES: &[&str] = &[
     "multilayer_ssao_layer_list",
     "multilayer_ssao_layer_coverage",
     "multilayer_ssao_layer_coverage_readback",
+    "multilayer_ssao_reach_tiles",
+    "multilayer_ssao_reach_bounds",
+    "multilayer_ssao_reach_far",
 ];
 
 /// Frames after which Bevy's texture cache has dropped textures nobody asks for (it keeps
@@ -888,6 +891,8 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
             };
             // The automatic count changes the layers captured on its own.
             settings.auto_layers = step / 5 % 2 == 1;
+            // Skipping unreachable surfaces adds the bounds' buffers and passes.
+            settings.skip_unreachable = step / 7 % 2 == 0;
         }
         h.step(1);
         let (_, layers) = h.allocated(LAYER_TEXTURES);
