@@ -48,6 +48,9 @@
 //!    With [`LayerCapture::SinglePass`] the phase is drawn once into per-texel lists of the
 //!    nearest surfaces, which one full-screen pass per layer reads into the same arrays;
 //!    with [`MultiLayerSsao::auto_layers`] a compute pass then counts each layer's pixels.
+//!    With [`MultiLayerSsao::skip_unreachable`] (the default) two compute dispatches first
+//!    bound, per tile, how far behind the visible surfaces an occluder can lie, and the
+//!    capture drops what lies behind.
 //! 2. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
 //!    of each 2×2; and the layers on the same grid.
 //! 3. `hbao`: AO from the depth and normal prepasses (and the layers) with the camera's

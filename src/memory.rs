@@ -188,8 +188,9 @@ mod tests {
         let refine_list = 16 + pixels * 4 + 4;
         // quality: 3 layers with a 192 px border (10 % of 1920), their half-resolution
         // copy (960 + 192) × (540 + 192), and (for its bitmask estimator) one byte of
-        // facing per layer pixel.
-        let layers = 3 * (2304 * 1464 + 1152 * 732) * 4 + 3 * 2304 * 1464;
+        // facing per layer pixel; the bounds of the surfaces that can occlude, 12 bytes per
+        // tile of 16 × 16 layer pixels (144 × 92 tiles), and 4 more.
+        let layers = 3 * (2304 * 1464 + 1152 * 732) * 4 + 3 * 2304 * 1464 + 144 * 92 * 12 + 4;
         for (preset, plugin) in [
             (MultiLayerSsao::FAST, blur + half_grid),
             (MultiLayerSsao::BALANCED, blur + half_grid + refine_list),
@@ -229,12 +230,25 @@ mod tests {
             border: crate::SsaoBorder::Pixels(7),
             ..dual.clone()
         };
-        // The border rounds up to 8: 3 layers of 1936 × 1096, and 3 of 968 × 548.
+        // The border rounds up to 8: 3 layers of 1936 × 1096, and 3 of 968 × 548; the
+        // bounds of 121 × 69 tiles (12 bytes each, and 4 more).
+        let layers = 3 * (1936 * 1096 + 968 * 548) * 4;
+        let bounds = 121 * 69 * 12 + 4;
         assert_eq!(
             layered
                 .gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float)
                 .plugin,
-            memory.plugin + 3 * (1936 * 1096 + 968 * 548) * 4
+            memory.plugin + layers + bounds
+        );
+        let keeping = MultiLayerSsao {
+            skip_unreachable: false,
+            ..layered.clone()
+        };
+        assert_eq!(
+            keeping
+                .gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float)
+                .plugin,
+            memory.plugin + layers
         );
         let empty = URect::from_corners(UVec2::new(5, 5), UVec2::new(5, 9));
         assert_eq!(

@@ -17,8 +17,10 @@
 //! This file registers the stage, prepares each camera's bind groups, marks the cameras
 //! whose layers are written in full ([`LayersWritten`]) and records the pass; the frustum
 //! (`frustum.rs`), the phase (`phase.rs`), its queue (`queue.rs`), the pipelines
-//! (`pipeline.rs`), the layer textures (`textures.rs`) and the materials' culling and
-//! alpha masks (`material.rs`) have files of their own.
+//! (`pipeline.rs`), the layer textures (`textures.rs`), the materials' culling and alpha
+//! masks (`material.rs`), the single-pass capture (`single_pass.rs`), the bounds of the
+//! surfaces that can occlude (`reach.rs`) and the automatic count's counting
+//! (`coverage.rs`) have files of their own.
 
 mod coverage;
 mod frustum;

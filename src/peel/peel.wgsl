@@ -291,10 +291,10 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) {
     let layer_0 = in_layer_0(front_facing);
     if in_viewport(texel) {
         // Layer 0 is the prepass here. Only surfaces the separation behind it can be
-        // deeper layers, so nothing in front of that is inserted, nothing behind the sky,
-        // and nothing at all with one layer: a border alone costs only its ring.
+        // deeper layers, so nothing in front of that is inserted, and nothing behind the
+        // sky. (One layer, a border alone, is always peeled: `captures_in_one_pass`.)
         let first = prepass_depth_at(texel);
-        if first <= 0.0 || peel.slots == 1u {
+        if first <= 0.0 {
             discard;
         }
         let first_depth = view_depth(first);

@@ -124,6 +124,7 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
     ),
     ("peel/prepass_copy.wgsl", &[]),
     ("peel/coverage.wgsl", &[]),
+    ("peel/reach.wgsl", &[]),
     (
         "downsample/downsample.wgsl",
         &[optional!(Flag("LAYER_FACING"))],
