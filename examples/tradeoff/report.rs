@@ -227,14 +227,7 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
 /// `balanced`'s (one layer, no capture), and the RMSE of both.
 fn write_capture_table(md: &mut String, rows: &[Row]) {
     let ours = our_cosine_rows(rows);
-    let pairs: Vec<(&Row, &Row)> = ours
-        .iter()
-        .filter(|r| r.config.starts_with("sp_"))
-        .filter_map(|single| {
-            let peeled = find_row(&ours, &single.scene, &single.config["sp_".len()..])?;
-            Some((peeled, *single))
-        })
-        .collect();
+    let pairs = prefixed_pairs(&ours, "sp_");
     if pairs.is_empty() {
         return;
     }
@@ -305,15 +298,7 @@ fn auto_layers_cell(peeled: &Row, single: &Row) -> String {
 /// keeping every surface (`keep_`): the whole AO's GPU time, the capture's, the layers in
 /// use of the automatic count, and the RMSE, which the rule must not change.
 fn write_skip_table(md: &mut String, rows: &[Row]) {
-    let ours = our_cosine_rows(rows);
-    let pairs: Vec<(&Row, &Row)> = ours
-        .iter()
-        .filter(|r| r.config.starts_with(KEEP_PREFIX))
-        .filter_map(|kept| {
-            let skipped = find_row(&ours, &kept.scene, &kept.config[KEEP_PREFIX.len()..])?;
-            Some((skipped, *kept))
-        })
-        .collect();
+    let pairs = prefixed_pairs(&our_cosine_rows(rows), KEEP_PREFIX);
     if pairs.is_empty() {
         return;
     }
@@ -559,6 +544,17 @@ fn write_cosine_tuning_table(md: &mut String, rows: &[Row]) {
 fn our_cosine_rows(rows: &[Row]) -> Vec<&Row> {
     rows.iter()
         .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
+        .collect()
+}
+
+/// Each row of `rows` named `prefix` + the name of another row of its scene, after that
+/// row: (the other row, the prefixed one).
+fn prefixed_pairs<'a>(rows: &[&'a Row], prefix: &str) -> Vec<(&'a Row, &'a Row)> {
+    rows.iter()
+        .filter_map(|row| {
+            let base = row.config.strip_prefix(prefix)?;
+            Some((find_row(rows, &row.scene, base)?, *row))
+        })
         .collect()
 }
 

@@ -654,7 +654,6 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
     let radius = MultiLayerSsao::default().radius;
     let eye_distance = scenes::stacked_panels().eye.z;
     let kept = [0, 2, 3].map(|panel| eye_distance + scenes::STACKED_PANEL_DEPTHS[panel]);
-    let step = format_step(h);
     for estimator in [
         OcclusionEstimator::CosineHorizon,
         OcclusionEstimator::VisibilityBitmask,
@@ -666,27 +665,40 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
             ..exact_layers(3, SsaoBorder::NONE, estimator)
         };
         for (k, depth) in kept.iter().enumerate() {
-            let (peeled, single) = both_captures(
-                h,
-                scenes::stacked_panels(),
-                &settings,
-                SsaoDebugView::DepthLayer(k as u32),
-            );
             let what = format!("{estimator:?}, layer {k}");
-            assert_same_depths(&peeled, &single, step, &what);
-            // The shade of a view depth z (SsaoDebugView::DepthLayer), converted to the AO
-            // format, which may truncate (lavapipe's R16Float stores do): at most a step;
-            // reconstructing z from a device depth costs a few f32 roundings, 1e-5 is far
-            // above them. Both are far below the 0.3 between panels (a 4 % change of the
-            // shade).
-            let expected = 1.0 / (1.0 + depth / (8.0 * radius));
-            for (i, v) in single.ao().iter().enumerate() {
-                assert!(
-                    (v - expected).abs() <= (step + 1e-5) * expected,
-                    "{what}: pixel {i} shows {v}, the panel {depth} away shows {expected}"
-                );
-            }
+            assert_panel_layer(h, &settings, k as u32, Some(*depth), radius, &what);
         }
+    }
+}
+
+/// Layer `k` of `stacked_panels` with `settings`, both captures: the same depths, and on
+/// every pixel the panel at view depth `depth` (`None`: nothing).
+fn assert_panel_layer(
+    h: &mut Harness,
+    settings: &MultiLayerSsao,
+    k: u32,
+    depth: Option<f32>,
+    radius: f32,
+    what: &str,
+) {
+    let step = format_step(h);
+    let (peeled, single) = both_captures(
+        h,
+        scenes::stacked_panels(),
+        settings,
+        SsaoDebugView::DepthLayer(k),
+    );
+    assert_same_depths(&peeled, &single, step, what);
+    // The shade of a view depth z (SsaoDebugView::DepthLayer; 0 for nothing), converted to
+    // the AO format, which may truncate (lavapipe's R16Float stores do): at most a step;
+    // reconstructing z from a device depth costs a few f32 roundings, 1e-5 is far above
+    // them. Both are far below the 0.3 between panels (a 4 % change of the shade).
+    let expected = depth.map_or(0.0, |z| 1.0 / (1.0 + z / (8.0 * radius)));
+    for (i, v) in single.ao().iter().enumerate() {
+        assert!(
+            (v - expected).abs() <= (step + 1e-5) * expected,
+            "{what}: pixel {i} shows {v}, the panel at {depth:?} shows {expected}"
+        );
     }
 }
 
@@ -706,7 +718,6 @@ pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
         depth(2) < bound && depth(3) > bound,
         "the panels no longer straddle the bound"
     );
-    let step = format_step(h);
     for (estimator, expected) in [
         (
             OcclusionEstimator::CosineHorizon,
@@ -719,22 +730,8 @@ pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
     ] {
         let settings = exact_layers(4, SsaoBorder::NONE, estimator);
         for (k, depth) in expected.iter().enumerate() {
-            let (peeled, single) = both_captures(
-                h,
-                scenes::stacked_panels(),
-                &settings,
-                SsaoDebugView::DepthLayer(k as u32),
-            );
             let what = format!("{estimator:?}, layer {k}");
-            assert_same_depths(&peeled, &single, step, &what);
-            // 0 is the depth view of an empty layer.
-            let shade = depth.map_or(0.0, |z| 1.0 / (1.0 + z / (8.0 * defaults.radius)));
-            for (i, v) in single.ao().iter().enumerate() {
-                assert!(
-                    (v - shade).abs() <= (step + 1e-5) * shade,
-                    "{what}: pixel {i} shows {v}, expected {shade} ({depth:?})"
-                );
-            }
+            assert_panel_layer(h, &settings, k as u32, *depth, defaults.radius, &what);
         }
     }
 }
