@@ -123,6 +123,10 @@ struct AoSettings {
     // View depth assumed occupied behind a surface whose back was not captured (world;
     // the bitmask and ray-marched estimators).
     thickness: f32,
+    // Added (mod 1) to the per-pixel noise's rotation and jitter: 0 for a pattern that
+    // stays; a point of a low-discrepancy sequence over the frames where samples may vary
+    // in time (`temporal_noise_offset` in uniform.rs).
+    noise_offset: vec2<f32>,
 }
 
 // Bits of `debug_flags`, one per debug view (distinct powers of two so they can be tested

@@ -30,6 +30,12 @@ use bevy::{
 /// assert!(ao.validate().is_ok());
 /// ```
 ///
+/// The samples are rotated and jittered per pixel by a fixed noise pattern, which the blur
+/// removes. On a camera with [`TemporalJitter`](bevy::render::camera::TemporalJitter)
+/// (which TAA adds) the pattern moves every frame, along a low-discrepancy sequence, so
+/// that TAA averages different samples rather than the same error; without it the pattern
+/// stays, and a still image does not shimmer.
+///
 /// Every field has a documented range. Out-of-range or non-finite values are clamped
 /// into it before rendering, with one warning per camera and field; call
 /// [`validate`](Self::validate) to reject them instead.

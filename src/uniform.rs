@@ -86,6 +86,28 @@ pub(crate) struct AoSettingsUniform {
     /// The view depth taken to be occupied behind a surface whose back the layers did not
     /// capture, in world units (the bitmask and ray-marched estimators).
     pub thickness: f32,
+    /// Added (mod 1) to the noise's rotation and jitter: zero for a static pattern, see
+    /// [`temporal_noise_offset`].
+    pub noise_offset: Vec2,
+}
+
+/// The noise offset of frame `frame` for a camera whose samples may vary in time: point
+/// `frame mod 1024 + 1` of the Halton sequence in bases 2 and 3, a low-discrepancy sequence
+/// whose first N points cover the unit square about as evenly as an N-point grid, and
+/// whose first coordinate (the directions' rotation) takes each of the first 2^k frames'
+/// 2^k strata of [0, 1) once.
+pub(crate) fn temporal_noise_offset(frame: u32) -> Vec2 {
+    fn radical_inverse(mut n: u32, base: u32) -> f32 {
+        let (mut scale, mut value) = (1.0, 0.0);
+        while n > 0 {
+            scale /= base as f32;
+            value += scale * (n % base) as f32;
+            n /= base;
+        }
+        value
+    }
+    let n = frame % 1024 + 1;
+    Vec2::new(radical_inverse(n, 2), radical_inverse(n, 3))
 }
 
 /// [`AoSettingsUniform::debug_flags`]: write the farthest sample's distance instead of the AO.
@@ -163,6 +185,7 @@ impl AoSettingsUniform {
             },
             layer_separation: settings.layer_separation,
             thickness: settings.thickness,
+            noise_offset: Vec2::ZERO,
         }
     }
 }
@@ -214,6 +237,34 @@ mod tests {
         // An orthographic view 10 units tall: 18 px per unit.
         let orthographic = Mat4::orthographic_rh(-8.0, 8.0, -5.0, 5.0, 0.0, 100.0);
         assert!((pixels_per_unit(size, &orthographic) - 18.0).abs() < 1e-3);
+    }
+
+    /// The first 16 offsets spread over the unit square like a 4 × 4 grid: each quadrant
+    /// holds 4 ± 1 of them,
+    /// and their rotations take each sixteenth of [0, 1) once.
+    #[test]
+    fn temporal_noise_offsets_spread_evenly() {
+        let points: Vec<Vec2> = (0..16).map(temporal_noise_offset).collect();
+        assert!(
+            points
+                .iter()
+                .all(|p| p.cmpge(Vec2::ZERO).all() && p.cmplt(Vec2::ONE).all())
+        );
+        for quadrant in 0..4 {
+            let corner = Vec2::new((quadrant % 2) as f32, (quadrant / 2) as f32) * 0.5;
+            let inside = points
+                .iter()
+                .filter(|p| {
+                    let q = **p - corner;
+                    q.cmpge(Vec2::ZERO).all() && q.cmplt(Vec2::splat(0.5)).all()
+                })
+                .count();
+            assert!((3..=5).contains(&inside), "quadrant {quadrant} holds {inside} of 16");
+        }
+        let mut sixteenths: Vec<usize> = points.iter().map(|p| (p.x * 16.0) as usize).collect();
+        sixteenths.sort();
+        assert_eq!(sixteenths, (0..16).collect::<Vec<_>>());
+        assert_eq!(temporal_noise_offset(3), temporal_noise_offset(1027));
     }
 
     #[test]

@@ -7,10 +7,11 @@
 //! refine list the dual-resolution upsample's, and the bind groups each stage's.
 
 use bevy::{
+    diagnostic::FrameCount,
     prelude::*,
     render::{
         Render, RenderSystems,
-        camera::ExtractedCamera,
+        camera::{ExtractedCamera, TemporalJitter},
         render_resource::{TextureDescriptor, TextureDimension, TextureFormat, TextureUsages},
         renderer::{RenderDevice, RenderQueue},
         texture::{CachedTexture, TextureCache},
@@ -153,10 +154,17 @@ fn prepare_ao_view_resources(
     format: Res<AoFormat>,
     mut uniforms: ResMut<AoSettingsUniforms>,
     mut texture_cache: ResMut<TextureCache>,
-    views: Query<(Entity, &AoView, &ExtractedCamera, &ExtractedView)>,
+    frame_count: Res<FrameCount>,
+    views: Query<(
+        Entity,
+        &AoView,
+        &ExtractedCamera,
+        &ExtractedView,
+        Has<TemporalJitter>,
+    )>,
 ) {
     uniforms.0.clear();
-    for (entity, view, camera, extracted_view) in &views {
+    for (entity, view, camera, extracted_view, jittered) in &views {
         let Some(size) = viewport_size(camera) else {
             // Last frame's resources would point into this frame's uniform buffer at an
             // offset it may no longer have: drop them, and the stages skip the camera.
@@ -181,6 +189,12 @@ fn prepare_ao_view_resources(
         );
         // The automatic layer count may capture a layer more than the AO samples.
         uniform.layer_count = view.sampled_layers;
+        // A camera with temporal jitter (TAA) averages its frames: give each frame another
+        // noise pattern, so they average to more samples rather than repeat one error.
+        // Without it the pattern stays, so a still image does not shimmer.
+        if jittered {
+            uniform.noise_offset = crate::uniform::temporal_noise_offset(frame_count.0);
+        }
         let uniform_offset = uniforms.0.push(&uniform);
         let blur_intermediate = view.settings.blurs().then(|| {
             storage_texture(

@@ -715,8 +715,12 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     let grid_center = vec2<f32>(t) + 0.5;
     // Offsets into the noise decorrelate its three uses. (47, 17) and (23, 71) are
     // arbitrary, a tuning choice: any shift that does not map the pattern onto itself does.
-    let rotation = interleaved_gradient_noise(grid_center);
-    let jitter = interleaved_gradient_noise(grid_center + vec2<f32>(47.0, 17.0));
+    // With `noise_offset` the pattern moves every frame (TemporalJitter), so that an
+    // accumulation over frames sees other samples, not the same error again.
+    let rotation = fract(interleaved_gradient_noise(grid_center) + settings.noise_offset.x);
+    let jitter = fract(
+        interleaved_gradient_noise(grid_center + vec2<f32>(47.0, 17.0)) + settings.noise_offset.y,
+    );
     let dither = interleaved_gradient_noise(grid_center + vec2<f32>(23.0, 71.0));
 
     // The HBAO SDK's step computation, in grid texels. Avoid oversampling when the kernel

@@ -21,6 +21,7 @@ mod registry;
 mod resolution;
 mod shaders;
 mod stress;
+mod temporal;
 
 use std::{
     panic::{AssertUnwindSafe, catch_unwind},
@@ -106,6 +107,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::skipping_unreachable_surfaces_keeps_the_ao,
     layers::auto_layers_follow_the_depth_complexity,
     layers::auto_layers_settle_after_the_scene_changes,
+    temporal::temporal_jitter_moves_the_noise,
     layers::masked_holes_occlude_nothing_in_deeper_layers,
     layers::masked_holes_occlude_nothing_in_the_border,
     layers::border_culls_the_faces_the_prepass_culls,

@@ -34,17 +34,22 @@ pub fn render_frames_with_reference(
         frames.push(h.read_back(camera));
         h.assert_no_render_errors(name);
         if traced.is_none() {
-            let world = h.world_mut();
-            let view = ReferenceView::from_camera(
-                world.get::<Camera>(camera).unwrap(),
-                world.get::<GlobalTransform>(camera).unwrap(),
-            )
-            .unwrap();
-            let geometry = scene_geometry(world);
-            traced = Some(Tracer::from_geometry(&geometry).render(&view, &reference, false));
+            traced = Some(trace_camera(h, camera, &reference));
         }
     }
     (frames, traced.expect("no settings to compare"))
+}
+
+/// The reference AO of what `camera` sees, traced with `reference`.
+pub fn trace_camera(h: &mut Harness, camera: Entity, reference: &ReferenceSettings) -> Reference {
+    let world = h.world_mut();
+    let view = ReferenceView::from_camera(
+        world.get::<Camera>(camera).unwrap(),
+        world.get::<GlobalTransform>(camera).unwrap(),
+    )
+    .unwrap();
+    let geometry = scene_geometry(world);
+    Tracer::from_geometry(&geometry).render(&view, reference, false)
 }
 
 /// The AO of each of `settings` on `scene`, and the reference of the integral their
