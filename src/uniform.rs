@@ -259,7 +259,10 @@ mod tests {
                     q.cmpge(Vec2::ZERO).all() && q.cmplt(Vec2::splat(0.5)).all()
                 })
                 .count();
-            assert!((3..=5).contains(&inside), "quadrant {quadrant} holds {inside} of 16");
+            assert!(
+                (3..=5).contains(&inside),
+                "quadrant {quadrant} holds {inside} of 16"
+            );
         }
         let mut sixteenths: Vec<usize> = points.iter().map(|p| (p.x * 16.0) as usize).collect();
         sixteenths.sort();

@@ -149,8 +149,7 @@ pub(crate) fn layer_border(
 
 fn prepare_ao_view_resources(
     mut commands: Commands,
-    device: Res<RenderDevice>,
-    queue: Res<RenderQueue>,
+    (device, queue): (Res<RenderDevice>, Res<RenderQueue>),
     format: Res<AoFormat>,
     mut uniforms: ResMut<AoSettingsUniforms>,
     mut texture_cache: ResMut<TextureCache>,
