@@ -157,9 +157,7 @@ impl AoSettingsUniform {
             size,
             origin,
             pixels_per_unit: pixels_per_unit(size, clip_from_view),
-            max_footprint_px: settings
-                .max_footprint
-                .map_or(f32::MAX, |fraction| fraction * size.x as f32),
+            max_footprint_px: max_footprint_px(settings, size),
             debug_flags: match settings.debug_view {
                 crate::SsaoDebugView::SampleReach => DEBUG_SAMPLE_REACH,
                 crate::SsaoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
@@ -196,6 +194,13 @@ impl AoSettingsUniform {
 /// projects the world-space radius to pixels.
 pub(crate) fn pixels_per_unit(size: UVec2, clip_from_view: &Mat4) -> f32 {
     0.5 * size.y as f32 * clip_from_view.y_axis.y.abs()
+}
+
+/// The footprint clamp of a `size` viewport in pixels ([`f32::MAX`] without one).
+pub(crate) fn max_footprint_px(settings: &crate::MultiLayerSsao, size: UVec2) -> f32 {
+    settings
+        .max_footprint
+        .map_or(f32::MAX, |fraction| fraction * size.x as f32)
 }
 
 /// All cameras' [`AoSettingsUniform`]s, in one dynamic uniform buffer.

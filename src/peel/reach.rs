@@ -21,7 +21,7 @@ use bevy::{
 use super::LayerTextures;
 use crate::{
     extract::AoView,
-    uniform::{StageBindings, pixels_per_unit},
+    uniform::{StageBindings, max_footprint_px, pixels_per_unit},
     view_resources::AoViewResources,
 };
 
@@ -219,9 +219,7 @@ pub(super) fn prepare_reach_bind_groups(
             // w = row 3 · (x, y, −z, 1) for a point at view depth z on the axis.
             w_from_depth: Vec2::new(-clip_from_view.z_axis.w, clip_from_view.w_axis.w),
             radius_px_at_unit_w: settings.radius * pixels_per_unit(resources.size, &clip_from_view),
-            max_reach_px: settings
-                .max_footprint
-                .map_or(f32::MAX, |fraction| fraction * resources.size.x as f32)
+            max_reach_px: max_footprint_px(settings, resources.size)
                 .min(resources.size.as_vec2().length()),
             // A sample snaps to its grid texel (up to 2 pixels on the half grid) and a
             // half-resolution layer texel holds one of its 2 × 2 pixels: 4 pixels cover both.
