@@ -16,7 +16,8 @@
 //! cycles the resolution (full, half, dual), `[`/`]` step the dual threshold, `W` switches
 //! its window, `F` cycles the footprint clamp (none, 10 %, 5 %), `L` cycles the depth
 //! layers (1, 2, 3, 4, 8), `N` switches their automatic count (the layers being its
-//! maximum), `K` switches how they are captured (peeled, single pass), `B`
+//! maximum), `K` switches how they are captured (peeled, single pass), `T` switches temporal
+//! accumulation (16 frames), `B`
 //! switches the border (none, auto), `V` cycles the debug views (AO alone, sample reach,
 //! refinement mask, each depth layer, each layer's facing, the border), `S` saves a
 //! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
@@ -26,7 +27,7 @@
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
 //! bounding box diagonal), `--resolution full|half|dual`, `--footprint F` (a fraction of
 //! the width), `--layers N` (1 to 8), `--capture peel|single-pass`,
-//! `--auto-layers`, `--border PIXELS|auto`,
+//! `--auto-layers`, `--temporal`, `--border PIXELS|auto`,
 //! `--bevy-ssao` (start with
 //! Bevy's SSAO), `--no-ao`, `--split off|ao-off|bevy`, `--lighting ambient|sun` (default
 //! ambient). Headless
@@ -53,6 +54,9 @@ use bevy_multilayer_ssao::{
 };
 
 type Preset = (&'static str, MultiLayerSsao);
+
+/// The history length `T` and `--temporal` switch accumulation on with.
+const TEMPORAL_FRAMES: u32 = 16;
 
 /// The dual-resolution thresholds `[` and `]` step through.
 const THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
@@ -171,6 +175,8 @@ struct Showcase {
     layers: u32,
     layer_capture: LayerCapture,
     auto_layers: bool,
+    /// [`MultiLayerSsao::temporal_frames`]: 0 (off) or [`TEMPORAL_FRAMES`].
+    temporal_frames: u32,
     border: SsaoBorder,
     split: Split,
     lighting: Lighting,
@@ -242,6 +248,11 @@ impl Showcase {
                 Some(other) => exit_with(&format!("--capture {other}: use peel or single-pass")),
             },
             auto_layers: support::has_flag("--auto-layers") || PRESETS[preset].1.auto_layers,
+            temporal_frames: if support::has_flag("--temporal") {
+                TEMPORAL_FRAMES
+            } else {
+                PRESETS[preset].1.temporal_frames
+            },
             border: match support::arg_value("--border").as_deref() {
                 None => PRESETS[preset].1.border,
                 Some("auto") => SsaoBorder::Auto,
@@ -284,6 +295,7 @@ impl Showcase {
             layers: self.layers,
             layer_capture: self.layer_capture,
             auto_layers: self.auto_layers,
+            temporal_frames: self.temporal_frames,
             border: self.border,
             ..PRESETS[self.preset].1
         }
@@ -720,6 +732,13 @@ fn controls(
     if keys.just_pressed(KeyCode::KeyN) {
         showcase.auto_layers = !showcase.auto_layers;
     }
+    if keys.just_pressed(KeyCode::KeyT) {
+        showcase.temporal_frames = if showcase.temporal_frames > 1 {
+            0
+        } else {
+            TEMPORAL_FRAMES
+        };
+    }
     if keys.just_pressed(KeyCode::KeyK) {
         showcase.layer_capture = match showcase.layer_capture {
             LayerCapture::DepthPeeling => LayerCapture::SinglePass,
@@ -854,7 +873,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [N] auto layers  [K] capture  [B] border  [V] debug view";
+    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [N] auto layers  [K] capture  [B] border  [T] temporal  [V] debug view";
     let scene = match showcase.split.right() {
         Some(right) => format!(
             "{}, split: {} left, {} right",
@@ -889,7 +908,7 @@ fn update_panel(
                 SsaoBorder::Pixels(pixels) => format!("{pixels} px"),
             };
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, blur {}\n{keys}",
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}, temporal {}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, temporal {}, blur {}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,
@@ -902,6 +921,11 @@ fn update_panel(
                 } else {
                     String::new()
                 },
+                if s.temporal_frames > 1 {
+                    format!("{} frames", s.temporal_frames)
+                } else {
+                    "off".into()
+                },
                 s.resolution,
                 s.debug_view,
                 gpu_ms(diagnostics::PEEL_SPAN),
@@ -909,6 +933,7 @@ fn update_panel(
                 gpu_ms(diagnostics::HBAO_SPAN),
                 gpu_ms(diagnostics::UPSAMPLE_SPAN),
                 gpu_ms(diagnostics::REFINE_SPAN),
+                gpu_ms(diagnostics::TEMPORAL_SPAN),
                 gpu_ms(diagnostics::BLUR_SPAN),
             )
         }

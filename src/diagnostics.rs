@@ -19,6 +19,8 @@ pub const HBAO_SPAN: &str = "multilayer_ssao_hbao";
 pub const UPSAMPLE_SPAN: &str = "multilayer_ssao_upsample";
 /// Span of the full-resolution recomputation of the listed pixels (`Dual`).
 pub const REFINE_SPAN: &str = "multilayer_ssao_refine";
+/// Span of the `temporal` stage (accumulation over frames, where it is on).
+pub const TEMPORAL_SPAN: &str = "multilayer_ssao_temporal";
 /// Span of the `blur` stage (both axes).
 pub const BLUR_SPAN: &str = "multilayer_ssao_blur";
 /// Span of the `capture` stage.
@@ -28,12 +30,13 @@ pub const DEBUG_VIEW_SPAN: &str = "multilayer_ssao_debug_view";
 
 /// The stages that produce ambient occlusion, in the order they run (the resolution
 /// mode decides which of them do).
-pub const AO_SPANS: [&str; 6] = [
+pub const AO_SPANS: [&str; 7] = [
     PEEL_SPAN,
     DOWNSAMPLE_SPAN,
     HBAO_SPAN,
     UPSAMPLE_SPAN,
     REFINE_SPAN,
+    TEMPORAL_SPAN,
     BLUR_SPAN,
 ];
 

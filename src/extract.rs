@@ -14,7 +14,7 @@
 
 use bevy::{
     camera::Camera3d,
-    core_pipeline::prepass::{DepthPrepass, NormalPrepass},
+    core_pipeline::prepass::{DepthPrepass, MotionVectorPrepass, NormalPrepass},
     pbr::{
         ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionResources, SsaoBindGroups,
         SsaoPipelineId,
@@ -29,7 +29,7 @@ use bevy::{
     },
 };
 
-use crate::{MultiLayerSsao, layer_count::LayerCoverage};
+use crate::{MultiLayerSsao, ResetSsaoHistory, layer_count::LayerCoverage};
 
 /// Render-world settings of a camera that gets our ambient occlusion, clamped to their
 /// ranges, with `layers` the layers it captures this frame (see
@@ -39,6 +39,11 @@ pub(crate) struct AoView {
     pub settings: MultiLayerSsao,
     /// The layers its AO samples: `settings.layers`, or fewer with `auto_layers`.
     pub sampled_layers: u32,
+    /// Whether its AO is accumulated over frames this frame: the settings ask for it and
+    /// the camera has the motion vectors it reprojects with.
+    pub accumulates: bool,
+    /// Whether the camera's AO history is dropped this frame ([`ResetSsaoHistory`]).
+    pub reset_history: bool,
 }
 
 /// Where each stage removes its per-camera components from the render entities of cameras
@@ -79,7 +84,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 
 /// What has been reported per camera, so each problem is logged once and not every frame.
 #[derive(Default)]
-struct Reported {
+pub(crate) struct Reported {
     invalid_settings: HashMap<MainEntity, MultiLayerSsao>,
     unusable: HashSet<MainEntity>,
     too_small: HashSet<MainEntity>,
@@ -134,11 +139,13 @@ type CameraQuery<'w, 's> = Query<
         Has<NormalPrepass>,
         Has<ScreenSpaceAmbientOcclusion>,
         Has<OcclusionCulling>,
+        Has<MotionVectorPrepass>,
+        Has<ResetSsaoHistory>,
     ),
     With<Camera3d>,
 >;
 
-fn extract_ao_cameras(
+pub(crate) fn extract_ao_cameras(
     mut commands: Commands,
     cameras: Extract<CameraQuery>,
     builtin_cameras: Extract<Query<(), With<ScreenSpaceAmbientOcclusion>>>,
@@ -147,8 +154,19 @@ fn extract_ao_cameras(
     mut reported: Local<Reported>,
 ) {
     let mut live = HashSet::new();
-    for (main, render, camera, settings, msaa, depth, normal, builtin, occlusion_culling) in
-        &cameras
+    for (
+        main,
+        render,
+        camera,
+        settings,
+        msaa,
+        depth,
+        normal,
+        builtin,
+        occlusion_culling,
+        motion_vectors,
+        reset_history,
+    ) in &cameras
     {
         let main = MainEntity::from(main);
         if let Some(problem) = unusable_reason(msaa, depth, normal) {
@@ -202,10 +220,15 @@ fn extract_ao_cameras(
 
         live.insert(render);
         let (settings, sampled_layers) = coverage.settings_for(main, settings);
+        // The plugin adds the motion vectors when accumulation is switched on; until they
+        // are there (the first frame), the camera renders without accumulation.
+        let accumulates = settings.accumulates() && motion_vectors;
         commands.entity(render).insert((
             AoView {
                 settings,
                 sampled_layers,
+                accumulates,
+                reset_history,
             },
             ScreenSpaceAmbientOcclusion::default(),
         ));

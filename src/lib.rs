@@ -37,7 +37,7 @@
 //! (`src/<stage>/`, its shader beside it), and records a GPU time span (see
 //! [`diagnostics`]). Stages a camera's settings do not need do not run, and their
 //! textures are not allocated. Each is one [`MultiLayerSsaoSystems`] set, ordered once in
-//! the plugin; the first five run after `Core3dSystems::Prepass` and before
+//! the plugin; the first six run after `Core3dSystems::Prepass` and before
 //! `Core3dSystems::MainPass`:
 //!
 //! 1. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
@@ -59,10 +59,14 @@
 //!    listed pixels at full resolution (an indirect dispatch, after the upsample).
 //! 4. `upsample` (`Half`, `Dual`): joint-bilateral upsampling guided by full-resolution
 //!    depth and normals; in `Dual`, also the list of pixels to refine.
-//! 5. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0).
-//! 6. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
+//! 5. `temporal` ([`MultiLayerSsao::temporal_frames`] above 1): the AO blended into a
+//!    per-camera history reprojected with the motion vectors, where the history comes
+//!    from the pixel's own surface (see [`ResetSsaoHistory`] for camera cuts).
+//! 6. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0), on the
+//!    accumulated AO where accumulation is on.
+//! 7. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
 //!    (after the main pass).
-//! 7. `debug_view`: after tonemapping, shows the AO, the sample reach, the refinement
+//! 8. `debug_view`: after tonemapping, shows the AO, the sample reach, the refinement
 //!    mask, a depth layer or the border when asked to.
 //!
 //! # Requirements and limits
@@ -70,6 +74,12 @@
 //! - The camera needs the depth and normal prepasses and `Msaa::Off`; adding the component
 //!   adds the prepasses and switches MSAA off. With MSAA switched back on, the camera
 //!   renders without AO and logs one error.
+//! - Temporal accumulation ([`MultiLayerSsao::temporal_frames`]) reprojects with Bevy's
+//!   motion vectors: the plugin adds `MotionVectorPrepass` to a camera that accumulates
+//!   (the first frame renders without accumulation). A skinned or morphed mesh, or one
+//!   moved by its `Transform`, has motion vectors from Bevy's previous-frame data, so its
+//!   history follows it; a surface whose AO changes under it (an occluder moved away) is
+//!   caught by the clamp to the frame's neighbourhood.
 //! - The GPU must allow 5 storage textures per shader stage (as for Bevy's SSAO); otherwise
 //!   the plugin logs a warning and does nothing.
 //! - Split screen works: a camera [`Viewport`](bevy::camera::Viewport) anywhere on its
@@ -141,6 +151,7 @@ mod peel;
 pub mod reference;
 mod refined_fraction;
 mod settings;
+mod temporal;
 mod uniform;
 mod upsample;
 mod view_resources;
@@ -160,9 +171,10 @@ pub use settings::{
     LayerCapture, MultiLayerSsao, MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField,
     RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
 };
+pub use temporal::ResetSsaoHistory;
 
 /// The plugin's stages in each camera's `Core3d` schedule, in the order they run: the
-/// first six after Bevy's prepass and before its main pass, `Debug` after tonemapping.
+/// first seven after Bevy's prepass and before its main pass, `Debug` after tonemapping.
 /// Order your own passes against them (for example, a pass that reads the final AO goes
 /// `.after(MultiLayerSsaoSystems::Blur)`). A stage the settings do not need does no work.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -178,6 +190,9 @@ pub enum MultiLayerSsaoSystems {
     Upsample,
     /// Dual resolution's full-resolution recomputation of the listed pixels.
     Refine,
+    /// Temporal accumulation of the AO
+    /// ([`temporal_frames`](MultiLayerSsao::temporal_frames) above 1).
+    Temporal,
     /// The depth-aware separable blur (`blur_radius > 0`).
     Blur,
     /// The debug views, drawn over the tonemapped image.
@@ -202,6 +217,7 @@ impl Plugin for MultiLayerSsaoPlugin {
         hbao::build(app);
         downsample::build(app);
         upsample::build(app);
+        temporal::build(app);
         blur::build(app);
         debug_view::build(app);
         refined_fraction::build(app);
@@ -231,6 +247,7 @@ impl Plugin for MultiLayerSsaoPlugin {
                     MultiLayerSsaoSystems::Hbao,
                     MultiLayerSsaoSystems::Upsample,
                     MultiLayerSsaoSystems::Refine,
+                    MultiLayerSsaoSystems::Temporal,
                     MultiLayerSsaoSystems::Blur,
                 )
                     .chain()
@@ -247,6 +264,7 @@ impl Plugin for MultiLayerSsaoPlugin {
         hbao::finish(render_app);
         downsample::finish(render_app);
         upsample::finish(render_app);
+        temporal::finish(render_app);
         blur::finish(render_app);
         capture::finish(render_app);
         debug_view::finish(render_app);

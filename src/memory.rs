@@ -84,7 +84,7 @@ impl MultiLayerSsao {
     /// maximum, [`layers`](MultiLayerSsao::layers): an upper bound. An empty viewport takes nothing.
     /// Bevy's own SSAO textures, which carry the AO to PBR, are counted apart from the
     /// plugin's (the blur's intermediate, the half-resolution grid, the dual-resolution
-    /// refine list, the depth layers and their facing); BENCHMARKS.md ("Texture memory per
+    /// refine list, the depth layers and their facing, the temporal history); BENCHMARKS.md ("Texture memory per
     /// camera") lists both for each preset at 1920×1080.
     ///
     /// ```
@@ -165,8 +165,13 @@ impl MultiLayerSsao {
         } else {
             0
         };
+        let temporal = if settings.accumulates() {
+            viewport_texels * crate::temporal::HISTORY_BYTES_PER_PIXEL
+        } else {
+            0
+        };
         SsaoGpuMemory {
-            plugin: blur + offset_ao + half + refine + layers,
+            plugin: blur + offset_ao + half + refine + layers + temporal,
             bevy_ssao: bevy,
         }
     }
@@ -205,6 +210,39 @@ mod tests {
             let pyramid = pixels + 960 * 540 + 480 * 270 + 240 * 135 + 120 * 67;
             assert_eq!(memory.bevy_ssao, (pyramid + 2 * pixels) * 2 + pixels * 4);
         }
+    }
+
+    /// Accumulation adds its two `Rgba16Uint` history textures (8 bytes per viewport pixel
+    /// each), and nothing where a debug view shows something other than the AO.
+    #[test]
+    fn temporal_history() {
+        let single = MultiLayerSsao::default();
+        let accumulated = MultiLayerSsao {
+            temporal_frames: 16,
+            ..single.clone()
+        };
+        let memory = |settings: &MultiLayerSsao| {
+            settings
+                .gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float)
+                .plugin
+        };
+        assert_eq!(memory(&accumulated), memory(&single) + 2 * 8 * 1920 * 1080);
+        let one_frame = MultiLayerSsao {
+            temporal_frames: 1,
+            ..single.clone()
+        };
+        assert_eq!(memory(&one_frame), memory(&single));
+        let debugging = MultiLayerSsao {
+            debug_view: crate::SsaoDebugView::SampleReach,
+            ..accumulated
+        };
+        assert_eq!(
+            memory(&debugging),
+            memory(&MultiLayerSsao {
+                debug_view: crate::SsaoDebugView::SampleReach,
+                ..single
+            })
+        );
     }
 
     #[test]

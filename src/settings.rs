@@ -229,6 +229,31 @@ pub struct MultiLayerSsao {
     /// Light passes behind anything thinner than it. Range: `1e-6..=1e6`. Default:
     /// `0.25` (half the default radius). Free.
     pub thickness: f32,
+    /// The longest history, in frames, that temporal accumulation averages; 0 or 1
+    /// switches accumulation off.
+    ///
+    /// With 2 or more, a compute pass after the AO (before the blur) blends each frame's
+    /// AO into a per-camera history, reprojected with the camera's motion vectors: a
+    /// pixel's first `n` frames are averaged with equal weights, and from then on the new
+    /// frame's weight stays `1 / temporal_frames`. The samples' noise pattern moves every
+    /// frame (as with [`TemporalJitter`](bevy::render::camera::TemporalJitter)), so a still
+    /// image converges to the mean of `temporal_frames` patterns. The history is dropped
+    /// where the surface it reprojects from is not the pixel's (its plane lies more than
+    /// 1 % of the view depth from the pixel, or the normals differ by more than about
+    /// 25°: a disocclusion), clamped to the range of the current AO in the pixel's 3 × 3
+    /// neighbourhood and dropped where it lies farther outside that range than the range
+    /// is wide (AO that changed under a moving object), and reset entirely on a resize, a
+    /// change of these settings, or a [`ResetSsaoHistory`](crate::ResetSsaoHistory) (a
+    /// camera cut). The blur runs after it, on the accumulated AO, so a pixel whose
+    /// history was just dropped is still smoothed.
+    ///
+    /// Needs Bevy's [`MotionVectorPrepass`](bevy::core_pipeline::prepass::MotionVectorPrepass),
+    /// which the plugin adds to the camera while accumulation is on (it stays when
+    /// accumulation is switched off). Range: `0..=64`. Default: `0` (off). Costs one
+    /// compute pass of 13 texture reads per pixel and a copy, and 16 bytes per viewport
+    /// pixel (two `Rgba16Uint` history textures), which are released when it is switched
+    /// off. A [`debug_view`](Self::debug_view) other than the AO is not accumulated.
+    pub temporal_frames: u32,
     /// What the camera shows: the lit image, or a debug view.
     ///
     /// Default: [`SsaoDebugView::None`]. A debug view costs one extra full-screen pass.
@@ -526,6 +551,8 @@ impl MultiLayerSsao {
     pub const AUTO_LAYER_MIN_COVERAGE: f32 = 0.01;
     /// Valid range of [`thickness`](Self::thickness), in world units.
     pub const THICKNESS_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
+    /// Valid range of [`temporal_frames`](Self::temporal_frames), in frames.
+    pub const TEMPORAL_FRAMES_RANGE: RangeInclusive<u32> = 0..=64;
     /// Valid range of [`SsaoBorder::Pixels`], in pixels.
     pub const BORDER_RANGE: RangeInclusive<u32> = 0..=1024;
 
@@ -563,6 +590,7 @@ impl MultiLayerSsao {
         border: SsaoBorder::NONE,
         estimator: OcclusionEstimator::CosineHorizon,
         thickness: 0.25,
+        temporal_frames: 0,
         debug_view: SsaoDebugView::None,
     };
 
@@ -613,6 +641,16 @@ impl MultiLayerSsao {
     /// Whether the blur stage runs: a non-zero radius, and a debug view that shows AO.
     pub(crate) fn blurs(&self) -> bool {
         self.blur_radius > 0
+            && matches!(
+                self.debug_view,
+                SsaoDebugView::None | SsaoDebugView::AmbientOcclusion
+            )
+    }
+
+    /// Whether the settings ask for temporal accumulation (see
+    /// [`temporal_frames`](Self::temporal_frames)).
+    pub(crate) fn accumulates(&self) -> bool {
+        self.temporal_frames > 1
             && matches!(
                 self.debug_view,
                 SsaoDebugView::None | SsaoDebugView::AmbientOcclusion
@@ -705,6 +743,9 @@ impl MultiLayerSsao {
             },
             estimator: self.estimator,
             thickness: clamp_f32(self.thickness, Self::THICKNESS_RANGE, default.thickness),
+            temporal_frames: self
+                .temporal_frames
+                .clamp_into(&Self::TEMPORAL_FRAMES_RANGE),
             debug_view: match self.debug_view {
                 SsaoDebugView::DepthLayer(k) => {
                     SsaoDebugView::DepthLayer(k.min(self.clamped_layers() - 1))
@@ -763,6 +804,11 @@ impl MultiLayerSsao {
         check_u32("steps", self.steps, Self::STEPS_RANGE);
         check_u32("blur_radius", self.blur_radius, Self::BLUR_RADIUS_RANGE);
         check_u32("layers", self.layers, Self::LAYERS_RANGE);
+        check_u32(
+            "temporal_frames",
+            self.temporal_frames,
+            Self::TEMPORAL_FRAMES_RANGE,
+        );
         if let SsaoBorder::Pixels(pixels) = self.border {
             check_u32("border", pixels, Self::BORDER_RANGE);
         }
@@ -912,9 +958,11 @@ mod tests {
             border: SsaoBorder::Pixels(5000),
             estimator: OcclusionEstimator::RayMarched,
             thickness: f32::NAN,
+            temporal_frames: 1000,
             debug_view: SsaoDebugView::DepthLayer(3),
         };
         let fixed = bad.clamped();
+        assert_eq!(fixed.temporal_frames, 64);
         assert_eq!(fixed.thickness, MultiLayerSsao::default().thickness);
         assert_eq!(fixed.estimator, OcclusionEstimator::RayMarched);
         assert_eq!(fixed.layers, 1);

@@ -188,10 +188,11 @@ fn prepare_ao_view_resources(
         );
         // The automatic layer count may capture a layer more than the AO samples.
         uniform.layer_count = view.sampled_layers;
-        // A camera with temporal jitter (TAA) averages its frames: give each frame another
-        // noise pattern, so they average to more samples rather than repeat one error.
+        // A camera with temporal jitter (TAA) or our accumulation averages its frames: give
+        // each frame another noise pattern, so they average to more samples rather than
+        // repeat one error.
         // Without it the pattern stays, so a still image does not shimmer.
-        if jittered {
+        if jittered || view.accumulates {
             uniform.noise_offset = crate::uniform::temporal_noise_offset(frame_count.0);
         }
         let uniform_offset = uniforms.0.push(&uniform);

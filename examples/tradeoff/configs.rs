@@ -11,6 +11,9 @@ use bevy_multilayer_ssao::{
 
 use crate::args::usage;
 
+/// The still frames after which the temporal rows are measured.
+pub(crate) const TEMPORAL_STILL_FRAMES: [u32; 4] = [1, 4, 16, 64];
+
 /// The depth layer counts the report measures.
 const LAYER_COUNTS: [u32; 5] = [1, 2, 3, 4, 8];
 
@@ -251,6 +254,16 @@ fn all_configs() -> Vec<Config> {
             ));
         }
     }
+    // `balanced` with accumulation, measured after N frames of a still camera.
+    for frames in TEMPORAL_STILL_FRAMES {
+        configs.push(ours(
+            &temporal_name(frames),
+            MultiLayerSsao {
+                temporal_frames: crate::temporal::TEMPORAL_FRAMES,
+                ..MultiLayerSsao::BALANCED
+            },
+        ));
+    }
     for (name, quality) in [
         ("bevy_low", Quality::Low),
         ("bevy_medium", Quality::Medium),
@@ -321,6 +334,31 @@ pub(crate) fn is_auto_count(name: &str) -> bool {
     name.starts_with("auto_l") || name.starts_with("sp_auto_l")
 }
 
+/// The name of the temporal row measured after `frames` still frames: `temporal_n<N>`.
+pub(crate) fn temporal_name(frames: u32) -> String {
+    format!("temporal_n{frames}")
+}
+
+/// The still frames a temporal row is measured after, if `name` is one.
+pub(crate) fn still_frames(name: &str) -> Option<u32> {
+    TEMPORAL_STILL_FRAMES
+        .into_iter()
+        .find(|&frames| temporal_name(frames) == name)
+}
+
+/// The configurations of the `temporal` group: the temporal rows, and `balanced` and
+/// `quality_l1`, which the report compares them with. The group also runs the camera path
+/// and the flicker measure.
+fn in_temporal_group(name: &str) -> bool {
+    still_frames(name).is_some() || name == "balanced" || name == "quality_l1"
+}
+
+/// Whether `list` (the `--configs` value) asks for the camera path and the flicker
+/// measure: `all` or `temporal`.
+pub(crate) fn measures_over_time(list: &str) -> bool {
+    list.split(',').any(|g| matches!(g.trim(), "all" | "temporal"))
+}
+
 /// The name of the cosine-horizon tuning row: `cosine_horizon_b<degrees>_f<falloff>`.
 pub(crate) fn cosine_tuning_name(angle_bias_degrees: u32, falloff: f32) -> String {
     format!(
@@ -384,6 +422,7 @@ pub(crate) fn select_configs(list: &str) -> Vec<Config> {
             "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
             "layers" => all.iter().filter(|c| in_layer_group(&c.name)).collect(),
             "capture" => all.iter().filter(|c| in_capture_group(&c.name)).collect(),
+            "temporal" => all.iter().filter(|c| in_temporal_group(&c.name)).collect(),
             "estimators" => all.iter().filter(|c| in_estimator_group(&c.name)).collect(),
             "resolution" => all
                 .iter()

@@ -29,7 +29,11 @@
 //!   `quality_peel`, peeled, where `quality` captures in one pass); `auto_l8`, `auto_l8_auto`,
 //!   `sp_auto_l8`, `sp_auto_l8_auto`: the automatic layer count up to 8 layers, peeled and in
 //!   one pass, without and with the border; and, to compare with, `balanced`, `lN`,
-//!   `lN_auto` and `quality`), `bevy` (Bevy's SSAO at each quality
+//!   `lN_auto` and `quality`), `temporal` (`temporal_nN`: `balanced` with
+//!   `temporal_frames = 64`, read after N = 1, 4, 16, 64 frames of a still camera; and, to
+//!   compare with, `balanced` and `quality_l1`; the group, and `all`, also run the camera
+//!   path through `nave` (or the `--scene`) with a reference per frame, and the flicker
+//!   of a still camera with TAA's jitter on every scene), `bevy` (Bevy's SSAO at each quality
 //!   level), `all` (everything, the default), or single names such as `fast`, `d8s4`,
 //!   `bitmask_l3_auto`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
@@ -53,13 +57,14 @@
 //! layers, `report.md` has, per scene: the lowest RMSE any of our rows reaches within
 //! `balanced`'s GPU time (against `balanced` and Bevy's High), each estimator at one layer
 //! and at three layers with the border (overall, hidden-occluder and halo RMSE), and the
-//! cosine horizon's angle bias and falloff.
+//! cosine horizon's angle bias and falloff; and the temporal tables (still camera, moving
+//! camera, flicker).
 
 //!
 //! The tool's modules, one concern each: `args` (the command line), `configs` (the
 //! matrix of configurations), `runner` (the scenes and the frames measured on them),
-//! `rows` (the metrics rows and `tradeoff.csv`) and `report` (`report.md` and
-//! `pareto.png`).
+//! `rows` (the metrics rows and `tradeoff.csv`), `temporal` (the camera path and the
+//! flicker measure) and `report` (`report.md` and `pareto.png`).
 
 #[path = "../../tests/common/scenes.rs"]
 mod scenes;
@@ -71,6 +76,7 @@ mod configs;
 mod report;
 mod rows;
 mod runner;
+mod temporal;
 
 use bevy::render::renderer::RenderAdapterInfo;
 use bevy_multilayer_ssao::reference::ReferenceCache;
@@ -94,15 +100,24 @@ fn main() {
 
     let mut rows = Vec::new();
     let mut strips = Vec::new();
+    let mut temporal = temporal::TemporalResults::default();
     for scene_name in &scene_names {
         let setup = runner::load_scene(&mut app, scene_name, &args);
         println!("scene {}: radius {}", setup.name, setup.radius);
-        let scene_rows = runner::run_scene(&mut app, &setup, &args, &configs, &cache, &mut strips);
+        let scene_rows = runner::run_scene(
+            &mut app,
+            &setup,
+            &args,
+            &configs,
+            &cache,
+            &mut strips,
+            &mut temporal,
+        );
         rows.extend(scene_rows);
     }
 
     rows::write_csv(&args.out.join("tradeoff.csv"), &rows, &device);
-    report::write_report(&args, &device, &rows, &strips);
+    report::write_report(&args, &device, &rows, &strips, &temporal);
     report::plot_pareto(&args.out.join("pareto.png"), &rows);
     println!("wrote {}", args.out.display());
 }

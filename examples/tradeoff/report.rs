@@ -16,16 +16,24 @@ use plotters::prelude::*;
 use crate::{
     args::Args,
     configs::{
-        COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, KEEP_PREFIX, cosine_tuning_name,
-        estimator_config_name, in_layer_group, is_auto_count, is_cosine_tuning,
+        COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, KEEP_PREFIX, TEMPORAL_STILL_FRAMES,
+        cosine_tuning_name, estimator_config_name, in_layer_group, is_auto_count,
+        is_cosine_tuning, temporal_name,
     },
     rows::{BEVY_AO_ESTIMATOR, Row},
     runner::{BEVY_SSAO_RADIUS, MEASURED_FRAMES, Strip, WARMUP_FRAMES, write_or_warn},
+    temporal::{FLICKER_FRAMES, PATH_FRAMES, PATH_STEP, TEMPORAL_FRAMES, TemporalResults},
 };
 
 /// Writes `report.md` in the output directory: the table of every row against the
 /// cosine-weighted reference, the other tables, the Pareto plot and each scene's strip.
-pub(crate) fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[Strip]) {
+pub(crate) fn write_report(
+    args: &Args,
+    device: &str,
+    rows: &[Row],
+    strips: &[Strip],
+    temporal: &TemporalResults,
+) {
     let mut md = String::new();
     let date = std::process::Command::new("date")
         .arg("+%Y-%m-%d")
@@ -85,6 +93,7 @@ pub(crate) fn write_report(args: &Args, device: &str, rows: &[Row], strips: &[St
     write_budget_table(&mut md, rows);
     write_estimator_table(&mut md, rows);
     write_cosine_tuning_table(&mut md, rows);
+    write_temporal_tables(&mut md, rows, temporal);
     let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
     for strip in strips {
         let relative = strip
@@ -340,6 +349,118 @@ fn write_skip_table(md: &mut String, rows: &[Row]) {
             kept.metrics.rmse,
             skipped.metrics.rmse - kept.metrics.rmse,
         );
+    }
+}
+
+/// The temporal measurements: the still-camera rows against `balanced` and `quality_l1`,
+/// the camera path frame by frame, and the flicker with TAA's jitter.
+fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResults) {
+    let ours = our_cosine_rows(rows);
+    let still: Vec<String> = TEMPORAL_STILL_FRAMES.map(temporal_name).to_vec();
+    let scenes: Vec<String> = scene_names(&ours)
+        .into_iter()
+        .filter(|scene| still.iter().any(|name| find_row(&ours, scene, name).is_some()))
+        .collect();
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let rmse = |r: Option<&Row>| r.map_or_else(|| "–".into(), |r| format!("{:.4}", r.metrics.rmse));
+    if !scenes.is_empty() {
+        let _ = writeln!(md, "\n## Temporal accumulation: still camera\n");
+        let _ = writeln!(
+            md,
+            "`balanced` with `temporal_frames = {TEMPORAL_FRAMES}`, its AO read after N frames of a still camera from a reset \
+             history (`temporal_nN`; the first N frames are averaged with equal weights), beside `balanced` (one frame, a \
+             static noise pattern) and `quality_l1` (`quality`'s samples on one layer). GPU time is per frame, the temporal \
+             stage included. The goal: `temporal_n16` at or below `quality_l1`'s RMSE, at ≤ 1.2× `balanced`'s time.\n"
+        );
+        let _ = writeln!(
+            md,
+            "| scene | balanced | {} | quality_l1 | n16 ≤ quality_l1 | GPU ms balanced / temporal | ratio |",
+            still.join(" | ")
+        );
+        let _ = writeln!(md, "|---|---|{}---|---|---|---|", "---|".repeat(still.len()));
+        for scene in &scenes {
+            let balanced = find_row(&ours, scene, "balanced");
+            let quality = find_row(&ours, scene, "quality_l1");
+            let n16 = find_row(&ours, scene, &temporal_name(16));
+            let met = match (n16, quality) {
+                (Some(n), Some(q)) if n.metrics.rmse <= q.metrics.rmse => "yes",
+                (Some(_), Some(_)) => "no",
+                _ => "–",
+            };
+            let cells: Vec<String> = still.iter().map(|name| rmse(find_row(&ours, scene, name))).collect();
+            let _ = writeln!(
+                md,
+                "| {scene} | {} | {} | {} | {met} | {} / {} | {} |",
+                rmse(balanced),
+                cells.join(" | "),
+                rmse(quality),
+                ms(balanced.and_then(|r| r.gpu_ms)),
+                ms(n16.and_then(|r| r.gpu_ms)),
+                ratio_cell(
+                    n16.and_then(|r| r.gpu_ms).map(|v| v as f32),
+                    balanced.and_then(|r| r.gpu_ms).map(|v| v as f32)
+                ),
+            );
+        }
+    }
+    if let Some((scene, frames)) = &temporal.path {
+        let _ = writeln!(md, "\n## Temporal accumulation: moving camera\n");
+        let _ = writeln!(
+            md,
+            "`{scene}`: the eye and its target move sideways together by {PATH_STEP} × their distance per frame, \
+             {PATH_FRAMES} frames, after the camera rested at the start; a reference traced per frame. RMSE over the \
+             pixels that see geometry, of `balanced` without and with accumulation (`temporal_frames = {TEMPORAL_FRAMES}`), \
+             and over the pixels each frame disoccludes (whose surface the previous frame did not see at that depth): \
+             the ghosting. The goal: with accumulation never more than 10 % above one frame.\n"
+        );
+        let _ = writeln!(
+            md,
+            "| frame | RMSE one frame | RMSE accumulated | ratio | disoccluded px | disoccluded RMSE one frame / accumulated |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+        for (i, frame) in frames.iter().enumerate() {
+            let _ = writeln!(
+                md,
+                "| {i} | {:.4} | {:.4} | {} | {} | {} / {} |",
+                frame.single_rmse,
+                frame.accumulated_rmse,
+                ratio_cell(Some(frame.accumulated_rmse), Some(frame.single_rmse)),
+                frame.disoccluded,
+                f(frame.single_disoccluded_rmse),
+                f(frame.accumulated_disoccluded_rmse),
+            );
+        }
+    }
+    if !temporal.flicker.is_empty() {
+        let _ = writeln!(md, "\n## Flicker with TAA's jitter\n");
+        let _ = writeln!(
+            md,
+            "A still camera with `TemporalJitter` set every frame as Bevy's TAA sets it (Halton (2, 3), 8 points): \
+             the mean per-pixel change of the AO between consecutive frames, over {FLICKER_FRAMES} frame pairs and the \
+             pixels that see geometry. This is the AO each method hands to the shading, before TAA's own blend of the \
+             shaded image.\n"
+        );
+        let _ = writeln!(md, "| scene | balanced | balanced, accumulated | Bevy SSAO High |");
+        let _ = writeln!(md, "|---|---|---|---|");
+        let mut scenes: Vec<&str> = temporal.flicker.iter().map(|f| f.scene.as_str()).collect();
+        scenes.dedup();
+        for scene in scenes {
+            let cell = |config: &str| {
+                temporal
+                    .flicker
+                    .iter()
+                    .find(|f| f.scene == scene && f.config == config)
+                    .map_or_else(|| "–".into(), |f| format!("{:.4}", f.mean_change))
+            };
+            let _ = writeln!(
+                md,
+                "| {scene} | {} | {} | {} |",
+                cell("balanced"),
+                cell("balanced_temporal"),
+                cell("bevy_high")
+            );
+        }
     }
 }
 

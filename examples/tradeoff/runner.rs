@@ -242,6 +242,7 @@ pub(crate) fn run_scene(
     configs: &[Config],
     cache: &ReferenceCache,
     strips: &mut Vec<Strip>,
+    temporal: &mut crate::temporal::TemporalResults,
 ) -> Vec<Row> {
     let camera = spawn_camera(app, setup, args);
     let references = render_references(app, camera.entity, setup, args, cache);
@@ -268,6 +269,21 @@ pub(crate) fn run_scene(
     let mut rows = Vec::new();
     for config in configs {
         rows.extend(run_config(app, &run, config, &mut strip_images));
+    }
+    if crate::configs::measures_over_time(&args.configs) {
+        let capture = &run.camera.capture;
+        temporal.flicker.extend(crate::temporal::measure_flicker(
+            app,
+            run.camera.entity,
+            capture,
+            setup,
+            &sky,
+        ));
+        if args.scene.is_some() || setup.name == crate::temporal::PATH_SCENE {
+            let frames =
+                crate::temporal::run_path(app, run.camera.entity, capture, setup, args, cache);
+            temporal.path = Some((setup.name.clone(), frames));
+        }
     }
     app.world_mut().despawn(run.camera.entity);
 
@@ -420,6 +436,17 @@ fn run_config(
     // Bevy's depth prepass is measured alongside, and not counted in the AO's time.
     spans.push(PREPASS_SPAN);
     let mut measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
+    // A temporal row's AO is read after N frames of a still camera, from a reset history
+    // (its time is per frame, measured above like every row's).
+    if let Some(frames) = crate::configs::still_frames(&config.name) {
+        app.world_mut()
+            .entity_mut(run.camera.entity)
+            .insert(bevy_multilayer_ssao::ResetSsaoHistory);
+        // The reset frame is the first; the readback below reads the N-th.
+        for _ in 1..frames {
+            support::pump(app);
+        }
+    }
     let prepass_ms = measured.span_ms.pop().flatten();
     // The stages the mode does not run have no time; none at all means no timestamps.
     let gpu_ms = measured

@@ -112,6 +112,23 @@ impl ReferenceView {
         })
     }
 
+    /// The world point that `pixel`'s centre sees at view depth `view_depth` (as
+    /// [`Reference::view_depth`] gives it).
+    pub fn point_at(&self, pixel: UVec2, view_depth: f32) -> Vec3 {
+        let (origin, direction) = self.primary_ray(&self.world_from_clip(), pixel);
+        let forward = -self.world_from_view.z_axis.xyz().normalize();
+        // The ray starts on the near plane: advance it to the depth along the forward axis.
+        let t = (view_depth - self.view_depth(origin)) / direction.dot(forward);
+        origin + direction * t
+    }
+
+    /// The pixel a world point lands on, if it is on screen, and its view depth.
+    pub fn project(&self, world: Vec3) -> Option<(UVec2, f32)> {
+        let clip_from_world = self.clip_from_view * self.world_from_view.inverse();
+        let pixel = self.pixel_of(&clip_from_world, world)?;
+        Some((pixel, self.view_depth(world)))
+    }
+
     fn world_from_clip(&self) -> Mat4 {
         self.world_from_view * self.clip_from_view.inverse()
     }

@@ -102,45 +102,66 @@ pub fn has_flag(flag: &str) -> bool {
 /// Reads a texture back to the CPU (pumping frames until it arrives), without the row
 /// padding of the copy.
 pub fn read_texture(app: &mut App, image: Handle<Image>, bytes_per_pixel: u32) -> Vec<u8> {
+    read_textures(app, &[image], bytes_per_pixel).remove(0)
+}
+
+/// Reads textures back to the CPU, all copied in the same frame (pumping frames until
+/// every copy arrives), without the row padding of the copies.
+pub fn read_textures(
+    app: &mut App,
+    images: &[Handle<Image>],
+    bytes_per_pixel: u32,
+) -> Vec<Vec<u8>> {
     use bevy::render::gpu_readback::{Readback, ReadbackComplete};
     use std::sync::{Arc, Mutex};
 
-    let size = {
-        let images = app.world().resource::<Assets<Image>>();
-        let image = images.get(&image).expect("no such image");
-        UVec2::new(image.width(), image.height())
-    };
-    let slot: Arc<Mutex<Option<Vec<u8>>>> = default();
-    let sink = slot.clone();
-    let reader = app
-        .world_mut()
-        .spawn(Readback::texture(image))
-        .observe(move |event: On<ReadbackComplete>| {
-            *sink.lock().unwrap() = Some(event.data.clone());
-        })
-        .id();
-    let mut data = None;
+    let mut pending = Vec::new();
+    for image in images {
+        let size = {
+            let images = app.world().resource::<Assets<Image>>();
+            let image = images.get(image).expect("no such image");
+            UVec2::new(image.width(), image.height())
+        };
+        let slot: Arc<Mutex<Option<Vec<u8>>>> = default();
+        let sink = slot.clone();
+        let reader = app
+            .world_mut()
+            .spawn(Readback::texture(image.clone()))
+            .observe(move |event: On<ReadbackComplete>| {
+                *sink.lock().unwrap() = Some(event.data.clone());
+            })
+            .id();
+        pending.push((size, slot, reader));
+    }
     for _ in 0..10 {
         pump(app);
-        data = slot.lock().unwrap().take();
-        if data.is_some() {
+        if pending.iter().all(|(_, slot, _)| slot.lock().unwrap().is_some()) {
             break;
         }
     }
-    app.world_mut().despawn(reader);
-    let data = data.expect("texture readback did not complete within 10 frames");
-    let row = (size.x * bytes_per_pixel) as usize;
-    if data.len() == row * size.y as usize {
-        return data;
-    }
-    let padded_row = row.next_multiple_of(256);
-    assert_eq!(
-        data.len(),
-        padded_row * size.y as usize,
-        "unexpected readback size"
-    );
-    data.chunks_exact(padded_row)
-        .flat_map(|r| r[..row].iter().copied())
+    pending
+        .into_iter()
+        .map(|(size, slot, reader)| {
+            app.world_mut().despawn(reader);
+            let data = slot
+                .lock()
+                .unwrap()
+                .take()
+                .expect("texture readback did not complete within 10 frames");
+            let row = (size.x * bytes_per_pixel) as usize;
+            if data.len() == row * size.y as usize {
+                return data;
+            }
+            let padded_row = row.next_multiple_of(256);
+            assert_eq!(
+                data.len(),
+                padded_row * size.y as usize,
+                "unexpected readback size"
+            );
+            data.chunks_exact(padded_row)
+                .flat_map(|r| r[..row].iter().copied())
+                .collect()
+        })
         .collect()
 }
 

@@ -466,6 +466,30 @@ impl Harness {
         support::read_r32(&mut self.app, capture)
     }
 
+    /// The AO captures of `cameras`, all from the same frame (the next one).
+    pub fn read_aos(&mut self, cameras: &[Entity]) -> Vec<Vec<f32>> {
+        let captures: Vec<Handle<Image>> = cameras
+            .iter()
+            .map(|&camera| {
+                self.app
+                    .world()
+                    .get::<SsaoCapture>(camera)
+                    .expect("the camera has no AO capture")
+                    .image
+                    .clone()
+            })
+            .collect();
+        support::read_textures(&mut self.app, &captures, 4)
+            .iter()
+            .map(|bytes| {
+                bytes
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                    .collect()
+            })
+            .collect()
+    }
+
     /// The latest value of a diagnostic.
     pub fn diagnostic(&self, path: &bevy::diagnostic::DiagnosticPath) -> Option<f64> {
         self.app

@@ -137,6 +137,13 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
         "blur/blur.wgsl",
         &[AO_FORMAT, optional!(Flag("BLUR_HORIZONTAL"))],
     ),
+    (
+        "temporal/temporal.wgsl",
+        &[
+            AO_FORMAT,
+            &[&[Flag("TEMPORAL_ACCUMULATE")], &[Flag("TEMPORAL_RESOLVE")]],
+        ],
+    ),
     ("capture/capture.wgsl", &[]),
     ("debug_view/debug_view.wgsl", &[]),
 ];

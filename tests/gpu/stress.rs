@@ -1070,6 +1070,13 @@ fn expected_allocations(
             all.push(texture("multilayer_ssao_reach_far", UVec2::ONE, 1, 4));
         }
     }
+    // Temporal accumulation: two Rgba16Uint histories, viewport-sized (read one frame,
+    // written the next).
+    if settings.temporal_frames > 1 {
+        for _ in 0..2 {
+            all.push(texture("multilayer_ssao_temporal_history", size, 1, 8));
+        }
+    }
     all
 }
 
@@ -1194,6 +1201,14 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
                 ..with_estimator(OcclusionEstimator::VisibilityBitmask)
             },
             None,
+        ),
+        (
+            "dual resolution, temporal accumulation, odd viewport",
+            MultiLayerSsao {
+                temporal_frames: 16,
+                ..default()
+            },
+            Some((UVec2::new(3, 0), UVec2::new(151, 89))),
         ),
         (
             "dual resolution, 1 layer, auto border, bitmask",

@@ -1,0 +1,333 @@
+//! The measurements of AO over frames that are not one configuration's row: a short
+//! camera path with a reference traced per frame (the error per frame, and in the pixels
+//! each frame disoccludes), and the flicker of a still camera with TAA's jitter. The
+//! still-camera rows after N accumulated frames are configurations (`temporal_nN`).
+
+use std::sync::{Arc, Mutex};
+
+use bevy::{
+    pbr::ScreenSpaceAmbientOcclusion,
+    prelude::*,
+    render::{
+        camera::TemporalJitter,
+        gpu_readback::{Readback, ReadbackComplete},
+    },
+};
+use bevy_multilayer_ssao::{
+    MultiLayerSsao, ResetSsaoHistory,
+    reference::{Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer},
+};
+
+use crate::{args::Args, configs::Method, runner::SceneSetup, support};
+
+/// The history length of the temporal rows, the path and the flicker measure: longer than
+/// the 64 still frames measured, so those rows show the average of N frames.
+pub(crate) const TEMPORAL_FRAMES: u32 = 64;
+/// The built-in scene the camera path goes through (or the one `--scene` names): the
+/// nave, whose columns pass in front of the aisles and uncover them.
+pub(crate) const PATH_SCENE: &str = "nave";
+/// Frames on the camera path.
+pub(crate) const PATH_FRAMES: usize = 12;
+/// The path's sideways step per frame, as a fraction of the eye's distance to its target.
+pub(crate) const PATH_STEP: f32 = 0.02;
+/// Frames the camera rests at the path's start before it moves (the pipelines compile,
+/// and the accumulated AO converges as it would for a camera that stood still).
+const REST_FRAMES: usize = 16;
+/// Frames whose frame-to-frame change the flicker measure averages.
+pub(crate) const FLICKER_FRAMES: usize = 16;
+/// A pixel is disoccluded where its surface, projected into the last frame, is not what
+/// the last frame's reference saw there within this fraction of its view depth.
+const DISOCCLUSION_TOLERANCE: f32 = 0.01;
+
+/// One frame of the camera path: the RMSE of ours without and with accumulation over the
+/// pixels that see geometry, and over the pixels this frame disoccluded.
+pub(crate) struct PathFrame {
+    pub(crate) single_rmse: f32,
+    pub(crate) accumulated_rmse: f32,
+    pub(crate) disoccluded: usize,
+    pub(crate) single_disoccluded_rmse: Option<f32>,
+    pub(crate) accumulated_disoccluded_rmse: Option<f32>,
+}
+
+/// The mean per-pixel change between consecutive frames of one configuration on one
+/// scene, with TAA's jitter on a still camera.
+pub(crate) struct Flicker {
+    pub(crate) scene: String,
+    pub(crate) config: &'static str,
+    pub(crate) mean_change: f32,
+}
+
+/// What the temporal measurements found.
+#[derive(Default)]
+pub(crate) struct TemporalResults {
+    /// The path's scene and its frames.
+    pub(crate) path: Option<(String, Vec<PathFrame>)>,
+    pub(crate) flicker: Vec<Flicker>,
+}
+
+/// Ours as the path and the flicker measure run it: `balanced` at the scene's radius,
+/// with or without accumulation.
+fn ours(radius: f32, accumulate: bool) -> MultiLayerSsao {
+    MultiLayerSsao {
+        radius,
+        temporal_frames: if accumulate { TEMPORAL_FRAMES } else { 0 },
+        ..MultiLayerSsao::BALANCED
+    }
+}
+
+/// Puts `method` on `camera` in place of whatever AO it had.
+fn put(app: &mut App, camera: Entity, method: &Method) {
+    let mut entity = app.world_mut().entity_mut(camera);
+    entity.remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>();
+    match method {
+        Method::Ours(settings) => {
+            entity.insert((settings.clone(), ResetSsaoHistory));
+        }
+        Method::Bevy(quality_level) => {
+            entity.insert(ScreenSpaceAmbientOcclusion {
+                quality_level: *quality_level,
+                ..default()
+            });
+        }
+    }
+}
+
+/// Renders one frame per entry of `before_frame` (which sets up that frame) and returns
+/// the AO capture of each, every capture read back from its own frame.
+fn stream_captures(
+    app: &mut App,
+    capture: &Handle<Image>,
+    frames: usize,
+    mut before_frame: impl FnMut(&mut App, usize),
+) -> Vec<Vec<f32>> {
+    let slots: Vec<Arc<Mutex<Option<Vec<u8>>>>> = (0..frames).map(|_| default()).collect();
+    let mut readers = Vec::new();
+    for (i, slot) in slots.iter().enumerate() {
+        before_frame(app, i);
+        let sink = slot.clone();
+        readers.push(
+            app.world_mut()
+                .spawn(Readback::texture(capture.clone()))
+                .observe(move |event: On<ReadbackComplete>| {
+                    *sink.lock().unwrap() = Some(event.data.clone());
+                })
+                .id(),
+        );
+        support::pump(app);
+    }
+    for _ in 0..10 {
+        if slots.iter().all(|s| s.lock().unwrap().is_some()) {
+            break;
+        }
+        support::pump(app);
+    }
+    for reader in readers {
+        app.world_mut().despawn(reader);
+    }
+    slots
+        .iter()
+        .map(|slot| {
+            let bytes = slot
+                .lock()
+                .unwrap()
+                .take()
+                .expect("an AO readback did not complete within 10 frames");
+            bytes
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect()
+        })
+        .collect()
+}
+
+/// The camera's pose on frame `i` of the path: the eye and its target moved sideways
+/// together, so near objects pass in front of far ones and uncover what they hid.
+fn path_pose(setup: &SceneSetup, i: usize) -> Transform {
+    let forward = setup.target - setup.eye;
+    let side = forward.cross(Vec3::Y).normalize_or(Vec3::X);
+    let offset = side * forward.length() * PATH_STEP * (i as f32 - (PATH_FRAMES - 1) as f32 / 2.0);
+    Transform::from_translation(setup.eye + offset).looking_at(setup.target + offset, Vec3::Y)
+}
+
+/// The camera path on the scene: `balanced` without and with accumulation, each resting
+/// at the start and then moving one step per frame; a reference traced (or read from
+/// `cache`) per frame.
+pub(crate) fn run_path(
+    app: &mut App,
+    camera: Entity,
+    capture: &Handle<Image>,
+    setup: &SceneSetup,
+    args: &Args,
+    cache: &ReferenceCache,
+) -> Vec<PathFrame> {
+    let mut runs = Vec::new();
+    let mut views = Vec::new();
+    for accumulate in [false, true] {
+        put(app, camera, &Method::Ours(ours(setup.radius, accumulate)));
+        *app.world_mut().get_mut::<Transform>(camera).unwrap() = path_pose(setup, 0);
+        for _ in 0..REST_FRAMES {
+            support::pump(app);
+        }
+        views.clear();
+        let aos = stream_captures(app, capture, PATH_FRAMES, |app, i| {
+            *app.world_mut().get_mut::<Transform>(camera).unwrap() = path_pose(setup, i);
+        });
+        runs.push(aos);
+        // The views the frames were rendered with: the same poses for both runs.
+        for i in 0..PATH_FRAMES {
+            let pose = path_pose(setup, i);
+            let world = app.world();
+            let camera = world.get::<Camera>(camera).unwrap();
+            views.push(
+                ReferenceView::from_camera(camera, &GlobalTransform::from(pose))
+                    .expect("the camera has no size"),
+            );
+        }
+    }
+    let geometry = bevy_multilayer_ssao::reference::scene_geometry(app.world_mut());
+    let mut tracer = None;
+    let settings = ReferenceSettings {
+        radius: setup.radius,
+        samples: args.spp,
+        estimator: Estimator::Cosine,
+    };
+    let references: Vec<Reference> = views
+        .iter()
+        .map(|view| {
+            cache.get_or_render(
+                &geometry,
+                || {
+                    tracer
+                        .take()
+                        .unwrap_or_else(|| Tracer::from_geometry(&geometry))
+                },
+                view,
+                &settings,
+                true,
+            )
+        })
+        .collect();
+    (0..PATH_FRAMES)
+        .map(|i| {
+            let reference = &references[i];
+            let geometry_pixels: Vec<usize> =
+                (0..reference.ao.len()).filter(|&p| !reference.is_sky(p)).collect();
+            let disoccluded: Vec<usize> = if i == 0 {
+                Vec::new()
+            } else {
+                geometry_pixels
+                    .iter()
+                    .copied()
+                    .filter(|&p| disoccluded(&views[i], reference, &views[i - 1], &references[i - 1], p))
+                    .collect()
+            };
+            let rmse = |ao: &[f32], pixels: &[usize]| {
+                (!pixels.is_empty()).then(|| {
+                    let sum: f32 = pixels
+                        .iter()
+                        .map(|&p| (ao[p] - reference.ao[p]).powi(2))
+                        .sum();
+                    (sum / pixels.len() as f32).sqrt()
+                })
+            };
+            PathFrame {
+                single_rmse: rmse(&runs[0][i], &geometry_pixels).unwrap_or(0.0),
+                accumulated_rmse: rmse(&runs[1][i], &geometry_pixels).unwrap_or(0.0),
+                disoccluded: disoccluded.len(),
+                single_disoccluded_rmse: rmse(&runs[0][i], &disoccluded),
+                accumulated_disoccluded_rmse: rmse(&runs[1][i], &disoccluded),
+            }
+        })
+        .collect()
+}
+
+/// Whether pixel `p` of a frame sees a surface the previous frame did not: its point,
+/// projected into the previous view, lands off screen, on sky, or on a surface at another
+/// depth.
+fn disoccluded(
+    view: &ReferenceView,
+    reference: &Reference,
+    previous_view: &ReferenceView,
+    previous: &Reference,
+    p: usize,
+) -> bool {
+    let pixel = UVec2::new(p as u32 % view.size.x, p as u32 / view.size.x);
+    let point = view.point_at(pixel, reference.view_depth[p]);
+    let Some((previous_pixel, depth)) = previous_view.project(point) else {
+        return true;
+    };
+    let q = (previous_pixel.y * previous_view.size.x + previous_pixel.x) as usize;
+    previous.is_sky(q) || (previous.view_depth[q] - depth).abs() > DISOCCLUSION_TOLERANCE * depth
+}
+
+/// The configurations the flicker measure compares: ours without and with accumulation,
+/// and Bevy's SSAO High, all with TAA's jitter.
+fn flicker_methods(radius: f32) -> [(&'static str, Method); 3] {
+    [
+        ("balanced", Method::Ours(ours(radius, false))),
+        ("balanced_temporal", Method::Ours(ours(radius, true))),
+        (
+            "bevy_high",
+            Method::Bevy(bevy::pbr::ScreenSpaceAmbientOcclusionQualityLevel::High),
+        ),
+    ]
+}
+
+/// The jitter of frame `i`, as Bevy's TAA sets it: a point of the Halton sequence in
+/// bases 2 and 3, centred on the pixel.
+fn taa_jitter(i: usize) -> Vec2 {
+    fn radical_inverse(mut n: usize, base: usize) -> f32 {
+        let (mut scale, mut value) = (1.0, 0.0);
+        while n > 0 {
+            scale /= base as f32;
+            value += scale * (n % base) as f32;
+            n /= base;
+        }
+        value
+    }
+    let n = i % 8 + 1;
+    Vec2::new(radical_inverse(n, 2), radical_inverse(n, 3)) - 0.5
+}
+
+/// The mean per-pixel change of the AO between consecutive frames of a still camera with
+/// TAA's jitter, over the pixels that see geometry (`sky` marks the others), for each of
+/// [`flicker_methods`].
+pub(crate) fn measure_flicker(
+    app: &mut App,
+    camera: Entity,
+    capture: &Handle<Image>,
+    setup: &SceneSetup,
+    sky: &[bool],
+) -> Vec<Flicker> {
+    let mut flicker = Vec::new();
+    for (config, method) in flicker_methods(setup.radius) {
+        put(app, camera, &method);
+        app.world_mut()
+            .entity_mut(camera)
+            .insert(TemporalJitter::default());
+        let mut frame = 0;
+        let mut jitter = |app: &mut App| {
+            app.world_mut().get_mut::<TemporalJitter>(camera).unwrap().offset = taa_jitter(frame);
+            frame += 1;
+        };
+        for _ in 0..REST_FRAMES {
+            jitter(app);
+            support::pump(app);
+        }
+        let aos = stream_captures(app, capture, FLICKER_FRAMES + 1, |app, _| jitter(app));
+        let pixels: Vec<usize> = (0..sky.len()).filter(|&p| !sky[p]).collect();
+        let total: f32 = aos
+            .windows(2)
+            .map(|pair| pixels.iter().map(|&p| (pair[1][p] - pair[0][p]).abs()).sum::<f32>())
+            .sum();
+        flicker.push(Flicker {
+            scene: setup.name.clone(),
+            config,
+            mean_change: total / (pixels.len() * FLICKER_FRAMES).max(1) as f32,
+        });
+        app.world_mut()
+            .entity_mut(camera)
+            .remove::<TemporalJitter>();
+    }
+    flicker
+}
