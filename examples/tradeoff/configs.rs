@@ -356,7 +356,8 @@ fn in_temporal_group(name: &str) -> bool {
 /// Whether `list` (the `--configs` value) asks for the camera path and the flicker
 /// measure: `all` or `temporal`.
 pub(crate) fn measures_over_time(list: &str) -> bool {
-    list.split(',').any(|g| matches!(g.trim(), "all" | "temporal"))
+    list.split(',')
+        .any(|g| matches!(g.trim(), "all" | "temporal"))
 }
 
 /// The name of the cosine-horizon tuning row: `cosine_horizon_b<degrees>_f<falloff>`.

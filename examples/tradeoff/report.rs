@@ -17,8 +17,8 @@ use crate::{
     args::Args,
     configs::{
         COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, KEEP_PREFIX, TEMPORAL_STILL_FRAMES,
-        cosine_tuning_name, estimator_config_name, in_layer_group, is_auto_count,
-        is_cosine_tuning, temporal_name,
+        cosine_tuning_name, estimator_config_name, in_layer_group, is_auto_count, is_cosine_tuning,
+        temporal_name,
     },
     rows::{BEVY_AO_ESTIMATOR, Row},
     runner::{BEVY_SSAO_RADIUS, MEASURED_FRAMES, Strip, WARMUP_FRAMES, write_or_warn},
@@ -359,7 +359,11 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
     let still: Vec<String> = TEMPORAL_STILL_FRAMES.map(temporal_name).to_vec();
     let scenes: Vec<String> = scene_names(&ours)
         .into_iter()
-        .filter(|scene| still.iter().any(|name| find_row(&ours, scene, name).is_some()))
+        .filter(|scene| {
+            still
+                .iter()
+                .any(|name| find_row(&ours, scene, name).is_some())
+        })
         .collect();
     let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
     let rmse = |r: Option<&Row>| r.map_or_else(|| "–".into(), |r| format!("{:.4}", r.metrics.rmse));
@@ -377,7 +381,11 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
             "| scene | balanced | {} | quality_l1 | n16 ≤ quality_l1 | GPU ms balanced / temporal | ratio |",
             still.join(" | ")
         );
-        let _ = writeln!(md, "|---|---|{}---|---|---|---|", "---|".repeat(still.len()));
+        let _ = writeln!(
+            md,
+            "|---|---|{}---|---|---|---|",
+            "---|".repeat(still.len())
+        );
         for scene in &scenes {
             let balanced = find_row(&ours, scene, "balanced");
             let quality = find_row(&ours, scene, "quality_l1");
@@ -387,7 +395,10 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
                 (Some(_), Some(_)) => "no",
                 _ => "–",
             };
-            let cells: Vec<String> = still.iter().map(|name| rmse(find_row(&ours, scene, name))).collect();
+            let cells: Vec<String> = still
+                .iter()
+                .map(|name| rmse(find_row(&ours, scene, name)))
+                .collect();
             let _ = writeln!(
                 md,
                 "| {scene} | {} | {} | {} | {met} | {} / {} | {} |",
@@ -441,7 +452,10 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
              pixels that see geometry. This is the AO each method hands to the shading, before TAA's own blend of the \
              shaded image.\n"
         );
-        let _ = writeln!(md, "| scene | balanced | balanced, accumulated | Bevy SSAO High |");
+        let _ = writeln!(
+            md,
+            "| scene | balanced | balanced, accumulated | Bevy SSAO High |"
+        );
         let _ = writeln!(md, "|---|---|---|---|");
         let mut scenes: Vec<&str> = temporal.flicker.iter().map(|f| f.scene.as_str()).collect();
         scenes.dedup();

@@ -210,15 +210,18 @@ pub(crate) fn run_path(
     (0..PATH_FRAMES)
         .map(|i| {
             let reference = &references[i];
-            let geometry_pixels: Vec<usize> =
-                (0..reference.ao.len()).filter(|&p| !reference.is_sky(p)).collect();
+            let geometry_pixels: Vec<usize> = (0..reference.ao.len())
+                .filter(|&p| !reference.is_sky(p))
+                .collect();
             let disoccluded: Vec<usize> = if i == 0 {
                 Vec::new()
             } else {
                 geometry_pixels
                     .iter()
                     .copied()
-                    .filter(|&p| disoccluded(&views[i], reference, &views[i - 1], &references[i - 1], p))
+                    .filter(|&p| {
+                        disoccluded(&views[i], reference, &views[i - 1], &references[i - 1], p)
+                    })
                     .collect()
             };
             let rmse = |ao: &[f32], pixels: &[usize]| {
@@ -307,7 +310,10 @@ pub(crate) fn measure_flicker(
             .insert(TemporalJitter::default());
         let mut frame = 0;
         let mut jitter = |app: &mut App| {
-            app.world_mut().get_mut::<TemporalJitter>(camera).unwrap().offset = taa_jitter(frame);
+            app.world_mut()
+                .get_mut::<TemporalJitter>(camera)
+                .unwrap()
+                .offset = taa_jitter(frame);
             frame += 1;
         };
         for _ in 0..REST_FRAMES {
@@ -318,7 +324,12 @@ pub(crate) fn measure_flicker(
         let pixels: Vec<usize> = (0..sky.len()).filter(|&p| !sky[p]).collect();
         let total: f32 = aos
             .windows(2)
-            .map(|pair| pixels.iter().map(|&p| (pair[1][p] - pair[0][p]).abs()).sum::<f32>())
+            .map(|pair| {
+                pixels
+                    .iter()
+                    .map(|&p| (pair[1][p] - pair[0][p]).abs())
+                    .sum::<f32>()
+            })
             .sum();
         flicker.push(Flicker {
             scene: setup.name.clone(),

@@ -106,13 +106,17 @@ fn consume_history_resets(mut main_world: ResMut<MainWorld>) {
 fn add_motion_vector_prepass(
     mut commands: Commands,
     cameras: Query<
-        (Entity, &Camera, &MultiLayerSsao, crate::extract::UsableCamera),
+        (
+            Entity,
+            &Camera,
+            &MultiLayerSsao,
+            crate::extract::UsableCamera,
+        ),
         Without<MotionVectorPrepass>,
     >,
 ) {
     for (entity, camera, settings, (msaa, depth, normal)) in &cameras {
-        if settings.clamped().accumulates() && gets_ambient_occlusion(camera, msaa, depth, normal)
-        {
+        if settings.clamped().accumulates() && gets_ambient_occlusion(camera, msaa, depth, normal) {
             commands.entity(entity).insert(MotionVectorPrepass);
         }
     }
@@ -385,11 +389,7 @@ fn prepare_temporal_bind_groups(
 /// The `Core3d` system of the temporal stage: after the AO is complete at full resolution,
 /// before the blur; only for cameras that accumulate.
 pub(crate) fn temporal(
-    view: ViewQuery<(
-        &ViewUniformOffset,
-        &AoViewResources,
-        &TemporalBindGroups,
-    )>,
+    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &TemporalBindGroups)>,
     pipelines: Res<TemporalPipelines>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,

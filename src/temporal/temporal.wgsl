@@ -9,7 +9,9 @@
 //     x: the accumulated AO, unorm16 (its step, 1.5e-5, stalls the blend only on changes
 //        below step · frames / 2 ≤ 5e-4 at 64 frames);
 //     y: the offset of the surface's plane from the camera that wrote it, dot(n, p − eye)
-//        in world units, as f16 bits (relative error 2⁻¹¹ of a distance to the eye);
+//        in world units: a sign bit and 15 bits of log2 |offset| over 2⁻²⁰ to 2²⁰ (a
+//        relative step of 2^(40 / 32767) − 1 ≈ 8.5e-4, as fine as f16's, without the f16
+//        conversions some backends lack);
 //     z, w: the world normal, octahedral, 12 bits a coordinate (about 0.05°), and the
 //        frames the AO averages (0: no history) in the low 4 bits of each.
 
@@ -56,8 +58,22 @@ struct TemporalSettings {
 const PLANE_TOLERANCE: f32 = 0.01;
 // ... and when the normals agree to within about 25° (cos 25° ≈ 0.9).
 const NORMAL_AGREEMENT: f32 = 0.9;
-// The largest finite f16: planes farther from the eye keep no history.
-const MAX_PLANE_OFFSET: f32 = 65504.0;
+// The plane offsets the history holds, log2 |offset| from -20 to 20: planes farther from
+// the eye than 2²⁰ ≈ 1e6 world units keep no history, nearer than 2⁻²⁰ are taken to pass
+// through it.
+const PLANE_OFFSET_OCTAVES: f32 = 40.0;
+const MAX_PLANE_OFFSET: f32 = 1048576.0;
+
+fn encode_plane_offset(offset: f32) -> u32 {
+    let level = (log2(max(abs(offset), 1.0 / MAX_PLANE_OFFSET)) / PLANE_OFFSET_OCTAVES + 0.5) * 32767.0;
+    let sign = select(0u, 0x8000u, offset < 0.0);
+    return sign | u32(clamp(round(level), 0.0, 32767.0));
+}
+
+fn decode_plane_offset(code: u32) -> f32 {
+    let magnitude = exp2((f32(code & 0x7fffu) / 32767.0 - 0.5) * PLANE_OFFSET_OCTAVES);
+    return select(magnitude, -magnitude, (code & 0x8000u) != 0u);
+}
 
 struct History {
     ao: f32,
@@ -69,13 +85,13 @@ struct History {
 fn history_from_texel(t: vec4<u32>) -> History {
     let frames = (t.z & 15u) | ((t.w & 15u) << 4u);
     let octahedral = vec2<f32>(f32(t.z >> 4u), f32(t.w >> 4u)) / 4095.0;
-    return History(f32(t.x) / 65535.0, frames, octahedral_decode(octahedral), unpack2x16float(t.y).x);
+    return History(f32(t.x) / 65535.0, frames, octahedral_decode(octahedral), decode_plane_offset(t.y));
 }
 
 #ifdef TEMPORAL_ACCUMULATE
 fn texel_from_history(h: History) -> vec4<u32> {
     let ao = u32(round(saturate(h.ao) * 65535.0));
-    let offset = pack2x16float(vec2<f32>(h.plane_offset, 0.0)) & 0xffffu;
+    let offset = encode_plane_offset(h.plane_offset);
     let octahedral = vec2<u32>(round(octahedral_encode(h.normal) * 4095.0));
     let frames = min(h.frames, 255u);
     return vec4<u32>(ao, offset, (octahedral.x << 4u) | (frames & 15u), (octahedral.y << 4u) | (frames >> 4u));
@@ -123,7 +139,7 @@ fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
     // The normal prepass stores world-space normals as n · 0.5 + 0.5.
     let normal = normalize(textureLoad(normal_texture, target_pixel, 0).xyz * 2.0 - 1.0);
     // The point relative to this frame's eye, and relative to the eye that wrote the
-    // history (the planes' offsets are relative to the eye, so f16 keeps them precise).
+    // history (the planes' offsets are relative to the eye, so 16 bits keep them precise).
     let from_eye = (view.world_from_view * vec4<f32>(position, 0.0)).xyz;
     let from_previous_eye = from_eye + temporal.camera_offset;
 
@@ -186,11 +202,11 @@ fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
         }
     }
     let plane_offset = dot(normal, from_eye);
-    // Planes beyond f16's range keep no history (f16 would not hold their offset).
+    // Planes beyond the encoding's range keep no history.
     if abs(plane_offset) >= MAX_PLANE_OFFSET {
         frames = 0u;
     }
-    textureStore(next_history, pixel, texel_from_history(History(accumulated, frames, normal, clamp(plane_offset, -MAX_PLANE_OFFSET, MAX_PLANE_OFFSET))));
+    textureStore(next_history, pixel, texel_from_history(History(accumulated, frames, normal, plane_offset)));
 }
 #endif
 

@@ -135,7 +135,10 @@ pub fn read_textures(
     }
     for _ in 0..10 {
         pump(app);
-        if pending.iter().all(|(_, slot, _)| slot.lock().unwrap().is_some()) {
+        if pending
+            .iter()
+            .all(|(_, slot, _)| slot.lock().unwrap().is_some())
+        {
             break;
         }
     }

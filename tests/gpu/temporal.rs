@@ -155,8 +155,11 @@ pub fn accumulation_converges_on_a_still_camera(h: &mut Harness) {
 
 /// After a camera cut ([`ResetSsaoHistory`]) the first frame is the single-frame AO: the
 /// history is dropped, so the frame's own AO is written and then blurred as without
-/// accumulation. The history's unorm16 AO rounds by at most 0.5 / 65535 ≈ 8e-6 before the
-/// blur, which averages such errors, so 1e-3 (the bound) holds with room. The
+/// accumulation. The history's unorm16 AO rounds by at most 0.5 / 65535 ≈ 8e-6, which can
+/// move a value across a rounding boundary of the `R16Float` AO texture it is written
+/// back to: one step of that format, 2⁻¹¹ ≈ 4.9e-4 just below 1, and the blur averages
+/// such steps. So the two differ by at most about 4.9e-4, within 1e-3 (the issue's
+/// bound); on a GPU with the `R32Float` AO texture, by about 8e-6. The
 /// frame after it accumulates again, and must differ from the single-frame AO (else the
 /// test would pass with accumulation doing nothing).
 pub fn camera_cut_starts_from_the_frame(h: &mut Harness) {
@@ -166,8 +169,7 @@ pub fn camera_cut_starts_from_the_frame(h: &mut Harness) {
     };
     let scene = scenes::pole_before_crease();
     let pose = scene.camera_transform();
-    let (accumulating, single) =
-        with_single_frame_twin(h, Shot::new(scene).ssao(Some(settings)));
+    let (accumulating, single) = with_single_frame_twin(h, Shot::new(scene).ssao(Some(settings)));
     // Accumulate elsewhere first: the history then holds another view.
     *h.world_mut().get_mut::<Transform>(accumulating).unwrap() =
         Transform::from_xyz(2.5, 1.2, 2.0).looking_at(Vec3::new(0.0, 0.4, 0.0), Vec3::Y);
