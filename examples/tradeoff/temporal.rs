@@ -15,10 +15,17 @@ use bevy::{
 };
 use bevy_multilayer_ssao::{
     MultiLayerSsao, ResetSsaoHistory,
-    reference::{Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer},
+    reference::{
+        Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
+    },
 };
 
-use crate::{args::Args, configs::Method, runner::SceneSetup, support};
+use crate::{
+    args::Args,
+    configs::Method,
+    runner::{SceneSetup, write_or_warn},
+    support,
+};
 
 /// The history length of the temporal rows, the path and the flicker measure: longer than
 /// the 64 still frames measured, so those rows show the average of N frames.
@@ -100,6 +107,11 @@ fn stream_captures(
     frames: usize,
     mut before_frame: impl FnMut(&mut App, usize),
 ) -> Vec<Vec<f32>> {
+    let size = {
+        let images = app.world().resource::<Assets<Image>>();
+        let image = images.get(capture).expect("no AO capture image");
+        UVec2::new(image.width(), image.height())
+    };
     let slots: Vec<Arc<Mutex<Option<Vec<u8>>>>> = (0..frames).map(|_| default()).collect();
     let mut readers = Vec::new();
     for (i, slot) in slots.iter().enumerate() {
@@ -108,8 +120,11 @@ fn stream_captures(
         readers.push(
             app.world_mut()
                 .spawn(Readback::texture(capture.clone()))
+                // A `Readback` reads every frame while it lives: keep the first, its own.
                 .observe(move |event: On<ReadbackComplete>| {
-                    *sink.lock().unwrap() = Some(event.data.clone());
+                    sink.lock()
+                        .unwrap()
+                        .get_or_insert_with(|| event.data.clone());
                 })
                 .id(),
         );
@@ -132,7 +147,7 @@ fn stream_captures(
                 .unwrap()
                 .take()
                 .expect("an AO readback did not complete within 10 frames");
-            bytes
+            support::without_row_padding(bytes, size, 4)
                 .chunks_exact(4)
                 .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
                 .collect()
@@ -207,6 +222,15 @@ pub(crate) fn run_path(
             )
         })
         .collect();
+    let dir = args.out.join(&setup.name);
+    for (i, reference) in references.iter().enumerate() {
+        let write = |name: String, ao: &[f32]| {
+            write_or_warn(images::write_ao_png(&dir.join(name), args.size, ao));
+        };
+        write(format!("path_{i:02}_reference.png"), &reference.ao);
+        write(format!("path_{i:02}_single.png"), &runs[0][i]);
+        write(format!("path_{i:02}_accumulated.png"), &runs[1][i]);
+    }
     (0..PATH_FRAMES)
         .map(|i| {
             let reference = &references[i];
@@ -245,8 +269,9 @@ pub(crate) fn run_path(
 }
 
 /// Whether pixel `p` of a frame sees a surface the previous frame did not: its point,
-/// projected into the previous view, lands off screen, on sky, or on a surface at another
-/// depth.
+/// projected into the previous view, lands off screen, or at a depth outside the range
+/// of the previous frame's 2 × 2 pixel centres around it (widened by
+/// [`DISOCCLUSION_TOLERANCE`]), which a continuous surface seen in both frames spans.
 fn disoccluded(
     view: &ReferenceView,
     reference: &Reference,
@@ -256,11 +281,25 @@ fn disoccluded(
 ) -> bool {
     let pixel = UVec2::new(p as u32 % view.size.x, p as u32 / view.size.x);
     let point = view.point_at(pixel, reference.view_depth[p]);
-    let Some((previous_pixel, depth)) = previous_view.project(point) else {
+    let Some((position, depth)) = previous_view.project(point) else {
         return true;
     };
-    let q = (previous_pixel.y * previous_view.size.x + previous_pixel.x) as usize;
-    previous.is_sky(q) || (previous.view_depth[q] - depth).abs() > DISOCCLUSION_TOLERANCE * depth
+    let size = previous_view.size.as_ivec2();
+    let corner = (position - 0.5).floor().as_ivec2();
+    let depths: Vec<f32> = [IVec2::ZERO, IVec2::X, IVec2::Y, IVec2::ONE]
+        .into_iter()
+        .map(|offset| corner + offset)
+        .filter(|q| q.cmpge(IVec2::ZERO).all() && q.cmplt(size).all())
+        .map(|q| (q.y * size.x + q.x) as usize)
+        .filter(|&q| !previous.is_sky(q))
+        .map(|q| previous.view_depth[q])
+        .collect();
+    let (low, high) = depths
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(lo, hi), &z| (lo.min(z), hi.max(z)));
+    depths.is_empty()
+        || depth < low * (1.0 - DISOCCLUSION_TOLERANCE)
+        || depth > high * (1.0 + DISOCCLUSION_TOLERANCE)
 }
 
 /// The configurations the flicker measure compares: ours without and with accumulation,

@@ -122,11 +122,17 @@ impl ReferenceView {
         origin + direction * t
     }
 
-    /// The pixel a world point lands on, if it is on screen, and its view depth.
-    pub fn project(&self, world: Vec3) -> Option<(UVec2, f32)> {
-        let clip_from_world = self.clip_from_view * self.world_from_view.inverse();
-        let pixel = self.pixel_of(&clip_from_world, world)?;
-        Some((pixel, self.view_depth(world)))
+    /// Where a world point lands in the image, in pixels from the top-left corner (pixel
+    /// `(i, j)` spans `[i, i + 1) × [j, j + 1)`), if it is in front of the camera, and its
+    /// view depth.
+    pub fn project(&self, world: Vec3) -> Option<(Vec2, f32)> {
+        let clip = self.clip_from_view * self.world_from_view.inverse() * world.extend(1.0);
+        if clip.w <= 0.0 {
+            return None;
+        }
+        let ndc = clip.xy() / clip.w;
+        let position = Vec2::new((ndc.x + 1.0) * 0.5, (1.0 - ndc.y) * 0.5) * self.size.as_vec2();
+        Some((position, self.view_depth(world)))
     }
 
     fn world_from_clip(&self) -> Mat4 {

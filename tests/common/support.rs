@@ -127,8 +127,12 @@ pub fn read_textures(
         let reader = app
             .world_mut()
             .spawn(Readback::texture(image.clone()))
+            // A `Readback` reads every frame while it lives: keep the first, which is the
+            // frame all of them were requested in.
             .observe(move |event: On<ReadbackComplete>| {
-                *sink.lock().unwrap() = Some(event.data.clone());
+                sink.lock()
+                    .unwrap()
+                    .get_or_insert_with(|| event.data.clone());
             })
             .id();
         pending.push((size, slot, reader));
@@ -151,20 +155,26 @@ pub fn read_textures(
                 .unwrap()
                 .take()
                 .expect("texture readback did not complete within 10 frames");
-            let row = (size.x * bytes_per_pixel) as usize;
-            if data.len() == row * size.y as usize {
-                return data;
-            }
-            let padded_row = row.next_multiple_of(256);
-            assert_eq!(
-                data.len(),
-                padded_row * size.y as usize,
-                "unexpected readback size"
-            );
-            data.chunks_exact(padded_row)
-                .flat_map(|r| r[..row].iter().copied())
-                .collect()
+            without_row_padding(data, size, bytes_per_pixel)
         })
+        .collect()
+}
+
+/// A texture readback's bytes without the padding that rounds each row of the copy up to
+/// 256 bytes.
+pub fn without_row_padding(data: Vec<u8>, size: UVec2, bytes_per_pixel: u32) -> Vec<u8> {
+    let row = (size.x * bytes_per_pixel) as usize;
+    if data.len() == row * size.y as usize {
+        return data;
+    }
+    let padded_row = row.next_multiple_of(256);
+    assert_eq!(
+        data.len(),
+        padded_row * size.y as usize,
+        "unexpected readback size"
+    );
+    data.chunks_exact(padded_row)
+        .flat_map(|r| r[..row].iter().copied())
         .collect()
 }
 
