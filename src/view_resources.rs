@@ -96,23 +96,29 @@ fn storage_texture(
     size: UVec2,
     format: TextureFormat,
 ) -> CachedTexture {
-    texture_cache.get(
-        device,
-        TextureDescriptor {
-            label: Some(label),
-            size: bevy::render::render_resource::Extent3d {
-                width: size.x,
-                height: size.y,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: TextureDimension::D2,
-            format,
-            usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
+    texture_cache.get(device, storage_texture_descriptor(label, size, format))
+}
+
+/// The descriptor of a per-camera 2D texture that compute shaders write and read.
+pub(crate) fn storage_texture_descriptor(
+    label: &'static str,
+    size: UVec2,
+    format: TextureFormat,
+) -> TextureDescriptor<'static> {
+    TextureDescriptor {
+        label: Some(label),
+        size: bevy::render::render_resource::Extent3d {
+            width: size.x,
+            height: size.y,
+            depth_or_array_layers: 1,
         },
-    )
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: TextureDimension::D2,
+        format,
+        usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
+        view_formats: &[],
+    }
 }
 
 /// The physical viewport's size of a camera, if it has pixels. A camera with an

@@ -315,20 +315,23 @@ fn flicker_methods(radius: f32) -> [(&'static str, Method); 3] {
     ]
 }
 
-/// The jitter of frame `i`, as Bevy's TAA sets it: a point of the Halton sequence in
-/// bases 2 and 3, centred on the pixel.
+/// The first 8 points of the Halton sequence in bases 2 and 3, which Bevy's TAA cycles
+/// through as its jitter (centred on the pixel).
+const TAA_HALTON: [(f32, f32); 8] = [
+    (1.0 / 2.0, 1.0 / 3.0),
+    (1.0 / 4.0, 2.0 / 3.0),
+    (3.0 / 4.0, 1.0 / 9.0),
+    (1.0 / 8.0, 4.0 / 9.0),
+    (5.0 / 8.0, 7.0 / 9.0),
+    (3.0 / 8.0, 2.0 / 9.0),
+    (7.0 / 8.0, 5.0 / 9.0),
+    (1.0 / 16.0, 8.0 / 9.0),
+];
+
+/// The jitter of frame `i`, as Bevy's TAA sets it.
 fn taa_jitter(i: usize) -> Vec2 {
-    fn radical_inverse(mut n: usize, base: usize) -> f32 {
-        let (mut scale, mut value) = (1.0, 0.0);
-        while n > 0 {
-            scale /= base as f32;
-            value += scale * (n % base) as f32;
-            n /= base;
-        }
-        value
-    }
-    let n = i % 8 + 1;
-    Vec2::new(radical_inverse(n, 2), radical_inverse(n, 3)) - 0.5
+    let (x, y) = TAA_HALTON[i % TAA_HALTON.len()];
+    Vec2::new(x, y) - 0.5
 }
 
 /// The mean per-pixel change of the AO between consecutive frames of a still camera with

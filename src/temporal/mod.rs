@@ -41,7 +41,9 @@ use crate::{
     diagnostics::TEMPORAL_SPAN,
     extract::{AoView, ViewCleanupSystems, gets_ambient_occlusion, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
-    view_resources::{AoViewResources, StageBindGroupSystems, viewport_size},
+    view_resources::{
+        AoViewResources, StageBindGroupSystems, storage_texture_descriptor, viewport_size,
+    },
 };
 
 /// Drops a camera's ambient occlusion history for one frame, so that frame's AO is the
@@ -240,20 +242,12 @@ pub(crate) struct TemporalHistory {
 impl TemporalHistory {
     fn new(device: &RenderDevice, size: UVec2, key: HistoryKey) -> Self {
         let texture = || {
-            let texture = device.create_texture(&TextureDescriptor {
-                label: Some(HISTORY_LABEL),
-                size: Extent3d {
-                    width: size.x,
-                    height: size.y,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: TextureDimension::D2,
-                format: HISTORY_FORMAT,
-                usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            });
+            // Owned, not from the texture cache: the history must come back next frame.
+            let texture = device.create_texture(&storage_texture_descriptor(
+                HISTORY_LABEL,
+                size,
+                HISTORY_FORMAT,
+            ));
             let view = texture.create_view(&TextureViewDescriptor::default());
             (texture, view)
         };

@@ -466,6 +466,24 @@ impl Harness {
         support::read_r32(&mut self.app, capture)
     }
 
+    /// Resizes the colour target `camera` draws into to `size`.
+    pub fn resize_target(&mut self, camera: Entity, size: UVec2) {
+        let world = self.app.world_mut();
+        let target = world
+            .get::<bevy::camera::RenderTarget>(camera)
+            .and_then(|t| t.as_image().cloned())
+            .expect("the camera draws into an image");
+        world
+            .resource_mut::<Assets<Image>>()
+            .get_mut(&target)
+            .unwrap()
+            .resize(bevy::render::render_resource::Extent3d {
+                width: size.x,
+                height: size.y,
+                depth_or_array_layers: 1,
+            });
+    }
+
     /// The AO captures of `cameras`, all from the same frame (the next one).
     pub fn read_aos(&mut self, cameras: &[Entity]) -> Vec<Vec<f32>> {
         let captures: Vec<Handle<Image>> = cameras

@@ -943,22 +943,8 @@ pub fn despawned_camera_releases_its_textures(h: &mut Harness) {
 
 pub fn target_resized_every_frame(h: &mut Harness) {
     let camera = h.spawn(Shot::new(scenes::showcase()).size(64, 36));
-    let target = h
-        .world_mut()
-        .get::<bevy::camera::RenderTarget>(camera)
-        .and_then(|t| t.as_image().cloned())
-        .unwrap();
     for frame in 0..30u32 {
-        let size = UVec2::new(40 + (frame * 7) % 61, 20 + (frame * 5) % 37);
-        h.world_mut()
-            .resource_mut::<Assets<Image>>()
-            .get_mut(&target)
-            .unwrap()
-            .resize(bevy::render::render_resource::Extent3d {
-                width: size.x,
-                height: size.y,
-                depth_or_array_layers: 1,
-            });
+        h.resize_target(camera, churn_size(frame));
         h.step(1);
     }
     h.step(2);
@@ -966,6 +952,12 @@ pub fn target_resized_every_frame(h: &mut Harness) {
     let frame = h.read_back(camera);
     // The capture keeps its first size; the AO in it comes from the last frame's target.
     assert_finite_unit(&frame, "after resizing");
+}
+
+/// The target size of frame `frame` of the resize churn: widths 40 to 100 and heights 20
+/// to 56 in an order that changes both every time.
+pub fn churn_size(frame: u32) -> UVec2 {
+    UVec2::new(40 + (frame * 7) % 61, 20 + (frame * 5) % 37)
 }
 
 /// A per-camera GPU allocation as the design describes it: its label and the bytes of its

@@ -275,11 +275,6 @@ pub fn accumulation_toggled_and_resized_for_a_hundred_frames(h: &mut Harness) {
             .size(64, 36)
             .ssao(Some(MultiLayerSsao::default())),
     );
-    let target = h
-        .world_mut()
-        .get::<bevy::camera::RenderTarget>(camera)
-        .and_then(|t| t.as_image().cloned())
-        .unwrap();
     h.step(3);
     let mut most = 0;
     for frame in 0..100u32 {
@@ -301,16 +296,7 @@ pub fn accumulation_toggled_and_resized_for_a_hundred_frames(h: &mut Harness) {
             };
         }
         if frame % 5 == 0 {
-            let size = UVec2::new(40 + (frame * 7) % 61, 20 + (frame * 5) % 37);
-            h.world_mut()
-                .resource_mut::<Assets<Image>>()
-                .get_mut(&target)
-                .unwrap()
-                .resize(bevy::render::render_resource::Extent3d {
-                    width: size.x,
-                    height: size.y,
-                    depth_or_array_layers: 1,
-                });
+            h.resize_target(camera, crate::stress::churn_size(frame));
         }
         h.step(1);
         most = most.max(h.allocated(&[HISTORY_LABEL]).1);
