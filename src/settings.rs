@@ -32,9 +32,10 @@ use bevy::{
 ///
 /// The samples are rotated and jittered per pixel by a fixed noise pattern, which the blur
 /// removes. On a camera with [`TemporalJitter`](bevy::render::camera::TemporalJitter)
-/// (which TAA adds) the pattern moves every frame, along a low-discrepancy sequence, so
-/// that TAA averages different samples rather than the same error; without it the pattern
-/// stays, and a still image does not shimmer.
+/// (which TAA adds), or with [`temporal_frames`](Self::temporal_frames) above 1, the
+/// pattern moves every frame, along a low-discrepancy sequence, so that TAA or the
+/// accumulation averages different samples rather than the same error; without either
+/// the pattern stays, and a still image does not shimmer.
 ///
 /// Every field has a documented range. Out-of-range or non-finite values are clamped
 /// into it before rendering, with one warning per camera and field; call
