@@ -13,6 +13,8 @@
 //! The history is not kept for cameras that do not accumulate: switching accumulation off
 //! removes the component and its textures.
 
+use core::sync::atomic::{AtomicBool, Ordering};
+
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
     core_pipeline::{
@@ -236,6 +238,10 @@ pub(crate) struct TemporalHistory {
     camera_position: Vec3,
     /// The frame the history was last written in.
     frame: u32,
+    /// Whether the stage's passes were recorded since the last preparation: where they
+    /// were not (a pipeline or a bind group missing), the texture read next frame was not
+    /// written, and the history starts again.
+    dispatched: AtomicBool,
     uniform: UniformBuffer<TemporalUniform>,
 }
 
@@ -258,6 +264,7 @@ impl TemporalHistory {
             key,
             camera_position: Vec3::ZERO,
             frame: 0,
+            dispatched: AtomicBool::new(false),
             uniform: UniformBuffer::default(),
         }
     }
@@ -296,9 +303,11 @@ fn prepare_temporal_history(
             Some(history) if !is_new => history.into_inner(),
             _ => fresh.insert(TemporalHistory::new(&device, size, key.clone())),
         };
-        // A history from a frame other than the last one, or accumulated with other
-        // settings, is not this pixel's past: start again.
-        let continues = history.frame.wrapping_add(1) == frame_count.0 && history.key == key;
+        // A history from a frame other than the last one, not written last frame, or
+        // accumulated with other settings, is not this pixel's past: start again.
+        let dispatched = history.dispatched.swap(false, Ordering::Relaxed);
+        let continues =
+            dispatched && history.frame.wrapping_add(1) == frame_count.0 && history.key == key;
         let reset = is_new || view.reset_history || !continues;
         history.written = 1 - history.written;
         history.uniform.set(TemporalUniform {
@@ -383,12 +392,17 @@ fn prepare_temporal_bind_groups(
 /// The `Core3d` system of the temporal stage: after the AO is complete at full resolution,
 /// before the blur; only for cameras that accumulate.
 pub(crate) fn temporal(
-    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &TemporalBindGroups)>,
+    view: ViewQuery<(
+        &ViewUniformOffset,
+        &AoViewResources,
+        &TemporalBindGroups,
+        &TemporalHistory,
+    )>,
     pipelines: Res<TemporalPipelines>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
-    let (view_offset, resources, bind_groups) = view.into_inner();
+    let (view_offset, resources, bind_groups, history) = view.into_inner();
     let (Some(accumulate), Some(resolve)) = (
         pipeline_cache.get_compute_pipeline(pipelines.accumulate),
         pipeline_cache.get_compute_pipeline(pipelines.resolve),
@@ -417,4 +431,5 @@ pub(crate) fn temporal(
             },
         ],
     );
+    history.dispatched.store(true, Ordering::Relaxed);
 }
