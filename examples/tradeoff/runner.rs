@@ -401,7 +401,12 @@ fn write_references(run: &SceneRun<'_>) -> Vec<bool> {
 
 /// Puts `method`'s AO on `camera` in place of the previous configuration's (ours with the
 /// scene's `radius`), and returns the spans that time it.
-fn apply_method(app: &mut App, camera: Entity, method: &Method, radius: f32) -> Vec<&'static str> {
+pub(crate) fn apply_method(
+    app: &mut App,
+    camera: Entity,
+    method: &Method,
+    radius: f32,
+) -> Vec<&'static str> {
     let mut entity = app.world_mut().entity_mut(camera);
     entity.remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>();
     match method {

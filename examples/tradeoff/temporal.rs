@@ -3,16 +3,7 @@
 //! each frame disoccludes), and the flicker of a still camera with TAA's jitter. The
 //! still-camera rows after N accumulated frames are configurations (`temporal_nN`).
 
-use std::sync::{Arc, Mutex};
-
-use bevy::{
-    pbr::ScreenSpaceAmbientOcclusion,
-    prelude::*,
-    render::{
-        camera::TemporalJitter,
-        gpu_readback::{Readback, ReadbackComplete},
-    },
-};
+use bevy::{prelude::*, render::camera::TemporalJitter};
 use bevy_multilayer_ssao::{
     MultiLayerSsao, ResetSsaoHistory,
     reference::{
@@ -23,7 +14,7 @@ use bevy_multilayer_ssao::{
 use crate::{
     args::Args,
     configs::Method,
-    runner::{SceneSetup, write_or_warn},
+    runner::{SceneSetup, apply_method, write_or_warn},
     support,
 };
 
@@ -82,21 +73,10 @@ fn ours(radius: f32, accumulate: bool) -> MultiLayerSsao {
     }
 }
 
-/// Puts `method` on `camera` in place of whatever AO it had.
-fn put(app: &mut App, camera: Entity, method: &Method) {
-    let mut entity = app.world_mut().entity_mut(camera);
-    entity.remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>();
-    match method {
-        Method::Ours(settings) => {
-            entity.insert((settings.clone(), ResetSsaoHistory));
-        }
-        Method::Bevy(quality_level) => {
-            entity.insert(ScreenSpaceAmbientOcclusion {
-                quality_level: *quality_level,
-                ..default()
-            });
-        }
-    }
+/// Puts `method` on `camera` in place of whatever AO it had, with a fresh history.
+fn put(app: &mut App, camera: Entity, method: &Method, radius: f32) {
+    apply_method(app, camera, method, radius);
+    app.world_mut().entity_mut(camera).insert(ResetSsaoHistory);
 }
 
 /// Renders one frame per entry of `before_frame` (which sets up that frame) and returns
@@ -107,51 +87,15 @@ fn stream_captures(
     frames: usize,
     mut before_frame: impl FnMut(&mut App, usize),
 ) -> Vec<Vec<f32>> {
-    let size = {
-        let images = app.world().resource::<Assets<Image>>();
-        let image = images.get(capture).expect("no AO capture image");
-        UVec2::new(image.width(), image.height())
-    };
-    let slots: Vec<Arc<Mutex<Option<Vec<u8>>>>> = (0..frames).map(|_| default()).collect();
-    let mut readers = Vec::new();
-    for (i, slot) in slots.iter().enumerate() {
+    let mut pending = Vec::new();
+    for i in 0..frames {
         before_frame(app, i);
-        let sink = slot.clone();
-        readers.push(
-            app.world_mut()
-                .spawn(Readback::texture(capture.clone()))
-                // A `Readback` reads every frame while it lives: keep the first, its own.
-                .observe(move |event: On<ReadbackComplete>| {
-                    sink.lock()
-                        .unwrap()
-                        .get_or_insert_with(|| event.data.clone());
-                })
-                .id(),
-        );
+        pending.push(support::request_readback(app, capture, 4));
         support::pump(app);
     }
-    for _ in 0..10 {
-        if slots.iter().all(|s| s.lock().unwrap().is_some()) {
-            break;
-        }
-        support::pump(app);
-    }
-    for reader in readers {
-        app.world_mut().despawn(reader);
-    }
-    slots
+    support::collect_readbacks(app, pending)
         .iter()
-        .map(|slot| {
-            let bytes = slot
-                .lock()
-                .unwrap()
-                .take()
-                .expect("an AO readback did not complete within 10 frames");
-            support::without_row_padding(bytes, size, 4)
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect()
-        })
+        .map(|bytes| support::r32_floats(bytes))
         .collect()
 }
 
@@ -178,7 +122,12 @@ pub(crate) fn run_path(
     let mut runs = Vec::new();
     let mut views = Vec::new();
     for accumulate in [false, true] {
-        put(app, camera, &Method::Ours(ours(setup.radius, accumulate)));
+        put(
+            app,
+            camera,
+            &Method::Ours(ours(setup.radius, accumulate)),
+            setup.radius,
+        );
         *app.world_mut().get_mut::<Transform>(camera).unwrap() = path_pose(setup, 0);
         for _ in 0..REST_FRAMES {
             support::pump(app);
@@ -346,7 +295,7 @@ pub(crate) fn measure_flicker(
 ) -> Vec<Flicker> {
     let mut flicker = Vec::new();
     for (config, method) in flicker_methods(setup.radius) {
-        put(app, camera, &method);
+        put(app, camera, &method, setup.radius);
         app.world_mut()
             .entity_mut(camera)
             .insert(TemporalJitter::default());

@@ -21,7 +21,6 @@ use bevy::{
         prepass::{MotionVectorPrepass, ViewPrepassTextures},
         schedule::Core3d,
     },
-    diagnostic::FrameCount,
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
@@ -236,8 +235,6 @@ pub(crate) struct TemporalHistory {
     key: HistoryKey,
     /// The camera's world position in the frame the history was last written.
     camera_position: Vec3,
-    /// The frame the history was last written in.
-    frame: u32,
     /// Whether the stage's passes were recorded since the last preparation: where they
     /// were not (a pipeline or a bind group missing), the texture read next frame was not
     /// written, and the history starts again.
@@ -263,7 +260,6 @@ impl TemporalHistory {
             written: 0,
             key,
             camera_position: Vec3::ZERO,
-            frame: 0,
             dispatched: AtomicBool::new(false),
             uniform: UniformBuffer::default(),
         }
@@ -273,7 +269,6 @@ impl TemporalHistory {
 fn prepare_temporal_history(
     mut commands: Commands,
     (device, queue): (Res<RenderDevice>, Res<RenderQueue>),
-    frame_count: Res<FrameCount>,
     mut views: Query<(
         Entity,
         &AoView,
@@ -303,11 +298,11 @@ fn prepare_temporal_history(
             Some(history) if !is_new => history.into_inner(),
             _ => fresh.insert(TemporalHistory::new(&device, size, key.clone())),
         };
-        // A history from a frame other than the last one, not written last frame, or
-        // accumulated with other settings, is not this pixel's past: start again.
+        // A history not written last frame (a camera that stops rendering loses its
+        // history with its `AoView`), or accumulated with other settings, is not this
+        // pixel's past: start again.
         let dispatched = history.dispatched.swap(false, Ordering::Relaxed);
-        let continues =
-            dispatched && history.frame.wrapping_add(1) == frame_count.0 && history.key == key;
+        let continues = dispatched && history.key == key;
         let reset = is_new || view.reset_history || !continues;
         history.written = 1 - history.written;
         history.uniform.set(TemporalUniform {
@@ -318,7 +313,6 @@ fn prepare_temporal_history(
         history.uniform.write_buffer(&device, &queue);
         history.key = key;
         history.camera_position = position;
-        history.frame = frame_count.0;
         if let Some(history) = fresh {
             commands.entity(entity).insert(history);
         }

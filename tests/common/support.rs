@@ -112,50 +112,76 @@ pub fn read_textures(
     images: &[Handle<Image>],
     bytes_per_pixel: u32,
 ) -> Vec<Vec<u8>> {
-    use bevy::render::gpu_readback::{Readback, ReadbackComplete};
-    use std::sync::{Arc, Mutex};
+    let pending = images
+        .iter()
+        .map(|image| request_readback(app, image, bytes_per_pixel))
+        .collect();
+    collect_readbacks(app, pending)
+}
 
-    let mut pending = Vec::new();
-    for image in images {
-        let size = {
-            let images = app.world().resource::<Assets<Image>>();
-            let image = images.get(image).expect("no such image");
-            UVec2::new(image.width(), image.height())
-        };
-        let slot: Arc<Mutex<Option<Vec<u8>>>> = default();
-        let sink = slot.clone();
-        let reader = app
-            .world_mut()
-            .spawn(Readback::texture(image.clone()))
-            // A `Readback` reads every frame while it lives: keep the first, which is the
-            // frame all of them were requested in.
-            .observe(move |event: On<ReadbackComplete>| {
-                sink.lock()
-                    .unwrap()
-                    .get_or_insert_with(|| event.data.clone());
-            })
-            .id();
-        pending.push((size, slot, reader));
+/// A texture readback requested for the next frame rendered (see [`request_readback`]).
+pub struct PendingReadback {
+    size: UVec2,
+    bytes_per_pixel: u32,
+    data: std::sync::Arc<std::sync::Mutex<Option<Vec<u8>>>>,
+    reader: Entity,
+}
+
+/// Asks for `image` to be read back from the next frame rendered; [`collect_readbacks`]
+/// waits for it.
+pub fn request_readback(
+    app: &mut App,
+    image: &Handle<Image>,
+    bytes_per_pixel: u32,
+) -> PendingReadback {
+    use bevy::render::gpu_readback::{Readback, ReadbackComplete};
+
+    let size = {
+        let images = app.world().resource::<Assets<Image>>();
+        let image = images.get(image).expect("no such image");
+        UVec2::new(image.width(), image.height())
+    };
+    let data: std::sync::Arc<std::sync::Mutex<Option<Vec<u8>>>> = default();
+    let sink = data.clone();
+    let reader = app
+        .world_mut()
+        .spawn(Readback::texture(image.clone()))
+        // A `Readback` reads every frame while it lives: keep the first, which is the
+        // frame it was requested for.
+        .observe(move |event: On<ReadbackComplete>| {
+            sink.lock()
+                .unwrap()
+                .get_or_insert_with(|| event.data.clone());
+        })
+        .id();
+    PendingReadback {
+        size,
+        bytes_per_pixel,
+        data,
+        reader,
     }
+}
+
+/// Pumps frames until every readback of `pending` has arrived (at most 10), and returns
+/// their bytes without the row padding of the copies.
+pub fn collect_readbacks(app: &mut App, pending: Vec<PendingReadback>) -> Vec<Vec<u8>> {
     for _ in 0..10 {
-        pump(app);
-        if pending
-            .iter()
-            .all(|(_, slot, _)| slot.lock().unwrap().is_some())
-        {
+        if pending.iter().all(|p| p.data.lock().unwrap().is_some()) {
             break;
         }
+        pump(app);
     }
     pending
         .into_iter()
-        .map(|(size, slot, reader)| {
-            app.world_mut().despawn(reader);
-            let data = slot
+        .map(|p| {
+            app.world_mut().despawn(p.reader);
+            let data = p
+                .data
                 .lock()
                 .unwrap()
                 .take()
                 .expect("texture readback did not complete within 10 frames");
-            without_row_padding(data, size, bytes_per_pixel)
+            without_row_padding(data, p.size, p.bytes_per_pixel)
         })
         .collect()
 }
@@ -188,7 +214,12 @@ pub fn read_color(app: &mut App, image: Handle<Image>) -> Vec<[u8; 4]> {
 
 /// Reads an `R32Float` image (such as an `SsaoCapture` target) back as floats.
 pub fn read_r32(app: &mut App, image: Handle<Image>) -> Vec<f32> {
-    read_texture(app, image, 4)
+    r32_floats(&read_texture(app, image, 4))
+}
+
+/// The floats of an `R32Float` texture's bytes.
+pub fn r32_floats(bytes: &[u8]) -> Vec<f32> {
+    bytes
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
         .collect()

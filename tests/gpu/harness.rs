@@ -499,12 +499,7 @@ impl Harness {
             .collect();
         support::read_textures(&mut self.app, &captures, 4)
             .iter()
-            .map(|bytes| {
-                bytes
-                    .chunks_exact(4)
-                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                    .collect()
-            })
+            .map(|bytes| support::r32_floats(bytes))
             .collect()
     }
 
