@@ -10,18 +10,18 @@
 //! In the window: `1` to `7` switch scenes (showcase, corner, nave, grass, still_life,
 //! corridor, foliage), `8` opens Khronos' Flight Helmet if `assets/FlightHelmet/` holds it
 //! (see `assets/README.md`), `Space` cycles the AO between ours, Bevy's built-in SSAO and
-//! none, `C` splits the screen (the right half without AO, then with Bevy's SSAO, then no
-//! split), `A` switches the lighting (ambient light alone, where AO is the only shading, or
-//! a sun with a weaker ambient light), `P` cycles the presets, `+`/`-` scale the radius, `R`
-//! cycles the resolution (full, half, dual), `[`/`]` step the dual threshold, `W` switches
-//! its window, `F` cycles the footprint clamp (none, 10 %, 5 %), `L` cycles the depth
-//! layers (1, 2, 3, 4, 8), `N` switches their automatic count (the layers being its
-//! maximum), `K` switches how they are captured (peeled, single pass), `T` switches temporal
-//! accumulation (16 frames), `B`
-//! switches the border (none, auto), `V` cycles the debug views (AO alone, sample reach,
-//! refinement mask, each depth layer, each layer's facing, the border), `S` saves a
-//! screenshot, the arrow keys orbit the camera. The panel shows the settings, each stage's
-//! GPU time, the refined fraction and the AO's texture memory.
+//! none, `C` splits the screen (the right half without AO, then Bevy's SSAO on the left
+//! half beside ours, then no split), `A` switches the lighting (ambient light alone, where
+//! AO is the only shading, or a sun with a weaker ambient light), `P` cycles the presets,
+//! `+`/`-` scale the radius, `R` cycles the resolution (full, half, dual), `[`/`]` step the
+//! dual threshold, `W` switches its window, `F` cycles the footprint clamp (none, 10 %,
+//! 5 %), `L` cycles the depth layers (1, 2, 3, 4, 8), `N` switches their automatic count (the
+//! layers being its maximum), `K` switches how they are captured (peeled, single pass), `T`
+//! switches temporal accumulation (16 frames), `B` switches the border (none, auto), `V`
+//! cycles the debug views (AO alone, sample reach, refinement mask, each depth layer, each
+//! layer's facing, the border), `S` saves a screenshot, the arrow keys orbit the camera.
+//! The panel shows the settings, each stage's GPU time, the refined fraction and the AO's
+//! texture memory.
 //!
 //! Options for both modes: `--scene NAME|flight_helmet|PATH.gltf|PATH.glb`, `--preset
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
@@ -99,20 +99,27 @@ impl AoMode {
     }
 }
 
-/// What the right half of the screen shows (`C`, `--split`), beside the AO of the
-/// left half that `Space` picks.
+/// What the other half of the screen shows (`C`, `--split`), beside the AO that `Space`
+/// picks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Split {
     /// One camera, the whole screen.
     Off,
     /// The right half without AO.
     AoOff,
-    /// The right half with Bevy's built-in SSAO.
+    /// The left half with Bevy's built-in SSAO (ours moves to the right half).
+    ///
+    /// Bevy 0.19's PBR reads its SSAO texture at render-target pixel coordinates, but its
+    /// SSAO allocates and fills that texture at the viewport's size from the viewport's
+    /// corner (the crate works around this for its own AO: `hand_off_ao_texture`). In a
+    /// viewport that does not start at the target's origin, Bevy's PBR then reads past the
+    /// texture, gets 0, and the ambient light of the whole half goes black. Its SSAO is
+    /// right only in a viewport at the origin, so it takes the left half.
     Bevy,
 }
 
 impl Split {
-    /// The AO of the right half, if the screen is split.
+    /// The AO of the split camera's half, if the screen is split.
     fn right(self) -> Option<AoMode> {
         match self {
             Split::Off => None,
@@ -152,12 +159,13 @@ impl Lighting {
     }
 }
 
-/// The camera of the left half (or the whole screen); the right half's camera is a
-/// [`SplitCamera`].
+/// The camera of our AO (or none, or Bevy's: `Space`): the whole screen, or one half of
+/// a split screen, the other half's camera being a [`SplitCamera`].
 #[derive(Component)]
 struct MainCamera;
 
-/// The camera of the right half of a split screen.
+/// The camera of the second half of a split screen: the right half, or the left with
+/// Bevy's SSAO (see [`Split::Bevy`]).
 #[derive(Component)]
 struct SplitCamera;
 
@@ -586,8 +594,11 @@ fn apply_showcase(world: &mut World, showcase: &Showcase) {
     }
 }
 
-/// Gives each half of a split screen its viewport, following the target's size.
+/// Gives each half of a split screen its viewport, following the target's size: the
+/// split camera takes the right half, or the left one with Bevy's SSAO (see
+/// [`Split::Bevy`]). The main camera (order 0) clears the whole target either way.
 fn lay_out_split(
+    showcase: Option<Res<Showcase>>,
     mut main: Query<&mut Camera, (With<MainCamera>, Without<SplitCamera>)>,
     mut split: Query<&mut Camera, With<SplitCamera>>,
 ) {
@@ -606,11 +617,17 @@ fn lay_out_split(
             ..default()
         })
     };
-    if main.viewport.as_ref().map(|v| v.physical_size) != Some(left) {
-        main.viewport = viewport(UVec2::ZERO, left);
-    }
-    if split.viewport.as_ref().map(|v| v.physical_size) != Some(right) {
-        split.viewport = viewport(UVec2::new(left.x, 0), right);
+    let halves = [(UVec2::ZERO, left), (UVec2::new(left.x, 0), right)];
+    let [main_half, split_half] = if showcase.is_some_and(|s| s.split == Split::Bevy) {
+        [halves[1], halves[0]]
+    } else {
+        halves
+    };
+    for (camera, (position, size)) in [(&mut main, main_half), (&mut split, split_half)] {
+        let current = camera.viewport.as_ref();
+        if current.map(|v| (v.physical_position, v.physical_size)) != Some((position, size)) {
+            camera.viewport = viewport(position, size);
+        }
     }
 }
 

@@ -29,7 +29,7 @@ use bevy::{
     },
 };
 
-use crate::{MultiLayerSsao, ResetSsaoHistory, layer_count::LayerCoverage};
+use crate::{MultiLayerSsao, MultiLayerSsaoError, ResetSsaoHistory, layer_count::LayerCoverage};
 
 /// Render-world settings of a camera that gets our ambient occlusion, clamped to their
 /// ranges, with `layers` the layers it captures this frame (see
@@ -85,7 +85,8 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 /// What has been reported per camera, so each problem is logged once and not every frame.
 #[derive(Default)]
 pub(crate) struct Reported {
-    invalid_settings: HashMap<MainEntity, MultiLayerSsao>,
+    /// The fields out of range on each camera, as last warned about.
+    invalid_fields: HashMap<MainEntity, HashSet<&'static str>>,
     unusable: HashSet<MainEntity>,
     too_small: HashSet<MainEntity>,
     both_ssao: HashSet<MainEntity>,
@@ -209,13 +210,16 @@ pub(crate) fn extract_ao_cameras(
         } else {
             reported.occlusion_culled_layers.remove(&main);
         }
-        if let Err(error) = settings.validate() {
-            if reported.invalid_settings.get(&main) != Some(settings) {
-                warn!("{error}; clamped into range for camera {main:?}.");
-                reported.invalid_settings.insert(main, settings.clone());
+        match settings.validate() {
+            Err(error) => {
+                let known = reported.invalid_fields.entry(main).or_default();
+                if let Some(new) = newly_out_of_range(known, error) {
+                    warn!("{new}; clamped into range for camera {main:?}.");
+                }
             }
-        } else {
-            reported.invalid_settings.remove(&main);
+            Ok(()) => {
+                reported.invalid_fields.remove(&main);
+            }
         }
 
         live.insert(render);
@@ -255,7 +259,7 @@ pub(crate) fn extract_ao_cameras(
         }
     }
     reported
-        .invalid_settings
+        .invalid_fields
         .retain(|main, _| cameras.contains(main.id()));
     reported
         .both_ssao
@@ -269,6 +273,23 @@ pub(crate) fn extract_ao_cameras(
         .retain(|main| cameras.contains(main.id()));
 }
 
+/// The fields of `error` that were not out of range when `known` was last updated, if
+/// any: one warning per camera and field, repeated only after the field was back in
+/// range. `known` becomes the fields out of range now.
+fn newly_out_of_range(
+    known: &mut HashSet<&'static str>,
+    error: MultiLayerSsaoError,
+) -> Option<MultiLayerSsaoError> {
+    let now: HashSet<&'static str> = error.fields.iter().map(|field| field.name).collect();
+    let fields: Vec<_> = error
+        .fields
+        .into_iter()
+        .filter(|field| !known.contains(field.name))
+        .collect();
+    *known = now;
+    (!fields.is_empty()).then_some(MultiLayerSsaoError { fields })
+}
+
 /// Removes the pipeline id Bevy's SSAO prepares for our cameras, so its `Core3d` system
 /// finds no view to run on. Runs after `Prepare`, where Bevy (re)inserts the id.
 fn suppress_builtin_ssao_compute(world: &mut World) {
@@ -276,5 +297,37 @@ fn suppress_builtin_ssao_compute(world: &mut World) {
     let entities: Vec<Entity> = views.iter(world).collect();
     for entity in entities {
         world.entity_mut(entity).remove::<SsaoPipelineId>();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A camera's warnings name each field once while it stays out of range, whatever
+    /// else changes, and again after it was back in range.
+    #[test]
+    fn one_warning_per_camera_and_field() {
+        let mut known = HashSet::default();
+        let bad = |radius: f32, steps: u32| {
+            MultiLayerSsao {
+                radius,
+                steps,
+                ..default()
+            }
+            .validate()
+            .unwrap_err()
+        };
+        let names = |error: Option<MultiLayerSsaoError>| -> Vec<&'static str> {
+            error.map_or(Vec::new(), |e| e.fields.iter().map(|f| f.name).collect())
+        };
+        assert_eq!(names(newly_out_of_range(&mut known, bad(-1.0, 8))), ["radius"]);
+        // Another bad radius, the same field: no new warning.
+        assert!(names(newly_out_of_range(&mut known, bad(-2.0, 8))).is_empty());
+        // A second field: only it is named.
+        assert_eq!(names(newly_out_of_range(&mut known, bad(-2.0, 0))), ["steps"]);
+        // The radius back in range, then out again: named again.
+        assert!(names(newly_out_of_range(&mut known, bad(0.5, 0))).is_empty());
+        assert_eq!(names(newly_out_of_range(&mut known, bad(-1.0, 0))), ["radius"]);
     }
 }

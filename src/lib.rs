@@ -76,10 +76,14 @@
 //!   renders without AO and logs one error.
 //! - Temporal accumulation ([`MultiLayerSsao::temporal_frames`]) reprojects with Bevy's
 //!   motion vectors: the plugin adds `MotionVectorPrepass` to a camera that accumulates
-//!   (the first frame renders without accumulation). A skinned or morphed mesh, or one
-//!   moved by its `Transform`, has motion vectors from Bevy's previous-frame data, so its
-//!   history follows it; a surface whose AO changes under it (an occluder moved away) is
-//!   caught by the clamp to the frame's neighbourhood.
+//!   (the first frame renders without accumulation). A mesh that moves across the screen
+//!   (skinned, morphed, or moved by its `Transform`) has motion vectors from Bevy's
+//!   previous-frame data, so its history follows it as long as its surface stays within
+//!   about two pixels' world size of where the camera's motion alone would put it; a
+//!   surface that moves farther along its normal per frame (an object approaching the
+//!   camera) keeps no history and shows each frame's own, blurred AO. A surface whose AO
+//!   changes under it (an occluder moved away) is caught by the clamp to the frame's
+//!   neighbourhood.
 //! - The GPU must allow 5 storage textures per shader stage (as for Bevy's SSAO); otherwise
 //!   the plugin logs a warning and does nothing.
 //! - Split screen works: a camera [`Viewport`](bevy::camera::Viewport) anywhere on its

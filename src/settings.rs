@@ -240,12 +240,16 @@ pub struct MultiLayerSsao {
     /// frame (as with [`TemporalJitter`](bevy::render::camera::TemporalJitter)), so a still
     /// image converges to the mean of `temporal_frames` patterns. The history is dropped
     /// where the surface it reprojects from is not the pixel's (its plane lies more than
-    /// 1 % of the view depth from the pixel, or the normals differ by more than about
-    /// 25°: a disocclusion), clamped to the range of the current AO in the pixel's 3 × 3
-    /// neighbourhood and dropped where it lies farther outside that range than the range
-    /// is wide (AO that changed under a moving object), and reset entirely on a resize, a
-    /// change of these settings, or a [`ResetSsaoHistory`](crate::ResetSsaoHistory) (a
-    /// camera cut). The blur runs after it, on the accumulated AO, so a pixel whose
+    /// two pixels' world size from the pixel's point, or the normals differ by more than
+    /// about 25°: a disocclusion), clamped to the range of the current AO in the pixel's
+    /// 3 × 3 neighbourhood and dropped where it lies farther outside that range than the
+    /// range is wide (AO that changed under a moving object), and reset entirely on a
+    /// resize, a change of a setting that changes the AO (not the blur's, nor
+    /// `temporal_frames`, nor the layers the [automatic count](Self::auto_layers)
+    /// picks), or a [`ResetSsaoHistory`](crate::ResetSsaoHistory) (a camera cut). The
+    /// plane test follows the camera's motion only: a surface that moves along its normal
+    /// by more than about two pixels' world size per frame keeps no history and shows each
+    /// frame's own AO. The blur runs after it, on the accumulated AO, so a pixel whose
     /// history was just dropped is still smoothed.
     ///
     /// Needs Bevy's [`MotionVectorPrepass`](bevy::core_pipeline::prepass::MotionVectorPrepass),
@@ -671,11 +675,6 @@ impl MultiLayerSsao {
         pixels.next_multiple_of(2)
     }
 
-    /// [`layers`](Self::layers) clamped into its range.
-    fn clamped_layers(&self) -> u32 {
-        self.layers.clamp_into(&Self::LAYERS_RANGE)
-    }
-
     /// Whether the depth layers are rendered: more than one layer, or a border.
     pub(crate) fn peels(&self, width: u32) -> bool {
         self.layers > 1 || self.border_pixels(width) > 0
@@ -683,11 +682,12 @@ impl MultiLayerSsao {
 
     /// Checks every field against its documented range.
     ///
-    /// Returns all offending fields at once. Rendering never needs this: out-of-range
-    /// values are clamped (see [`clamped`](Self::clamped)).
+    /// Returns all offending fields at once (see [`MultiLayerSsaoError::fields`]).
+    /// Rendering never needs this: out-of-range values are clamped (see
+    /// [`clamped`](Self::clamped)). A field is reported exactly when `clamped` changes it.
     pub fn validate(&self) -> Result<(), MultiLayerSsaoError> {
         let mut fields = Vec::new();
-        self.for_each_out_of_range(|field| fields.push(field));
+        self.clamp_reporting(|field| fields.push(field));
         if fields.is_empty() {
             Ok(())
         } else {
@@ -700,121 +700,126 @@ impl MultiLayerSsao {
     /// A non-finite value becomes the default for its field, since it has no nearest
     /// bound that would mean anything.
     pub fn clamped(&self) -> Self {
-        let default = Self::default();
-        Self {
-            radius: clamp_f32(self.radius, Self::RADIUS_RANGE, default.radius),
-            directions: self.directions.clamp_into(&Self::DIRECTIONS_RANGE),
-            steps: self.steps.clamp_into(&Self::STEPS_RANGE),
-            angle_bias: clamp_f32(self.angle_bias, Self::ANGLE_BIAS_RANGE, default.angle_bias),
-            falloff: clamp_f32(self.falloff, Self::FALLOFF_RANGE, default.falloff),
-            intensity: clamp_f32(self.intensity, Self::INTENSITY_RANGE, default.intensity),
-            power: clamp_f32(self.power, Self::POWER_RANGE, default.power),
-            blur_radius: self.blur_radius.clamp_into(&Self::BLUR_RADIUS_RANGE),
-            blur_sharpness: clamp_f32(
-                self.blur_sharpness,
-                Self::BLUR_SHARPNESS_RANGE,
-                default.blur_sharpness,
-            ),
-            // A non-finite clamp means none.
-            max_footprint: self
-                .max_footprint
-                .filter(|v| v.is_finite())
-                .map(|v| v.clamp_into(&Self::MAX_FOOTPRINT_RANGE)),
-            resolution: match self.resolution {
-                SsaoResolution::Dual { threshold, window } => SsaoResolution::Dual {
-                    threshold: clamp_f32(threshold, Self::THRESHOLD_RANGE, 0.1),
-                    window,
-                },
-                other => other,
-            },
-            layers: self.clamped_layers(),
-            layer_separation: clamp_f32(
-                self.layer_separation,
-                Self::LAYER_SEPARATION_RANGE,
-                default.layer_separation,
-            ),
-            layer_capture: self.layer_capture,
-            auto_layers: self.auto_layers,
-            skip_unreachable: self.skip_unreachable,
-            border: match self.border {
-                SsaoBorder::Pixels(pixels) => {
-                    SsaoBorder::Pixels(pixels.clamp_into(&Self::BORDER_RANGE))
-                }
-                SsaoBorder::Auto => SsaoBorder::Auto,
-            },
-            estimator: self.estimator,
-            thickness: clamp_f32(self.thickness, Self::THICKNESS_RANGE, default.thickness),
-            temporal_frames: self
-                .temporal_frames
-                .clamp_into(&Self::TEMPORAL_FRAMES_RANGE),
-            debug_view: match self.debug_view {
-                SsaoDebugView::DepthLayer(k) => {
-                    SsaoDebugView::DepthLayer(k.min(self.clamped_layers() - 1))
-                }
-                SsaoDebugView::LayerFacing(k) => {
-                    SsaoDebugView::LayerFacing(k.min(self.clamped_layers() - 1))
-                }
-                other => other,
-            },
-        }
+        self.clamp_reporting(|_| {})
     }
 
-    fn for_each_out_of_range(&self, mut report: impl FnMut(OutOfRangeField)) {
-        let mut check_f32 = |name: &'static str, value: f32, range: RangeInclusive<f32>| {
+    /// The one table of fields and ranges: the settings clamped into range, every field
+    /// outside its range reported on the way. [`validate`](Self::validate) and
+    /// [`clamped`](Self::clamped) (and through it the plugin's warnings) both come from
+    /// here, so they cannot disagree.
+    fn clamp_reporting(&self, mut report: impl FnMut(OutOfRangeField)) -> Self {
+        let default = Self::default();
+        let mut f32_field = |name: &'static str, value: f32, range: RangeInclusive<f32>, fallback| {
             // NaN is in no range.
             if !range.contains(&value) {
-                report(OutOfRangeField {
-                    name,
-                    value: value.to_string(),
-                    range: format!("{}..={}", range.start(), range.end()),
-                });
+                report(OutOfRangeField::new(name, value, &range));
             }
+            clamp_f32(value, range, fallback)
         };
-        check_f32("radius", self.radius, Self::RADIUS_RANGE);
-        check_f32("angle_bias", self.angle_bias, Self::ANGLE_BIAS_RANGE);
-        check_f32("falloff", self.falloff, Self::FALLOFF_RANGE);
-        check_f32("intensity", self.intensity, Self::INTENSITY_RANGE);
-        check_f32("power", self.power, Self::POWER_RANGE);
-        check_f32(
+        let radius = f32_field("radius", self.radius, Self::RADIUS_RANGE, default.radius);
+        let angle_bias = f32_field(
+            "angle_bias",
+            self.angle_bias,
+            Self::ANGLE_BIAS_RANGE,
+            default.angle_bias,
+        );
+        let falloff = f32_field("falloff", self.falloff, Self::FALLOFF_RANGE, default.falloff);
+        let intensity = f32_field(
+            "intensity",
+            self.intensity,
+            Self::INTENSITY_RANGE,
+            default.intensity,
+        );
+        let power = f32_field("power", self.power, Self::POWER_RANGE, default.power);
+        let blur_sharpness = f32_field(
             "blur_sharpness",
             self.blur_sharpness,
             Self::BLUR_SHARPNESS_RANGE,
+            default.blur_sharpness,
         );
-        check_f32(
+        // A non-finite clamp means none.
+        let max_footprint = self.max_footprint.and_then(|value| {
+            let clamped = f32_field("max_footprint", value, Self::MAX_FOOTPRINT_RANGE, f32::NAN);
+            clamped.is_finite().then_some(clamped)
+        });
+        let resolution = match self.resolution {
+            SsaoResolution::Dual { threshold, window } => SsaoResolution::Dual {
+                threshold: f32_field(
+                    "resolution.threshold",
+                    threshold,
+                    Self::THRESHOLD_RANGE,
+                    0.1,
+                ),
+                window,
+            },
+            other => other,
+        };
+        let layer_separation = f32_field(
             "layer_separation",
             self.layer_separation,
             Self::LAYER_SEPARATION_RANGE,
+            default.layer_separation,
         );
-        check_f32("thickness", self.thickness, Self::THICKNESS_RANGE);
-        if let Some(footprint) = self.max_footprint {
-            check_f32("max_footprint", footprint, Self::MAX_FOOTPRINT_RANGE);
-        }
-        if let SsaoResolution::Dual { threshold, .. } = self.resolution {
-            check_f32("resolution.threshold", threshold, Self::THRESHOLD_RANGE);
-        }
-        let mut check_u32 = |name: &'static str, value: u32, range: RangeInclusive<u32>| {
+        let thickness = f32_field(
+            "thickness",
+            self.thickness,
+            Self::THICKNESS_RANGE,
+            default.thickness,
+        );
+        let mut u32_field = |name: &'static str, value: u32, range: RangeInclusive<u32>| {
             if !range.contains(&value) {
-                report(OutOfRangeField {
-                    name,
-                    value: value.to_string(),
-                    range: format!("{}..={}", range.start(), range.end()),
-                });
+                report(OutOfRangeField::new(name, value, &range));
             }
+            value.clamp_into(&range)
         };
-        check_u32("directions", self.directions, Self::DIRECTIONS_RANGE);
-        check_u32("steps", self.steps, Self::STEPS_RANGE);
-        check_u32("blur_radius", self.blur_radius, Self::BLUR_RADIUS_RANGE);
-        check_u32("layers", self.layers, Self::LAYERS_RANGE);
-        check_u32(
+        let directions = u32_field("directions", self.directions, Self::DIRECTIONS_RANGE);
+        let steps = u32_field("steps", self.steps, Self::STEPS_RANGE);
+        let blur_radius = u32_field("blur_radius", self.blur_radius, Self::BLUR_RADIUS_RANGE);
+        let layers = u32_field("layers", self.layers, Self::LAYERS_RANGE);
+        let border = match self.border {
+            SsaoBorder::Pixels(pixels) => {
+                SsaoBorder::Pixels(u32_field("border", pixels, Self::BORDER_RANGE))
+            }
+            SsaoBorder::Auto => SsaoBorder::Auto,
+        };
+        let temporal_frames = u32_field(
             "temporal_frames",
             self.temporal_frames,
             Self::TEMPORAL_FRAMES_RANGE,
         );
-        if let SsaoBorder::Pixels(pixels) = self.border {
-            check_u32("border", pixels, Self::BORDER_RANGE);
-        }
-        if let SsaoDebugView::DepthLayer(k) = self.debug_view {
-            check_u32("debug_view.layer", k, 0..=self.clamped_layers() - 1);
+        // A layer's debug view names one of the layers there are.
+        let layer_range = 0..=layers - 1;
+        let debug_view = match self.debug_view {
+            SsaoDebugView::DepthLayer(k) => {
+                SsaoDebugView::DepthLayer(u32_field("debug_view.layer", k, layer_range))
+            }
+            SsaoDebugView::LayerFacing(k) => {
+                SsaoDebugView::LayerFacing(u32_field("debug_view.layer", k, layer_range))
+            }
+            other => other,
+        };
+        Self {
+            radius,
+            directions,
+            steps,
+            angle_bias,
+            falloff,
+            intensity,
+            power,
+            blur_radius,
+            blur_sharpness,
+            max_footprint,
+            resolution,
+            layers,
+            layer_separation,
+            layer_capture: self.layer_capture,
+            auto_layers: self.auto_layers,
+            skip_unreachable: self.skip_unreachable,
+            border,
+            estimator: self.estimator,
+            thickness,
+            temporal_frames,
+            debug_view,
         }
     }
 }
@@ -854,6 +859,16 @@ pub struct OutOfRangeField {
     pub range: String,
 }
 
+impl OutOfRangeField {
+    fn new<T: fmt::Display>(name: &'static str, value: T, range: &RangeInclusive<T>) -> Self {
+        Self {
+            name,
+            value: value.to_string(),
+            range: format!("{}..={}", range.start(), range.end()),
+        }
+    }
+}
+
 impl fmt::Display for OutOfRangeField {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
@@ -867,7 +882,7 @@ impl fmt::Display for OutOfRangeField {
 /// The error [`MultiLayerSsao::validate`] returns: every field outside its range.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct MultiLayerSsaoError {
-    /// The offending fields, in declaration order of their kind (floats, then integers).
+    /// The offending fields, floats first, then integers, each in declaration order.
     pub fields: Vec<OutOfRangeField>,
 }
 
@@ -978,6 +993,113 @@ mod tests {
         assert_eq!(fixed.angle_bias, 0.0);
         assert_eq!(fixed.falloff, 1.0);
         assert_eq!(fixed.power, 0.1);
+    }
+
+    /// One setting of one field, named as `validate` names it.
+    type Edit = (&'static str, Box<dyn Fn(&mut MultiLayerSsao)>);
+
+    /// Every ranged field at both ends of its range, just past them, and non-finite.
+    fn edits_at_the_range_ends() -> Vec<Edit> {
+        type S = MultiLayerSsao;
+        let mut edits: Vec<Edit> = Vec::new();
+        let floats: [(&str, RangeInclusive<f32>, fn(&mut S, f32)); 10] = [
+            ("radius", S::RADIUS_RANGE, |s, v| s.radius = v),
+            ("angle_bias", S::ANGLE_BIAS_RANGE, |s, v| s.angle_bias = v),
+            ("falloff", S::FALLOFF_RANGE, |s, v| s.falloff = v),
+            ("intensity", S::INTENSITY_RANGE, |s, v| s.intensity = v),
+            ("power", S::POWER_RANGE, |s, v| s.power = v),
+            ("blur_sharpness", S::BLUR_SHARPNESS_RANGE, |s, v| {
+                s.blur_sharpness = v
+            }),
+            ("max_footprint", S::MAX_FOOTPRINT_RANGE, |s, v| {
+                s.max_footprint = Some(v)
+            }),
+            ("resolution.threshold", S::THRESHOLD_RANGE, |s, v| {
+                s.resolution = SsaoResolution::Dual {
+                    threshold: v,
+                    window: RefinementWindow::Texels3x3,
+                }
+            }),
+            ("layer_separation", S::LAYER_SEPARATION_RANGE, |s, v| {
+                s.layer_separation = v
+            }),
+            ("thickness", S::THICKNESS_RANGE, |s, v| s.thickness = v),
+        ];
+        for (name, range, set) in floats {
+            let (start, end) = (*range.start(), *range.end());
+            for value in [
+                start,
+                end,
+                start.next_down(),
+                end.next_up(),
+                f32::NAN,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+            ] {
+                edits.push((name, Box::new(move |s| set(s, value))));
+            }
+        }
+        let integers: [(&str, RangeInclusive<u32>, fn(&mut S, u32)); 6] = [
+            ("directions", S::DIRECTIONS_RANGE, |s, v| s.directions = v),
+            ("steps", S::STEPS_RANGE, |s, v| s.steps = v),
+            ("blur_radius", S::BLUR_RADIUS_RANGE, |s, v| s.blur_radius = v),
+            ("layers", S::LAYERS_RANGE, |s, v| s.layers = v),
+            ("border", S::BORDER_RANGE, |s, v| {
+                s.border = SsaoBorder::Pixels(v)
+            }),
+            ("temporal_frames", S::TEMPORAL_FRAMES_RANGE, |s, v| {
+                s.temporal_frames = v
+            }),
+        ];
+        for (name, range, set) in integers {
+            let (start, end) = (*range.start(), *range.end());
+            let mut values = vec![start, end, end + 1, u32::MAX];
+            if start > 0 {
+                values.push(start - 1);
+            }
+            for value in values {
+                edits.push((name, Box::new(move |s| set(s, value))));
+            }
+        }
+        // The layer debug views name one of the layers there are: 0..=2 of 3.
+        let views: [fn(u32) -> SsaoDebugView; 2] =
+            [SsaoDebugView::DepthLayer, SsaoDebugView::LayerFacing];
+        for view in views {
+            for k in [0, 2, 3, u32::MAX] {
+                edits.push((
+                    "debug_view.layer",
+                    Box::new(move |s| {
+                        s.layers = 3;
+                        s.debug_view = view(k);
+                    }),
+                ));
+            }
+        }
+        edits
+    }
+
+    /// `validate` accepts exactly what `clamped` leaves alone, and names the one field
+    /// that was changed; this holds for every ranged field at and past both of its ends,
+    /// from each preset.
+    #[test]
+    fn validate_accepts_exactly_what_clamped_leaves_alone() {
+        for preset in [MultiLayerSsao::BALANCED, MultiLayerSsao::QUALITY] {
+            for (name, edit) in edits_at_the_range_ends() {
+                let mut settings = preset.clone();
+                edit(&mut settings);
+                let clamped = settings.clamped();
+                let unchanged = clamped == settings;
+                match settings.validate() {
+                    Ok(()) => assert!(unchanged, "{name}: valid, yet clamped to {clamped:?}"),
+                    Err(error) => {
+                        assert!(!unchanged, "{name}: unchanged by clamping, yet {error}");
+                        let names: Vec<_> = error.fields.iter().map(|f| f.name).collect();
+                        assert_eq!(names, [name], "{settings:?}");
+                    }
+                }
+                assert_eq!(clamped.validate(), Ok(()), "{name}: {settings:?}");
+            }
+        }
     }
 
     #[test]

@@ -275,16 +275,29 @@ mod tests {
         assert_eq!(temporal_noise_offset(3), temporal_noise_offset(1027));
     }
 
+    /// The uniform's terms are finite, and the angle bias comes back from its sine and
+    /// cosine as the shader recovers it (`atan2`), at both ends of its range.
     #[test]
     fn uniform_of_a_preset_is_finite() {
-        let u = AoSettingsUniform::new(
-            &crate::MultiLayerSsao::default(),
-            UVec2::new(8, 8),
-            UVec2::ZERO,
-            &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),
-            0,
-        );
-        assert!(u.inv_radius_squared.is_finite() && u.blur_inv_two_sigma_squared.is_finite());
-        assert!((u.sin_angle_bias.powi(2) + u.cos_angle_bias.powi(2) - 1.0).abs() < 1e-6);
+        for angle_bias in [0.0, core::f32::consts::PI / 18.0, core::f32::consts::FRAC_PI_3] {
+            let settings = crate::MultiLayerSsao {
+                angle_bias,
+                ..default()
+            };
+            let u = AoSettingsUniform::new(
+                &settings,
+                UVec2::new(8, 8),
+                UVec2::ZERO,
+                &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),
+                0,
+            );
+            assert!(u.inv_radius_squared.is_finite() && u.blur_inv_two_sigma_squared.is_finite());
+            // One f32 rounding of each of sine and cosine: a few 1e-8 of angle.
+            let recovered = u.sin_angle_bias.atan2(u.cos_angle_bias);
+            assert!(
+                (recovered - angle_bias).abs() < 1e-6,
+                "angle bias {angle_bias} comes back as {recovered}"
+            );
+        }
     }
 }

@@ -6,6 +6,8 @@
 //! What only one stage uses is that stage's own: the depth layers are the peel's, the
 //! refine list the dual-resolution upsample's, and the bind groups each stage's.
 
+use core::sync::atomic::{AtomicBool, Ordering};
+
 use bevy::{
     diagnostic::FrameCount,
     prelude::*,
@@ -68,6 +70,42 @@ pub(crate) struct AoViewResources {
     pub offset_ao_texture: Option<CachedTexture>,
     /// The half-resolution grid's textures, in `Half` and `Dual` resolution.
     pub half: Option<HalfResolutionTextures>,
+    /// Which of the camera's AO textures hold AO computed this frame (the component is
+    /// inserted anew every frame, so it starts with none).
+    pub fresh: FreshAo,
+}
+
+/// Which AO textures a camera's stages wrote this frame, from this frame's depth: the
+/// `Core3d` systems that write them mark them after recording their passes, and those
+/// that read them check before recording theirs. A pipeline still compiling records
+/// nothing, and the texture then holds an older frame's AO.
+#[derive(Default)]
+pub(crate) struct FreshAo {
+    /// The half-resolution AO, written by the AO stage in `Half` and `Dual`.
+    half: AtomicBool,
+    /// The full-resolution AO, before the blur: written by the AO stage in `Full`, by the
+    /// upsample from fresh half-resolution AO in `Half` and `Dual`.
+    full: AtomicBool,
+}
+
+impl FreshAo {
+    /// The AO stage recorded its pass, on the half-resolution grid or the full one.
+    pub fn mark_computed(&self, half: bool) {
+        let texture = if half { &self.half } else { &self.full };
+        texture.store(true, Ordering::Relaxed);
+    }
+
+    /// The upsample recorded its pass: the full-resolution AO is fresh if its input was.
+    pub fn mark_upsampled(&self) {
+        if self.half.load(Ordering::Relaxed) {
+            self.full.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// Whether the full-resolution AO is this frame's.
+    pub fn full(&self) -> bool {
+        self.full.load(Ordering::Relaxed)
+    }
 }
 
 /// The half-resolution grid of a camera: the depth and normal-prepass values of one
@@ -238,6 +276,7 @@ fn prepare_ao_view_resources(
             blur_intermediate,
             offset_ao_texture,
             half,
+            fresh: FreshAo::default(),
         });
     }
     uniforms.0.write_buffer(&device, &queue);

@@ -39,7 +39,9 @@ use crate::{
 ///
 /// The image must be `R32Float` with `STORAGE_BINDING` usage (make it with
 /// [`SsaoCapture::new_image`]); pixels beyond the smaller of the two sizes are left as
-/// they are. Costs one full-screen copy per frame.
+/// they are. In a frame the camera renders without AO (see the requirements in the crate
+/// docs), nothing is written, and the image keeps what it held. Costs one full-screen
+/// copy per frame.
 #[derive(Component, Clone, Debug, Reflect)]
 #[reflect(Component, Clone, Debug)]
 pub struct SsaoCapture {
@@ -126,7 +128,7 @@ fn extract_captures(
         if !live.contains(&entity) {
             commands
                 .entity(entity)
-                .remove::<(CaptureTarget, CaptureBindGroup)>();
+                .remove::<(CaptureTarget, CaptureBindGroup, CaptureOrigin)>();
         }
     }
 }
@@ -169,6 +171,15 @@ impl FromWorld for CapturePipeline {
 #[derive(Component)]
 pub(crate) struct CaptureBindGroup(BindGroup);
 
+/// Where a camera's AO starts in the texture the capture reads, and the uniform buffer
+/// that tells the shader: made when the camera first captures, and again only when its
+/// viewport moves.
+#[derive(Component)]
+pub(crate) struct CaptureOrigin {
+    origin: UVec2,
+    buffer: Buffer,
+}
+
 fn prepare_capture_bind_groups(
     mut commands: Commands,
     device: Res<RenderDevice>,
@@ -178,12 +189,15 @@ fn prepare_capture_bind_groups(
     views: Query<(
         Entity,
         &CaptureTarget,
-        &ScreenSpaceAmbientOcclusionResources,
+        Option<&ScreenSpaceAmbientOcclusionResources>,
         Option<&AoViewResources>,
+        Option<&CaptureOrigin>,
     )>,
 ) {
-    for (entity, target, ssao_resources, ours) in &views {
-        let Some(image) = images.get(&target.0) else {
+    for (entity, target, ssao_resources, ours, origin_buffer) in &views {
+        // A camera that renders without AO this frame (MSAA switched on, a viewport too
+        // small) has no AO texture: the capture stops rather than copy an old one.
+        let (Some(image), Some(ssao_resources)) = (images.get(&target.0), ssao_resources) else {
             commands.entity(entity).remove::<CaptureBindGroup>();
             continue;
         };
@@ -202,11 +216,21 @@ fn prepare_capture_bind_groups(
         // Our AO texture is addressed in render target pixels, Bevy's from the viewport's
         // corner; the shader reads from `origin + pixel`.
         let origin = ours.map_or(UVec2::ZERO, |resources| resources.origin);
-        let origin = device.create_buffer_with_data(&BufferInitDescriptor {
-            label: Some("multilayer_ssao_capture_origin"),
-            contents: &[origin.x, origin.y, 0, 0].map(u32::to_le_bytes).concat(),
-            usage: BufferUsages::UNIFORM,
-        });
+        let buffer = match origin_buffer {
+            Some(kept) if kept.origin == origin => kept.buffer.clone(),
+            _ => {
+                let buffer = device.create_buffer_with_data(&BufferInitDescriptor {
+                    label: Some("multilayer_ssao_capture_origin"),
+                    contents: &[origin.x, origin.y, 0, 0].map(u32::to_le_bytes).concat(),
+                    usage: BufferUsages::UNIFORM,
+                });
+                commands.entity(entity).insert(CaptureOrigin {
+                    origin,
+                    buffer: buffer.clone(),
+                });
+                buffer
+            }
+        };
         let bind_group = device.create_bind_group(
             "multilayer_ssao_capture_bind_group",
             &pipeline_cache.get_bind_group_layout(&pipeline.layout),
@@ -215,7 +239,7 @@ fn prepare_capture_bind_groups(
                     .screen_space_ambient_occlusion_texture
                     .default_view,
                 &image.texture_view,
-                origin.as_entire_binding(),
+                buffer.as_entire_binding(),
             )),
         );
         commands.entity(entity).insert(CaptureBindGroup(bind_group));

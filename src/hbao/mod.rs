@@ -490,6 +490,7 @@ pub(crate) fn hbao(
             workgroups: Workgroups::Covering(size),
         }],
     );
+    resources.fresh.mark_computed(bind_group.half);
 }
 
 /// The `Core3d` system of the dual-resolution refinement: full-resolution HBAO on the

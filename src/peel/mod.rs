@@ -432,6 +432,7 @@ type PeelView = (
         &'static coverage::CoverageBuffers,
     )>,
     Option<&'static reach::ReachBindGroup>,
+    Has<LayersWritten>,
 );
 
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
@@ -453,7 +454,8 @@ pub(crate) fn peel(
     mut ctx: RenderContext,
 ) {
     let view_entity = view.entity();
-    let (extracted_view, resources, layers, bind_groups, coverage, reach) = view.into_inner();
+    let (extracted_view, resources, layers, bind_groups, coverage, reach, written) =
+        view.into_inner();
     let Some(layers) = layers else {
         return;
     };
@@ -500,7 +502,10 @@ pub(crate) fn peel(
             }
         }
     }
-    if let Some(coverage) = coverage {
+    // Layers some of whose meshes were not drawn (their pipelines compiling) are not
+    // marked written; counting them would undercount, and the automatic count would drop
+    // layers the scene has.
+    if let Some(coverage) = coverage.filter(|_| written) {
         coverage::count_covered_pixels(&mut ctx, &pipeline_cache, &coverage_pipeline, coverage);
     }
     time_span.end(ctx.command_encoder());

@@ -101,6 +101,8 @@ pub(super) struct ReachUniform {
     view_from_clip: Mat4,
     w_from_depth: Vec2,
     radius_px_at_unit_w: f32,
+    ray_w_reach: f32,
+    ray_stretch: f32,
     max_reach_px: f32,
     snap_px: f32,
     reach_depth: f32,
@@ -185,6 +187,42 @@ fn init_reach_pipeline(
     });
 }
 
+/// How much farther than the slices' radius the ray marcher's points land on screen:
+/// `(w_reach, stretch)` in `reach.wgsl`'s terms, `(0, 1)` for the slice estimators.
+///
+/// The slice estimators step along the screen within the radius projected at the
+/// point's own depth, `R · f / w` pixels (f: pixels per unit at w = 1). A marched point
+/// `q = p + d`, `|d| ≤ R`, is projected where it is: with `s = p_xy / w_p` (the point's
+/// view-space slope from the axis), `q_xy / w_q − s = (d_xy − s · d_w) / (w_p + d_w)`, and
+/// by Cauchy–Schwarz `|d_xy| + |s| · |d_w| ≤ √(1 + s²) · R`, while `d_w ≥ −a · R` with
+/// `a = |∂w / ∂z|` (1 for perspective, 0 for orthographic). So it lands at most
+/// `R · f · √(1 + a² s²) / (w_p − a R)` pixels from p (unbounded where `w_p ≤ a R`). The
+/// slope is largest at a corner of the layers (viewport and border), which bounds every
+/// tile's.
+pub(super) fn ray_marcher_reach(
+    settings: &crate::MultiLayerSsao,
+    clip_from_view: &Mat4,
+    size: UVec2,
+    border: u32,
+) -> (f32, f32) {
+    if settings.estimator != crate::OcclusionEstimator::RayMarched {
+        return (0.0, 1.0);
+    }
+    let a = clip_from_view.z_axis.w.abs();
+    let view_from_clip = clip_from_view.inverse();
+    let corner = Vec2::ONE + 2.0 * border as f32 / size.as_vec2();
+    let slope = [-1.0f32, 1.0]
+        .into_iter()
+        .flat_map(|x| [-1.0f32, 1.0].map(|y| Vec2::new(x, y) * corner))
+        .map(|ndc| {
+            let v = view_from_clip * ndc.extend(1.0).extend(1.0);
+            let v = v.truncate() / v.w;
+            v.truncate().length() / v.z.abs().max(f32::MIN_POSITIVE)
+        })
+        .fold(0.0f32, f32::max);
+    (a * settings.radius, (1.0 + (a * slope).powi(2)).sqrt())
+}
+
 /// Gives every camera whose layers skip unreachable surfaces this frame's bounds bind
 /// group, and takes it from the others.
 #[allow(clippy::type_complexity)]
@@ -214,11 +252,19 @@ pub(super) fn prepare_reach_bind_groups(
         };
         let settings = &view.settings;
         let clip_from_view = extracted_view.clip_from_view;
+        let (ray_w_reach, ray_stretch) = ray_marcher_reach(
+            settings,
+            &clip_from_view,
+            resources.size,
+            layers.border,
+        );
         let offset = uniforms.0.push(&ReachUniform {
             view_from_clip: clip_from_view.inverse(),
             // w = row 3 · (x, y, −z, 1) for a point at view depth z on the axis.
             w_from_depth: Vec2::new(-clip_from_view.z_axis.w, clip_from_view.w_axis.w),
             radius_px_at_unit_w: settings.radius * pixels_per_unit(resources.size, &clip_from_view),
+            ray_w_reach,
+            ray_stretch,
             max_reach_px: max_footprint_px(settings, resources.size)
                 .min(resources.size.as_vec2().length()),
             // A sample snaps to its grid texel (up to 2 pixels on the half grid) and a
@@ -291,5 +337,77 @@ pub(super) fn compute_reach_bounds(
     for compute in [tile_bounds, dilate_bounds] {
         pass.set_pipeline(compute);
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{MultiLayerSsao, OcclusionEstimator};
+
+    /// The case, by brute force: 1080p, a 90° vertical field of view, R = 0.5, a
+    /// wall facing the camera at depth 4. Points `p + ω t` (ω over the hemisphere around
+    /// the wall's normal, t up to R) from wall points across the screen, projected with
+    /// the camera's own matrix, land up to about 2.3 times the slices' radius from their
+    /// pixel near the edges, and never farther than the ray marcher's bound.
+    #[test]
+    fn ray_marcher_reach_bounds_every_marched_point() {
+        let size = UVec2::new(1920, 1080);
+        let clip_from_view = Mat4::perspective_infinite_reverse_rh(
+            core::f32::consts::FRAC_PI_2,
+            size.x as f32 / size.y as f32,
+            0.1,
+        );
+        let settings = MultiLayerSsao {
+            radius: 0.5,
+            estimator: OcclusionEstimator::RayMarched,
+            ..MultiLayerSsao::default()
+        };
+        let (w_reach, stretch) = ray_marcher_reach(&settings, &clip_from_view, size, 0);
+        let f = pixels_per_unit(size, &clip_from_view);
+        let depth = 4.0;
+        let slice_px = settings.radius * f / depth;
+        let bound_px = settings.radius * f * stretch / (depth - w_reach);
+        let pixel = |q: Vec3| {
+            let clip = clip_from_view * q.extend(1.0);
+            (clip.truncate().truncate() / clip.w) * size.as_vec2() / 2.0
+        };
+        let mut farthest = 0.0f32;
+        for (x, y) in [(0.0, 0.0), (-1.0, 0.0), (-1.0, -1.0), (0.5, 0.7), (1.0, 1.0)] {
+            // A wall point on the screen at NDC (x, y).
+            let p = Vec3::new(x * depth * 16.0 / 9.0, y * depth, -depth);
+            for i in 0..64 {
+                let phi = core::f32::consts::TAU * i as f32 / 64.0;
+                for j in 0..=32 {
+                    let theta = core::f32::consts::FRAC_PI_2 * j as f32 / 32.0;
+                    let omega = Vec3::new(
+                        theta.sin() * phi.cos(),
+                        theta.sin() * phi.sin(),
+                        theta.cos(),
+                    );
+                    for k in 1..=16 {
+                        let q = p + omega * settings.radius * k as f32 / 16.0;
+                        farthest = farthest.max((pixel(q) - pixel(p)).length());
+                    }
+                }
+            }
+        }
+        assert!(
+            farthest > 2.0 * slice_px,
+            "marched points land {farthest} px out, the slices' radius is {slice_px} px"
+        );
+        assert!(
+            farthest <= bound_px,
+            "marched points land {farthest} px out, past the bound of {bound_px} px"
+        );
+        // The slice estimators keep the slices' radius.
+        let horizon = MultiLayerSsao {
+            estimator: OcclusionEstimator::CosineHorizon,
+            ..settings
+        };
+        assert_eq!(
+            ray_marcher_reach(&horizon, &clip_from_view, size, 0),
+            (0.0, 1.0)
+        );
     }
 }

@@ -15,6 +15,12 @@ struct ReachUniform {
     w_from_depth: vec2<f32>,
     // R in pixels at clip w = 1.
     radius_px_at_unit_w: f32,
+    // The ray marcher projects its points where they are, not within the radius at the
+    // point's depth (`ray_marcher_reach` in reach.rs derives both): its points reach
+    // ray_w_reach nearer in clip w, and ray_stretch times farther sideways. 0 and 1 for
+    // the slice estimators.
+    ray_w_reach: f32,
+    ray_stretch: f32,
     // The widest any kernel reaches, in pixels: the footprint clamp or the viewport's
     // diagonal.
     max_reach_px: f32,
@@ -93,9 +99,15 @@ fn tile_bounds(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     // The hbao.wgsl kernel's radius in pixels, R · pixels per unit / w, is widest at the
-    // tile's nearest point; the 1e-30 floor is that shader's too.
+    // tile's nearest point; the 1e-30 floor is that shader's too. The ray marcher's
+    // points reach farther, and without bound where they can reach the eye's plane.
     let w = max(reach.w_from_depth.x * view_depth(nearest) + reach.w_from_depth.y, 1e-30);
-    let reach_px = min(reach.radius_px_at_unit_w / w, reach.max_reach_px) + reach.snap_px;
+    let w_near = w - reach.ray_w_reach;
+    var kernel_px = reach.max_reach_px;
+    if w_near > 0.0 {
+        kernel_px = min(reach.radius_px_at_unit_w * reach.ray_stretch / w_near, kernel_px);
+    }
+    let reach_px = kernel_px + reach.snap_px;
     let reach_tiles = ceil(reach_px / f32(TILE));
     let bound = view_depth(farthest) + reach.reach_depth;
     tiles[index] = vec2<f32>(bound, reach_tiles);

@@ -53,8 +53,8 @@ use crate::{
 /// to another place, where the motion vectors say nothing about the last frame).
 ///
 /// It acts on the next frame rendered, and the plugin removes it when that frame is
-/// extracted. Changing the settings or resizing the viewport resets the history without
-/// it.
+/// extracted. Changing a setting that changes the AO, or resizing the viewport, resets
+/// the history without it; the blur's settings do not.
 #[derive(Component, Reflect, Clone, Copy, Debug, Default)]
 #[reflect(Component, Default, Debug, Clone)]
 pub struct ResetSsaoHistory;
@@ -217,12 +217,35 @@ pub(crate) struct TemporalUniform {
     pub reset: u32,
 }
 
-/// What a history was accumulated with: the settings and the layers the AO sampled. A
-/// change resets it.
+/// What a history was accumulated with: the settings that change the AO entering it. A
+/// change resets it; any other change keeps it.
 #[derive(Clone, Debug, PartialEq)]
-struct HistoryKey {
-    settings: MultiLayerSsao,
-    sampled_layers: u32,
+struct HistoryKey(MultiLayerSsao);
+
+impl HistoryKey {
+    /// The key of `settings` (as extracted: clamped, and with the automatic count's
+    /// layers). Left out, as fixed values:
+    /// - the blur's radius and sharpness: the blur runs after this stage, on its output;
+    /// - the debug view: a camera accumulates only while it shows the AO, lit or as grey
+    ///   levels, which is the same AO;
+    /// - `temporal_frames`: it sets the blend's weight, not the AO blended;
+    /// - with `auto_layers`, the layers: the count follows the scene, and where a layer
+    ///   comes or goes the neighbourhood clamp drops the history that changed.
+    fn new(settings: &MultiLayerSsao) -> Self {
+        let fixed = MultiLayerSsao::BALANCED;
+        Self(MultiLayerSsao {
+            blur_radius: fixed.blur_radius,
+            blur_sharpness: fixed.blur_sharpness,
+            debug_view: fixed.debug_view,
+            temporal_frames: fixed.temporal_frames,
+            layers: if settings.auto_layers {
+                0
+            } else {
+                settings.layers
+            },
+            ..settings.clone()
+        })
+    }
 }
 
 /// A camera's AO history: two textures, one read and one written each frame.
@@ -287,10 +310,7 @@ fn prepare_temporal_history(
             }
             continue;
         };
-        let key = HistoryKey {
-            settings: view.settings.clone(),
-            sampled_layers: view.sampled_layers,
-        };
+        let key = HistoryKey::new(&view.settings);
         let position = extracted_view.world_from_view.translation();
         let mut fresh = None;
         let is_new = !history.as_ref().is_some_and(|h| h.size == size);
@@ -397,6 +417,12 @@ pub(crate) fn temporal(
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_groups, history) = view.into_inner();
+    // A frame whose AO was not computed (its pipeline compiling) would blend an older
+    // frame's output into the history: record nothing, and the history starts again from
+    // the next computed frame.
+    if !resources.fresh.full() {
+        return;
+    }
     let (Some(accumulate), Some(resolve)) = (
         pipeline_cache.get_compute_pipeline(pipelines.accumulate),
         pipeline_cache.get_compute_pipeline(pipelines.resolve),

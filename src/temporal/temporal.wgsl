@@ -15,7 +15,7 @@
 //     z, w: the world normal, octahedral, 12 bits a coordinate (about 0.05°), and the
 //        frames the AO averages (0: no history) in the low 4 bits of each.
 
-#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, view_position}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, clip_w, view_position}
 
 #ifdef TEMPORAL_ACCUMULATE
 #import bevy_render::view::View
@@ -50,12 +50,19 @@ struct TemporalSettings {
 #endif
 #endif
 
-// A history tap is the pixel's surface when its plane passes within this fraction of the
-// view depth of the pixel's point. Neighbouring texels of one smooth surface lie on each
-// other's tangent planes to second order (a sphere of radius r seen from z: about
-// (z / (r · rows))² · r / 2 off), so 1 % keeps them; a disoccluded surface lies behind the
-// occluder by more than that, except a decal-thin gap.
-const PLANE_TOLERANCE: f32 = 0.01;
+// A history tap is the pixel's surface when the pixel's point lies within this many
+// pixel footprints (the world size of one pixel at the point's depth, right for
+// perspective and orthographic views alike) of the tap's plane. A plane's texels lie on
+// each other's planes exactly. On a curved surface of radius r, a tap d away along it
+// lies d² / 2r off the pixel's tangent plane; the taps are within 1.5 footprints on
+// screen, so d ≤ 1.5 f / cos α at a slope α, and the normal test below keeps d / r ≤ 25° ≈
+// 0.44, so the offset is at most 0.33 f / cos α: within 2 footprints up to α ≈ 80°. A
+// disoccluded surface lies behind the occluder by more than 2 footprints except where the
+// two nearly touch.
+const PLANE_TOLERANCE_PIXELS: f32 = 2.0;
+// ... plus the plane offset's rounding in the history (half its relative step, 4.3e-4),
+// twice over.
+const PLANE_OFFSET_PRECISION: f32 = 1e-3;
 // ... and when the normals agree to within about 25° (cos 25° ≈ 0.9).
 const NORMAL_AGREEMENT: f32 = 0.9;
 // The plane offsets the history holds, log2 |offset| from -20 to 20: planes farther from
@@ -135,7 +142,8 @@ fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
     }
     let uv = (vec2<f32>(pixel) + 0.5) / vec2<f32>(settings.size);
     let position = view_position(view.view_from_clip, uv, depth);
-    let z = -position.z;
+    // One pixel's world size at the point: clip w over the pixels per world unit at w = 1.
+    let footprint = clip_w(view.clip_from_view, position) / settings.pixels_per_unit;
     // The normal prepass stores world-space normals as n · 0.5 + 0.5.
     let normal = normalize(textureLoad(normal_texture, target_pixel, 0).xyz * 2.0 - 1.0);
     // The point relative to this frame's eye, and relative to the eye that wrote the
@@ -162,8 +170,10 @@ fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
             }
             let h = history_from_texel(textureLoad(previous_history, tap, 0));
             let plane_distance = abs(dot(h.normal, from_previous_eye) - h.plane_offset);
+            let tolerance = PLANE_TOLERANCE_PIXELS * footprint
+                + PLANE_OFFSET_PRECISION * abs(h.plane_offset);
             if h.frames == 0u || dot(h.normal, normal) < NORMAL_AGREEMENT
-                || plane_distance > PLANE_TOLERANCE * z {
+                || !(plane_distance <= tolerance) {
                 continue;
             }
             let w = select(1.0 - fraction.x, fraction.x, corner.x == 1)

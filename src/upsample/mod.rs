@@ -215,4 +215,5 @@ pub(crate) fn upsample(
             workgroups: Workgroups::Covering(resources.size),
         }],
     );
+    resources.fresh.mark_upsampled();
 }

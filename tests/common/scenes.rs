@@ -170,7 +170,7 @@ impl Scene {
 const FLOOR: Color = Color::srgb(0.8, 0.8, 0.78);
 const WALL: Color = Color::srgb(0.75, 0.72, 0.7);
 
-fn floor(half_size: f32) -> SceneObject {
+pub fn floor(half_size: f32) -> SceneObject {
     SceneObject::new(
         Plane3d::new(Vec3::Y, Vec2::splat(half_size)).mesh().build(),
         Transform::IDENTITY,

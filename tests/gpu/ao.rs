@@ -147,6 +147,78 @@ pub fn msaa_camera_renders_without_ao(h: &mut Harness) {
     );
 }
 
+/// A camera that stops getting AO (MSAA switched on) stops writing its `SsaoCapture`:
+/// the capture image, overwritten with NaN after the switch, stays NaN, where a capture
+/// still bound to the camera's last AO texture would copy it there every frame.
+pub fn capture_stops_when_the_camera_loses_its_ao(h: &mut Harness) {
+    let camera = h.spawn(Shot::new(scenes::corner()));
+    h.step(3);
+    h.settle();
+    let before = h.read_ao(camera);
+    assert!(
+        before.iter().all(|ao| ao.is_finite()),
+        "the camera got no AO to begin with"
+    );
+    h.world_mut().entity_mut(camera).insert(Msaa::Sample4);
+    h.step(2);
+    h.fill_capture(camera, f32::NAN);
+    h.step(1);
+    let after = h.read_ao(camera);
+    let written = after.iter().filter(|ao| !ao.is_nan()).count();
+    assert!(
+        written == 0,
+        "{written} of {} capture pixels were written after the camera lost its AO",
+        after.len()
+    );
+}
+
+/// `intensity` and `power` act exactly as documented, `AO = (1 − intensity · occlusion)^power`
+/// clamped to [0, 1], on the same samples: from the AO at intensity 1 and power 1 (so
+/// occlusion = 1 − AO) the others follow in closed form. Blur off, so each pixel goes
+/// through one store; the AO format rounds a value v to within half a step (`format_step`
+/// · v / 2 ≤ step / 2), and the base AO's rounding reaches the prediction scaled by the
+/// formula's slope (the intensity, or 2 · AO for the square): (1 + slope) · step / 2.
+pub fn intensity_and_power_follow_their_formula(h: &mut Harness) {
+    let step = crate::layers::format_step(h);
+    let render = |h: &mut Harness, intensity, power| {
+        h.render(
+            Shot::new(scenes::showcase()).ssao(Some(MultiLayerSsao {
+                intensity,
+                power,
+                blur_radius: 0,
+                resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+                ..MultiLayerSsao::default()
+            })),
+        )
+    };
+    let base = render(h, 1.0, 1.0);
+    let occluded = base.ao().iter().filter(|ao| **ao < 0.9).count();
+    assert!(
+        occluded > base.ao().len() / 20,
+        "only {occluded} pixels are occluded: the case shows little"
+    );
+    for (intensity, power, slope) in [(0.5f32, 1.0f32, 0.5f32), (2.0, 1.0, 2.0), (1.0, 2.0, 2.0)] {
+        let frame = render(h, intensity, power);
+        let worst = frame
+            .ao()
+            .iter()
+            .zip(base.ao())
+            .map(|(ao, base)| {
+                let expected = (1.0 - intensity * (1.0 - base)).clamp(0.0, 1.0).powf(power);
+                (ao - expected).abs()
+            })
+            .fold(0.0f32, f32::max);
+        let bound = (1.0 + slope) * step / 2.0;
+        println!(
+            "    intensity {intensity}, power {power}: largest error {worst:.2e} (bound {bound:.2e})"
+        );
+        assert!(
+            worst <= bound,
+            "intensity {intensity}, power {power}: the AO is {worst} from its formula (bound {bound})"
+        );
+    }
+}
+
 /// Sum of absolute differences between horizontal neighbours: how noisy the AO is.
 fn roughness(frame: &Frame) -> f32 {
     let ao = frame.ao();

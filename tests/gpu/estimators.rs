@@ -677,10 +677,13 @@ pub fn row_mean_and_noise(frame: &Frame, row: u32, columns: &Range<u32>) -> (f64
 ///   their slices are evenly spaced on screen rather than around the view vector, and
 ///   near a = 1 a slice may reach the wall within R only above the crease, where a horizon
 ///   counts the gap below as occluded; both move the limit by up to 0.005 here.
-/// - Missed and added occlusion: the sampling's, bounded in [`row_terms`]. The floor may
-///   also occlude itself (rounding, samples snapped off their slice): every floor sample of
-///   the corner is one of the bare floor's, at the same pixel, so what the same rows of
-///   the bare floor lose below 1 (plus four standard errors) bounds it.
+/// - Missed and added occlusion: the sampling's, bounded in [`row_terms`]. A flat floor
+///   does not occlude itself: a floor sample, snapped to any texel, lies in the pixel's
+///   tangent plane, at the horizon the estimators start from. What it may lose is the
+///   rounding of the stores below, and the bare floor (every floor sample of the corner
+///   is one of its, at the same pixel) is checked to lose no more than that, plus four
+///   standard errors of its noise; the band allows that rounding, not what the GPU
+///   measured.
 /// - The blur: without depth weights it mixes the 9 rows around each with fixed weights, so
 ///   every term is the blur-weighted mean of those rows' terms (the horizontal pass mixes
 ///   pixels of the same row only).
@@ -734,7 +737,11 @@ fn check_corner_closed_form(h: &mut Harness, estimator: OcclusionEstimator) {
         }
         let (mean, noise) = row_mean_and_noise(&frame, row, &view.columns);
         let (bare_mean, bare_noise) = row_mean_and_noise(&bare, row, &view.columns);
-        let self_occlusion = (1.0 - bare_mean).max(0.0) + bare_noise;
+        assert!(
+            1.0 - bare_mean <= rounding + bare_noise,
+            "{name}, bare floor at a = {a}: AO {bare_mean:.5}, the floor occludes itself by more than the stores' rounding {rounding:.5} (noise {bare_noise:.5})"
+        );
+        let self_occlusion = rounding;
 
         let exact = cosine_corner_ao(a_row);
         let low = mixed.expected - mixed.gain - self_occlusion - noise - rounding;
@@ -996,4 +1003,105 @@ pub fn layer_aware_estimators_recover_hidden_occluders(h: &mut Harness) {
             "{name}: hidden-occluder band RMSE with 3 layers {three:.4} is above 0.4 × the single layer's {one:.4}"
         );
     }
+}
+
+/// Largest amount by which `darker` is brighter than `lighter` at any pixel, and the
+/// number of pixels where it is darker by more than `by`.
+fn darkening(darker: &Frame, lighter: &Frame, by: f32) -> (f32, usize) {
+    darker
+        .ao()
+        .iter()
+        .zip(lighter.ao())
+        .fold((0.0f32, 0), |(brighter, count), (d, l)| {
+            (brighter.max(d - l), count + usize::from(l - d > by))
+        })
+}
+
+/// Renders `settings` on the thin pole over the floor, one layer, full resolution, no
+/// blur: each pixel's AO from its own samples, the same ones whatever `settings` change.
+fn thin_pole(h: &mut Harness, settings: MultiLayerSsao) -> Frame {
+    let frame = h.render(
+        Shot::new(scenes::thin_pole_over_floor())
+            .size(320, 180)
+            .ssao(Some(MultiLayerSsao {
+                layers: 1,
+                blur_radius: 0,
+                resolution: SsaoResolution::Full,
+                ..settings
+            })),
+    );
+    assert_finite_unit(&frame, "thin pole");
+    frame
+}
+
+/// `thickness` is how deep a surface is taken to be where no back face says: with one
+/// layer, a thicker surface occupies a superset of the space a thinner one does, so the
+/// bitmask marks a superset of sectors and a marched ray meets a superset of intervals:
+/// per pixel, on the same samples, the AO can only fall as the thickness grows (within
+/// one step of the AO format, each value being rounded once). And under the pole of
+/// `thin_pole_over_floor`, 0.4 R above the floor, a thickness of 0.1 R leaves the gap open
+/// while R closes it: light passes behind the thin surface, and the floor there is
+/// brighter (more than 1 % of the pixels by more than 0.05: one ray of 8, or a sector run).
+pub fn thickness_lets_light_pass_behind_thin_surfaces(h: &mut Harness) {
+    let step = crate::layers::format_step(h);
+    let radius = MultiLayerSsao::default().radius;
+    for estimator in [
+        OcclusionEstimator::VisibilityBitmask,
+        OcclusionEstimator::RayMarched,
+    ] {
+        let with = |thickness| MultiLayerSsao {
+            estimator,
+            thickness,
+            directions: 8,
+            steps: 32,
+            ..MultiLayerSsao::default()
+        };
+        let thin = thin_pole(h, with(0.1 * radius));
+        let thick = thin_pole(h, with(radius));
+        let (brighter, darker) = darkening(&thick, &thin, 0.05);
+        println!(
+            "    {}: thickness R against 0.1 R: {darker} pixels darker by over 0.05, at most {brighter:.2e} brighter",
+            estimator.name()
+        );
+        assert!(
+            brighter <= step,
+            "{}: a thicker surface made a pixel brighter by {brighter}",
+            estimator.name()
+        );
+        assert!(
+            darker > thin.ao().len() / 100,
+            "{}: a thickness of R darkens only {darker} pixels against 0.1 R: no light passed behind the pole",
+            estimator.name()
+        );
+    }
+}
+
+/// The cosine horizon's `falloff` pulls each sample's horizon toward the tangent plane by
+/// 1 − W(r), W(r) = 1 − falloff · r² / R²: a lower horizon occludes less, so per pixel, on
+/// the same samples, the AO can only rise with the falloff (within one step of the AO
+/// format), and it does where occluders lie inside the radius (the floor around the
+/// pole's foot line: more than 1 % of the pixels brighter by over 0.02).
+pub fn falloff_only_brightens_the_cosine_horizon(h: &mut Harness) {
+    let step = crate::layers::format_step(h);
+    let with = |falloff| MultiLayerSsao {
+        estimator: OcclusionEstimator::CosineHorizon,
+        falloff,
+        ..MultiLayerSsao::default()
+    };
+    let none = thin_pole(h, with(0.0));
+    let full = thin_pole(h, with(1.0));
+    let (darker_with_falloff, brighter) = darkening(&none, &full, 0.02);
+    // `darkening(none, full)` is how much `none` is brighter than `full` (must not be),
+    // and where it is darker (must be, somewhere).
+    println!(
+        "    falloff 1 against 0: {brighter} pixels brighter by over 0.02, at most {darker_with_falloff:.2e} darker"
+    );
+    assert!(
+        darker_with_falloff <= step,
+        "the falloff darkened a pixel by {darker_with_falloff}"
+    );
+    assert!(
+        brighter > none.ao().len() / 100,
+        "the falloff brightens only {brighter} pixels"
+    );
 }

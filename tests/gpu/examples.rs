@@ -307,6 +307,43 @@ pub fn showcase_split_view_shows_ao_beside_none(_h: &mut crate::harness::Harness
     );
 }
 
+/// The split view with Bevy's SSAO shows it: Bevy's half (the left one, where Bevy's SSAO
+/// works in a viewport, see the showcase's `Split::Bevy`) is lit, differs from the same
+/// half without AO, and only darkens it. Under the ambient preset AO is the only shading
+/// that changes; the floor's creases with the side wall and the back wall cross the 80
+/// columns, each darkening at least one pixel off the crease's own edge, as in
+/// [`showcase_split_view_shows_ao_beside_none`]. Our AO then takes the right half.
+pub fn showcase_split_view_shows_bevy_ssao(_h: &mut crate::harness::Harness) {
+    let dir = std::env::temp_dir();
+    let pid = std::process::id();
+    let render = |split: &str| {
+        let args = [
+            "--headless",
+            "--size",
+            "160x90",
+            "--split",
+            split,
+            "--lighting",
+            "ambient",
+        ];
+        let out = dir.join(format!("mlssao-split-{split}-{pid}.png"));
+        Picture::decode(&run("showcase", &args, &out), "showcase --split")
+    };
+    let bevy_split = render("bevy");
+    let (bevy, ours) = (bevy_split.crop(0, 80), bevy_split.crop(80, 80));
+    // `--split ao-off`: ours on the left, none on the right, of the same 80 × 90 view.
+    let none = render("ao-off").crop(80, 80);
+    assert_shows_a_scene(&bevy, "split view, Bevy's half");
+    assert_shows_a_scene(&ours, "split view, our half beside Bevy's");
+    let differing = pixels_differing(&bevy, &none);
+    println!("    split view: Bevy's half differs from no AO in {differing} pixels");
+    assert!(
+        differing >= 80,
+        "split view: Bevy's half differs from no AO in {differing} pixels only"
+    );
+    assert_only_darkens(&bevy, &none, 80, "split view, Bevy's SSAO against none");
+}
+
 /// A glTF file whose texture is a JPEG, as most published scenes have, loads in the
 /// examples, and its texture shows: Bevy's glTF loader rejects `image/jpeg` unless the
 /// examples' build enables Bevy's `jpeg` feature.

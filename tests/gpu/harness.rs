@@ -503,6 +503,87 @@ impl Harness {
             .collect()
     }
 
+    /// The AO of each of `cameras` on each of the next `frames` frames, every frame read
+    /// back from itself: `[frame][camera]`.
+    pub fn read_ao_frames(&mut self, cameras: &[Entity], frames: usize) -> Vec<Vec<Vec<f32>>> {
+        self.read_ao_frames_watching(cameras, frames, |_| {})
+    }
+
+    /// [`read_ao_frames`](Self::read_ao_frames), calling `watch` after each frame.
+    pub fn read_ao_frames_watching(
+        &mut self,
+        cameras: &[Entity],
+        frames: usize,
+        mut watch: impl FnMut(&mut Self),
+    ) -> Vec<Vec<Vec<f32>>> {
+        let captures: Vec<Handle<Image>> = cameras
+            .iter()
+            .map(|&camera| {
+                self.app
+                    .world()
+                    .get::<SsaoCapture>(camera)
+                    .expect("the camera has no AO capture")
+                    .image
+                    .clone()
+            })
+            .collect();
+        let mut pending = Vec::new();
+        for _ in 0..frames {
+            for capture in &captures {
+                pending.push(support::request_readback(&mut self.app, capture, 4));
+            }
+            support::pump(&mut self.app);
+            watch(self);
+        }
+        let floats: Vec<Vec<f32>> = support::collect_readbacks(&mut self.app, pending)
+            .iter()
+            .map(|bytes| support::r32_floats(bytes))
+            .collect();
+        floats.chunks(cameras.len()).map(<[_]>::to_vec).collect()
+    }
+
+    /// Overwrites `camera`'s AO capture image on the GPU with `value`, before the next
+    /// frame's commands run (the image stays the same texture, so whatever still writes
+    /// it shows).
+    pub fn fill_capture(&mut self, camera: Entity, value: f32) {
+        use bevy::render::{
+            RenderApp,
+            render_asset::RenderAssets,
+            render_resource::{Extent3d, TexelCopyBufferLayout},
+            renderer::RenderQueue,
+            texture::GpuImage,
+        };
+        let handle = self
+            .app
+            .world()
+            .get::<SsaoCapture>(camera)
+            .expect("the camera has no AO capture")
+            .image
+            .clone();
+        let render_world = self.app.sub_app(RenderApp).world();
+        let image = render_world
+            .resource::<RenderAssets<GpuImage>>()
+            .get(&handle)
+            .expect("the capture image is not on the GPU");
+        let size = image.texture_descriptor.size;
+        let data: Vec<u8> = (0..size.width * size.height)
+            .flat_map(|_| value.to_le_bytes())
+            .collect();
+        render_world.resource::<RenderQueue>().write_texture(
+            image.texture.as_image_copy(),
+            &data,
+            TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(size.width * 4),
+                rows_per_image: None,
+            },
+            Extent3d {
+                depth_or_array_layers: 1,
+                ..size
+            },
+        );
+    }
+
     /// The latest value of a diagnostic.
     pub fn diagnostic(&self, path: &bevy::diagnostic::DiagnosticPath) -> Option<f64> {
         self.app

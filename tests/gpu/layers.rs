@@ -11,7 +11,7 @@ use bevy_multilayer_ssao::{
 use crate::{
     ao::assert_finite_unit,
     harness::{Frame, Harness, Shot},
-    reference::render_with_reference,
+    reference::{mse_difference, render_with_reference},
     scenes::{self, Panel},
 };
 
@@ -54,17 +54,23 @@ pub fn three_layers_halve_the_hidden_occluder_error(h: &mut Harness) {
     );
 }
 
-/// Around the pole's silhouette, far in front of the wall, three layers have less error
-/// than one.
+/// Around the pole's silhouette, far in front of the wall, three layers have measurably
+/// less error than one: their MSE difference in the halo band exceeds four standard
+/// errors of the reference's noise ([`mse_difference`]).
 pub fn three_layers_reduce_the_halo(h: &mut Harness) {
-    let (one, three) = pillar_metrics(h);
-    let (one, three) = (
-        one.rmse_halo.expect("no halo band"),
-        three.rmse_halo.unwrap(),
+    let (frames, reference) = render_with_reference(
+        h,
+        scenes::pole_before_crease(),
+        &[layered(1, SsaoBorder::NONE), layered(3, SsaoBorder::NONE)],
+    );
+    let halo = Bands::new(&reference).halo;
+    let (gain, standard_error) = mse_difference(&frames[0], &frames[1], &reference, &halo);
+    println!(
+        "    halo band: MSE of 1 layer − 3 layers {gain:.6}, standard error {standard_error:.6}"
     );
     assert!(
-        three < one,
-        "halo band RMSE: 3 layers {three:.4}, 1 layer {one:.4}"
+        gain > 4.0 * standard_error,
+        "halo band: three layers do not measurably lower the MSE ({gain}, standard error {standard_error})"
     );
 }
 
@@ -122,27 +128,15 @@ pub fn border_keeps_the_edges_as_accurate_as_the_interior(h: &mut Harness) {
     println!(
         "    corridor RMSE, border band / interior: no border {edge_none:.4} / {inside_none:.4}, auto {edge_auto:.4} / {inside_auto:.4}"
     );
-    // The baseline must be measurably worse, or the border might do nothing. Both images
-    // are compared with one reference, whose per-pixel noise σ ≤ 0.5/√128 enters the
-    // difference of their mean squared errors only through −2 (a − b) · noise: over the
-    // band's N pixels, a standard error of 2σ · rms(a − b) / √N. Ask for four of them.
-    let band: Vec<usize> = (0..bands.border.len())
-        .filter(|&i| bands.border[i])
-        .collect();
-    let rms_ab = (band
-        .iter()
-        .map(|&i| (frames[0][i] - frames[1][i]).powi(2))
-        .sum::<f32>()
-        / band.len() as f32)
-        .sqrt();
-    let sigma = 0.5 / (reference.settings.samples as f32).sqrt();
-    let standard_error = 2.0 * sigma * rms_ab / (band.len() as f32).sqrt();
+    // The baseline must be measurably worse, or the border might do nothing: four
+    // standard errors of the reference's noise ([`mse_difference`]).
+    let (gain, standard_error) =
+        mse_difference(&frames[0], &frames[1], &reference, &bands.border);
     println!(
-        "    border band: MSE without border − with it {:.6}, standard error {standard_error:.6}",
-        edge_none.powi(2) - edge_auto.powi(2)
+        "    border band: MSE without border − with it {gain:.6}, standard error {standard_error:.6}"
     );
     assert!(
-        edge_none.powi(2) - edge_auto.powi(2) > 4.0 * standard_error,
+        gain > 4.0 * standard_error,
         "without a border the border band's RMSE ({edge_none:.4}) is not measurably above the one with it ({edge_auto:.4})"
     );
     assert!(
@@ -180,6 +174,7 @@ pub fn extra_layers_change_nothing_without_depth_complexity(h: &mut Harness) {
 /// The layer debug views show what the layers hold: the plane's first layer, an empty
 /// second one, and the border at half brightness around the viewport.
 pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
+    use bevy::prelude::*;
     let view = |h: &mut Harness, debug_view| {
         let settings = MultiLayerSsao {
             debug_view,
@@ -188,9 +183,31 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
         h.render(Shot::new(scenes::plane()).ssao(Some(settings)))
     };
     let first = view(h, SsaoDebugView::DepthLayer(0));
+    // Layer 0 is the plane at every pixel's centre, shown as 1 / (1 + z / 8R) of its view
+    // depth z: the plane's point on the pixel's centre ray, in closed form. The shade
+    // reaches the test through the AO format, within one step of the value (twice the
+    // rounding), plus the depth buffer's f32 rounding (about 1e-7 relative).
+    let step = format_step(h);
+    let scene = scenes::plane();
+    let forward = scene.camera_transform().forward().as_vec3();
+    let radius = MultiLayerSsao::default().radius;
+    let mut worst = 0.0f32;
+    for y in 0..first.ao_size.y {
+        for x in 0..first.ao_size.x {
+            let ray = first.viewport_ray(Vec2::new(x as f32, y as f32) + 0.5);
+            let t = ray
+                .intersect_plane(Vec3::ZERO, InfinitePlane3d::new(Vec3::Y))
+                .expect("a pixel of the plane view misses the plane");
+            let z = (ray.get_point(t) - scene.eye).dot(forward);
+            let expected = 1.0 / (1.0 + z / (8.0 * radius));
+            let shown = first.ao_at(UVec2::new(x, y));
+            worst = worst.max((shown - expected).abs() / expected);
+        }
+    }
+    println!("    layer 0 of the plane: largest relative error of its shade {worst:.2e}");
     assert!(
-        first.ao().iter().all(|v| *v > 0.05 && *v <= 1.0),
-        "layer 0 of the plane is not a surface everywhere"
+        worst <= step + 1e-6,
+        "layer 0 of the plane is {worst} (relative) from the plane's shade"
     );
     let second = view(h, SsaoDebugView::DepthLayer(1));
     assert!(
@@ -295,6 +312,9 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
         h.step(3);
         let frame = h.read_back(camera);
         h.assert_no_render_errors(what);
+        if layer_capture == LayerCapture::SinglePass {
+            assert_single_pass_list(h, what);
+        }
         for entity in extra.into_iter().chain([object]) {
             h.world_mut().despawn(entity);
         }
@@ -440,29 +460,52 @@ pub fn border_culls_the_faces_the_prepass_culls(h: &mut Harness) {
     );
 }
 
-/// Set in the child process that [`first_frames_after_enabling_layers_are_never_stale`]
-/// starts, whose app compiles pipelines asynchronously.
+/// Set in the child processes that [`in_child_with_async_pipelines`] starts, whose app
+/// compiles pipelines asynchronously.
 pub const ASYNC_PIPELINES_ENV: &str = "MLSSAO_TEST_ASYNC_PIPELINES";
+
+/// Whether the case `name` is to run here: true in a child process of this test binary
+/// whose app compiles pipelines asynchronously, as a game's does. In the suite's own
+/// process it starts that child for `name` and returns false once the child has passed,
+/// having run exactly that one case (a renamed case would otherwise run nothing there
+/// and pass).
+pub fn in_child_with_async_pipelines(name: &str) -> bool {
+    if std::env::var_os(ASYNC_PIPELINES_ENV).is_some() {
+        return true;
+    }
+    let output = std::process::Command::new(std::env::current_exe().unwrap())
+        .env(ASYNC_PIPELINES_ENV, "1")
+        .arg(name)
+        .output()
+        .expect("the test binary did not start again");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    for line in stdout.lines().filter(|line| line.starts_with("    ")) {
+        println!("{line}");
+    }
+    assert!(
+        output.status.success(),
+        "the child with asynchronous pipelines failed ({}):\n{stdout}\n{}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        stdout.contains(&format!("test {name} ... ok")) && stdout.contains(" 1 passed; 0 failed"),
+        "the child with asynchronous pipelines did not run exactly {name}:\n{stdout}"
+    );
+    false
+}
 
 /// While some of the peel's pipelines compile (asynchronously, as in a game), the layers
 /// miss the meshes they draw: each frame after layers are switched on must show either
-/// the single-layer AO or the complete layered one. Three layers reach the wall hidden
-/// behind the pole (their pipelines compiled earlier); a box just past the left edge,
-/// seen only by the border, has a vertex layout (no UVs) the peel has not drawn yet, so
-/// its pipeline compiles after the switch. Runs itself again in a child process whose app
-/// compiles pipelines asynchronously.
+/// the single-layer AO or the complete layered one, and at least one frame the former
+/// (else the compilation was not seen and the case shows nothing). Three layers reach the
+/// wall hidden behind the pole (their pipelines compiled earlier); a box just past the
+/// left edge, seen only by the border, has a vertex layout (no UVs) the peel has not drawn
+/// yet, so its pipeline compiles after the switch. Runs in a child process
+/// ([`in_child_with_async_pipelines`]).
 pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
-    use bevy::prelude::*;
-    if std::env::var_os(ASYNC_PIPELINES_ENV).is_none() {
-        let status = std::process::Command::new(std::env::current_exe().unwrap())
-            .env(ASYNC_PIPELINES_ENV, "1")
-            .arg("layers::first_frames_after_enabling_layers_are_never_stale")
-            .status()
-            .expect("the test binary did not start again");
-        assert!(
-            status.success(),
-            "the child with asynchronous pipelines failed: {status}"
-        );
+    if !in_child_with_async_pipelines("layers::first_frames_after_enabling_layers_are_never_stale")
+    {
         return;
     }
     let layers = layered(3, SsaoBorder::Auto);
@@ -471,20 +514,7 @@ pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
     h.world_mut()
         .entity_mut(camera)
         .insert(layered(1, SsaoBorder::NONE));
-    // The box stands 0.2 past the left edge, within the radius of the floor there (from
-    // the camera of `pole_before_crease`, the edge crosses z = 0.3 at x ≈ −2.43).
-    let world = h.world_mut();
-    let mut mesh = Mesh::from(Cuboid::new(0.4, 0.8, 0.4));
-    mesh.remove_attribute(Mesh::ATTRIBUTE_UV_0);
-    let mesh = world.resource_mut::<Assets<Mesh>>().add(mesh);
-    let material = world
-        .resource_mut::<Assets<StandardMaterial>>()
-        .add(StandardMaterial::default());
-    world.spawn((
-        Mesh3d(mesh),
-        MeshMaterial3d(material),
-        Transform::from_xyz(-2.83, 0.4, 0.3),
-    ));
+    spawn_box_of_a_new_layout_past_the_edge(h);
     h.step_until_pipelines_are_ready(2000);
     let single = h.read_ao(camera);
     h.world_mut().entity_mut(camera).insert(layers);
@@ -518,6 +548,10 @@ pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
         "    {fallbacks} of {} frames fell back to one layer while the peel compiled",
         frames.len()
     );
+    assert!(
+        fallbacks >= 1,
+        "no frame fell back to one layer: the peel's new pipeline was ready at once, and the case shows nothing"
+    );
 }
 
 /// Settings whose layers are the same whichever way they are captured, and whose every
@@ -544,16 +578,31 @@ fn both_captures(
             ..settings.clone()
         })))
     };
-    (
-        render(LayerCapture::DepthPeeling),
-        render(LayerCapture::SinglePass),
-    )
+    let peeled = render(LayerCapture::DepthPeeling);
+    let single = render(LayerCapture::SinglePass);
+    assert_single_pass_list(h, scene.name);
+    (peeled, single)
+}
+
+/// The label of the single pass's list of surfaces (`src/peel/single_pass.rs`).
+const LAYER_LIST_LABEL: &str = "multilayer_ssao_layer_list";
+
+/// Fails unless the camera just rendered captured its layers in one pass: its list of
+/// surfaces is allocated. Where the GPU lacks fragment storage writes, or the list would
+/// pass its largest binding, the capture falls back to peeling, and a case comparing the
+/// two captures would compare peeling with peeling.
+fn assert_single_pass_list(h: &Harness, what: &str) {
+    let (bytes, count) = h.allocated(&[LAYER_LIST_LABEL]);
+    assert!(
+        count > 0 && bytes > 0,
+        "{what}: no single-pass list is allocated: the capture fell back to peeling"
+    );
 }
 
 /// The spacing of the AO texture format's values, relative to the value: an `R16Float`
 /// ulp is at most 2⁻¹⁰ of the value it follows (10 mantissa bits), an `R32Float` one 2⁻²³.
 /// The debug views reach the test through that format.
-fn format_step(h: &mut Harness) -> f32 {
+pub fn format_step(h: &mut Harness) -> f32 {
     match *h.world_mut().resource::<SsaoTextureFormat>() {
         SsaoTextureFormat::R16Float => 2f32.powi(-10),
         SsaoTextureFormat::R32Float => 2f32.powi(-23),
@@ -751,7 +800,7 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
     ] {
         for layer_capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
             let mut render = |skip_unreachable, debug_view| {
-                h.render(
+                let frame = h.render(
                     Shot::new(scenes::pole_before_crease()).ssao(Some(MultiLayerSsao {
                         skip_unreachable,
                         layer_capture,
@@ -760,7 +809,11 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
                         resolution: SsaoResolution::Full,
                         ..MultiLayerSsao::QUALITY
                     })),
-                )
+                );
+                if layer_capture == LayerCapture::SinglePass {
+                    assert_single_pass_list(h, "pole before crease, skipping");
+                }
+                frame
             };
             let what = format!("{estimator:?}, {layer_capture:?}");
             let with = render(true, SsaoDebugView::AmbientOcclusion);
@@ -792,6 +845,167 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
             );
         }
     }
+}
+
+/// The ray marcher projects its points where they are, so a point moving toward the
+/// camera lands farther out on screen than the slices' radius at its pixel's depth: the
+/// skip rule must reach as far (`ray_marcher_reach` in `src/peel/reach.rs`).
+///
+/// The case is built from the bound's arithmetic. A 90° (vertical) view at 320 × 180 has
+/// f = 90 pixels per unit at depth 1; a wall faces it at depth 4, and R = 1. The slices'
+/// radius there is 90 / 4 = 22.5 pixels, plus 4 for snapping: 2 tiles of 16, so a texel
+/// 3 tiles (at least 33 pixels) from every visible pixel is out of the old bound's reach.
+/// From a wall point at the left edge (slope s = 16/9 from the axis), a ray 35° from the
+/// normal, pointing left, is at depth 4 − 0.7 · cos 35° ≈ 3.43 and x = −7.11 − 0.7 · sin 35°
+/// ≈ −7.51 after 0.7: it projects 90 · 7.51 / 3.43 − 160 ≈ 37 pixels past the edge (the
+/// bound allows up to 90 · √(1 + s²) / (4 − 1) ≈ 61). A box there (x −7.7 to −7.35, depth
+/// 3.1 to 3.6, within R of the edge's wall) lies in the 64-pixel border, behind a pillar
+/// at depth 1.9 to 2.1 that covers 33 to 91 pixels past the edge, so no visible pixel is
+/// near the box's texels. Under the old bound their tiles got no bound at all, the capture
+/// kept only the pillar's front face there, and the rays that the box blocks passed. With
+/// the rule off every surface is kept: the AO must agree to the format's step, within
+/// 1e-3, as in `skipping_unreachable_surfaces_keeps_the_ao`.
+pub fn skipping_unreachable_surfaces_reaches_as_far_as_the_rays(h: &mut Harness) {
+    use bevy::prelude::*;
+    let object = |size: Vec3, centre: Vec3| {
+        scenes::SceneObject::new(
+            Cuboid::from_size(size),
+            Transform::from_translation(centre),
+            Color::srgb(0.7, 0.7, 0.7),
+        )
+    };
+    let scene = scenes::Scene {
+        name: "box_behind_pillar_past_the_edge",
+        objects: vec![
+            object(Vec3::new(30.0, 20.0, 0.1), Vec3::new(0.0, 0.0, -4.05)),
+            object(Vec3::new(0.35, 0.6, 0.5), Vec3::new(-7.525, 0.0, -3.35)),
+            object(Vec3::new(0.8, 6.0, 0.2), Vec3::new(-4.9, 0.0, -2.0)),
+        ],
+        eye: Vec3::ZERO,
+        target: Vec3::NEG_Z,
+    };
+    let mut render = |objects: usize, skip_unreachable| {
+        let mut scene = scene.clone();
+        scene.objects.truncate(objects);
+        h.render(
+            Shot::new(scene)
+                .size(320, 180)
+                .projection(Projection::Perspective(PerspectiveProjection {
+                    fov: core::f32::consts::FRAC_PI_2,
+                    ..default()
+                }))
+                .ssao(Some(MultiLayerSsao {
+                    radius: 1.0,
+                    directions: 16,
+                    steps: 16,
+                    blur_radius: 0,
+                    resolution: SsaoResolution::Full,
+                    layers: 4,
+                    border: SsaoBorder::Pixels(64),
+                    estimator: OcclusionEstimator::RayMarched,
+                    skip_unreachable,
+                    ..MultiLayerSsao::default()
+                })),
+        )
+    };
+    let with = render(3, true);
+    let without = render(3, false);
+    let (worst, _) = with.ao_difference(&without);
+    println!("    largest AO change from skipping {worst:.2e}");
+    // Not vacuous: the box darkens the wall at the edge (the rays it blocks exist). The
+    // mean over the 8 × 16 pixels at the edge beside the box; one ray of 16 is 0.0625.
+    let edge = |frame: &Frame| {
+        let pixels: Vec<f32> = (82..98)
+            .flat_map(|y| (0..8).map(move |x| UVec2::new(x, y)))
+            .map(|pixel| frame.ao_at(pixel))
+            .collect();
+        pixels.iter().sum::<f32>() / pixels.len() as f32
+    };
+    let (boxed, bare) = (edge(&without), edge(&render(1, false)));
+    println!("    wall at the left edge: mean AO {boxed:.3} with the box, {bare:.3} without");
+    assert!(
+        boxed < bare - 0.01,
+        "the box in the border does not darken the wall at the edge ({boxed} against {bare})"
+    );
+    assert!(
+        worst <= 1e-3,
+        "skipping unreachable surfaces changed the ray-marched AO by {worst}"
+    );
+}
+
+/// Spawns a box whose vertex layout (no UVs) the peel has not drawn yet, so its peel
+/// pipeline compiles after it appears. It stands 0.2 past the left edge of
+/// `pole_before_crease`'s view, within the radius of the floor there (from that camera,
+/// the edge crosses z = 0.3 at x ≈ −2.43): only a border sees it.
+fn spawn_box_of_a_new_layout_past_the_edge(h: &mut Harness) {
+    use bevy::prelude::*;
+    let world = h.world_mut();
+    let mut mesh = Mesh::from(Cuboid::new(0.4, 0.8, 0.4));
+    mesh.remove_attribute(Mesh::ATTRIBUTE_UV_0);
+    let mesh = world.resource_mut::<Assets<Mesh>>().add(mesh);
+    let material = world
+        .resource_mut::<Assets<StandardMaterial>>()
+        .add(StandardMaterial::default());
+    world.spawn((
+        Mesh3d(mesh),
+        MeshMaterial3d(material),
+        Transform::from_xyz(-2.83, 0.4, 0.3),
+    ));
+}
+
+/// The automatic count counts only layers that were written whole: while a new mesh's
+/// peel pipeline compiles (asynchronously, as in a game), the layers lack it and are not
+/// marked written, and a count of them would fall below what the scene holds. A box of a
+/// new vertex layout appears in the border of `pole_before_crease` (it only adds
+/// surfaces); the layers in use must never fall below their count before it, over the 30
+/// frames after. Not vacuous: at least one of those frames shows AO other than the final
+/// one (the layers incomplete). Runs in a child process
+/// ([`in_child_with_async_pipelines`]).
+pub fn auto_layers_never_count_partly_drawn_layers(h: &mut Harness) {
+    if !in_child_with_async_pipelines("layers::auto_layers_never_count_partly_drawn_layers") {
+        return;
+    }
+    let settings = MultiLayerSsao {
+        border: SsaoBorder::Auto,
+        resolution: SsaoResolution::Full,
+        ..auto_count(LayerCapture::DepthPeeling)
+    };
+    let camera = h.spawn(Shot::new(scenes::pole_before_crease()).ssao(Some(settings)));
+    h.step_until_pipelines_are_ready(2000);
+    let settled = layers_in_use_after(h, AUTO_SETTLE_FRAMES);
+    spawn_box_of_a_new_layout_past_the_edge(h);
+    let mut counts = Vec::new();
+    let frames = h.read_ao_frames_watching(&[camera], 30, |h| {
+        counts.push(h.diagnostic(&bevy_multilayer_ssao::diagnostics::LAYERS_IN_USE));
+    });
+    h.step_until_pipelines_are_ready(2000);
+    h.step(AUTO_SETTLE_FRAMES);
+    let last = h.read_ao(camera);
+    let incomplete = frames
+        .iter()
+        .filter(|frame| {
+            frame[0]
+                .iter()
+                .zip(&last)
+                .any(|(a, b)| (a - b).abs() > 1e-3)
+        })
+        .count();
+    let lowest = counts
+        .iter()
+        .map(|count| count.expect("no layers-in-use diagnostic"))
+        .fold(f64::MAX, f64::min);
+    println!(
+        "    layers in use {settled} before the box; at least {lowest} while its pipeline compiled; {incomplete} of {} frames incomplete",
+        frames.len()
+    );
+    assert!(
+        incomplete >= 1,
+        "every frame after the box appeared shows the final AO: its pipeline was ready at once, and the case shows nothing"
+    );
+    assert!(
+        lowest >= settled,
+        "the automatic count fell from {settled} to {lowest} layers while the box's pipeline compiled"
+    );
 }
 
 /// At most 8 layers, counted automatically.
@@ -828,19 +1042,24 @@ fn depth_layers_held(h: &Harness, size: bevy::math::UVec2) -> u64 {
 /// and holds textures for one more (the layer it watches), not for its maximum of 8. On
 /// `corner` the floor goes on behind the wall, where the rays through the wall's lower
 /// part meet it: two layers. A closed object in front of a wall (`pole_before_crease`:
-/// the pole's front, its back, the wall) needs at least three. Both captures.
+/// the pole's front, its back, the wall) needs three, and four where the rays through
+/// the pole's lower part go on through the wall to the floor behind it: three or four.
+/// Both captures.
 pub fn auto_layers_follow_the_depth_complexity(h: &mut Harness) {
     for capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
         for (scene, least, most) in [
             (scenes::plane(), 1.0, 1.0),
             (scenes::corner(), 2.0, 2.0),
-            (scenes::pole_before_crease(), 3.0, 8.0),
+            (scenes::pole_before_crease(), 3.0, 4.0),
         ] {
             let name = scene.name;
             let shot = Shot::new(scene).ssao(Some(auto_count(capture)));
             let size = shot.size;
             h.spawn(shot);
             let in_use = layers_in_use_after(h, AUTO_SETTLE_FRAMES + 2);
+            if capture == LayerCapture::SinglePass && in_use > 1.0 {
+                assert_single_pass_list(h, name);
+            }
             assert!(
                 (least..=most).contains(&in_use),
                 "{name} ({capture:?}): {in_use} layers in use"

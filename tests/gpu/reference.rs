@@ -86,25 +86,6 @@ fn reference_estimator(settings: &MultiLayerSsao) -> Estimator {
     }
 }
 
-/// RMSE of each of `settings` on `scene` against the reference of
-/// [`render_with_reference`], and the RMSE of no AO.
-fn rmse_against_reference(
-    h: &mut Harness,
-    scene: scenes::Scene,
-    settings: &[MultiLayerSsao],
-) -> (Vec<f32>, f32) {
-    let (frames, reference) = render_with_reference(h, scene, settings);
-    let bands = metrics::Bands::new(&reference);
-    let no_ao = vec![1.0; reference.ao.len()];
-    (
-        frames
-            .iter()
-            .map(|ao| metrics::compare(ao, &reference, &bands).rmse)
-            .collect(),
-        metrics::compare(&no_ao, &reference, &bands).rmse,
-    )
-}
-
 /// Largest per-pixel standard error of a reference AO: each pixel averages `samples`
 /// values in [0, 1], whose standard deviation is at most 1/2 (the R2 sequence only lowers
 /// it).
@@ -125,8 +106,57 @@ fn default_preset_rmse(h: &mut Harness, scene: scenes::Scene) -> (f32, f32, f32)
     )
 }
 
-/// On thin, high-frequency geometry, dual resolution keeps full resolution's accuracy
-/// (within 10 %) and half resolution loses it.
+/// How much lower `b`'s mean squared error against `reference` is than `a`'s over the
+/// pixels of `mask`, and the standard error of that difference from the reference's own
+/// noise. The reference's per-pixel noise (σ ≤ 0.5 / √samples, a Bernoulli mean) enters
+/// MSE(a) − MSE(b) only through −2 (a − b) · noise, so over the band's N pixels its
+/// standard error is 2σ · rms(a − b) / √N: two images compared with one reference differ
+/// measurably where the difference exceeds four of it.
+pub fn mse_difference(a: &[f32], b: &[f32], reference: &Reference, mask: &[bool]) -> (f32, f32) {
+    let band: Vec<usize> = (0..mask.len()).filter(|&i| mask[i]).collect();
+    assert!(!band.is_empty(), "an empty band");
+    let n = band.len() as f32;
+    let mse = |x: &[f32]| band.iter().map(|&i| (x[i] - reference.ao[i]).powi(2)).sum::<f32>() / n;
+    let rms_ab = (band.iter().map(|&i| (a[i] - b[i]).powi(2)).sum::<f32>() / n).sqrt();
+    let sigma = 0.5 / (reference.settings.samples as f32).sqrt();
+    (mse(a) - mse(b), 2.0 * sigma * rms_ab / n.sqrt())
+}
+
+/// More directions and steps bring the AO measurably closer to the reference: on
+/// `still_life`, without the blur and at full resolution (so each pixel's noise stays),
+/// 8 directions of 16 steps have an MSE more than four standard errors
+/// ([`mse_difference`]) below 2 directions of 4 steps', for every estimator: the noise of
+/// a pixel's estimate falls with its sample count, and the estimators' sampling bias
+/// (missed thin occluders between steps) with the step count.
+pub fn more_samples_converge_toward_the_reference(h: &mut Harness) {
+    for estimator in bevy_multilayer_ssao::OcclusionEstimator::ALL {
+        let with = |directions, steps| MultiLayerSsao {
+            directions,
+            steps,
+            estimator,
+            blur_radius: 0,
+            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+            ..MultiLayerSsao::default()
+        };
+        let (frames, reference) =
+            render_with_reference(h, scenes::still_life(), &[with(2, 4), with(8, 16)]);
+        let geometry = metrics::Bands::new(&reference).geometry;
+        let (gain, standard_error) = mse_difference(&frames[0], &frames[1], &reference, &geometry);
+        println!(
+            "    {}: MSE of 2 × 4 minus 8 × 16 samples {gain:.6} (standard error {standard_error:.6})",
+            estimator.name()
+        );
+        assert!(
+            gain > 4.0 * standard_error,
+            "{}: 8 × 16 samples are not measurably closer to the reference than 2 × 4 ({gain}, standard error {standard_error})",
+            estimator.name()
+        );
+    }
+}
+
+/// On thin, high-frequency geometry, dual resolution keeps full resolution's accuracy and
+/// half resolution loses it, each judged by [`mse_difference`] against one reference:
+/// Half's error is measurably above Full's (four standard errors), Dual's is not.
 pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
     use bevy_multilayer_ssao::SsaoResolution;
     // HBAO with the SDK's bias and falloff, against its own reference: there the grass's
@@ -140,7 +170,7 @@ pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
         falloff: 1.0,
         ..MultiLayerSsao::default()
     };
-    let (rmse, no_ao) = rmse_against_reference(
+    let (frames, reference) = render_with_reference(
         h,
         scenes::grass(),
         &[
@@ -149,22 +179,20 @@ pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
             with(SsaoResolution::DUAL),
         ],
     );
-    let (full, half, dual) = (rmse[0], rmse[1], rmse[2]);
+    let geometry = metrics::Bands::new(&reference).geometry;
+    let (full, half, dual) = (&frames[0], &frames[1], &frames[2]);
+    let (half_loses, half_error) = mse_difference(half, full, &reference, &geometry);
+    let (dual_loses, dual_error) = mse_difference(dual, full, &reference, &geometry);
     println!(
-        "    grass RMSE: full {full:.4}, half {half:.4}, dual 0.1 {dual:.4} (no AO {no_ao:.4})"
+        "    grass MSE above Full's: half {half_loses:.6} (standard error {half_error:.6}), dual 0.1 {dual_loses:.6} ({dual_error:.6})"
     );
     assert!(
-        dual <= full * 1.1,
-        "grass: Dual RMSE {dual} is not within 10 % of Full's {full}"
-    );
-    // Measured on lavapipe: full 0.122, half 0.146, dual 0.122.
-    assert!(
-        half > full + 0.005,
-        "grass: Half RMSE {half} is not worse than Full's {full}"
+        half_loses > 4.0 * half_error,
+        "grass: Half's MSE is not measurably above Full's ({half_loses} against a standard error of {half_error}): the case shows nothing"
     );
     assert!(
-        half - dual >= 0.5 * (half - full),
-        "grass: Dual RMSE {dual} recovers less than half of what Half ({half}) loses against Full ({full})"
+        dual_loses <= 4.0 * dual_error,
+        "grass: Dual's MSE is measurably above Full's ({dual_loses}, standard error {dual_error})"
     );
 }
 

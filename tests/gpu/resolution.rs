@@ -29,6 +29,8 @@ fn render(h: &mut Harness, scene: scenes::Scene, resolution: SsaoResolution) -> 
 }
 
 /// Dual at threshold 0 recomputes every pixel (the Full result); at 1, none (the Half one).
+/// Both run the same estimator code on the same inputs with the same noise as the mode
+/// they match, so they must match it bit for bit.
 pub fn dual_at_its_thresholds_matches_full_and_half(h: &mut Harness) {
     let full = render(h, scenes::showcase(), SsaoResolution::Full);
     let half = render(h, scenes::showcase(), SsaoResolution::Half);
@@ -41,12 +43,12 @@ pub fn dual_at_its_thresholds_matches_full_and_half(h: &mut Harness) {
     );
     let d = all.ao_difference(&full).0;
     assert!(
-        d <= 1e-3,
+        d == 0.0,
         "Dual at threshold 0 differs from Full by up to {d}"
     );
     let d = none.ao_difference(&half).0;
     assert!(
-        d <= 1e-3,
+        d == 0.0,
         "Dual at threshold 1 differs from Half by up to {d}"
     );
 }
@@ -82,6 +84,39 @@ fn refined_fraction(h: &mut Harness, scene: scenes::Scene, threshold: f32) -> (f
     assert_finite_unit(&mask, "refinement mask");
     let refined = mask.ao().iter().filter(|&&m| m < 0.5).count();
     (refined as f32 / mask.ao().len() as f32, mask)
+}
+
+/// The 5 × 5 window refines every pixel the 3 × 3 one does, and more on grass: the AO's
+/// range over a window contains its range over any window inside it, so a pixel whose
+/// 3 × 3 range passes the threshold has a 5 × 5 range that does too.
+pub fn wider_refinement_window_refines_a_superset(h: &mut Harness) {
+    let mask = |h: &mut Harness, window| {
+        let frame = h.render(Shot::new(scenes::grass()).ssao(Some(MultiLayerSsao {
+            resolution: SsaoResolution::Dual {
+                threshold: 0.1,
+                window,
+            },
+            debug_view: SsaoDebugView::RefinementMask,
+            ..default()
+        })));
+        frame.ao().iter().map(|&m| m < 0.5).collect::<Vec<bool>>()
+    };
+    let narrow = mask(h, RefinementWindow::Texels3x3);
+    let wide = mask(h, RefinementWindow::Texels5x5);
+    let missing = narrow.iter().zip(&wide).filter(|(n, w)| **n && !**w).count();
+    let (narrow_count, wide_count) = (
+        narrow.iter().filter(|r| **r).count(),
+        wide.iter().filter(|r| **r).count(),
+    );
+    println!("    grass: 3 × 3 refines {narrow_count} pixels, 5 × 5 {wide_count}");
+    assert_eq!(
+        missing, 0,
+        "{missing} pixels refined with the 3 × 3 window are not with the 5 × 5"
+    );
+    assert!(
+        wide_count > narrow_count,
+        "the 5 × 5 window refines no more than the 3 × 3 ({wide_count} against {narrow_count})"
+    );
 }
 
 /// The refined fraction diagnostic after a few more frames of the current shot.

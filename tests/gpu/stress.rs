@@ -684,8 +684,10 @@ pub fn hdr_does_not_change_ao(h: &mut Harness) {
     let ldr = h.render(Shot::new(scenes::showcase()));
     let hdr = h.render(Shot::new(scenes::showcase()).hdr(true));
     assert_finite_unit(&hdr, "HDR");
+    // The AO reads the depth and normal prepasses, which HDR does not touch, with the
+    // same noise: the same inputs and arithmetic give the same AO, bit for bit.
     let (max, _) = ldr.ao_difference(&hdr);
-    assert!(max < 1e-3, "HDR changes the AO by up to {max}");
+    assert!(max == 0.0, "HDR changes the AO by up to {max}");
     assert!(hdr.color.iter().any(|c| c[0] > 0), "HDR: black image");
 }
 
@@ -789,9 +791,11 @@ pub fn several_cameras_at_once(h: &mut Harness) {
     for (i, camera) in cameras.into_iter().enumerate() {
         let frame = h.read_back(camera);
         assert_finite_unit(&frame, &format!("camera {i}"));
+        // Each camera's AO comes from its own prepasses, of the same view, with the same
+        // noise: equal to a lone camera's bit for bit.
         let (max, _) = frame.ao_difference(&alone[i]);
         assert!(
-            max < 2e-3,
+            max == 0.0,
             "camera {i} of 3: AO differs from a lone camera's by {max}"
         );
     }

@@ -26,6 +26,7 @@ fn with_single_frame_twin(h: &mut Harness, shot: Shot) -> (Entity, Entity) {
     single.temporal_frames = 0;
     let twin = Shot {
         ssao: Some(single),
+        projection: shot.projection.clone(),
         ..Shot::new(shot.scene.clone()).size(shot.size.x, shot.size.y)
     };
     let accumulating = h.spawn(shot);
@@ -128,12 +129,15 @@ pub fn accumulation_converges_on_a_still_camera(h: &mut Harness) {
     };
     let (accumulating, single) =
         with_single_frame_twin(h, Shot::new(scenes::corner()).ssao(Some(settings.clone())));
-    // The history starts with the frame after the reset, so the frame read is its 16th.
+    // The history starts with the frame after the reset, so the last frame read is its
+    // 16th.
     h.world_mut()
         .entity_mut(accumulating)
         .insert(ResetSsaoHistory);
-    h.step(15);
-    let frames = h.read_aos(&[single, accumulating]);
+    let all = h.read_ao_frames(&[single, accumulating], 16);
+    let size = h.read_back(single).ao_size;
+    assert_mean_where_unclamped(&all, size, "a still camera");
+    let frames = all.last().unwrap().clone();
     let reference = trace_camera(
         h,
         accumulating,
@@ -193,6 +197,442 @@ pub fn camera_cut_starts_from_the_frame(h: &mut Harness) {
     h.assert_no_render_errors("camera cut");
 }
 
+/// The largest error the accumulated AO of a still camera may have against the mean of
+/// the `n` single-frame AOs it averaged: each blend rounds the unorm16 history by at most
+/// 0.5 / 65535, and the error carries into the next frame with a weight below 1; the
+/// resolve then writes an `R16Float` AO texture, which rounds values in [0.5, 1] by at
+/// most half its step there, 2⁻¹². The frames compared were written in that format, so
+/// they add nothing.
+fn accumulation_rounding(n: usize) -> f32 {
+    n as f32 * 0.5 / 65535.0 + 2f32.powi(-12)
+}
+
+/// Checks the exact truth of accumulation on a still camera: `frames[i]` holds the
+/// single-frame twin's AO and the accumulated AO of the `i`-th frame after a reset (blur
+/// off, so the twin's AO is what the temporal stage blends). Wherever the running mean of
+/// the twin's frames stayed within each frame's 3 × 3 range (the neighbourhood clamp left
+/// it alone), the accumulated AO of the last frame is that mean, within
+/// [`accumulation_rounding`]. Not vacuous: somewhere there the mean differs from the last
+/// frame by ten times that, so a history that was not kept shows.
+fn assert_mean_where_unclamped(frames: &[Vec<Vec<f32>>], size: UVec2, what: &str) {
+    assert_mean_along_tracks(frames, size, 0, 0.0, what);
+}
+
+/// [`assert_mean_where_unclamped`] for a camera whose image moves `shift` pixels left
+/// per frame (an orthographic camera panning right by whole pixels): the point at pixel
+/// x of the last frame was at x + shift · (n − 1 − j) in frame j, and the mean is taken
+/// along that track; pixels whose track leaves the viewport are not checked. `extra` is
+/// added to the bound (the reprojection's own error, argued by the caller).
+fn assert_mean_along_tracks(
+    frames: &[Vec<Vec<f32>>],
+    size: UVec2,
+    shift: i32,
+    extra: f32,
+    what: &str,
+) {
+    let n = frames.len();
+    let tolerance = accumulation_rounding(n) + extra;
+    let (w, h) = (size.x as i32, size.y as i32);
+    let index = |x: i32, y: i32| (y * w + x) as usize;
+    let (mut worst, mut telling, mut unclamped) = (0.0f32, 0.0f32, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let track = |j: usize| x + shift * (n - 1 - j) as i32;
+            if (0..n).any(|j| !(0..w).contains(&track(j))) {
+                continue;
+            }
+            let mut mean = frames[0][0][index(track(0), y)];
+            let mut clamped = false;
+            for (k, frame) in frames.iter().enumerate().skip(1) {
+                let single = &frame[0];
+                let tx = track(k);
+                let (mut low, mut high) = (f32::MAX, f32::MIN);
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let (nx, ny) = (tx + dx, y + dy);
+                        if nx < 0 || ny < 0 || nx >= w || ny >= h {
+                            continue;
+                        }
+                        low = low.min(single[index(nx, ny)]);
+                        high = high.max(single[index(nx, ny)]);
+                    }
+                }
+                clamped |= mean < low || mean > high;
+                mean += (single[index(tx, y)] - mean) / (k + 1) as f32;
+            }
+            if clamped {
+                continue;
+            }
+            unclamped += 1;
+            let last = &frames[n - 1];
+            worst = worst.max((last[1][index(x, y)] - mean).abs());
+            telling = telling.max((last[0][index(x, y)] - mean).abs());
+        }
+    }
+    println!(
+        "    {what}: {unclamped} pixels never clamped; accumulated minus the mean of {n} frames at most {worst:.2e} (bound {tolerance:.2e}); the last frame differs from the mean by up to {telling:.3}"
+    );
+    assert!(
+        telling > 10.0 * tolerance,
+        "{what}: the mean of {n} frames is the last frame wherever the clamp is idle (at most {telling} apart): the check cannot tell"
+    );
+    assert!(
+        worst <= tolerance,
+        "{what}: where the clamp is idle, the accumulated AO is {worst} from the mean of {n} frames (bound {tolerance})"
+    );
+}
+
+/// Settings whose noise dominates one frame's AO and reaches the temporal stage as is: 2
+/// directions of 4 steps at full resolution, no blur, 16 frames of history.
+fn noisy_accumulation() -> MultiLayerSsao {
+    MultiLayerSsao {
+        directions: 2,
+        steps: 4,
+        blur_radius: 0,
+        resolution: SsaoResolution::Full,
+        temporal_frames: 16,
+        ..MultiLayerSsao::default()
+    }
+}
+
+/// The plane test follows the pixel's footprint in world units, right for both
+/// projections:
+/// - an orthographic camera with a negative near plane accumulates the points behind its
+///   position (view depth ≤ 0, where a tolerance proportional to the depth is ≤ 0): the
+///   exact truth of [`assert_mean_where_unclamped`] holds there (`corner`, seen from 10
+///   units past its geometry);
+/// - an isometric camera at (50, 50, 50) (view depth about 87, so a tolerance of 1 % of
+///   it would be 0.87) drops the history where a lid 0.5 above the floor slid away: the
+///   floor and the small blocks it uncovered (0.2 high, so 0.3 below the lid's plane) are
+///   new surfaces, and the first frame after is the single-frame AO there, within
+///   [`accumulation_rounding`] of one frame. The tolerance there is 2 pixels of 6 / 90
+///   world units plus 1e-3 of the planes' offsets from the eye (about 50): 0.18.
+pub fn orthographic_history_follows_the_pixel_footprint(h: &mut Harness) {
+    use bevy::camera::ScalingMode;
+    let mut scene = scenes::corner();
+    let forward = (scene.target - scene.eye).normalize();
+    scene.eye += forward * 10.0;
+    scene.target += forward * 10.0;
+    let behind = Projection::Orthographic(OrthographicProjection {
+        near: -40.0,
+        scaling_mode: ScalingMode::FixedVertical {
+            viewport_height: 3.0,
+        },
+        ..OrthographicProjection::default_3d()
+    });
+    let (accumulating, single) = with_single_frame_twin(
+        h,
+        Shot::new(scene)
+            .projection(behind)
+            .ssao(Some(noisy_accumulation())),
+    );
+    h.world_mut()
+        .entity_mut(accumulating)
+        .insert(ResetSsaoHistory);
+    let frames = h.read_ao_frames(&[single, accumulating], 8);
+    let size = h.read_back(single).ao_size;
+    assert_mean_where_unclamped(&frames, size, "behind an orthographic camera");
+
+    // The lid and the blocks under it.
+    let lid = scenes::SceneObject::new(
+        Cuboid::new(4.0, 0.05, 4.0),
+        Transform::from_xyz(0.0, 0.475, 0.0),
+        Color::srgb(0.7, 0.7, 0.7),
+    );
+    let mut objects = vec![scenes::floor(20.0), lid];
+    for (x, z) in [(-1.0, -1.0), (-1.0, 0.6), (0.4, -0.8), (0.8, 0.9), (0.0, 0.0)] {
+        objects.push(scenes::SceneObject::new(
+            Cuboid::new(0.3, 0.2, 0.3),
+            Transform::from_xyz(x, 0.1, z),
+            Color::srgb(0.5, 0.5, 0.6),
+        ));
+    }
+    let isometric = Projection::Orthographic(OrthographicProjection {
+        scaling_mode: ScalingMode::FixedVertical {
+            viewport_height: 6.0,
+        },
+        ..OrthographicProjection::default_3d()
+    });
+    let scene = scenes::Scene {
+        name: "lid_over_blocks",
+        objects,
+        eye: Vec3::splat(50.0),
+        target: Vec3::ZERO,
+    };
+    let (accumulating, single) = with_single_frame_twin(
+        h,
+        Shot::new(scene)
+            .projection(isometric)
+            .ssao(Some(noisy_accumulation())),
+    );
+    h.step(10);
+    // The pixels that showed the lid's top well inside its edges.
+    let frame = h.read_back(accumulating);
+    let uncovered: Vec<usize> = (-6..=6)
+        .flat_map(|i| (-6..=6).map(move |j| Vec3::new(i as f32 * 0.25, 0.5, j as f32 * 0.25)))
+        .filter_map(|point| frame.pixel_of(point))
+        .map(|pixel| (pixel.y * frame.ao_size.x + pixel.x) as usize)
+        .collect();
+    assert!(uncovered.len() > 100, "the lid is off screen");
+    let lid = {
+        let world = h.world_mut();
+        let mut meshes = world.query::<(Entity, &Transform, &Mesh3d)>();
+        meshes
+            .iter(world)
+            .find(|(_, transform, _)| transform.translation == Vec3::new(0.0, 0.475, 0.0))
+            .map(|(entity, ..)| entity)
+            .expect("the lid")
+    };
+    h.world_mut()
+        .get_mut::<Transform>(lid)
+        .unwrap()
+        .translation
+        .x += 30.0;
+    let after = h.read_aos(&[single, accumulating]);
+    let worst = uncovered
+        .iter()
+        .map(|&i| (after[0][i] - after[1][i]).abs())
+        .fold(0.0f32, f32::max);
+    let tolerance = accumulation_rounding(1);
+    println!(
+        "    isometric view, the frame the lid slid away: accumulated minus single-frame at most {worst:.2e} over {} uncovered pixels (bound {tolerance:.2e})",
+        uncovered.len()
+    );
+    assert!(
+        worst <= tolerance,
+        "an isometric camera kept the lid's history on the surfaces it uncovered: {worst} from the single-frame AO"
+    );
+    h.assert_no_render_errors("orthographic accumulation");
+}
+
+/// The history follows the camera: an orthographic camera panning right by exactly one
+/// pixel's world size per frame (1/30 of a unit on `corner` at 3 units over 90 rows) sees
+/// every static point one pixel further left each frame, so its reprojected history is
+/// one texel, and the exact truth of [`assert_mean_where_unclamped`] holds along each
+/// point's track. Bevy's motion vectors are `Rg16Float`: the one-pixel motion, 1/160 in
+/// uv, carries a relative error of at most 2⁻¹¹, so the bilinear tap lands up to
+/// 160 · (1/160) · 2⁻¹¹ ≈ 4.9e-4 of a texel off, weighting a neighbour whose AO differs
+/// by at most 1 by that much per frame: 8 × 4.9e-4 over 8 frames, added to the bound.
+pub fn history_follows_a_panning_camera(h: &mut Harness) {
+    use bevy::camera::ScalingMode;
+    let projection = Projection::Orthographic(OrthographicProjection {
+        scaling_mode: ScalingMode::FixedVertical {
+            viewport_height: 3.0,
+        },
+        ..OrthographicProjection::default_3d()
+    });
+    let (accumulating, single) = with_single_frame_twin(
+        h,
+        Shot::new(scenes::corner())
+            .projection(projection)
+            .ssao(Some(noisy_accumulation())),
+    );
+    let size = h.read_back(single).ao_size;
+    let pixel = 3.0 / size.y as f32;
+    h.world_mut()
+        .entity_mut(accumulating)
+        .insert(ResetSsaoHistory);
+    let frames = 8;
+    // Every frame rendered moves the cameras, so frame j + 1 sees the scene one pixel
+    // further than frame j.
+    let all = h.read_ao_frames_watching(&[single, accumulating], frames, |h| {
+        for camera in [accumulating, single] {
+            let mut transform = h.world_mut().get_mut::<Transform>(camera).unwrap();
+            let right = transform.right().as_vec3();
+            transform.translation += right * pixel;
+        }
+    });
+    assert_mean_along_tracks(
+        &all,
+        size,
+        1,
+        frames as f32 * 2f32.powi(-11),
+        "a camera panning by whole pixels",
+    );
+    h.assert_no_render_errors("panning camera");
+}
+
+/// A change of a setting that changes the AO (the radius), and a resize, start the
+/// history again: the first frame after each is the single-frame AO, within
+/// [`accumulation_rounding`] of one frame (over the pixels the resized viewport still
+/// covers; the capture image keeps its size), where the frame before it was an
+/// accumulated one (checked: more than 1e-3 from the single-frame AO).
+pub fn settings_changes_and_resizes_restart_the_history(h: &mut Harness) {
+    let settings = noisy_accumulation();
+    let (accumulating, single) = with_single_frame_twin(
+        h,
+        Shot::new(scenes::pole_before_crease()).ssao(Some(settings.clone())),
+    );
+    let width = h.read_back(single).ao_size.x;
+    let tolerance = accumulation_rounding(1);
+    let check = |h: &mut Harness, what: &str, change: &dyn Fn(&mut Harness), covered: UVec2| {
+        h.step(6);
+        let before = h.read_aos(&[single, accumulating]);
+        assert!(
+            largest_difference(&before[0], &before[1]) > 1e-3,
+            "{what}: the frame before equals the single-frame AO: nothing was accumulated"
+        );
+        change(h);
+        let after = h.read_aos(&[single, accumulating]);
+        let index = |x: u32, y: u32| (y * width + x) as usize;
+        let largest = (0..covered.y)
+            .flat_map(|y| (0..covered.x).map(move |x| (x, y)))
+            .map(|(x, y)| (after[0][index(x, y)] - after[1][index(x, y)]).abs())
+            .fold(0.0f32, f32::max);
+        println!("    first frame after {what}: largest difference {largest:.2e} (bound {tolerance:.2e})");
+        assert!(
+            largest <= tolerance,
+            "the first frame after {what} differs from the single-frame AO by {largest}"
+        );
+    };
+    let radius = MultiLayerSsao {
+        radius: 0.7,
+        ..settings
+    };
+    check(
+        h,
+        "a change of radius",
+        &|h: &mut Harness| {
+            h.world_mut().entity_mut(accumulating).insert(radius.clone());
+            h.world_mut().entity_mut(single).insert(MultiLayerSsao {
+                temporal_frames: 0,
+                ..radius.clone()
+            });
+        },
+        UVec2::new(160, 90),
+    );
+    let smaller = UVec2::new(120, 68);
+    check(
+        h,
+        "a resize",
+        &|h: &mut Harness| {
+            h.resize_target(accumulating, smaller);
+            h.resize_target(single, smaller);
+        },
+        smaller,
+    );
+    h.assert_no_render_errors("history restarts");
+}
+
+/// The blur runs after the temporal stage, so its settings cannot change the history,
+/// and neither can the debug view between the lit image and the AO, nor
+/// `temporal_frames` within the frames accumulated so far: changing them keeps it. Two
+/// cameras accumulate the same view from the same reset, one with other values of those
+/// settings; once it takes the other's, the two render the same inputs with the same
+/// arithmetic, so their AO is equal bit for bit. A reset would give the changed one the
+/// single-frame AO instead.
+pub fn blur_and_display_settings_keep_the_history(h: &mut Harness) {
+    let kept = MultiLayerSsao {
+        directions: 2,
+        steps: 4,
+        blur_radius: 2,
+        resolution: SsaoResolution::Full,
+        temporal_frames: 16,
+        ..MultiLayerSsao::default()
+    };
+    let changed = MultiLayerSsao {
+        blur_radius: 5,
+        blur_sharpness: 10.0,
+        temporal_frames: 32,
+        debug_view: bevy_multilayer_ssao::SsaoDebugView::AmbientOcclusion,
+        ..kept.clone()
+    };
+    let shot = |settings: &MultiLayerSsao| {
+        Shot::new(scenes::pole_before_crease()).ssao(Some(settings.clone()))
+    };
+    let reference = h.spawn(shot(&kept));
+    let target = h.new_target(UVec2::new(160, 90));
+    let other = h.spawn_camera(&shot(&changed), target);
+    h.step(3);
+    h.settle();
+    for camera in [reference, other] {
+        h.world_mut().entity_mut(camera).insert(ResetSsaoHistory);
+    }
+    h.step(6);
+    let before = h.read_aos(&[reference, other]);
+    assert!(
+        largest_difference(&before[0], &before[1]) > 1e-3,
+        "the blur's settings do not change the AO: the case shows nothing"
+    );
+    h.world_mut().entity_mut(other).insert(kept);
+    let after = h.read_aos(&[reference, other]);
+    let largest = largest_difference(&after[0], &after[1]);
+    println!("    after taking the other blur settings: largest difference {largest:.2e}");
+    assert!(
+        largest == 0.0,
+        "changing the blur's settings changed the accumulated AO by {largest}: the history was reset"
+    );
+    h.assert_no_render_errors("blur settings changed under accumulation");
+}
+
+/// A frame whose AO the AO stage did not compute (its new pipeline compiling after the
+/// estimator changed) never enters the history. In a child process whose pipelines
+/// compile asynchronously, as a game's do, an accumulating camera and its single-frame
+/// twin switch from the cosine horizon to HBAO's, whose AO is brighter. Until the new
+/// pipeline is ready the AO texture holds an older frame's output; the first frame the
+/// twin shows the new estimator's AO, the accumulating camera must show the same
+/// (nothing before it is a history of that AO), within [`accumulation_rounding`] of one
+/// frame, and the frame after must differ (accumulation resumed).
+pub fn frames_the_ao_stage_skipped_never_enter_the_history(h: &mut Harness) {
+    if !crate::layers::in_child_with_async_pipelines(
+        "temporal::frames_the_ao_stage_skipped_never_enter_the_history",
+    ) {
+        return;
+    }
+    let settings = noisy_accumulation();
+    let (accumulating, single) = with_single_frame_twin(
+        h,
+        Shot::new(scenes::pole_before_crease()).ssao(Some(settings.clone())),
+    );
+    h.step_until_pipelines_are_ready(2000);
+    h.step(4);
+    let mean = |ao: &[f32]| ao.iter().sum::<f32>() / ao.len() as f32;
+    let old = mean(&h.read_aos(&[single]).remove(0));
+    let horizon = MultiLayerSsao {
+        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon,
+        ..settings
+    };
+    h.world_mut()
+        .entity_mut(accumulating)
+        .insert(horizon.clone());
+    h.world_mut().entity_mut(single).insert(MultiLayerSsao {
+        temporal_frames: 0,
+        ..horizon
+    });
+    let frames = h.read_ao_frames(&[single, accumulating], 60);
+    h.step_until_pipelines_are_ready(2000);
+    let new = mean(&h.read_aos(&[single]).remove(0));
+    assert!(
+        new > old + 0.01,
+        "HBAO's mean AO {new} is not brighter than the cosine horizon's {old}: the switch cannot be told"
+    );
+    let first = frames
+        .iter()
+        .position(|frame| (mean(&frame[0]) - new).abs() < (mean(&frame[0]) - old).abs())
+        .expect("the new estimator's AO did not appear within 60 frames");
+    println!("    the new estimator's pipeline took {first} frames to compile");
+    assert!(
+        first >= 1,
+        "the new estimator's AO appeared in the first frame: no frame went without it, the case shows nothing"
+    );
+    assert!(first + 1 < frames.len(), "no frame after the first computed one");
+    let largest = largest_difference(&frames[first][0], &frames[first][1]);
+    let tolerance = accumulation_rounding(1);
+    println!(
+        "    first computed frame: accumulated minus single-frame at most {largest:.2e} (bound {tolerance:.2e})"
+    );
+    assert!(
+        largest <= tolerance,
+        "the first frame computed after the estimator changed differs from the single-frame AO by {largest}: skipped frames entered the history"
+    );
+    let resumed = largest_difference(&frames[first + 1][0], &frames[first + 1][1]);
+    assert!(
+        resumed > 1e-3,
+        "the frame after equals the single-frame AO (largest difference {resumed}): nothing was accumulated"
+    );
+    h.assert_no_render_errors("estimator changed under accumulation");
+}
+
 /// Largest |a − b| over pixels where both are finite numbers.
 fn largest_difference(a: &[f32], b: &[f32]) -> f32 {
     a.iter()
@@ -203,10 +643,13 @@ fn largest_difference(a: &[f32], b: &[f32]) -> f32 {
 
 /// A moving object leaves no trail: the pole of `pole` moves 2 units aside, and two frames
 /// later the AO where it stood (the floor within its radius plus the AO radius of its
-/// axis, whose AO it darkened) is within 0.05 of the single-frame AO there, as a mean over
-/// those pixels (the bound). The floor there keeps its depth and normal, so only
-/// the neighbourhood test can drop its history; a history that stayed would keep the
-/// pole's darkening, which the test first checks is larger than 0.05 there.
+/// axis, whose AO it darkened) is within a quarter of the pole's darkening of the
+/// single-frame AO there, as a mean over those pixels. The floor there keeps its depth and
+/// normal, so only the neighbourhood test can drop its history; a history that stayed
+/// would keep the pole's darkening, weighted by the frames it holds against one new frame
+/// (15 to 1 at 16 frames, 0.94 of it); a quarter is far below that and above what the
+/// blur can carry in from the pole's new place. The darkening must be measurable: above
+/// 0.05.
 pub fn moving_object_leaves_no_trail(h: &mut Harness) {
     let settings = MultiLayerSsao {
         temporal_frames: 16,
@@ -259,8 +702,8 @@ pub fn moving_object_leaves_no_trail(h: &mut Harness) {
         "the pole darkened the floor where it stood by only {darkening}: no trail could show"
     );
     assert!(
-        trail <= 0.05,
-        "two frames after the pole moved, the AO where it stood is {trail} from the single-frame AO"
+        trail <= 0.25 * darkening,
+        "two frames after the pole moved, the AO where it stood is {trail} from the single-frame AO, more than a quarter of the pole's darkening {darkening}"
     );
     h.assert_no_render_errors("moving object");
 }
