@@ -432,6 +432,12 @@ impl Harness {
     /// camera first needs them, and some only once others are ready (the layered AO
     /// variant once the peel's are), so a fixed number of frames would not do.
     pub fn settle(&mut self) {
+        if std::env::var_os(crate::layers::ASYNC_PIPELINES_ENV).is_some() {
+            // Compiled in the background, pipelines take as many frames as they take.
+            self.step_until_pipelines_are_ready(2000);
+            self.step(1);
+            return;
+        }
         for _ in 0..30 {
             let waiting = self.pipelines_waiting();
             self.step(1);

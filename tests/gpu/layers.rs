@@ -176,8 +176,11 @@ pub fn extra_layers_change_nothing_without_depth_complexity(h: &mut Harness) {
 pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
     use bevy::prelude::*;
     let view = |h: &mut Harness, debug_view| {
+        // Full resolution: in Half and Dual the views show the half-resolution layers,
+        // one pixel of each 2 × 2.
         let settings = MultiLayerSsao {
             debug_view,
+            resolution: SsaoResolution::Full,
             ..layered(2, SsaoBorder::Pixels(16))
         };
         h.render(Shot::new(scenes::plane()).ssao(Some(settings)))

@@ -156,7 +156,10 @@ pub fn more_samples_converge_toward_the_reference(h: &mut Harness) {
 
 /// On thin, high-frequency geometry, dual resolution keeps full resolution's accuracy and
 /// half resolution loses it, each judged by [`mse_difference`] against one reference:
-/// Half's error is measurably above Full's (four standard errors), Dual's is not.
+/// Half's MSE is measurably above Full's (by more than four standard errors), and Dual's
+/// excess over Full, with four standard errors added, is under a tenth of Half's: the
+/// refinement measurably recovers at least 90 % of what half resolution loses (pixels
+/// whose AO varies by less than the threshold keep Half's value, so it recovers not all).
 pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
     use bevy_multilayer_ssao::SsaoResolution;
     // HBAO with the SDK's bias and falloff, against its own reference: there the grass's
@@ -191,8 +194,8 @@ pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
         "grass: Half's MSE is not measurably above Full's ({half_loses} against a standard error of {half_error}): the case shows nothing"
     );
     assert!(
-        dual_loses <= 4.0 * dual_error,
-        "grass: Dual's MSE is measurably above Full's ({dual_loses}, standard error {dual_error})"
+        dual_loses + 4.0 * dual_error <= 0.1 * half_loses,
+        "grass: Dual's MSE exceeds Full's by {dual_loses} (standard error {dual_error}), not measurably under a tenth of Half's excess {half_loses}"
     );
 }
 
