@@ -321,13 +321,22 @@ mod tests {
         let names = |error: Option<MultiLayerSsaoError>| -> Vec<&'static str> {
             error.map_or(Vec::new(), |e| e.fields.iter().map(|f| f.name).collect())
         };
-        assert_eq!(names(newly_out_of_range(&mut known, bad(-1.0, 8))), ["radius"]);
+        assert_eq!(
+            names(newly_out_of_range(&mut known, bad(-1.0, 8))),
+            ["radius"]
+        );
         // Another bad radius, the same field: no new warning.
         assert!(names(newly_out_of_range(&mut known, bad(-2.0, 8))).is_empty());
         // A second field: only it is named.
-        assert_eq!(names(newly_out_of_range(&mut known, bad(-2.0, 0))), ["steps"]);
+        assert_eq!(
+            names(newly_out_of_range(&mut known, bad(-2.0, 0))),
+            ["steps"]
+        );
         // The radius back in range, then out again: named again.
         assert!(names(newly_out_of_range(&mut known, bad(0.5, 0))).is_empty());
-        assert_eq!(names(newly_out_of_range(&mut known, bad(-1.0, 0))), ["radius"]);
+        assert_eq!(
+            names(newly_out_of_range(&mut known, bad(-1.0, 0))),
+            ["radius"]
+        );
     }
 }

@@ -709,13 +709,14 @@ impl MultiLayerSsao {
     /// here, so they cannot disagree.
     fn clamp_reporting(&self, mut report: impl FnMut(OutOfRangeField)) -> Self {
         let default = Self::default();
-        let mut f32_field = |name: &'static str, value: f32, range: RangeInclusive<f32>, fallback| {
-            // NaN is in no range.
-            if !range.contains(&value) {
-                report(OutOfRangeField::new(name, value, &range));
-            }
-            clamp_f32(value, range, fallback)
-        };
+        let mut f32_field =
+            |name: &'static str, value: f32, range: RangeInclusive<f32>, fallback| {
+                // NaN is in no range.
+                if !range.contains(&value) {
+                    report(OutOfRangeField::new(name, value, &range));
+                }
+                clamp_f32(value, range, fallback)
+            };
         let radius = f32_field("radius", self.radius, Self::RADIUS_RANGE, default.radius);
         let angle_bias = f32_field(
             "angle_bias",
@@ -723,7 +724,12 @@ impl MultiLayerSsao {
             Self::ANGLE_BIAS_RANGE,
             default.angle_bias,
         );
-        let falloff = f32_field("falloff", self.falloff, Self::FALLOFF_RANGE, default.falloff);
+        let falloff = f32_field(
+            "falloff",
+            self.falloff,
+            Self::FALLOFF_RANGE,
+            default.falloff,
+        );
         let intensity = f32_field(
             "intensity",
             self.intensity,
@@ -997,12 +1003,14 @@ mod tests {
 
     /// One setting of one field, named as `validate` names it.
     type Edit = (&'static str, Box<dyn Fn(&mut MultiLayerSsao)>);
+    /// A ranged field: its name, its range, and how to set it.
+    type Field<T> = (&'static str, RangeInclusive<T>, fn(&mut MultiLayerSsao, T));
 
     /// Every ranged field at both ends of its range, just past them, and non-finite.
     fn edits_at_the_range_ends() -> Vec<Edit> {
         type S = MultiLayerSsao;
         let mut edits: Vec<Edit> = Vec::new();
-        let floats: [(&str, RangeInclusive<f32>, fn(&mut S, f32)); 10] = [
+        let floats: [Field<f32>; 10] = [
             ("radius", S::RADIUS_RANGE, |s, v| s.radius = v),
             ("angle_bias", S::ANGLE_BIAS_RANGE, |s, v| s.angle_bias = v),
             ("falloff", S::FALLOFF_RANGE, |s, v| s.falloff = v),
@@ -1039,10 +1047,12 @@ mod tests {
                 edits.push((name, Box::new(move |s| set(s, value))));
             }
         }
-        let integers: [(&str, RangeInclusive<u32>, fn(&mut S, u32)); 6] = [
+        let integers: [Field<u32>; 6] = [
             ("directions", S::DIRECTIONS_RANGE, |s, v| s.directions = v),
             ("steps", S::STEPS_RANGE, |s, v| s.steps = v),
-            ("blur_radius", S::BLUR_RADIUS_RANGE, |s, v| s.blur_radius = v),
+            ("blur_radius", S::BLUR_RADIUS_RANGE, |s, v| {
+                s.blur_radius = v
+            }),
             ("layers", S::LAYERS_RANGE, |s, v| s.layers = v),
             ("border", S::BORDER_RANGE, |s, v| {
                 s.border = SsaoBorder::Pixels(v)

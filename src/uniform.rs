@@ -279,7 +279,11 @@ mod tests {
     /// cosine as the shader recovers it (`atan2`), at both ends of its range.
     #[test]
     fn uniform_of_a_preset_is_finite() {
-        for angle_bias in [0.0, core::f32::consts::PI / 18.0, core::f32::consts::FRAC_PI_3] {
+        for angle_bias in [
+            0.0,
+            core::f32::consts::PI / 18.0,
+            core::f32::consts::FRAC_PI_3,
+        ] {
             let settings = crate::MultiLayerSsao {
                 angle_bias,
                 ..default()

@@ -180,19 +180,26 @@ pub(crate) struct CaptureOrigin {
     buffer: Buffer,
 }
 
+/// What the capture's bind groups are made of, per camera that captures.
+type CaptureViews<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static CaptureTarget,
+        Option<&'static ScreenSpaceAmbientOcclusionResources>,
+        Option<&'static AoViewResources>,
+        Option<&'static CaptureOrigin>,
+    ),
+>;
+
 fn prepare_capture_bind_groups(
     mut commands: Commands,
     device: Res<RenderDevice>,
     pipeline: Res<CapturePipeline>,
     pipeline_cache: Res<PipelineCache>,
     images: Res<RenderAssets<GpuImage>>,
-    views: Query<(
-        Entity,
-        &CaptureTarget,
-        Option<&ScreenSpaceAmbientOcclusionResources>,
-        Option<&AoViewResources>,
-        Option<&CaptureOrigin>,
-    )>,
+    views: CaptureViews,
 ) {
     for (entity, target, ssao_resources, ours, origin_buffer) in &views {
         // A camera that renders without AO this frame (MSAA switched on, a viewport too

@@ -252,12 +252,8 @@ pub(super) fn prepare_reach_bind_groups(
         };
         let settings = &view.settings;
         let clip_from_view = extracted_view.clip_from_view;
-        let (ray_w_reach, ray_stretch) = ray_marcher_reach(
-            settings,
-            &clip_from_view,
-            resources.size,
-            layers.border,
-        );
+        let (ray_w_reach, ray_stretch) =
+            ray_marcher_reach(settings, &clip_from_view, resources.size, layers.border);
         let offset = uniforms.0.push(&ReachUniform {
             view_from_clip: clip_from_view.inverse(),
             // w = row 3 · (x, y, −z, 1) for a point at view depth z on the axis.
@@ -373,7 +369,13 @@ mod tests {
             (clip.truncate().truncate() / clip.w) * size.as_vec2() / 2.0
         };
         let mut farthest = 0.0f32;
-        for (x, y) in [(0.0, 0.0), (-1.0, 0.0), (-1.0, -1.0), (0.5, 0.7), (1.0, 1.0)] {
+        for (x, y) in [
+            (0.0, 0.0),
+            (-1.0, 0.0),
+            (-1.0, -1.0),
+            (0.5, 0.7),
+            (1.0, 1.0),
+        ] {
             // A wall point on the screen at NDC (x, y).
             let p = Vec3::new(x * depth * 16.0 / 9.0, y * depth, -depth);
             for i in 0..64 {

@@ -181,15 +181,13 @@ pub fn capture_stops_when_the_camera_loses_its_ao(h: &mut Harness) {
 pub fn intensity_and_power_follow_their_formula(h: &mut Harness) {
     let step = crate::layers::format_step(h);
     let render = |h: &mut Harness, intensity, power| {
-        h.render(
-            Shot::new(scenes::showcase()).ssao(Some(MultiLayerSsao {
-                intensity,
-                power,
-                blur_radius: 0,
-                resolution: bevy_multilayer_ssao::SsaoResolution::Full,
-                ..MultiLayerSsao::default()
-            })),
-        )
+        h.render(Shot::new(scenes::showcase()).ssao(Some(MultiLayerSsao {
+            intensity,
+            power,
+            blur_radius: 0,
+            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+            ..MultiLayerSsao::default()
+        })))
     };
     let base = render(h, 1.0, 1.0);
     let occluded = base.ao().iter().filter(|ao| **ao < 0.9).count();

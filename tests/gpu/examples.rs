@@ -576,11 +576,27 @@ pub fn showcase_loads_a_gltf_scene(_h: &mut crate::harness::Harness) {
         "our AO's debug view has a median of {median} of 765: unoccluded surfaces are dark"
     );
 
-    // In the lit image the sun drowns the ambient light: either AO darkens the crease by
-    // a few levels only, all on the edge between floor and wall that the comparison
-    // leaves out. Off the edges neither may brighten anything.
+    // In the lit image the sun drowns the ambient light (the file's white surfaces would
+    // clip under the ambient preset): either AO darkens the crease by a few levels only,
+    // all on the edge between floor and wall that the first comparison leaves out. Off
+    // the edges neither may brighten anything. Every mode here has MSAA off, so the images
+    // differ by AO alone, pixel for pixel: each AO must darken the crease, which crosses
+    // more than 40 columns of the view, in at least one pixel a column.
     assert_only_darkens(&ours, &without, 0, "glTF, our AO against none");
     assert_only_darkens(&bevy, &without, 0, "glTF, Bevy's SSAO against none");
+    for (what, picture) in [("our AO", &ours), ("Bevy's SSAO", &bevy)] {
+        let darker = picture
+            .rgb
+            .iter()
+            .zip(&without.rgb)
+            .filter(|(a, b)| level(**a) < level(**b))
+            .count();
+        println!("    glTF: {what} darkens {darker} pixels against no AO");
+        assert!(
+            darker >= 40,
+            "glTF: {what} darkens {darker} pixels only against no AO"
+        );
+    }
     // Both AOs switch MSAA off, so their images differ by AO alone, pixel for pixel: any
     // difference is real. Our radius is 5 % of the scene's diagonal (0.17), Bevy's a
     // fixed 0.7285, so their bands along the crease differ along its length.

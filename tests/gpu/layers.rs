@@ -130,8 +130,7 @@ pub fn border_keeps_the_edges_as_accurate_as_the_interior(h: &mut Harness) {
     );
     // The baseline must be measurably worse, or the border might do nothing: four
     // standard errors of the reference's noise ([`mse_difference`]).
-    let (gain, standard_error) =
-        mse_difference(&frames[0], &frames[1], &reference, &bands.border);
+    let (gain, standard_error) = mse_difference(&frames[0], &frames[1], &reference, &bands.border);
     println!(
         "    border band: MSE without border − with it {gain:.6}, standard error {standard_error:.6}"
     );
@@ -803,16 +802,16 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
     ] {
         for layer_capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
             let mut render = |skip_unreachable, debug_view| {
-                let frame = h.render(
-                    Shot::new(scenes::pole_before_crease()).ssao(Some(MultiLayerSsao {
+                let frame = h.render(Shot::new(scenes::pole_before_crease()).ssao(Some(
+                    MultiLayerSsao {
                         skip_unreachable,
                         layer_capture,
                         debug_view,
                         estimator,
                         resolution: SsaoResolution::Full,
                         ..MultiLayerSsao::QUALITY
-                    })),
-                );
+                    },
+                )));
                 if layer_capture == LayerCapture::SinglePass {
                     assert_single_pass_list(h, "pole before crease, skipping");
                 }
@@ -956,13 +955,14 @@ fn spawn_box_of_a_new_layout_past_the_edge(h: &mut Harness) {
     ));
 }
 
-/// The automatic count counts only layers that were written whole: while a new mesh's
-/// peel pipeline compiles (asynchronously, as in a game), the layers lack it and are not
-/// marked written, and a count of them would fall below what the scene holds. A box of a
-/// new vertex layout appears in the border of `pole_before_crease` (it only adds
-/// surfaces); the layers in use must never fall below their count before it, over the 30
-/// frames after. Not vacuous: at least one of those frames shows AO other than the final
-/// one (the layers incomplete). Runs in a child process
+/// The automatic count counts only layers that were written whole: while the peel's
+/// pipelines compile (asynchronously, as in a game), the layers lack the meshes still
+/// waiting and are not marked written, and a count of them would fall below what the
+/// scene holds. A camera appears on `pole_before_crease` in a fresh app, its peel
+/// pipelines not compiled yet: until the first count it captures every layer, and the
+/// layers in use must then settle from above, never falling below the count they settle
+/// at, over its first 60 frames. Not vacuous: at least one of those frames shows AO other
+/// than the final one (the layers incomplete). Runs in a child process
 /// ([`in_child_with_async_pipelines`]).
 pub fn auto_layers_never_count_partly_drawn_layers(h: &mut Harness) {
     if !in_child_with_async_pipelines("layers::auto_layers_never_count_partly_drawn_layers") {
@@ -974,15 +974,12 @@ pub fn auto_layers_never_count_partly_drawn_layers(h: &mut Harness) {
         ..auto_count(LayerCapture::DepthPeeling)
     };
     let camera = h.spawn(Shot::new(scenes::pole_before_crease()).ssao(Some(settings)));
-    h.step_until_pipelines_are_ready(2000);
-    let settled = layers_in_use_after(h, AUTO_SETTLE_FRAMES);
-    spawn_box_of_a_new_layout_past_the_edge(h);
     let mut counts = Vec::new();
-    let frames = h.read_ao_frames_watching(&[camera], 30, |h| {
+    let frames = h.read_ao_frames_watching(&[camera], 60, |h| {
         counts.push(h.diagnostic(&bevy_multilayer_ssao::diagnostics::LAYERS_IN_USE));
     });
     h.step_until_pipelines_are_ready(2000);
-    h.step(AUTO_SETTLE_FRAMES);
+    let settled = layers_in_use_after(h, AUTO_SETTLE_FRAMES);
     let last = h.read_ao(camera);
     let incomplete = frames
         .iter()
@@ -990,24 +987,22 @@ pub fn auto_layers_never_count_partly_drawn_layers(h: &mut Harness) {
             frame[0]
                 .iter()
                 .zip(&last)
-                .any(|(a, b)| (a - b).abs() > 1e-3)
+                // NaN (nothing written yet) counts as different.
+                .any(|(a, b)| (a - b).abs().is_nan() || (a - b).abs() > 1e-3)
         })
         .count();
-    let lowest = counts
-        .iter()
-        .map(|count| count.expect("no layers-in-use diagnostic"))
-        .fold(f64::MAX, f64::min);
+    let lowest = counts.iter().flatten().copied().fold(f64::MAX, f64::min);
     println!(
-        "    layers in use {settled} before the box; at least {lowest} while its pipeline compiled; {incomplete} of {} frames incomplete",
+        "    layers in use: settled at {settled}, at least {lowest} on the way; {incomplete} of {} frames incomplete",
         frames.len()
     );
     assert!(
         incomplete >= 1,
-        "every frame after the box appeared shows the final AO: its pipeline was ready at once, and the case shows nothing"
+        "every frame shows the final AO: the peel's pipelines were ready at once, and the case shows nothing"
     );
     assert!(
         lowest >= settled,
-        "the automatic count fell from {settled} to {lowest} layers while the box's pipeline compiled"
+        "the automatic count fell to {lowest} layers while the peel's pipelines compiled, below the {settled} it settled at"
     );
 }
 

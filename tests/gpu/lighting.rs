@@ -38,9 +38,17 @@ pub fn direct_light_is_untouched(h: &mut Harness) {
     }
 }
 
+/// Under ambient light alone, AO scales the light and nothing else: a pixel with AO 1 is
+/// unchanged, and one with AO below 0.8 loses at least a fifth of its linear light (both
+/// its diffuse and its specular ambient terms scale by the AO or less). The harness
+/// renders without tonemapping, so sRGB encoding alone maps it to the 8-bit image: a
+/// fifth less light below a channel of 32 to 250 levels (away from black and from
+/// clipping) takes at least 2 levels off it (at 32, linear 0.0144 becomes 0.0115, 28.7
+/// levels). Every such pixel must darken by that much.
 pub fn ambient_changes_only_where_occluded(h: &mut Harness) {
     let (with, without) = render_pair(h, 1500.0, 0.0);
     let mut darkened = 0;
+    let mut measurable = 0;
     for (i, ((a, b), &ao)) in with
         .color
         .iter()
@@ -60,12 +68,23 @@ pub fn ambient_changes_only_where_occluded(h: &mut Harness) {
                 a[..3].iter().zip(&b[..3]).all(|(x, y)| x <= y),
                 "pixel {i} with AO {ao} is brighter with AO: {a:?} vs {b:?}"
             );
-            darkened += usize::from(diff >= 2);
+            let brightest = *b[..3].iter().max().unwrap();
+            if (32..=250).contains(&brightest) {
+                measurable += 1;
+                darkened += usize::from(diff >= 2);
+            }
         }
     }
+    println!(
+        "    {darkened} of {measurable} pixels with AO < 0.8 and a channel of 32 to 250 darkened by 2 levels or more"
+    );
     assert!(
-        darkened > 0,
-        "AO < 0.8 darkened no pixel of the ambient-lit image"
+        measurable > with.color.len() / 100,
+        "only {measurable} pixels have AO < 0.8 and a measurable channel"
+    );
+    assert_eq!(
+        darkened, measurable,
+        "AO < 0.8 darkened only {darkened} of {measurable} measurable pixels by 2 levels"
     );
 }
 

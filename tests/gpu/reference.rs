@@ -116,7 +116,12 @@ pub fn mse_difference(a: &[f32], b: &[f32], reference: &Reference, mask: &[bool]
     let band: Vec<usize> = (0..mask.len()).filter(|&i| mask[i]).collect();
     assert!(!band.is_empty(), "an empty band");
     let n = band.len() as f32;
-    let mse = |x: &[f32]| band.iter().map(|&i| (x[i] - reference.ao[i]).powi(2)).sum::<f32>() / n;
+    let mse = |x: &[f32]| {
+        band.iter()
+            .map(|&i| (x[i] - reference.ao[i]).powi(2))
+            .sum::<f32>()
+            / n
+    };
     let rms_ab = (band.iter().map(|&i| (a[i] - b[i]).powi(2)).sum::<f32>() / n).sqrt();
     let sigma = 0.5 / (reference.settings.samples as f32).sqrt();
     (mse(a) - mse(b), 2.0 * sigma * rms_ab / n.sqrt())

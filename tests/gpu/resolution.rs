@@ -103,7 +103,11 @@ pub fn wider_refinement_window_refines_a_superset(h: &mut Harness) {
     };
     let narrow = mask(h, RefinementWindow::Texels3x3);
     let wide = mask(h, RefinementWindow::Texels5x5);
-    let missing = narrow.iter().zip(&wide).filter(|(n, w)| **n && !**w).count();
+    let missing = narrow
+        .iter()
+        .zip(&wide)
+        .filter(|(n, w)| **n && !**w)
+        .count();
     let (narrow_count, wide_count) = (
         narrow.iter().filter(|r| **r).count(),
         wide.iter().filter(|r| **r).count(),

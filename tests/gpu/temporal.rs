@@ -341,7 +341,13 @@ pub fn orthographic_history_follows_the_pixel_footprint(h: &mut Harness) {
         Color::srgb(0.7, 0.7, 0.7),
     );
     let mut objects = vec![scenes::floor(20.0), lid];
-    for (x, z) in [(-1.0, -1.0), (-1.0, 0.6), (0.4, -0.8), (0.8, 0.9), (0.0, 0.0)] {
+    for (x, z) in [
+        (-1.0, -1.0),
+        (-1.0, 0.6),
+        (0.4, -0.8),
+        (0.8, 0.9),
+        (0.0, 0.0),
+    ] {
         objects.push(scenes::SceneObject::new(
             Cuboid::new(0.3, 0.2, 0.3),
             Transform::from_xyz(x, 0.1, z),
@@ -501,7 +507,9 @@ pub fn settings_changes_and_resizes_restart_the_history(h: &mut Harness) {
         h,
         "a change of radius",
         &|h: &mut Harness| {
-            h.world_mut().entity_mut(accumulating).insert(radius.clone());
+            h.world_mut()
+                .entity_mut(accumulating)
+                .insert(radius.clone());
             h.world_mut().entity_mut(single).insert(MultiLayerSsao {
                 temporal_frames: 0,
                 ..radius.clone()
@@ -630,7 +638,10 @@ pub fn frames_the_ao_stage_skipped_never_enter_the_history(h: &mut Harness) {
         first >= 1,
         "the new estimator's AO appeared in the first frame: no frame went without it, the case shows nothing"
     );
-    assert!(first + 1 < frames.len(), "no frame after the first computed one");
+    assert!(
+        first + 1 < frames.len(),
+        "no frame after the first computed one"
+    );
     let largest = largest_difference(&frames[first][0], &frames[first][1]);
     let tolerance = accumulation_rounding(1);
     println!(
