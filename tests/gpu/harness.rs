@@ -462,13 +462,7 @@ impl Harness {
 
     /// The AO capture of `camera` from the next frame (one readback, no colour).
     pub fn read_ao(&mut self, camera: Entity) -> Vec<f32> {
-        let capture = self
-            .app
-            .world()
-            .get::<SsaoCapture>(camera)
-            .expect("the camera has no AO capture")
-            .image
-            .clone();
+        let capture = self.captures(&[camera]).remove(0);
         support::read_r32(&mut self.app, capture)
     }
 
@@ -490,9 +484,9 @@ impl Harness {
             });
     }
 
-    /// The AO captures of `cameras`, all from the same frame (the next one).
-    pub fn read_aos(&mut self, cameras: &[Entity]) -> Vec<Vec<f32>> {
-        let captures: Vec<Handle<Image>> = cameras
+    /// The AO capture images of `cameras`.
+    fn captures(&self, cameras: &[Entity]) -> Vec<Handle<Image>> {
+        cameras
             .iter()
             .map(|&camera| {
                 self.app
@@ -502,7 +496,12 @@ impl Harness {
                     .image
                     .clone()
             })
-            .collect();
+            .collect()
+    }
+
+    /// The AO captures of `cameras`, all from the same frame (the next one).
+    pub fn read_aos(&mut self, cameras: &[Entity]) -> Vec<Vec<f32>> {
+        let captures = self.captures(cameras);
         support::read_textures(&mut self.app, &captures, 4)
             .iter()
             .map(|bytes| support::r32_floats(bytes))
@@ -522,17 +521,7 @@ impl Harness {
         frames: usize,
         mut watch: impl FnMut(&mut Self),
     ) -> Vec<Vec<Vec<f32>>> {
-        let captures: Vec<Handle<Image>> = cameras
-            .iter()
-            .map(|&camera| {
-                self.app
-                    .world()
-                    .get::<SsaoCapture>(camera)
-                    .expect("the camera has no AO capture")
-                    .image
-                    .clone()
-            })
-            .collect();
+        let captures = self.captures(cameras);
         let mut pending = Vec::new();
         for _ in 0..frames {
             for capture in &captures {
@@ -559,13 +548,7 @@ impl Harness {
             renderer::RenderQueue,
             texture::GpuImage,
         };
-        let handle = self
-            .app
-            .world()
-            .get::<SsaoCapture>(camera)
-            .expect("the camera has no AO capture")
-            .image
-            .clone();
+        let handle = self.captures(&[camera]).remove(0);
         let render_world = self.app.sub_app(RenderApp).world();
         let image = render_world
             .resource::<RenderAssets<GpuImage>>()

@@ -119,14 +119,7 @@ pub fn temporal_jitter_moves_the_noise(h: &mut Harness) {
 /// then holds while the noise's standard deviation exceeds about 1.1 × the bias and
 /// reference noise together; the single-frame RMSE printed shows how far that is met.
 pub fn accumulation_converges_on_a_still_camera(h: &mut Harness) {
-    let settings = MultiLayerSsao {
-        directions: 2,
-        steps: 4,
-        blur_radius: 0,
-        resolution: SsaoResolution::Full,
-        temporal_frames: 16,
-        ..MultiLayerSsao::default()
-    };
+    let settings = noisy_accumulation();
     let (accumulating, single) =
         with_single_frame_twin(h, Shot::new(scenes::corner()).ssao(Some(settings.clone())));
     // The history starts with the frame after the reset, so the last frame read is its
@@ -381,20 +374,7 @@ pub fn orthographic_history_follows_the_pixel_footprint(h: &mut Harness) {
         .map(|pixel| (pixel.y * frame.ao_size.x + pixel.x) as usize)
         .collect();
     assert!(uncovered.len() > 100, "the lid is off screen");
-    let lid = {
-        let world = h.world_mut();
-        let mut meshes = world.query::<(Entity, &Transform, &Mesh3d)>();
-        meshes
-            .iter(world)
-            .find(|(_, transform, _)| transform.translation == Vec3::new(0.0, 0.475, 0.0))
-            .map(|(entity, ..)| entity)
-            .expect("the lid")
-    };
-    h.world_mut()
-        .get_mut::<Transform>(lid)
-        .unwrap()
-        .translation
-        .x += 30.0;
+    move_mesh(h, Vec3::new(0.0, 0.475, 0.0), Vec3::X * 30.0);
     let after = h.read_aos(&[single, accumulating]);
     let worst = uncovered
         .iter()
@@ -417,9 +397,10 @@ pub fn orthographic_history_follows_the_pixel_footprint(h: &mut Harness) {
 /// every static point one pixel further left each frame, so its reprojected history is
 /// one texel, and the exact truth of [`assert_mean_where_unclamped`] holds along each
 /// point's track. Bevy's motion vectors are `Rg16Float`: the one-pixel motion, 1/160 in
-/// uv, carries a relative error of at most 2⁻¹¹, so the bilinear tap lands up to
-/// 160 · (1/160) · 2⁻¹¹ ≈ 4.9e-4 of a texel off, weighting a neighbour whose AO differs
-/// by at most 1 by that much per frame: 8 × 4.9e-4 over 8 frames, added to the bound.
+/// uv, carries a relative error of up to one f16 step, 2⁻¹⁰ (a store may truncate, see
+/// [`accumulation_rounding`]), so the bilinear tap lands up to 160 · (1/160) · 2⁻¹⁰ ≈
+/// 9.8e-4 of a texel off, weighting a neighbour whose AO differs by at most 1 by that
+/// much per frame: 8 × 9.8e-4 over 8 frames, added to the bound.
 pub fn history_follows_a_panning_camera(h: &mut Harness) {
     use bevy::camera::ScalingMode;
     let projection = Projection::Orthographic(OrthographicProjection {
@@ -453,7 +434,7 @@ pub fn history_follows_a_panning_camera(h: &mut Harness) {
         &all,
         size,
         1,
-        frames as f32 * 2f32.powi(-11),
+        frames as f32 * 2f32.powi(-10),
         "a camera panning by whole pixels",
     );
     h.assert_no_render_errors("panning camera");
@@ -659,6 +640,18 @@ pub fn frames_the_ao_stage_skipped_never_enter_the_history(h: &mut Harness) {
     h.assert_no_render_errors("estimator changed under accumulation");
 }
 
+/// Moves the mesh standing at `at` by `by`.
+fn move_mesh(h: &mut Harness, at: Vec3, by: Vec3) {
+    let world = h.world_mut();
+    let mut meshes = world.query::<(Entity, &Transform, &Mesh3d)>();
+    let mesh = meshes
+        .iter(world)
+        .find(|(_, transform, _)| transform.translation == at)
+        .map(|(entity, ..)| entity)
+        .unwrap_or_else(|| panic!("no mesh at {at}"));
+    world.get_mut::<Transform>(mesh).unwrap().translation += by;
+}
+
 /// Largest |a − b| over pixels where both are finite numbers.
 fn largest_difference(a: &[f32], b: &[f32]) -> f32 {
     a.iter()
@@ -699,20 +692,7 @@ pub fn moving_object_leaves_no_trail(h: &mut Harness) {
     assert!(!region.is_empty(), "the pole's base is off screen");
     let mean = |ao: &[f32]| region.iter().map(|&i| ao[i]).sum::<f32>() / region.len() as f32;
     let before = h.read_aos(&[single]).remove(0);
-    let pole = {
-        let world = h.world_mut();
-        let mut meshes = world.query::<(Entity, &Transform, &Mesh3d)>();
-        meshes
-            .iter(world)
-            .find(|(_, transform, _)| transform.translation == Vec3::new(0.0, 1.0, 0.0))
-            .map(|(entity, ..)| entity)
-            .expect("the pole")
-    };
-    h.world_mut()
-        .get_mut::<Transform>(pole)
-        .unwrap()
-        .translation
-        .x += 2.0;
+    move_mesh(h, Vec3::new(0.0, 1.0, 0.0), Vec3::X * 2.0);
     // The move's first frame, then the second, which is read.
     h.step(1);
     let after = h.read_aos(&[single, accumulating]);
