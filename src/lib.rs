@@ -34,11 +34,14 @@
 //! # Render stages
 //!
 //! Each stage is a system in the camera's `Core3d` schedule, in a module named after it
-//! (`src/<stage>/`, its shader beside it), and records a GPU time span (see
-//! [`diagnostics`]). Stages a camera's settings do not need do not run, and their
-//! textures are not allocated. Each is one [`MultiLayerSsaoSystems`] set, ordered once in
-//! the plugin; the first six run after `Core3dSystems::Prepass` and before
-//! `Core3dSystems::MainPass`:
+//! (`src/<stage>/`, its shader beside it, and a plugin of its own that
+//! [`MultiLayerSsaoPlugin`] adds), and records a GPU time span (see [`diagnostics`]).
+//! Stages a camera's settings do not need do not run, and their textures are not
+//! allocated. What one stage hands another is a per-camera component in
+//! `src/view_contracts.rs`, which says who writes and who reads each. Each stage is one
+//! [`MultiLayerSsaoSystems`] set, ordered once in the plugin (the dual-resolution refinement, part of `hbao`, has a set of its own,
+//! [`MultiLayerSsaoSystems::Refine`]); the first six stages run after
+//! `Core3dSystems::Prepass` and before `Core3dSystems::MainPass`:
 //!
 //! 1. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
 //!    per depth layer into a `Depth32Float` array (and, for the estimators that need it,
@@ -151,6 +154,7 @@ mod hbao;
 mod layer_count;
 mod memory;
 mod peel;
+mod readback;
 #[cfg(feature = "reference")]
 pub mod reference;
 mod refined_fraction;
@@ -158,6 +162,7 @@ mod settings;
 mod temporal;
 mod uniform;
 mod upsample;
+mod view_contracts;
 mod view_resources;
 
 use bevy::{
@@ -177,8 +182,8 @@ pub use settings::{
 };
 pub use temporal::ResetSsaoHistory;
 
-/// The plugin's stages in each camera's `Core3d` schedule, in the order they run: the
-/// first seven after Bevy's prepass and before its main pass, `Debug` after tonemapping.
+/// The plugin's stages in each camera's `Core3d` schedule, in the order they run: all but
+/// `Debug` after Bevy's prepass and before its main pass, `Debug` after tonemapping.
 /// Order your own passes against them (for example, a pass that reads the final AO goes
 /// `.after(MultiLayerSsaoSystems::Blur)`). A stage the settings do not need does no work.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -203,6 +208,17 @@ pub enum MultiLayerSsaoSystems {
     Debug,
 }
 
+/// The render app, where the GPU supports the plugin: [`MultiLayerSsaoPlugin`]'s `finish`
+/// found it able to (and put the AO texture format there). The stages' plugins finish
+/// only then.
+pub(crate) fn supported_render_app(app: &mut App) -> Option<&mut SubApp> {
+    let render_app = app.get_sub_app_mut(RenderApp)?;
+    render_app
+        .world()
+        .contains_resource::<ao_texture::AoFormat>()
+        .then_some(render_app)
+}
+
 /// Adds multi-layer screen-space ambient occlusion to every camera with a
 /// [`MultiLayerSsao`] component.
 ///
@@ -216,15 +232,18 @@ impl Plugin for MultiLayerSsaoPlugin {
         bevy::shader::load_shader_library!(app, "common.wgsl");
         app.register_type::<MultiLayerSsao>()
             .register_type::<SsaoTextureFormat>();
-        capture::build(app);
-        peel::build(app);
-        hbao::build(app);
-        downsample::build(app);
-        upsample::build(app);
-        temporal::build(app);
-        blur::build(app);
-        debug_view::build(app);
-        refined_fraction::build(app);
+        // One plugin a stage; their `finish` runs after this plugin's, which orders them.
+        app.add_plugins((
+            peel::PeelPlugin,
+            downsample::DownsamplePlugin,
+            hbao::HbaoPlugin,
+            upsample::UpsamplePlugin,
+            temporal::TemporalPlugin,
+            blur::BlurPlugin,
+            capture::CapturePlugin,
+            debug_view::DebugViewPlugin,
+            refined_fraction::RefinedFractionPlugin,
+        ));
     }
 
     fn finish(&self, app: &mut App) {
@@ -237,9 +256,10 @@ impl Plugin for MultiLayerSsaoPlugin {
         extract::finish(render_app);
         let format = ao_texture::finish(render_app);
         view_resources::finish(render_app);
+        view_contracts::finish(render_app);
         app.insert_resource(format);
         let render_app = app.sub_app_mut(RenderApp);
-        // The one place the stages are ordered. Each stage's `finish` adds its systems,
+        // The one place the stages are ordered. Each stage's plugin then adds its systems,
         // among them the removal of its per-camera components from cameras that no longer
         // get AO (`extract::ViewCleanupSystems`).
         render_app
@@ -264,15 +284,5 @@ impl Plugin for MultiLayerSsaoPlugin {
                     .in_set(Core3dSystems::PostProcess)
                     .after(tonemapping),
             );
-        peel::finish(render_app);
-        hbao::finish(render_app);
-        downsample::finish(render_app);
-        upsample::finish(render_app);
-        temporal::finish(render_app);
-        blur::finish(render_app);
-        capture::finish(render_app);
-        debug_view::finish(render_app);
-        refined_fraction::finish(app);
-        peel::finish_coverage(app);
     }
 }

@@ -48,7 +48,9 @@ pub struct SsaoGpuMemory {
     /// for the facing; with [`LayerCapture::SinglePass`](crate::LayerCapture), the lists of
     /// surfaces, another 4 bytes per layer pixel; with
     /// [`skip_unreachable`](crate::MultiLayerSsao::skip_unreachable), 12 bytes per tile of
-    /// 16 × 16 layer pixels).
+    /// 16 × 16 layer pixels); and with
+    /// [`temporal_frames`](crate::MultiLayerSsao::temporal_frames) above 1, the two
+    /// history textures, 16 bytes per viewport pixel.
     pub plugin: u64,
     /// Textures Bevy's built-in SSAO allocates for the camera, because the AO reaches
     /// Bevy's PBR through one of them: a 5-level depth pyramid, two AO textures and an

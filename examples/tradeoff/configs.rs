@@ -26,7 +26,8 @@ const BORDERS: [(&str, SsaoBorder); 2] = [("", SsaoBorder::NONE), ("_auto", Ssao
 /// the estimator rows' time for what `l8` already shows of the horizon estimator.
 const ESTIMATOR_LAYER_COUNTS: [u32; 4] = [1, 2, 3, 4];
 /// The cosine horizon's angle biases (degrees) and falloffs the tuning rows measure, on one
-/// layer without a border; `balanced` has 10 degrees and falloff 1.
+/// layer without a border; `balanced` has 0 degrees and falloff 0 (its row is the tuning
+/// grid's `b0_f0`).
 pub(crate) const COSINE_TUNING_ANGLE_BIASES: [u32; 3] = [0, 5, 10];
 pub(crate) const COSINE_TUNING_FALLOFFS: [f32; 3] = [0.0, 0.5, 1.0];
 

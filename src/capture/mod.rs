@@ -72,12 +72,27 @@ impl SsaoCapture {
     }
 }
 
-pub(crate) fn build(app: &mut App) {
+/// The capture stage ([`SsaoCapture`]), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct CapturePlugin;
+
+impl Plugin for CapturePlugin {
+    fn build(&self, app: &mut App) {
+        build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        if let Some(render_app) = crate::supported_render_app(app) {
+            finish(render_app);
+        }
+    }
+}
+
+fn build(app: &mut App) {
     embedded_asset!(app, "capture.wgsl");
     app.register_type::<SsaoCapture>();
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<CapturePipeline>()
         .add_systems(ExtractSchedule, extract_captures)

@@ -29,11 +29,26 @@ use crate::{
     view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
-pub(crate) fn build(app: &mut App) {
+/// The debug view stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct DebugViewPlugin;
+
+impl Plugin for DebugViewPlugin {
+    fn build(&self, app: &mut App) {
+        build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        if let Some(render_app) = crate::supported_render_app(app) {
+            finish(render_app);
+        }
+    }
+}
+
+fn build(app: &mut App) {
     embedded_asset!(app, "debug_view.wgsl");
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<DebugViewPipeline>()
         .init_gpu_resource::<SpecializedRenderPipelines<DebugViewPipeline>>()

@@ -25,21 +25,42 @@ use crate::{
     extract::{ViewCleanupSystems, remove_without_ao_view},
     peel::LayerTextures,
     uniform::{AoSettingsUniform, StageBindings, half_size},
+    view_contracts::{HalfLayersWritten, LayersWritten, ReadinessSystems},
     view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
-pub(crate) fn build(app: &mut App) {
+/// The downsample stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct DownsamplePlugin;
+
+impl Plugin for DownsamplePlugin {
+    fn build(&self, app: &mut App) {
+        build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        if let Some(render_app) = crate::supported_render_app(app) {
+            finish(render_app);
+        }
+    }
+}
+
+fn build(app: &mut App) {
     embedded_asset!(app, "downsample.wgsl");
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<DownsamplePipeline>()
         .add_systems(
             Render,
             (
-                remove_without_ao_view::<DownsampleBindGroup>.in_set(ViewCleanupSystems),
+                (
+                    remove_without_ao_view::<DownsampleBindGroup>,
+                    remove_without_ao_view::<HalfLayersWritten>,
+                )
+                    .in_set(ViewCleanupSystems),
                 prepare_downsample_bind_groups.in_set(StageBindGroupSystems),
+                mark_half_layers.in_set(ReadinessSystems::HalfLayers),
             ),
         )
         .add_systems(
@@ -49,7 +70,7 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 }
 
 #[derive(Resource)]
-pub(crate) struct DownsamplePipeline {
+struct DownsamplePipeline {
     layout: BindGroupLayoutDescriptor,
     pipeline: CachedComputePipelineId,
     layers_layout: BindGroupLayoutDescriptor,
@@ -134,14 +155,14 @@ impl FromWorld for DownsamplePipeline {
 
 /// The bind groups of a camera's downsample stage: the prepass, and the layers if any.
 #[derive(Component)]
-pub(crate) struct DownsampleBindGroup {
+struct DownsampleBindGroup {
     prepass: BindGroup,
     layers: Option<BindGroup>,
     /// Whether `layers` carries the facing too.
     facing: bool,
 }
 
-pub(crate) fn prepare_downsample_bind_groups(
+fn prepare_downsample_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     pipeline: Res<DownsamplePipeline>,
@@ -210,7 +231,7 @@ pub(crate) fn prepare_downsample_bind_groups(
 }
 
 /// Whether the downsample stage writes a camera's half-resolution layers this frame.
-pub(crate) fn writes_half_layers(
+fn writes_half_layers(
     bind_group: Option<&DownsampleBindGroup>,
     pipeline: &DownsamplePipeline,
     pipeline_cache: &PipelineCache,
@@ -223,6 +244,30 @@ pub(crate) fn writes_half_layers(
     }) && pipeline_cache
         .get_compute_pipeline(pipeline.pipeline)
         .is_some()
+}
+
+/// Marks a camera whose layers' half-resolution copy is written this frame
+/// ([`HalfLayersWritten`]): its layers are written in full, and this stage has their bind
+/// group and its pipelines.
+fn mark_half_layers(
+    mut commands: Commands,
+    views: Query<(
+        Entity,
+        Option<&DownsampleBindGroup>,
+        Has<LayersWritten>,
+        Has<HalfLayersWritten>,
+    )>,
+    pipeline: Res<DownsamplePipeline>,
+    pipeline_cache: Res<PipelineCache>,
+) {
+    for (entity, bind_group, layers_written, marked) in &views {
+        let written = layers_written && writes_half_layers(bind_group, &pipeline, &pipeline_cache);
+        if written && !marked {
+            commands.entity(entity).insert(HalfLayersWritten);
+        } else if !written && marked {
+            commands.entity(entity).remove::<HalfLayersWritten>();
+        }
+    }
 }
 
 impl DownsamplePipeline {
@@ -238,7 +283,7 @@ impl DownsamplePipeline {
 
 /// The `Core3d` system of the downsample stage: after the prepass, before HBAO, for
 /// cameras in `Half` or `Dual` resolution.
-pub(crate) fn downsample(
+fn downsample(
     view: ViewQuery<(
         &AoViewResources,
         Option<&LayerTextures>,

@@ -1,9 +1,13 @@
-//! The HBAO stage: horizon-based ambient occlusion from the depth and normal prepasses.
+//! The AO stage: ambient occlusion from the depth and normal prepasses (and the depth
+//! layers), with the camera's occlusion estimator.
 //!
 //! Normals come from Bevy's normal prepass (world space, turned to view space in the
 //! shader), not from depth derivatives: they are exact at depth edges and cost one fetch.
-//! The stage writes raw AO into the texture Bevy's PBR samples; the `blur`
-//! stage then filters it in place.
+//! At `Full` resolution the stage writes raw AO into the texture Bevy's PBR samples. In
+//! `Half` and `Dual` it writes the half-resolution grid's AO, which the `upsample` stage
+//! brings to full resolution; in `Dual` its refinement then recomputes the pixels the
+//! upsample listed, in the same texture. The `temporal` and `blur` stages then filter
+//! that texture in place.
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
@@ -30,17 +34,34 @@ use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{HBAO_SPAN, REFINE_SPAN},
     extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
-    peel::{LayerTextures, LayersWritten},
+    peel::LayerTextures,
     uniform::{AoSettingsUniform, StageBindings, half_size},
-    upsample::RefineList,
-    view_resources::{AoViewResources, StageBindGroupSystems},
+    view_contracts::{
+        HalfLayersWritten, LayersWritten, REFINE_COUNT_OFFSET, ReadingBindGroupSystems, RefineList,
+    },
+    view_resources::AoViewResources,
 };
 
-pub(crate) fn build(app: &mut App) {
+/// The AO stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct HbaoPlugin;
+
+impl Plugin for HbaoPlugin {
+    fn build(&self, app: &mut App) {
+        build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        if let Some(render_app) = crate::supported_render_app(app) {
+            finish(render_app);
+        }
+    }
+}
+
+fn build(app: &mut App) {
     embedded_asset!(app, "hbao.wgsl");
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<HbaoPipeline>()
         .init_resource::<SpecializedComputePipelines<HbaoPipeline>>()
@@ -52,7 +73,8 @@ pub(crate) fn finish(render_app: &mut SubApp) {
                     remove_without_ao_view::<RefineBindGroup>,
                 )
                     .in_set(ViewCleanupSystems),
-                prepare_hbao_bind_groups.in_set(StageBindGroupSystems),
+                // It reads the readiness markers.
+                prepare_hbao_bind_groups.in_set(ReadingBindGroupSystems),
             ),
         )
         .add_systems(
@@ -244,6 +266,7 @@ type HbaoViewQuery<'w, 's> = Query<
         Option<&'static LayerTextures>,
         Option<&'static RefineList>,
         Has<LayersWritten>,
+        Has<HalfLayersWritten>,
     ),
 >;
 
@@ -348,6 +371,7 @@ pub(crate) fn prepare_hbao_bind_groups(
         layer_textures,
         refine_list,
         layers_written,
+        half_layers_written,
     ) in &views
     {
         let mut entity_commands = commands.entity(entity);
@@ -359,8 +383,16 @@ pub(crate) fn prepare_hbao_bind_groups(
             entity_commands.remove::<(HbaoBindGroup, RefineBindGroup)>();
             continue;
         };
-        // Layers not written in full this frame would be stale: use the prepass alone.
-        let written = layer_textures.filter(|_| layers_written);
+        // Layers not written in full this frame would be stale: use the prepass alone. On
+        // the half-resolution grid the AO reads their half-resolution copy (and Dual's
+        // refinement the layers themselves, which that copy needs written).
+        let written = layer_textures.filter(|_| {
+            if resources.half.is_some() {
+                half_layers_written
+            } else {
+                layers_written
+            }
+        });
         let grid = if resources.half.is_some() {
             HbaoGrid::Half
         } else {
@@ -522,5 +554,5 @@ pub(crate) fn hbao_refine(
         }],
     );
     list.readback
-        .record_copy(ctx.command_encoder(), &list.buffer);
+        .record_copy(ctx.command_encoder(), &list.buffer, REFINE_COUNT_OFFSET);
 }

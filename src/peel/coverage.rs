@@ -29,6 +29,7 @@ use crate::{
     diagnostics::LAYERS_IN_USE,
     extract::AoView,
     layer_count::{Coverage, LayerCoverage, MAX_LAYERS},
+    readback::BufferReadback,
     uniform::{AoSettingsUniform, StageBindings},
     view_resources::AoViewResources,
 };
@@ -38,18 +39,11 @@ const COUNT_BYTES: u64 = MAX_LAYERS as u64 * 4;
 /// The counting shader's workgroup size per axis (`coverage.wgsl`).
 const WORKGROUP_SIZE: u32 = 8;
 
-/// The readback buffer's state.
-const IDLE: u32 = 0;
-const COPIED: u32 = 1;
-const MAPPING: u32 = 2;
-const MAPPED: u32 = 3;
-
 /// A camera's counts on the GPU and their mappable copy.
 #[derive(Component)]
 pub(crate) struct CoverageBuffers {
     counts: Buffer,
-    readback: Buffer,
-    state: Arc<AtomicU32>,
+    readback: BufferReadback,
     /// The layers captured in the frame whose counts were last copied, and its pixels.
     copied: Arc<(AtomicU32, AtomicU32)>,
 }
@@ -150,13 +144,11 @@ pub(super) fn prepare_coverage_bind_groups(
                 usage: BufferUsages::STORAGE | BufferUsages::COPY_SRC | BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
-            readback: device.create_buffer(&BufferDescriptor {
-                label: Some("multilayer_ssao_layer_coverage_readback"),
-                size: COUNT_BYTES,
-                usage: BufferUsages::MAP_READ | BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            state: Arc::new(AtomicU32::new(IDLE)),
+            readback: BufferReadback::new(
+                device,
+                "multilayer_ssao_layer_coverage_readback",
+                COUNT_BYTES,
+            ),
             copied: Arc::new((AtomicU32::new(0), AtomicU32::new(0))),
         });
         let counts = &buffers.or(new_buffers.as_ref()).unwrap().counts;
@@ -208,17 +200,12 @@ pub(super) fn count_covered_pixels(
         pass.set_bind_group(0, &bind_group.bind_group, &[bind_group.uniform_offset]);
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);
     }
-    if buffers
-        .state
-        .compare_exchange(IDLE, COPIED, Ordering::AcqRel, Ordering::Acquire)
-        .is_ok()
-    {
+    if buffers.readback.record_copy(encoder, &buffers.counts, 0) {
         buffers
             .copied
             .0
             .store(bind_group.captured, Ordering::Release);
         buffers.copied.1.store(bind_group.pixels, Ordering::Release);
-        encoder.copy_buffer_to_buffer(&buffers.counts, 0, &buffers.readback, 0, COUNT_BYTES);
     }
 }
 
@@ -227,39 +214,20 @@ fn read_coverage(views: Query<(&MainEntity, &CoverageBuffers)>, coverage: Res<La
     let mut coverage = coverage.lock();
     coverage.retain(|main, _| views.iter().any(|(m, _)| m == main));
     for (main, buffers) in &views {
-        match buffers.state.load(Ordering::Acquire) {
-            COPIED => {
-                buffers.state.store(MAPPING, Ordering::Release);
-                let state = buffers.state.clone();
-                buffers
-                    .readback
-                    .map_async(MapMode::Read, .., move |result| {
-                        state.store(
-                            if result.is_ok() { MAPPED } else { IDLE },
-                            Ordering::Release,
-                        );
-                    });
+        buffers.readback.poll(|bytes| {
+            let mut covered = [0; MAX_LAYERS];
+            for (k, count) in covered.iter_mut().enumerate() {
+                *count = u32::from_le_bytes(bytes[4 * k..4 * k + 4].try_into().unwrap());
             }
-            MAPPED => {
-                let bytes = buffers.readback.get_mapped_range(..);
-                let mut covered = [0; MAX_LAYERS];
-                for (k, count) in covered.iter_mut().enumerate() {
-                    *count = u32::from_le_bytes(bytes[4 * k..4 * k + 4].try_into().unwrap());
-                }
-                drop(bytes);
-                buffers.readback.unmap();
-                buffers.state.store(IDLE, Ordering::Release);
-                coverage.insert(
-                    *main,
-                    Coverage {
-                        covered,
-                        pixels: buffers.copied.1.load(Ordering::Acquire),
-                        captured: buffers.copied.0.load(Ordering::Acquire),
-                    },
-                );
-            }
-            _ => {}
-        }
+            coverage.insert(
+                *main,
+                Coverage {
+                    covered,
+                    pixels: buffers.copied.1.load(Ordering::Acquire),
+                    captured: buffers.copied.0.load(Ordering::Acquire),
+                },
+            );
+        });
     }
 }
 

@@ -60,6 +60,7 @@ use crate::{
     diagnostics::PEEL_SPAN,
     extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
     uniform::StageBindings,
+    view_contracts::{LayersWritten, ReadinessSystems},
     view_resources::{AoViewResources, StageBindGroupSystems},
 };
 use frustum::{widen_frusta, widened_clip_from_view};
@@ -78,7 +79,25 @@ pub(crate) use reach::{
 };
 pub(crate) use textures::LayerTextures;
 
-pub(crate) fn build(app: &mut App) {
+/// The peel stage (the depth layers, their reach bounds and their coverage count), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct PeelPlugin;
+
+impl Plugin for PeelPlugin {
+    fn build(&self, app: &mut App) {
+        build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        let Some(render_app) = crate::supported_render_app(app) else {
+            return;
+        };
+        finish(render_app);
+        // The coverage's counts are shared by the main and the render world.
+        coverage::finish(app);
+    }
+}
+
+fn build(app: &mut App) {
     coverage::build(app);
     reach::build(app);
     embedded_asset!(app, "peel.wgsl");
@@ -95,7 +114,7 @@ pub(crate) fn build(app: &mut App) {
     );
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     insert_single_pass_support(render_app.world_mut());
     reach::finish(render_app);
     render_app
@@ -139,20 +158,10 @@ pub(crate) fn finish(render_app: &mut SubApp) {
                     reach::prepare_reach_bind_groups,
                 )
                     .in_set(StageBindGroupSystems),
-                mark_written_layers
-                    .in_set(RenderSystems::PrepareBindGroups)
-                    .after(prepare_peel_bind_groups)
-                    .after(prepare_peel_mask_bind_groups)
-                    .after(crate::downsample::prepare_downsample_bind_groups)
-                    .before(crate::hbao::prepare_hbao_bind_groups),
+                mark_written_layers.in_set(ReadinessSystems::Layers),
             ),
         )
         .add_systems(Core3d, peel.in_set(crate::MultiLayerSsaoSystems::Peel));
-}
-
-/// The layer coverage's shared counts (main and render world) and its readback.
-pub(crate) fn finish_coverage(app: &mut App) {
-    coverage::finish(app);
 }
 
 /// Whether a camera's layers record which way each surface faces: with more than one
@@ -328,15 +337,6 @@ fn prepare_peel_bind_groups(
     }
 }
 
-/// Marks a camera whose depth layers are written in full this frame: its peel has bind
-/// groups, every pipeline and alpha mask of its phase
-/// is ready (a phase item whose pipeline is still compiling would silently be missing
-/// from the layers), and, on the
-/// half-resolution grid, the downsample stage copies them. Without the mark the HBAO
-/// stage computes single-layer AO from the prepass, never AO from stale layers.
-#[derive(Component)]
-pub(crate) struct LayersWritten;
-
 /// What [`mark_written_layers`] reads about each camera.
 type WrittenLayersQuery<'w, 's> = Query<
     'w,
@@ -344,24 +344,22 @@ type WrittenLayersQuery<'w, 's> = Query<
     (
         Entity,
         &'static ExtractedView,
-        &'static AoViewResources,
         Option<&'static LayerTextures>,
         Has<PeelBindGroups>,
-        Option<&'static crate::downsample::DownsampleBindGroup>,
         Has<LayersWritten>,
         Has<reach::ReachBindGroup>,
     ),
 >;
 
+/// Marks a camera whose depth layers are written in full this frame ([`LayersWritten`]):
+/// its peel has bind groups, its reach bounds are computed where it skips unreachable
+/// surfaces, and every pipeline and alpha mask of its phase is ready (a phase item whose
+/// pipeline is still compiling would silently be missing from the layers).
 fn mark_written_layers(
     mut commands: Commands,
     views: WrittenLayersQuery,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
-    (peel_pipeline, reach_pipeline, downsample_pipeline): (
-        Res<PeelPipeline>,
-        Res<reach::ReachPipeline>,
-        Res<crate::downsample::DownsamplePipeline>,
-    ),
+    (peel_pipeline, reach_pipeline): (Res<PeelPipeline>, Res<reach::ReachPipeline>),
     pipeline_cache: Res<PipelineCache>,
     masks: Res<PeelMaskBindGroups>,
 ) {
@@ -375,9 +373,8 @@ fn mark_written_layers(
             .material_bind_group_index
             .is_none_or(|slot| masks.contains(slot))
     };
-    for (entity, view, resources, layers, has_bind_groups, downsample, marked, has_reach) in &views
-    {
-        let peeled = layers.is_some_and(|layers| {
+    for (entity, view, layers, has_bind_groups, marked, has_reach) in &views {
+        let written = layers.is_some_and(|layers| {
             finishing_pipeline(layers, &peel_pipeline)
                 .is_some_and(|id| pipeline_cache.get_render_pipeline(id).is_some())
                 // Bounds never computed would skip every surface.
@@ -391,13 +388,6 @@ fn mark_written_layers(
                     && phase.batchable_meshes.keys().all(|(key, _)| ready(key))
                     && phase.unbatchable_meshes.keys().all(|(key, _)| ready(key))
             });
-        let written = peeled
-            && (resources.half.is_none()
-                || crate::downsample::writes_half_layers(
-                    downsample,
-                    &downsample_pipeline,
-                    &pipeline_cache,
-                ));
         if written && !marked {
             commands.entity(entity).insert(LayersWritten);
         } else if !written && marked {

@@ -66,13 +66,28 @@ const HISTORY_FORMAT: TextureFormat = TextureFormat::Rgba16Uint;
 /// Bytes per viewport pixel of a camera's two history textures.
 pub(crate) const HISTORY_BYTES_PER_PIXEL: u64 = 2 * 8;
 
-pub(crate) fn build(app: &mut App) {
+/// The temporal stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct TemporalPlugin;
+
+impl Plugin for TemporalPlugin {
+    fn build(&self, app: &mut App) {
+        build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        if let Some(render_app) = crate::supported_render_app(app) {
+            finish(render_app);
+        }
+    }
+}
+
+fn build(app: &mut App) {
     embedded_asset!(app, "temporal.wgsl");
     app.register_type::<ResetSsaoHistory>()
         .add_systems(PostUpdate, add_motion_vector_prepass);
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<TemporalPipelines>()
         .add_systems(

@@ -30,17 +30,31 @@ use crate::{
     diagnostics::UPSAMPLE_SPAN,
     extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
+    view_contracts::RefineList,
     view_resources::{AoViewResources, StageBindGroupSystems},
 };
 use refine_list::prepare_refine_list;
 
-pub(crate) use refine_list::RefineList;
+/// The upsample stage (and the dual-resolution refine list), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct UpsamplePlugin;
 
-pub(crate) fn build(app: &mut App) {
+impl Plugin for UpsamplePlugin {
+    fn build(&self, app: &mut App) {
+        build(app);
+    }
+
+    fn finish(&self, app: &mut App) {
+        if let Some(render_app) = crate::supported_render_app(app) {
+            finish(render_app);
+        }
+    }
+}
+
+fn build(app: &mut App) {
     embedded_asset!(app, "upsample.wgsl");
 }
 
-pub(crate) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     render_app
         .init_gpu_resource::<UpsamplePipelines>()
         .add_systems(

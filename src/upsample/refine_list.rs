@@ -1,4 +1,5 @@
-//! The dual-resolution refine list ([`RefineList`]): for each camera in `Dual` resolution,
+//! The dual-resolution refine list ([`RefineList`], a contract of `view_contracts.rs`):
+//! for each camera in `Dual` resolution,
 //! the buffer the upsample stage lists the pixels to recompute in, which the HBAO stage's
 //! refinement then dispatches over indirectly.
 
@@ -6,24 +7,19 @@ use bevy::{
     prelude::*,
     render::{
         camera::ExtractedCamera,
-        render_resource::{Buffer, BufferDescriptor, BufferUsages},
+        render_resource::{BufferDescriptor, BufferUsages},
         renderer::{RenderDevice, RenderQueue},
         view::ExtractedView,
     },
 };
 
-use crate::{SsaoResolution, extract::AoView, view_resources::viewport_size};
-
-/// The dual-resolution refine list of a camera: a 16-byte header (the indirect dispatch's
-/// workgroup counts, then the pixel count) and one packed pixel per viewport pixel.
-/// Kept across frames and rebuilt when the viewport's pixel count changes.
-#[derive(Component)]
-pub(crate) struct RefineList {
-    pub pixels: u32,
-    pub buffer: Buffer,
-    /// Where the refined pixel count comes back to the CPU.
-    pub readback: crate::refined_fraction::CountReadback,
-}
+use crate::{
+    SsaoResolution,
+    extract::AoView,
+    readback::BufferReadback,
+    view_contracts::{REFINED_COUNT_READBACK_LABEL, RefineList},
+    view_resources::viewport_size,
+};
 
 /// The label of the refine list's buffer.
 pub(crate) const REFINE_LIST_LABEL: &str = "multilayer_ssao_refine_list";
@@ -61,7 +57,7 @@ pub(super) fn prepare_refine_list(
                     entity_commands.insert(RefineList {
                         pixels,
                         buffer: buffer.clone(),
-                        readback: crate::refined_fraction::CountReadback::new(&device),
+                        readback: BufferReadback::new(&device, REFINED_COUNT_READBACK_LABEL, 4),
                     });
                     buffer
                 }
