@@ -246,17 +246,24 @@ fn writes_half_layers(
         .is_some()
 }
 
+/// What [`mark_half_layers`] reads about each camera.
+type HalfLayersQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        Option<&'static DownsampleBindGroup>,
+        Has<LayersWritten>,
+        Has<HalfLayersWritten>,
+    ),
+>;
+
 /// Marks a camera whose layers' half-resolution copy is written this frame
 /// ([`HalfLayersWritten`]): its layers are written in full, and this stage has their bind
 /// group and its pipelines.
 fn mark_half_layers(
     mut commands: Commands,
-    views: Query<(
-        Entity,
-        Option<&DownsampleBindGroup>,
-        Has<LayersWritten>,
-        Has<HalfLayersWritten>,
-    )>,
+    views: HalfLayersQuery,
     pipeline: Res<DownsamplePipeline>,
     pipeline_cache: Res<PipelineCache>,
 ) {
