@@ -147,6 +147,74 @@ pub fn msaa_camera_renders_without_ao(h: &mut Harness) {
     );
 }
 
+/// A camera with MSAA renders without AO and logs one error naming `Msaa::Off`, however many
+/// frames it renders; with MSAA off again and on once more, one more.
+pub fn msaa_camera_logs_one_error(h: &mut Harness) {
+    let before = h.logged().len();
+    let camera = h.spawn(Shot::new(scenes::corner()).msaa(Msaa::Sample4));
+    h.step(10);
+    let errors = |h: &Harness, since: usize| {
+        h.logged()[since..]
+            .iter()
+            .filter(|(level, message)| {
+                *level == bevy::log::Level::ERROR && message.contains("`Msaa::Off`")
+            })
+            .count()
+    };
+    let first = errors(h, before);
+    assert_eq!(
+        first, 1,
+        "an MSAA camera logged {first} errors over 10 frames"
+    );
+    h.world_mut().entity_mut(camera).insert(Msaa::Off);
+    h.step(3);
+    h.world_mut().entity_mut(camera).insert(Msaa::Sample4);
+    h.step(10);
+    let again = errors(h, before);
+    assert_eq!(
+        again, 2,
+        "after MSAA was off and on again the camera logged {again} errors in all, not 2"
+    );
+}
+
+/// Out-of-range settings warn once per camera and field: a bad radius logs one warning
+/// naming it over 10 frames; a second bad field then logs one more, naming only that
+/// field.
+pub fn out_of_range_fields_warn_once_each(h: &mut Harness) {
+    let bad_radius = MultiLayerSsao {
+        radius: -1.0,
+        ..MultiLayerSsao::default()
+    };
+    let before = h.logged().len();
+    let camera = h.spawn(Shot::new(scenes::corner()).ssao(Some(bad_radius.clone())));
+    h.step(10);
+    let warnings = |h: &Harness| -> Vec<String> {
+        h.logged()[before..]
+            .iter()
+            .filter(|(level, message)| {
+                *level == bevy::log::Level::WARN && message.contains("clamped into range")
+            })
+            .map(|(_, message)| message.clone())
+            .collect()
+    };
+    let first = warnings(h);
+    assert!(
+        first.len() == 1 && first[0].contains("`radius`"),
+        "a bad radius over 10 frames warned {first:?}"
+    );
+    h.world_mut().entity_mut(camera).insert(MultiLayerSsao {
+        steps: 0,
+        ..bad_radius
+    });
+    h.step(10);
+    let both = warnings(h);
+    assert!(
+        both.len() == 2 && both[1].contains("`steps`") && !both[1].contains("`radius`"),
+        "a second bad field warned {:?}",
+        &both[1..]
+    );
+}
+
 /// A camera that stops getting AO (MSAA switched on) stops writing its `SsaoCapture`:
 /// the capture image, overwritten with NaN after the switch, stays NaN, where a capture
 /// still bound to the camera's last AO texture would copy it there every frame.

@@ -197,7 +197,54 @@ fn record_render_error(
     RenderErrorPolicy::Ignore
 }
 
+/// The warnings and errors our crate logged, in order: (level, message).
+static LOGGED: std::sync::Mutex<Vec<(bevy::log::Level, String)>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// A tracing layer that keeps the crate's warnings and errors in [`LOGGED`].
+struct LogRecorder;
+
+impl<S: bevy::log::tracing::Subscriber> bevy::log::tracing_subscriber::Layer<S> for LogRecorder {
+    fn on_event(
+        &self,
+        event: &bevy::log::tracing::Event<'_>,
+        _: bevy::log::tracing_subscriber::layer::Context<'_, S>,
+    ) {
+        let metadata = event.metadata();
+        if *metadata.level() > bevy::log::Level::WARN
+            || !metadata.target().starts_with("bevy_multilayer_ssao")
+        {
+            return;
+        }
+        struct Message(String);
+        impl bevy::log::tracing::field::Visit for Message {
+            fn record_debug(
+                &mut self,
+                field: &bevy::log::tracing::field::Field,
+                value: &dyn std::fmt::Debug,
+            ) {
+                if field.name() == "message" {
+                    self.0 = format!("{value:?}");
+                }
+            }
+        }
+        let mut message = Message(String::new());
+        event.record(&mut message);
+        LOGGED.lock().unwrap().push((*metadata.level(), message.0));
+    }
+}
+
+fn record_log(_: &mut App) -> Option<bevy::log::BoxedLayer> {
+    Some(Box::new(LogRecorder))
+}
+
 impl Harness {
+    /// The warnings and errors the crate has logged since the harness started, as
+    /// (level, message): read a slice of it from a length taken before.
+    pub fn logged(&self) -> Vec<(bevy::log::Level, String)> {
+        LOGGED.lock().unwrap().clone()
+    }
+
     pub fn new() -> Self {
         let app = std::panic::catch_unwind(|| {
             let mut app = App::new();
@@ -205,7 +252,10 @@ impl Harness {
             // what happens before a pipeline is ready.
             let synchronous = std::env::var_os(crate::layers::ASYNC_PIPELINES_ENV).is_none();
             app.add_plugins((
-                support::headless_plugins_compiling(synchronous),
+                support::headless_plugins_compiling(synchronous).set(bevy::log::LogPlugin {
+                    custom_layer: record_log,
+                    ..default()
+                }),
                 MultiLayerSsaoPlugin,
                 RenderDiagnosticsPlugin,
             ));

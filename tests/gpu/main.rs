@@ -60,6 +60,8 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::builtin_ssao_skipped_and_spans_recorded,
     ao::msaa_camera_renders_without_ao,
     ao::capture_stops_when_the_camera_loses_its_ao,
+    ao::msaa_camera_logs_one_error,
+    ao::out_of_range_fields_warn_once_each,
     ao::blur_smooths_and_can_be_switched_off,
     ao::footprint_clamp_bounds_the_sample_reach,
     ao::footprint_clamp_holds_for_a_kernel_just_wider_than_it,
