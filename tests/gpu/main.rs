@@ -120,6 +120,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     temporal::moving_object_leaves_no_trail,
     temporal::orthographic_history_follows_the_pixel_footprint,
     temporal::history_follows_a_panning_camera,
+    temporal::movers_keep_history_only_within_their_plane,
     temporal::blur_and_display_settings_keep_the_history,
     temporal::settings_changes_and_resizes_restart_the_history,
     temporal::frames_the_ao_stage_skipped_never_enter_the_history,

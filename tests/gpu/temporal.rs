@@ -511,6 +511,103 @@ pub fn settings_changes_and_resizes_restart_the_history(h: &mut Harness) {
     h.assert_no_render_errors("history restarts");
 }
 
+/// What a moving object looks like under accumulation, as the docs say: the plane test
+/// follows the camera's motion only, so a surface moving along its normal by more than
+/// the tolerance per frame (here 0.2 a frame toward the camera, against two pixels'
+/// world size of about 0.05 at that depth) keeps no history, and its pixels show the
+/// frame's own AO, within [`accumulation_rounding`] of one frame; a surface of the same
+/// object moving within its own plane keeps its history (its AO differs from the single
+/// frame's by more than 1e-3). An L of two panels slides toward the camera: the upright
+/// one moves along its normal, the lying one within its plane; both are measured beside
+/// their crease, where the AO is occluded and noisy.
+pub fn movers_keep_history_only_within_their_plane(h: &mut Harness) {
+    let panel = |size: Vec3, centre: Vec3| {
+        scenes::SceneObject::new(
+            Cuboid::from_size(size),
+            Transform::from_translation(centre),
+            Color::srgb(0.7, 0.7, 0.7),
+        )
+    };
+    let scene = scenes::Scene {
+        name: "sliding_l",
+        objects: vec![
+            panel(Vec3::new(3.0, 0.05, 1.5), Vec3::new(0.0, 0.0, 0.0)),
+            panel(Vec3::new(3.0, 1.5, 0.05), Vec3::new(0.0, 0.75, -0.75)),
+        ],
+        eye: Vec3::new(0.0, 1.5, 4.0),
+        target: Vec3::new(0.0, 0.3, 0.0),
+    };
+    let (accumulating, single) =
+        with_single_frame_twin(h, Shot::new(scene).ssao(Some(noisy_accumulation())));
+    let frame = h.read_back(single);
+    let (step, frames) = (0.2, 6);
+    let movers: Vec<Entity> = {
+        let world = h.world_mut();
+        let mut meshes = world.query::<(Entity, &Transform, &Mesh3d)>();
+        meshes
+            .iter(world)
+            .filter(|(_, transform, _)| {
+                [Vec3::ZERO, Vec3::new(0.0, 0.75, -0.75)].contains(&transform.translation)
+            })
+            .map(|(entity, ..)| entity)
+            .collect()
+    };
+    assert_eq!(movers.len(), 2, "the L's panels");
+    let all = h.read_ao_frames_watching(&[single, accumulating], frames, |h| {
+        for &mover in &movers {
+            h.world_mut()
+                .get_mut::<Transform>(mover)
+                .unwrap()
+                .translation
+                .z += step;
+        }
+    });
+    let last = &all[frames - 1];
+    // In the last frame the L has moved (frames − 1) steps toward the camera.
+    let offset = Vec3::Z * step * (frames - 1) as f32;
+    let pixels = |points: Vec<Vec3>| -> Vec<usize> {
+        points
+            .into_iter()
+            .filter_map(|p| frame.pixel_of(p + offset))
+            .map(|pixel| (pixel.y * frame.ao_size.x + pixel.x) as usize)
+            .collect()
+    };
+    let largest = |indices: &[usize]| {
+        indices
+            .iter()
+            .map(|&i| (last[0][i] - last[1][i]).abs())
+            .fold(0.0f32, f32::max)
+    };
+    let grid = |f: &dyn Fn(f32, f32) -> Vec3| -> Vec<Vec3> {
+        (-8..=8)
+            .flat_map(|i| (1..=4).map(move |j| (i as f32 * 0.1, j as f32 * 0.05)))
+            .map(|(x, d)| f(x, d))
+            .collect()
+    };
+    // Upright: its front face (z = −0.725) just above the crease; lying: its top
+    // (y = 0.025) just in front of it.
+    let upright = pixels(grid(&|x, d| Vec3::new(x, 0.025 + d, -0.725)));
+    let lying = pixels(grid(&|x, d| Vec3::new(x, 0.025, -0.725 + d)));
+    assert!(
+        upright.len() > 30 && lying.len() > 30,
+        "the crease is off screen"
+    );
+    let (along_normal, in_plane) = (largest(&upright), largest(&lying));
+    let tolerance = accumulation_rounding(1);
+    println!(
+        "    sliding L: the face moving along its normal is {along_normal:.2e} from the single frame (bound {tolerance:.2e}), the one moving in its plane {in_plane:.3}"
+    );
+    assert!(
+        along_normal <= tolerance,
+        "a surface moving along its normal kept history: {along_normal} from the single-frame AO"
+    );
+    assert!(
+        in_plane > 1e-3,
+        "a surface moving in its own plane kept no history ({in_plane} from the single-frame AO)"
+    );
+    h.assert_no_render_errors("movers");
+}
+
 /// The blur runs after the temporal stage, so its settings cannot change the history,
 /// and neither can the debug view between the lit image and the AO, nor
 /// `temporal_frames` within the frames accumulated so far: changing them keeps it. Two
