@@ -19,13 +19,15 @@ use bevy::{
 pub(crate) struct AoFormat(pub TextureFormat);
 
 impl AoFormat {
-    /// The shader def that selects the storage format in our WGSL.
+    /// The shader defs of a shader that stores AO: the crate's shared ones
+    /// ([`shared_shader_defs`](crate::compute::shared_shader_defs)) and the one that
+    /// selects the storage format.
     pub fn shader_defs(self) -> Vec<bevy::shader::ShaderDefVal> {
+        let mut defs = crate::compute::shared_shader_defs();
         if self.0 == TextureFormat::R16Float {
-            vec!["AO_FORMAT_R16FLOAT".into()]
-        } else {
-            Vec::new()
+            defs.push("AO_FORMAT_R16FLOAT".into());
         }
+        defs
     }
 }
 

@@ -130,17 +130,17 @@ struct AoSettings {
 }
 
 // Bits of `debug_flags`, one per debug view (distinct powers of two so they can be tested
-// with &); the values must match the Rust side's DEBUG_* constants.
-const DEBUG_SAMPLE_REACH: u32 = 1u;
-const DEBUG_REFINEMENT_MASK: u32 = 2u;
+// with &): shader defs from the Rust side's DEBUG_* constants (`uniform.rs`).
+const DEBUG_SAMPLE_REACH: u32 = #{DEBUG_SAMPLE_REACH}u;
+const DEBUG_REFINEMENT_MASK: u32 = #{DEBUG_REFINEMENT_MASK}u;
 // Store depth layer `debug_layer` as grey levels, 1 / (1 + z / 8R) (hbao.wgsl's
 // `depth_shade`).
-const DEBUG_DEPTH_LAYER: u32 = 4u;
+const DEBUG_DEPTH_LAYER: u32 = #{DEBUG_DEPTH_LAYER}u;
 // Store the first layer of the whole enlarged frustum, scaled to the viewport, the
 // border at half brightness.
-const DEBUG_BORDER: u32 = 8u;
+const DEBUG_BORDER: u32 = #{DEBUG_BORDER}u;
 // Store which way depth layer `debug_layer` faces: 1 front, 0.5 back, 0 nothing.
-const DEBUG_LAYER_FACING: u32 = 16u;
+const DEBUG_LAYER_FACING: u32 = #{DEBUG_LAYER_FACING}u;
 
 // The most workgroups the dual-resolution refine dispatch counts in x: WebGPU's minimum
 // of `max_compute_workgroups_per_dimension`, so every adapter accepts the dispatch.

@@ -10,6 +10,7 @@ use bevy::{
         },
         renderer::RenderContext,
     },
+    shader::ShaderDefVal,
 };
 
 /// A compute bind group layout with `entries` at bindings 0, 1, 2, …: for stages whose
@@ -45,8 +46,35 @@ pub(crate) fn sequential_entries<'a>(
         .collect()
 }
 
-/// Workgroup edge of the 2D compute shaders (8 × 8 threads).
-const WORKGROUP_SIZE: u32 = 8;
+/// Workgroup edge of the 2D compute shaders (8 × 8 threads): 64 invocations, a common
+/// size (a multiple of 32- and 64-wide GPU SIMD). The shaders get it as `#{WORKGROUP_SIZE}`.
+pub(crate) const WORKGROUP_SIZE: u32 = 8;
+/// Invocations per workgroup of the dual-resolution refinement, which walks a list: the
+/// AO shader's `hbao_refine` runs this many, and the upsample counts the refine dispatch's
+/// workgroups in them (`#{REFINE_WORKGROUP_SIZE}`).
+const REFINE_WORKGROUP_SIZE: u32 = 64;
+
+/// The shader defs every shader of the crate gets, so that the constants the Rust side
+/// and the shaders share are written once, here and in `uniform.rs`: the workgroup sizes,
+/// and the bits of the settings' debug flags.
+pub(crate) fn shared_shader_defs() -> Vec<ShaderDefVal> {
+    use crate::uniform::{
+        DEBUG_BORDER, DEBUG_DEPTH_LAYER, DEBUG_LAYER_FACING, DEBUG_REFINEMENT_MASK,
+        DEBUG_SAMPLE_REACH,
+    };
+    [
+        ("WORKGROUP_SIZE", WORKGROUP_SIZE),
+        ("REFINE_WORKGROUP_SIZE", REFINE_WORKGROUP_SIZE),
+        ("DEBUG_SAMPLE_REACH", DEBUG_SAMPLE_REACH),
+        ("DEBUG_REFINEMENT_MASK", DEBUG_REFINEMENT_MASK),
+        ("DEBUG_DEPTH_LAYER", DEBUG_DEPTH_LAYER),
+        ("DEBUG_BORDER", DEBUG_BORDER),
+        ("DEBUG_LAYER_FACING", DEBUG_LAYER_FACING),
+    ]
+    .into_iter()
+    .map(|(name, value)| ShaderDefVal::UInt(name.into(), value))
+    .collect()
+}
 
 /// Number of 8 × 8 workgroups that cover `size` texels.
 fn workgroups(size: UVec2) -> UVec2 {

@@ -42,8 +42,8 @@ fn linear_depth(pixel: vec2<i32>, inv_size: vec2<f32>) -> f32 {
     return view_depth(view.view_from_clip, (vec2<f32>(pixel) + 0.5) * inv_size, depth);
 }
 
-// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
-@compute @workgroup_size(8, 8, 1)
+// WORKGROUP_SIZE × WORKGROUP_SIZE, the shader def from `src/compute.rs`, which sizes the dispatch.
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn blur(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let size = vec2<i32>(settings.size);
     let pixel = vec2<i32>(global_id.xy);

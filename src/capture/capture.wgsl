@@ -7,8 +7,8 @@
 // the 16-byte uniform buffer the Rust side creates and binds).
 @group(0) @binding(2) var<uniform> origin: vec4<u32>;
 
-// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
-@compute @workgroup_size(8, 8, 1)
+// WORKGROUP_SIZE × WORKGROUP_SIZE, the shader def from `src/compute.rs`, which sizes the dispatch.
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn capture_ao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let available = textureDimensions(ao_texture) - min(origin.xy, textureDimensions(ao_texture));
     let size = min(available, textureDimensions(capture));

@@ -176,6 +176,7 @@ impl FromWorld for CapturePipeline {
                     layout: vec![layout.clone()],
                     shader: load_embedded_asset!(world, "capture.wgsl"),
                     entry_point: Some("capture_ao".into()),
+                    shader_defs: crate::compute::shared_shader_defs(),
                     ..default()
                 });
         Self { layout, pipeline }

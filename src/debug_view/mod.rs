@@ -110,6 +110,7 @@ impl SpecializedRenderPipeline for DebugViewPipeline {
                     blend: None,
                     write_mask: ColorWrites::ALL,
                 })],
+                shader_defs: crate::compute::shared_shader_defs(),
                 ..default()
             }),
             ..default()

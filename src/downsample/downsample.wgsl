@@ -12,8 +12,8 @@
 @group(0) @binding(3) var half_depth: texture_storage_2d<r32float, write>;
 @group(0) @binding(4) var half_normal: texture_storage_2d<rgba16float, write>;
 
-// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
-@compute @workgroup_size(8, 8, 1)
+// WORKGROUP_SIZE × WORKGROUP_SIZE, the shader def from `src/compute.rs`, which sizes the dispatch.
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn downsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if any(global_id.xy >= settings.half_size) {
         return;
@@ -35,8 +35,8 @@ fn downsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
 @group(0) @binding(3) var layer_facing: texture_2d_array<u32>;
 #endif
 
-// 8 × 8, as above.
-@compute @workgroup_size(8, 8, 1)
+// As above.
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn downsample_layers(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if any(global_id.xy >= settings.half_size + settings.border) {
         return;

@@ -118,11 +118,13 @@ impl FromWorld for DownsamplePipeline {
                      layout: &BindGroupLayoutDescriptor,
                      entry: &'static str,
                      shader_defs: Vec<bevy::shader::ShaderDefVal>| {
+            let mut defs = crate::compute::shared_shader_defs();
+            defs.extend(shader_defs);
             cache.queue_compute_pipeline(ComputePipelineDescriptor {
                 label: Some(label.into()),
                 layout: vec![layout.clone()],
                 shader: shader.clone(),
-                shader_defs,
+                shader_defs: defs,
                 entry_point: Some(entry.into()),
                 ..default()
             })

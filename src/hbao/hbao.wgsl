@@ -774,9 +774,9 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     return pow(saturate(1.0 - settings.intensity * occlusion), settings.power);
 }
 
-// Every texel of the grid. 8 × 8 = 64 invocations, a common size (a multiple of 32- and
-// 64-wide GPU SIMD); must match WORKGROUP_SIZE in `src/compute.rs`, which sizes dispatches.
-@compute @workgroup_size(8, 8, 1)
+// Every texel of the grid, in workgroups of WORKGROUP_SIZE² (the shader def from
+// `src/compute.rs`, which sizes the dispatches).
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
     if any(global_id.xy >= grid_size()) {
         return;
@@ -795,9 +795,10 @@ fn hbao(@builtin(global_invocation_id) global_id: vec3<u32>) {
 // The full-resolution pixels in the refine list (dual resolution), 64 per workgroup.
 // The upsample stage caps the dispatch at REFINE_MAX_WORKGROUPS (`common.wgsl`), the
 // smallest workgroup count per dimension every GPU allows, so a list longer than
-// 64 × 65 535 pixels (a 4K frame refined in full) is walked with a grid stride. The 64
-// must match REFINE_WORKGROUP in `upsample.wgsl`, which counts the workgroups.
-@compute @workgroup_size(64, 1, 1)
+// 64 × 65 535 pixels (a 4K frame refined in full) is walked with a grid stride.
+// REFINE_WORKGROUP_SIZE (64) is the shader def from `src/compute.rs`, which the upsample
+// counts the workgroups in.
+@compute @workgroup_size(#{REFINE_WORKGROUP_SIZE}, 1, 1)
 fn hbao_refine(
     @builtin(global_invocation_id) global_id: vec3<u32>,
     @builtin(num_workgroups) workgroups: vec3<u32>,

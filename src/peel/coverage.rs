@@ -26,6 +26,7 @@ use bevy::{
 
 use super::LayerTextures;
 use crate::{
+    compute::WORKGROUP_SIZE,
     diagnostics::LAYERS_IN_USE,
     extract::AoView,
     layer_count::{Coverage, LayerCoverage, MAX_LAYERS},
@@ -36,8 +37,6 @@ use crate::{
 
 /// Bytes of the counts: one `u32` per layer.
 const COUNT_BYTES: u64 = MAX_LAYERS as u64 * 4;
-/// The counting shader's workgroup size per axis (`coverage.wgsl`).
-const WORKGROUP_SIZE: u32 = 8;
 
 /// A camera's counts on the GPU and their mappable copy.
 #[derive(Component)]
@@ -100,6 +99,7 @@ fn init_coverage_pipeline(
         layout: vec![layout.clone()],
         shader: load_embedded_asset!(asset_server.into_inner(), "coverage.wgsl"),
         entry_point: Some("count_layers".into()),
+        shader_defs: crate::compute::shared_shader_defs(),
         ..default()
     });
     commands.insert_resource(CoveragePipeline { layout, pipeline });

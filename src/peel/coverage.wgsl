@@ -13,8 +13,8 @@
 // The workgroup's counts, added to `counts` once per workgroup rather than once per pixel.
 var<workgroup> workgroup_counts: array<atomic<u32>, 8>;
 
-// 8 × 8: `WORKGROUP_SIZE` in coverage.rs.
-@compute @workgroup_size(8, 8, 1)
+// WORKGROUP_SIZE × WORKGROUP_SIZE, the shader def from `src/compute.rs`, which sizes the dispatch.
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn count_layers(
     @builtin(global_invocation_id) id: vec3<u32>,
     @builtin(local_invocation_index) index: u32,

@@ -142,6 +142,7 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
                     shader: copy_shader.clone(),
                     entry_point: Some("copy_prepass_depth".into()),
                     targets,
+                    shader_defs: crate::compute::shared_shader_defs(),
                     ..default()
                 },
             ))

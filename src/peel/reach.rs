@@ -177,6 +177,7 @@ fn init_reach_pipeline(
             layout: vec![layout.clone()],
             shader: shader.clone(),
             entry_point: Some(entry_point.into()),
+            shader_defs: crate::compute::shared_shader_defs(),
             ..default()
         })
     };

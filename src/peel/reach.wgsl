@@ -70,7 +70,7 @@ fn from_ordered_bits(bits: u32) -> f32 {
     return bitcast<f32>(select(~bits, bits & 0x7fffffffu, (bits & 0x80000000u) != 0u));
 }
 
-@compute @workgroup_size(8, 8, 1)
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn tile_bounds(@builtin(global_invocation_id) id: vec3<u32>) {
     if any(id.xy >= reach.tiles) {
         return;
@@ -116,7 +116,7 @@ fn tile_bounds(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
-@compute @workgroup_size(8, 8, 1)
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn dilate_bounds(@builtin(global_invocation_id) id: vec3<u32>) {
     if any(id.xy >= reach.tiles) {
         return;

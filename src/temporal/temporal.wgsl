@@ -124,8 +124,8 @@ fn octahedral_decode(e: vec2<f32>) -> vec3<f32> {
 }
 
 #ifdef TEMPORAL_ACCUMULATE
-// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
-@compute @workgroup_size(8, 8, 1)
+// WORKGROUP_SIZE × WORKGROUP_SIZE, the shader def from `src/compute.rs`, which sizes the dispatch.
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let size = vec2<i32>(settings.size);
     let pixel = vec2<i32>(global_id.xy);
@@ -221,7 +221,7 @@ fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
 #endif
 
 #ifdef TEMPORAL_RESOLVE
-@compute @workgroup_size(8, 8, 1)
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn resolve(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let pixel = vec2<i32>(global_id.xy);
     if any(pixel >= vec2<i32>(settings.size)) {

@@ -30,9 +30,9 @@ struct RefineList {
     pixels: array<u32>,
 }
 @group(0) @binding(8) var<storage, read_write> refine_list: RefineList;
-// Workgroup size of the HBAO stage's refine entry point (`hbao_refine`'s
-// @workgroup_size(64, 1, 1)); the two must match.
-const REFINE_WORKGROUP: u32 = 64u;
+// Workgroup size of the AO stage's refine entry point (`hbao_refine`): the shader def
+// from `src/compute.rs`, which both get.
+const REFINE_WORKGROUP: u32 = #{REFINE_WORKGROUP_SIZE}u;
 #endif
 
 // The normal prepass stores n · 0.5 + 0.5. The 1e-8 floor on |n|² (|n| = 1e-4, the guard
@@ -42,8 +42,8 @@ fn decode_normal(encoded: vec4<f32>) -> vec3<f32> {
     return n * inverseSqrt(max(dot(n, n), 1e-8));
 }
 
-// 8 × 8: must match WORKGROUP_SIZE in `src/compute.rs`, which sizes the dispatch.
-@compute @workgroup_size(8, 8, 1)
+// WORKGROUP_SIZE × WORKGROUP_SIZE, the shader def from `src/compute.rs`, which sizes the dispatch.
+@compute @workgroup_size(#{WORKGROUP_SIZE}, #{WORKGROUP_SIZE}, 1)
 fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let size = settings.size;
     if any(global_id.xy >= size) {

@@ -82,6 +82,19 @@ const ESTIMATOR_AND_LAYERS: Axis = &[
     ],
 ];
 
+/// The defs every pipeline of the crate sets (`compute::shared_shader_defs` in `src/`),
+/// here with the values the crate uses: the shaders substitute them (`#{NAME}`) rather
+/// than test them, so they are set in every permutation and not permuted.
+const SHARED: &[Def] = &[
+    UInt("WORKGROUP_SIZE", 8),
+    UInt("REFINE_WORKGROUP_SIZE", 64),
+    UInt("DEBUG_SAMPLE_REACH", 1),
+    UInt("DEBUG_REFINEMENT_MASK", 2),
+    UInt("DEBUG_DEPTH_LAYER", 4),
+    UInt("DEBUG_BORDER", 8),
+    UInt("DEBUG_LAYER_FACING", 16),
+];
+
 /// Each entry shader under `src/` with the choices its pipelines make. Every combination
 /// (one alternative of each axis) is composed and validated; add a def here as soon as a
 /// pipeline can set it.
@@ -388,8 +401,9 @@ pub fn every_permutation_composes_and_validates() {
 
         for chosen in combinations(axes) {
             check_combination(file_path, &chosen);
-            let shader_defs: HashMap<String, ShaderDefValue> = chosen
+            let shader_defs: HashMap<String, ShaderDefValue> = SHARED
                 .iter()
+                .chain(&chosen)
                 .map(|d| (d.name().to_string(), d.value()))
                 .collect();
             let module = composer
