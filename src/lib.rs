@@ -142,6 +142,29 @@
 //! about 6·10⁻⁸ · (far − near). Sky (depth 0) is never treated as geometry, and AO is 1
 //! wherever the kernel covers less than a pixel.
 
+/// A stage's plugin, from the `build` and `finish` functions of the module it is invoked
+/// in: `build` always, `finish` where the GPU supports the crate
+/// ([`supported_render_app`]).
+macro_rules! stage_plugin {
+    ($(#[$doc:meta])* $name:ident) => {
+        $(#[$doc])*
+        pub(crate) struct $name;
+
+        impl bevy::app::Plugin for $name {
+            fn build(&self, app: &mut bevy::app::App) {
+                build(app);
+            }
+
+            fn finish(&self, app: &mut bevy::app::App) {
+                if let Some(render_app) = crate::supported_render_app(app) {
+                    finish(render_app);
+                }
+            }
+        }
+    };
+}
+pub(crate) use stage_plugin;
+
 mod ao_texture;
 mod blur;
 mod capture;

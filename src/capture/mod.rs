@@ -72,19 +72,9 @@ impl SsaoCapture {
     }
 }
 
-/// The capture stage ([`SsaoCapture`]), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
-pub(crate) struct CapturePlugin;
-
-impl Plugin for CapturePlugin {
-    fn build(&self, app: &mut App) {
-        build(app);
-    }
-
-    fn finish(&self, app: &mut App) {
-        if let Some(render_app) = crate::supported_render_app(app) {
-            finish(render_app);
-        }
-    }
+crate::stage_plugin! {
+    /// The capture stage ([`SsaoCapture`]), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    CapturePlugin
 }
 
 fn build(app: &mut App) {

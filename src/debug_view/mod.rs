@@ -29,19 +29,9 @@ use crate::{
     view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
-/// The debug view stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
-pub(crate) struct DebugViewPlugin;
-
-impl Plugin for DebugViewPlugin {
-    fn build(&self, app: &mut App) {
-        build(app);
-    }
-
-    fn finish(&self, app: &mut App) {
-        if let Some(render_app) = crate::supported_render_app(app) {
-            finish(render_app);
-        }
-    }
+crate::stage_plugin! {
+    /// The debug view stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    DebugViewPlugin
 }
 
 fn build(app: &mut App) {
@@ -111,7 +101,6 @@ impl SpecializedRenderPipeline for DebugViewPipeline {
                     write_mask: ColorWrites::ALL,
                 })],
                 shader_defs: crate::compute::shared_shader_defs(),
-                ..default()
             }),
             ..default()
         }

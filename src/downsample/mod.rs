@@ -29,19 +29,9 @@ use crate::{
     view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
-/// The downsample stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
-pub(crate) struct DownsamplePlugin;
-
-impl Plugin for DownsamplePlugin {
-    fn build(&self, app: &mut App) {
-        build(app);
-    }
-
-    fn finish(&self, app: &mut App) {
-        if let Some(render_app) = crate::supported_render_app(app) {
-            finish(render_app);
-        }
-    }
+crate::stage_plugin! {
+    /// The downsample stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    DownsamplePlugin
 }
 
 fn build(app: &mut App) {

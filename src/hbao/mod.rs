@@ -42,19 +42,9 @@ use crate::{
     view_resources::AoViewResources,
 };
 
-/// The AO stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
-pub(crate) struct HbaoPlugin;
-
-impl Plugin for HbaoPlugin {
-    fn build(&self, app: &mut App) {
-        build(app);
-    }
-
-    fn finish(&self, app: &mut App) {
-        if let Some(render_app) = crate::supported_render_app(app) {
-            finish(render_app);
-        }
-    }
+crate::stage_plugin! {
+    /// The AO stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    HbaoPlugin
 }
 
 fn build(app: &mut App) {

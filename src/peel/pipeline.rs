@@ -143,7 +143,6 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
                     entry_point: Some("copy_prepass_depth".into()),
                     targets,
                     shader_defs: crate::compute::shared_shader_defs(),
-                    ..default()
                 },
             ))
     };

@@ -66,19 +66,9 @@ const HISTORY_FORMAT: TextureFormat = TextureFormat::Rgba16Uint;
 /// Bytes per viewport pixel of a camera's two history textures.
 pub(crate) const HISTORY_BYTES_PER_PIXEL: u64 = 2 * 8;
 
-/// The temporal stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
-pub(crate) struct TemporalPlugin;
-
-impl Plugin for TemporalPlugin {
-    fn build(&self, app: &mut App) {
-        build(app);
-    }
-
-    fn finish(&self, app: &mut App) {
-        if let Some(render_app) = crate::supported_render_app(app) {
-            finish(render_app);
-        }
-    }
+crate::stage_plugin! {
+    /// The temporal stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    TemporalPlugin
 }
 
 fn build(app: &mut App) {

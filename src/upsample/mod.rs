@@ -35,19 +35,9 @@ use crate::{
 };
 use refine_list::prepare_refine_list;
 
-/// The upsample stage (and the dual-resolution refine list), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
-pub(crate) struct UpsamplePlugin;
-
-impl Plugin for UpsamplePlugin {
-    fn build(&self, app: &mut App) {
-        build(app);
-    }
-
-    fn finish(&self, app: &mut App) {
-        if let Some(render_app) = crate::supported_render_app(app) {
-            finish(render_app);
-        }
-    }
+crate::stage_plugin! {
+    /// The upsample stage (and the dual-resolution refine list), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    UpsamplePlugin
 }
 
 fn build(app: &mut App) {
