@@ -310,6 +310,93 @@ pub fn blur_smooths_and_can_be_switched_off(h: &mut Harness) {
     );
 }
 
+/// `blur_sharpness` stops the blur at depth edges: a tap whose view depth differs from the
+/// centre's by the fraction Δz / z weighs exp2(−(Δz / z · sharpness)²). At 1000, a tap 5 %
+/// deeper or nearer weighs exp2(−2500), which is 0 in f32, and the separable passes chain
+/// at most two such steps, so every blurred pixel is a weighted mean of the raw AO of
+/// pixels in its window within about 1 % of its depth: it lies within their range (up to
+/// the AO format's step, for the raw values', the intermediate's and the output's
+/// rounding: three steps). Without sharpness (0) the blur mixes the pole into the wall
+/// behind it and leaves that range (checked: by more than 0.02 somewhere), so the check
+/// can tell. Depths come from the layer-0 debug view, whose shade s = 1 / (1 + z / 8R)
+/// gives z = 8R (1 / s − 1).
+pub fn blur_sharpness_stops_at_depth_edges(h: &mut Harness) {
+    let radius = MultiLayerSsao::default().radius;
+    let blur = 6i32;
+    let render = |h: &mut Harness, blur_radius: u32, blur_sharpness, debug_view| {
+        h.render(
+            Shot::new(scenes::pole_before_crease()).ssao(Some(MultiLayerSsao {
+                blur_radius,
+                blur_sharpness,
+                debug_view,
+                resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+                ..MultiLayerSsao::default()
+            })),
+        )
+    };
+    let ao = bevy_multilayer_ssao::SsaoDebugView::AmbientOcclusion;
+    let raw = render(h, 0, 0.0, ao);
+    let sharp = render(h, blur as u32, 1000.0, ao);
+    let soft = render(h, blur as u32, 0.0, ao);
+    let shade = render(
+        h,
+        0,
+        0.0,
+        bevy_multilayer_ssao::SsaoDebugView::DepthLayer(0),
+    );
+    let step = crate::layers::format_step(h);
+    let size = raw.ao_size.as_ivec2();
+    let depth: Vec<f32> = shade
+        .ao()
+        .iter()
+        .map(|&s| {
+            if s > 0.0 {
+                8.0 * radius * (1.0 / s - 1.0)
+            } else {
+                f32::INFINITY
+            }
+        })
+        .collect();
+    let index = |x: i32, y: i32| (y * size.x + x) as usize;
+    let (mut sharp_out, mut soft_out) = (0.0f32, 0.0f32);
+    for y in 0..size.y {
+        for x in 0..size.x {
+            let z = depth[index(x, y)];
+            if !z.is_finite() {
+                continue;
+            }
+            let (mut low, mut high) = (f32::MAX, f32::MIN);
+            for dy in -blur..=blur {
+                for dx in -blur..=blur {
+                    let (tx, ty) = (x + dx, y + dy);
+                    if tx < 0 || ty < 0 || tx >= size.x || ty >= size.y {
+                        continue;
+                    }
+                    let tz = depth[index(tx, ty)];
+                    if (tz - z).abs() < 0.05 * z {
+                        low = low.min(raw.ao()[index(tx, ty)]);
+                        high = high.max(raw.ao()[index(tx, ty)]);
+                    }
+                }
+            }
+            let outside = |v: f32| (low - v).max(v - high).max(0.0);
+            sharp_out = sharp_out.max(outside(sharp.ao()[index(x, y)]));
+            soft_out = soft_out.max(outside(soft.ao()[index(x, y)]));
+        }
+    }
+    println!(
+        "    blurred AO outside the range of its own surface's raw AO: sharpness 1000 by {sharp_out:.2e}, sharpness 0 by {soft_out:.3}"
+    );
+    assert!(
+        soft_out > 0.02,
+        "without sharpness the blur stays within each surface's range ({soft_out}): the case shows nothing"
+    );
+    assert!(
+        sharp_out <= 3.0 * step,
+        "with sharpness 1000 the blur crossed a depth edge: {sharp_out} outside its surface's range"
+    );
+}
+
 /// Swapping our component for Bevy's SSAO on the same camera hands the AO texture back to
 /// Bevy: its compute runs again and its AO reaches the capture.
 pub fn switching_to_builtin_ssao_on_the_same_camera(h: &mut Harness) {

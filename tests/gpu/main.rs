@@ -63,6 +63,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::msaa_camera_logs_one_error,
     ao::out_of_range_fields_warn_once_each,
     ao::blur_smooths_and_can_be_switched_off,
+    ao::blur_sharpness_stops_at_depth_edges,
     ao::footprint_clamp_bounds_the_sample_reach,
     ao::footprint_clamp_holds_for_a_kernel_just_wider_than_it,
     resolution::dual_at_its_thresholds_matches_full_and_half,

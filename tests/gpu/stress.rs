@@ -758,10 +758,17 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
 }
 
 pub fn several_cameras_at_once(h: &mut Harness) {
+    // The quality preset's layers and border, with the cosine horizon: where two faces
+    // coincide (a box standing on the floor), which of them a layer keeps depends on the
+    // order the cameras' batches draw them in; their depths are equal, but their facing
+    // is not, and the bitmask reads the facing.
     let presets = [
         MultiLayerSsao::FAST,
         MultiLayerSsao::BALANCED,
-        MultiLayerSsao::QUALITY,
+        MultiLayerSsao {
+            estimator: OcclusionEstimator::CosineHorizon,
+            ..MultiLayerSsao::QUALITY
+        },
     ];
     let alone: Vec<Frame> = presets
         .iter()
