@@ -36,7 +36,9 @@ use bevy::{
     asset::embedded_asset,
     camera::{CameraUpdateSystems, visibility::VisibilitySystems},
     core_pipeline::{
-        prepass::{OpaqueNoLightmap3dBatchSetKey, ViewPrepassTextures},
+        prepass::{
+            AlphaMask3dPrepass, Opaque3dPrepass, OpaqueNoLightmap3dBatchSetKey, ViewPrepassTextures,
+        },
         schedule::Core3d,
     },
     pbr::{MeshPipeline, MeshPipelineSystems},
@@ -46,8 +48,8 @@ use bevy::{
         camera::TemporalJitter,
         diagnostic::RecordDiagnostics,
         render_phase::{
-            AddRenderCommand, BinnedRenderPhasePlugin, DrawFunctions, TrackedRenderPass,
-            ViewBinnedRenderPhases,
+            AddRenderCommand, BinnedPhaseItem, BinnedRenderPhasePlugin, DrawFunctions,
+            TrackedRenderPass, ViewBinnedRenderPhases,
         },
         render_resource::*,
         renderer::{RenderContext, RenderQueue, ViewQuery},
@@ -351,27 +353,41 @@ type WrittenLayersQuery<'w, 's> = Query<
     ),
 >;
 
+/// The phases [`mark_written_layers`] reads: the peel's and the prepass's two.
+type LayerPhases<'w> = (
+    Res<'w, ViewBinnedRenderPhases<AoPeel3d>>,
+    Res<'w, ViewBinnedRenderPhases<Opaque3dPrepass>>,
+    Res<'w, ViewBinnedRenderPhases<AlphaMask3dPrepass>>,
+);
+
 /// Marks a camera whose depth layers are written in full this frame ([`LayersWritten`]):
 /// its peel has bind groups, its reach bounds are computed where it skips unreachable
-/// surfaces, and every pipeline and alpha mask of its phase is ready (a phase item whose
-/// pipeline is still compiling would silently be missing from the layers).
+/// surfaces, every pipeline and alpha mask of its phase is ready (a phase item whose
+/// pipeline is still compiling would silently be missing from the layers), and its phase
+/// holds meshes wherever the prepass draws some (in a camera's first frames the prepass
+/// can have its meshes queued before the peel has any, and all of an empty phase's items
+/// are ready).
 fn mark_written_layers(
     mut commands: Commands,
     views: WrittenLayersQuery,
-    phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
+    (phases, opaque_prepass, masked_prepass): LayerPhases,
     (peel_pipeline, reach_pipeline): (Res<PeelPipeline>, Res<reach::ReachPipeline>),
     pipeline_cache: Res<PipelineCache>,
     masks: Res<PeelMaskBindGroups>,
 ) {
     // A pipeline that failed to compile is never retried and never drawn: waiting for it
     // would keep the camera on one layer for good, so only compiling ones count.
-    let ready = |key: &OpaqueNoLightmap3dBatchSetKey| {
+    let compiled = |key: &OpaqueNoLightmap3dBatchSetKey| {
         !matches!(
             pipeline_cache.get_render_pipeline_state(key.pipeline),
             CachedPipelineState::Queued | CachedPipelineState::Creating(_)
-        ) && key
-            .material_bind_group_index
-            .is_none_or(|slot| masks.contains(slot))
+        )
+    };
+    let ready = |key: &OpaqueNoLightmap3dBatchSetKey| {
+        compiled(key)
+            && key
+                .material_bind_group_index
+                .is_none_or(|slot| masks.contains(slot))
     };
     for (entity, view, layers, has_bind_groups, marked, has_reach) in &views {
         let written = layers.is_some_and(|layers| {
@@ -387,13 +403,47 @@ fn mark_written_layers(
                 phase.multidrawable_meshes.keys().all(ready)
                     && phase.batchable_meshes.keys().all(|(key, _)| ready(key))
                     && phase.unbatchable_meshes.keys().all(|(key, _)| ready(key))
-            });
+            })
+            // Layer 0 is the prepass depth, and the reach bounds come from it: while some of
+            // the prepass's own pipelines compile (a camera's first frames), it lacks their
+            // meshes, and so would the layers and the bounds. The prepass's phases must be
+            // complete too, and the peel's phase must hold meshes where they hold some.
+            && {
+                let peel_has_meshes = phases
+                    .get(&view.retained_view_entity)
+                    .is_some_and(|peel| !peel.is_empty());
+                let view = &view.retained_view_entity;
+                prepass_complete(&opaque_prepass, view, &compiled, peel_has_meshes)
+                    && prepass_complete(&masked_prepass, view, &compiled, peel_has_meshes)
+            };
         if written && !marked {
             commands.entity(entity).insert(LayersWritten);
         } else if !written && marked {
             commands.entity(entity).remove::<LayersWritten>();
         }
     }
+}
+
+/// Whether `view`'s prepass phase of `P` is complete for the layers: every pipeline in it
+/// compiled, and, if it holds meshes, the peel's phase holds some too.
+fn prepass_complete<P: BinnedPhaseItem<BatchSetKey = OpaqueNoLightmap3dBatchSetKey>>(
+    phases: &ViewBinnedRenderPhases<P>,
+    view: &bevy::render::view::RetainedViewEntity,
+    compiled: &impl Fn(&OpaqueNoLightmap3dBatchSetKey) -> bool,
+    peel_has_meshes: bool,
+) -> bool {
+    phases.get(view).is_none_or(|prepass| {
+        prepass.multidrawable_meshes.keys().all(compiled)
+            && prepass
+                .batchable_meshes
+                .keys()
+                .all(|(key, _)| compiled(key))
+            && prepass
+                .unbatchable_meshes
+                .keys()
+                .all(|(key, _)| compiled(key))
+            && (prepass.is_empty() || peel_has_meshes)
+    })
 }
 
 /// The pipeline that finishes a camera's layers after its phase is drawn: the prepass

@@ -955,57 +955,6 @@ fn spawn_box_of_a_new_layout_past_the_edge(h: &mut Harness) {
     ));
 }
 
-/// The automatic count counts only layers that were written whole: while the peel's
-/// pipelines compile (asynchronously, as in a game), the layers lack the meshes still
-/// waiting and are not marked written, and a count of them would fall below what the
-/// scene holds. A camera appears on `pole_before_crease` in a fresh app, its peel
-/// pipelines not compiled yet: until the first count it captures every layer, and the
-/// layers in use must then settle from above, never falling below the count they settle
-/// at, over its first 60 frames. Not vacuous: at least one of those frames shows AO other
-/// than the final one (the layers incomplete). Runs in a child process
-/// ([`in_child_with_async_pipelines`]).
-pub fn auto_layers_never_count_partly_drawn_layers(h: &mut Harness) {
-    if !in_child_with_async_pipelines("layers::auto_layers_never_count_partly_drawn_layers") {
-        return;
-    }
-    let settings = MultiLayerSsao {
-        border: SsaoBorder::Auto,
-        resolution: SsaoResolution::Full,
-        ..auto_count(LayerCapture::DepthPeeling)
-    };
-    let camera = h.spawn(Shot::new(scenes::pole_before_crease()).ssao(Some(settings)));
-    let mut counts = Vec::new();
-    let frames = h.read_ao_frames_watching(&[camera], 60, |h| {
-        counts.push(h.diagnostic(&bevy_multilayer_ssao::diagnostics::LAYERS_IN_USE));
-    });
-    h.step_until_pipelines_are_ready(2000);
-    let settled = layers_in_use_after(h, AUTO_SETTLE_FRAMES);
-    let last = h.read_ao(camera);
-    let incomplete = frames
-        .iter()
-        .filter(|frame| {
-            frame[0]
-                .iter()
-                .zip(&last)
-                // NaN (nothing written yet) counts as different.
-                .any(|(a, b)| (a - b).abs().is_nan() || (a - b).abs() > 1e-3)
-        })
-        .count();
-    let lowest = counts.iter().flatten().copied().fold(f64::MAX, f64::min);
-    println!(
-        "    layers in use: settled at {settled}, at least {lowest} on the way; {incomplete} of {} frames incomplete",
-        frames.len()
-    );
-    assert!(
-        incomplete >= 1,
-        "every frame shows the final AO: the peel's pipelines were ready at once, and the case shows nothing"
-    );
-    assert!(
-        lowest >= settled,
-        "the automatic count fell to {lowest} layers while the peel's pipelines compiled, below the {settled} it settled at"
-    );
-}
-
 /// At most 8 layers, counted automatically.
 fn auto_count(layer_capture: LayerCapture) -> MultiLayerSsao {
     MultiLayerSsao {

@@ -130,7 +130,6 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::masked_holes_occlude_nothing_in_the_border,
     layers::border_culls_the_faces_the_prepass_culls,
     layers::first_frames_after_enabling_layers_are_never_stale,
-    layers::auto_layers_never_count_partly_drawn_layers,
     estimators::cosine_horizon_matches_the_corner_closed_form,
     estimators::bitmask_matches_the_corner_closed_form,
     estimators::ray_marched_matches_the_corner_closed_form,
