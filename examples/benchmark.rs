@@ -30,7 +30,7 @@
 
 #[path = "../tests/common/scenes.rs"]
 mod scenes;
-#[path = "../tests/common/support.rs"]
+#[path = "../tests/common/support/mod.rs"]
 mod support;
 
 use bevy::{

@@ -6,7 +6,7 @@
 
 #[path = "../common/scenes.rs"]
 mod scenes;
-#[path = "../common/support.rs"]
+#[path = "../common/support/mod.rs"]
 mod support;
 
 mod ao;
