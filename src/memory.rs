@@ -34,7 +34,8 @@ impl SsaoTextureFormat {
 ///
 /// These are the textures' texel bytes and the buffers' sizes. A driver rounds each
 /// allocation up to its own alignment, so the memory it reserves can be somewhat larger;
-/// uniform buffers (under 1 KiB per camera) are not counted. The depth and normal prepasses the component
+/// uniform buffers (under 1 KiB per camera) and the automatic layer count's two 32-byte
+/// buffers are not counted. The depth and normal prepasses the component
 /// requires are Bevy's own textures and not counted either.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SsaoGpuMemory {

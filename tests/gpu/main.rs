@@ -94,6 +94,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     stress::despawned_camera_releases_its_textures,
     stress::target_resized_every_frame,
     stress::gpu_memory_matches_allocations,
+    stress::gpu_memory_with_automatic_layers,
     stress::missing_prepass_renders_without_ao,
     reference::default_preset_close_to_reference_on_corner,
     reference::horizon_matches_the_corner_closed_form,

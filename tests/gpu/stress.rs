@@ -1108,6 +1108,25 @@ fn added_since(before: &[(String, u64)], after: &[(String, u64)]) -> Vec<(String
         .collect()
 }
 
+/// Fails unless `added` are the `expected` allocations (both sorted by label), label for
+/// label, each reserving at least its expected bytes and less than twice them plus a
+/// 64 KiB page (no driver pads more).
+fn assert_allocations(added: &[(String, u64)], expected: &[ExpectedAllocation], what: &str) {
+    let labels = |all: Vec<&str>| all.join(", ");
+    assert_eq!(
+        labels(added.iter().map(|(l, _)| l.as_str()).collect()),
+        labels(expected.iter().map(|e| e.label).collect()),
+        "{what}: the allocations that came with the AO are not the expected ones"
+    );
+    for ((label, reserved), e) in added.iter().zip(expected) {
+        assert!(
+            *reserved >= e.bytes && *reserved < 2 * e.bytes + 65536,
+            "{what}: {label} reserves {reserved} bytes for {} expected",
+            e.bytes
+        );
+    }
+}
+
 /// `gpu_memory` counts exactly the bytes of the allocations a camera's AO makes.
 ///
 /// Drivers pad each texture (lavapipe: rows to 64 bytes, heights to 4, per mip level:
@@ -1243,19 +1262,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         let added = added_since(&before, &ao_allocations(h));
         let mut expected = expected_allocations(&settings, rect, format.bytes_per_texel());
         expected.sort_by_key(|e| e.label);
-        let labels = |all: Vec<&str>| all.join(", ");
-        assert_eq!(
-            labels(added.iter().map(|(l, _)| l.as_str()).collect()),
-            labels(expected.iter().map(|e| e.label).collect()),
-            "{name}: the allocations that came with the AO are not the expected ones"
-        );
-        for ((label, reserved), e) in added.iter().zip(&expected) {
-            assert!(
-                *reserved >= e.bytes && *reserved < 2 * e.bytes + 65536,
-                "{name}: {label} reserves {reserved} bytes for {} expected",
-                e.bytes
-            );
-        }
+        assert_allocations(&added, &expected, name);
         let bytes: u64 = expected.iter().map(|e| e.bytes).sum();
         let reserved: u64 = added.iter().map(|(_, size)| size).sum();
         let counted = settings.gpu_memory(rect, format).total();
@@ -1277,6 +1284,69 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         );
     }
     h.assert_no_render_errors("gpu memory");
+}
+
+/// With `auto_layers`, `gpu_memory` is an upper bound (the layers counted at their
+/// maximum), and what a camera allocates once its count settles is exactly what the same
+/// settings with the layers it captures take, plus the count's two 32-byte buffers (its
+/// counts and their mappable copy, one `u32` per possible layer each). `corner` settles at
+/// 2 layers in use, so 3 are captured of at most 8.
+pub fn gpu_memory_with_automatic_layers(h: &mut Harness) {
+    let format = *h.world_mut().resource::<SsaoTextureFormat>();
+    let size = UVec2::new(160, 90);
+    let settings = MultiLayerSsao {
+        layers: 8,
+        auto_layers: true,
+        resolution: SsaoResolution::Full,
+        ..default()
+    };
+    h.spawn_scene(scenes::corner(), size, 0.0);
+    h.step(CACHE_FRAMES);
+    let target = h.new_target(size);
+    let camera = h.spawn_camera(
+        &Shot::new(scenes::corner()).size(size.x, size.y).ssao(None),
+        target,
+    );
+    h.step(CACHE_FRAMES);
+    let before = ao_allocations(h);
+    h.world_mut().entity_mut(camera).insert(settings.clone());
+    h.step(8 + CACHE_FRAMES);
+    let in_use = h
+        .diagnostic(&bevy_multilayer_ssao::diagnostics::LAYERS_IN_USE)
+        .expect("no layer count reported") as u32;
+    assert_eq!(in_use, 2, "corner settled at {in_use} layers in use");
+    let captured = MultiLayerSsao {
+        layers: in_use + 1,
+        auto_layers: false,
+        ..settings.clone()
+    };
+    let rect = URect::from_corners(UVec2::ZERO, size);
+    let mut expected = expected_allocations(&captured, rect, format.bytes_per_texel());
+    for label in [
+        "multilayer_ssao_layer_coverage",
+        "multilayer_ssao_layer_coverage_readback",
+    ] {
+        expected.push(ExpectedAllocation { label, bytes: 32 });
+    }
+    expected.sort_by_key(|e| e.label);
+    let added = added_since(&before, &ao_allocations(h));
+    assert_allocations(&added, &expected, "auto layers, settled");
+    let bytes: u64 = expected.iter().map(|e| e.bytes).sum();
+    let counted = captured.gpu_memory(rect, format).total();
+    let bound = settings.gpu_memory(rect, format).total();
+    println!(
+        "    auto layers: {bytes} bytes allocated, gpu_memory {counted} for the 3 captured layers, {bound} for 8"
+    );
+    assert_eq!(
+        counted + 64,
+        bytes,
+        "gpu_memory of the captured layers ({counted}) and the count's 64 bytes are not the {bytes} allocated"
+    );
+    assert!(
+        bound >= bytes,
+        "gpu_memory with auto_layers ({bound}) is below what is allocated ({bytes})"
+    );
+    h.assert_no_render_errors("gpu memory with automatic layers");
 }
 
 pub fn missing_prepass_renders_without_ao(h: &mut Harness) {
