@@ -7,6 +7,7 @@
 //! | [`LayersWritten`] | `peel`, when every mesh of the layers was drawn | `downsample`, the AO stage, the coverage count |
 //! | [`HalfLayersWritten`] | `downsample`, when it writes the layers' half-resolution copy | the AO stage (`Half`, `Dual`) |
 //! | [`RefineList`] | `upsample` (the buffer, and the pixels it lists) | the AO stage's refinement, `refined_fraction` |
+//! | [`AoViewResources::fresh`](crate::view_resources::AoViewResources::fresh) | the AO stage and `upsample`, when they compute this frame's AO | `temporal`, which accumulates only fresh AO |
 //!
 //! The per-camera settings ([`AoView`](crate::extract::AoView)), the shared resources
 //! ([`AoViewResources`](crate::view_resources::AoViewResources)) and the depth layers

@@ -31,6 +31,15 @@ impl SceneObject {
     }
 }
 
+/// A grey axis-aligned box of `size` centred at `centre`.
+pub fn grey_box(size: Vec3, centre: Vec3) -> SceneObject {
+    SceneObject::new(
+        Cuboid::from_size(size),
+        Transform::from_translation(centre),
+        Color::srgb(0.7, 0.7, 0.7),
+    )
+}
+
 /// A texture whose alpha decides where a surface exists: kept where the (bilinearly
 /// filtered) alpha reaches `cutoff`.
 #[derive(Clone)]

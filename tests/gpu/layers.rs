@@ -869,13 +869,7 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
 /// 1e-3, as in `skipping_unreachable_surfaces_keeps_the_ao`.
 pub fn skipping_unreachable_surfaces_reaches_as_far_as_the_rays(h: &mut Harness) {
     use bevy::prelude::*;
-    let object = |size: Vec3, centre: Vec3| {
-        scenes::SceneObject::new(
-            Cuboid::from_size(size),
-            Transform::from_translation(centre),
-            Color::srgb(0.7, 0.7, 0.7),
-        )
-    };
+    let object = scenes::grey_box;
     let scene = scenes::Scene {
         name: "box_behind_pillar_past_the_edge",
         objects: vec![

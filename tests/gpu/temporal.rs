@@ -40,6 +40,20 @@ fn with_single_frame_twin(h: &mut Harness, shot: Shot) -> (Entity, Entity) {
     (accumulating, single)
 }
 
+/// The `frames` frames after `accumulating`'s history is reset, each read back from
+/// itself: `[frame][single, accumulating]`.
+fn frames_after_a_reset(
+    h: &mut Harness,
+    accumulating: Entity,
+    single: Entity,
+    frames: usize,
+) -> Vec<Vec<Vec<f32>>> {
+    h.world_mut()
+        .entity_mut(accumulating)
+        .insert(ResetSsaoHistory);
+    h.read_ao_frames(&[single, accumulating], frames)
+}
+
 /// Root mean square of `a − b`.
 fn rmse(a: &[f32], b: &[f32]) -> f32 {
     let sum: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
@@ -124,10 +138,7 @@ pub fn accumulation_converges_on_a_still_camera(h: &mut Harness) {
         with_single_frame_twin(h, Shot::new(scenes::corner()).ssao(Some(settings.clone())));
     // The history starts with the frame after the reset, so the last frame read is its
     // 16th.
-    h.world_mut()
-        .entity_mut(accumulating)
-        .insert(ResetSsaoHistory);
-    let all = h.read_ao_frames(&[single, accumulating], 16);
+    let all = frames_after_a_reset(h, accumulating, single, 16);
     let size = h.read_back(single).ao_size;
     assert_mean_where_unclamped(&all, size, "a still camera");
     let frames = all.last().unwrap().clone();
@@ -320,10 +331,7 @@ pub fn orthographic_history_follows_the_pixel_footprint(h: &mut Harness) {
             .projection(behind)
             .ssao(Some(noisy_accumulation())),
     );
-    h.world_mut()
-        .entity_mut(accumulating)
-        .insert(ResetSsaoHistory);
-    let frames = h.read_ao_frames(&[single, accumulating], 8);
+    let frames = frames_after_a_reset(h, accumulating, single, 8);
     let size = h.read_back(single).ao_size;
     assert_mean_where_unclamped(&frames, size, "behind an orthographic camera");
 
@@ -521,13 +529,7 @@ pub fn settings_changes_and_resizes_restart_the_history(h: &mut Harness) {
 /// one moves along its normal, the lying one within its plane; both are measured beside
 /// their crease, where the AO is occluded and noisy.
 pub fn movers_keep_history_only_within_their_plane(h: &mut Harness) {
-    let panel = |size: Vec3, centre: Vec3| {
-        scenes::SceneObject::new(
-            Cuboid::from_size(size),
-            Transform::from_translation(centre),
-            Color::srgb(0.7, 0.7, 0.7),
-        )
-    };
+    let panel = scenes::grey_box;
     let scene = scenes::Scene {
         name: "sliding_l",
         objects: vec![
