@@ -40,7 +40,7 @@ use bevy::{
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo},
 };
 use bevy_multilayer_ssao::{
-    LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, SsaoBorder, diagnostics,
+    DepthLayers, LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, SsaoBorder, diagnostics,
 };
 
 #[derive(Component)]
@@ -99,8 +99,11 @@ fn main() {
         Config::Ours(
             "ours quality, one layer, no border",
             MultiLayerSsao {
-                layers: 1,
-                border: bevy_multilayer_ssao::SsaoBorder::NONE,
+                layers: DepthLayers {
+                    count: 1,
+                    border: SsaoBorder::NONE,
+                    ..MultiLayerSsao::QUALITY.layers
+                },
                 ..MultiLayerSsao::QUALITY
             },
         ),
@@ -175,7 +178,7 @@ fn main() {
     println!(
         "footprint clamp, close-up of the showcase scene, 32 directions x 32 steps, radius 1.5"
     );
-    println!("| layers | clamp | hbao (ms) | whole frame, wall clock (ms) |");
+    println!("| layers | clamp | occlusion (ms) | whole frame, wall clock (ms) |");
     println!("|---|---|---|---|");
     // One layer, and three as in the paper's experiment.
     let mut runs = vec![("-", "no AO", None)];
@@ -185,7 +188,10 @@ fn main() {
                 label,
                 clamp,
                 Some(MultiLayerSsao {
-                    layers,
+                    layers: DepthLayers {
+                        count: layers,
+                        ..heavy.layers
+                    },
                     max_footprint,
                     ..heavy.clone()
                 }),
@@ -204,18 +210,21 @@ fn main() {
         ));
         let spans = if let Some(settings) = settings {
             camera.insert(settings);
-            vec![diagnostics::HBAO_SPAN]
+            vec![diagnostics::OCCLUSION_SPAN]
         } else {
             Vec::new()
         };
         let measured = support::measure(&mut app, &spans, 6, frames);
-        let hbao = measured
+        let occlusion = measured
             .span_ms
             .first()
             .copied()
             .flatten()
             .map_or_else(|| "-".into(), |ms| format!("{ms:.3}"));
-        println!("| {layers} | {name} | {hbao} | {:.3} |", measured.frame_ms);
+        println!(
+            "| {layers} | {name} | {occlusion} | {:.3} |",
+            measured.frame_ms
+        );
     }
 }
 
@@ -308,10 +317,13 @@ fn capture_comparison() {
         .unwrap_or(5)
         .max(1);
     let (mut app, adapter) = dense_scene_app();
-    let with = |layers, border, layer_capture| MultiLayerSsao {
-        layers,
-        border,
-        layer_capture,
+    let with = |count, border, capture| MultiLayerSsao {
+        layers: DepthLayers {
+            count,
+            border,
+            capture,
+            ..MultiLayerSsao::BALANCED.layers
+        },
         ..MultiLayerSsao::BALANCED
     };
     let (peel, single) = (LayerCapture::DepthPeeling, LayerCapture::SinglePass);
@@ -379,7 +391,10 @@ fn scaling() {
         .max(1);
     let (mut app, adapter) = dense_scene_app();
     let three_layers = MultiLayerSsao {
-        layers: 3,
+        layers: DepthLayers {
+            count: 3,
+            ..MultiLayerSsao::BALANCED.layers
+        },
         ..MultiLayerSsao::BALANCED
     };
     let configs = [
@@ -425,14 +440,14 @@ fn scaling() {
                     measured.frame_ms
                 );
                 let megapixels = (width * height) as f64 / 1e6;
-                if settings.layers == 1 && name == scenes::DENSE_SCENES[1].0 {
+                if settings.layers.count == 1 && name == scenes::DENSE_SCENES[1].0 {
                     let ao: f64 = ao_spans().iter().map(|s| stage(s)).sum();
                     per_pixel.push((megapixels, ao));
                 }
-                if settings.layers == 3 && (width, height) == SCALING_SIZES[0] {
+                if settings.layers.count == 3 && (width, height) == SCALING_SIZES[0] {
                     // The peel draws the scene once per layer, the first included (whose
                     // inside is then replaced by the prepass depth).
-                    let peeled = settings.layers as f64;
+                    let peeled = settings.layers.count as f64;
                     per_triangle.push((
                         triangles as f64 / 1e6,
                         stage(diagnostics::PEEL_SPAN) / peeled,

@@ -49,7 +49,7 @@ use bevy::{
     render::view::screenshot::{Screenshot, save_to_disk},
 };
 use bevy_multilayer_ssao::{
-    LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder,
+    DepthLayers, LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder,
     SsaoDebugView, SsaoResolution, SsaoTextureFormat, diagnostics,
 };
 
@@ -245,24 +245,24 @@ impl Showcase {
                 f.parse()
                     .unwrap_or_else(|_| exit_with(&format!("--footprint {f}: not a number")))
             }),
-            layers: support::arg_value("--layers").map_or(PRESETS[preset].1.layers, |n| {
+            layers: support::arg_value("--layers").map_or(PRESETS[preset].1.layers.count, |n| {
                 n.parse()
                     .unwrap_or_else(|_| exit_with(&format!("--layers {n}: not a whole number")))
             }),
             layer_capture: match support::arg_value("--capture").as_deref() {
-                None => PRESETS[preset].1.layer_capture,
+                None => PRESETS[preset].1.layers.capture,
                 Some("peel") => LayerCapture::DepthPeeling,
                 Some("single-pass") => LayerCapture::SinglePass,
                 Some(other) => exit_with(&format!("--capture {other}: use peel or single-pass")),
             },
-            auto_layers: support::has_flag("--auto-layers") || PRESETS[preset].1.auto_layers,
+            auto_layers: support::has_flag("--auto-layers") || PRESETS[preset].1.layers.auto_count,
             temporal_frames: if support::has_flag("--temporal") {
                 TEMPORAL_FRAMES
             } else {
                 PRESETS[preset].1.temporal_frames
             },
             border: match support::arg_value("--border").as_deref() {
-                None => PRESETS[preset].1.border,
+                None => PRESETS[preset].1.layers.border,
                 Some("auto") => SsaoBorder::Auto,
                 Some(pixels) => SsaoBorder::Pixels(pixels.parse().unwrap_or_else(|_| {
                     exit_with(&format!("--border {pixels}: use a pixel count or auto"))
@@ -294,17 +294,21 @@ impl Showcase {
         }
     }
 
+    /// The camera's AO settings; the debug view is not among them but the camera's
+    /// [`SsaoDebugView`] component (see `set_camera_ao`).
     fn settings(&self) -> MultiLayerSsao {
         MultiLayerSsao {
             radius: self.radius,
-            debug_view: self.debug_view,
             resolution: self.resolution,
             max_footprint: self.max_footprint,
-            layers: self.layers,
-            layer_capture: self.layer_capture,
-            auto_layers: self.auto_layers,
+            layers: DepthLayers {
+                count: self.layers,
+                capture: self.layer_capture,
+                auto_count: self.auto_layers,
+                border: self.border,
+                ..PRESETS[self.preset].1.layers
+            },
             temporal_frames: self.temporal_frames,
-            border: self.border,
             ..PRESETS[self.preset].1
         }
     }
@@ -521,16 +525,23 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
             entity
                 .remove::<ScreenSpaceAmbientOcclusion>()
                 .insert(showcase.settings());
+            // The debug view is a component of its own, inserted when it changes; a
+            // camera without it shows the lit image.
+            if showcase.debug_view == SsaoDebugView::None {
+                entity.remove::<SsaoDebugView>();
+            } else if entity.get::<SsaoDebugView>() != Some(&showcase.debug_view) {
+                entity.insert(showcase.debug_view);
+            }
         }
         AoMode::BevySsao => {
             entity
-                .remove::<MultiLayerSsao>()
+                .remove::<(MultiLayerSsao, SsaoDebugView)>()
                 .insert((ScreenSpaceAmbientOcclusion::default(), Msaa::Off));
         }
         AoMode::Off => {
             // MSAA stays off, as both AOs need, so the modes differ by the AO alone.
             entity
-                .remove::<(MultiLayerSsao, ScreenSpaceAmbientOcclusion)>()
+                .remove::<(MultiLayerSsao, SsaoDebugView, ScreenSpaceAmbientOcclusion)>()
                 .insert(Msaa::Off);
         }
     }
@@ -712,10 +723,10 @@ fn controls(
         showcase.preset = (showcase.preset + 1) % PRESETS.len();
         let preset = &PRESETS[showcase.preset].1;
         showcase.resolution = preset.resolution;
-        showcase.layers = preset.layers;
-        showcase.layer_capture = preset.layer_capture;
-        showcase.auto_layers = preset.auto_layers;
-        showcase.border = preset.border;
+        showcase.layers = preset.layers.count;
+        showcase.layer_capture = preset.layers.capture;
+        showcase.auto_layers = preset.layers.auto_count;
+        showcase.border = preset.layers.border;
     }
     if keys.just_pressed(KeyCode::KeyV) {
         let last_layer = showcase.layers.saturating_sub(1);
@@ -874,16 +885,30 @@ fn orbit(
     }
 }
 
+/// What the panel shows of the main camera: its AO settings and debug view, if any.
+type PanelCamera<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static Camera,
+        Option<&'static MultiLayerSsao>,
+        Option<&'static SsaoDebugView>,
+    ),
+    With<MainCamera>,
+>;
+
 fn update_panel(
     showcase: Res<Showcase>,
     store: Res<DiagnosticsStore>,
     format: Option<Res<SsaoTextureFormat>>,
-    cameras: Query<(&Camera, Option<&MultiLayerSsao>), With<MainCamera>>,
+    cameras: PanelCamera,
     mut panel: Query<&mut Text, With<Panel>>,
 ) {
-    let Ok((camera, settings)) = cameras.single() else {
+    let Ok((camera, settings, debug_view)) = cameras.single() else {
         return;
     };
+    // A camera without the component shows the lit image.
+    let debug_view = debug_view.copied().unwrap_or_default();
     let gpu_ms = |span: &str| {
         store
             .get(&diagnostics::elapsed_gpu_path(span))
@@ -920,20 +945,20 @@ fn update_panel(
             let footprint = s
                 .max_footprint
                 .map_or_else(|| "none".into(), |f| format!("{:.0} %", f * 100.0));
-            let border = match s.border {
+            let border = match s.layers.border {
                 SsaoBorder::Auto => "auto".to_string(),
                 SsaoBorder::Pixels(pixels) => format!("{pixels} px"),
             };
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}, temporal {}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, hbao {}, upsample {}, refine {}, temporal {}, blur {}\n{keys}",
+                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}, temporal {}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, occlusion {}, upsample {}, refine {}, temporal {}, blur {}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,
                 s.radius,
-                s.blur_radius,
-                s.layers,
-                s.layer_capture,
-                if s.auto_layers {
+                s.blur.radius,
+                s.layers.count,
+                s.layers.capture,
+                if s.layers.auto_count {
                     format!(", auto: {layers_in_use} in use")
                 } else {
                     String::new()
@@ -944,10 +969,10 @@ fn update_panel(
                     "off".into()
                 },
                 s.resolution,
-                s.debug_view,
+                debug_view,
                 gpu_ms(diagnostics::PEEL_SPAN),
                 gpu_ms(diagnostics::DOWNSAMPLE_SPAN),
-                gpu_ms(diagnostics::HBAO_SPAN),
+                gpu_ms(diagnostics::OCCLUSION_SPAN),
                 gpu_ms(diagnostics::UPSAMPLE_SPAN),
                 gpu_ms(diagnostics::REFINE_SPAN),
                 gpu_ms(diagnostics::TEMPORAL_SPAN),

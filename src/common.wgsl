@@ -133,7 +133,7 @@ struct AoSettings {
 // with &): shader defs from the Rust side's DEBUG_* constants (`uniform.rs`).
 const DEBUG_SAMPLE_REACH: u32 = #{DEBUG_SAMPLE_REACH}u;
 const DEBUG_REFINEMENT_MASK: u32 = #{DEBUG_REFINEMENT_MASK}u;
-// Store depth layer `debug_layer` as grey levels, 1 / (1 + z / 8R) (hbao.wgsl's
+// Store depth layer `debug_layer` as grey levels, 1 / (1 + z / 8R) (occlusion.wgsl's
 // `depth_shade`).
 const DEBUG_DEPTH_LAYER: u32 = #{DEBUG_DEPTH_LAYER}u;
 // Store the first layer of the whole enlarged frustum, scaled to the viewport, the

@@ -50,7 +50,7 @@ pub(crate) fn sequential_entries<'a>(
 /// size (a multiple of 32- and 64-wide GPU SIMD). The shaders get it as `#{WORKGROUP_SIZE}`.
 pub(crate) const WORKGROUP_SIZE: u32 = 8;
 /// Invocations per workgroup of the dual-resolution refinement, which walks a list: the
-/// AO shader's `hbao_refine` runs this many, and the upsample counts the refine dispatch's
+/// AO shader's `refine` runs this many, and the upsample counts the refine dispatch's
 /// workgroups in them (`#{REFINE_WORKGROUP_SIZE}`).
 const REFINE_WORKGROUP_SIZE: u32 = 64;
 

@@ -29,15 +29,22 @@ use bevy::{
     },
 };
 
-use crate::{MultiLayerSsao, MultiLayerSsaoError, ResetSsaoHistory, layer_count::LayerCoverage};
+use crate::{
+    MultiLayerSsao, MultiLayerSsaoError, ResetSsaoHistory, SsaoDebugView,
+    layer_count::LayerCoverage,
+};
 
 /// Render-world settings of a camera that gets our ambient occlusion, clamped to their
 /// ranges, with `layers` the layers it captures this frame (see
-/// [`MultiLayerSsao::auto_layers`]).
+/// [`DepthLayers::auto_count`]).
 #[derive(Component, Clone, Debug)]
 pub(crate) struct AoView {
     pub settings: MultiLayerSsao,
-    /// The layers its AO samples: `settings.layers`, or fewer with `auto_layers`.
+    /// What the camera shows ([`SsaoDebugView::None`] without the component), its layer
+    /// clamped into the layers there are.
+    pub debug_view: SsaoDebugView,
+    /// The layers its AO samples: `settings.layers.count`, or fewer with
+    /// [`auto_count`](crate::DepthLayers::auto_count).
     pub sampled_layers: u32,
     /// Whether its AO is accumulated over frames this frame: the settings ask for it and
     /// the camera has the motion vectors it reprojects with.
@@ -135,6 +142,7 @@ type CameraQuery<'w, 's> = Query<
         RenderEntity,
         &'static Camera,
         &'static MultiLayerSsao,
+        Option<&'static SsaoDebugView>,
         Option<&'static Msaa>,
         Has<DepthPrepass>,
         Has<NormalPrepass>,
@@ -160,6 +168,7 @@ pub(crate) fn extract_ao_cameras(
         render,
         camera,
         settings,
+        debug_view,
         msaa,
         depth,
         normal,
@@ -200,25 +209,30 @@ pub(crate) fn extract_ao_cameras(
             );
         }
 
-        if occlusion_culling && settings.layers > 1 {
+        if occlusion_culling && settings.layers.count > 1 {
             if reported.occlusion_culled_layers.insert(main) {
                 warn!(
                     "Camera {main:?} has OcclusionCulling and MultiLayerSsao with {} layers: occlusion culling removes the hidden meshes the layers behind the first exist for. Remove OcclusionCulling from the camera.",
-                    settings.layers
+                    settings.layers.count
                 );
             }
         } else {
             reported.occlusion_culled_layers.remove(&main);
         }
-        match settings.validate() {
-            Err(error) => {
-                let known = reported.invalid_fields.entry(main).or_default();
-                if let Some(new) = newly_out_of_range(known, error) {
-                    warn!("{new}; clamped into range for camera {main:?}.");
-                }
-            }
-            Ok(()) => {
-                reported.invalid_fields.remove(&main);
+        // The component's fields, then the debug view's layer: one table, one warning per
+        // camera and field.
+        let mut fields = Vec::new();
+        settings.clamp_reporting(|field| fields.push(field));
+        let debug_view = debug_view
+            .copied()
+            .unwrap_or_default()
+            .clamp_reporting(settings, |field| fields.push(field));
+        if fields.is_empty() {
+            reported.invalid_fields.remove(&main);
+        } else {
+            let known = reported.invalid_fields.entry(main).or_default();
+            if let Some(new) = newly_out_of_range(known, MultiLayerSsaoError { fields }) {
+                warn!("{new}; clamped into range for camera {main:?}.");
             }
         }
 
@@ -226,10 +240,11 @@ pub(crate) fn extract_ao_cameras(
         let (settings, sampled_layers) = coverage.settings_for(main, settings);
         // The plugin adds the motion vectors when accumulation is switched on; until they
         // are there (the first frame), the camera renders without accumulation.
-        let accumulates = settings.accumulates() && motion_vectors;
+        let accumulates = settings.accumulates(debug_view) && motion_vectors;
         commands.entity(render).insert((
             AoView {
                 settings,
+                debug_view,
                 sampled_layers,
                 accumulates,
                 reset_history,

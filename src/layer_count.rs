@@ -1,9 +1,9 @@
-//! The automatic layer count ([`MultiLayerSsao::auto_layers`]): from each camera's last
+//! The automatic layer count ([`DepthLayers::auto_count`]): from each camera's last
 //! count of the pixels its layers hold (counted by the peel stage, `peel/coverage.rs`),
 //! how many layers the next frames capture and sample.
 //!
 //! A camera with `auto_layers` samples the leading layers that each hold more than
-//! [`MultiLayerSsao::AUTO_LAYER_MIN_COVERAGE`] of its pixels, and captures one layer more,
+//! [`DepthLayers::AUTO_MIN_COVERAGE`] of its pixels, and captures one layer more,
 //! whose count says when the scene needs more layers; when even that one is covered, it
 //! captures and samples every layer up to `layers` until the next count says how many
 //! hold something. Every stage reads the outcome from the camera's
@@ -14,10 +14,10 @@ use std::sync::{Arc, Mutex};
 
 use bevy::{platform::collections::HashMap, prelude::*, render::sync_world::MainEntity};
 
-use crate::MultiLayerSsao;
+use crate::{DepthLayers, MultiLayerSsao};
 
 /// The most layers a camera can have: the length of the counts.
-pub(crate) const MAX_LAYERS: usize = *MultiLayerSsao::LAYERS_RANGE.end() as usize;
+pub(crate) const MAX_LAYERS: usize = *DepthLayers::COUNT_RANGE.end() as usize;
 
 /// What a camera's last count found: the viewport pixels each captured layer holds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -32,9 +32,9 @@ pub(crate) struct Coverage {
 
 impl Coverage {
     /// The leading layers that each hold more than
-    /// [`MultiLayerSsao::AUTO_LAYER_MIN_COVERAGE`] of the pixels (layer 0 always counts).
+    /// [`DepthLayers::AUTO_MIN_COVERAGE`] of the pixels (layer 0 always counts).
     pub fn layers_in_use(&self) -> u32 {
-        let min = MultiLayerSsao::AUTO_LAYER_MIN_COVERAGE * self.pixels as f32;
+        let min = DepthLayers::AUTO_MIN_COVERAGE * self.pixels as f32;
         let captured = (self.captured as usize).min(MAX_LAYERS);
         (1..captured)
             .take_while(|&k| self.covered[k] as f32 > min)
@@ -92,12 +92,12 @@ impl LayerCoverage {
         settings: &MultiLayerSsao,
     ) -> (MultiLayerSsao, u32) {
         let mut settings = settings.clamped();
-        if !settings.auto_layers {
-            let layers = settings.layers;
+        if !settings.layers.auto_count {
+            let layers = settings.layers.count;
             return (settings, layers);
         }
-        let count = auto_layer_count(settings.layers, self.lock().get(&camera));
-        settings.layers = count.captured;
+        let count = auto_layer_count(settings.layers.count, self.lock().get(&camera));
+        settings.layers.count = count.captured;
         (settings, count.sampled)
     }
 }

@@ -7,8 +7,8 @@
 //! estimator of Bavoil, Sainz & Dimitrov, *Image-Space Horizon-Based Ambient Occlusion*
 //! (SIGGRAPH 2008), or on one of three cosine-weighted estimators that use what the
 //! layers know (see [`OcclusionEstimator`]): AO from up to 8 depth-peeled layers
-//! ([`MultiLayerSsao::layers`]) rendered with an enlarged frustum
-//! ([`MultiLayerSsao::border`]), at full, half or dual resolution (see
+//! ([`DepthLayers::count`]) rendered with an enlarged frustum
+//! ([`DepthLayers::border`]), at full, half or dual resolution (see
 //! [`SsaoResolution`]), with the footprint clamping of the paper
 //! ([`MultiLayerSsao::max_footprint`]).
 //!
@@ -39,38 +39,41 @@
 //! Stages a camera's settings do not need do not run, and their textures are not
 //! allocated. What one stage hands another is a per-camera component in
 //! `src/view_contracts.rs`, which says who writes and who reads each. Each stage is one
-//! [`MultiLayerSsaoSystems`] set, ordered once in the plugin (the dual-resolution refinement, part of `hbao`, has a set of its own,
-//! [`MultiLayerSsaoSystems::Refine`]); the first six stages run after
-//! `Core3dSystems::Prepass` and before `Core3dSystems::MainPass`:
+//! [`MultiLayerSsaoSystems`] set, ordered once in the plugin; all but `capture` and
+//! `debug_view` run after `Core3dSystems::Prepass` and before `Core3dSystems::MainPass`.
+//! The depth layers' three stages live in `src/peel/` (`reach.rs`, `mod.rs`,
+//! `coverage.rs`), the dual-resolution refinement in `src/occlusion/`:
 //!
-//! 1. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
+//! 1. reach bounds ([`DepthLayers::skip_unreachable`], the default, with the layers
+//!    rendered): two compute dispatches bound, per tile, how far behind the visible
+//!    surfaces an occluder can lie, so the capture drops what lies behind.
+//! 2. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
 //!    per depth layer into a `Depth32Float` array (and, for the estimators that need it,
 //!    each surface's facing into an `R8Uint` array), with the projection and the culling
 //!    frustum widened by the border. It is a binned render phase on the camera's own view,
 //!    so Bevy's GPU preprocessing, culling and batching serve it as they serve the prepass.
 //!    With [`LayerCapture::SinglePass`] the phase is drawn once into per-texel lists of the
-//!    nearest surfaces, which one full-screen pass per layer reads into the same arrays;
-//!    with [`MultiLayerSsao::auto_layers`] a compute pass then counts each layer's pixels.
-//!    With [`MultiLayerSsao::skip_unreachable`] (the default) two compute dispatches first
-//!    bound, per tile, how far behind the visible surfaces an occluder can lie, and the
-//!    capture drops what lies behind.
-//! 2. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
+//!    nearest surfaces, which one full-screen pass per layer reads into the same arrays.
+//! 3. layer count ([`DepthLayers::auto_count`]): a compute pass counts each layer's
+//!    pixels, read back a frame or two later.
+//! 4. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
 //!    of each 2×2; and the layers on the same grid.
-//! 3. `hbao`: AO from the depth and normal prepasses (and the layers) with the camera's
+//! 5. `occlusion`: AO from the depth and normal prepasses (and the layers) with the camera's
 //!    [`OcclusionEstimator`], its pipeline compiled when a camera first needs it, on
 //!    every pixel or on the half-resolution grid; in `Dual`, also the refinement of the
 //!    listed pixels at full resolution (an indirect dispatch, after the upsample).
-//! 4. `upsample` (`Half`, `Dual`): joint-bilateral upsampling guided by full-resolution
+//! 6. `upsample` (`Half`, `Dual`): joint-bilateral upsampling guided by full-resolution
 //!    depth and normals; in `Dual`, also the list of pixels to refine.
-//! 5. `temporal` ([`MultiLayerSsao::temporal_frames`] above 1): the AO blended into a
+//! 7. `temporal` ([`MultiLayerSsao::temporal_frames`] above 1): the AO blended into a
 //!    per-camera history reprojected with the motion vectors, where the history comes
 //!    from the pixel's own surface (see [`ResetSsaoHistory`] for camera cuts).
-//! 6. `blur`: a depth-aware separable blur (skipped when `blur_radius` is 0), on the
+//! 8. `blur`: a depth-aware separable blur (skipped when [`AoBlur::radius`] is 0), on the
 //!    accumulated AO where accumulation is on.
-//! 7. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
+//! 9. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
 //!    (after the main pass).
-//! 8. `debug_view`: after tonemapping, shows the AO, the sample reach, the refinement
-//!    mask, a depth layer or the border when asked to.
+//! 10. `debug_view`: after tonemapping, shows the AO, the sample reach, the refinement
+//!     mask, a depth layer, its facing or the border, for a camera with an
+//!     [`SsaoDebugView`] component.
 //!
 //! # Requirements and limits
 //!
@@ -119,7 +122,7 @@
 //!   object's own back). Any other surface (an open, single-sided mesh such as a plane or
 //!   a leaf card, seen from either side; an object thinner than the layer separation,
 //!   whose back face the peel skipped; the last layer) is taken to be
-//!   [`MultiLayerSsao::thickness`] deep, but no deeper than the next surface.
+//!   the estimator's `thickness` deep, but no deeper than the next surface.
 //!   Intersecting meshes give two front faces in a row: the first object is then cut off
 //!   at the second's front, so the part of it inside the second is lost. Layer 0
 //!   inside the viewport takes the facing of the
@@ -173,9 +176,9 @@ mod debug_view;
 pub mod diagnostics;
 mod downsample;
 mod extract;
-mod hbao;
 mod layer_count;
 mod memory;
+mod occlusion;
 mod peel;
 mod readback;
 #[cfg(feature = "reference")]
@@ -200,8 +203,8 @@ pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
 #[allow(deprecated)]
 pub use settings::SsaoSettingsError;
 pub use settings::{
-    LayerCapture, MultiLayerSsao, MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField,
-    RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
+    AoBlur, DepthLayers, LayerCapture, MultiLayerSsao, MultiLayerSsaoError, OcclusionEstimator,
+    OutOfRangeField, RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
 };
 pub use temporal::ResetSsaoHistory;
 
@@ -211,13 +214,20 @@ pub use temporal::ResetSsaoHistory;
 /// `.after(MultiLayerSsaoSystems::Blur)`). A stage the settings do not need does no work.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum MultiLayerSsaoSystems {
+    /// The bounds of the surfaces that can occlude, before the layers are captured
+    /// ([`DepthLayers::skip_unreachable`]).
+    ReachBounds,
     /// The depth layers and the border (more than one layer, or a border), peeled or
-    /// captured in one pass, and the automatic layer count's counting pass.
+    /// captured in one pass.
     Peel,
+    /// The automatic layer count's counting pass over the captured layers
+    /// ([`DepthLayers::auto_count`]).
+    LayerCount,
     /// Half-resolution copies of depth, normals and layers (`Half` and `Dual`).
     Downsample,
-    /// HBAO, on every pixel or on the half-resolution grid.
-    Hbao,
+    /// The AO with the camera's [`OcclusionEstimator`], on every pixel or on the
+    /// half-resolution grid.
+    Occlusion,
     /// Joint-bilateral upsampling, and dual resolution's refine list (`Half` and `Dual`).
     Upsample,
     /// Dual resolution's full-resolution recomputation of the listed pixels.
@@ -225,7 +235,7 @@ pub enum MultiLayerSsaoSystems {
     /// Temporal accumulation of the AO
     /// ([`temporal_frames`](MultiLayerSsao::temporal_frames) above 1).
     Temporal,
-    /// The depth-aware separable blur (`blur_radius > 0`).
+    /// The depth-aware separable blur ([`AoBlur::radius`] above 0).
     Blur,
     /// The debug views, drawn over the tonemapped image.
     Debug,
@@ -254,12 +264,13 @@ impl Plugin for MultiLayerSsaoPlugin {
     fn build(&self, app: &mut App) {
         bevy::shader::load_shader_library!(app, "common.wgsl");
         app.register_type::<MultiLayerSsao>()
+            .register_type::<SsaoDebugView>()
             .register_type::<SsaoTextureFormat>();
         // One plugin a stage; their `finish` runs after this plugin's, which orders them.
         app.add_plugins((
             peel::PeelPlugin,
             downsample::DownsamplePlugin,
-            hbao::HbaoPlugin,
+            occlusion::OcclusionPlugin,
             upsample::UpsamplePlugin,
             temporal::TemporalPlugin,
             blur::BlurPlugin,
@@ -289,9 +300,11 @@ impl Plugin for MultiLayerSsaoPlugin {
             .configure_sets(
                 Core3d,
                 (
+                    MultiLayerSsaoSystems::ReachBounds,
                     MultiLayerSsaoSystems::Peel,
+                    MultiLayerSsaoSystems::LayerCount,
                     MultiLayerSsaoSystems::Downsample,
-                    MultiLayerSsaoSystems::Hbao,
+                    MultiLayerSsaoSystems::Occlusion,
                     MultiLayerSsaoSystems::Upsample,
                     MultiLayerSsaoSystems::Refine,
                     MultiLayerSsaoSystems::Temporal,

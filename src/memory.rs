@@ -2,7 +2,7 @@
 
 use bevy::{math::URect, prelude::*};
 
-use crate::{MultiLayerSsao, SsaoResolution};
+use crate::{MultiLayerSsao, SsaoDebugView, SsaoResolution};
 
 /// The texel format of the AO textures on this GPU.
 ///
@@ -40,7 +40,7 @@ impl SsaoTextureFormat {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SsaoGpuMemory {
     /// Textures and buffers this plugin creates: the blur's intermediate (when
-    /// `blur_radius > 0` and the debug view shows AO; viewport-sized); for a viewport
+    /// [`AoBlur::radius`](crate::AoBlur::radius) above 0 and the debug view shows AO; viewport-sized); for a viewport
     /// that does not start at the target's origin, an AO texture reaching from the origin
     /// to the viewport's far corner; the half-resolution grid and the refine list (`Half`
     /// and `Dual`); and the depth layers, 4 bytes per layer pixel (with `Half` and `Dual`,
@@ -48,7 +48,7 @@ pub struct SsaoGpuMemory {
     /// and an estimator that tells front from back faces, another byte per layer pixel
     /// for the facing; with [`LayerCapture::SinglePass`](crate::LayerCapture), the lists of
     /// surfaces, another 4 bytes per layer pixel; with
-    /// [`skip_unreachable`](crate::MultiLayerSsao::skip_unreachable), 12 bytes per tile of
+    /// [`skip_unreachable`](crate::DepthLayers::skip_unreachable), 12 bytes per tile of
     /// 16 × 16 layer pixels); and with
     /// [`temporal_frames`](crate::MultiLayerSsao::temporal_frames) above 1, the two
     /// history textures, 16 bytes per viewport pixel.
@@ -83,8 +83,10 @@ impl MultiLayerSsao {
     ///
     /// Out-of-range settings are first clamped, as for rendering; a border the GPU's
     /// largest texture cannot hold is counted in full. With
-    /// [`auto_layers`](MultiLayerSsao::auto_layers) the layers are counted at their
-    /// maximum, [`layers`](MultiLayerSsao::layers): an upper bound. An empty viewport takes nothing.
+    /// [`auto_count`](crate::DepthLayers::auto_count) the layers are counted at their
+    /// maximum, [`count`](crate::DepthLayers::count): an upper bound. The camera is
+    /// counted without a [`SsaoDebugView`], which would release the blur's and the
+    /// history's textures. An empty viewport takes nothing.
     /// Bevy's own SSAO textures, which carry the AO to PBR, are counted apart from the
     /// plugin's (the blur's intermediate, the half-resolution grid, the dual-resolution
     /// refine list, the depth layers and their facing, the temporal history); BENCHMARKS.md ("Texture memory per
@@ -106,6 +108,16 @@ impl MultiLayerSsao {
     /// assert_eq!(memory.plugin, 1920 * 1080 * 2);
     /// ```
     pub fn gpu_memory(&self, viewport: URect, format: SsaoTextureFormat) -> SsaoGpuMemory {
+        self.gpu_memory_showing(viewport, format, SsaoDebugView::None)
+    }
+
+    /// [`gpu_memory`](Self::gpu_memory) of a camera that shows `debug_view`.
+    pub(crate) fn gpu_memory_showing(
+        &self,
+        viewport: URect,
+        format: SsaoTextureFormat,
+        debug_view: SsaoDebugView,
+    ) -> SsaoGpuMemory {
         let size = viewport.size();
         if size.x == 0 || size.y == 0 {
             return SsaoGpuMemory::default();
@@ -113,7 +125,7 @@ impl MultiLayerSsao {
         let settings = self.clamped();
         let texel = format.bytes_per_texel();
         let viewport_texels = texels(size, 1);
-        let blur = if settings.blurs() {
+        let blur = if settings.blurs(debug_view) {
             viewport_texels * texel
         } else {
             0
@@ -152,23 +164,23 @@ impl MultiLayerSsao {
             };
             // The single-pass capture's lists: `layers` u32 entries per layer pixel (where
             // the GPU cannot capture in one pass, the layers are peeled without them).
-            let list = match settings.layer_capture {
-                crate::LayerCapture::SinglePass if settings.layers > 1 => full * 4,
+            let list = match settings.layers.capture {
+                crate::LayerCapture::SinglePass if settings.layers.count > 1 => full * 4,
                 _ => 0,
             };
             // The bounds of the surfaces that can occlude, per tile of the layers.
-            let reach = if settings.skip_unreachable {
+            let reach = if settings.layers.skip_unreachable {
                 let tiles = crate::peel::reach_tile_grid(size + 2 * border);
                 tiles.x as u64 * tiles.y as u64 * crate::peel::REACH_BYTES_PER_TILE
                     + crate::peel::REACH_FAR_REACHING_BYTES
             } else {
                 0
             };
-            settings.layers as u64 * ((full + half_grid) * 4 + facing + list) + reach
+            settings.layers.count as u64 * ((full + half_grid) * 4 + facing + list) + reach
         } else {
             0
         };
-        let temporal = if settings.accumulates() {
+        let temporal = if settings.accumulates(debug_view) {
             viewport_texels * crate::temporal::HISTORY_BYTES_PER_PIXEL
         } else {
             0
@@ -224,34 +236,32 @@ mod tests {
             temporal_frames: 16,
             ..single.clone()
         };
-        let memory = |settings: &MultiLayerSsao| {
+        let memory_showing = |settings: &MultiLayerSsao, debug_view| {
             settings
-                .gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float)
+                .gpu_memory_showing(
+                    full_hd(UVec2::ZERO),
+                    SsaoTextureFormat::R16Float,
+                    debug_view,
+                )
                 .plugin
         };
+        let memory = |settings: &MultiLayerSsao| memory_showing(settings, SsaoDebugView::None);
         assert_eq!(memory(&accumulated), memory(&single) + 2 * 8 * 1920 * 1080);
         let one_frame = MultiLayerSsao {
             temporal_frames: 1,
             ..single.clone()
         };
         assert_eq!(memory(&one_frame), memory(&single));
-        let debugging = MultiLayerSsao {
-            debug_view: crate::SsaoDebugView::SampleReach,
-            ..accumulated
-        };
         assert_eq!(
-            memory(&debugging),
-            memory(&MultiLayerSsao {
-                debug_view: crate::SsaoDebugView::SampleReach,
-                ..single
-            })
+            memory_showing(&accumulated, SsaoDebugView::SampleReach),
+            memory_showing(&single, SsaoDebugView::SampleReach)
         );
     }
 
     #[test]
     fn blur_off_and_offset_viewport() {
         let no_blur = MultiLayerSsao {
-            blur_radius: 0,
+            blur: crate::AoBlur::OFF,
             resolution: SsaoResolution::Full,
             ..default()
         };
@@ -267,8 +277,11 @@ mod tests {
         let memory = dual.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
         assert_eq!(memory.plugin, 960 * 540 * 14 + 1920 * 1080 * 4 + 20);
         let layered = MultiLayerSsao {
-            layers: 3,
-            border: crate::SsaoBorder::Pixels(7),
+            layers: crate::DepthLayers {
+                count: 3,
+                border: crate::SsaoBorder::Pixels(7),
+                ..default()
+            },
             ..dual.clone()
         };
         // The border rounds up to 8: 3 layers of 1936 × 1096, and 3 of 968 × 548; the
@@ -282,7 +295,10 @@ mod tests {
             memory.plugin + layers + bounds
         );
         let keeping = MultiLayerSsao {
-            skip_unreachable: false,
+            layers: crate::DepthLayers {
+                skip_unreachable: false,
+                ..layered.layers
+            },
             ..layered.clone()
         };
         assert_eq!(

@@ -1,4 +1,6 @@
-//! The [`MultiLayerSsao`] camera component, its presets and its validation.
+//! The [`MultiLayerSsao`] camera component, its groups of settings, its presets, the
+//! [`SsaoDebugView`] component, and the one table of ranged fields that clamping,
+//! validation and the plugin's warnings all read.
 
 use core::{fmt, ops::RangeInclusive};
 
@@ -21,12 +23,20 @@ use bevy::{
 /// 4× MSAA, which this AO does not support yet). A camera whose MSAA is switched back on
 /// afterwards renders without ambient occlusion and logs one error.
 ///
-/// Build it from a preset ([`FAST`](Self::FAST), [`BALANCED`](Self::BALANCED) = the
-/// default, [`QUALITY`](Self::QUALITY)) and change single fields with struct update syntax:
+/// The settings come in groups, each where it applies: the estimator's own parameters in
+/// its [`OcclusionEstimator`] variant, the depth layers' in [`DepthLayers`], the blur's in
+/// [`AoBlur`]; what the camera shows is the separate [`SsaoDebugView`] component. Build
+/// it from a preset ([`FAST`](Self::FAST), [`BALANCED`](Self::BALANCED) = the default,
+/// [`QUALITY`](Self::QUALITY)) and change single fields or groups with struct update
+/// syntax:
 ///
 /// ```
-/// # use bevy_multilayer_ssao::MultiLayerSsao;
-/// let ao = MultiLayerSsao { radius: 0.5, ..MultiLayerSsao::QUALITY };
+/// # use bevy_multilayer_ssao::{DepthLayers, MultiLayerSsao};
+/// let ao = MultiLayerSsao {
+///     radius: 0.5,
+///     layers: DepthLayers { count: 2, ..MultiLayerSsao::QUALITY.layers },
+///     ..MultiLayerSsao::QUALITY
+/// };
 /// assert!(ao.validate().is_ok());
 /// ```
 ///
@@ -37,18 +47,19 @@ use bevy::{
 /// accumulation averages different samples rather than the same error; without either
 /// the pattern stays, and a still image does not shimmer.
 ///
-/// Every field has a documented range. Out-of-range or non-finite values are clamped
-/// into it before rendering, with one warning per camera and field; call
+/// Every ranged field has a documented range. Out-of-range or non-finite values are
+/// clamped into it before rendering, with one warning per camera and field; call
 /// [`validate`](Self::validate) to reject them instead.
 ///
 /// # Cost
 ///
 /// The AO pass costs about `directions × steps` depth fetches per pixel (times the
-/// number of [`layers`](Self::layers)), with more arithmetic per fetch for the bitmask and
-/// ray-marched [`estimator`](Self::estimator)s; the blur `2 × (2 × blur_radius + 1)` fetches per
-/// pixel. The pass reads the depth and normal prepasses, which the camera would not
-/// otherwise need to render. More than one layer, or a [`border`](Self::border), adds
-/// the peel pass: the camera's opaque meshes drawn once more per layer.
+/// number of [`layers`](DepthLayers::count)), with more arithmetic per fetch for the
+/// bitmask and ray-marched [`estimator`](Self::estimator)s; the blur
+/// `2 × (2 × radius + 1)` fetches per pixel (see [`AoBlur`]). The pass reads the depth
+/// and normal prepasses, which the camera would not otherwise need to render. More than
+/// one layer, or a [`border`](DepthLayers::border), adds the peel pass: the camera's
+/// opaque meshes drawn once more per layer.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
 #[require(DepthPrepass, NormalPrepass, Msaa = Msaa::Off)]
@@ -70,26 +81,6 @@ pub struct MultiLayerSsao {
     /// Range: `1..=32`. Default: `8`. Cost grows linearly. Fewer are taken where the
     /// radius covers fewer pixels than this (the HBAO step computation).
     pub steps: u32,
-    /// Angle added to the tangent plane before a sample counts as occluding, in radians.
-    ///
-    /// Hides the false occlusion that tessellation and depth precision cause on flat and
-    /// curved surfaces. Range: `0.0..=π/3` (0° to 60°). Default: `0.0`, which the
-    /// trade-off report found best for the presets'
-    /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon); the HBAO SDK uses `π/18`
-    /// (10°) with [`Horizon`](OcclusionEstimator::Horizon). Not used by the bitmask and
-    /// ray-marched estimators. Free.
-    pub angle_bias: f32,
-    /// How strongly occlusion fades with distance: the weight of a sample at distance `r`
-    /// is `W(r) = 1 − falloff · r² / R²`.
-    ///
-    /// `1.0` is the HBAO falloff (Bavoil et al. 2008), `0.0` gives full weight up to the
-    /// radius, as the cosine-weighted reference does. With
-    /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon) it pulls each sample's horizon
-    /// toward the tangent plane by `1 − W(r)`, as XeGTAO does. Range: `0.0..=1.0`.
-    /// Default: `0.0` (the HBAO SDK uses `1.0` with
-    /// [`Horizon`](OcclusionEstimator::Horizon)). Not used by the bitmask and ray-marched
-    /// estimators. Free.
-    pub falloff: f32,
     /// Multiplier on the occlusion: `AO = 1 − intensity · occlusion`, before `power`.
     ///
     /// Range: `0.0..=4.0`. Default: `1.0` (the unscaled estimate). Free.
@@ -98,16 +89,6 @@ pub struct MultiLayerSsao {
     ///
     /// Above 1 darkens and adds contrast. Range: `0.1..=8.0`. Default: `1.0`. Free.
     pub power: f32,
-    /// Half-width of the depth-aware separable blur, in pixels; `0` switches the blur off.
-    ///
-    /// Range: `0..=16`. Default: `4`. Costs `2 × (2 × blur_radius + 1)` fetches per pixel
-    /// and one extra full-resolution texture when non-zero.
-    pub blur_radius: u32,
-    /// How strongly the blur stops at depth edges: a tap whose view depth differs from
-    /// the centre's by the fraction `Δz / z` gets the weight `exp2(−(Δz / z · sharpness)²)`.
-    ///
-    /// Range: `0.0..=1000.0`. Default: `40.0`. `0` blurs across edges. Free.
-    pub blur_sharpness: f32,
     /// Largest on-screen radius of the kernel, as a fraction of the viewport's width;
     /// `None` for no clamp.
     ///
@@ -129,107 +110,23 @@ pub struct MultiLayerSsao {
     /// Default: [`SsaoResolution::DUAL`] ([`FAST`](Self::FAST): [`SsaoResolution::Half`]).
     /// See [`SsaoResolution`] for the cost of each.
     pub resolution: SsaoResolution,
-    /// Number of depth layers the AO sees, the first surface included.
+    /// How the samples are turned into occlusion, with the estimator's own parameters:
+    /// HBAO's horizons, horizons weighted by the cosine to the normal, a visibility
+    /// bitmask, or marched rays.
     ///
-    /// A single depth buffer holds nothing behind the first surface, so surfaces hidden
-    /// behind a foreground object cannot occlude (missing occlusion behind poles, halos
-    /// around objects in front of walls). With more than one layer, a depth-peeling pass
-    /// renders the camera's opaque meshes once per layer (or once for all of them, see
-    /// [`layer_capture`](Self::layer_capture)), each layer keeping the nearest
-    /// surface at least [`layer_separation`](Self::layer_separation) behind the previous
-    /// one, and every sample takes the highest horizon over all layers (Bavoil & Sainz
-    /// 2009). Front and back faces are both peeled behind the first layer, so a closed
-    /// object takes two layers (its front and its back): three layers reach the surface
-    /// behind it. `StandardMaterial` alpha masks hold in every layer.
-    ///
-    /// Range: `1..=8`. Default: `1` (no peeling pass, no layer texture). Each layer costs
-    /// about one more depth prepass (all of the camera's opaque meshes drawn again; the
-    /// measured cost per layer is in BENCHMARKS.md, "Depth layers and border"), 4 bytes per
-    /// pixel of the layers' size (see
-    /// [`border`](Self::border)), another 4 per texel of their half-resolution copy in
-    /// `Half` and `Dual`, and a depth fetch per sample in the AO pass. Lightmapped meshes
-    /// are left out of the layers behind the first and of the border.
-    pub layers: u32,
-    /// Smallest distance behind the previous layer at which a surface enters the next
-    /// one, in world units (view depth).
-    ///
-    /// Keeps a layer from repeating the previous surface, and skips surfaces too close
-    /// behind it to matter, as the deep G-buffer's minimum separation does (Mara et al.
-    /// 2016). Range: `1e-6..=1e6`. Default: `0.05`. Free.
-    pub layer_separation: f32,
-    /// How the depth layers are captured: one pass per layer (depth peeling), or every
-    /// layer in one pass.
-    ///
-    /// Only used when the layers are rendered (more than one layer, or a
-    /// [`border`](Self::border)). Default: [`LayerCapture::DepthPeeling`]. See
-    /// [`LayerCapture`] for what each costs; both give the same layers wherever a texel
-    /// holds no more surfaces than there are layers.
-    pub layer_capture: LayerCapture,
-    /// Whether the number of layers follows the scene, [`layers`](Self::layers) being the
-    /// most it may reach.
-    ///
-    /// The plugin counts on the GPU how many viewport pixels each layer holds (read back
-    /// a frame or two later, like the refined fraction), and from then on samples the
-    /// leading layers that each hold more than
-    /// [`AUTO_LAYER_MIN_COVERAGE`](Self::AUTO_LAYER_MIN_COVERAGE) of the pixels, and
-    /// captures one layer more, whose count says when the scene needs more. Where even
-    /// that one is covered, it captures and samples every layer up to `layers` until the
-    /// next count. Layer textures follow the layers captured. The count is the
-    /// [`LAYERS_IN_USE`](crate::diagnostics::LAYERS_IN_USE) diagnostic. Default: `false`.
-    /// Costs one small compute pass reading every layer once; saves the layers a scene
-    /// does not need (a closed object in front of a wall needs three, a room seen from
-    /// inside one).
-    pub auto_layers: bool,
-    /// Whether the layers leave out surfaces too far behind every visible point to
-    /// occlude one.
-    ///
-    /// Before the capture, a compute pass reads the prepass depth in tiles of
-    /// 16 × 16 pixels and finds, for every layer texel, the farthest view depth that any
-    /// visible point whose kernel can reach the texel lies at, plus
-    /// [`radius`](Self::radius) and [`layer_separation`](Self::layer_separation). A
-    /// kernel's reach is its radius in pixels at the nearest depth of its tile (within
-    /// the [`max_footprint`](Self::max_footprint) clamp and the viewport's diagonal), so
-    /// the bound is conservative: a surface behind it is farther than `radius` from every
-    /// point whose samples can land on it, and the estimators give it no weight. The
-    /// capture then drops such surfaces, so the layers (and a single pass's lists) hold
-    /// only surfaces that can occlude, and the [automatic count](Self::auto_layers) counts
-    /// only those. Where the estimator tells front faces from back faces
-    /// ([`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask),
-    /// [`RayMarched`](OcclusionEstimator::RayMarched)), the nearest surface behind the
-    /// bound is kept too: it may be the back face that ends a reachable front face.
-    ///
-    /// Only used when the layers are rendered. Default: `true`. Costs two small compute
-    /// dispatches over the tiles, 12 bytes per tile, and one storage read per layer
-    /// fragment; the AO is the same as without it wherever the layers held every surface.
-    pub skip_unreachable: bool,
-    /// Extra pixels rendered around the viewport on every side, so samples near the
-    /// screen's edges find the occluders just outside it.
-    ///
-    /// The layers are rendered with the camera's projection widened to
-    /// `(width + 2B) × (height + 2B)` pixels, viewport pixel `i` landing on layer pixel
-    /// `i + B`, and the camera's culling frustum is widened alike, so meshes only in the
-    /// border are drawn (by every pass of the camera, its main pass included, which
-    /// discards them after culling). Any border renders the layers, even with one layer.
-    ///
-    /// Default: [`SsaoBorder::NONE`]. Costs `(1 + 2B / width) · (1 + 2B / height)` times
-    /// the layers' pixels.
-    pub border: SsaoBorder,
-    /// How the samples are turned into occlusion: HBAO's horizons, horizons weighted by
-    /// the cosine to the normal, a visibility bitmask, or marched rays.
-    ///
-    /// Default: [`OcclusionEstimator::CosineHorizon`] (`quality`:
-    /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask)). See
-    /// [`OcclusionEstimator`] for what each estimates and costs.
+    /// Default: [`OcclusionEstimator::COSINE_HORIZON`] (`quality`:
+    /// [`OcclusionEstimator::VISIBILITY_BITMASK`]). See [`OcclusionEstimator`] for what
+    /// each estimates and costs.
     pub estimator: OcclusionEstimator,
-    /// How far behind a surface the occupied space is assumed to reach, in world units
-    /// (view depth), where no back face tells where the object ends.
+    /// The depth layers the AO sees: how many, how far apart, how they are captured, and
+    /// the border around the viewport.
     ///
-    /// Only [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) and
-    /// [`RayMarched`](OcclusionEstimator::RayMarched) use it: with one layer for every
-    /// surface, and with layers for a front face whose next layer is not a back face.
-    /// Light passes behind anything thinner than it. Range: `1e-6..=1e6`. Default:
-    /// `0.25` (half the default radius). Free.
-    pub thickness: f32,
+    /// Default: [`DepthLayers::DEFAULT`] (one layer, no border: no layer is rendered).
+    pub layers: DepthLayers,
+    /// The depth-aware blur after the AO.
+    ///
+    /// Default: [`AoBlur::DEFAULT`] (4 pixels).
+    pub blur: AoBlur,
     /// The longest history, in frames, that temporal accumulation averages; 0 or 1
     /// switches accumulation off.
     ///
@@ -245,7 +142,7 @@ pub struct MultiLayerSsao {
     /// 3 × 3 neighbourhood and dropped where it lies farther outside that range than the
     /// range is wide (AO that changed under a moving object), and reset entirely on a
     /// resize, a change of a setting that changes the AO (not the blur's, nor
-    /// `temporal_frames`, nor the layers the [automatic count](Self::auto_layers)
+    /// `temporal_frames`, nor the layers the [automatic count](DepthLayers::auto_count)
     /// picks), or a [`ResetSsaoHistory`](crate::ResetSsaoHistory) (a camera cut). The
     /// plane test follows the camera's motion only: a surface that moves along its normal
     /// by more than about two pixels' world size per frame keeps no history and shows each
@@ -257,15 +154,12 @@ pub struct MultiLayerSsao {
     /// accumulation is switched off). Range: `0..=64`. Default: `0` (off). Costs one
     /// compute pass of 13 texture reads per pixel and a copy, and 16 bytes per viewport
     /// pixel (two `Rgba16Uint` history textures), which are released when it is switched
-    /// off. A [`debug_view`](Self::debug_view) other than the AO is not accumulated.
+    /// off. A [`SsaoDebugView`] other than the AO is not accumulated.
     pub temporal_frames: u32,
-    /// What the camera shows: the lit image, or a debug view.
-    ///
-    /// Default: [`SsaoDebugView::None`]. A debug view costs one extra full-screen pass.
-    pub debug_view: SsaoDebugView,
 }
 
-/// How [`MultiLayerSsao`] turns its depth samples into occlusion.
+/// How [`MultiLayerSsao`] turns its depth samples into occlusion, each variant with the
+/// parameters it uses.
 ///
 /// Every estimator takes its samples along `directions` screen-space directions of
 /// `steps` samples each, within the world-space radius, from every depth layer; they
@@ -274,53 +168,90 @@ pub struct MultiLayerSsao {
 /// cosine-weighted AO within the radius (the share of cosine-distributed rays that hit
 /// something within R), which the last three estimate. BENCHMARKS.md ("Occlusion
 /// estimators") gives each one's error and GPU time per scene, at one layer and at three.
-#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-#[reflect(Default, Debug, PartialEq, Hash, Clone)]
+///
+/// The slice estimators take two parameters, both free:
+///
+/// - `angle_bias`, in radians: the angle added to the tangent plane before a sample
+///   counts as occluding. It hides the false occlusion that tessellation and depth
+///   precision cause on flat and curved surfaces. Range:
+///   [`ANGLE_BIAS_RANGE`](Self::ANGLE_BIAS_RANGE), `0.0..=π/3` (0° to 60°). The presets
+///   use `0.0`, which the trade-off report found best for `CosineHorizon`; the HBAO SDK
+///   uses `π/18` (10°) with `Horizon`.
+/// - `falloff`: how strongly occlusion fades with distance, the weight of a sample at
+///   distance `r` being `W(r) = 1 − falloff · r² / R²`. `1.0` is the HBAO falloff
+///   (Bavoil et al. 2008), `0.0` gives full weight up to the radius, as the
+///   cosine-weighted reference does. With `CosineHorizon` it pulls each sample's horizon
+///   toward the tangent plane by `1 − W(r)`, as XeGTAO does. Range:
+///   [`FALLOFF_RANGE`](Self::FALLOFF_RANGE), `0.0..=1.0`. The presets use `0.0`; the HBAO
+///   SDK uses `1.0` with `Horizon`.
+///
+/// The bitmask and the ray marcher take `thickness`, in world units (view depth): how
+/// far behind a surface the occupied space is assumed to reach where no back face tells
+/// where the object ends (with one layer for every surface, and with layers for a front
+/// face whose next layer is not a back face). Light passes behind anything thinner than
+/// it. Range: [`THICKNESS_RANGE`](Self::THICKNESS_RANGE), `1e-6..=1e6`. The presets use
+/// `0.25` (half the default radius). Free.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Default, Debug, PartialEq, Clone)]
 pub enum OcclusionEstimator {
     /// HBAO (Bavoil, Sainz & Dimitrov 2008): per direction the highest horizon,
     /// everything below it solid, weighted uniformly in the sine of the elevation with
-    /// [`falloff`](MultiLayerSsao::falloff) and above the tangent plane by
-    /// [`angle_bias`](MultiLayerSsao::angle_bias). Estimates the HBAO definition, which
-    /// is brighter than cosine-weighted AO. The estimator of version 0.1; pair it with the HBAO
-    /// SDK's `angle_bias = π/18` and `falloff = 1.0`.
-    Horizon,
+    /// `falloff` and above the tangent plane by `angle_bias`. Estimates the HBAO
+    /// definition, which is brighter than cosine-weighted AO. The estimator of version
+    /// 0.1; pair it with the HBAO SDK's `angle_bias = π/18` and `falloff = 1.0`
+    /// ([`HBAO_SDK`](Self::HBAO_SDK)).
+    Horizon {
+        /// Angle above the tangent plane below which samples do not occlude, in radians.
+        angle_bias: f32,
+        /// How strongly occlusion fades with distance, `0.0..=1.0`.
+        falloff: f32,
+    },
     /// The same horizon search, each slice's occluded arc weighted by the cosine to the
     /// normal projected onto the slice, as in GTAO (Jimenez et al. 2016): estimates the
     /// cosine-weighted AO. Pairs of opposite directions form a slice, so an odd
     /// `directions` is rounded up to even. About the cost of `Horizon`, plus a few
     /// transcendental functions per slice. The default.
-    #[default]
-    CosineHorizon,
+    CosineHorizon {
+        /// Angle above the tangent plane below which samples do not occlude, in radians.
+        angle_bias: f32,
+        /// How strongly occlusion fades with distance, `0.0..=1.0`.
+        falloff: f32,
+    },
     /// A bitmask of 32 angular sectors per slice (Therrien, Levesque & Gilet 2023),
     /// cosine-weighted: each sample marks the sectors between a surface's front and its
     /// back, the back being the next layer's back face where the layers captured one,
-    /// else the front plus [`thickness`](MultiLayerSsao::thickness). Light passes behind
-    /// thin objects and under gaps. Slices as in `CosineHorizon`; a little more
-    /// arithmetic per sample, and with more than one layer one byte per layer texel for
-    /// the facing of each surface.
-    VisibilityBitmask,
+    /// else the front plus `thickness`. Light passes behind thin objects and under gaps.
+    /// Slices as in `CosineHorizon`; a little more arithmetic per sample, and with more
+    /// than one layer one byte per layer texel for the facing of each surface.
+    VisibilityBitmask {
+        /// Assumed depth of a surface with no back face behind it, in world units.
+        thickness: f32,
+    },
     /// Rays in cosine-distributed directions around the normal, `directions` rays of
     /// `steps` points each, marched in view space out to the radius; a ray is blocked at
     /// the first point inside an occupied depth interval of any layer (from a front face
-    /// to the next back face, or to the front plus
-    /// [`thickness`](MultiLayerSsao::thickness)). Estimates the cosine-weighted AO the
-    /// way the reference does, but from the layers' samples; noisier than the slice
-    /// estimators for the same sample count. Facing costs as for `VisibilityBitmask`.
+    /// to the next back face, or to the front plus `thickness`). Estimates the
+    /// cosine-weighted AO the way the reference does, but from the layers' samples;
+    /// noisier than the slice estimators for the same sample count. Facing costs as for
+    /// `VisibilityBitmask`.
+    RayMarched {
+        /// Assumed depth of a surface with no back face behind it, in world units.
+        thickness: f32,
+    },
+}
+
+/// An estimator without its parameters: what the shaders are specialized on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum EstimatorKind {
+    Horizon,
+    CosineHorizon,
+    VisibilityBitmask,
     RayMarched,
 }
 
-impl OcclusionEstimator {
-    /// Every estimator.
-    pub const ALL: [Self; 4] = [
-        Self::Horizon,
-        Self::CosineHorizon,
-        Self::VisibilityBitmask,
-        Self::RayMarched,
-    ];
-
-    /// Lower-case name, as used in reports (`horizon`, `cosine_horizon`, `bitmask`,
-    /// `ray_marched`).
-    pub fn name(self) -> &'static str {
+impl EstimatorKind {
+    /// The name [`OcclusionEstimator::name`] gives.
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Self::Horizon => "horizon",
             Self::CosineHorizon => "cosine_horizon",
@@ -328,10 +259,269 @@ impl OcclusionEstimator {
             Self::RayMarched => "ray_marched",
         }
     }
+}
+
+impl Default for OcclusionEstimator {
+    fn default() -> Self {
+        Self::COSINE_HORIZON
+    }
+}
+
+impl OcclusionEstimator {
+    /// [`Horizon`](Self::Horizon) without angle bias or falloff, as the presets set the
+    /// slice estimators.
+    pub const HORIZON: Self = Self::Horizon {
+        angle_bias: 0.0,
+        falloff: 0.0,
+    };
+    /// [`Horizon`](Self::Horizon) with the HBAO SDK's parameters: `angle_bias = π/18`
+    /// (10°), `falloff = 1.0`.
+    pub const HBAO_SDK: Self = Self::Horizon {
+        angle_bias: core::f32::consts::PI / 18.0,
+        falloff: 1.0,
+    };
+    /// [`CosineHorizon`](Self::CosineHorizon) without angle bias or falloff: the
+    /// default, and `balanced`'s.
+    pub const COSINE_HORIZON: Self = Self::CosineHorizon {
+        angle_bias: 0.0,
+        falloff: 0.0,
+    };
+    /// [`VisibilityBitmask`](Self::VisibilityBitmask) with a thickness of 0.25 (half the
+    /// default radius): `quality`'s.
+    pub const VISIBILITY_BITMASK: Self = Self::VisibilityBitmask { thickness: 0.25 };
+    /// [`RayMarched`](Self::RayMarched) with a thickness of 0.25.
+    pub const RAY_MARCHED: Self = Self::RayMarched { thickness: 0.25 };
+
+    /// Every estimator, with the parameters of the constants above.
+    pub const ALL: [Self; 4] = [
+        Self::HORIZON,
+        Self::COSINE_HORIZON,
+        Self::VISIBILITY_BITMASK,
+        Self::RAY_MARCHED,
+    ];
+
+    /// Valid range of the slice estimators' `angle_bias`, in radians.
+    pub const ANGLE_BIAS_RANGE: RangeInclusive<f32> = 0.0..=core::f32::consts::FRAC_PI_3;
+    /// Valid range of the slice estimators' `falloff`.
+    pub const FALLOFF_RANGE: RangeInclusive<f32> = 0.0..=1.0;
+    /// Valid range of the bitmask's and the ray marcher's `thickness`, in world units.
+    pub const THICKNESS_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
+
+    /// Lower-case name, as used in reports (`horizon`, `cosine_horizon`, `bitmask`,
+    /// `ray_marched`).
+    pub fn name(self) -> &'static str {
+        self.kind().name()
+    }
+
+    /// The variant, without its parameters.
+    pub(crate) fn kind(self) -> EstimatorKind {
+        match self {
+            Self::Horizon { .. } => EstimatorKind::Horizon,
+            Self::CosineHorizon { .. } => EstimatorKind::CosineHorizon,
+            Self::VisibilityBitmask { .. } => EstimatorKind::VisibilityBitmask,
+            Self::RayMarched { .. } => EstimatorKind::RayMarched,
+        }
+    }
 
     /// Whether the estimator needs to know which way each layer's surface faces.
     pub(crate) fn uses_facing(self) -> bool {
-        matches!(self, Self::VisibilityBitmask | Self::RayMarched)
+        matches!(
+            self,
+            Self::VisibilityBitmask { .. } | Self::RayMarched { .. }
+        )
+    }
+
+    /// The angle bias the shader receives: the slice estimators' own, 0 for the others,
+    /// which do not read it.
+    pub(crate) fn angle_bias(self) -> f32 {
+        match self {
+            Self::Horizon { angle_bias, .. } | Self::CosineHorizon { angle_bias, .. } => angle_bias,
+            _ => 0.0,
+        }
+    }
+
+    /// The falloff the shader receives: the slice estimators' own, 0 for the others.
+    pub(crate) fn falloff(self) -> f32 {
+        match self {
+            Self::Horizon { falloff, .. } | Self::CosineHorizon { falloff, .. } => falloff,
+            _ => 0.0,
+        }
+    }
+
+    /// The thickness the shader receives: the bitmask's and the ray marcher's own, the
+    /// presets' 0.25 for the slice estimators, which do not read it.
+    pub(crate) fn thickness(self) -> f32 {
+        match self {
+            Self::VisibilityBitmask { thickness } | Self::RayMarched { thickness } => thickness,
+            _ => 0.25,
+        }
+    }
+}
+
+/// The depth layers [`MultiLayerSsao`] samples, and how they are captured.
+///
+/// A single depth buffer holds nothing behind the first surface, so surfaces hidden
+/// behind a foreground object cannot occlude (missing occlusion behind poles, halos
+/// around objects in front of walls). With more than one layer, a depth-peeling pass
+/// renders the camera's opaque meshes once per layer (or once for all of them, see
+/// [`capture`](Self::capture)), each layer keeping the nearest surface at least
+/// [`separation`](Self::separation) behind the previous one, and every sample takes the
+/// highest horizon over all layers (Bavoil & Sainz 2009). Front and back faces are both
+/// peeled behind the first layer, so a closed object takes two layers (its front and its
+/// back): three layers reach the surface behind it. `StandardMaterial` alpha masks hold in
+/// every layer.
+///
+/// The layers are rendered when there is more than one, or a [`border`](Self::border);
+/// every field but `count` and `border` is used only then.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Default, Debug, PartialEq, Clone)]
+pub struct DepthLayers {
+    /// Number of depth layers the AO sees, the first surface included; the most it may
+    /// reach with [`auto_count`](Self::auto_count).
+    ///
+    /// Range: `1..=8`. Default: `1` (no peeling pass, no layer texture). Each layer costs
+    /// about one more depth prepass (all of the camera's opaque meshes drawn again; the
+    /// measured cost per layer is in BENCHMARKS.md, "Depth layers and border"), 4 bytes per
+    /// pixel of the layers' size (see [`border`](Self::border)), another 4 per texel of
+    /// their half-resolution copy in `Half` and `Dual`, and a depth fetch per sample in
+    /// the AO pass. Lightmapped meshes are left out of the layers behind the first and of
+    /// the border.
+    pub count: u32,
+    /// Smallest distance behind the previous layer at which a surface enters the next
+    /// one, in world units (view depth).
+    ///
+    /// Keeps a layer from repeating the previous surface, and skips surfaces too close
+    /// behind it to matter, as the deep G-buffer's minimum separation does (Mara et al.
+    /// 2016). Range: `1e-6..=1e6`. Default: `0.05`. Free.
+    pub separation: f32,
+    /// How the layers are captured: one pass per layer (depth peeling), or every layer
+    /// in one pass.
+    ///
+    /// Default: [`LayerCapture::DepthPeeling`]. See [`LayerCapture`] for what each costs;
+    /// both give the same layers wherever a texel holds no more surfaces than there are
+    /// layers.
+    pub capture: LayerCapture,
+    /// Whether the number of layers follows the scene, [`count`](Self::count) being the
+    /// most it may reach.
+    ///
+    /// The plugin counts on the GPU how many viewport pixels each layer holds (read back
+    /// a frame or two later, like the refined fraction), and from then on samples the
+    /// leading layers that each hold more than
+    /// [`AUTO_MIN_COVERAGE`](Self::AUTO_MIN_COVERAGE) of the pixels, and captures one
+    /// layer more, whose count says when the scene needs more. Where even that one is
+    /// covered, it captures and samples every layer up to `count` until the next count.
+    /// Layer textures follow the layers captured. The count is the
+    /// [`LAYERS_IN_USE`](crate::diagnostics::LAYERS_IN_USE) diagnostic. Default: `false`.
+    /// Costs one small compute pass reading every layer once; saves the layers a scene
+    /// does not need (a closed object in front of a wall needs three, a room seen from
+    /// inside one).
+    pub auto_count: bool,
+    /// Whether the layers leave out surfaces too far behind every visible point to
+    /// occlude one.
+    ///
+    /// Before the capture, a compute pass reads the prepass depth in tiles of
+    /// 16 × 16 pixels and finds, for every layer texel, the farthest view depth that any
+    /// visible point whose kernel can reach the texel lies at, plus the
+    /// [`radius`](MultiLayerSsao::radius) and the [`separation`](Self::separation). A
+    /// kernel's reach is its radius in pixels at the nearest depth of its tile (within
+    /// the [`max_footprint`](MultiLayerSsao::max_footprint) clamp and the viewport's
+    /// diagonal), and for the ray marcher, whose points nearer the eye than the pixel
+    /// project farther out, the projection of such a point, so the bound is
+    /// conservative: a surface behind it is farther than the radius from every point
+    /// whose samples can land on it, and the estimators give it no weight. The capture
+    /// then drops such surfaces, so the layers (and a single pass's lists) hold only
+    /// surfaces that can occlude, and the [automatic count](Self::auto_count) counts only
+    /// those. Where the estimator tells front faces from back faces
+    /// ([`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask),
+    /// [`RayMarched`](OcclusionEstimator::RayMarched)), the nearest surface behind the
+    /// bound is kept too: it may be the back face that ends a reachable front face.
+    ///
+    /// Default: `true`. Costs two small compute dispatches over the tiles, 12 bytes per
+    /// tile, and one storage read per layer fragment; the AO is the same as without it
+    /// wherever the layers held every surface.
+    pub skip_unreachable: bool,
+    /// Extra pixels rendered around the viewport on every side, so samples near the
+    /// screen's edges find the occluders just outside it.
+    ///
+    /// The layers are rendered with the camera's projection widened to
+    /// `(width + 2B) × (height + 2B)` pixels, viewport pixel `i` landing on layer pixel
+    /// `i + B`, and the camera's culling frustum is widened alike, so meshes only in the
+    /// border are drawn (by every pass of the camera, its main pass included, which
+    /// discards them after culling). Any border renders the layers, even with one layer.
+    ///
+    /// Default: [`SsaoBorder::NONE`]. Costs `(1 + 2B / width) · (1 + 2B / height)` times
+    /// the layers' pixels.
+    pub border: SsaoBorder,
+}
+
+impl DepthLayers {
+    /// One layer, the default separation, depth peeling, no automatic count, the skip
+    /// rule on, no border: nothing is rendered beyond Bevy's prepass. The
+    /// [`Default`].
+    pub const DEFAULT: Self = Self {
+        count: 1,
+        separation: 0.05,
+        capture: LayerCapture::DepthPeeling,
+        auto_count: false,
+        skip_unreachable: true,
+        border: SsaoBorder::NONE,
+    };
+
+    /// Valid range of [`count`](Self::count).
+    pub const COUNT_RANGE: RangeInclusive<u32> = 1..=8;
+    /// Valid range of [`separation`](Self::separation), in world units.
+    pub const SEPARATION_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
+    /// Valid range of [`SsaoBorder::Pixels`], in pixels.
+    pub const BORDER_RANGE: RangeInclusive<u32> = 0..=1024;
+    /// The share of the viewport's pixels a layer must hold for
+    /// [`auto_count`](Self::auto_count) to keep sampling it: 1 %, so a layer that
+    /// matters to a visible part of the image stays while stray texels (a silhouette's
+    /// edge, a sliver behind a seam) do not cost a layer.
+    pub const AUTO_MIN_COVERAGE: f32 = 0.01;
+}
+
+impl Default for DepthLayers {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// The depth-aware separable blur that smooths [`MultiLayerSsao`]'s noise.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Default, Debug, PartialEq, Clone)]
+pub struct AoBlur {
+    /// Half-width of the blur, in pixels; `0` switches the blur off.
+    ///
+    /// Range: `0..=16`. Default: `4`. Costs `2 × (2 × radius + 1)` fetches per pixel and
+    /// one extra full-resolution texture when non-zero.
+    pub radius: u32,
+    /// How strongly the blur stops at depth edges: a tap whose view depth differs from
+    /// the centre's by the fraction `Δz / z` gets the weight `exp2(−(Δz / z · sharpness)²)`.
+    ///
+    /// Range: `0.0..=1000.0`. Default: `40.0`. `0` blurs across edges. Free.
+    pub sharpness: f32,
+}
+
+impl AoBlur {
+    /// A 4-pixel blur of sharpness 40: the [`Default`], and `balanced`'s.
+    pub const DEFAULT: Self = Self {
+        radius: 4,
+        sharpness: 40.0,
+    };
+    /// No blur.
+    pub const OFF: Self = Self {
+        radius: 0,
+        ..Self::DEFAULT
+    };
+    /// Valid range of [`radius`](Self::radius), in pixels.
+    pub const RADIUS_RANGE: RangeInclusive<u32> = 0..=16;
+    /// Valid range of [`sharpness`](Self::sharpness).
+    pub const SHARPNESS_RANGE: RangeInclusive<f32> = 0.0..=1000.0;
+}
+
+impl Default for AoBlur {
+    fn default() -> Self {
+        Self::DEFAULT
     }
 }
 
@@ -397,9 +587,9 @@ impl RefinementWindow {
 /// How [`MultiLayerSsao`]'s depth layers are captured.
 ///
 /// Both draw the camera's opaque meshes over the widened frustum of the
-/// [`border`](MultiLayerSsao::border), with the same vertex shader, culling and alpha masks,
+/// [`border`](DepthLayers::border), with the same vertex shader, culling and alpha masks,
 /// and layer 0 inside the viewport is the prepass depth itself. They keep, per texel, the
-/// nearest surface at least [`layer_separation`](MultiLayerSsao::layer_separation) behind the
+/// nearest surface at least [`separation`](DepthLayers::separation) behind the
 /// previous layer's.
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[reflect(Default, Debug, PartialEq, Hash, Clone)]
@@ -411,7 +601,7 @@ pub enum LayerCapture {
     #[default]
     DepthPeeling,
     /// A k-buffer (Bavoil et al. 2007): the meshes are drawn once, and every fragment is
-    /// inserted with storage-buffer atomics into a per-texel list of the `layers` nearest
+    /// inserted with storage-buffer atomics into a per-texel list of the `count` nearest
     /// surfaces, which one full-screen pass per layer then turns into the layers. Inside
     /// the viewport, where layer 0 is the prepass, the separation is applied on
     /// insertion: a fragment less than the separation behind the prepass depth is not
@@ -423,7 +613,7 @@ pub enum LayerCapture {
     /// other two hold the facing.
     ///
     /// Costs one geometry pass with an atomic insertion per fragment (a fragment behind a
-    /// full list is left out after one load), and `4 × layers` bytes per layer pixel for
+    /// full list is left out after one load), and `4 × count` bytes per layer pixel for
     /// the list. With one layer (a border alone) the layers are peeled: one pass either
     /// way, and the depth test is cheaper than the list. Needs fragment-shader storage
     /// writes (wgpu's `FRAGMENT_WRITABLE_STORAGE`) and a storage binding that holds the
@@ -469,8 +659,15 @@ impl Default for SsaoBorder {
 }
 
 /// What a camera with [`MultiLayerSsao`] shows instead of, or on top of, its lit image.
-#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-#[reflect(Default, Debug, PartialEq, Hash, Clone)]
+///
+/// A component of its own, beside [`MultiLayerSsao`], so that switching it changes none
+/// of the AO's settings (and keeps the [temporal](MultiLayerSsao::temporal_frames)
+/// history): a camera without it shows the lit image. A debug view other than
+/// [`None`](Self::None) costs one extra full-screen pass; the layer views' index is
+/// clamped into the layers there are, with one warning, as
+/// [`validate_for`](Self::validate_for) says.
+#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[reflect(Component, Default, Debug, PartialEq, Hash, Clone)]
 pub enum SsaoDebugView {
     /// The lit image, with ambient occlusion applied to ambient and indirect light.
     #[default]
@@ -509,6 +706,49 @@ pub enum SsaoDebugView {
     Border,
 }
 
+impl SsaoDebugView {
+    /// Whether the view shows the ambient occlusion itself (the lit image, or the AO as
+    /// grey levels), which the blur and the temporal accumulation then work on.
+    pub(crate) fn shows_ao(self) -> bool {
+        matches!(self, Self::None | Self::AmbientOcclusion)
+    }
+
+    /// Checks the layer index of [`DepthLayer`](Self::DepthLayer) and
+    /// [`LayerFacing`](Self::LayerFacing) against the layers `settings` has
+    /// (`0..=count − 1`, after the count is clamped into its range); the field is named
+    /// `debug_view.layer`. Rendering never needs this: the index is clamped.
+    pub fn validate_for(&self, settings: &MultiLayerSsao) -> Result<(), MultiLayerSsaoError> {
+        let mut fields = Vec::new();
+        self.clamp_reporting(settings, |field| fields.push(field));
+        MultiLayerSsaoError::from_fields(fields)
+    }
+
+    /// A copy with the layer index clamped into the layers `settings` has.
+    pub fn clamped_for(&self, settings: &MultiLayerSsao) -> Self {
+        self.clamp_reporting(settings, |_| {})
+    }
+
+    pub(crate) fn clamp_reporting(
+        &self,
+        settings: &MultiLayerSsao,
+        mut report: impl FnMut(OutOfRangeField),
+    ) -> Self {
+        let layers = settings.layers.count.clamp_into(&DepthLayers::COUNT_RANGE);
+        let range = 0..=layers - 1;
+        let mut layer = |k: u32| {
+            if !range.contains(&k) {
+                report(OutOfRangeField::new("debug_view.layer", k, &range));
+            }
+            k.clamp_into(&range)
+        };
+        match *self {
+            Self::DepthLayer(k) => Self::DepthLayer(layer(k)),
+            Self::LayerFacing(k) => Self::LayerFacing(layer(k)),
+            other => other,
+        }
+    }
+}
+
 /// MSAA is not supported yet, and `Camera3d` brings 4× MSAA as a required component, which
 /// our own requirement cannot override: switch it off when the component is added.
 fn switch_msaa_off(mut world: DeferredWorld, context: HookContext) {
@@ -528,38 +768,17 @@ impl MultiLayerSsao {
     pub const DIRECTIONS_RANGE: RangeInclusive<u32> = 1..=32;
     /// Valid range of [`steps`](Self::steps).
     pub const STEPS_RANGE: RangeInclusive<u32> = 1..=32;
-    /// Valid range of [`angle_bias`](Self::angle_bias), in radians.
-    pub const ANGLE_BIAS_RANGE: RangeInclusive<f32> = 0.0..=core::f32::consts::FRAC_PI_3;
-    /// Valid range of [`falloff`](Self::falloff).
-    pub const FALLOFF_RANGE: RangeInclusive<f32> = 0.0..=1.0;
     /// Valid range of [`intensity`](Self::intensity).
     pub const INTENSITY_RANGE: RangeInclusive<f32> = 0.0..=4.0;
     /// Valid range of [`power`](Self::power).
     pub const POWER_RANGE: RangeInclusive<f32> = 0.1..=8.0;
-    /// Valid range of [`blur_radius`](Self::blur_radius), in pixels.
-    pub const BLUR_RADIUS_RANGE: RangeInclusive<u32> = 0..=16;
-    /// Valid range of [`blur_sharpness`](Self::blur_sharpness).
-    pub const BLUR_SHARPNESS_RANGE: RangeInclusive<f32> = 0.0..=1000.0;
     /// Valid range of [`max_footprint`](Self::max_footprint), as a fraction of the
     /// viewport's width.
     pub const MAX_FOOTPRINT_RANGE: RangeInclusive<f32> = 0.0..=1.0;
     /// Valid range of the [`SsaoResolution::Dual`] threshold.
     pub const THRESHOLD_RANGE: RangeInclusive<f32> = 0.0..=1.0;
-    /// Valid range of [`layers`](Self::layers).
-    pub const LAYERS_RANGE: RangeInclusive<u32> = 1..=8;
-    /// Valid range of [`layer_separation`](Self::layer_separation), in world units.
-    pub const LAYER_SEPARATION_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
-    /// The share of the viewport's pixels a layer must hold for
-    /// [`auto_layers`](Self::auto_layers) to keep sampling it: 1 %, so a layer that
-    /// matters to a visible part of the image stays while stray texels (a silhouette's
-    /// edge, a sliver behind a seam) do not cost a layer.
-    pub const AUTO_LAYER_MIN_COVERAGE: f32 = 0.01;
-    /// Valid range of [`thickness`](Self::thickness), in world units.
-    pub const THICKNESS_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
     /// Valid range of [`temporal_frames`](Self::temporal_frames), in frames.
     pub const TEMPORAL_FRAMES_RANGE: RangeInclusive<u32> = 0..=64;
-    /// Valid range of [`SsaoBorder::Pixels`], in pixels.
-    pub const BORDER_RANGE: RangeInclusive<u32> = 0..=1024;
 
     /// [`BALANCED`](Self::BALANCED)'s samples at [`Half`](SsaoResolution::Half)
     /// resolution: about a quarter of the AO pass, for less detail on thin geometry (see
@@ -572,53 +791,50 @@ impl MultiLayerSsao {
     /// 4 directions (2 slices) × 8 steps of the
     /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon) estimator, without angle bias
     /// or falloff, at [`Dual`](SsaoResolution::Dual) resolution (threshold 0.1, 3×3
-    /// window), a 4-pixel blur. The default. The trade-off report (BENCHMARKS.md) chose the
-    /// estimator and its parameters: at about HBAO's cost it estimates the cosine-weighted
-    /// AO the reference measures, and removes most of HBAO's brightness bias.
+    /// window), a 4-pixel blur, one layer. The default. The trade-off report
+    /// (BENCHMARKS.md) chose the estimator and its parameters: at about HBAO's cost it
+    /// estimates the cosine-weighted AO the reference measures, and removes most of
+    /// HBAO's brightness bias.
     pub const BALANCED: Self = Self {
         radius: 0.5,
         directions: 4,
         steps: 8,
-        angle_bias: 0.0,
-        falloff: 0.0,
         intensity: 1.0,
         power: 1.0,
-        blur_radius: 4,
-        blur_sharpness: 40.0,
         max_footprint: None,
         resolution: SsaoResolution::DUAL,
-        layers: 1,
-        layer_separation: 0.05,
-        layer_capture: LayerCapture::DepthPeeling,
-        auto_layers: false,
-        skip_unreachable: true,
-        border: SsaoBorder::NONE,
-        estimator: OcclusionEstimator::CosineHorizon,
-        thickness: 0.25,
+        estimator: OcclusionEstimator::COSINE_HORIZON,
+        layers: DepthLayers::DEFAULT,
+        blur: AoBlur::DEFAULT,
         temporal_frames: 0,
-        debug_view: SsaoDebugView::None,
     };
 
     /// 8 directions (4 slices) × 16 steps of the
-    /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) estimator at
-    /// [`Dual`](SsaoResolution::Dual) resolution with a tighter threshold (0.05) and a 5×5
-    /// window, a 6-pixel blur, 3 depth [`layers`](Self::layers) and [`SsaoBorder::Auto`]:
-    /// the most accurate preset, for stills and fast GPUs. The bitmask lets the layers
-    /// count what they occupy (light passes behind thin objects, hidden occluders count);
-    /// in the trade-off report (BENCHMARKS.md) it is the most accurate configuration on the
-    /// scenes with depth complexity, at several times `balanced`'s GPU time. See
-    /// [`gpu_memory`](Self::gpu_memory) for its texture memory.
+    /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) estimator (thickness
+    /// 0.25) at [`Dual`](SsaoResolution::Dual) resolution with a tighter threshold (0.05)
+    /// and a 5×5 window, a 6-pixel blur, 3 depth [`layers`](DepthLayers::count) and
+    /// [`SsaoBorder::Auto`]: the most accurate preset, for stills and fast GPUs. The
+    /// bitmask lets the layers count what they occupy (light passes behind thin objects,
+    /// hidden occluders count); in the trade-off report (BENCHMARKS.md) it is the most
+    /// accurate configuration on the scenes with depth complexity, at several times
+    /// `balanced`'s GPU time. See [`gpu_memory`](Self::gpu_memory) for its texture memory.
     pub const QUALITY: Self = Self {
         directions: 8,
         steps: 16,
-        blur_radius: 6,
         resolution: SsaoResolution::Dual {
             threshold: 0.05,
             window: RefinementWindow::Texels5x5,
         },
-        layers: 3,
-        border: SsaoBorder::Auto,
-        estimator: OcclusionEstimator::VisibilityBitmask,
+        estimator: OcclusionEstimator::VISIBILITY_BITMASK,
+        layers: DepthLayers {
+            count: 3,
+            border: SsaoBorder::Auto,
+            ..DepthLayers::DEFAULT
+        },
+        blur: AoBlur {
+            radius: 6,
+            ..AoBlur::DEFAULT
+        },
         ..Self::BALANCED
     };
 
@@ -644,28 +860,20 @@ impl MultiLayerSsao {
     }
 
     /// Whether the blur stage runs: a non-zero radius, and a debug view that shows AO.
-    pub(crate) fn blurs(&self) -> bool {
-        self.blur_radius > 0
-            && matches!(
-                self.debug_view,
-                SsaoDebugView::None | SsaoDebugView::AmbientOcclusion
-            )
+    pub(crate) fn blurs(&self, debug_view: SsaoDebugView) -> bool {
+        self.blur.radius > 0 && debug_view.shows_ao()
     }
 
     /// Whether the settings ask for temporal accumulation (see
-    /// [`temporal_frames`](Self::temporal_frames)).
-    pub(crate) fn accumulates(&self) -> bool {
-        self.temporal_frames > 1
-            && matches!(
-                self.debug_view,
-                SsaoDebugView::None | SsaoDebugView::AmbientOcclusion
-            )
+    /// [`temporal_frames`](Self::temporal_frames)) under `debug_view`.
+    pub(crate) fn accumulates(&self, debug_view: SsaoDebugView) -> bool {
+        self.temporal_frames > 1 && debug_view.shows_ao()
     }
 
     /// The border in pixels for a viewport `width` pixels wide, rounded up to even,
     /// before any limit of the GPU.
     pub(crate) fn border_pixels(&self, width: u32) -> u32 {
-        let pixels = match self.border {
+        let pixels = match self.layers.border {
             SsaoBorder::Pixels(pixels) => pixels,
             SsaoBorder::Auto => {
                 let fraction = self.max_footprint.unwrap_or(SsaoBorder::AUTO_FRACTION);
@@ -677,161 +885,249 @@ impl MultiLayerSsao {
 
     /// Whether the depth layers are rendered: more than one layer, or a border.
     pub(crate) fn peels(&self, width: u32) -> bool {
-        self.layers > 1 || self.border_pixels(width) > 0
+        self.layers.count > 1 || self.border_pixels(width) > 0
     }
 
-    /// Checks every field against its documented range.
+    /// Checks every ranged field against its documented range.
     ///
-    /// Returns all offending fields at once (see [`MultiLayerSsaoError::fields`]).
-    /// Rendering never needs this: out-of-range values are clamped (see
-    /// [`clamped`](Self::clamped)). A field is reported exactly when `clamped` changes it.
+    /// Returns all offending fields at once (see [`MultiLayerSsaoError::fields`]), named
+    /// by their path (`radius`, `layers.count`, `estimator.thickness`, …). Rendering never
+    /// needs this: out-of-range values are clamped (see [`clamped`](Self::clamped)). A
+    /// field is reported exactly when `clamped` changes it.
     pub fn validate(&self) -> Result<(), MultiLayerSsaoError> {
         let mut fields = Vec::new();
         self.clamp_reporting(|field| fields.push(field));
-        if fields.is_empty() {
-            Ok(())
-        } else {
-            Err(MultiLayerSsaoError { fields })
-        }
+        MultiLayerSsaoError::from_fields(fields)
     }
 
-    /// A copy with every field clamped into its range.
+    /// A copy with every ranged field clamped into its range.
     ///
     /// A non-finite value becomes the default for its field, since it has no nearest
-    /// bound that would mean anything.
+    /// bound that would mean anything (a non-finite footprint clamp becomes `None`).
     pub fn clamped(&self) -> Self {
         self.clamp_reporting(|_| {})
     }
 
-    /// The one table of fields and ranges: the settings clamped into range, every field
-    /// outside its range reported on the way. [`validate`](Self::validate) and
-    /// [`clamped`](Self::clamped) (and through it the plugin's warnings) both come from
-    /// here, so they cannot disagree.
-    fn clamp_reporting(&self, mut report: impl FnMut(OutOfRangeField)) -> Self {
-        let default = Self::default();
-        let mut f32_field =
-            |name: &'static str, value: f32, range: RangeInclusive<f32>, fallback| {
-                // NaN is in no range.
-                if !range.contains(&value) {
-                    report(OutOfRangeField::new(name, value, &range));
-                }
-                clamp_f32(value, range, fallback)
-            };
-        let radius = f32_field("radius", self.radius, Self::RADIUS_RANGE, default.radius);
-        let angle_bias = f32_field(
-            "angle_bias",
-            self.angle_bias,
-            Self::ANGLE_BIAS_RANGE,
-            default.angle_bias,
-        );
-        let falloff = f32_field(
-            "falloff",
-            self.falloff,
-            Self::FALLOFF_RANGE,
-            default.falloff,
-        );
-        let intensity = f32_field(
-            "intensity",
-            self.intensity,
-            Self::INTENSITY_RANGE,
-            default.intensity,
-        );
-        let power = f32_field("power", self.power, Self::POWER_RANGE, default.power);
-        let blur_sharpness = f32_field(
-            "blur_sharpness",
-            self.blur_sharpness,
-            Self::BLUR_SHARPNESS_RANGE,
-            default.blur_sharpness,
-        );
-        // A non-finite clamp means none.
-        let max_footprint = self.max_footprint.and_then(|value| {
-            let clamped = f32_field("max_footprint", value, Self::MAX_FOOTPRINT_RANGE, f32::NAN);
-            clamped.is_finite().then_some(clamped)
-        });
-        let resolution = match self.resolution {
-            SsaoResolution::Dual { threshold, window } => SsaoResolution::Dual {
-                threshold: f32_field(
-                    "resolution.threshold",
-                    threshold,
-                    Self::THRESHOLD_RANGE,
-                    0.1,
-                ),
-                window,
-            },
-            other => other,
-        };
-        let layer_separation = f32_field(
-            "layer_separation",
-            self.layer_separation,
-            Self::LAYER_SEPARATION_RANGE,
-            default.layer_separation,
-        );
-        let thickness = f32_field(
-            "thickness",
-            self.thickness,
-            Self::THICKNESS_RANGE,
-            default.thickness,
-        );
-        let mut u32_field = |name: &'static str, value: u32, range: RangeInclusive<u32>| {
-            if !range.contains(&value) {
-                report(OutOfRangeField::new(name, value, &range));
-            }
-            value.clamp_into(&range)
-        };
-        let directions = u32_field("directions", self.directions, Self::DIRECTIONS_RANGE);
-        let steps = u32_field("steps", self.steps, Self::STEPS_RANGE);
-        let blur_radius = u32_field("blur_radius", self.blur_radius, Self::BLUR_RADIUS_RANGE);
-        let layers = u32_field("layers", self.layers, Self::LAYERS_RANGE);
-        let border = match self.border {
-            SsaoBorder::Pixels(pixels) => {
-                SsaoBorder::Pixels(u32_field("border", pixels, Self::BORDER_RANGE))
-            }
-            SsaoBorder::Auto => SsaoBorder::Auto,
-        };
-        let temporal_frames = u32_field(
-            "temporal_frames",
-            self.temporal_frames,
-            Self::TEMPORAL_FRAMES_RANGE,
-        );
-        // A layer's debug view names one of the layers there are.
-        let layer_range = 0..=layers - 1;
-        let debug_view = match self.debug_view {
-            SsaoDebugView::DepthLayer(k) => {
-                SsaoDebugView::DepthLayer(u32_field("debug_view.layer", k, layer_range))
-            }
-            SsaoDebugView::LayerFacing(k) => {
-                SsaoDebugView::LayerFacing(u32_field("debug_view.layer", k, layer_range))
-            }
-            other => other,
-        };
-        Self {
-            radius,
-            directions,
-            steps,
-            angle_bias,
-            falloff,
-            intensity,
-            power,
-            blur_radius,
-            blur_sharpness,
-            max_footprint,
-            resolution,
-            layers,
-            layer_separation,
-            layer_capture: self.layer_capture,
-            auto_layers: self.auto_layers,
-            skip_unreachable: self.skip_unreachable,
-            border,
-            estimator: self.estimator,
-            thickness,
-            temporal_frames,
-            debug_view,
+    /// The settings clamped into range by the one table of fields ([`F32_FIELDS`],
+    /// [`U32_FIELDS`]), every field outside its range reported on the way.
+    /// [`validate`](Self::validate) and [`clamped`](Self::clamped) (and through it the
+    /// plugin's warnings) both come from here, so they cannot disagree.
+    pub(crate) fn clamp_reporting(&self, mut report: impl FnMut(OutOfRangeField)) -> Self {
+        let mut settings = self.clone();
+        for field in &F32_FIELDS {
+            field.clamp(&mut settings, &mut report);
         }
+        for field in &U32_FIELDS {
+            field.clamp(&mut settings, &mut report);
+        }
+        settings
     }
 }
 
-/// `value.clamp_into(&range)`: the value clamped into an inclusive range.
-trait ClampInto: PartialOrd + Copy {
+/// One ranged field of [`MultiLayerSsao`]: the name it is reported by, its range, the
+/// value a non-finite float becomes, and how it is read and written.
+struct RangedField<T: 'static> {
+    name: &'static str,
+    range: RangeInclusive<T>,
+    fallback: T,
+    /// The field's value, where the settings have it: a variant's field exists only in
+    /// its variant, the clamp only when it is `Some`, the border's pixels only for
+    /// `Pixels`.
+    get: fn(&MultiLayerSsao) -> Option<T>,
+    /// Makes the field hold the value, switching to its variant where it has none.
+    set: fn(&mut MultiLayerSsao, T),
+}
+
+impl<T: RangedValue> RangedField<T> {
+    fn clamp(&self, settings: &mut MultiLayerSsao, report: &mut impl FnMut(OutOfRangeField)) {
+        let Some(value) = (self.get)(settings) else {
+            return;
+        };
+        // NaN is in no range.
+        if self.range.contains(&value) {
+            return;
+        }
+        report(OutOfRangeField::new(self.name, value, &self.range));
+        let clamped = if value.is_finite_value() {
+            value.clamp_into(&self.range)
+        } else {
+            self.fallback
+        };
+        (self.set)(settings, clamped);
+    }
+}
+
+type S = MultiLayerSsao;
+type E = OcclusionEstimator;
+
+/// The float fields, in declaration order.
+const F32_FIELDS: [RangedField<f32>; 10] = [
+    RangedField {
+        name: "radius",
+        range: S::RADIUS_RANGE,
+        fallback: S::BALANCED.radius,
+        get: |s| Some(s.radius),
+        set: |s, v| s.radius = v,
+    },
+    RangedField {
+        name: "intensity",
+        range: S::INTENSITY_RANGE,
+        fallback: S::BALANCED.intensity,
+        get: |s| Some(s.intensity),
+        set: |s, v| s.intensity = v,
+    },
+    RangedField {
+        name: "power",
+        range: S::POWER_RANGE,
+        fallback: S::BALANCED.power,
+        get: |s| Some(s.power),
+        set: |s, v| s.power = v,
+    },
+    RangedField {
+        name: "max_footprint",
+        range: S::MAX_FOOTPRINT_RANGE,
+        // A non-finite clamp means none.
+        fallback: f32::NAN,
+        get: |s| s.max_footprint,
+        set: |s, v| s.max_footprint = v.is_finite().then_some(v),
+    },
+    RangedField {
+        name: "resolution.threshold",
+        range: S::THRESHOLD_RANGE,
+        fallback: 0.1,
+        get: |s| match s.resolution {
+            SsaoResolution::Dual { threshold, .. } => Some(threshold),
+            _ => None,
+        },
+        set: |s, v| match &mut s.resolution {
+            SsaoResolution::Dual { threshold, .. } => *threshold = v,
+            other => {
+                *other = SsaoResolution::Dual {
+                    threshold: v,
+                    window: RefinementWindow::Texels3x3,
+                }
+            }
+        },
+    },
+    RangedField {
+        name: "estimator.angle_bias",
+        range: E::ANGLE_BIAS_RANGE,
+        fallback: 0.0,
+        get: |s| match s.estimator {
+            E::Horizon { angle_bias, .. } | E::CosineHorizon { angle_bias, .. } => Some(angle_bias),
+            _ => None,
+        },
+        set: |s, v| match &mut s.estimator {
+            E::Horizon { angle_bias, .. } | E::CosineHorizon { angle_bias, .. } => *angle_bias = v,
+            other => {
+                *other = E::CosineHorizon {
+                    angle_bias: v,
+                    falloff: 0.0,
+                }
+            }
+        },
+    },
+    RangedField {
+        name: "estimator.falloff",
+        range: E::FALLOFF_RANGE,
+        fallback: 0.0,
+        get: |s| match s.estimator {
+            E::Horizon { falloff, .. } | E::CosineHorizon { falloff, .. } => Some(falloff),
+            _ => None,
+        },
+        set: |s, v| match &mut s.estimator {
+            E::Horizon { falloff, .. } | E::CosineHorizon { falloff, .. } => *falloff = v,
+            other => {
+                *other = E::CosineHorizon {
+                    angle_bias: 0.0,
+                    falloff: v,
+                }
+            }
+        },
+    },
+    RangedField {
+        name: "estimator.thickness",
+        range: E::THICKNESS_RANGE,
+        fallback: 0.25,
+        get: |s| match s.estimator {
+            E::VisibilityBitmask { thickness } | E::RayMarched { thickness } => Some(thickness),
+            _ => None,
+        },
+        set: |s, v| match &mut s.estimator {
+            E::VisibilityBitmask { thickness } | E::RayMarched { thickness } => *thickness = v,
+            other => *other = E::VisibilityBitmask { thickness: v },
+        },
+    },
+    RangedField {
+        name: "layers.separation",
+        range: DepthLayers::SEPARATION_RANGE,
+        fallback: DepthLayers::DEFAULT.separation,
+        get: |s| Some(s.layers.separation),
+        set: |s, v| s.layers.separation = v,
+    },
+    RangedField {
+        name: "blur.sharpness",
+        range: AoBlur::SHARPNESS_RANGE,
+        fallback: AoBlur::DEFAULT.sharpness,
+        get: |s| Some(s.blur.sharpness),
+        set: |s, v| s.blur.sharpness = v,
+    },
+];
+
+/// The integer fields, in declaration order.
+const U32_FIELDS: [RangedField<u32>; 6] = [
+    RangedField {
+        name: "directions",
+        range: S::DIRECTIONS_RANGE,
+        fallback: S::BALANCED.directions,
+        get: |s| Some(s.directions),
+        set: |s, v| s.directions = v,
+    },
+    RangedField {
+        name: "steps",
+        range: S::STEPS_RANGE,
+        fallback: S::BALANCED.steps,
+        get: |s| Some(s.steps),
+        set: |s, v| s.steps = v,
+    },
+    RangedField {
+        name: "layers.count",
+        range: DepthLayers::COUNT_RANGE,
+        fallback: DepthLayers::DEFAULT.count,
+        get: |s| Some(s.layers.count),
+        set: |s, v| s.layers.count = v,
+    },
+    RangedField {
+        name: "layers.border",
+        range: DepthLayers::BORDER_RANGE,
+        fallback: 0,
+        get: |s| match s.layers.border {
+            SsaoBorder::Pixels(pixels) => Some(pixels),
+            SsaoBorder::Auto => None,
+        },
+        set: |s, v| s.layers.border = SsaoBorder::Pixels(v),
+    },
+    RangedField {
+        name: "blur.radius",
+        range: AoBlur::RADIUS_RANGE,
+        fallback: AoBlur::DEFAULT.radius,
+        get: |s| Some(s.blur.radius),
+        set: |s, v| s.blur.radius = v,
+    },
+    RangedField {
+        name: "temporal_frames",
+        range: S::TEMPORAL_FRAMES_RANGE,
+        fallback: 0,
+        get: |s| Some(s.temporal_frames),
+        set: |s, v| s.temporal_frames = v,
+    },
+];
+
+/// A value a ranged field holds: ordered, printable, and finite or not.
+trait RangedValue: PartialOrd + Copy + fmt::Display + 'static {
+    fn is_finite_value(self) -> bool;
+
+    /// The value clamped into an inclusive range.
     fn clamp_into(self, range: &RangeInclusive<Self>) -> Self {
         if self < *range.start() {
             *range.start()
@@ -843,21 +1139,22 @@ trait ClampInto: PartialOrd + Copy {
     }
 }
 
-impl ClampInto for u32 {}
-impl ClampInto for f32 {}
-
-fn clamp_f32(value: f32, range: RangeInclusive<f32>, fallback: f32) -> f32 {
-    if value.is_finite() {
-        value.clamp_into(&range)
-    } else {
-        fallback
+impl RangedValue for u32 {
+    fn is_finite_value(self) -> bool {
+        true
     }
 }
 
-/// One field of [`MultiLayerSsao`] outside its documented range.
+impl RangedValue for f32 {
+    fn is_finite_value(self) -> bool {
+        self.is_finite()
+    }
+}
+
+/// One field of [`MultiLayerSsao`] (or [`SsaoDebugView`]) outside its documented range.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct OutOfRangeField {
-    /// The field's name, as in the struct.
+    /// The field's path from the component, as in `layers.count` or `blur.radius`.
     pub name: &'static str,
     /// The offending value, formatted.
     pub value: String,
@@ -890,6 +1187,16 @@ impl fmt::Display for OutOfRangeField {
 pub struct MultiLayerSsaoError {
     /// The offending fields, floats first, then integers, each in declaration order.
     pub fields: Vec<OutOfRangeField>,
+}
+
+impl MultiLayerSsaoError {
+    fn from_fields(fields: Vec<OutOfRangeField>) -> Result<(), Self> {
+        if fields.is_empty() {
+            Ok(())
+        } else {
+            Err(Self { fields })
+        }
+    }
 }
 
 impl fmt::Display for MultiLayerSsaoError {
@@ -935,6 +1242,12 @@ mod tests {
         assert_eq!(MultiLayerSsao::balanced(), MultiLayerSsao::BALANCED);
         assert_eq!(MultiLayerSsao::quality(), MultiLayerSsao::QUALITY);
         assert_eq!(MultiLayerSsao::default(), MultiLayerSsao::BALANCED);
+        assert_eq!(DepthLayers::default(), DepthLayers::DEFAULT);
+        assert_eq!(AoBlur::default(), AoBlur::DEFAULT);
+        assert_eq!(
+            OcclusionEstimator::default(),
+            OcclusionEstimator::COSINE_HORIZON
+        );
     }
 
     #[test]
@@ -943,12 +1256,15 @@ mod tests {
             radius: -1.0,
             directions: 0,
             power: f32::NAN,
-            blur_radius: 99,
+            blur: AoBlur {
+                radius: 99,
+                ..default()
+            },
             ..default()
         };
         let err = bad.validate().unwrap_err();
         let names: Vec<_> = err.fields.iter().map(|f| f.name).collect();
-        assert_eq!(names, ["radius", "power", "directions", "blur_radius"]);
+        assert_eq!(names, ["radius", "power", "directions", "blur.radius"]);
         assert!(
             err.to_string()
                 .contains("`radius` = -1 is outside 0.000001..=1000000")
@@ -961,80 +1277,77 @@ mod tests {
             radius: f32::INFINITY,
             directions: u32::MAX,
             steps: 0,
-            angle_bias: -3.0,
-            falloff: 7.0,
             intensity: f32::NEG_INFINITY,
             power: 0.0,
-            blur_radius: u32::MAX,
-            blur_sharpness: f32::NAN,
             max_footprint: Some(-2.0),
             resolution: SsaoResolution::Dual {
                 threshold: f32::NAN,
                 window: RefinementWindow::Texels5x5,
             },
-            layers: 0,
-            layer_separation: -1.0,
-            layer_capture: LayerCapture::SinglePass,
-            auto_layers: true,
-            skip_unreachable: false,
-            border: SsaoBorder::Pixels(5000),
-            estimator: OcclusionEstimator::RayMarched,
-            thickness: f32::NAN,
+            estimator: OcclusionEstimator::RayMarched {
+                thickness: f32::NAN,
+            },
+            layers: DepthLayers {
+                count: 0,
+                separation: -1.0,
+                capture: LayerCapture::SinglePass,
+                auto_count: true,
+                skip_unreachable: false,
+                border: SsaoBorder::Pixels(5000),
+            },
+            blur: AoBlur {
+                radius: u32::MAX,
+                sharpness: f32::NAN,
+            },
             temporal_frames: 1000,
-            debug_view: SsaoDebugView::DepthLayer(3),
         };
         let fixed = bad.clamped();
         assert_eq!(fixed.temporal_frames, 64);
-        assert_eq!(fixed.thickness, MultiLayerSsao::default().thickness);
-        assert_eq!(fixed.estimator, OcclusionEstimator::RayMarched);
-        assert_eq!(fixed.layers, 1);
-        assert_eq!(fixed.layer_separation, 1e-6);
-        assert_eq!(fixed.border, SsaoBorder::Pixels(1024));
-        assert_eq!(fixed.debug_view, SsaoDebugView::DepthLayer(0));
+        assert_eq!(fixed.estimator, OcclusionEstimator::RAY_MARCHED);
+        assert_eq!(fixed.layers.count, 1);
+        assert_eq!(fixed.layers.separation, 1e-6);
+        assert_eq!(fixed.layers.border, SsaoBorder::Pixels(1024));
         assert_eq!(fixed.max_footprint, Some(0.0));
         assert_eq!(fixed.validate(), Ok(()));
         assert_eq!(fixed.radius, MultiLayerSsao::default().radius);
         assert_eq!(fixed.directions, 32);
         assert_eq!(fixed.steps, 1);
-        assert_eq!(fixed.angle_bias, 0.0);
-        assert_eq!(fixed.falloff, 1.0);
         assert_eq!(fixed.power, 0.1);
+        assert_eq!(
+            fixed.blur,
+            AoBlur {
+                radius: 16,
+                sharpness: AoBlur::DEFAULT.sharpness
+            }
+        );
+        let horizon = MultiLayerSsao {
+            estimator: OcclusionEstimator::Horizon {
+                angle_bias: -3.0,
+                falloff: 7.0,
+            },
+            ..default()
+        };
+        assert_eq!(
+            horizon.clamped().estimator,
+            OcclusionEstimator::Horizon {
+                angle_bias: 0.0,
+                falloff: 1.0
+            }
+        );
+        let view = SsaoDebugView::DepthLayer(3);
+        assert_eq!(view.clamped_for(&bad), SsaoDebugView::DepthLayer(0));
+        assert_eq!(view.clamped_for(&bad).validate_for(&bad), Ok(()));
     }
 
     /// One setting of one field, named as `validate` names it.
     type Edit = (&'static str, Box<dyn Fn(&mut MultiLayerSsao)>);
-    /// A ranged field: its name, its range, and how to set it.
-    type Field<T> = (&'static str, RangeInclusive<T>, fn(&mut MultiLayerSsao, T));
 
-    /// Every ranged field at both ends of its range, just past them, and non-finite.
+    /// Every field of the table at both ends of its range, just past them, and (floats)
+    /// non-finite.
     fn edits_at_the_range_ends() -> Vec<Edit> {
-        type S = MultiLayerSsao;
         let mut edits: Vec<Edit> = Vec::new();
-        let floats: [Field<f32>; 10] = [
-            ("radius", S::RADIUS_RANGE, |s, v| s.radius = v),
-            ("angle_bias", S::ANGLE_BIAS_RANGE, |s, v| s.angle_bias = v),
-            ("falloff", S::FALLOFF_RANGE, |s, v| s.falloff = v),
-            ("intensity", S::INTENSITY_RANGE, |s, v| s.intensity = v),
-            ("power", S::POWER_RANGE, |s, v| s.power = v),
-            ("blur_sharpness", S::BLUR_SHARPNESS_RANGE, |s, v| {
-                s.blur_sharpness = v
-            }),
-            ("max_footprint", S::MAX_FOOTPRINT_RANGE, |s, v| {
-                s.max_footprint = Some(v)
-            }),
-            ("resolution.threshold", S::THRESHOLD_RANGE, |s, v| {
-                s.resolution = SsaoResolution::Dual {
-                    threshold: v,
-                    window: RefinementWindow::Texels3x3,
-                }
-            }),
-            ("layer_separation", S::LAYER_SEPARATION_RANGE, |s, v| {
-                s.layer_separation = v
-            }),
-            ("thickness", S::THICKNESS_RANGE, |s, v| s.thickness = v),
-        ];
-        for (name, range, set) in floats {
-            let (start, end) = (*range.start(), *range.end());
+        for field in &F32_FIELDS {
+            let (start, end) = (*field.range.start(), *field.range.end());
             for value in [
                 start,
                 end,
@@ -1044,57 +1357,41 @@ mod tests {
                 f32::INFINITY,
                 f32::NEG_INFINITY,
             ] {
-                edits.push((name, Box::new(move |s| set(s, value))));
+                let set = field.set;
+                edits.push((field.name, Box::new(move |s| set(s, value))));
             }
         }
-        let integers: [Field<u32>; 6] = [
-            ("directions", S::DIRECTIONS_RANGE, |s, v| s.directions = v),
-            ("steps", S::STEPS_RANGE, |s, v| s.steps = v),
-            ("blur_radius", S::BLUR_RADIUS_RANGE, |s, v| {
-                s.blur_radius = v
-            }),
-            ("layers", S::LAYERS_RANGE, |s, v| s.layers = v),
-            ("border", S::BORDER_RANGE, |s, v| {
-                s.border = SsaoBorder::Pixels(v)
-            }),
-            ("temporal_frames", S::TEMPORAL_FRAMES_RANGE, |s, v| {
-                s.temporal_frames = v
-            }),
-        ];
-        for (name, range, set) in integers {
-            let (start, end) = (*range.start(), *range.end());
+        for field in &U32_FIELDS {
+            let (start, end) = (*field.range.start(), *field.range.end());
             let mut values = vec![start, end, end + 1, u32::MAX];
             if start > 0 {
                 values.push(start - 1);
             }
             for value in values {
-                edits.push((name, Box::new(move |s| set(s, value))));
-            }
-        }
-        // The layer debug views name one of the layers there are: 0..=2 of 3.
-        let views: [fn(u32) -> SsaoDebugView; 2] =
-            [SsaoDebugView::DepthLayer, SsaoDebugView::LayerFacing];
-        for view in views {
-            for k in [0, 2, 3, u32::MAX] {
-                edits.push((
-                    "debug_view.layer",
-                    Box::new(move |s| {
-                        s.layers = 3;
-                        s.debug_view = view(k);
-                    }),
-                ));
+                let set = field.set;
+                edits.push((field.name, Box::new(move |s| set(s, value))));
             }
         }
         edits
     }
 
     /// `validate` accepts exactly what `clamped` leaves alone, and names the one field
-    /// that was changed; this holds for every ranged field at and past both of its ends,
-    /// from each preset.
+    /// that was changed; this holds for every field of the table at and past both of its
+    /// ends, from each preset, and the field reads back as set where it is in range.
     #[test]
     fn validate_accepts_exactly_what_clamped_leaves_alone() {
+        let names: Vec<_> = F32_FIELDS
+            .iter()
+            .map(|f| f.name)
+            .chain(U32_FIELDS.iter().map(|f| f.name))
+            .collect();
+        let edits = edits_at_the_range_ends();
+        // Every field of the table is edited.
+        for name in &names {
+            assert!(edits.iter().any(|(edited, _)| edited == name), "{name}");
+        }
         for preset in [MultiLayerSsao::BALANCED, MultiLayerSsao::QUALITY] {
-            for (name, edit) in edits_at_the_range_ends() {
+            for (name, edit) in &edits {
                 let mut settings = preset.clone();
                 edit(&mut settings);
                 let clamped = settings.clamped();
@@ -1104,7 +1401,7 @@ mod tests {
                     Err(error) => {
                         assert!(!unchanged, "{name}: unchanged by clamping, yet {error}");
                         let names: Vec<_> = error.fields.iter().map(|f| f.name).collect();
-                        assert_eq!(names, [name], "{settings:?}");
+                        assert_eq!(names, [*name], "{settings:?}");
                     }
                 }
                 assert_eq!(clamped.validate(), Ok(()), "{name}: {settings:?}");
@@ -1112,10 +1409,61 @@ mod tests {
         }
     }
 
+    /// The layer debug views name one of the layers there are: 0..=2 of 3, and of 1 when
+    /// the count itself is out of range (it clamps to 1).
+    #[test]
+    fn debug_view_layer_follows_the_layer_count() {
+        let three = MultiLayerSsao {
+            layers: DepthLayers {
+                count: 3,
+                ..default()
+            },
+            ..default()
+        };
+        let none = MultiLayerSsao {
+            layers: DepthLayers {
+                count: 0,
+                ..default()
+            },
+            ..default()
+        };
+        let views: [fn(u32) -> SsaoDebugView; 2] =
+            [SsaoDebugView::DepthLayer, SsaoDebugView::LayerFacing];
+        for view in views {
+            for (settings, k, valid) in [
+                (&three, 0, true),
+                (&three, 2, true),
+                (&three, 3, false),
+                (&three, u32::MAX, false),
+                (&none, 0, true),
+                (&none, 1, false),
+            ] {
+                let debug = view(k);
+                let clamped = debug.clamped_for(settings);
+                match debug.validate_for(settings) {
+                    Ok(()) => assert!(valid && clamped == debug, "{debug:?}"),
+                    Err(error) => {
+                        assert!(!valid && clamped != debug, "{debug:?}: {error}");
+                        assert_eq!(error.fields[0].name, "debug_view.layer");
+                    }
+                }
+                assert_eq!(clamped.validate_for(settings), Ok(()));
+            }
+        }
+        assert_eq!(
+            SsaoDebugView::SampleReach.validate_for(&none),
+            Ok(()),
+            "only the layer views have a range"
+        );
+    }
+
     #[test]
     fn border_pixels_round_up_to_even_and_auto_follows_the_footprint_clamp() {
         let pixels = |border, max_footprint| MultiLayerSsao {
-            border,
+            layers: DepthLayers {
+                border,
+                ..default()
+            },
             max_footprint,
             ..default()
         };

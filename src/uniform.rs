@@ -129,36 +129,37 @@ pub(crate) fn half_size(size: UVec2) -> UVec2 {
 impl AoSettingsUniform {
     /// Builds the uniform for a camera whose physical viewport covers `size` pixels from
     /// `origin` (in render target pixels) and whose projection is `clip_from_view`, from
-    /// already clamped settings; `border` is the layers' border in pixels (0 without
-    /// layers).
+    /// already clamped settings and debug view; `border` is the layers' border in pixels
+    /// (0 without layers).
     pub fn new(
         settings: &crate::MultiLayerSsao,
+        debug_view: crate::SsaoDebugView,
         size: UVec2,
         origin: UVec2,
         clip_from_view: &Mat4,
         border: u32,
     ) -> Self {
         let radius = settings.radius;
-        let sigma = (settings.blur_radius as f32 + 1.0) * 0.5;
-        let (sin_bias, cos_bias) = settings.angle_bias.sin_cos();
+        let sigma = (settings.blur.radius as f32 + 1.0) * 0.5;
+        let (sin_bias, cos_bias) = settings.estimator.angle_bias().sin_cos();
         Self {
             radius,
             inv_radius_squared: 1.0 / (radius * radius),
-            falloff: settings.falloff,
+            falloff: settings.estimator.falloff(),
             sin_angle_bias: sin_bias,
             cos_angle_bias: cos_bias,
             intensity: settings.intensity,
             power: settings.power,
             directions: settings.directions,
             steps: settings.steps,
-            blur_radius: settings.blur_radius as i32,
-            blur_sharpness: settings.blur_sharpness,
+            blur_radius: settings.blur.radius as i32,
+            blur_sharpness: settings.blur.sharpness,
             blur_inv_two_sigma_squared: 1.0 / (2.0 * sigma * sigma),
             size,
             origin,
             pixels_per_unit: pixels_per_unit(size, clip_from_view),
             max_footprint_px: max_footprint_px(settings, size),
-            debug_flags: match settings.debug_view {
+            debug_flags: match debug_view {
                 crate::SsaoDebugView::SampleReach => DEBUG_SAMPLE_REACH,
                 crate::SsaoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
                 crate::SsaoDebugView::DepthLayer(_) => DEBUG_DEPTH_LAYER,
@@ -175,14 +176,14 @@ impl AoSettingsUniform {
                 crate::SsaoResolution::Dual { window, .. } => window.radius(),
                 _ => 1,
             },
-            layer_count: settings.layers,
+            layer_count: settings.layers.count,
             border,
-            debug_layer: match settings.debug_view {
+            debug_layer: match debug_view {
                 crate::SsaoDebugView::DepthLayer(k) | crate::SsaoDebugView::LayerFacing(k) => k,
                 _ => 0,
             },
-            layer_separation: settings.layer_separation,
-            thickness: settings.thickness,
+            layer_separation: settings.layers.separation,
+            thickness: settings.estimator.thickness(),
             noise_offset: Vec2::ZERO,
         }
     }
@@ -285,11 +286,15 @@ mod tests {
             core::f32::consts::FRAC_PI_3,
         ] {
             let settings = crate::MultiLayerSsao {
-                angle_bias,
+                estimator: crate::OcclusionEstimator::CosineHorizon {
+                    angle_bias,
+                    falloff: 0.0,
+                },
                 ..default()
             };
             let u = AoSettingsUniform::new(
                 &settings,
+                crate::SsaoDebugView::None,
                 UVec2::new(8, 8),
                 UVec2::ZERO,
                 &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),

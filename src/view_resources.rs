@@ -167,7 +167,7 @@ pub(crate) fn viewport_size(camera: &ExtractedCamera) -> Option<UVec2> {
 }
 
 /// The layers' border for a `size` viewport: the settings' (see
-/// [`MultiLayerSsao::border`](crate::MultiLayerSsao::border)), reduced so a layer fits
+/// [`DepthLayers::border`](crate::DepthLayers::border)), reduced so a layer fits
 /// the GPU's largest 2D texture. `None` when the settings need no layers. A pure function
 /// of its arguments: the settings uniform and the peel's layer textures each call it for
 /// the same camera, and agree because of that.
@@ -225,6 +225,7 @@ fn prepare_ao_view_resources(
         );
         let mut uniform = AoSettingsUniform::new(
             &view.settings,
+            view.debug_view,
             size,
             origin,
             &extracted_view.clip_from_view,
@@ -240,7 +241,7 @@ fn prepare_ao_view_resources(
             uniform.noise_offset = crate::uniform::temporal_noise_offset(frame_count.0);
         }
         let uniform_offset = uniforms.0.push(&uniform);
-        let blur_intermediate = view.settings.blurs().then(|| {
+        let blur_intermediate = view.settings.blurs(view.debug_view).then(|| {
             storage_texture(
                 &mut texture_cache,
                 &device,

@@ -1,15 +1,39 @@
 //! The configuration matrix: every configuration the report can measure (our presets, the
 //! directions × steps grid, the resolution modes, the footprint clamp, the depth layers and
-//! border, the occlusion estimators and the cosine horizon's tuning, and Bevy's SSAO at
-//! each quality level), the constants that span it, the names of its rows, and the groups
-//! `--configs` selects them by.
+//! border, the layer capture, the occlusion estimators and the cosine horizon's tuning,
+//! temporal accumulation, and Bevy's SSAO at each quality level), the constants that span
+//! it, the names of its rows, and the groups `--configs` selects them by. Each
+//! configuration carries its groups, and its role where the report picks it out within
+//! them, from the code that builds it: neither is recovered from a row's name.
+
+use std::sync::OnceLock;
 
 use bevy::pbr::ScreenSpaceAmbientOcclusionQualityLevel as Quality;
 use bevy_multilayer_ssao::{
-    LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder, SsaoResolution,
+    DepthLayers, LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder,
+    SsaoResolution,
 };
 
 use crate::args::usage;
+
+/// The row of the default preset, [`MultiLayerSsao::BALANCED`]: what `--configs default`
+/// selects, and what most tables compare the other rows with.
+pub(crate) const BALANCED: &str = "balanced";
+/// The row of the quality preset, [`MultiLayerSsao::QUALITY`].
+pub(crate) const QUALITY: &str = "quality";
+/// The row of the default preset's samples at full resolution, the reference for the other
+/// resolution modes.
+pub(crate) const FULL: &str = "full";
+/// The row of the default preset at half resolution.
+pub(crate) const HALF: &str = "half";
+/// The row of the quality preset's samples with one layer and no border.
+pub(crate) const QUALITY_L1: &str = "quality_l1";
+/// The row of Bevy's SSAO at its High quality level.
+pub(crate) const BEVY_HIGH: &str = "bevy_high";
+/// The rows of the automatic layer count up to 8 layers without a border, peeled and
+/// captured in one pass.
+const AUTO_L8: &str = "auto_l8";
+const SP_AUTO_L8: &str = "sp_auto_l8";
 
 /// The still frames after which the temporal rows are measured.
 pub(crate) const TEMPORAL_STILL_FRAMES: [u32; 4] = [1, 4, 16, 64];
@@ -31,64 +55,223 @@ const ESTIMATOR_LAYER_COUNTS: [u32; 4] = [1, 2, 3, 4];
 pub(crate) const COSINE_TUNING_ANGLE_BIASES: [u32; 3] = [0, 5, 10];
 pub(crate) const COSINE_TUNING_FALLOFFS: [f32; 3] = [0.0, 0.5, 1.0];
 
+/// The prefix of the rows that keep every surface
+/// ([`DepthLayers::skip_unreachable`] off).
+pub(crate) const KEEP_PREFIX: &str = "keep_";
+
 #[derive(Clone)]
 pub(crate) enum Method {
     Ours(MultiLayerSsao),
     Bevy(Quality),
 }
 
+/// The groups `--configs` selects configurations by. Each configuration lists the groups
+/// it is in where it is built; a row may be in several, as `balanced` is in every group
+/// that compares its rows with the default preset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Group {
+    /// `presets`: `fast`, `balanced`, `quality`, and `full`, `quality_full` (the `balanced`
+    /// and `quality` samples at full resolution).
+    Presets,
+    /// `grid`: directions × steps on the default preset at full resolution
+    /// (`d<directions>s<steps>`).
+    Grid,
+    /// `resolution`: `half`, and Dual at each threshold with either window (`dual_t<T>`,
+    /// `dual5_t<T>`).
+    Resolution,
+    /// `footprint`: `fp10`, `fp5`, the footprint clamped to 10 % and 5 % of the width.
+    Footprint,
+    /// `layers`: `balanced` (one layer), `lN` and `lN_auto`, `l1_p2` (one layer with a
+    /// 2-pixel border) and `quality_l1`.
+    Layers,
+    /// `capture`: `balanced`, the layer rows peeled (`lN`, `lN_auto`, `l1_p2`) and captured
+    /// in one pass (`sp_lN`, `sp_lN_auto`), the automatic layer count peeled and in one
+    /// pass, the rows keeping every surface (`keep_`), and `quality` with both captures.
+    Capture,
+    /// `temporal`: the temporal rows, and `balanced` and `quality_l1`, which the report
+    /// compares them with. The group also runs the camera path and the flicker measure
+    /// (see [`measures_over_time`]).
+    Temporal,
+    /// `estimators`: every estimator at each of [`ESTIMATOR_LAYER_COUNTS`] without and
+    /// with the border (the default estimator's are `balanced` and `lN`), the
+    /// cosine-horizon tuning rows, and `bevy_high`, which the report compares the
+    /// estimators with.
+    Estimators,
+    /// `bevy`: Bevy's SSAO at each quality level.
+    Bevy,
+}
+
+impl Group {
+    const ALL: [Self; 9] = [
+        Self::Presets,
+        Self::Grid,
+        Self::Resolution,
+        Self::Footprint,
+        Self::Layers,
+        Self::Capture,
+        Self::Temporal,
+        Self::Estimators,
+        Self::Bevy,
+    ];
+
+    /// The group's name in `--configs`.
+    fn name(self) -> &'static str {
+        match self {
+            Self::Presets => "presets",
+            Self::Grid => "grid",
+            Self::Resolution => "resolution",
+            Self::Footprint => "footprint",
+            Self::Layers => "layers",
+            Self::Capture => "capture",
+            Self::Temporal => "temporal",
+            Self::Estimators => "estimators",
+            Self::Bevy => "bevy",
+        }
+    }
+
+    /// The group `--configs` calls `name`, if there is one.
+    fn named(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|group| group.name() == name)
+    }
+}
+
+/// What the report picks a configuration out for within its groups, set where it is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Role {
+    /// Nothing beyond its groups.
+    Plain,
+    /// A Dual-resolution row of the `resolution` group (`dual_t<T>`, `dual5_t<T>`), which
+    /// the Pareto plot leaves unlabelled, like the grid.
+    DualThreshold,
+    /// One of the automatic layer count's rows (`auto_l8`, `sp_auto_l8`, each with `_auto`
+    /// for the border; not their `keep_` rows).
+    AutoCount,
+    /// One of the cosine horizon's tuning rows (`cosine_horizon_b<degrees>_f<falloff>`).
+    CosineTuning,
+    /// A temporal row (`temporal_n<N>`), whose AO is read after `still_frames` frames of a
+    /// still camera.
+    Temporal { still_frames: u32 },
+}
+
 #[derive(Clone)]
 pub(crate) struct Config {
     pub(crate) name: String,
     pub(crate) method: Method,
+    /// The `--configs` groups that select it.
+    pub(crate) groups: Vec<Group>,
+    /// What the report picks it out for within its groups.
+    pub(crate) role: Role,
 }
 
-fn all_configs() -> Vec<Config> {
-    let ours = |name: &str, settings| Config {
-        name: name.into(),
-        method: Method::Ours(settings),
-    };
-    let mut configs = vec![
-        ours("fast", MultiLayerSsao::FAST),
-        ours("balanced", MultiLayerSsao::BALANCED),
-        ours("quality", MultiLayerSsao::QUALITY),
-        // The presets' samples at full resolution, the reference for the other modes.
-        ours(
-            "full",
+impl Config {
+    /// Our AO with `settings`, in `groups`, with no role.
+    fn ours(name: impl Into<String>, settings: MultiLayerSsao, groups: &[Group]) -> Self {
+        Self {
+            name: name.into(),
+            method: Method::Ours(settings),
+            groups: groups.to_vec(),
+            role: Role::Plain,
+        }
+    }
+
+    /// The configuration with `role`.
+    fn with_role(self, role: Role) -> Self {
+        Self { role, ..self }
+    }
+}
+
+/// Every configuration, in the order they run, each with its groups and role: built once,
+/// by one builder per group of rows.
+fn all_configs() -> &'static [Config] {
+    static CONFIGS: OnceLock<Vec<Config>> = OnceLock::new();
+    CONFIGS.get_or_init(|| {
+        let mut configs = Vec::new();
+        push_presets(&mut configs);
+        push_grid(&mut configs);
+        push_resolution(&mut configs);
+        push_footprint(&mut configs);
+        push_layers(&mut configs);
+        push_capture(&mut configs);
+        push_layer_comparisons(&mut configs);
+        push_estimators(&mut configs);
+        push_temporal(&mut configs);
+        push_bevy(&mut configs);
+        configs
+    })
+}
+
+/// The presets, and the default and quality presets' samples at full resolution, the
+/// reference for the other modes.
+fn push_presets(configs: &mut Vec<Config>) {
+    configs.extend([
+        Config::ours("fast", MultiLayerSsao::FAST, &[Group::Presets]),
+        // The default preset, which the layers, the captures, the temporal rows and the
+        // estimators are compared with (it is `l1` and the default estimator's one-layer
+        // row).
+        Config::ours(
+            BALANCED,
+            MultiLayerSsao::BALANCED,
+            &[
+                Group::Presets,
+                Group::Layers,
+                Group::Capture,
+                Group::Temporal,
+                Group::Estimators,
+            ],
+        ),
+        // The quality preset with the other capture is compared with it.
+        Config::ours(
+            QUALITY,
+            MultiLayerSsao::QUALITY,
+            &[Group::Presets, Group::Capture],
+        ),
+        Config::ours(
+            FULL,
             MultiLayerSsao {
                 resolution: SsaoResolution::Full,
                 ..MultiLayerSsao::BALANCED
             },
+            &[Group::Presets],
         ),
-        ours(
+        Config::ours(
             "quality_full",
             MultiLayerSsao {
                 resolution: SsaoResolution::Full,
                 ..MultiLayerSsao::QUALITY
             },
+            &[Group::Presets],
         ),
-    ];
+    ]);
+}
+
+/// Directions × steps on the default preset at full resolution: `d<directions>s<steps>`.
+fn push_grid(configs: &mut Vec<Config>) {
     for directions in [2, 4, 8, 16] {
         for steps in [2, 4, 8, 16] {
-            configs.push(ours(
-                &format!("d{directions}s{steps}"),
+            configs.push(Config::ours(
+                format!("d{directions}s{steps}"),
                 MultiLayerSsao {
                     directions,
                     steps,
                     resolution: SsaoResolution::Full,
                     ..MultiLayerSsao::BALANCED
                 },
+                &[Group::Grid],
             ));
         }
     }
-    // Resolution modes on the default preset: Half, and Dual at each threshold with both
-    // windows.
-    configs.push(ours(
-        "half",
+}
+
+/// Resolution modes on the default preset: Half, and Dual at each threshold with both
+/// windows.
+fn push_resolution(configs: &mut Vec<Config>) {
+    configs.push(Config::ours(
+        HALF,
         MultiLayerSsao {
             resolution: SsaoResolution::Half,
             ..MultiLayerSsao::BALANCED
         },
+        &[Group::Resolution],
     ));
     // (`dual_t0.1` has the `balanced` preset's settings.)
     for (prefix, window) in [
@@ -96,81 +279,119 @@ fn all_configs() -> Vec<Config> {
         ("dual5", RefinementWindow::Texels5x5),
     ] {
         for threshold in DUAL_THRESHOLDS {
-            configs.push(ours(
-                &format!("{prefix}_t{threshold}"),
-                MultiLayerSsao {
-                    resolution: SsaoResolution::Dual { threshold, window },
-                    ..MultiLayerSsao::BALANCED
-                },
-            ));
+            configs.push(
+                Config::ours(
+                    format!("{prefix}_t{threshold}"),
+                    MultiLayerSsao {
+                        resolution: SsaoResolution::Dual { threshold, window },
+                        ..MultiLayerSsao::BALANCED
+                    },
+                    &[Group::Resolution],
+                )
+                .with_role(Role::DualThreshold),
+            );
         }
     }
-    // Footprint clamping at 10 % and 5 % of the width, on the default preset's samples at
-    // full resolution.
+}
+
+/// Footprint clamping at 10 % and 5 % of the width, on the default preset's samples at
+/// full resolution.
+fn push_footprint(configs: &mut Vec<Config>) {
     for (name, footprint) in [("fp10", 0.1), ("fp5", 0.05)] {
-        configs.push(ours(
+        configs.push(Config::ours(
             name,
             MultiLayerSsao {
                 max_footprint: Some(footprint),
                 resolution: SsaoResolution::Full,
                 ..MultiLayerSsao::BALANCED
             },
+            &[Group::Footprint],
         ));
     }
-    // Depth layers and the border on the default preset (`l1` is `balanced` itself).
+}
+
+/// Depth layers and the border on the default preset (`l1` is `balanced` itself): in the
+/// `layers` and `capture` groups and, up to 4 layers, as the default estimator's rows, in
+/// `estimators`.
+fn push_layers(configs: &mut Vec<Config>) {
     for layers in LAYER_COUNTS {
         for (suffix, border) in BORDERS {
             if layers == 1 && border == SsaoBorder::NONE {
                 continue;
             }
-            configs.push(ours(
-                &format!("l{layers}{suffix}"),
+            let mut groups = vec![Group::Layers, Group::Capture];
+            if ESTIMATOR_LAYER_COUNTS.contains(&layers) {
+                groups.push(Group::Estimators);
+            }
+            configs.push(Config::ours(
+                format!("l{layers}{suffix}"),
                 MultiLayerSsao {
-                    layers,
-                    border,
+                    layers: DepthLayers {
+                        count: layers,
+                        border,
+                        ..MultiLayerSsao::BALANCED.layers
+                    },
                     ..MultiLayerSsao::BALANCED
                 },
+                &groups,
             ));
         }
     }
+}
+
+/// The `capture` group's own rows: the layer rows captured in one pass, the automatic
+/// layer count, the rows keeping every surface, and the quality preset with the other
+/// capture.
+fn push_capture(configs: &mut Vec<Config>) {
     // The same layers and borders captured in one pass: `sp_lN` beside `lN`.
     for layers in LAYER_COUNTS {
         for (suffix, border) in BORDERS {
             if layers == 1 && border == SsaoBorder::NONE {
                 continue;
             }
-            configs.push(ours(
-                &single_pass_name(layers, suffix),
+            configs.push(Config::ours(
+                single_pass_name(layers, suffix),
                 MultiLayerSsao {
-                    layers,
-                    border,
-                    layer_capture: LayerCapture::SinglePass,
+                    layers: DepthLayers {
+                        count: layers,
+                        border,
+                        capture: LayerCapture::SinglePass,
+                        ..MultiLayerSsao::BALANCED.layers
+                    },
                     ..MultiLayerSsao::BALANCED
                 },
+                &[Group::Capture],
             ));
         }
     }
     // The automatic layer count up to 8 layers, without and with the border, peeled and
     // captured in one pass.
     for (prefix, layer_capture) in [
-        ("auto_l8", LayerCapture::DepthPeeling),
-        ("sp_auto_l8", LayerCapture::SinglePass),
+        (AUTO_L8, LayerCapture::DepthPeeling),
+        (SP_AUTO_L8, LayerCapture::SinglePass),
     ] {
         for (suffix, border) in BORDERS {
-            configs.push(ours(
-                &format!("{prefix}{suffix}"),
-                MultiLayerSsao {
-                    layers: 8,
-                    auto_layers: true,
-                    border,
-                    layer_capture,
-                    ..MultiLayerSsao::BALANCED
-                },
-            ));
+            configs.push(
+                Config::ours(
+                    format!("{prefix}{suffix}"),
+                    MultiLayerSsao {
+                        layers: DepthLayers {
+                            count: 8,
+                            auto_count: true,
+                            border,
+                            capture: layer_capture,
+                            ..MultiLayerSsao::BALANCED.layers
+                        },
+                        ..MultiLayerSsao::BALANCED
+                    },
+                    &[Group::Capture],
+                )
+                .with_role(Role::AutoCount),
+            );
         }
     }
     // Without skipping unreachable surfaces, to measure the rule: `keep_` before the name.
-    for name in ["l3_auto", "sp_l3_auto", "auto_l8", "sp_auto_l8"] {
+    for name in ["l3_auto", "sp_l3_auto", AUTO_L8, SP_AUTO_L8] {
         let Some(Method::Ours(settings)) = configs
             .iter()
             .find(|c| c.name == name)
@@ -178,64 +399,97 @@ fn all_configs() -> Vec<Config> {
         else {
             continue;
         };
-        configs.push(ours(
-            &format!("{KEEP_PREFIX}{name}"),
+        configs.push(Config::ours(
+            format!("{KEEP_PREFIX}{name}"),
             MultiLayerSsao {
-                skip_unreachable: false,
+                layers: DepthLayers {
+                    skip_unreachable: false,
+                    ..settings.layers
+                },
                 ..settings
             },
+            &[Group::Capture],
         ));
     }
     // The quality preset with the other capture.
-    let other_capture = match MultiLayerSsao::QUALITY.layer_capture {
+    let other_capture = match MultiLayerSsao::QUALITY.layers.capture {
         LayerCapture::DepthPeeling => ("quality_sp", LayerCapture::SinglePass),
         LayerCapture::SinglePass => ("quality_peel", LayerCapture::DepthPeeling),
     };
-    configs.push(ours(
+    configs.push(Config::ours(
         other_capture.0,
         MultiLayerSsao {
-            layer_capture: other_capture.1,
+            layers: DepthLayers {
+                capture: other_capture.1,
+                ..MultiLayerSsao::QUALITY.layers
+            },
             ..MultiLayerSsao::QUALITY
         },
+        &[Group::Capture],
     ));
-    configs.push(ours(
+}
+
+/// The layer group's last rows: `l1_p2`, one layer with a 2-pixel border (in the `capture`
+/// group too, like the other peeled layer rows), and `quality_l1`, the quality preset's
+/// samples on one layer, which the temporal rows are also compared with.
+fn push_layer_comparisons(configs: &mut Vec<Config>) {
+    configs.push(Config::ours(
         "l1_p2",
         MultiLayerSsao {
-            border: SsaoBorder::Pixels(2),
+            layers: DepthLayers {
+                border: SsaoBorder::Pixels(2),
+                ..MultiLayerSsao::BALANCED.layers
+            },
             ..MultiLayerSsao::BALANCED
         },
+        &[Group::Layers, Group::Capture],
     ));
     // The quality preset's samples with one layer and no border.
-    configs.push(ours(
-        "quality_l1",
+    configs.push(Config::ours(
+        QUALITY_L1,
         MultiLayerSsao {
-            layers: 1,
-            border: SsaoBorder::NONE,
+            layers: DepthLayers {
+                count: 1,
+                border: SsaoBorder::NONE,
+                ..MultiLayerSsao::QUALITY.layers
+            },
             ..MultiLayerSsao::QUALITY
         },
+        &[Group::Layers, Group::Temporal],
     ));
+}
+
+/// The other occlusion estimators at each layer count, and the cosine horizon's tuning.
+fn push_estimators(configs: &mut Vec<Config>) {
     // The other occlusion estimators on the default preset's settings, at each layer count,
     // without and with the border (the default estimator's rows are `balanced` and `lN`).
-    // The horizon estimator gets the HBAO SDK's angle bias and falloff, as the seed had.
+    // The horizon estimator gets the HBAO SDK's angle bias and falloff, as the seed had;
+    // the bitmask and the ray marcher their constants' thickness (the presets' 0.25).
     let default_estimator = MultiLayerSsao::BALANCED.estimator;
     for estimator in OcclusionEstimator::ALL {
-        if estimator == default_estimator {
+        if same_estimator(estimator, default_estimator) {
             continue;
         }
         let base = match estimator {
-            OcclusionEstimator::Horizon => hbao_sdk_horizon(),
-            _ => MultiLayerSsao::BALANCED,
+            OcclusionEstimator::Horizon { .. } => hbao_sdk_horizon(),
+            _ => MultiLayerSsao {
+                estimator,
+                ..MultiLayerSsao::BALANCED
+            },
         };
         for layers in ESTIMATOR_LAYER_COUNTS {
             for (suffix, border) in BORDERS {
-                configs.push(ours(
-                    &estimator_config_name(estimator, layers, suffix),
+                configs.push(Config::ours(
+                    estimator_config_name(estimator, layers, suffix),
                     MultiLayerSsao {
-                        estimator,
-                        layers,
-                        border,
+                        layers: DepthLayers {
+                            count: layers,
+                            border,
+                            ..base.layers
+                        },
                         ..base.clone()
                     },
+                    &[Group::Estimators],
                 ));
             }
         }
@@ -244,50 +498,80 @@ fn all_configs() -> Vec<Config> {
     // were chosen for, not the cosine-weighted AO it estimates.
     for degrees in COSINE_TUNING_ANGLE_BIASES {
         for falloff in COSINE_TUNING_FALLOFFS {
-            configs.push(ours(
-                &cosine_tuning_name(degrees, falloff),
-                MultiLayerSsao {
-                    estimator: OcclusionEstimator::CosineHorizon,
-                    angle_bias: (degrees as f32).to_radians(),
-                    falloff,
-                    ..MultiLayerSsao::BALANCED
-                },
-            ));
+            configs.push(
+                Config::ours(
+                    cosine_tuning_name(degrees, falloff),
+                    MultiLayerSsao {
+                        estimator: OcclusionEstimator::CosineHorizon {
+                            angle_bias: (degrees as f32).to_radians(),
+                            falloff,
+                        },
+                        ..MultiLayerSsao::BALANCED
+                    },
+                    &[Group::Estimators],
+                )
+                .with_role(Role::CosineTuning),
+            );
         }
     }
-    // `balanced` with accumulation, measured after N frames of a still camera.
+}
+
+/// `balanced` with accumulation, measured after N frames of a still camera.
+fn push_temporal(configs: &mut Vec<Config>) {
     for frames in TEMPORAL_STILL_FRAMES {
-        configs.push(ours(
-            &temporal_name(frames),
-            MultiLayerSsao {
-                temporal_frames: crate::temporal::TEMPORAL_FRAMES,
-                ..MultiLayerSsao::BALANCED
-            },
-        ));
+        configs.push(
+            Config::ours(
+                temporal_name(frames),
+                MultiLayerSsao {
+                    temporal_frames: crate::temporal::TEMPORAL_FRAMES,
+                    ..MultiLayerSsao::BALANCED
+                },
+                &[Group::Temporal],
+            )
+            .with_role(Role::Temporal {
+                still_frames: frames,
+            }),
+        );
     }
-    for (name, quality) in [
-        ("bevy_low", Quality::Low),
-        ("bevy_medium", Quality::Medium),
-        ("bevy_high", Quality::High),
-        ("bevy_ultra", Quality::Ultra),
-    ] {
+}
+
+/// Bevy's SSAO at each quality level.
+fn push_bevy(configs: &mut Vec<Config>) {
+    let levels: [(&str, Quality, &[Group]); 4] = [
+        ("bevy_low", Quality::Low, &[Group::Bevy]),
+        ("bevy_medium", Quality::Medium, &[Group::Bevy]),
+        // The estimators are compared with Bevy's High.
+        (BEVY_HIGH, Quality::High, &[Group::Bevy, Group::Estimators]),
+        ("bevy_ultra", Quality::Ultra, &[Group::Bevy]),
+    ];
+    for (name, quality, groups) in levels {
         configs.push(Config {
             name: name.into(),
             method: Method::Bevy(quality),
+            groups: groups.to_vec(),
+            role: Role::Plain,
         });
     }
-    configs
 }
 
 /// The default preset with the seed's estimator: HBAO's horizons with the HBAO SDK's
 /// 10° angle bias and falloff 1.
 fn hbao_sdk_horizon() -> MultiLayerSsao {
     MultiLayerSsao {
-        estimator: OcclusionEstimator::Horizon,
-        angle_bias: 10f32.to_radians(),
-        falloff: 1.0,
+        // `10f32.to_radians()` rather than `OcclusionEstimator::HBAO_SDK`'s `π/18`, which
+        // may differ from it in the last bit.
+        estimator: OcclusionEstimator::Horizon {
+            angle_bias: 10f32.to_radians(),
+            falloff: 1.0,
+        },
         ..MultiLayerSsao::BALANCED
     }
+}
+
+/// Whether `a` and `b` are the same estimator, whatever their parameters: the rows are
+/// named after the estimator alone.
+pub(crate) fn same_estimator(a: OcclusionEstimator, b: OcclusionEstimator) -> bool {
+    core::mem::discriminant(&a) == core::mem::discriminant(&b)
 }
 
 /// The name of the row with `estimator` on the default preset with `layers` layers and the
@@ -299,10 +583,10 @@ pub(crate) fn estimator_config_name(
     layers: u32,
     border_suffix: &str,
 ) -> String {
-    if estimator != MultiLayerSsao::BALANCED.estimator {
+    if !same_estimator(estimator, MultiLayerSsao::BALANCED.estimator) {
         format!("{}_l{layers}{border_suffix}", estimator.name())
     } else if layers == 1 && border_suffix.is_empty() {
-        "balanced".into()
+        BALANCED.into()
     } else {
         format!("l{layers}{border_suffix}")
     }
@@ -314,133 +598,66 @@ pub(crate) fn single_pass_name(layers: u32, border_suffix: &str) -> String {
     format!("sp_l{layers}{border_suffix}")
 }
 
-/// The configurations of the `capture` group: `balanced`, the layer rows peeled (`lN`,
-/// `lN_auto`) and captured in one pass (`sp_lN`, `sp_lN_auto`), and `quality` with both
-/// captures.
-/// The prefix of the rows that keep every surface
-/// ([`MultiLayerSsao::skip_unreachable`] off).
-pub(crate) const KEEP_PREFIX: &str = "keep_";
-
-fn in_capture_group(name: &str) -> bool {
-    in_layer_group(name) && name != "quality_l1"
-        || name.starts_with("sp_l")
-        || name.starts_with(KEEP_PREFIX)
-        || is_auto_count(name)
-        || ["quality", "quality_sp", "quality_peel"].contains(&name)
-}
-
-/// Whether `name` is one of the automatic layer count's rows (`auto_l8`, `sp_auto_l8`,
-/// each with `_auto` for the border).
-pub(crate) fn is_auto_count(name: &str) -> bool {
-    name.starts_with("auto_l") || name.starts_with("sp_auto_l")
-}
-
 /// The name of the temporal row measured after `frames` still frames: `temporal_n<N>`.
 pub(crate) fn temporal_name(frames: u32) -> String {
     format!("temporal_n{frames}")
-}
-
-/// The still frames a temporal row is measured after, if `name` is one.
-pub(crate) fn still_frames(name: &str) -> Option<u32> {
-    TEMPORAL_STILL_FRAMES
-        .into_iter()
-        .find(|&frames| temporal_name(frames) == name)
-}
-
-/// The configurations of the `temporal` group: the temporal rows, and `balanced` and
-/// `quality_l1`, which the report compares them with. The group also runs the camera path
-/// and the flicker measure.
-fn in_temporal_group(name: &str) -> bool {
-    still_frames(name).is_some() || name == "balanced" || name == "quality_l1"
-}
-
-/// Whether `list` (the `--configs` value) asks for the camera path and the flicker
-/// measure: `all` or `temporal`.
-pub(crate) fn measures_over_time(list: &str) -> bool {
-    list.split(',')
-        .any(|g| matches!(g.trim(), "all" | "temporal"))
 }
 
 /// The name of the cosine-horizon tuning row: `cosine_horizon_b<degrees>_f<falloff>`.
 pub(crate) fn cosine_tuning_name(angle_bias_degrees: u32, falloff: f32) -> String {
     format!(
         "{}_b{angle_bias_degrees}_f{falloff}",
-        OcclusionEstimator::CosineHorizon.name()
+        OcclusionEstimator::COSINE_HORIZON.name()
     )
 }
 
-/// Whether `name` is one of the cosine-horizon tuning rows.
-pub(crate) fn is_cosine_tuning(name: &str) -> bool {
-    COSINE_TUNING_ANGLE_BIASES.into_iter().any(|degrees| {
-        COSINE_TUNING_FALLOFFS
-            .into_iter()
-            .any(|falloff| cosine_tuning_name(degrees, falloff) == name)
-    })
+/// The configuration named `name`, if there is one (every row the runner measured has
+/// one).
+fn named(name: &str) -> Option<&'static Config> {
+    all_configs().iter().find(|config| config.name == name)
 }
 
-/// The configurations of the `estimators` group: every estimator at each of
-/// [`ESTIMATOR_LAYER_COUNTS`] without and with the border (the horizon's are `balanced` and
-/// `lN`), the cosine-horizon tuning rows, and `bevy_high`, which the report compares the
-/// estimators with.
-fn in_estimator_group(name: &str) -> bool {
-    let grid_row = OcclusionEstimator::ALL.into_iter().any(|estimator| {
-        ESTIMATOR_LAYER_COUNTS.into_iter().any(|layers| {
-            BORDERS
-                .iter()
-                .any(|(suffix, _)| estimator_config_name(estimator, layers, suffix) == name)
-        })
-    });
-    grid_row || is_cosine_tuning(name) || name == "bevy_high"
+/// Whether the configuration named `name` is in `group`, as it was built (false for a
+/// name that is no configuration's).
+pub(crate) fn in_group(name: &str, group: Group) -> bool {
+    named(name).is_some_and(|config| config.groups.contains(&group))
 }
 
-/// The configurations of the `layers` group: `balanced` (one layer), the `lN` and
-/// `lN_auto` rows, and `quality_l1`.
-pub(crate) fn in_layer_group(name: &str) -> bool {
-    name == "balanced"
-        || name == "quality_l1"
-        || (name.starts_with('l') && name[1..].starts_with(|d: char| d.is_ascii_digit()))
+/// The role of the configuration named `name`, as it was built ([`Role::Plain`] for a
+/// name that is no configuration's).
+pub(crate) fn role_of(name: &str) -> Role {
+    named(name).map_or(Role::Plain, |config| config.role)
 }
 
+/// Whether `list` (the `--configs` value) asks for the camera path and the flicker
+/// measure: `all` or `temporal`.
+pub(crate) fn measures_over_time(list: &str) -> bool {
+    list.split(',')
+        .map(str::trim)
+        .any(|item| item == "all" || Group::named(item) == Some(Group::Temporal))
+}
+
+/// The configurations `list` (the `--configs` value) selects, in the order its items name
+/// them and, within an item, the order they run, each once: `all`, `default` (`balanced`),
+/// a [`Group`] by its name (the configurations built in it), or a configuration by its
+/// name. An unknown name, or a list that selects nothing, ends with the usage message.
 pub(crate) fn select_configs(list: &str) -> Vec<Config> {
     let all = all_configs();
     let mut chosen: Vec<Config> = Vec::new();
     for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let picked: Vec<&Config> = match item {
             "all" => all.iter().collect(),
-            "default" => all.iter().filter(|c| c.name == "balanced").collect(),
-            "presets" => all
-                .iter()
-                .filter(|c| {
-                    ["fast", "balanced", "quality", "full", "quality_full"]
-                        .contains(&c.name.as_str())
-                })
-                .collect(),
-            "grid" => all
-                .iter()
-                .filter(|c| {
-                    c.name.starts_with('d') && c.name[1..].starts_with(|d: char| d.is_ascii_digit())
-                })
-                .collect(),
-            "footprint" => all.iter().filter(|c| c.name.starts_with("fp")).collect(),
-            "layers" => all.iter().filter(|c| in_layer_group(&c.name)).collect(),
-            "capture" => all.iter().filter(|c| in_capture_group(&c.name)).collect(),
-            "temporal" => all.iter().filter(|c| in_temporal_group(&c.name)).collect(),
-            "estimators" => all.iter().filter(|c| in_estimator_group(&c.name)).collect(),
-            "resolution" => all
-                .iter()
-                .filter(|c| c.name == "half" || c.name.starts_with("dual"))
-                .collect(),
-            "bevy" => all
-                .iter()
-                .filter(|c| matches!(c.method, Method::Bevy(_)))
-                .collect(),
-            name => {
-                let found: Vec<&Config> = all.iter().filter(|c| c.name == name).collect();
-                if found.is_empty() {
-                    usage(&format!("unknown configuration `{name}`"));
+            "default" => all.iter().filter(|c| c.name == BALANCED).collect(),
+            name => match Group::named(name) {
+                Some(group) => all.iter().filter(|c| c.groups.contains(&group)).collect(),
+                None => {
+                    let found: Vec<&Config> = all.iter().filter(|c| c.name == name).collect();
+                    if found.is_empty() {
+                        usage(&format!("unknown configuration `{name}`"));
+                    }
+                    found
                 }
-                found
-            }
+            },
         };
         for config in picked {
             if !chosen.iter().any(|c| c.name == config.name) {

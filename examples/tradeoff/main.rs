@@ -17,10 +17,11 @@
 //!   default preset with `max_footprint` 10 % and 5 %), `resolution` (`half`, and
 //!   `dual_t<T>` / `dual5_t<T>`: Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05,
 //!   0.1, 0.2, 0.5, 1), `layers` (`lN` and `lN_auto`: the default preset with N = 1, 2, 3,
-//!   4, 8 depth layers, without a border and with `border = Auto`; `l1` is `balanced`; and
-//!   `quality_l1`), `estimators` (`<E>_lN` and `<E>_lN_auto`: the default preset with the
-//!   occlusion estimator E = `horizon` (with the HBAO SDK's 10° angle bias and falloff 1),
-//!   `bitmask`, `ray_marched` at N = 1, 2, 3, 4 layers, without and with `border = Auto`
+//!   4, 8 depth layers, without a border and with `layers.border = Auto`; `l1` is `balanced`;
+//!   `l1_p2`: one layer with a 2-pixel border; and `quality_l1`), `estimators` (`<E>_lN`
+//!   and `<E>_lN_auto`: the default preset with the occlusion estimator E = `horizon`
+//!   (with the HBAO SDK's 10° angle bias and falloff 1), `bitmask`, `ray_marched` at
+//!   N = 1, 2, 3, 4 layers, without and with `layers.border = Auto`
 //!   (the default estimator, `cosine_horizon`, is `lN`); `cosine_horizon_b<B>_f<F>`: the cosine
 //!   horizon at one layer without a border, angle bias B = 0, 5, 10 degrees, falloff
 //!   F = 0, 0.5, 1; and, to compare with, `balanced`, its `lN` and `lN_auto` for N = 1 to
@@ -28,8 +29,10 @@
 //!   layers captured in one pass; `quality_sp`: `quality` captured in one pass (or
 //!   `quality_peel`, peeled, where `quality` captures in one pass); `auto_l8`, `auto_l8_auto`,
 //!   `sp_auto_l8`, `sp_auto_l8_auto`: the automatic layer count up to 8 layers, peeled and in
-//!   one pass, without and with the border; and, to compare with, `balanced`, `lN`,
-//!   `lN_auto` and `quality`), `temporal` (`temporal_nN`: `balanced` with
+//!   one pass, without and with the border; `keep_l3_auto`, `keep_sp_l3_auto`,
+//!   `keep_auto_l8`, `keep_sp_auto_l8`: those rows keeping every surface
+//!   (`layers.skip_unreachable = false`); and, to compare with, `balanced`, `lN`, `lN_auto`,
+//!   `l1_p2` and `quality`), `temporal` (`temporal_nN`: `balanced` with
 //!   `temporal_frames = 64`, read after N = 1, 4, 16, 64 frames of a still camera; and, to
 //!   compare with, `balanced` and `quality_l1`; the group, and `all`, also run the camera
 //!   path through `nave` (or the `--scene`) with a reference per frame, and the flicker

@@ -16,13 +16,15 @@ use plotters::prelude::*;
 use crate::{
     args::Args,
     configs::{
-        COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, KEEP_PREFIX, TEMPORAL_STILL_FRAMES,
-        cosine_tuning_name, estimator_config_name, in_layer_group, is_auto_count, is_cosine_tuning,
-        temporal_name,
+        BALANCED, BEVY_HIGH, COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, FULL, Group, HALF,
+        KEEP_PREFIX, QUALITY, QUALITY_L1, Role, TEMPORAL_STILL_FRAMES, cosine_tuning_name,
+        estimator_config_name, in_group, role_of, same_estimator, temporal_name,
     },
     rows::{BEVY_AO_ESTIMATOR, Row},
     runner::{BEVY_SSAO_RADIUS, MEASURED_FRAMES, Strip, WARMUP_FRAMES, write_or_warn},
-    temporal::{FLICKER_FRAMES, PATH_FRAMES, PATH_STEP, TEMPORAL_FRAMES, TemporalResults},
+    temporal::{
+        BALANCED_TEMPORAL, FLICKER_FRAMES, PATH_FRAMES, PATH_STEP, TEMPORAL_FRAMES, TemporalResults,
+    },
 };
 
 /// Writes `report.md` in the output directory: the table of every row against the
@@ -158,8 +160,8 @@ fn write_stage_tables(md: &mut String, rows: &[Row]) {
     scenes.dedup();
     for scene in scenes {
         let (Some(full), Some(half), Some(dual)) = (
-            find(scene, "full"),
-            find(scene, "half"),
+            find(scene, FULL),
+            find(scene, HALF),
             find(scene, "dual_t0.1"),
         ) else {
             continue;
@@ -186,9 +188,9 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
         .iter()
         .filter(|r| r.estimator == Estimator::Cosine && r.method == "mlssao")
         // The group, and `quality` to compare `quality_l1` with.
-        .filter(|r| in_layer_group(&r.config) || r.config == "quality")
+        .filter(|r| in_group(&r.config, Group::Layers) || r.config == QUALITY)
         .collect();
-    if layered.iter().all(|r| r.config == "balanced") {
+    if layered.iter().all(|r| r.config == BALANCED) {
         return;
     }
     let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
@@ -255,7 +257,7 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
     for (peeled, single) in pairs {
-        let balanced = find_row(&ours, &single.scene, "balanced").and_then(|r| r.gpu_ms);
+        let balanced = find_row(&ours, &single.scene, BALANCED).and_then(|r| r.gpu_ms);
         let times = |r: &Row| {
             let total = r.gpu_ms.zip(balanced).map(|(t, b)| t / b);
             (r.stage_ms.first().copied().flatten(), total)
@@ -267,7 +269,7 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
             md,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:+.4} |",
             single.scene,
-            if is_auto_count(&single.config) {
+            if role_of(&single.config) == Role::AutoCount {
                 auto_layers_cell(peeled, single)
             } else {
                 single.layers.to_string()
@@ -387,8 +389,8 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
             "---|".repeat(still.len())
         );
         for scene in &scenes {
-            let balanced = find_row(&ours, scene, "balanced");
-            let quality = find_row(&ours, scene, "quality_l1");
+            let balanced = find_row(&ours, scene, BALANCED);
+            let quality = find_row(&ours, scene, QUALITY_L1);
             let n16 = find_row(&ours, scene, &temporal_name(16));
             let met = match (n16, quality) {
                 (Some(n), Some(q)) if n.metrics.rmse <= q.metrics.rmse => "yes",
@@ -470,9 +472,9 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
             let _ = writeln!(
                 md,
                 "| {scene} | {} | {} | {} |",
-                cell("balanced"),
-                cell("balanced_temporal"),
-                cell("bevy_high")
+                cell(BALANCED),
+                cell(BALANCED_TEMPORAL),
+                cell(BEVY_HIGH)
             );
         }
     }
@@ -496,7 +498,7 @@ fn write_budget_table(md: &mut String, rows: &[Row]) {
     let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
     let mut lines = Vec::new();
     for scene in scene_names(&cosine) {
-        let Some(balanced) = find(&scene, "balanced") else {
+        let Some(balanced) = find(&scene, BALANCED) else {
             continue;
         };
         let Some(budget) = balanced.gpu_ms else {
@@ -510,7 +512,7 @@ fn write_budget_table(md: &mut String, rows: &[Row]) {
         else {
             continue;
         };
-        let bevy_high = find(&scene, "bevy_high");
+        let bevy_high = find(&scene, BEVY_HIGH);
         let bevy_rmse = bevy_high.map(|r| r.metrics.rmse);
         lines.push(format!(
             "| {scene} | {budget:.2} | {:.4} | {} | {} | {:.4} | {:+.4} | {} | {} | {} | {} | {} |",
@@ -530,7 +532,7 @@ fn write_budget_table(md: &mut String, rows: &[Row]) {
     if lines.is_empty()
         || cosine
             .iter()
-            .all(|r| r.method != "mlssao" || r.config == "balanced")
+            .all(|r| r.method != "mlssao" || r.config == BALANCED)
     {
         return;
     }
@@ -570,7 +572,8 @@ fn write_estimator_table(md: &mut String, rows: &[Row]) {
                 let Some(row) = row else {
                     continue;
                 };
-                shows_other_estimators |= estimator != MultiLayerSsao::BALANCED.estimator;
+                shows_other_estimators |=
+                    !same_estimator(estimator, MultiLayerSsao::BALANCED.estimator);
                 let m = &row.metrics;
                 let (hidden_ratio, halo_ratio) = match one_layer {
                     Some(one) if layered => (
@@ -655,8 +658,8 @@ fn write_cosine_tuning_table(md: &mut String, rows: &[Row]) {
     let _ = writeln!(md, "\n## Cosine horizon: angle bias and falloff\n");
     let _ = writeln!(
         md,
-        "`cosine_horizon_b<degrees>_f<falloff>`: one layer, no border, otherwise the default preset (which has 10° and \
-         falloff 1, as `cosine_horizon_l1`). Each cell: RMSE / bias / GPU ms.\n"
+        "`cosine_horizon_b<degrees>_f<falloff>`: one layer, no border, otherwise the default preset (whose \
+         cosine horizon has 0° and falloff 0: its row is `b0_f0`). Each cell: RMSE / bias / GPU ms.\n"
     );
     let _ = writeln!(
         md,
@@ -731,16 +734,19 @@ pub(crate) fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
     let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
     scenes.dedup();
     let palette: [(&str, RGBColor); 5] = [
-        (OcclusionEstimator::Horizon.name(), BLUE),
+        (OcclusionEstimator::HORIZON.name(), BLUE),
         (
-            OcclusionEstimator::CosineHorizon.name(),
+            OcclusionEstimator::COSINE_HORIZON.name(),
             RGBColor(0, 150, 0),
         ),
         (
-            OcclusionEstimator::VisibilityBitmask.name(),
+            OcclusionEstimator::VISIBILITY_BITMASK.name(),
             RGBColor(190, 0, 190),
         ),
-        (OcclusionEstimator::RayMarched.name(), RGBColor(230, 130, 0)),
+        (
+            OcclusionEstimator::RAY_MARCHED.name(),
+            RGBColor(230, 130, 0),
+        ),
         (BEVY_AO_ESTIMATOR, RED),
     ];
     let panel = (520u32, 380u32);
@@ -830,12 +836,16 @@ pub(crate) fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
                     .draw()
                     .ok();
             }
-            // The grid and the tuning rows stay unlabelled: too many, and in their tables.
+            // The grid, the dual-resolution thresholds and the tuning rows stay unlabelled:
+            // too many, and in their tables.
             chart
                 .draw_series(
                     points
                         .iter()
-                        .filter(|p| !p.3.starts_with('d') && !is_cosine_tuning(p.3))
+                        .filter(|p| {
+                            !in_group(p.3, Group::Grid)
+                                && !matches!(role_of(p.3), Role::DualThreshold | Role::CosineTuning)
+                        })
                         .map(|p| Text::new(p.3.to_string(), (p.0, p.1), ("sans-serif", 11))),
                 )
                 .ok();

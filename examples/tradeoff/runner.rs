@@ -21,7 +21,7 @@ use bevy_multilayer_ssao::{
 
 use crate::{
     args::{Args, usage},
-    configs::{Config, Method},
+    configs::{BALANCED, BEVY_HIGH, Config, Method, Role},
     rows::{BEVY_AO_ESTIMATOR, Row},
     scenes, support,
 };
@@ -112,8 +112,8 @@ impl ConfigColumns {
                 method: "mlssao",
                 directions: Some(settings.directions),
                 steps: Some(settings.steps),
-                layers: settings.layers,
-                border: match settings.border {
+                layers: settings.layers.count,
+                border: match settings.layers.border {
                     SsaoBorder::Auto => "auto".to_string(),
                     SsaoBorder::Pixels(pixels) => pixels.to_string(),
                 },
@@ -443,12 +443,12 @@ fn run_config(
     let mut measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
     // A temporal row's AO is read after N frames of a still camera, from a reset history
     // (its time is per frame, measured above like every row's).
-    if let Some(frames) = crate::configs::still_frames(&config.name) {
+    if let Role::Temporal { still_frames } = config.role {
         app.world_mut()
             .entity_mut(run.camera.entity)
             .insert(bevy_multilayer_ssao::ResetSsaoHistory);
         // The reset frame is the first; the readback below reads the N-th.
-        for _ in 1..frames {
+        for _ in 1..still_frames {
             support::pump(app);
         }
     }
@@ -471,23 +471,24 @@ fn run_config(
             .and_then(|d| d.value())
             .unwrap_or(f64::NAN)
     });
-    let layers_in_use = matches!(&config.method, Method::Ours(s) if s.auto_layers).then(|| {
-        app.world()
-            .resource::<bevy::diagnostic::DiagnosticsStore>()
-            .get(&diagnostics::LAYERS_IN_USE)
-            .and_then(|d| d.value())
-            .unwrap_or(f64::NAN)
-    });
+    let layers_in_use =
+        matches!(&config.method, Method::Ours(s) if s.layers.auto_count).then(|| {
+            app.world()
+                .resource::<bevy::diagnostic::DiagnosticsStore>()
+                .get(&diagnostics::LAYERS_IN_USE)
+                .and_then(|d| d.value())
+                .unwrap_or(f64::NAN)
+        });
     let ao = support::read_r32(app, run.camera.capture.clone());
     write_or_warn(images::write_ao_png(
         &run.dir.join(format!("ao_{}.png", config.name)),
         run.size,
         &ao,
     ));
-    if config.name == "balanced" {
+    if config.name == BALANCED {
         strip_images.lit_ours = Some(support::read_color(app, run.camera.target.clone()));
         strip_images.ao_ours = Some(ao.clone());
-    } else if config.name == "bevy_high" {
+    } else if config.name == BEVY_HIGH {
         strip_images.lit_bevy = Some(support::read_color(app, run.camera.target.clone()));
     }
     let mut rows = Vec::new();

@@ -13,11 +13,13 @@ use bevy_multilayer_ssao::{
 
 use crate::{
     args::Args,
-    configs::Method,
+    configs::{BALANCED, BEVY_HIGH, Method},
     runner::{SceneSetup, apply_method, write_or_warn},
     support,
 };
 
+/// The flicker measure's name for `balanced` with accumulation.
+pub(crate) const BALANCED_TEMPORAL: &str = "balanced_temporal";
 /// The history length of the temporal rows, the path and the flicker measure: longer than
 /// the 64 still frames measured, so those rows show the average of N frames.
 pub(crate) const TEMPORAL_FRAMES: u32 = 64;
@@ -255,10 +257,10 @@ fn disoccluded(
 /// and Bevy's SSAO High, all with TAA's jitter.
 fn flicker_methods(radius: f32) -> [(&'static str, Method); 3] {
     [
-        ("balanced", Method::Ours(ours(radius, false))),
-        ("balanced_temporal", Method::Ours(ours(radius, true))),
+        (BALANCED, Method::Ours(ours(radius, false))),
+        (BALANCED_TEMPORAL, Method::Ours(ours(radius, true))),
         (
-            "bevy_high",
+            BEVY_HIGH,
             Method::Bevy(bevy::pbr::ScreenSpaceAmbientOcclusionQualityLevel::High),
         ),
     ]

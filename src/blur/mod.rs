@@ -157,7 +157,7 @@ fn prepare_blur_bind_groups(
     }
 }
 
-/// The `Core3d` system of the blur stage. Runs after the HBAO stage, only for
+/// The `Core3d` system of the blur stage. Runs after the occlusion stage, only for
 /// cameras with a non-zero `blur_radius`.
 pub(crate) fn blur(
     view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &BlurBindGroups)>,

@@ -1,7 +1,7 @@
 //! The debug view stage: replaces the tonemapped image with the AO alone.
 //!
 //! Runs after tonemapping, only for cameras whose
-//! [`debug_view`](crate::MultiLayerSsao::debug_view) asks for it, so other cameras pay
+//! [`SsaoDebugView`](crate::SsaoDebugView) asks for it, so other cameras pay
 //! nothing.
 
 use bevy::{
@@ -122,7 +122,7 @@ fn prepare_debug_view(
     views: Query<(Entity, &AoView, &ViewTarget), With<AoViewResources>>,
 ) {
     for (entity, view, target) in &views {
-        if view.settings.debug_view == SsaoDebugView::None {
+        if view.debug_view == SsaoDebugView::None {
             commands.entity(entity).remove::<DebugViewDraw>();
             continue;
         }

@@ -1,5 +1,5 @@
 //! The downsample stage of `Half` and `Dual` resolution: the half-resolution grid's depth
-//! and normals, one pixel of each 2×2, for the HBAO stage to run on; and, with depth
+//! and normals, one pixel of each 2×2, for the occlusion stage to run on; and, with depth
 //! layers, the layers on the same grid.
 
 use bevy::{

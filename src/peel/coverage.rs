@@ -1,5 +1,5 @@
 //! Counting the layers' coverage for the automatic layer count
-//! ([`MultiLayerSsao::auto_layers`](crate::MultiLayerSsao::auto_layers)): how many viewport
+//! ([`DepthLayers::auto_count`](crate::DepthLayers::auto_count)): how many viewport
 //! pixels each captured layer holds, counted on the GPU after the capture (`coverage.wgsl`)
 //! and read back a frame or two later like the refined fraction, into
 //! [`LayerCoverage`], from which `layer_count.rs` decides.
@@ -15,11 +15,12 @@ use bevy::{
     prelude::*,
     render::{
         Render, RenderApp, RenderStartup, RenderSystems,
+        diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{storage_buffer_sized, texture_2d_array, uniform_buffer},
             *,
         },
-        renderer::RenderContext,
+        renderer::{RenderContext, ViewQuery},
         sync_world::MainEntity,
     },
 };
@@ -27,11 +28,12 @@ use bevy::{
 use super::LayerTextures;
 use crate::{
     compute::WORKGROUP_SIZE,
-    diagnostics::LAYERS_IN_USE,
+    diagnostics::{LAYER_COUNT_SPAN, LAYERS_IN_USE},
     extract::AoView,
     layer_count::{Coverage, LayerCoverage, MAX_LAYERS},
     readback::BufferReadback,
     uniform::{AoSettingsUniform, StageBindings},
+    view_contracts::LayersWritten,
     view_resources::AoViewResources,
 };
 
@@ -128,9 +130,11 @@ pub(super) fn prepare_coverage_bind_groups(
 ) {
     let settings_binding = bindings.uniforms().map(|(_, settings)| settings);
     for (entity, view, resources, layers, buffers) in &views {
-        let (true, Some(layers), Some(settings_binding)) =
-            (view.settings.auto_layers, layers, settings_binding.as_ref())
-        else {
+        let (true, Some(layers), Some(settings_binding)) = (
+            view.settings.layers.auto_count,
+            layers,
+            settings_binding.as_ref(),
+        ) else {
             commands
                 .entity(entity)
                 .remove::<(CoverageBuffers, CoverageBindGroup)>();
@@ -180,15 +184,24 @@ pub(super) fn prepare_coverage_bind_groups(
 
 /// Records a camera's count of covered pixels per layer, after its layers are written,
 /// and its copy for the CPU unless the last copy is still being read.
-pub(super) fn count_covered_pixels(
-    ctx: &mut RenderContext,
-    pipeline_cache: &PipelineCache,
-    pipeline: &CoveragePipeline,
-    (bind_group, buffers): (&CoverageBindGroup, &CoverageBuffers),
+/// The `Core3d` system of the layer count, after the peel: how many viewport pixels each
+/// layer holds, and the copy the readback maps, in [`LAYER_COUNT_SPAN`]. Layers some of
+/// whose meshes were not drawn (their pipelines compiling) are not marked written and not
+/// counted: counting them would undercount, and the automatic count would drop layers the
+/// scene has.
+pub(super) fn count_layer_coverage(
+    view: ViewQuery<(&CoverageBindGroup, &CoverageBuffers), With<LayersWritten>>,
+    pipeline: Res<CoveragePipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    mut ctx: RenderContext,
 ) {
+    let (bind_group, buffers) = view.into_inner();
     let Some(compute) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
         return;
     };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let time_span = diagnostics.time_span(ctx.command_encoder(), LAYER_COUNT_SPAN);
     let encoder = ctx.command_encoder();
     encoder.clear_buffer(&buffers.counts, 0, None);
     {
@@ -207,6 +220,7 @@ pub(super) fn count_covered_pixels(
             .store(bind_group.captured, Ordering::Release);
         buffers.copied.1.store(bind_group.pixels, Ordering::Release);
     }
+    time_span.end(ctx.command_encoder());
 }
 
 /// After the frame's submission: maps the counts copied into, and reads the mapped ones.

@@ -163,13 +163,20 @@ fn finish(render_app: &mut SubApp) {
                 mark_written_layers.in_set(ReadinessSystems::Layers),
             ),
         )
-        .add_systems(Core3d, peel.in_set(crate::MultiLayerSsaoSystems::Peel));
+        .add_systems(
+            Core3d,
+            (
+                reach::reach_bounds.in_set(crate::MultiLayerSsaoSystems::ReachBounds),
+                peel.in_set(crate::MultiLayerSsaoSystems::Peel),
+                coverage::count_layer_coverage.in_set(crate::MultiLayerSsaoSystems::LayerCount),
+            ),
+        );
 }
 
 /// Whether a camera's layers record which way each surface faces: with more than one
 /// layer, for the estimators that tell an object's front from its back.
 pub(crate) fn records_facing(settings: &MultiLayerSsao) -> bool {
-    settings.layers > 1 && settings.estimator.uses_facing()
+    settings.layers.count > 1 && settings.estimator.uses_facing()
 }
 
 /// What a layer's pass reads (`PeelUniform` in `peel.wgsl`, which documents each field).
@@ -249,7 +256,7 @@ fn prepare_peel_bind_groups(
                 uniforms.0.push(&PeelUniform {
                     clip_from_world,
                     view_from_clip,
-                    separation: view.settings.layer_separation,
+                    separation: view.settings.layers.separation,
                     layer,
                     border: layers.border,
                     slots: layers.count,
@@ -460,19 +467,14 @@ fn finishing_pipeline(
     }
 }
 
-/// What the peel reads about its camera: the layers, their bind groups, and the automatic
-/// layer count's counting pass.
+/// What the peel reads about its camera: the layers, their bind groups, and whether the
+/// reach bounds it reads were computed.
 type PeelView = (
     &'static ExtractedView,
     &'static AoViewResources,
     Option<&'static LayerTextures>,
     &'static PeelBindGroups,
-    Option<(
-        &'static coverage::CoverageBindGroup,
-        &'static coverage::CoverageBuffers,
-    )>,
-    Option<&'static reach::ReachBindGroup>,
-    Has<LayersWritten>,
+    Has<reach::ReachBindGroup>,
 );
 
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
@@ -485,21 +487,17 @@ pub(crate) fn peel(
     world: &World,
     view: ViewQuery<PeelView>,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
-    (peel_pipeline, coverage_pipeline, reach_pipeline): (
-        Res<PeelPipeline>,
-        Res<coverage::CoveragePipeline>,
-        Res<reach::ReachPipeline>,
-    ),
+    (peel_pipeline, reach_pipeline): (Res<PeelPipeline>, Res<reach::ReachPipeline>),
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
     let view_entity = view.entity();
-    let (extracted_view, resources, layers, bind_groups, coverage, reach, written) =
-        view.into_inner();
+    let (extracted_view, resources, layers, bind_groups, has_reach) = view.into_inner();
     let Some(layers) = layers else {
         return;
     };
-    if layers.reach.is_some() && (reach.is_none() || !reach_pipeline.is_ready(&pipeline_cache)) {
+    // Bounds never computed would skip every surface.
+    if layers.reach.is_some() && (!has_reach || !reach_pipeline.is_ready(&pipeline_cache)) {
         return;
     }
     let (Some(phase), Some(finish)) = (
@@ -512,9 +510,6 @@ pub(crate) fn peel(
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), PEEL_SPAN);
-    if let Some(reach) = reach {
-        reach::compute_reach_bounds(&mut ctx, &pipeline_cache, &reach_pipeline, reach);
-    }
     if let Some(list) = &layers.list {
         ctx.command_encoder().clear_buffer(&list.buffer, 0, None);
         // The list's order, not the depth test, keeps the nearest surfaces: layer 0's
@@ -541,12 +536,6 @@ pub(crate) fn peel(
                 pass.draw(0..3, 0..1);
             }
         }
-    }
-    // Layers some of whose meshes were not drawn (their pipelines compiling) are not
-    // marked written; counting them would undercount, and the automatic count would drop
-    // layers the scene has.
-    if let Some(coverage) = coverage.filter(|_| written) {
-        coverage::count_covered_pixels(&mut ctx, &pipeline_cache, &coverage_pipeline, coverage);
     }
     time_span.end(ctx.command_encoder());
 }

@@ -183,7 +183,7 @@ fn in_layer_0(front_facing: bool) -> bool {
 }
 
 // The farthest view depth at which a surface at this fragment's texel can occlude a
-// visible point (`MultiLayerSsao::skip_unreachable`, `reach.wgsl`); the largest f32 when
+// visible point (`DepthLayers::skip_unreachable`, `reach.wgsl`); the largest f32 when
 // the layers keep every surface. Every estimator gives a surface behind it no weight.
 // Without facing, such surfaces are dropped. With facing, the nearest one per texel is
 // kept: it may be the back face that ends the occupied interval of a reachable front
@@ -231,7 +231,7 @@ fn fragment(in: VertexOutput, @builtin(front_facing) front_facing: bool) -> Frag
     if !kept(in, front_facing) {
         discard;
     }
-    // 1 front, 0 back: the R8Uint facing convention the Rust side and hbao.wgsl share.
+    // 1 front, 0 back: the R8Uint facing convention the Rust side and occlusion/bindings.wgsl share.
     return FragmentOutput(select(0u, 1u, front_facing));
 }
 #else

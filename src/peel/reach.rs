@@ -1,5 +1,5 @@
 //! Which surfaces the layers can leave out
-//! ([`MultiLayerSsao::skip_unreachable`](crate::MultiLayerSsao::skip_unreachable)): before
+//! ([`DepthLayers::skip_unreachable`](crate::DepthLayers::skip_unreachable)): before
 //! the capture, `reach.wgsl` bounds, per tile of the layers, how far behind the visible
 //! surfaces an occluder can lie, and the layer fragments behind that bound are discarded
 //! (`peel.wgsl`, `unreachable`).
@@ -9,17 +9,19 @@ use bevy::{
     prelude::*,
     render::{
         RenderStartup,
+        diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{storage_buffer_sized, texture_depth_2d, uniform_buffer},
             *,
         },
-        renderer::{RenderContext, RenderDevice, RenderQueue},
+        renderer::{RenderContext, RenderDevice, RenderQueue, ViewQuery},
         view::ExtractedView,
     },
 };
 
 use super::LayerTextures;
 use crate::{
+    diagnostics::REACH_SPAN,
     extract::AoView,
     uniform::{StageBindings, max_footprint_px, pixels_per_unit},
     view_resources::AoViewResources,
@@ -206,7 +208,10 @@ pub(super) fn ray_marcher_reach(
     size: UVec2,
     border: u32,
 ) -> (f32, f32) {
-    if settings.estimator != crate::OcclusionEstimator::RayMarched {
+    if !matches!(
+        settings.estimator,
+        crate::OcclusionEstimator::RayMarched { .. }
+    ) {
         return (0.0, 1.0);
     }
     let a = clip_from_view.z_axis.w.abs();
@@ -267,7 +272,7 @@ pub(super) fn prepare_reach_bind_groups(
             // A sample snaps to its grid texel (up to 2 pixels on the half grid) and a
             // half-resolution layer texel holds one of its 2 × 2 pixels: 4 pixels cover both.
             snap_px: 4.0,
-            reach_depth: settings.radius + settings.layer_separation,
+            reach_depth: settings.radius + settings.layers.separation,
             border: layers.border,
             origin: resources.origin,
             viewport: resources.size,
@@ -312,18 +317,25 @@ pub(super) fn prepare_reach_bind_groups(
 
 /// Records a camera's bounds, before its layers are captured (once
 /// [`is_ready`](ReachPipeline::is_ready)).
-pub(super) fn compute_reach_bounds(
-    ctx: &mut RenderContext,
-    pipeline_cache: &PipelineCache,
-    pipeline: &ReachPipeline,
-    bind_group: &ReachBindGroup,
+/// The `Core3d` system of the reach bounds, before the peel: each tile's bound, then the
+/// bounds dilated over the tiles whose kernels reach them, in [`REACH_SPAN`]. The peel
+/// waits for them: it does not run where they are not computed.
+pub(super) fn reach_bounds(
+    view: ViewQuery<&ReachBindGroup>,
+    pipeline: Res<ReachPipeline>,
+    pipeline_cache: Res<PipelineCache>,
+    mut ctx: RenderContext,
 ) {
+    let bind_group = view.into_inner();
     let (Some(tile_bounds), Some(dilate_bounds)) = (
         pipeline_cache.get_compute_pipeline(pipeline.tile_bounds),
         pipeline_cache.get_compute_pipeline(pipeline.dilate_bounds),
     ) else {
         return;
     };
+    let diagnostics = ctx.diagnostic_recorder();
+    let diagnostics = diagnostics.as_deref();
+    let time_span = diagnostics.time_span(ctx.command_encoder(), REACH_SPAN);
     let encoder = ctx.command_encoder();
     encoder.clear_buffer(&bind_group.far_reaching, 0, None);
     let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
@@ -335,6 +347,8 @@ pub(super) fn compute_reach_bounds(
         pass.set_pipeline(compute);
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);
     }
+    drop(pass);
+    time_span.end(ctx.command_encoder());
 }
 
 #[cfg(test)]
@@ -357,7 +371,7 @@ mod tests {
         );
         let settings = MultiLayerSsao {
             radius: 0.5,
-            estimator: OcclusionEstimator::RayMarched,
+            estimator: OcclusionEstimator::RAY_MARCHED,
             ..MultiLayerSsao::default()
         };
         let (w_reach, stretch) = ray_marcher_reach(&settings, &clip_from_view, size, 0);
@@ -405,7 +419,7 @@ mod tests {
         );
         // The slice estimators keep the slices' radius.
         let horizon = MultiLayerSsao {
-            estimator: OcclusionEstimator::CosineHorizon,
+            estimator: OcclusionEstimator::COSINE_HORIZON,
             ..settings
         };
         assert_eq!(

@@ -1,5 +1,5 @@
 // How far behind the visible surfaces a layer texel can hold an occluder
-// (`MultiLayerSsao::skip_unreachable`, `reach.rs`). A surface occludes a visible point p
+// (`DepthLayers::skip_unreachable`, `reach.rs`). A surface occludes a visible point p
 // only within the radius R of it, so never deeper than p's view depth + R, and only where
 // p's kernel lands on screen. Per tile of TILE × TILE layer texels, `tile_bounds` finds
 // the farthest visible view depth + R + separation and how many tiles its nearest point's
@@ -98,7 +98,7 @@ fn tile_bounds(@builtin(global_invocation_id) id: vec3<u32>) {
         tiles[index] = vec2<f32>(-1.0, 0.0);
         return;
     }
-    // The hbao.wgsl kernel's radius in pixels, R · pixels per unit / w, is widest at the
+    // The occlusion.wgsl kernel's radius in pixels, R · pixels per unit / w, is widest at the
     // tile's nearest point; the 1e-30 floor is that shader's too. The ray marcher's
     // points reach farther, and without bound where they can reach the eye's plane.
     let w = max(reach.w_from_depth.x * view_depth(nearest) + reach.w_from_depth.y, 1e-30);

@@ -79,7 +79,7 @@ pub(crate) fn captures_in_one_pass(
 ) -> bool {
     // One layer (a border alone) is one pass either way, and the peel's depth test keeps
     // its nearest surface for less than the list's atomics.
-    if settings.layer_capture != LayerCapture::SinglePass || settings.layers == 1 {
+    if settings.layers.capture != LayerCapture::SinglePass || settings.layers.count == 1 {
         return false;
     }
     if let Some(missing) = &support.missing {
@@ -88,11 +88,11 @@ pub(crate) fn captures_in_one_pass(
         );
         return false;
     }
-    let bytes = list_bytes(layer_size, settings.layers);
+    let bytes = list_bytes(layer_size, settings.layers.count);
     if bytes > support.max_list_bytes {
         warn_once!(
             "MultiLayerSsao layer_capture SinglePass needs a {bytes}-byte list for {} layers of {}×{} pixels, over this GPU's largest storage binding ({} bytes): the layers are peeled instead.",
-            settings.layers,
+            settings.layers.count,
             layer_size.x,
             layer_size.y,
             support.max_list_bytes
@@ -148,8 +148,11 @@ mod tests {
 
     fn single_pass(layers: u32) -> MultiLayerSsao {
         MultiLayerSsao {
-            layers,
-            layer_capture: LayerCapture::SinglePass,
+            layers: crate::DepthLayers {
+                count: layers,
+                capture: LayerCapture::SinglePass,
+                ..default()
+            },
             ..MultiLayerSsao::default()
         }
     }
@@ -174,10 +177,8 @@ mod tests {
         let fits = capable(list_bytes(SIZE, 3));
         assert!(captures_in_one_pass(&single_pass(3), SIZE, &fits));
         // Asked for peeling.
-        let peeled = MultiLayerSsao {
-            layer_capture: LayerCapture::DepthPeeling,
-            ..single_pass(3)
-        };
+        let mut peeled = single_pass(3);
+        peeled.layers.capture = LayerCapture::DepthPeeling;
         assert!(!captures_in_one_pass(&peeled, SIZE, &fits));
         // One layer is peeled: one pass either way.
         assert!(!captures_in_one_pass(&single_pass(1), SIZE, &fits));

@@ -48,7 +48,7 @@ pub(crate) struct LayerTextures {
     /// layers in one pass.
     pub list: Option<LayerList>,
     /// The bounds behind which the capture skips surfaces, with
-    /// [`skip_unreachable`](crate::MultiLayerSsao::skip_unreachable).
+    /// [`skip_unreachable`](crate::DepthLayers::skip_unreachable).
     pub reach: Option<ReachBuffers>,
 }
 
@@ -97,7 +97,7 @@ pub(super) fn prepare_layer_textures(
                 &device,
                 size,
                 border,
-                view.settings.layers,
+                view.settings.layers.count,
                 view.settings.resolution != SsaoResolution::Full,
                 records_facing(&view.settings),
             );
@@ -111,10 +111,10 @@ pub(super) fn prepare_layer_textures(
                     previous.and_then(|layers| layers.list.as_ref()),
                     &device,
                     size + UVec2::splat(2 * border),
-                    view.settings.layers,
+                    view.settings.layers.count,
                 )
             });
-            layers.reach = view.settings.skip_unreachable.then(|| {
+            layers.reach = view.settings.layers.skip_unreachable.then(|| {
                 ReachBuffers::reuse_or_create(
                     previous.and_then(|layers| layers.reach.as_ref()),
                     &device,

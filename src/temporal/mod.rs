@@ -109,22 +109,28 @@ fn consume_history_resets(mut main_world: ResMut<MainWorld>) {
     }
 }
 
+/// What [`add_motion_vector_prepass`] reads of a camera that lacks the motion vectors.
+type CameraWithoutMotionVectors<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static Camera,
+        &'static MultiLayerSsao,
+        Option<&'static crate::SsaoDebugView>,
+        crate::extract::UsableCamera,
+    ),
+    Without<MotionVectorPrepass>,
+>;
+
 /// Accumulation reprojects with Bevy's motion vectors: add their prepass to every camera
 /// that accumulates and lacks it, as the component adds the depth and normal prepasses.
-fn add_motion_vector_prepass(
-    mut commands: Commands,
-    cameras: Query<
-        (
-            Entity,
-            &Camera,
-            &MultiLayerSsao,
-            crate::extract::UsableCamera,
-        ),
-        Without<MotionVectorPrepass>,
-    >,
-) {
-    for (entity, camera, settings, (msaa, depth, normal)) in &cameras {
-        if settings.clamped().accumulates() && gets_ambient_occlusion(camera, msaa, depth, normal) {
+fn add_motion_vector_prepass(mut commands: Commands, cameras: CameraWithoutMotionVectors) {
+    for (entity, camera, settings, debug_view, (msaa, depth, normal)) in &cameras {
+        let debug_view = debug_view.copied().unwrap_or_default();
+        if settings.clamped().accumulates(debug_view)
+            && gets_ambient_occlusion(camera, msaa, depth, normal)
+        {
             commands.entity(entity).insert(MotionVectorPrepass);
         }
     }
@@ -231,23 +237,19 @@ impl HistoryKey {
     /// The key of `settings` (as extracted: clamped, and with the automatic count's
     /// layers). Left out, as fixed values:
     /// - the blur's radius and sharpness: the blur runs after this stage, on its output;
-    /// - the debug view: a camera accumulates only while it shows the AO, lit or as grey
-    ///   levels, which is the same AO;
     /// - `temporal_frames`: it sets the blend's weight, not the AO blended;
-    /// - with `auto_layers`, the layers: the count follows the scene, and where a layer
+    /// - with [`auto_count`](crate::DepthLayers::auto_count), the layers: the count follows the scene, and where a layer
     ///   comes or goes the neighbourhood clamp drops the history that changed.
     fn new(settings: &MultiLayerSsao) -> Self {
         let fixed = MultiLayerSsao::BALANCED;
+        let mut layers = settings.layers;
+        if layers.auto_count {
+            layers.count = 0;
+        }
         Self(MultiLayerSsao {
-            blur_radius: fixed.blur_radius,
-            blur_sharpness: fixed.blur_sharpness,
-            debug_view: fixed.debug_view,
+            blur: fixed.blur,
             temporal_frames: fixed.temporal_frames,
-            layers: if settings.auto_layers {
-                0
-            } else {
-                settings.layers
-            },
+            layers,
             ..settings.clone()
         })
     }

@@ -1,6 +1,6 @@
 //! The upsample stage of `Half` and `Dual` resolution: joint-bilateral upsampling of the
 //! half-resolution AO into the texture Bevy's PBR samples; in `Dual`, also the list of
-//! pixels whose AO the HBAO stage recomputes at full resolution (its buffer is in
+//! pixels whose AO the occlusion stage recomputes at full resolution (its buffer is in
 //! `refine_list.rs`).
 
 mod refine_list;

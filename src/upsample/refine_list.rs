@@ -1,6 +1,6 @@
 //! The dual-resolution refine list ([`RefineList`], a contract of `view_contracts.rs`):
 //! for each camera in `Dual` resolution,
-//! the buffer the upsample stage lists the pixels to recompute in, which the HBAO stage's
+//! the buffer the upsample stage lists the pixels to recompute in, which the occlusion stage's
 //! refinement then dispatches over indirectly.
 
 use bevy::{

@@ -1,7 +1,7 @@
 // Joint-bilateral upsampling (Kopf et al. 2007) of the half-resolution AO to every pixel
 // of the viewport, guided by the full-resolution depth and normals; with DUAL, also the
 // classification of dual resolution: a pixel whose window of half-resolution AO spans more
-// than the threshold goes on the refine list, for the HBAO stage to recompute.
+// than the threshold goes on the refine list, for the occlusion stage to recompute.
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
@@ -30,13 +30,13 @@ struct RefineList {
     pixels: array<u32>,
 }
 @group(0) @binding(8) var<storage, read_write> refine_list: RefineList;
-// Workgroup size of the AO stage's refine entry point (`hbao_refine`): the shader def
+// Workgroup size of the AO stage's refine entry point (`refine`): the shader def
 // from `src/compute.rs`, which both get.
 const REFINE_WORKGROUP: u32 = #{REFINE_WORKGROUP_SIZE}u;
 #endif
 
 // The normal prepass stores n · 0.5 + 0.5. The 1e-8 floor on |n|² (|n| = 1e-4, the guard
-// of `view_normal` in hbao.wgsl) keeps inverseSqrt finite; 10-bit normals never get there.
+// of `view_normal` in occlusion/kernel.wgsl) keeps inverseSqrt finite; 10-bit normals never get there.
 fn decode_normal(encoded: vec4<f32>) -> vec3<f32> {
     let n = encoded.xyz * 2.0 - 1.0;
     return n * inverseSqrt(max(dot(n, n), 1e-8));
@@ -77,7 +77,7 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
         || (settings.refine_threshold < 1.0 && hi - lo > settings.refine_threshold);
     if refine {
         let index = atomicAdd(&refine_list.count, 1u);
-        // 16 bits per coordinate (see `RefineList` in hbao.wgsl, which unpacks it).
+        // 16 bits per coordinate (see `RefineList` in occlusion/bindings.wgsl, which unpacks it).
         refine_list.pixels[index] = u32(pixel.x) | (u32(pixel.y) << 16u);
         // One more workgroup per REFINE_WORKGROUP pixels, up to the cap, past which the
         // refine entry point strides over the rest.

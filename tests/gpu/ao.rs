@@ -1,7 +1,7 @@
 //! The AO values themselves, read back from the capture.
 
 use bevy::{camera::ScalingMode, prelude::*, render::view::Msaa};
-use bevy_multilayer_ssao::{MultiLayerSsao, OcclusionEstimator, diagnostics};
+use bevy_multilayer_ssao::{AoBlur, MultiLayerSsao, OcclusionEstimator, diagnostics};
 
 use crate::{
     harness::{Frame, Harness, Shot},
@@ -34,15 +34,18 @@ fn floor_profile(frame: &Frame, zs: &[f32], x: f32) -> Vec<(f32, UVec2, f32)> {
 /// without a bias, texel snapping on a grazing plane lifts samples above the tangent).
 pub fn flat_plane_is_unoccluded(h: &mut Harness) {
     for estimator in OcclusionEstimator::ALL {
+        let estimator = match estimator {
+            OcclusionEstimator::Horizon { .. } => OcclusionEstimator::Horizon {
+                angle_bias: std::f32::consts::PI / 18.0,
+                falloff: 1.0,
+            },
+            other => other,
+        };
         let name = estimator.name();
-        let mut settings = MultiLayerSsao {
+        let settings = MultiLayerSsao {
             estimator,
             ..MultiLayerSsao::default()
         };
-        if estimator == OcclusionEstimator::Horizon {
-            settings.angle_bias = std::f32::consts::PI / 18.0;
-            settings.falloff = 1.0;
-        }
         let frame = h.render(Shot::new(scenes::plane()).ssao(Some(settings)));
         assert_finite_unit(&frame, &format!("plane, {name}"));
         let (worst, &min) = frame
@@ -124,7 +127,7 @@ pub fn builtin_ssao_skipped_and_spans_recorded(h: &mut Harness) {
     h.spawn(Shot::new(scenes::corner()));
     // Diagnostics arrive a few frames after the work they measure.
     h.step(8);
-    for span in [diagnostics::HBAO_SPAN, diagnostics::BLUR_SPAN] {
+    for span in [diagnostics::OCCLUSION_SPAN, diagnostics::BLUR_SPAN] {
         assert!(h.span_recorded(span), "no diagnostics recorded for {span}");
     }
     assert!(
@@ -252,7 +255,10 @@ pub fn intensity_and_power_follow_their_formula(h: &mut Harness) {
         h.render(Shot::new(scenes::showcase()).ssao(Some(MultiLayerSsao {
             intensity,
             power,
-            blur_radius: 0,
+            blur: AoBlur {
+                radius: 0,
+                ..default()
+            },
             resolution: bevy_multilayer_ssao::SsaoResolution::Full,
             ..MultiLayerSsao::default()
         })))
@@ -295,8 +301,11 @@ fn roughness(frame: &Frame) -> f32 {
 }
 
 pub fn blur_smooths_and_can_be_switched_off(h: &mut Harness) {
-    let with_blur = |blur_radius| MultiLayerSsao {
-        blur_radius,
+    let with_blur = |radius| MultiLayerSsao {
+        blur: AoBlur {
+            radius,
+            ..default()
+        },
         ..MultiLayerSsao::default()
     };
     let raw = h.render(Shot::new(scenes::showcase()).ssao(Some(with_blur(0))));
@@ -310,7 +319,7 @@ pub fn blur_smooths_and_can_be_switched_off(h: &mut Harness) {
     );
 }
 
-/// `blur_sharpness` stops the blur at depth edges: a tap whose view depth differs from the
+/// `blur.sharpness` stops the blur at depth edges: a tap whose view depth differs from the
 /// centre's by the fraction Δz / z weighs exp2(−(Δz / z · sharpness)²). At 1000, a tap 5 %
 /// deeper or nearer weighs exp2(−2500), which is 0 in f32, and the separable passes chain
 /// at most two such steps, so every blurred pixel is a weighted mean of the raw AO of
@@ -325,13 +334,16 @@ pub fn blur_sharpness_stops_at_depth_edges(h: &mut Harness) {
     let blur = 6i32;
     let render = |h: &mut Harness, blur_radius: u32, blur_sharpness, debug_view| {
         h.render(
-            Shot::new(scenes::pole_before_crease()).ssao(Some(MultiLayerSsao {
-                blur_radius,
-                blur_sharpness,
-                debug_view,
-                resolution: bevy_multilayer_ssao::SsaoResolution::Full,
-                ..MultiLayerSsao::default()
-            })),
+            Shot::new(scenes::pole_before_crease())
+                .ssao(Some(MultiLayerSsao {
+                    blur: AoBlur {
+                        radius: blur_radius,
+                        sharpness: blur_sharpness,
+                    },
+                    resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+                    ..MultiLayerSsao::default()
+                }))
+                .debug_view(debug_view),
         )
     };
     let ao = bevy_multilayer_ssao::SsaoDebugView::AmbientOcclusion;
@@ -443,11 +455,14 @@ pub fn footprint_clamp_bounds_the_sample_reach(h: &mut Harness) {
         let settings = MultiLayerSsao {
             radius: 2.0,
             max_footprint,
-            debug_view: SsaoDebugView::SampleReach,
             resolution: bevy_multilayer_ssao::SsaoResolution::Full,
             ..MultiLayerSsao::default()
         };
-        let frame = h.render(Shot::new(scenes::corner()).ssao(Some(settings)));
+        let frame = h.render(
+            Shot::new(scenes::corner())
+                .ssao(Some(settings))
+                .debug_view(SsaoDebugView::SampleReach),
+        );
         assert_finite_unit(&frame, "sample reach");
         frame.ao().iter().copied().fold(0.0, f32::max)
     };
@@ -488,7 +503,6 @@ pub fn footprint_clamp_holds_for_a_kernel_just_wider_than_it(h: &mut Harness) {
         radius,
         steps: 8,
         max_footprint: Some(clamp_px / width as f32),
-        debug_view: SsaoDebugView::SampleReach,
         resolution: SsaoResolution::Full,
         ..MultiLayerSsao::default()
     };
@@ -500,7 +514,8 @@ pub fn footprint_clamp_holds_for_a_kernel_just_wider_than_it(h: &mut Harness) {
         Shot::new(scenes::plane())
             .size(width, height)
             .projection(projection)
-            .ssao(Some(settings)),
+            .ssao(Some(settings))
+            .debug_view(SsaoDebugView::SampleReach),
     );
     assert_finite_unit(&frame, "sample reach");
     let farthest_px = frame.ao().iter().copied().fold(0.0, f32::max) * width as f32;

@@ -18,7 +18,7 @@ use bevy::{
     prelude::*,
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, OcclusionEstimator, SsaoResolution,
+    AoBlur, DepthLayers, MultiLayerSsao, OcclusionEstimator, SsaoResolution,
     reference::{Estimator, Reference, ReferenceSettings, metrics},
 };
 
@@ -99,33 +99,56 @@ fn slice_integral(t0: f64, t1: f64, n: f64) -> f64 {
     sum
 }
 
-/// The settings of the closed-form renders: `estimator` at full resolution (no upsampling
-/// to bound), without angle bias or falloff (so that it estimates the plain cosine-weighted
-/// AO within R), with one layer, and with a blur without depth weights, whose mix of
-/// neighbouring rows is then a known linear filter.
+/// The settings of the closed-form renders: `estimator`'s variant at full resolution (no
+/// upsampling to bound), without angle bias or falloff (so that it estimates the plain
+/// cosine-weighted AO within R), with one layer, and with a blur without depth weights,
+/// whose mix of neighbouring rows is then a known linear filter.
 ///
 /// The wall is a plane, which one layer shows as a surface with nothing known behind it:
-/// the bitmask and the ray marcher take the space up to `thickness` behind it along each
-/// view ray as solid. A point behind the wall within R of a floor pixel lies less than
-/// R / cos ψ behind the wall along its view ray, ψ being the view ray's angle to the wall's
-/// normal (under 40° here; [`row_terms`] checks it), so with 10 R every such point is
-/// inside the solid. The wall then lets no light through within the kernel, as in the
-/// closed form, where rays stop at the wall; a thickness under R would let light pass
-/// behind the wall's thin slab.
+/// the bitmask and the ray marcher take the space up to `thickness`
+/// ([`closed_form_thickness`]) behind it along each view ray as solid. A point behind the
+/// wall within R of a floor pixel lies less than R / cos ψ behind the wall along its view
+/// ray, ψ being the view ray's angle to the wall's normal (under 40° here; [`row_terms`]
+/// checks it), so with 10 R every such point is inside the solid. The wall then lets no
+/// light through within the kernel, as in the closed form, where rays stop at the wall; a
+/// thickness under R would let light pass behind the wall's thin slab.
 fn closed_form_settings(estimator: OcclusionEstimator) -> MultiLayerSsao {
-    let radius = MultiLayerSsao::default().radius;
+    let thickness = closed_form_thickness();
+    let estimator = match estimator {
+        OcclusionEstimator::Horizon { .. } => OcclusionEstimator::Horizon {
+            angle_bias: 0.0,
+            falloff: 0.0,
+        },
+        OcclusionEstimator::CosineHorizon { .. } => OcclusionEstimator::CosineHorizon {
+            angle_bias: 0.0,
+            falloff: 0.0,
+        },
+        OcclusionEstimator::VisibilityBitmask { .. } => {
+            OcclusionEstimator::VisibilityBitmask { thickness }
+        }
+        OcclusionEstimator::RayMarched { .. } => OcclusionEstimator::RayMarched { thickness },
+    };
     MultiLayerSsao {
         estimator,
         directions: CLOSED_FORM_DIRECTIONS,
         steps: CLOSED_FORM_STEPS,
-        angle_bias: 0.0,
-        falloff: 0.0,
         resolution: SsaoResolution::Full,
-        blur_sharpness: 0.0,
-        layers: 1,
-        thickness: 10.0 * radius,
+        blur: AoBlur {
+            sharpness: 0.0,
+            ..default()
+        },
+        layers: DepthLayers {
+            count: 1,
+            ..default()
+        },
         ..MultiLayerSsao::default()
     }
+}
+
+/// The thickness of the closed-form renders' bitmask and ray marcher, 10 R (see
+/// [`closed_form_settings`]).
+fn closed_form_thickness() -> f32 {
+    10.0 * MultiLayerSsao::default().radius
 }
 
 /// [`scenes::corner`] without its wall: the same floor and camera.
@@ -510,7 +533,7 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
     );
 
     match estimator {
-        OcclusionEstimator::CosineHorizon | OcclusionEstimator::VisibilityBitmask => {
+        OcclusionEstimator::CosineHorizon { .. } | OcclusionEstimator::VisibilityBitmask { .. } => {
             // Missed occlusion, as in the `Horizon` closed-form test: along a slice the
             // wall's samples rise in elevation and distance together, so a direction that
             // reaches the wall at r is counted only if the slice has a sample beyond it
@@ -536,7 +559,7 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
             // when the sample is within about a sample spacing of R: there may be a gap
             // below the farthest sample, so the bitmask counts a direction for sure only
             // with two samples beyond it within R.
-            let bitmask = estimator == OcclusionEstimator::VisibilityBitmask;
+            let bitmask = matches!(estimator, OcclusionEstimator::VisibilityBitmask { .. });
             let second = if bitmask { step + snap } else { 0.0 };
             let missed = cosine_corner_occlusion(a, |r| {
                 if r >= reach {
@@ -588,7 +611,7 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
                 gain: mean(|l| l.snap) + rotation + sectors,
             }
         }
-        OcclusionEstimator::RayMarched => {
+        OcclusionEstimator::RayMarched { .. } => {
             // A marched point counts as inside the wall when it lies more than one pixel's
             // footprint (z / f at its view depth z, f: pixels per unit at depth 1) behind
             // the depth the wall has at its pixel's centre, which differs from the wall's
@@ -632,7 +655,7 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
                 gain: cosine_measure(a - slack_out, a),
             }
         }
-        OcclusionEstimator::Horizon => {
+        OcclusionEstimator::Horizon { .. } => {
             unreachable!("Horizon has its own closed-form test (reference.rs)")
         }
     }
@@ -713,10 +736,10 @@ fn check_corner_closed_form(h: &mut Harness, estimator: OcclusionEstimator) {
         right: transform.right().as_dvec3(),
         up: transform.up().as_dvec3(),
         radius: settings.radius as f64,
-        thickness: settings.thickness as f64,
+        thickness: closed_form_thickness() as f64,
         columns: (size.x / 4)..(3 * size.x / 4),
     };
-    let taps = blur_taps(settings.blur_radius);
+    let taps = blur_taps(settings.blur.radius);
     let weights: f64 = taps.iter().map(|(_, w)| w).sum();
     let rounding = 3.0 * 2f64.powi(-12);
     for a in [0.25f32, 0.5, 0.9] {
@@ -763,19 +786,19 @@ fn check_corner_closed_form(h: &mut Harness, estimator: OcclusionEstimator) {
 /// `CosineHorizon` on the corner's floor matches the cosine-weighted closed form (see
 /// [`check_corner_closed_form`]).
 pub fn cosine_horizon_matches_the_corner_closed_form(h: &mut Harness) {
-    check_corner_closed_form(h, OcclusionEstimator::CosineHorizon);
+    check_corner_closed_form(h, OcclusionEstimator::COSINE_HORIZON);
 }
 
 /// `VisibilityBitmask` on the corner's floor matches the cosine-weighted closed form (see
 /// [`check_corner_closed_form`]).
 pub fn bitmask_matches_the_corner_closed_form(h: &mut Harness) {
-    check_corner_closed_form(h, OcclusionEstimator::VisibilityBitmask);
+    check_corner_closed_form(h, OcclusionEstimator::VISIBILITY_BITMASK);
 }
 
 /// `RayMarched` on the corner's floor matches the cosine-weighted closed form (see
 /// [`check_corner_closed_form`]).
 pub fn ray_marched_matches_the_corner_closed_form(h: &mut Harness) {
-    check_corner_closed_form(h, OcclusionEstimator::RayMarched);
+    check_corner_closed_form(h, OcclusionEstimator::RAY_MARCHED);
 }
 
 /// Mean of `values` over the pixels of `mask`, and four standard errors of it from the
@@ -857,7 +880,6 @@ fn under_the_pole(frame: &Frame, reference: &Reference, radius: f32) -> Vec<bool
 /// a tenth of the pole's diameter: the default (0.05) equals it, and would skip the back
 /// faces, which then count as `thickness` (R / 2) deep and close the gap.
 pub fn layer_aware_estimators_let_light_under_a_thin_pole(h: &mut Harness) {
-    use OcclusionEstimator::{Horizon, RayMarched, VisibilityBitmask};
     let radius = MultiLayerSsao::default().radius;
     assert!(
         (scenes::THIN_POLE_RADIUS - 0.05 * radius).abs() < 1e-6
@@ -865,13 +887,20 @@ pub fn layer_aware_estimators_let_light_under_a_thin_pole(h: &mut Harness) {
         "the thin pole is not 0.05 R thick and 0.4 R above the floor"
     );
     let size = UVec2::new(320, 180);
-    let estimators = [VisibilityBitmask, RayMarched, Horizon];
+    let estimators = [
+        OcclusionEstimator::VISIBILITY_BITMASK,
+        OcclusionEstimator::RAY_MARCHED,
+        OcclusionEstimator::HORIZON,
+    ];
     let settings: Vec<MultiLayerSsao> = estimators
         .iter()
         .map(|&estimator| MultiLayerSsao {
             estimator,
-            layers: 3,
-            layer_separation: 0.1 * 2.0 * scenes::THIN_POLE_RADIUS,
+            layers: DepthLayers {
+                count: 3,
+                separation: 0.1 * 2.0 * scenes::THIN_POLE_RADIUS,
+                ..default()
+            },
             directions: 8,
             steps: 32,
             resolution: SsaoResolution::Full,
@@ -930,7 +959,7 @@ pub fn layer_aware_estimators_let_light_under_a_thin_pole(h: &mut Harness) {
             "    {name}: mean AO under the pole {:.4}, {mean:+.4} (± {noise:.4}) from the reference",
             reference_mean + mean
         );
-        if estimator == Horizon {
+        if matches!(estimator, OcclusionEstimator::Horizon { .. }) {
             assert!(
                 mean < -noise,
                 "Horizon is not measurably darker than the reference under the pole: {mean:+.4} ± {noise:.4}"
@@ -957,18 +986,17 @@ pub fn layer_aware_estimators_let_light_under_a_thin_pole(h: &mut Harness) {
 /// only make the ratio harder to reach: 16 directions instead of 4 keep the latter small
 /// (4 marched rays leave a pixel's AO a standard deviation of up to 0.25 before the blur).
 pub fn layer_aware_estimators_recover_hidden_occluders(h: &mut Harness) {
-    use OcclusionEstimator::{RayMarched, VisibilityBitmask};
-    let with = |estimator, layers| MultiLayerSsao {
+    let with = |estimator, count| MultiLayerSsao {
         estimator,
-        layers,
+        layers: DepthLayers { count, ..default() },
         directions: 16,
         ..MultiLayerSsao::default()
     };
     let settings = [
-        with(VisibilityBitmask, 1),
-        with(VisibilityBitmask, 3),
-        with(RayMarched, 1),
-        with(RayMarched, 3),
+        with(OcclusionEstimator::VISIBILITY_BITMASK, 1),
+        with(OcclusionEstimator::VISIBILITY_BITMASK, 3),
+        with(OcclusionEstimator::RAY_MARCHED, 1),
+        with(OcclusionEstimator::RAY_MARCHED, 3),
     ];
     let (frames, reference) = render_frames_with_reference(
         h,
@@ -986,9 +1014,12 @@ pub fn layer_aware_estimators_recover_hidden_occluders(h: &mut Harness) {
         "    {hidden} hidden-occluder pixels; reference noise ≤ {:.4} per pixel",
         0.5 / (reference.settings.samples as f32).sqrt()
     );
-    for (estimator, pair) in [VisibilityBitmask, RayMarched]
-        .into_iter()
-        .zip(frames.chunks_exact(2))
+    for (estimator, pair) in [
+        OcclusionEstimator::VISIBILITY_BITMASK,
+        OcclusionEstimator::RAY_MARCHED,
+    ]
+    .into_iter()
+    .zip(frames.chunks_exact(2))
     {
         let name = estimator.name();
         let rmse = |frame: &Frame| {
@@ -1024,8 +1055,14 @@ fn thin_pole(h: &mut Harness, settings: MultiLayerSsao) -> Frame {
         Shot::new(scenes::thin_pole_over_floor())
             .size(320, 180)
             .ssao(Some(MultiLayerSsao {
-                layers: 1,
-                blur_radius: 0,
+                layers: DepthLayers {
+                    count: 1,
+                    ..settings.layers
+                },
+                blur: AoBlur {
+                    radius: 0,
+                    ..settings.blur
+                },
                 resolution: SsaoResolution::Full,
                 ..settings
             })),
@@ -1045,13 +1082,14 @@ fn thin_pole(h: &mut Harness, settings: MultiLayerSsao) -> Frame {
 pub fn thickness_lets_light_pass_behind_thin_surfaces(h: &mut Harness) {
     let step = crate::layers::format_step(h);
     let radius = MultiLayerSsao::default().radius;
-    for estimator in [
-        OcclusionEstimator::VisibilityBitmask,
-        OcclusionEstimator::RayMarched,
-    ] {
+    let estimators: [fn(f32) -> OcclusionEstimator; 2] = [
+        |thickness| OcclusionEstimator::VisibilityBitmask { thickness },
+        |thickness| OcclusionEstimator::RayMarched { thickness },
+    ];
+    for estimator in estimators {
+        let name = estimator(radius).name();
         let with = |thickness| MultiLayerSsao {
-            estimator,
-            thickness,
+            estimator: estimator(thickness),
             directions: 8,
             steps: 32,
             ..MultiLayerSsao::default()
@@ -1061,17 +1099,17 @@ pub fn thickness_lets_light_pass_behind_thin_surfaces(h: &mut Harness) {
         let (brighter, darker) = darkening(&thick, &thin, 0.05);
         println!(
             "    {}: thickness R against 0.1 R: {darker} pixels darker by over 0.05, at most {brighter:.2e} brighter",
-            estimator.name()
+            name
         );
         assert!(
             brighter <= step,
             "{}: a thicker surface made a pixel brighter by {brighter}",
-            estimator.name()
+            name
         );
         assert!(
             darker > thin.ao().len() / 100,
             "{}: a thickness of R darkens only {darker} pixels against 0.1 R: no light passed behind the pole",
-            estimator.name()
+            name
         );
     }
 }
@@ -1084,8 +1122,10 @@ pub fn thickness_lets_light_pass_behind_thin_surfaces(h: &mut Harness) {
 pub fn falloff_only_brightens_the_cosine_horizon(h: &mut Harness) {
     let step = crate::layers::format_step(h);
     let with = |falloff| MultiLayerSsao {
-        estimator: OcclusionEstimator::CosineHorizon,
-        falloff,
+        estimator: OcclusionEstimator::CosineHorizon {
+            angle_bias: 0.0,
+            falloff,
+        },
         ..MultiLayerSsao::default()
     };
     let none = thin_pole(h, with(0.0));

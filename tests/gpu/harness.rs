@@ -14,7 +14,7 @@ use bevy::{
         view::Msaa,
     },
 };
-use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture};
+use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture, SsaoDebugView};
 
 use crate::{scenes::Scene, support};
 
@@ -30,6 +30,8 @@ pub struct Shot {
     /// Our AO on the camera, or none (the camera still gets both prepasses and
     /// `Msaa::Off`, so the two images differ by the AO alone).
     pub ssao: Option<MultiLayerSsao>,
+    /// What the camera shows; `SsaoDebugView::None` puts no debug view component on it.
+    pub debug_view: SsaoDebugView,
     /// Brightness of the camera's ambient light (cd/m²).
     pub ambient: f32,
     /// Illuminance of a directional light from above and behind the camera (lux); 0 = none.
@@ -47,6 +49,7 @@ impl Shot {
             size: UVec2::new(160, 90),
             projection: Projection::Perspective(PerspectiveProjection::default()),
             ssao: Some(MultiLayerSsao::default()),
+            debug_view: SsaoDebugView::None,
             ambient: 1000.0,
             directional: 0.0,
             msaa: Msaa::Off,
@@ -83,6 +86,11 @@ impl Shot {
 
     pub fn ssao(mut self, ssao: Option<MultiLayerSsao>) -> Self {
         self.ssao = ssao;
+        self
+    }
+
+    pub fn debug_view(mut self, debug_view: SsaoDebugView) -> Self {
+        self.debug_view = debug_view;
         self
     }
 
@@ -419,6 +427,9 @@ impl Harness {
         }
         if let Some(ssao) = &shot.ssao {
             camera.insert(ssao.clone());
+            if shot.debug_view != SsaoDebugView::None {
+                camera.insert(shot.debug_view);
+            }
             // Inserting the component may have added its required `Msaa::Off`.
             camera.insert(shot.msaa);
             let size = shot

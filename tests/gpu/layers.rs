@@ -3,8 +3,8 @@
 //! scene has nothing behind its first surface.
 
 use bevy_multilayer_ssao::{
-    LayerCapture, MultiLayerSsao, OcclusionEstimator, SsaoBorder, SsaoDebugView, SsaoResolution,
-    SsaoTextureFormat,
+    AoBlur, DepthLayers, LayerCapture, MultiLayerSsao, OcclusionEstimator, SsaoBorder,
+    SsaoDebugView, SsaoResolution, SsaoTextureFormat,
     reference::metrics::{self, Bands, Metrics},
 };
 
@@ -17,8 +17,11 @@ use crate::{
 
 fn layered(layers: u32, border: SsaoBorder) -> MultiLayerSsao {
     MultiLayerSsao {
-        layers,
-        border,
+        layers: DepthLayers {
+            count: layers,
+            border,
+            ..DepthLayers::default()
+        },
         ..MultiLayerSsao::default()
     }
 }
@@ -74,12 +77,15 @@ pub fn three_layers_reduce_the_halo(h: &mut Harness) {
     );
 }
 
-/// A box just past the left edge: with `border = Auto` its occlusion reaches the edge
-/// pixels; without a border it changes nothing (it is in no pixel).
+/// A box just past the left edge: with `layers.border = Auto` its occlusion reaches the
+/// edge pixels; without a border it changes nothing (it is in no pixel).
 pub fn border_sees_an_occluder_past_the_edge(h: &mut Harness) {
     let settings = |border| MultiLayerSsao {
         radius: 1.0,
-        border,
+        layers: DepthLayers {
+            border,
+            ..DepthLayers::default()
+        },
         ..MultiLayerSsao::default()
     };
     let render =
@@ -107,7 +113,7 @@ pub fn border_sees_an_occluder_past_the_edge(h: &mut Harness) {
     );
 }
 
-/// On the corridor, whose walls and pilasters run past every edge, `border = Auto` keeps
+/// On the corridor, whose walls and pilasters run past every edge, `layers.border = Auto` keeps
 /// the error near the edges within 1.15 × the error inside.
 pub fn border_keeps_the_edges_as_accurate_as_the_interior(h: &mut Harness) {
     let (frames, reference) = render_with_reference(
@@ -178,11 +184,14 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
         // Full resolution: in Half and Dual the views show the half-resolution layers,
         // one pixel of each 2 × 2.
         let settings = MultiLayerSsao {
-            debug_view,
             resolution: SsaoResolution::Full,
             ..layered(2, SsaoBorder::Pixels(16))
         };
-        h.render(Shot::new(scenes::plane()).ssao(Some(settings)))
+        h.render(
+            Shot::new(scenes::plane())
+                .ssao(Some(settings))
+                .debug_view(debug_view),
+        )
     };
     let first = view(h, SsaoDebugView::DepthLayer(0));
     // Layer 0 is the plane at every pixel's centre, shown as 1 / (1 + z / 8R) of its view
@@ -245,13 +254,20 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
     let offset = Vec3::new(0.6, 1.2, 0.5);
     let box_mesh = || Mesh::from(Cuboid::new(0.6, 0.6, 0.6));
     let mut render = |what: &str, motion_vectors: bool, layer_capture| {
+        let base = layered(2, SsaoBorder::NONE);
         let settings = MultiLayerSsao {
-            debug_view: SsaoDebugView::DepthLayer(1),
             resolution: bevy_multilayer_ssao::SsaoResolution::Full,
-            layer_capture,
-            ..layered(2, SsaoBorder::NONE)
+            layers: DepthLayers {
+                capture: layer_capture,
+                ..base.layers
+            },
+            ..base
         };
-        let camera = h.spawn(Shot::new(scenes::plane()).ssao(Some(settings.clone())));
+        let camera = h.spawn(
+            Shot::new(scenes::plane())
+                .ssao(Some(settings.clone()))
+                .debug_view(SsaoDebugView::DepthLayer(1)),
+        );
         let world = h.world_mut();
         if motion_vectors {
             world
@@ -396,7 +412,10 @@ pub fn masked_holes_occlude_nothing_in_deeper_layers(h: &mut Harness) {
 fn border_render(h: &mut Harness, kind: Panel) -> Frame {
     let settings = MultiLayerSsao {
         radius: 1.0,
-        border: SsaoBorder::Auto,
+        layers: DepthLayers {
+            border: SsaoBorder::Auto,
+            ..DepthLayers::default()
+        },
         ..MultiLayerSsao::default()
     };
     let frame = h.render(Shot::new(scenes::panel_past_the_left_edge(kind)).ssao(Some(settings)));
@@ -574,11 +593,17 @@ fn both_captures(
     view: SsaoDebugView,
 ) -> (Frame, Frame) {
     let mut render = |layer_capture| {
-        h.render(Shot::new(scene.clone()).ssao(Some(MultiLayerSsao {
-            layer_capture,
-            debug_view: view,
-            ..settings.clone()
-        })))
+        h.render(
+            Shot::new(scene.clone())
+                .ssao(Some(MultiLayerSsao {
+                    layers: DepthLayers {
+                        capture: layer_capture,
+                        ..settings.layers
+                    },
+                    ..settings.clone()
+                }))
+                .debug_view(view),
+        )
     };
     let peeled = render(LayerCapture::DepthPeeling);
     let single = render(LayerCapture::SinglePass);
@@ -644,7 +669,7 @@ pub fn single_pass_layers_equal_peeled_layers(h: &mut Harness) {
     let settings = exact_layers(
         3,
         SsaoBorder::Pixels(16),
-        OcclusionEstimator::VisibilityBitmask,
+        OcclusionEstimator::VISIBILITY_BITMASK,
     );
     let step = format_step(h);
     for k in 0..3 {
@@ -706,14 +731,18 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
     let eye_distance = scenes::stacked_panels().eye.z;
     let kept = [0, 2, 3].map(|panel| eye_distance + scenes::STACKED_PANEL_DEPTHS[panel]);
     for estimator in [
-        OcclusionEstimator::CosineHorizon,
-        OcclusionEstimator::VisibilityBitmask,
+        OcclusionEstimator::COSINE_HORIZON,
+        OcclusionEstimator::VISIBILITY_BITMASK,
     ] {
         // Every surface is a candidate here: the panel 0.6 behind the first is out of the
         // reach of every visible point (see `skipping_unreachable_surfaces_drops_the_far_panels`).
+        let base = exact_layers(3, SsaoBorder::NONE, estimator);
         let settings = MultiLayerSsao {
-            skip_unreachable: false,
-            ..exact_layers(3, SsaoBorder::NONE, estimator)
+            layers: DepthLayers {
+                skip_unreachable: false,
+                ..base.layers
+            },
+            ..base
         };
         for (k, depth) in kept.iter().enumerate() {
             let what = format!("{estimator:?}, layer {k}");
@@ -763,7 +792,7 @@ fn assert_panel_layer(
 pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
     let defaults = MultiLayerSsao::default();
     let eye_distance = scenes::stacked_panels().eye.z;
-    let bound = eye_distance + defaults.radius + defaults.layer_separation;
+    let bound = eye_distance + defaults.radius + defaults.layers.separation;
     let depth = |panel: usize| eye_distance + scenes::STACKED_PANEL_DEPTHS[panel];
     assert!(
         depth(2) < bound && depth(3) > bound,
@@ -771,11 +800,11 @@ pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
     );
     for (estimator, expected) in [
         (
-            OcclusionEstimator::CosineHorizon,
+            OcclusionEstimator::COSINE_HORIZON,
             [Some(depth(0)), Some(depth(2)), None, None],
         ),
         (
-            OcclusionEstimator::VisibilityBitmask,
+            OcclusionEstimator::VISIBILITY_BITMASK,
             [Some(depth(0)), Some(depth(2)), Some(depth(3)), None],
         ),
     ] {
@@ -797,21 +826,25 @@ pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
 /// visible point's reach high up the wall).
 pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
     for estimator in [
-        OcclusionEstimator::CosineHorizon,
-        OcclusionEstimator::VisibilityBitmask,
+        OcclusionEstimator::COSINE_HORIZON,
+        OcclusionEstimator::VISIBILITY_BITMASK,
     ] {
         for layer_capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
             let mut render = |skip_unreachable, debug_view| {
-                let frame = h.render(Shot::new(scenes::pole_before_crease()).ssao(Some(
-                    MultiLayerSsao {
-                        skip_unreachable,
-                        layer_capture,
-                        debug_view,
-                        estimator,
-                        resolution: SsaoResolution::Full,
-                        ..MultiLayerSsao::QUALITY
-                    },
-                )));
+                let frame = h.render(
+                    Shot::new(scenes::pole_before_crease())
+                        .ssao(Some(MultiLayerSsao {
+                            layers: DepthLayers {
+                                skip_unreachable,
+                                capture: layer_capture,
+                                ..MultiLayerSsao::QUALITY.layers
+                            },
+                            estimator,
+                            resolution: SsaoResolution::Full,
+                            ..MultiLayerSsao::QUALITY
+                        }))
+                        .debug_view(debug_view),
+                );
                 if layer_capture == LayerCapture::SinglePass {
                     assert_single_pass_list(h, "pole before crease, skipping");
                 }
@@ -831,7 +864,7 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
                 worst <= 1e-3,
                 "{what}: skipping unreachable surfaces changed the AO by {worst}"
             );
-            if estimator == OcclusionEstimator::VisibilityBitmask {
+            if matches!(estimator, OcclusionEstimator::VisibilityBitmask { .. }) {
                 // The floor behind the wall is the nearest surface past the bound there,
                 // kept as the possible back of what lies in front, and nothing lies
                 // behind it: `skipping_unreachable_surfaces_drops_the_far_panels` shows
@@ -894,12 +927,18 @@ pub fn skipping_unreachable_surfaces_reaches_as_far_as_the_rays(h: &mut Harness)
                     radius: 1.0,
                     directions: 16,
                     steps: 16,
-                    blur_radius: 0,
+                    blur: AoBlur {
+                        radius: 0,
+                        ..AoBlur::default()
+                    },
                     resolution: SsaoResolution::Full,
-                    layers: 4,
-                    border: SsaoBorder::Pixels(64),
-                    estimator: OcclusionEstimator::RayMarched,
-                    skip_unreachable,
+                    layers: DepthLayers {
+                        count: 4,
+                        border: SsaoBorder::Pixels(64),
+                        skip_unreachable,
+                        ..DepthLayers::default()
+                    },
+                    estimator: OcclusionEstimator::RAY_MARCHED,
                     ..MultiLayerSsao::default()
                 })),
         )
@@ -952,9 +991,12 @@ fn spawn_box_of_a_new_layout_past_the_edge(h: &mut Harness) {
 /// At most 8 layers, counted automatically.
 fn auto_count(layer_capture: LayerCapture) -> MultiLayerSsao {
     MultiLayerSsao {
-        layers: 8,
-        auto_layers: true,
-        layer_capture,
+        layers: DepthLayers {
+            count: 8,
+            auto_count: true,
+            capture: layer_capture,
+            ..DepthLayers::default()
+        },
         ..MultiLayerSsao::default()
     }
 }

@@ -89,11 +89,11 @@ pub fn ambient_changes_only_where_occluded(h: &mut Harness) {
 }
 
 pub fn debug_view_shows_ao(h: &mut Harness) {
-    let ssao = MultiLayerSsao {
-        debug_view: SsaoDebugView::AmbientOcclusion,
-        ..MultiLayerSsao::default()
-    };
-    let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(ssao)));
+    let frame = h.render(
+        Shot::new(scenes::showcase())
+            .ssao(Some(MultiLayerSsao::default()))
+            .debug_view(SsaoDebugView::AmbientOcclusion),
+    );
     for (i, (c, &ao)) in frame.color.iter().zip(frame.ao()).enumerate() {
         let shown = c[0] as f32 / 255.0;
         assert!(

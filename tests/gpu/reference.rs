@@ -4,7 +4,7 @@ use std::process::Command;
 
 use bevy::prelude::*;
 use bevy_multilayer_ssao::{
-    MultiLayerSsao,
+    AoBlur, MultiLayerSsao,
     reference::{
         Estimator, Reference, ReferenceSettings, ReferenceView, Tracer, metrics, scene_geometry,
     },
@@ -81,7 +81,7 @@ pub fn render_with_reference(
 /// The reference integral an occlusion estimator discretises.
 fn reference_estimator(settings: &MultiLayerSsao) -> Estimator {
     match settings.estimator {
-        bevy_multilayer_ssao::OcclusionEstimator::Horizon => Estimator::Hbao,
+        bevy_multilayer_ssao::OcclusionEstimator::Horizon { .. } => Estimator::Hbao,
         _ => Estimator::Cosine,
     }
 }
@@ -139,7 +139,10 @@ pub fn more_samples_converge_toward_the_reference(h: &mut Harness) {
             directions,
             steps,
             estimator,
-            blur_radius: 0,
+            blur: AoBlur {
+                radius: 0,
+                ..default()
+            },
             resolution: bevy_multilayer_ssao::SsaoResolution::Full,
             ..MultiLayerSsao::default()
         };
@@ -173,9 +176,10 @@ pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
     // and the comparison would not show whether Dual keeps Full's detail.)
     let with = |resolution| MultiLayerSsao {
         resolution,
-        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon,
-        angle_bias: std::f32::consts::PI / 18.0,
-        falloff: 1.0,
+        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon {
+            angle_bias: std::f32::consts::PI / 18.0,
+            falloff: 1.0,
+        },
         ..MultiLayerSsao::default()
     };
     let (frames, reference) = render_with_reference(
@@ -256,12 +260,17 @@ pub fn horizon_matches_the_corner_closed_form(h: &mut Harness) {
     // The seed's HBAO: the default preset's samples with the HBAO SDK's angle bias and
     // falloff.
     let settings = MultiLayerSsao {
-        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon,
-        angle_bias: std::f32::consts::PI / 18.0,
-        falloff: 1.0,
+        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon {
+            angle_bias: std::f32::consts::PI / 18.0,
+            falloff: 1.0,
+        },
         ..MultiLayerSsao::default()
     };
-    let (radius, bias) = (settings.radius, settings.angle_bias as f64);
+    let bevy_multilayer_ssao::OcclusionEstimator::Horizon { angle_bias, .. } = settings.estimator
+    else {
+        unreachable!("the settings above use the horizon estimator")
+    };
+    let (radius, bias) = (settings.radius, angle_bias as f64);
     // 640×360: R covers about 60 pixels across and 30 rows of floor.
     let (width, height) = (640, 360);
     let scene = scenes::corner();
@@ -342,8 +351,8 @@ pub fn horizon_matches_the_corner_closed_form(h: &mut Harness) {
         // ½ v da², da being a's change per row. v is at most that of the blur's spatial
         // weights exp2(−r² / 2σ²), σ = (radius + 1) / 2 (its depth weights fall with
         // distance), plus 1 for linear interpolation between texels 2 rows apart.
-        let sigma = (settings.blur_radius as f64 + 1.0) / 2.0;
-        let taps = -(settings.blur_radius as i32)..=settings.blur_radius as i32;
+        let sigma = (settings.blur.radius as f64 + 1.0) / 2.0;
+        let taps = -(settings.blur.radius as i32)..=settings.blur.radius as i32;
         let weights: Vec<(f64, f64)> = taps
             .map(|r| (r as f64, (-(r * r) as f64 / (2.0 * sigma * sigma)).exp2()))
             .collect();

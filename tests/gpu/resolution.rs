@@ -76,11 +76,14 @@ pub fn dual_refines_every_pixel_at_4k(h: &mut Harness) {
 
 /// The fraction of pixels the refinement mask marks.
 fn refined_fraction(h: &mut Harness, scene: scenes::Scene, threshold: f32) -> (f32, Frame) {
-    let mask = h.render(Shot::new(scene).ssao(Some(MultiLayerSsao {
-        resolution: dual(threshold),
-        debug_view: SsaoDebugView::RefinementMask,
-        ..default()
-    })));
+    let mask = h.render(
+        Shot::new(scene)
+            .ssao(Some(MultiLayerSsao {
+                resolution: dual(threshold),
+                ..default()
+            }))
+            .debug_view(SsaoDebugView::RefinementMask),
+    );
     assert_finite_unit(&mask, "refinement mask");
     let refined = mask.ao().iter().filter(|&&m| m < 0.5).count();
     (refined as f32 / mask.ao().len() as f32, mask)
@@ -91,14 +94,17 @@ fn refined_fraction(h: &mut Harness, scene: scenes::Scene, threshold: f32) -> (f
 /// 3 × 3 range passes the threshold has a 5 × 5 range that does too.
 pub fn wider_refinement_window_refines_a_superset(h: &mut Harness) {
     let mask = |h: &mut Harness, window| {
-        let frame = h.render(Shot::new(scenes::grass()).ssao(Some(MultiLayerSsao {
-            resolution: SsaoResolution::Dual {
-                threshold: 0.1,
-                window,
-            },
-            debug_view: SsaoDebugView::RefinementMask,
-            ..default()
-        })));
+        let frame = h.render(
+            Shot::new(scenes::grass())
+                .ssao(Some(MultiLayerSsao {
+                    resolution: SsaoResolution::Dual {
+                        threshold: 0.1,
+                        window,
+                    },
+                    ..default()
+                }))
+                .debug_view(SsaoDebugView::RefinementMask),
+        );
         frame.ao().iter().map(|&m| m < 0.5).collect::<Vec<bool>>()
     };
     let narrow = mask(h, RefinementWindow::Texels3x3);
@@ -133,11 +139,14 @@ fn refined_fraction_diagnostic(h: &mut Harness) -> f64 {
 pub fn refinement_is_empty_on_a_plane_and_grows_on_grass(h: &mut Harness) {
     // Outside Dual the mask is white: nothing is refined.
     for resolution in [SsaoResolution::Full, SsaoResolution::Half] {
-        let mask = h.render(Shot::new(scenes::grass()).ssao(Some(MultiLayerSsao {
-            resolution,
-            debug_view: SsaoDebugView::RefinementMask,
-            ..default()
-        })));
+        let mask = h.render(
+            Shot::new(scenes::grass())
+                .ssao(Some(MultiLayerSsao {
+                    resolution,
+                    ..default()
+                }))
+                .debug_view(SsaoDebugView::RefinementMask),
+        );
         assert!(
             mask.ao().iter().all(|&m| m == 1.0),
             "{resolution:?}: the refinement mask is not white"

@@ -59,7 +59,7 @@ const AO_FORMAT: Axis = optional!(Flag("AO_FORMAT_R16FLOAT"));
 /// The AO pass's estimator (none: `Horizon`) with the layers it reads: at most one
 /// estimator; the layers (`MULTI_LAYER`: more than one, or a border) with any of them; each
 /// layer's facing (`LAYER_FACING`) only with the layers, for the estimators that tell an
-/// object's front from its back (`hbao/mod.rs`, `estimator_shader_def` and
+/// object's front from its back (`occlusion/mod.rs`, `estimator_shader_def` and
 /// `LayerBindings`). One axis, so that no combination sets two estimators.
 const ESTIMATOR_AND_LAYERS: Axis = &[
     &[],
@@ -100,7 +100,7 @@ const SHARED: &[Def] = &[
 /// pipeline can set it.
 const PERMUTATIONS: &[(&str, &[Axis])] = &[
     (
-        "hbao/hbao.wgsl",
+        "occlusion/occlusion.wgsl",
         &[
             AO_FORMAT,
             optional!(Flag("HALF_RESOLUTION")),
@@ -174,7 +174,7 @@ fn check_combination(file_path: &str, chosen: &[Def]) {
         estimators <= 1,
         "{file_path} {chosen:?}: more than one estimator"
     );
-    if file_path == "hbao/hbao.wgsl" && has("LAYER_FACING") {
+    if file_path == "occlusion/occlusion.wgsl" && has("LAYER_FACING") {
         assert!(
             has("MULTI_LAYER") && (has("ESTIMATOR_BITMASK") || has("ESTIMATOR_RAY_MARCHED")),
             "{file_path} {chosen:?}: facing without the layers, or for an estimator that does not use it"

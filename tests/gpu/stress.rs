@@ -32,8 +32,8 @@
 
 use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
 use bevy_multilayer_ssao::{
-    LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder, SsaoDebugView,
-    SsaoResolution, SsaoTextureFormat,
+    AoBlur, DepthLayers, LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow,
+    SsaoBorder, SsaoDebugView, SsaoResolution, SsaoTextureFormat,
 };
 
 use crate::{
@@ -90,7 +90,10 @@ fn perspective(fov_degrees: f32, near: f32) -> Projection {
 
 fn no_blur() -> MultiLayerSsao {
     MultiLayerSsao {
-        blur_radius: 0,
+        blur: AoBlur {
+            radius: 0,
+            ..default()
+        },
         ..default()
     }
 }
@@ -100,6 +103,25 @@ fn with_estimator(estimator: OcclusionEstimator) -> MultiLayerSsao {
     MultiLayerSsao {
         estimator,
         ..default()
+    }
+}
+
+/// `estimator` with its thickness, for the estimators that have one (the bitmask and the
+/// ray marcher), mapped by `map`; the slice estimators, which have none, unchanged.
+fn map_thickness(
+    estimator: OcclusionEstimator,
+    map: impl FnOnce(f32) -> f32,
+) -> OcclusionEstimator {
+    match estimator {
+        OcclusionEstimator::VisibilityBitmask { thickness } => {
+            OcclusionEstimator::VisibilityBitmask {
+                thickness: map(thickness),
+            }
+        }
+        OcclusionEstimator::RayMarched { thickness } => OcclusionEstimator::RayMarched {
+            thickness: map(thickness),
+        },
+        slice => slice,
     }
 }
 
@@ -126,7 +148,7 @@ pub fn scene_scale_does_not_change_ao(h: &mut Harness) {
             let base = with_estimator(estimator);
             let settings = MultiLayerSsao {
                 radius: base.radius * scale,
-                thickness: base.thickness * scale,
+                estimator: map_thickness(base.estimator, |t| t * scale),
                 ..base
             };
             let frame = h.render(
@@ -163,8 +185,8 @@ pub fn radius_extremes(h: &mut Harness) {
         // use the thickness, as it is for the others.
         let with_radius = |radius| MultiLayerSsao {
             radius,
-            thickness: radius,
-            ..with_estimator(estimator)
+            estimator: map_thickness(estimator, |_| radius),
+            ..default()
         };
         let tiny = h.render(Shot::new(scenes::corner()).ssao(Some(with_radius(1e-6))));
         assert_unoccluded(&tiny, &format!("radius 1e-6, {name}"));
@@ -255,7 +277,10 @@ pub fn camera_inside_a_mesh(h: &mut Harness) {
     {
         let what = format!("camera inside a box, {}, {layers} layers", estimator.name());
         let settings = MultiLayerSsao {
-            layers,
+            layers: DepthLayers {
+                count: layers,
+                ..default()
+            },
             ..with_estimator(estimator)
         };
         let frame = h.render(Shot::new(scene.clone()).ssao(Some(settings)));
@@ -330,8 +355,11 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
             assert_finite_unit(&frame, &format!("{width}×{height}, {resolution:?}"));
         }
         let layered = MultiLayerSsao {
-            layers: 3,
-            border: SsaoBorder::Auto,
+            layers: DepthLayers {
+                count: 3,
+                border: SsaoBorder::Auto,
+                ..default()
+            },
             ..default()
         };
         let frame = h.render(
@@ -350,11 +378,14 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
             for layers in [1, 3] {
                 let settings = MultiLayerSsao {
                     resolution: SsaoResolution::DUAL,
-                    layers,
-                    border: if layers > 1 {
-                        SsaoBorder::Auto
-                    } else {
-                        SsaoBorder::NONE
+                    layers: DepthLayers {
+                        count: layers,
+                        border: if layers > 1 {
+                            SsaoBorder::Auto
+                        } else {
+                            SsaoBorder::NONE
+                        },
+                        ..default()
                     },
                     ..with_estimator(estimator)
                 };
@@ -372,12 +403,13 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
     }
 }
 
-/// Every field at the ends of its range, one at a time, on the default preset.
-fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
+/// Every field at the ends of its range, one at a time, on the default preset, each with
+/// the debug view the camera shows.
+fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
     let base = MultiLayerSsao::default();
     let mut all = Vec::new();
-    let mut push = |name: &str, value: String, settings: MultiLayerSsao| {
-        all.push((format!("{name} = {value}"), settings));
+    let mut push = |name: &str, value: String, settings: MultiLayerSsao, view: SsaoDebugView| {
+        all.push((format!("{name} = {value}"), settings, view));
     };
     for v in [
         *MultiLayerSsao::DIRECTIONS_RANGE.start(),
@@ -390,6 +422,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
                 directions: v,
                 ..base.clone()
             },
+            SsaoDebugView::None,
         );
     }
     for v in [
@@ -403,83 +436,110 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
                 steps: v,
                 ..base.clone()
             },
+            SsaoDebugView::None,
         );
     }
     for v in [
-        *MultiLayerSsao::LAYERS_RANGE.start(),
-        *MultiLayerSsao::LAYERS_RANGE.end(),
+        *DepthLayers::COUNT_RANGE.start(),
+        *DepthLayers::COUNT_RANGE.end(),
     ] {
         push(
-            "layers",
+            "layers.count",
             v.to_string(),
             MultiLayerSsao {
-                layers: v,
+                layers: DepthLayers {
+                    count: v,
+                    ..base.layers
+                },
                 ..base.clone()
             },
+            SsaoDebugView::None,
         );
     }
     for v in [
-        *MultiLayerSsao::BORDER_RANGE.start(),
-        *MultiLayerSsao::BORDER_RANGE.end(),
+        *DepthLayers::BORDER_RANGE.start(),
+        *DepthLayers::BORDER_RANGE.end(),
     ] {
         push(
-            "border",
+            "layers.border",
             v.to_string(),
             MultiLayerSsao {
-                layers: 2,
-                border: SsaoBorder::Pixels(v),
+                layers: DepthLayers {
+                    count: 2,
+                    border: SsaoBorder::Pixels(v),
+                    ..base.layers
+                },
                 ..base.clone()
             },
+            SsaoDebugView::None,
         );
     }
     push(
         "debug_view",
         "DepthLayer(7), border auto".into(),
         MultiLayerSsao {
-            layers: 8,
-            border: SsaoBorder::Auto,
-            debug_view: SsaoDebugView::DepthLayer(7),
+            layers: DepthLayers {
+                count: 8,
+                border: SsaoBorder::Auto,
+                ..base.layers
+            },
             ..base.clone()
         },
+        SsaoDebugView::DepthLayer(7),
     );
-    for v in [
-        *MultiLayerSsao::BLUR_RADIUS_RANGE.start(),
-        *MultiLayerSsao::BLUR_RADIUS_RANGE.end(),
-    ] {
+    for v in [*AoBlur::RADIUS_RANGE.start(), *AoBlur::RADIUS_RANGE.end()] {
         push(
-            "blur_radius",
+            "blur.radius",
             v.to_string(),
             MultiLayerSsao {
-                blur_radius: v,
+                blur: AoBlur {
+                    radius: v,
+                    ..base.blur
+                },
                 ..base.clone()
             },
+            SsaoDebugView::None,
         );
     }
     type Setter = fn(&mut MultiLayerSsao, f32);
     let f32_fields: [(&str, std::ops::RangeInclusive<f32>, Setter); 7] = [
         (
-            "layer_separation",
-            MultiLayerSsao::LAYER_SEPARATION_RANGE,
+            "layers.separation",
+            DepthLayers::SEPARATION_RANGE,
             |s, v| {
-                s.layers = 3;
-                s.layer_separation = v;
+                s.layers.count = 3;
+                s.layers.separation = v;
             },
         ),
-        ("angle_bias", MultiLayerSsao::ANGLE_BIAS_RANGE, |s, v| {
-            s.angle_bias = v
-        }),
-        ("falloff", MultiLayerSsao::FALLOFF_RANGE, |s, v| {
-            s.falloff = v
-        }),
+        // The default estimator, the cosine horizon, with the one parameter set and the
+        // other at the default's 0.
+        (
+            "estimator.angle_bias",
+            OcclusionEstimator::ANGLE_BIAS_RANGE,
+            |s, v| {
+                s.estimator = OcclusionEstimator::CosineHorizon {
+                    angle_bias: v,
+                    falloff: 0.0,
+                }
+            },
+        ),
+        (
+            "estimator.falloff",
+            OcclusionEstimator::FALLOFF_RANGE,
+            |s, v| {
+                s.estimator = OcclusionEstimator::CosineHorizon {
+                    angle_bias: 0.0,
+                    falloff: v,
+                }
+            },
+        ),
         ("intensity", MultiLayerSsao::INTENSITY_RANGE, |s, v| {
             s.intensity = v
         }),
         ("power", MultiLayerSsao::POWER_RANGE, |s, v| s.power = v),
-        (
-            "blur_sharpness",
-            MultiLayerSsao::BLUR_SHARPNESS_RANGE,
-            |s, v| s.blur_sharpness = v,
-        ),
+        ("blur.sharpness", AoBlur::SHARPNESS_RANGE, |s, v| {
+            s.blur.sharpness = v
+        }),
         (
             "max_footprint",
             MultiLayerSsao::MAX_FOOTPRINT_RANGE,
@@ -490,7 +550,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao)> {
         for v in [*range.start(), *range.end()] {
             let mut settings = base.clone();
             set(&mut settings, v);
-            push(name, v.to_string(), settings);
+            push(name, v.to_string(), settings, SsaoDebugView::None);
         }
     }
     all
@@ -524,19 +584,27 @@ fn estimator_limit_settings() -> Vec<(String, MultiLayerSsao)> {
         all.push((
             format!("{name}, 8 layers, border auto"),
             MultiLayerSsao {
-                layers: 8,
-                border: SsaoBorder::Auto,
+                layers: DepthLayers {
+                    count: 8,
+                    border: SsaoBorder::Auto,
+                    ..base.layers
+                },
                 ..base.clone()
             },
         ));
-        if estimator != OcclusionEstimator::CosineHorizon {
-            let thickness_range = MultiLayerSsao::THICKNESS_RANGE;
+        if !matches!(estimator, OcclusionEstimator::CosineHorizon { .. }) {
+            let thickness_range = OcclusionEstimator::THICKNESS_RANGE;
             for thickness in [*thickness_range.start(), *thickness_range.end()] {
                 all.push((
                     format!("{name}, thickness = {thickness}, 3 layers"),
                     MultiLayerSsao {
-                        thickness,
-                        layers: 3,
+                        // The horizon estimator has no thickness: it renders with 3
+                        // layers alone.
+                        estimator: map_thickness(estimator, |_| thickness),
+                        layers: DepthLayers {
+                            count: 3,
+                            ..base.layers
+                        },
                         ..base.clone()
                     },
                 ));
@@ -571,11 +639,20 @@ pub fn settings_at_their_limits(h: &mut Harness) {
                 resolution,
                 ..default()
             },
+            SsaoDebugView::None,
         ));
     }
-    cases.extend(estimator_limit_settings());
-    for (name, settings) in cases {
-        let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(settings)));
+    cases.extend(
+        estimator_limit_settings()
+            .into_iter()
+            .map(|(name, settings)| (name, settings, SsaoDebugView::None)),
+    );
+    for (name, settings, view) in cases {
+        let frame = h.render(
+            Shot::new(scenes::showcase())
+                .ssao(Some(settings))
+                .debug_view(view),
+        );
         assert_finite_unit(&frame, &name);
     }
     let zero = h.render(Shot::new(scenes::showcase()).ssao(Some(MultiLayerSsao {
@@ -605,20 +682,28 @@ pub fn settings_at_their_limits(h: &mut Harness) {
 }
 
 pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
+    // The default estimator, the cosine horizon, has no thickness: that is checked below
+    // with an estimator that has one.
     let bad = MultiLayerSsao {
         radius: f32::NAN,
         directions: 0,
         steps: 1000,
-        angle_bias: f32::INFINITY,
-        falloff: -1.0,
+        estimator: OcclusionEstimator::CosineHorizon {
+            angle_bias: f32::INFINITY,
+            falloff: -1.0,
+        },
         intensity: f32::NEG_INFINITY,
         power: 0.0,
-        blur_radius: 999,
-        blur_sharpness: f32::NAN,
-        layers: 99,
-        layer_separation: f32::NAN,
-        border: SsaoBorder::Pixels(5000),
-        thickness: f32::NAN,
+        blur: AoBlur {
+            radius: 999,
+            sharpness: f32::NAN,
+        },
+        layers: DepthLayers {
+            count: 99,
+            separation: f32::NAN,
+            border: SsaoBorder::Pixels(5000),
+            ..default()
+        },
         ..default()
     };
     let error = bad.validate().expect_err("these settings are out of range");
@@ -627,16 +712,15 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
         "radius",
         "directions",
         "steps",
-        "angle_bias",
-        "falloff",
+        "estimator.angle_bias",
+        "estimator.falloff",
         "intensity",
         "power",
-        "blur_radius",
-        "blur_sharpness",
-        "layers",
-        "layer_separation",
-        "border",
-        "thickness",
+        "blur.radius",
+        "blur.sharpness",
+        "layers.count",
+        "layers.separation",
+        "layers.border",
     ] {
         assert!(
             named.contains(&field),
@@ -660,13 +744,10 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
     assert_finite_unit(&frame, "negative radius");
     // The thickness, with an estimator that uses it.
     for thickness in [f32::NAN, -1.0] {
-        let bad = MultiLayerSsao {
-            thickness,
-            ..with_estimator(OcclusionEstimator::VisibilityBitmask)
-        };
+        let bad = with_estimator(OcclusionEstimator::VisibilityBitmask { thickness });
         let error = bad.validate().expect_err("this thickness is out of range");
         assert!(
-            error.fields.iter().any(|f| f.name == "thickness"),
+            error.fields.iter().any(|f| f.name == "estimator.thickness"),
             "validate() does not name the thickness {thickness}: {error}"
         );
         let frame = h.render(Shot::new(scenes::showcase()).ssao(Some(bad.clone())));
@@ -702,7 +783,7 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
     // with the cosine horizon, which is continuous in its inputs.
     let right = MultiLayerSsao {
         resolution: SsaoResolution::DUAL,
-        estimator: OcclusionEstimator::CosineHorizon,
+        estimator: OcclusionEstimator::COSINE_HORIZON,
         ..MultiLayerSsao::QUALITY
     };
 
@@ -766,7 +847,7 @@ pub fn several_cameras_at_once(h: &mut Harness) {
         MultiLayerSsao::FAST,
         MultiLayerSsao::BALANCED,
         MultiLayerSsao {
-            estimator: OcclusionEstimator::CosineHorizon,
+            estimator: OcclusionEstimator::COSINE_HORIZON,
             ..MultiLayerSsao::QUALITY
         },
     ];
@@ -824,7 +905,7 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
                 entity.insert(MultiLayerSsao::FAST);
             }
             2 => {
-                entity.get_mut::<MultiLayerSsao>().unwrap().blur_radius = 0;
+                entity.get_mut::<MultiLayerSsao>().unwrap().blur.radius = 0;
             }
             3 => {
                 entity.get_mut::<MultiLayerSsao>().unwrap().resolution = SsaoResolution::DUAL;
@@ -861,7 +942,7 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
     );
 }
 
-/// `layers` and `border` changed every 3 frames for 100 frames, through every
+/// `layers.count` and `layers.border` changed every 3 frames for 100 frames, through every
 /// combination of 1, 2 and 8 layers with no border, 6 pixels and auto, in Full and Dual,
 /// peeled and captured in one pass.
 pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
@@ -884,8 +965,8 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
             let step = frame / 3;
             let mut entity = h.world_mut().entity_mut(camera);
             let mut settings = entity.get_mut::<MultiLayerSsao>().unwrap();
-            settings.layers = [1, 2, 8][(step % 3) as usize];
-            settings.border = borders[(step / 3 % 3) as usize];
+            settings.layers.count = [1, 2, 8][(step % 3) as usize];
+            settings.layers.border = borders[(step / 3 % 3) as usize];
             settings.resolution = if step % 2 == 0 {
                 SsaoResolution::Full
             } else {
@@ -895,15 +976,15 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
             // phase and its attachments.
             settings.estimator = OcclusionEstimator::ALL[(step % 4) as usize];
             // Switching the capture rebuilds the phase, its group 0 and the list.
-            settings.layer_capture = if step / 2 % 2 == 0 {
+            settings.layers.capture = if step / 2 % 2 == 0 {
                 LayerCapture::DepthPeeling
             } else {
                 LayerCapture::SinglePass
             };
             // The automatic count changes the layers captured on its own.
-            settings.auto_layers = step / 5 % 2 == 1;
+            settings.layers.auto_count = step / 5 % 2 == 1;
             // Skipping unreachable surfaces adds the bounds' buffers and passes.
-            settings.skip_unreachable = step / 7 % 2 == 0;
+            settings.layers.skip_unreachable = step / 7 % 2 == 0;
         }
         h.step(1);
         let (_, layers) = h.allocated(LAYER_TEXTURES);
@@ -924,8 +1005,8 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
     );
     let mut entity = h.world_mut().entity_mut(camera);
     let mut settings = entity.get_mut::<MultiLayerSsao>().unwrap();
-    settings.layers = 1;
-    settings.border = SsaoBorder::NONE;
+    settings.layers.count = 1;
+    settings.layers.border = SsaoBorder::NONE;
     h.step(CACHE_FRAMES);
     assert_eq!(
         h.allocated(LAYER_TEXTURES).1,
@@ -1010,7 +1091,7 @@ fn expected_allocations(
         texture("ssao_texture", size, 1, texel),
         texture("ssao_depth_differences_texture", size, 1, 4),
     ];
-    if settings.blur_radius > 0 {
+    if settings.blur.radius > 0 {
         all.push(texture("multilayer_ssao_blur_intermediate", size, 1, texel));
     }
     if viewport.min != UVec2::ZERO {
@@ -1033,14 +1114,14 @@ fn expected_allocations(
             bytes: 4,
         });
     }
-    let border = match settings.border {
+    let border = match settings.layers.border {
         SsaoBorder::Pixels(pixels) => pixels,
         SsaoBorder::Auto => (SsaoBorder::AUTO_FRACTION * size.x as f32).ceil() as u32,
     }
     .next_multiple_of(2);
-    if settings.layers > 1 || border > 0 {
+    if settings.layers.count > 1 || border > 0 {
         // Depth32Float layers; R32Float copies on the half-resolution grid.
-        let layers = settings.layers as u64;
+        let layers = settings.layers.count as u64;
         let full = size + UVec2::splat(2 * border);
         all.push(texture("multilayer_ssao_depth_layers", full, 1, 4 * layers));
         if settings.resolution != SsaoResolution::Full {
@@ -1053,20 +1134,20 @@ fn expected_allocations(
         // half resolution it is the sign of the R32Float copies).
         let facing = matches!(
             settings.estimator,
-            OcclusionEstimator::VisibilityBitmask | OcclusionEstimator::RayMarched
+            OcclusionEstimator::VisibilityBitmask { .. } | OcclusionEstimator::RayMarched { .. }
         );
-        if facing && settings.layers > 1 {
+        if facing && settings.layers.count > 1 {
             all.push(texture("multilayer_ssao_layer_facing", full, 1, layers));
         }
         // The single-pass capture's lists: one u32 per layer per layer pixel (lavapipe
         // can capture in one pass, so a camera with more than one layer does).
-        if settings.layer_capture == LayerCapture::SinglePass && settings.layers > 1 {
+        if settings.layers.capture == LayerCapture::SinglePass && settings.layers.count > 1 {
             all.push(texture("multilayer_ssao_layer_list", full, 1, 4 * layers));
         }
         // The bounds of the surfaces that can occlude: per tile of 16 × 16 layer pixels, a
         // tile's own bound and reach (two f32) and the bound it gets (one f32), and one u32
         // for the kernels that reach farthest.
-        if settings.skip_unreachable {
+        if settings.layers.skip_unreachable {
             let tiles = (full + UVec2::splat(15)) / 16;
             all.push(texture("multilayer_ssao_reach_tiles", tiles, 1, 8));
             all.push(texture("multilayer_ssao_reach_bounds", tiles, 1, 4));
@@ -1151,7 +1232,10 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         (
             "full resolution, blur off",
             MultiLayerSsao {
-                blur_radius: 0,
+                blur: AoBlur {
+                    radius: 0,
+                    ..full.blur
+                },
                 ..full
             },
             None,
@@ -1180,8 +1264,11 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         (
             "full resolution, 3 layers, 7 px border",
             MultiLayerSsao {
-                layers: 3,
-                border: SsaoBorder::Pixels(7),
+                layers: DepthLayers {
+                    count: 3,
+                    border: SsaoBorder::Pixels(7),
+                    ..default()
+                },
                 resolution: SsaoResolution::Full,
                 ..default()
             },
@@ -1190,8 +1277,11 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         (
             "dual resolution, 2 layers, auto border",
             MultiLayerSsao {
-                layers: 2,
-                border: SsaoBorder::Auto,
+                layers: DepthLayers {
+                    count: 2,
+                    border: SsaoBorder::Auto,
+                    ..default()
+                },
                 ..default()
             },
             Some((UVec2::new(3, 0), UVec2::new(151, 89))),
@@ -1199,28 +1289,37 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         (
             "dual resolution, 3 layers, bitmask",
             MultiLayerSsao {
-                layers: 3,
-                ..with_estimator(OcclusionEstimator::VisibilityBitmask)
+                layers: DepthLayers {
+                    count: 3,
+                    ..default()
+                },
+                ..with_estimator(OcclusionEstimator::VISIBILITY_BITMASK)
             },
             None,
         ),
         (
             "full resolution, 2 layers, 7 px border, ray marched",
             MultiLayerSsao {
-                layers: 2,
-                border: SsaoBorder::Pixels(7),
+                layers: DepthLayers {
+                    count: 2,
+                    border: SsaoBorder::Pixels(7),
+                    ..default()
+                },
                 resolution: SsaoResolution::Full,
-                ..with_estimator(OcclusionEstimator::RayMarched)
+                ..with_estimator(OcclusionEstimator::RAY_MARCHED)
             },
             None,
         ),
         (
             "dual resolution, 3 layers, 7 px border, bitmask, single pass",
             MultiLayerSsao {
-                layers: 3,
-                border: SsaoBorder::Pixels(7),
-                layer_capture: LayerCapture::SinglePass,
-                ..with_estimator(OcclusionEstimator::VisibilityBitmask)
+                layers: DepthLayers {
+                    count: 3,
+                    border: SsaoBorder::Pixels(7),
+                    capture: LayerCapture::SinglePass,
+                    ..default()
+                },
+                ..with_estimator(OcclusionEstimator::VISIBILITY_BITMASK)
             },
             None,
         ),
@@ -1235,8 +1334,11 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         (
             "dual resolution, 1 layer, auto border, bitmask",
             MultiLayerSsao {
-                border: SsaoBorder::Auto,
-                ..with_estimator(OcclusionEstimator::VisibilityBitmask)
+                layers: DepthLayers {
+                    border: SsaoBorder::Auto,
+                    ..default()
+                },
+                ..with_estimator(OcclusionEstimator::VISIBILITY_BITMASK)
             },
             None,
         ),
@@ -1286,7 +1388,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
     h.assert_no_render_errors("gpu memory");
 }
 
-/// With `auto_layers`, `gpu_memory` is an upper bound (the layers counted at their
+/// With `layers.auto_count`, `gpu_memory` is an upper bound (the layers counted at their
 /// maximum), and what a camera allocates once its count settles is exactly what the same
 /// settings with the layers it captures take, plus the count's two 32-byte buffers (its
 /// counts and their mappable copy, one `u32` per possible layer each). `corner` settles at
@@ -1295,8 +1397,11 @@ pub fn gpu_memory_with_automatic_layers(h: &mut Harness) {
     let format = *h.world_mut().resource::<SsaoTextureFormat>();
     let size = UVec2::new(160, 90);
     let settings = MultiLayerSsao {
-        layers: 8,
-        auto_layers: true,
+        layers: DepthLayers {
+            count: 8,
+            auto_count: true,
+            ..default()
+        },
         resolution: SsaoResolution::Full,
         ..default()
     };
@@ -1316,8 +1421,11 @@ pub fn gpu_memory_with_automatic_layers(h: &mut Harness) {
         .expect("no layer count reported") as u32;
     assert_eq!(in_use, 2, "corner settled at {in_use} layers in use");
     let captured = MultiLayerSsao {
-        layers: in_use + 1,
-        auto_layers: false,
+        layers: DepthLayers {
+            count: in_use + 1,
+            auto_count: false,
+            ..settings.layers
+        },
         ..settings.clone()
     };
     let rect = URect::from_corners(UVec2::ZERO, size);
@@ -1344,7 +1452,7 @@ pub fn gpu_memory_with_automatic_layers(h: &mut Harness) {
     );
     assert!(
         bound >= bytes,
-        "gpu_memory with auto_layers ({bound}) is below what is allocated ({bytes})"
+        "gpu_memory with layers.auto_count ({bound}) is below what is allocated ({bytes})"
     );
     h.assert_no_render_errors("gpu memory with automatic layers");
 }

@@ -2,7 +2,8 @@
 
 use bevy::{prelude::*, render::camera::TemporalJitter};
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, ResetSsaoHistory, SsaoBorder, SsaoResolution,
+    AoBlur, MultiLayerSsao, OcclusionEstimator, ResetSsaoHistory, SsaoBorder, SsaoDebugView,
+    SsaoResolution,
     reference::{Estimator, ReferenceSettings},
 };
 
@@ -70,7 +71,10 @@ fn rmse(a: &[f32], b: &[f32]) -> f32 {
 /// its own noise cannot decide the comparison.
 pub fn temporal_jitter_moves_the_noise(h: &mut Harness) {
     let settings = MultiLayerSsao {
-        blur_radius: 0,
+        blur: AoBlur {
+            radius: 0,
+            ..default()
+        },
         resolution: SsaoResolution::Full,
         ..MultiLayerSsao::default()
     };
@@ -293,7 +297,10 @@ fn noisy_accumulation() -> MultiLayerSsao {
     MultiLayerSsao {
         directions: 2,
         steps: 4,
-        blur_radius: 0,
+        blur: AoBlur {
+            radius: 0,
+            ..default()
+        },
         resolution: SsaoResolution::Full,
         temporal_frames: 16,
         ..MultiLayerSsao::default()
@@ -621,16 +628,20 @@ pub fn blur_and_display_settings_keep_the_history(h: &mut Harness) {
     let kept = MultiLayerSsao {
         directions: 2,
         steps: 4,
-        blur_radius: 2,
+        blur: AoBlur {
+            radius: 2,
+            ..default()
+        },
         resolution: SsaoResolution::Full,
         temporal_frames: 16,
         ..MultiLayerSsao::default()
     };
     let changed = MultiLayerSsao {
-        blur_radius: 5,
-        blur_sharpness: 10.0,
+        blur: AoBlur {
+            radius: 5,
+            sharpness: 10.0,
+        },
         temporal_frames: 32,
-        debug_view: bevy_multilayer_ssao::SsaoDebugView::AmbientOcclusion,
         ..kept.clone()
     };
     let shot = |settings: &MultiLayerSsao| {
@@ -638,7 +649,10 @@ pub fn blur_and_display_settings_keep_the_history(h: &mut Harness) {
     };
     let reference = h.spawn(shot(&kept));
     let target = h.new_target(UVec2::new(160, 90));
-    let other = h.spawn_camera(&shot(&changed), target);
+    let other = h.spawn_camera(
+        &shot(&changed).debug_view(SsaoDebugView::AmbientOcclusion),
+        target,
+    );
     h.step(3);
     h.settle();
     for camera in [reference, other] {
@@ -650,7 +664,12 @@ pub fn blur_and_display_settings_keep_the_history(h: &mut Harness) {
         largest_difference(&before[0], &before[1]) > 1e-3,
         "the blur's settings do not change the AO: the case shows nothing"
     );
-    h.world_mut().entity_mut(other).insert(kept);
+    // The other camera takes the kept settings and, like the reference camera, shows no
+    // debug view.
+    h.world_mut()
+        .entity_mut(other)
+        .insert(kept)
+        .remove::<SsaoDebugView>();
     let after = h.read_aos(&[reference, other]);
     let largest = largest_difference(&after[0], &after[1]);
     println!("    after taking the other blur settings: largest difference {largest:.2e}");
@@ -691,7 +710,7 @@ pub fn frames_the_ao_stage_skipped_never_enter_the_history(h: &mut Harness) {
     let old = olds.iter().sum::<f32>() / olds.len() as f32;
     let spread = olds.iter().fold(0.0f32, |m, o| m.max((o - old).abs()));
     let horizon = MultiLayerSsao {
-        estimator: bevy_multilayer_ssao::OcclusionEstimator::Horizon,
+        estimator: OcclusionEstimator::HORIZON,
         ..settings
     };
     h.world_mut()
@@ -836,8 +855,8 @@ pub fn accumulation_toggled_and_resized_for_a_hundred_frames(h: &mut Harness) {
                 SsaoResolution::Half,
                 SsaoResolution::DUAL,
             ][(step / 2 % 3) as usize];
-            settings.layers = if step / 3 % 2 == 0 { 1 } else { 3 };
-            settings.border = if step / 4 % 2 == 0 {
+            settings.layers.count = if step / 3 % 2 == 0 { 1 } else { 3 };
+            settings.layers.border = if step / 4 % 2 == 0 {
                 SsaoBorder::NONE
             } else {
                 SsaoBorder::Auto

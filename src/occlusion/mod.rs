@@ -26,15 +26,16 @@ use bevy::{
         renderer::{RenderContext, ViewQuery},
         view::{ViewUniform, ViewUniformOffset},
     },
+    shader::load_shader_library,
 };
 
 use crate::{
-    OcclusionEstimator,
     ao_texture::{AoFormat, output_view_if_compatible},
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
-    diagnostics::{HBAO_SPAN, REFINE_SPAN},
+    diagnostics::{OCCLUSION_SPAN, REFINE_SPAN},
     extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
     peel::LayerTextures,
+    settings::EstimatorKind,
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
         HalfLayersWritten, LayersWritten, REFINE_COUNT_OFFSET, ReadingBindGroupSystems, RefineList,
@@ -44,42 +45,56 @@ use crate::{
 
 crate::stage_plugin! {
     /// The AO stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
-    HbaoPlugin
+    OcclusionPlugin
 }
 
 fn build(app: &mut App) {
-    embedded_asset!(app, "hbao.wgsl");
+    // The modules `occlusion.wgsl` imports: what the estimators share, and one module per
+    // estimator.
+    load_shader_library!(app, "bindings.wgsl");
+    load_shader_library!(app, "kernel.wgsl");
+    load_shader_library!(app, "slices.wgsl");
+    load_shader_library!(app, "intervals.wgsl");
+    load_shader_library!(app, "horizon.wgsl");
+    load_shader_library!(app, "cosine_horizon.wgsl");
+    load_shader_library!(app, "bitmask.wgsl");
+    load_shader_library!(app, "ray_marched.wgsl");
+    embedded_asset!(app, "occlusion.wgsl");
 }
 
 fn finish(render_app: &mut SubApp) {
     render_app
-        .init_gpu_resource::<HbaoPipeline>()
-        .init_resource::<SpecializedComputePipelines<HbaoPipeline>>()
+        .init_gpu_resource::<OcclusionPipeline>()
+        .init_resource::<SpecializedComputePipelines<OcclusionPipeline>>()
         .add_systems(
             Render,
             (
                 (
-                    remove_without_ao_view::<HbaoBindGroup>,
+                    remove_without_ao_view::<OcclusionPipelines>,
+                    remove_without_ao_view::<OcclusionBindGroup>,
                     remove_without_ao_view::<RefineBindGroup>,
                 )
                     .in_set(ViewCleanupSystems),
-                // It reads the readiness markers.
-                prepare_hbao_bind_groups.in_set(ReadingBindGroupSystems),
+                // Both read the readiness markers; the bind groups are made for the
+                // pipelines picked.
+                (prepare_occlusion_pipelines, prepare_occlusion_bind_groups)
+                    .chain()
+                    .in_set(ReadingBindGroupSystems),
             ),
         )
         .add_systems(
             Core3d,
             (
-                hbao.in_set(crate::MultiLayerSsaoSystems::Hbao),
-                hbao_refine.in_set(crate::MultiLayerSsaoSystems::Refine),
+                occlusion.in_set(crate::MultiLayerSsaoSystems::Occlusion),
+                refine.in_set(crate::MultiLayerSsaoSystems::Refine),
             ),
         );
 }
 
-/// The HBAO compute pipelines, specialized per [`HbaoPipelineKey`] when a camera first
+/// The AO compute pipelines, specialized per [`OcclusionPipelineKey`] when a camera first
 /// needs one: a camera that never asks for an estimator or a grid does not compile it.
 #[derive(Resource)]
-pub(crate) struct HbaoPipeline {
+pub(crate) struct OcclusionPipeline {
     shader: Handle<Shader>,
     format: AoFormat,
     /// Bind group layouts by grid and [`LayerBindings`].
@@ -88,7 +103,7 @@ pub(crate) struct HbaoPipeline {
 
 /// Where the AO is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub(crate) enum HbaoGrid {
+pub(crate) enum OcclusionGrid {
     /// Every pixel.
     Full = 0,
     /// The half-resolution grid.
@@ -109,12 +124,12 @@ pub(crate) enum LayerBindings {
     DepthAndFacing = 2,
 }
 
-/// One HBAO pipeline variant.
+/// One AO pipeline variant.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub(crate) struct HbaoPipelineKey {
-    pub grid: HbaoGrid,
+pub(crate) struct OcclusionPipelineKey {
+    pub grid: OcclusionGrid,
     pub layers: LayerBindings,
-    pub estimator: OcclusionEstimator,
+    pub estimator: EstimatorKind,
 }
 
 /// The binding of the refine list.
@@ -124,13 +139,13 @@ const LAYERS_BINDING: u32 = 6;
 /// The binding of the full-resolution layers' facing (`LAYER_FACING`).
 const FACING_BINDING: u32 = 7;
 
-impl HbaoPipeline {
-    fn layout(&self, grid: HbaoGrid, layers: LayerBindings) -> &BindGroupLayoutDescriptor {
+impl OcclusionPipeline {
+    fn layout(&self, grid: OcclusionGrid, layers: LayerBindings) -> &BindGroupLayoutDescriptor {
         &self.layouts[grid as usize][layers as usize]
     }
 }
 
-impl FromWorld for HbaoPipeline {
+impl FromWorld for OcclusionPipeline {
     fn from_world(world: &mut World) -> Self {
         let format = *world.resource::<AoFormat>();
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
@@ -160,27 +175,27 @@ impl FromWorld for HbaoPipeline {
             ]
         };
         let half = |extra: &[(u32, BindGroupLayoutEntryBuilder)]| {
-            compute_layout_with("multilayer_ssao_hbao_half", &half_entries, extra)
+            compute_layout_with("multilayer_ssao_occlusion_half", &half_entries, extra)
         };
         Self {
-            shader: load_embedded_asset!(world, "hbao.wgsl"),
+            shader: load_embedded_asset!(world, "occlusion.wgsl"),
             format,
             layouts: [
-                full_layouts("multilayer_ssao_hbao", &[]),
+                full_layouts("multilayer_ssao_occlusion", &[]),
                 // At half resolution the facing is the sign of the layers' depth.
                 [half(&[]), half(&[half_layers]), half(&[half_layers])],
-                full_layouts("multilayer_ssao_hbao_refine", &[list]),
+                full_layouts("multilayer_ssao_refine", &[list]),
             ],
         }
     }
 }
 
-impl SpecializedComputePipeline for HbaoPipeline {
-    type Key = HbaoPipelineKey;
+impl SpecializedComputePipeline for OcclusionPipeline {
+    type Key = OcclusionPipelineKey;
 
     fn specialize(&self, key: Self::Key) -> ComputePipelineDescriptor {
         let mut shader_defs = self.format.shader_defs();
-        if key.grid == HbaoGrid::Half {
+        if key.grid == OcclusionGrid::Half {
             shader_defs.push("HALF_RESOLUTION".into());
         }
         if key.layers != LayerBindings::None {
@@ -195,7 +210,7 @@ impl SpecializedComputePipeline for HbaoPipeline {
         ComputePipelineDescriptor {
             label: Some(
                 format!(
-                    "multilayer_ssao_hbao_{:?}_{:?}_{}",
+                    "multilayer_ssao_occlusion_{:?}_{:?}_{}",
                     key.grid,
                     key.layers,
                     key.estimator.name()
@@ -206,10 +221,10 @@ impl SpecializedComputePipeline for HbaoPipeline {
             shader: self.shader.clone(),
             shader_defs,
             entry_point: Some(
-                if key.grid == HbaoGrid::Refine {
-                    "hbao_refine"
+                if key.grid == OcclusionGrid::Refine {
+                    "refine"
                 } else {
-                    "hbao"
+                    "occlusion"
                 }
                 .into(),
             ),
@@ -218,19 +233,20 @@ impl SpecializedComputePipeline for HbaoPipeline {
     }
 }
 
-/// The shader def that selects `estimator` in `hbao.wgsl` (none for HBAO's horizons).
-pub(crate) fn estimator_shader_def(estimator: OcclusionEstimator) -> Option<&'static str> {
+/// The shader def that selects `estimator` in `occlusion.wgsl`, which imports the
+/// estimator's module with it (none: `horizon.wgsl`).
+pub(crate) fn estimator_shader_def(estimator: EstimatorKind) -> Option<&'static str> {
     match estimator {
-        OcclusionEstimator::Horizon => None,
-        OcclusionEstimator::CosineHorizon => Some("ESTIMATOR_COSINE_HORIZON"),
-        OcclusionEstimator::VisibilityBitmask => Some("ESTIMATOR_BITMASK"),
-        OcclusionEstimator::RayMarched => Some("ESTIMATOR_RAY_MARCHED"),
+        EstimatorKind::Horizon => None,
+        EstimatorKind::CosineHorizon => Some("ESTIMATOR_COSINE_HORIZON"),
+        EstimatorKind::VisibilityBitmask => Some("ESTIMATOR_BITMASK"),
+        EstimatorKind::RayMarched => Some("ESTIMATOR_RAY_MARCHED"),
     }
 }
 
-/// The bind group of a camera's HBAO stage, and the pipeline it is for.
+/// The bind group of a camera's occlusion stage, and the pipeline it is for.
 #[derive(Component)]
-pub(crate) struct HbaoBindGroup {
+pub(crate) struct OcclusionBindGroup {
     bind_group: BindGroup,
     half: bool,
     pipeline: CachedComputePipelineId,
@@ -243,24 +259,47 @@ pub(crate) struct RefineBindGroup {
     pipeline: CachedComputePipelineId,
 }
 
-/// What a view's HBAO bind groups are made of.
-type HbaoViewQuery<'w, 's> = Query<
+/// The pipelines a camera's occlusion stage runs this frame, and the layers they bind
+/// ([`LayerBindings::None`] where the layers are not written, or their variant still
+/// compiles).
+#[derive(Component)]
+pub(crate) struct OcclusionPipelines {
+    main: CachedComputePipelineId,
+    refine: Option<CachedComputePipelineId>,
+    layers: LayerBindings,
+}
+
+/// What a view's occlusion pipelines are picked from.
+type PipelineViewQuery<'w, 's> = Query<
     'w,
     's,
     (
         Entity,
         &'static AoViewResources,
         &'static AoView,
-        &'static ViewPrepassTextures,
-        &'static ScreenSpaceAmbientOcclusionResources,
         Option<&'static LayerTextures>,
-        Option<&'static RefineList>,
+        Has<RefineList>,
         Has<LayersWritten>,
         Has<HalfLayersWritten>,
     ),
 >;
 
-/// Which depth layers the HBAO pass binds for `layers`.
+/// What a view's occlusion bind groups are made of.
+type OcclusionViewQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static AoViewResources,
+        &'static OcclusionPipelines,
+        &'static ViewPrepassTextures,
+        &'static ScreenSpaceAmbientOcclusionResources,
+        Option<&'static LayerTextures>,
+        Option<&'static RefineList>,
+    ),
+>;
+
+/// Which depth layers the AO pass binds for `layers`.
 fn layer_bindings(layers: Option<&LayerTextures>) -> LayerBindings {
     match layers {
         None => LayerBindings::None,
@@ -269,11 +308,11 @@ fn layer_bindings(layers: Option<&LayerTextures>) -> LayerBindings {
     }
 }
 
-/// The HBAO variant a camera needs this frame, up to the layers it binds.
+/// The AO variant a camera needs this frame, up to the layers it binds.
 struct Variant {
-    grid: HbaoGrid,
+    grid: OcclusionGrid,
     refine: bool,
-    estimator: OcclusionEstimator,
+    estimator: EstimatorKind,
 }
 
 /// The pipelines of one [`Variant`]: its main pass, and its refinement in Dual.
@@ -285,16 +324,16 @@ struct VariantPipelines {
 impl Variant {
     fn specialize(
         &self,
-        pipelines: &mut SpecializedComputePipelines<HbaoPipeline>,
+        pipelines: &mut SpecializedComputePipelines<OcclusionPipeline>,
         cache: &PipelineCache,
-        pipeline: &HbaoPipeline,
+        pipeline: &OcclusionPipeline,
         layers: LayerBindings,
     ) -> VariantPipelines {
         let mut id = |grid| {
             pipelines.specialize(
                 cache,
                 pipeline,
-                HbaoPipelineKey {
+                OcclusionPipelineKey {
                     grid,
                     layers,
                     estimator: self.estimator,
@@ -303,7 +342,7 @@ impl Variant {
         };
         VariantPipelines {
             main: id(self.grid),
-            refine: self.refine.then(|| id(HbaoGrid::Refine)),
+            refine: self.refine.then(|| id(OcclusionGrid::Refine)),
         }
     }
 }
@@ -334,12 +373,62 @@ fn with_layers<'a>(
     entries
 }
 
-pub(crate) fn prepare_hbao_bind_groups(
+/// Specializes the pipelines each camera's AO needs this frame, for its grid, estimator
+/// and the depth layers written this frame (see [`OcclusionPipelines`]).
+pub(crate) fn prepare_occlusion_pipelines(
+    mut commands: Commands,
+    pipeline_cache: Res<PipelineCache>,
+    pipeline: Res<OcclusionPipeline>,
+    mut pipelines: ResMut<SpecializedComputePipelines<OcclusionPipeline>>,
+    views: PipelineViewQuery,
+) {
+    for (entity, resources, view, layer_textures, refines, layers_written, half_layers_written) in
+        &views
+    {
+        // Layers not written in full this frame would be stale: use the prepass alone. On
+        // the half-resolution grid the AO reads their half-resolution copy (and Dual's
+        // refinement the layers themselves, which that copy needs written).
+        let written = layer_textures.filter(|_| {
+            if resources.half.is_some() {
+                half_layers_written
+            } else {
+                layers_written
+            }
+        });
+        let grid = if resources.half.is_some() {
+            OcclusionGrid::Half
+        } else {
+            OcclusionGrid::Full
+        };
+        let variant = Variant {
+            grid,
+            refine: refines,
+            estimator: view.settings.estimator.kind(),
+        };
+        let mut layers = layer_bindings(written);
+        let mut ids = variant.specialize(&mut pipelines, &pipeline_cache, &pipeline, layers);
+        // All of a frame's AO dispatches come from one variant. While a layered
+        // variant compiles (as when layers are switched on), Dual would otherwise mix
+        // layered half-resolution AO with single-layer refinement, or the reverse.
+        if written.is_some() && !ids.ready(&pipeline_cache) {
+            layers = LayerBindings::None;
+            ids = variant.specialize(&mut pipelines, &pipeline_cache, &pipeline, layers);
+        }
+        commands.entity(entity).insert(OcclusionPipelines {
+            main: ids.main,
+            refine: ids.refine,
+            layers,
+        });
+    }
+}
+
+/// Makes each camera's bind groups for the pipelines [`prepare_occlusion_pipelines`]
+/// picked.
+pub(crate) fn prepare_occlusion_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
-    pipeline: Res<HbaoPipeline>,
-    mut pipelines: ResMut<SpecializedComputePipelines<HbaoPipeline>>,
-    views: HbaoViewQuery,
+    pipeline: Res<OcclusionPipeline>,
+    views: OcclusionViewQuery,
 ) {
     let Some((view_binding, settings_binding)) = bindings.uniforms() else {
         return;
@@ -352,68 +441,18 @@ pub(crate) fn prepare_hbao_bind_groups(
             entries,
         )
     };
-    for (
-        entity,
-        resources,
-        view,
-        prepass,
-        ssao_resources,
-        layer_textures,
-        refine_list,
-        layers_written,
-        half_layers_written,
-    ) in &views
-    {
+    for (entity, resources, ids, prepass, ssao_resources, layer_textures, refine_list) in &views {
         let mut entity_commands = commands.entity(entity);
         let (Some(depth), Some(normal), Some(output)) = (
             prepass.depth_view(),
             prepass.normal_view(),
             output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
-            entity_commands.remove::<(HbaoBindGroup, RefineBindGroup)>();
+            entity_commands.remove::<(OcclusionBindGroup, RefineBindGroup)>();
             continue;
         };
-        // Layers not written in full this frame would be stale: use the prepass alone. On
-        // the half-resolution grid the AO reads their half-resolution copy (and Dual's
-        // refinement the layers themselves, which that copy needs written).
-        let written = layer_textures.filter(|_| {
-            if resources.half.is_some() {
-                half_layers_written
-            } else {
-                layers_written
-            }
-        });
-        let grid = if resources.half.is_some() {
-            HbaoGrid::Half
-        } else {
-            HbaoGrid::Full
-        };
-        let variant = Variant {
-            grid,
-            refine: refine_list.is_some(),
-            estimator: view.settings.estimator,
-        };
-        let mut ids = variant.specialize(
-            &mut pipelines,
-            &bindings.pipeline_cache,
-            &pipeline,
-            layer_bindings(written),
-        );
-        // All of a frame's HBAO dispatches come from one variant. While a layered
-        // variant compiles (as when layers are switched on), Dual would otherwise mix
-        // layered half-resolution AO with single-layer refinement, or the reverse.
-        let layers = if written.is_some() && !ids.ready(&bindings.pipeline_cache) {
-            ids = variant.specialize(
-                &mut pipelines,
-                &bindings.pipeline_cache,
-                &pipeline,
-                LayerBindings::None,
-            );
-            None
-        } else {
-            written
-        };
-        let layer_bindings = layer_bindings(layers);
+        let layer_bindings = ids.layers;
+        let layers = layer_textures.filter(|_| layer_bindings != LayerBindings::None);
         let facing = layers.and_then(|layers| layers.facing.as_ref());
         let full = sequential_entries([
             view_binding.clone(),
@@ -424,8 +463,8 @@ pub(crate) fn prepare_hbao_bind_groups(
         ]);
         let bind_group = match &resources.half {
             Some(half) => create(
-                "multilayer_ssao_hbao_half_bind_group",
-                HbaoGrid::Half,
+                "multilayer_ssao_occlusion_half_bind_group",
+                OcclusionGrid::Half,
                 layer_bindings,
                 &with_layers(
                     sequential_entries([
@@ -440,8 +479,8 @@ pub(crate) fn prepare_hbao_bind_groups(
                 ),
             ),
             None => create(
-                "multilayer_ssao_hbao_bind_group",
-                HbaoGrid::Full,
+                "multilayer_ssao_occlusion_bind_group",
+                OcclusionGrid::Full,
                 layer_bindings,
                 &with_layers(
                     full.clone(),
@@ -450,7 +489,7 @@ pub(crate) fn prepare_hbao_bind_groups(
                 ),
             ),
         };
-        entity_commands.insert(HbaoBindGroup {
+        entity_commands.insert(OcclusionBindGroup {
             bind_group,
             half: resources.half.is_some(),
             pipeline: ids.main,
@@ -464,8 +503,8 @@ pub(crate) fn prepare_hbao_bind_groups(
                     resource: list.buffer.as_entire_binding(),
                 });
                 let bind_group = create(
-                    "multilayer_ssao_hbao_refine_bind_group",
-                    HbaoGrid::Refine,
+                    "multilayer_ssao_refine_bind_group",
+                    OcclusionGrid::Refine,
                     layer_bindings,
                     &with_layers(
                         entries,
@@ -485,10 +524,10 @@ pub(crate) fn prepare_hbao_bind_groups(
     }
 }
 
-/// The `Core3d` system of the HBAO stage. Runs after the prepass and before the main pass,
+/// The `Core3d` system of the occlusion stage. Runs after the prepass and before the main pass,
 /// on every pixel or on the half-resolution grid.
-pub(crate) fn hbao(
-    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &HbaoBindGroup)>,
+pub(crate) fn occlusion(
+    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &OcclusionBindGroup)>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
@@ -503,9 +542,9 @@ pub(crate) fn hbao(
     };
     record_timed(
         &mut ctx,
-        HBAO_SPAN,
+        OCCLUSION_SPAN,
         &[ComputeDispatch {
-            label: "multilayer_ssao_hbao",
+            label: "multilayer_ssao_occlusion",
             pipeline: compute_pipeline,
             bind_group: &bind_group.bind_group,
             offsets: &[view_offset.offset, resources.uniform_offset],
@@ -515,10 +554,10 @@ pub(crate) fn hbao(
     resources.fresh.mark_computed(bind_group.half);
 }
 
-/// The `Core3d` system of the dual-resolution refinement: full-resolution HBAO on the
+/// The `Core3d` system of the dual-resolution refinement: full-resolution AO on the
 /// pixels the upsample stage listed, dispatched indirectly so its cost follows their
 /// number. Runs after the upsample stage and before the blur.
-pub(crate) fn hbao_refine(
+pub(crate) fn refine(
     view: ViewQuery<(
         &ViewUniformOffset,
         &AoViewResources,
@@ -536,7 +575,7 @@ pub(crate) fn hbao_refine(
         &mut ctx,
         REFINE_SPAN,
         &[ComputeDispatch {
-            label: "multilayer_ssao_hbao_refine",
+            label: "multilayer_ssao_refine",
             pipeline: compute_pipeline,
             bind_group: &bind_group.bind_group,
             offsets: &[view_offset.offset, resources.uniform_offset],

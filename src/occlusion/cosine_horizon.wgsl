@@ -1,0 +1,82 @@
+// The `CosineHorizon` estimator: each slice's horizons, the occluded arcs weighted by the
+// cosine to the normal projected onto the slice (Jimenez et al. 2016, GTAO).
+
+#define_import_path bevy_multilayer_ssao::occlusion::cosine_horizon
+
+#import bevy_multilayer_ssao::common::{SKY_DEPTH, view_position}
+#import bevy_multilayer_ssao::occlusion::bindings::{view, settings, layer_count, layer_depth}
+#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, step_texel, sample_uv, settings_angle_bias}
+#import bevy_multilayer_ssao::occlusion::slices::{Slice, make_slice, arc_integral}
+
+// The cosine of the angle from V of a sample at `uv`, depth `depth`, or `low` (the side's
+// lowest horizon) when it is out of range; the falloff pulls it toward `low`.
+fn horizon_cosine(kernel: Kernel, s: Slice, uv: vec2<f32>, depth: f32, low: f32) -> f32 {
+    let w = view_position(view.view_from_clip, uv, depth) - kernel.p;
+    let dist_squared = dot(w, w);
+    if dist_squared >= settings.radius * settings.radius || dist_squared <= 0.0 {
+        return low;
+    }
+    let inv_dist = inverseSqrt(dist_squared);
+    // As in HBAO, a sample must clear the tangent plane by the bias.
+    if dot(kernel.n, w) * inv_dist <= settings.sin_angle_bias {
+        return low;
+    }
+    let weight = 1.0 - settings.falloff * dist_squared * settings.inv_radius_squared;
+    return mix(low, dot(w, s.v) * inv_dist, weight);
+}
+
+// Cosine-weighted visibility over ceil(directions / 2) slices, each walked to both sides
+// up to its horizons: Σ |n_p| · visible arc over Σ |n_p| · hemisphere arc, so that a
+// plane gets exactly 1 for any slice count (the expectation of both sums is the GTAO
+// integral's, and their ratio converges to it).
+fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
+    let slices = (settings.directions + 1u) / 2u;
+    var visible = 0.0;
+    var total = 0.0;
+    for (var i = 0u; i < slices; i++) {
+        let angle = (f32(i) + kernel.rotation) * (PI / f32(slices));
+        let dir = vec2<f32>(cos(angle), sin(angle));
+        let s = make_slice(kernel, dir);
+        let lowest = s.gamma - HALF_PI;
+        let highest = s.gamma + HALF_PI;
+        // Side +: angles up to γ + π/2 − bias; side −: down to γ − π/2 + bias.
+        let low_plus = cos(highest - settings_angle_bias());
+        let low_minus = cos(lowest + settings_angle_bias());
+        var cos_plus = low_plus;
+        var cos_minus = low_minus;
+        for (var side = 0; side < 2; side++) {
+            let side_dir = select(dir, -dir, side == 1);
+            for (var st = 0u; st < kernel.num_steps; st++) {
+                var texel: vec2<i32>;
+                if !step_texel(kernel, side_dir, st, reach_px, &texel) {
+                    continue;
+                }
+                let uv = sample_uv(texel);
+                for (var k = 0u; k < layer_count(); k++) {
+                    let depth = layer_depth(texel, k);
+                    if depth <= SKY_DEPTH {
+                        break;
+                    }
+                    if side == 0 {
+                        cos_plus = max(cos_plus, horizon_cosine(kernel, s, uv, depth, low_plus));
+                    } else {
+                        cos_minus = max(cos_minus, horizon_cosine(kernel, s, uv, depth, low_minus));
+                    }
+                }
+            }
+        }
+        let hemisphere = arc_integral(highest, s.gamma) - arc_integral(lowest, s.gamma);
+        var arc = hemisphere;
+        // Occluded: from each side's horizon down to where its search began, the bias
+        // above the tangent plane (the bias band itself counts as visible, as in HBAO).
+        let top = highest - settings_angle_bias();
+        let bottom = lowest + settings_angle_bias();
+        let h_plus = min(acos(clamp(cos_plus, -1.0, 1.0)), top);
+        let h_minus = max(-acos(clamp(cos_minus, -1.0, 1.0)), bottom);
+        arc -= arc_integral(top, s.gamma) - arc_integral(h_plus, s.gamma);
+        arc -= arc_integral(h_minus, s.gamma) - arc_integral(bottom, s.gamma);
+        visible += s.normal_length * max(arc, 0.0);
+        total += s.normal_length * hemisphere;
+    }
+    return select(1.0, visible / total, total > 0.0);
+}
