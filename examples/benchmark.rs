@@ -40,7 +40,7 @@ use bevy::{
     render::{diagnostic::RenderDiagnosticsPlugin, renderer::RenderAdapterInfo},
 };
 use bevy_multilayer_ssao::{
-    DepthLayers, LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, SsaoBorder, diagnostics,
+    DepthLayers, LayerBorder, LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, diagnostics,
 };
 
 #[derive(Component)]
@@ -101,7 +101,7 @@ fn main() {
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 1,
-                    border: SsaoBorder::NONE,
+                    border: LayerBorder::NONE,
                     ..MultiLayerSsao::QUALITY.layers
                 },
                 ..MultiLayerSsao::QUALITY
@@ -331,21 +331,21 @@ fn capture_comparison() {
         ("balanced", MultiLayerSsao::BALANCED),
         (
             "1 layer, auto border, peeled",
-            with(1, SsaoBorder::Auto, peel),
+            with(1, LayerBorder::Auto, peel),
         ),
         (
             "1 layer, auto border, single pass",
-            with(1, SsaoBorder::Auto, single),
+            with(1, LayerBorder::Auto, single),
         ),
-        ("3 layers, peeled", with(3, SsaoBorder::NONE, peel)),
-        ("3 layers, single pass", with(3, SsaoBorder::NONE, single)),
+        ("3 layers, peeled", with(3, LayerBorder::NONE, peel)),
+        ("3 layers, single pass", with(3, LayerBorder::NONE, single)),
         (
             "3 layers, auto border, peeled",
-            with(3, SsaoBorder::Auto, peel),
+            with(3, LayerBorder::Auto, peel),
         ),
         (
             "3 layers, auto border, single pass",
-            with(3, SsaoBorder::Auto, single),
+            with(3, LayerBorder::Auto, single),
         ),
     ];
     let spans = diagnostics::AO_SPANS;

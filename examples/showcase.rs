@@ -49,8 +49,8 @@ use bevy::{
     render::view::screenshot::{Screenshot, save_to_disk},
 };
 use bevy_multilayer_ssao::{
-    DepthLayers, LayerCapture, MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBorder,
-    SsaoDebugView, SsaoResolution, SsaoTextureFormat, diagnostics,
+    AoDebugView, AoResolution, AoTextureFormat, DepthLayers, LayerBorder, LayerCapture,
+    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, diagnostics,
 };
 
 type Preset = (&'static str, MultiLayerSsao);
@@ -177,15 +177,15 @@ struct Showcase {
     mode: AoMode,
     preset: usize,
     radius: f32,
-    debug_view: SsaoDebugView,
-    resolution: SsaoResolution,
+    debug_view: AoDebugView,
+    resolution: AoResolution,
     max_footprint: Option<f32>,
     layers: u32,
     layer_capture: LayerCapture,
     auto_layers: bool,
     /// [`MultiLayerSsao::temporal_frames`]: 0 (off) or [`TEMPORAL_FRAMES`].
     temporal_frames: u32,
-    border: SsaoBorder,
+    border: LayerBorder,
     split: Split,
     lighting: Lighting,
     /// The point the camera orbits.
@@ -234,9 +234,9 @@ impl Showcase {
             // Without the flag, the preset's own resolution.
             resolution: match support::arg_value("--resolution").as_deref() {
                 None => PRESETS[preset].1.resolution,
-                Some("full") => SsaoResolution::Full,
-                Some("half") => SsaoResolution::Half,
-                Some("dual") => SsaoResolution::DUAL,
+                Some("full") => AoResolution::Full,
+                Some("half") => AoResolution::Half,
+                Some("dual") => AoResolution::DUAL,
                 Some(other) => exit_with(&format!(
                     "unknown resolution `{other}`: use full, half or dual"
                 )),
@@ -263,8 +263,8 @@ impl Showcase {
             },
             border: match support::arg_value("--border").as_deref() {
                 None => PRESETS[preset].1.layers.border,
-                Some("auto") => SsaoBorder::Auto,
-                Some(pixels) => SsaoBorder::Pixels(pixels.parse().unwrap_or_else(|_| {
+                Some("auto") => LayerBorder::Auto,
+                Some(pixels) => LayerBorder::Pixels(pixels.parse().unwrap_or_else(|_| {
                     exit_with(&format!("--border {pixels}: use a pixel count or auto"))
                 })),
             },
@@ -295,7 +295,7 @@ impl Showcase {
     }
 
     /// The camera's AO settings; the debug view is not among them but the camera's
-    /// [`SsaoDebugView`] component (see `set_camera_ao`).
+    /// [`AoDebugView`] component (see `set_camera_ao`).
     fn settings(&self) -> MultiLayerSsao {
         MultiLayerSsao {
             radius: self.radius,
@@ -315,21 +315,21 @@ impl Showcase {
 }
 
 /// `--debug-view [ao|reach|mask|layerK|facingK|border]`: the AO alone when no view is named.
-fn debug_view_from_args() -> SsaoDebugView {
+fn debug_view_from_args() -> AoDebugView {
     if !support::has_flag("--debug-view") {
-        return SsaoDebugView::None;
+        return AoDebugView::None;
     }
     let name = support::arg_value("--debug-view").filter(|v| !v.starts_with("--"));
     match name.as_deref() {
-        None | Some("ao") => SsaoDebugView::AmbientOcclusion,
-        Some("reach") => SsaoDebugView::SampleReach,
-        Some("mask") => SsaoDebugView::RefinementMask,
-        Some("border") => SsaoDebugView::Border,
+        None | Some("ao") => AoDebugView::AmbientOcclusion,
+        Some("reach") => AoDebugView::SampleReach,
+        Some("mask") => AoDebugView::RefinementMask,
+        Some("border") => AoDebugView::Border,
         Some(other) => {
             let layer = |prefix: &str| other.strip_prefix(prefix).and_then(|k| k.parse().ok());
             match (layer("layer"), layer("facing")) {
-                (Some(k), _) => SsaoDebugView::DepthLayer(k),
-                (_, Some(k)) => SsaoDebugView::LayerFacing(k),
+                (Some(k), _) => AoDebugView::DepthLayer(k),
+                (_, Some(k)) => AoDebugView::LayerFacing(k),
                 _ => exit_with(&format!(
                     "unknown debug view `{other}`: use ao, reach, mask, layerK, facingK or border"
                 )),
@@ -527,21 +527,21 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
                 .insert(showcase.settings());
             // The debug view is a component of its own, inserted when it changes; a
             // camera without it shows the lit image.
-            if showcase.debug_view == SsaoDebugView::None {
-                entity.remove::<SsaoDebugView>();
-            } else if entity.get::<SsaoDebugView>() != Some(&showcase.debug_view) {
+            if showcase.debug_view == AoDebugView::None {
+                entity.remove::<AoDebugView>();
+            } else if entity.get::<AoDebugView>() != Some(&showcase.debug_view) {
                 entity.insert(showcase.debug_view);
             }
         }
         AoMode::BevySsao => {
             entity
-                .remove::<(MultiLayerSsao, SsaoDebugView)>()
+                .remove::<(MultiLayerSsao, AoDebugView)>()
                 .insert((ScreenSpaceAmbientOcclusion::default(), Msaa::Off));
         }
         AoMode::Off => {
             // MSAA stays off, as both AOs need, so the modes differ by the AO alone.
             entity
-                .remove::<(MultiLayerSsao, SsaoDebugView, ScreenSpaceAmbientOcclusion)>()
+                .remove::<(MultiLayerSsao, AoDebugView, ScreenSpaceAmbientOcclusion)>()
                 .insert(Msaa::Off);
         }
     }
@@ -731,15 +731,15 @@ fn controls(
     if keys.just_pressed(KeyCode::KeyV) {
         let last_layer = showcase.layers.saturating_sub(1);
         showcase.debug_view = match showcase.debug_view {
-            SsaoDebugView::None => SsaoDebugView::AmbientOcclusion,
-            SsaoDebugView::AmbientOcclusion => SsaoDebugView::SampleReach,
-            SsaoDebugView::SampleReach => SsaoDebugView::RefinementMask,
-            SsaoDebugView::RefinementMask => SsaoDebugView::DepthLayer(0),
-            SsaoDebugView::DepthLayer(k) if k < last_layer => SsaoDebugView::DepthLayer(k + 1),
-            SsaoDebugView::DepthLayer(_) => SsaoDebugView::LayerFacing(0),
-            SsaoDebugView::LayerFacing(k) if k < last_layer => SsaoDebugView::LayerFacing(k + 1),
-            SsaoDebugView::LayerFacing(_) => SsaoDebugView::Border,
-            SsaoDebugView::Border => SsaoDebugView::None,
+            AoDebugView::None => AoDebugView::AmbientOcclusion,
+            AoDebugView::AmbientOcclusion => AoDebugView::SampleReach,
+            AoDebugView::SampleReach => AoDebugView::RefinementMask,
+            AoDebugView::RefinementMask => AoDebugView::DepthLayer(0),
+            AoDebugView::DepthLayer(k) if k < last_layer => AoDebugView::DepthLayer(k + 1),
+            AoDebugView::DepthLayer(_) => AoDebugView::LayerFacing(0),
+            AoDebugView::LayerFacing(k) if k < last_layer => AoDebugView::LayerFacing(k + 1),
+            AoDebugView::LayerFacing(_) => AoDebugView::Border,
+            AoDebugView::Border => AoDebugView::None,
         };
     }
     if keys.just_pressed(KeyCode::KeyL) {
@@ -751,9 +751,7 @@ fn controls(
             _ => 1,
         };
         let last_layer = showcase.layers - 1;
-        if let SsaoDebugView::DepthLayer(k) | SsaoDebugView::LayerFacing(k) =
-            &mut showcase.debug_view
-        {
+        if let AoDebugView::DepthLayer(k) | AoDebugView::LayerFacing(k) = &mut showcase.debug_view {
             *k = (*k).min(last_layer);
         }
     }
@@ -775,19 +773,19 @@ fn controls(
     }
     if keys.just_pressed(KeyCode::KeyB) {
         showcase.border = match showcase.border {
-            SsaoBorder::Auto => SsaoBorder::NONE,
-            SsaoBorder::Pixels(_) => SsaoBorder::Auto,
+            LayerBorder::Auto => LayerBorder::NONE,
+            LayerBorder::Pixels(_) => LayerBorder::Auto,
         };
     }
     if keys.just_pressed(KeyCode::KeyR) {
         showcase.resolution = match showcase.resolution {
-            SsaoResolution::Full => SsaoResolution::Half,
-            SsaoResolution::Half => SsaoResolution::DUAL,
-            SsaoResolution::Dual { .. } => SsaoResolution::Full,
+            AoResolution::Full => AoResolution::Half,
+            AoResolution::Half => AoResolution::DUAL,
+            AoResolution::Dual { .. } => AoResolution::Full,
         };
     }
     if keys.just_pressed(KeyCode::KeyW)
-        && let SsaoResolution::Dual { window, .. } = &mut showcase.resolution
+        && let AoResolution::Dual { window, .. } = &mut showcase.resolution
     {
         *window = match window {
             RefinementWindow::Texels3x3 => RefinementWindow::Texels5x5,
@@ -797,7 +795,7 @@ fn controls(
     let threshold_step = keys.just_pressed(KeyCode::BracketRight) as i32
         - keys.just_pressed(KeyCode::BracketLeft) as i32;
     if threshold_step != 0
-        && let SsaoResolution::Dual { threshold, .. } = &mut showcase.resolution
+        && let AoResolution::Dual { threshold, .. } = &mut showcase.resolution
     {
         let steps = THRESHOLDS.iter().position(|t| t >= threshold).unwrap_or(0) as i32;
         let index = (steps + threshold_step).clamp(0, THRESHOLDS.len() as i32 - 1);
@@ -892,7 +890,7 @@ type PanelCamera<'w, 's> = Query<
     (
         &'static Camera,
         Option<&'static MultiLayerSsao>,
-        Option<&'static SsaoDebugView>,
+        Option<&'static AoDebugView>,
     ),
     With<MainCamera>,
 >;
@@ -900,7 +898,7 @@ type PanelCamera<'w, 's> = Query<
 fn update_panel(
     showcase: Res<Showcase>,
     store: Res<DiagnosticsStore>,
-    format: Option<Res<SsaoTextureFormat>>,
+    format: Option<Res<AoTextureFormat>>,
     cameras: PanelCamera,
     mut panel: Query<&mut Text, With<Panel>>,
 ) {
@@ -940,14 +938,14 @@ fn update_panel(
             let refined = store
                 .get(&diagnostics::REFINED_FRACTION)
                 .and_then(|d| d.smoothed())
-                .filter(|_| matches!(s.resolution, SsaoResolution::Dual { .. }))
+                .filter(|_| matches!(s.resolution, AoResolution::Dual { .. }))
                 .map_or_else(|| "-".into(), |f| format!("{:.1} %", f * 100.0));
             let footprint = s
                 .max_footprint
                 .map_or_else(|| "none".into(), |f| format!("{:.0} %", f * 100.0));
             let border = match s.layers.border {
-                SsaoBorder::Auto => "auto".to_string(),
-                SsaoBorder::Pixels(pixels) => format!("{pixels} px"),
+                LayerBorder::Auto => "auto".to_string(),
+                LayerBorder::Pixels(pixels) => format!("{pixels} px"),
             };
             format!(
                 "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}, temporal {}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, occlusion {}, upsample {}, refine {}, temporal {}, blur {}\n{keys}",

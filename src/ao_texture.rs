@@ -1,6 +1,6 @@
 //! Bevy's SSAO texture, which carries our ambient occlusion to its PBR shader: whether the
 //! GPU can have it at all, the format every AO texture of ours shares with it
-//! ([`AoFormat`]), and the check a stage makes before it writes into it
+//! ([`AoTextureFormat`]), and the check a stage makes before it writes into it
 //! ([`output_view_if_compatible`]).
 
 use bevy::{
@@ -12,19 +12,44 @@ use bevy::{
     },
 };
 
-/// The format of the AO textures: that of Bevy's SSAO texture, which our last stage
-/// writes. Bevy picks `R16Float` where the adapter can store to it, else `R32Float`
-/// (`bevy_pbr/src/ssao/mod.rs`); we make the same choice and check it at bind time.
-#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct AoFormat(pub TextureFormat);
+/// The texel format of the AO textures on this GPU.
+///
+/// Bevy's SSAO texture, which carries our AO to the PBR shader, is `R16Float` where the
+/// adapter can write that format from a compute shader and `R32Float` elsewhere; every AO
+/// texture of this plugin uses the same format. The plugin inserts this resource into the
+/// main world (and the render world, where its stages read it) when it finds a usable GPU.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq, Reflect)]
+#[reflect(Resource, Debug, PartialEq, Clone)]
+pub enum AoTextureFormat {
+    /// 2 bytes per texel.
+    R16Float,
+    /// 4 bytes per texel.
+    R32Float,
+}
 
-impl AoFormat {
+impl AoTextureFormat {
+    /// Bytes per texel.
+    pub fn bytes_per_texel(self) -> u64 {
+        match self {
+            Self::R16Float => 2,
+            Self::R32Float => 4,
+        }
+    }
+
+    /// The wgpu format.
+    pub(crate) fn texture_format(self) -> TextureFormat {
+        match self {
+            Self::R16Float => TextureFormat::R16Float,
+            Self::R32Float => TextureFormat::R32Float,
+        }
+    }
+
     /// The shader defs of a shader that stores AO: the crate's shared ones
     /// ([`shared_shader_defs`](crate::compute::shared_shader_defs)) and the one that
     /// selects the storage format.
-    pub fn shader_defs(self) -> Vec<bevy::shader::ShaderDefVal> {
+    pub(crate) fn shader_defs(self) -> Vec<bevy::shader::ShaderDefVal> {
         let mut defs = crate::compute::shared_shader_defs();
-        if self.0 == TextureFormat::R16Float {
+        if self == Self::R16Float {
             defs.push("AO_FORMAT_R16FLOAT".into());
         }
         defs
@@ -49,7 +74,7 @@ pub(crate) fn gpu_is_supported(world: &World) -> bool {
 
 /// Picks the AO format for the adapter and puts it in the render world; returns it for the
 /// main world.
-pub(crate) fn finish(render_app: &mut SubApp) -> crate::SsaoTextureFormat {
+pub(crate) fn finish(render_app: &mut SubApp) -> AoTextureFormat {
     let adapter = render_app.world().resource::<RenderAdapter>();
     let format = if adapter
         .get_texture_format_features(TextureFormat::R16Float)
@@ -60,27 +85,28 @@ pub(crate) fn finish(render_app: &mut SubApp) -> crate::SsaoTextureFormat {
     } else {
         TextureFormat::R32Float
     };
-    render_app.insert_resource(AoFormat(format));
-    if format == TextureFormat::R16Float {
-        crate::SsaoTextureFormat::R16Float
+    let format = if format == TextureFormat::R16Float {
+        AoTextureFormat::R16Float
     } else {
-        crate::SsaoTextureFormat::R32Float
-    }
+        AoTextureFormat::R32Float
+    };
+    render_app.insert_resource(format);
+    format
 }
 
 /// Logs once if Bevy's AO texture is not in the format our pipelines were built for.
 pub(crate) fn output_view_if_compatible(
     resources: &ScreenSpaceAmbientOcclusionResources,
-    format: AoFormat,
+    format: AoTextureFormat,
 ) -> Option<&TextureView> {
     let texture = &resources.screen_space_ambient_occlusion_texture;
-    if texture.texture.format() == format.0 {
+    if texture.texture.format() == format.texture_format() {
         Some(&texture.default_view)
     } else {
         bevy::log::error_once!(
             "Bevy's SSAO texture is {:?}, MultiLayerSsao expected {:?}: ambient occlusion is skipped.",
             texture.texture.format(),
-            format.0
+            format.texture_format()
         );
         None
     }

@@ -30,28 +30,9 @@ use bevy::{
 };
 
 use crate::{
-    MultiLayerSsao, MultiLayerSsaoError, ResetSsaoHistory, SsaoDebugView,
-    layer_count::LayerCoverage,
+    AoDebugView, MultiLayerSsao, MultiLayerSsaoError, ResetAoHistory, layer_count::LayerCoverage,
+    view_contracts::AoView,
 };
-
-/// Render-world settings of a camera that gets our ambient occlusion, clamped to their
-/// ranges, with `layers` the layers it captures this frame (see
-/// [`DepthLayers::auto_count`]).
-#[derive(Component, Clone, Debug)]
-pub(crate) struct AoView {
-    pub settings: MultiLayerSsao,
-    /// What the camera shows ([`SsaoDebugView::None`] without the component), its layer
-    /// clamped into the layers there are.
-    pub debug_view: SsaoDebugView,
-    /// The layers its AO samples: `settings.layers.count`, or fewer with
-    /// [`auto_count`](crate::DepthLayers::auto_count).
-    pub sampled_layers: u32,
-    /// Whether its AO is accumulated over frames this frame: the settings ask for it and
-    /// the camera has the motion vectors it reprojects with.
-    pub accumulates: bool,
-    /// Whether the camera's AO history is dropped this frame ([`ResetSsaoHistory`]).
-    pub reset_history: bool,
-}
 
 /// Where each stage removes its per-camera components from the render entities of cameras
 /// that no longer get ambient occlusion (see [`remove_without_ao_view`]): right after the
@@ -142,14 +123,14 @@ type CameraQuery<'w, 's> = Query<
         RenderEntity,
         &'static Camera,
         &'static MultiLayerSsao,
-        Option<&'static SsaoDebugView>,
+        Option<&'static AoDebugView>,
         Option<&'static Msaa>,
         Has<DepthPrepass>,
         Has<NormalPrepass>,
         Has<ScreenSpaceAmbientOcclusion>,
         Has<OcclusionCulling>,
         Has<MotionVectorPrepass>,
-        Has<ResetSsaoHistory>,
+        Has<ResetAoHistory>,
     ),
     With<Camera3d>,
 >;

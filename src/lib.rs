@@ -9,7 +9,7 @@
 //! layers know (see [`OcclusionEstimator`]): AO from up to 8 depth-peeled layers
 //! ([`DepthLayers::count`]) rendered with an enlarged frustum
 //! ([`DepthLayers::border`]), at full, half or dual resolution (see
-//! [`SsaoResolution`]), with the footprint clamping of the paper
+//! [`AoResolution`]), with the footprint clamping of the paper
 //! ([`MultiLayerSsao::max_footprint`]).
 //!
 //! Add [`MultiLayerSsaoPlugin`] and put a [`MultiLayerSsao`] component on a [`Camera3d`]:
@@ -66,14 +66,14 @@
 //!    depth and normals; in `Dual`, also the list of pixels to refine.
 //! 7. `temporal` ([`MultiLayerSsao::temporal_frames`] above 1): the AO blended into a
 //!    per-camera history reprojected with the motion vectors, where the history comes
-//!    from the pixel's own surface (see [`ResetSsaoHistory`] for camera cuts).
+//!    from the pixel's own surface (see [`ResetAoHistory`] for camera cuts).
 //! 8. `blur`: a depth-aware separable blur (skipped when [`AoBlur::radius`] is 0), on the
 //!    accumulated AO where accumulation is on.
-//! 9. `capture`: copies the final AO into an image, for cameras with [`SsaoCapture`]
+//! 9. `capture`: copies the final AO into an image, for cameras with [`AoCapture`]
 //!    (after the main pass).
 //! 10. `debug_view`: after tonemapping, shows the AO, the sample reach, the refinement
 //!     mask, a depth layer, its facing or the border, for a camera with an
-//!     [`SsaoDebugView`] component.
+//!     [`AoDebugView`] component.
 //!
 //! # Requirements and limits
 //!
@@ -198,15 +198,38 @@ use bevy::{
     render::RenderApp,
 };
 
-pub use capture::SsaoCapture;
-pub use memory::{SsaoGpuMemory, SsaoTextureFormat};
+pub use ao_texture::AoTextureFormat;
+pub use capture::AoCapture;
+pub use memory::AoGpuMemory;
 #[allow(deprecated)]
 pub use settings::SsaoSettingsError;
 pub use settings::{
-    AoBlur, DepthLayers, LayerCapture, MultiLayerSsao, MultiLayerSsaoError, OcclusionEstimator,
-    OutOfRangeField, RefinementWindow, SsaoBorder, SsaoDebugView, SsaoResolution,
+    AoBlur, AoDebugView, AoResolution, DepthLayers, LayerBorder, LayerCapture, MultiLayerSsao,
+    MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField, RefinementWindow,
 };
-pub use temporal::ResetSsaoHistory;
+pub use temporal::ResetAoHistory;
+
+/// The former name of [`AoResolution`].
+#[deprecated(since = "0.2.0", note = "renamed to `AoResolution`")]
+pub type SsaoResolution = AoResolution;
+/// The former name of [`LayerBorder`], now [`DepthLayers::border`].
+#[deprecated(since = "0.2.0", note = "renamed to `LayerBorder`")]
+pub type SsaoBorder = LayerBorder;
+/// The former name of [`AoDebugView`], now a component of its own.
+#[deprecated(since = "0.2.0", note = "renamed to `AoDebugView`")]
+pub type SsaoDebugView = AoDebugView;
+/// The former name of [`AoCapture`].
+#[deprecated(since = "0.2.0", note = "renamed to `AoCapture`")]
+pub type SsaoCapture = AoCapture;
+/// The former name of [`AoGpuMemory`].
+#[deprecated(since = "0.2.0", note = "renamed to `AoGpuMemory`")]
+pub type SsaoGpuMemory = AoGpuMemory;
+/// The former name of [`AoTextureFormat`].
+#[deprecated(since = "0.2.0", note = "renamed to `AoTextureFormat`")]
+pub type SsaoTextureFormat = AoTextureFormat;
+/// The former name of [`ResetAoHistory`].
+#[deprecated(since = "0.2.0", note = "renamed to `ResetAoHistory`")]
+pub type ResetSsaoHistory = ResetAoHistory;
 
 /// The plugin's stages in each camera's `Core3d` schedule, in the order they run: all but
 /// `Debug` after Bevy's prepass and before its main pass, `Debug` after tonemapping.
@@ -248,7 +271,7 @@ pub(crate) fn supported_render_app(app: &mut App) -> Option<&mut SubApp> {
     let render_app = app.get_sub_app_mut(RenderApp)?;
     render_app
         .world()
-        .contains_resource::<ao_texture::AoFormat>()
+        .contains_resource::<AoTextureFormat>()
         .then_some(render_app)
 }
 
@@ -264,8 +287,8 @@ impl Plugin for MultiLayerSsaoPlugin {
     fn build(&self, app: &mut App) {
         bevy::shader::load_shader_library!(app, "common.wgsl");
         app.register_type::<MultiLayerSsao>()
-            .register_type::<SsaoDebugView>()
-            .register_type::<SsaoTextureFormat>();
+            .register_type::<AoDebugView>()
+            .register_type::<AoTextureFormat>();
         // One plugin a stage; their `finish` runs after this plugin's, which orders them.
         app.add_plugins((
             peel::PeelPlugin,

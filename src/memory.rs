@@ -2,32 +2,7 @@
 
 use bevy::{math::URect, prelude::*};
 
-use crate::{MultiLayerSsao, SsaoDebugView, SsaoResolution};
-
-/// The texel format of the AO textures on this GPU.
-///
-/// Bevy's SSAO texture, which carries our AO to the PBR shader, is `R16Float` where the
-/// adapter can write that format from a compute shader and `R32Float` elsewhere; every AO
-/// texture of this plugin uses the same format. The plugin inserts this resource into the
-/// main world when it finds a usable GPU.
-#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq, Reflect)]
-#[reflect(Resource, Debug, PartialEq, Clone)]
-pub enum SsaoTextureFormat {
-    /// 2 bytes per texel.
-    R16Float,
-    /// 4 bytes per texel.
-    R32Float,
-}
-
-impl SsaoTextureFormat {
-    /// Bytes per texel.
-    pub fn bytes_per_texel(self) -> u64 {
-        match self {
-            Self::R16Float => 2,
-            Self::R32Float => 4,
-        }
-    }
-}
+use crate::{AoDebugView, AoTextureFormat, MultiLayerSsao};
 
 /// GPU memory, in bytes, that ambient occlusion takes for one camera (see
 /// [`MultiLayerSsao::gpu_memory`]).
@@ -38,7 +13,7 @@ impl SsaoTextureFormat {
 /// buffers are not counted. The depth and normal prepasses the component
 /// requires are Bevy's own textures and not counted either.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct SsaoGpuMemory {
+pub struct AoGpuMemory {
     /// Textures and buffers this plugin creates: the blur's intermediate (when
     /// [`AoBlur::radius`](crate::AoBlur::radius) above 0 and the debug view shows AO; viewport-sized); for a viewport
     /// that does not start at the target's origin, an AO texture reaching from the origin
@@ -59,7 +34,7 @@ pub struct SsaoGpuMemory {
     pub bevy_ssao: u64,
 }
 
-impl SsaoGpuMemory {
+impl AoGpuMemory {
     /// Both parts together.
     pub fn total(&self) -> u64 {
         self.plugin + self.bevy_ssao
@@ -79,13 +54,13 @@ fn texels(size: UVec2, mips: u32) -> u64 {
 impl MultiLayerSsao {
     /// The GPU texture memory these settings take for a camera whose physical viewport is
     /// `viewport` (as [`Camera::physical_viewport_rect`] gives it, in physical pixels), with
-    /// AO textures in `format` (the [`SsaoTextureFormat`] resource).
+    /// AO textures in `format` (the [`AoTextureFormat`] resource).
     ///
     /// Out-of-range settings are first clamped, as for rendering; a border the GPU's
     /// largest texture cannot hold is counted in full. With
     /// [`auto_count`](crate::DepthLayers::auto_count) the layers are counted at their
     /// maximum, [`count`](crate::DepthLayers::count): an upper bound. The camera is
-    /// counted without a [`SsaoDebugView`], which would release the blur's and the
+    /// counted without a [`AoDebugView`], which would release the blur's and the
     /// history's textures. An empty viewport takes nothing.
     /// Bevy's own SSAO textures, which carry the AO to PBR, are counted apart from the
     /// plugin's (the blur's intermediate, the half-resolution grid, the dual-resolution
@@ -94,99 +69,47 @@ impl MultiLayerSsao {
     ///
     /// ```
     /// # use bevy::math::{URect, UVec2};
-    /// # use bevy_multilayer_ssao::{MultiLayerSsao, SsaoTextureFormat};
-    /// # use bevy_multilayer_ssao::SsaoResolution;
+    /// # use bevy_multilayer_ssao::{MultiLayerSsao, AoTextureFormat};
+    /// # use bevy_multilayer_ssao::AoResolution;
     /// let settings = MultiLayerSsao {
-    ///     resolution: SsaoResolution::Full,
+    ///     resolution: AoResolution::Full,
     ///     ..MultiLayerSsao::default()
     /// };
     /// let memory = settings.gpu_memory(
     ///     URect::from_corners(UVec2::ZERO, UVec2::new(1920, 1080)),
-    ///     SsaoTextureFormat::R16Float,
+    ///     AoTextureFormat::R16Float,
     /// );
     /// // The blur's intermediate texture, 2 bytes per pixel.
     /// assert_eq!(memory.plugin, 1920 * 1080 * 2);
     /// ```
-    pub fn gpu_memory(&self, viewport: URect, format: SsaoTextureFormat) -> SsaoGpuMemory {
-        self.gpu_memory_showing(viewport, format, SsaoDebugView::None)
+    pub fn gpu_memory(&self, viewport: URect, format: AoTextureFormat) -> AoGpuMemory {
+        self.gpu_memory_showing(viewport, format, AoDebugView::None)
     }
 
     /// [`gpu_memory`](Self::gpu_memory) of a camera that shows `debug_view`.
     pub(crate) fn gpu_memory_showing(
         &self,
         viewport: URect,
-        format: SsaoTextureFormat,
-        debug_view: SsaoDebugView,
-    ) -> SsaoGpuMemory {
+        format: AoTextureFormat,
+        debug_view: AoDebugView,
+    ) -> AoGpuMemory {
         let size = viewport.size();
         if size.x == 0 || size.y == 0 {
-            return SsaoGpuMemory::default();
+            return AoGpuMemory::default();
         }
         let settings = self.clamped();
         let texel = format.bytes_per_texel();
-        let viewport_texels = texels(size, 1);
-        let blur = if settings.blurs(debug_view) {
-            viewport_texels * texel
-        } else {
-            0
-        };
-        let offset_ao = if viewport.min != UVec2::ZERO {
-            texels(viewport.max, 1) * texel
-        } else {
-            0
-        };
+        // Each stage counts what it allocates, beside its texture descriptors.
+        let plugin = crate::view_resources::texture_bytes(&settings, debug_view, viewport, texel)
+            + crate::upsample::refine_list_bytes(&settings, size)
+            + crate::peel::layer_bytes(&settings, size)
+            + crate::temporal::history_bytes(&settings, debug_view, size);
         // Bevy's `prepare_ssao_textures`: preprocessed depth (5 mips), noisy and final AO in
         // the AO format, depth differences in R32Uint.
+        let viewport_texels = texels(size, 1);
         let bevy = (texels(size, 5) + 2 * viewport_texels) * texel + viewport_texels * 4;
-        let half = match settings.resolution {
-            SsaoResolution::Full => 0,
-            SsaoResolution::Half | SsaoResolution::Dual { .. } => {
-                texels(crate::uniform::half_size(size), 1) * (4 + 8 + texel)
-            }
-        };
-        let refine = match settings.resolution {
-            SsaoResolution::Dual { .. } => 16 + 4 * viewport_texels + 4,
-            _ => 0,
-        };
-        // Depth32Float layers; R32Float on the half-resolution grid.
-        let layers = if settings.peels(size.x) {
-            let border = UVec2::splat(settings.border_pixels(size.x));
-            let full = texels(size + 2 * border, 1);
-            let half_grid = match settings.resolution {
-                SsaoResolution::Full => 0,
-                _ => texels(crate::uniform::half_size(size) + border, 1),
-            };
-            // R8Uint facing per layer pixel, for the estimators that need it.
-            let facing = if crate::peel::records_facing(&settings) {
-                full
-            } else {
-                0
-            };
-            // The single-pass capture's lists: `layers` u32 entries per layer pixel (where
-            // the GPU cannot capture in one pass, the layers are peeled without them).
-            let list = match settings.layers.capture {
-                crate::LayerCapture::SinglePass if settings.layers.count > 1 => full * 4,
-                _ => 0,
-            };
-            // The bounds of the surfaces that can occlude, per tile of the layers.
-            let reach = if settings.layers.skip_unreachable {
-                let tiles = crate::peel::reach_tile_grid(size + 2 * border);
-                tiles.x as u64 * tiles.y as u64 * crate::peel::REACH_BYTES_PER_TILE
-                    + crate::peel::REACH_FAR_REACHING_BYTES
-            } else {
-                0
-            };
-            settings.layers.count as u64 * ((full + half_grid) * 4 + facing + list) + reach
-        } else {
-            0
-        };
-        let temporal = if settings.accumulates(debug_view) {
-            viewport_texels * crate::temporal::HISTORY_BYTES_PER_PIXEL
-        } else {
-            0
-        };
-        SsaoGpuMemory {
-            plugin: blur + offset_ao + half + refine + layers + temporal,
+        AoGpuMemory {
+            plugin,
             bevy_ssao: bevy,
         }
     }
@@ -195,6 +118,7 @@ impl MultiLayerSsao {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::AoResolution;
 
     fn full_hd(origin: UVec2) -> URect {
         URect::from_corners(origin, origin + UVec2::new(1920, 1080))
@@ -219,7 +143,7 @@ mod tests {
                 blur + half_grid + refine_list + layers,
             ),
         ] {
-            let memory = preset.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
+            let memory = preset.gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float);
             assert_eq!(memory.plugin, plugin);
             // Mips 1920×1080, 960×540, 480×270, 240×135, 120×67.
             let pyramid = pixels + 960 * 540 + 480 * 270 + 240 * 135 + 120 * 67;
@@ -238,14 +162,10 @@ mod tests {
         };
         let memory_showing = |settings: &MultiLayerSsao, debug_view| {
             settings
-                .gpu_memory_showing(
-                    full_hd(UVec2::ZERO),
-                    SsaoTextureFormat::R16Float,
-                    debug_view,
-                )
+                .gpu_memory_showing(full_hd(UVec2::ZERO), AoTextureFormat::R16Float, debug_view)
                 .plugin
         };
-        let memory = |settings: &MultiLayerSsao| memory_showing(settings, SsaoDebugView::None);
+        let memory = |settings: &MultiLayerSsao| memory_showing(settings, AoDebugView::None);
         assert_eq!(memory(&accumulated), memory(&single) + 2 * 8 * 1920 * 1080);
         let one_frame = MultiLayerSsao {
             temporal_frames: 1,
@@ -253,8 +173,8 @@ mod tests {
         };
         assert_eq!(memory(&one_frame), memory(&single));
         assert_eq!(
-            memory_showing(&accumulated, SsaoDebugView::SampleReach),
-            memory_showing(&single, SsaoDebugView::SampleReach)
+            memory_showing(&accumulated, AoDebugView::SampleReach),
+            memory_showing(&single, AoDebugView::SampleReach)
         );
     }
 
@@ -262,24 +182,24 @@ mod tests {
     fn blur_off_and_offset_viewport() {
         let no_blur = MultiLayerSsao {
             blur: crate::AoBlur::OFF,
-            resolution: SsaoResolution::Full,
+            resolution: AoResolution::Full,
             ..default()
         };
-        let at_origin = no_blur.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R32Float);
+        let at_origin = no_blur.gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R32Float);
         assert_eq!(at_origin.plugin, 0);
-        let offset = no_blur.gpu_memory(full_hd(UVec2::new(100, 0)), SsaoTextureFormat::R32Float);
+        let offset = no_blur.gpu_memory(full_hd(UVec2::new(100, 0)), AoTextureFormat::R32Float);
         assert_eq!(offset.plugin, 2020 * 1080 * 4);
         assert_eq!(offset.bevy_ssao, at_origin.bevy_ssao);
         let dual = MultiLayerSsao {
-            resolution: SsaoResolution::DUAL,
+            resolution: AoResolution::DUAL,
             ..no_blur.clone()
         };
-        let memory = dual.gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float);
+        let memory = dual.gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float);
         assert_eq!(memory.plugin, 960 * 540 * 14 + 1920 * 1080 * 4 + 20);
         let layered = MultiLayerSsao {
             layers: crate::DepthLayers {
                 count: 3,
-                border: crate::SsaoBorder::Pixels(7),
+                border: crate::LayerBorder::Pixels(7),
                 ..default()
             },
             ..dual.clone()
@@ -290,7 +210,7 @@ mod tests {
         let bounds = 121 * 69 * 12 + 4;
         assert_eq!(
             layered
-                .gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float)
+                .gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float)
                 .plugin,
             memory.plugin + layers + bounds
         );
@@ -303,15 +223,13 @@ mod tests {
         };
         assert_eq!(
             keeping
-                .gpu_memory(full_hd(UVec2::ZERO), SsaoTextureFormat::R16Float)
+                .gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float)
                 .plugin,
             memory.plugin + layers
         );
         let empty = URect::from_corners(UVec2::new(5, 5), UVec2::new(5, 9));
         assert_eq!(
-            no_blur
-                .gpu_memory(empty, SsaoTextureFormat::R16Float)
-                .total(),
+            no_blur.gpu_memory(empty, AoTextureFormat::R16Float).total(),
             0
         );
     }

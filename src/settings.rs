@@ -1,5 +1,5 @@
 //! The [`MultiLayerSsao`] camera component, its groups of settings, its presets, the
-//! [`SsaoDebugView`] component, and the one table of ranged fields that clamping,
+//! [`AoDebugView`] component, and the one table of ranged fields that clamping,
 //! validation and the plugin's warnings all read.
 
 use core::{fmt, ops::RangeInclusive};
@@ -25,7 +25,7 @@ use bevy::{
 ///
 /// The settings come in groups, each where it applies: the estimator's own parameters in
 /// its [`OcclusionEstimator`] variant, the depth layers' in [`DepthLayers`], the blur's in
-/// [`AoBlur`]; what the camera shows is the separate [`SsaoDebugView`] component. Build
+/// [`AoBlur`]; what the camera shows is the separate [`AoDebugView`] component. Build
 /// it from a preset ([`FAST`](Self::FAST), [`BALANCED`](Self::BALANCED) = the default,
 /// [`QUALITY`](Self::QUALITY)) and change single fields or groups with struct update
 /// syntax:
@@ -107,9 +107,9 @@ pub struct MultiLayerSsao {
     /// Where the AO is computed: every pixel, one pixel in four, or one in four refined at
     /// full resolution where the AO varies.
     ///
-    /// Default: [`SsaoResolution::DUAL`] ([`FAST`](Self::FAST): [`SsaoResolution::Half`]).
-    /// See [`SsaoResolution`] for the cost of each.
-    pub resolution: SsaoResolution,
+    /// Default: [`AoResolution::DUAL`] ([`FAST`](Self::FAST): [`AoResolution::Half`]).
+    /// See [`AoResolution`] for the cost of each.
+    pub resolution: AoResolution,
     /// How the samples are turned into occlusion, with the estimator's own parameters:
     /// HBAO's horizons, horizons weighted by the cosine to the normal, a visibility
     /// bitmask, or marched rays.
@@ -143,7 +143,7 @@ pub struct MultiLayerSsao {
     /// range is wide (AO that changed under a moving object), and reset entirely on a
     /// resize, a change of a setting that changes the AO (not the blur's, nor
     /// `temporal_frames`, nor the layers the [automatic count](DepthLayers::auto_count)
-    /// picks), or a [`ResetSsaoHistory`](crate::ResetSsaoHistory) (a camera cut). The
+    /// picks), or a [`ResetAoHistory`](crate::ResetAoHistory) (a camera cut). The
     /// plane test follows the camera's motion only: a surface that moves along its normal
     /// by more than about two pixels' world size per frame keeps no history and shows each
     /// frame's own AO. The blur runs after it, on the accumulated AO, so a pixel whose
@@ -154,7 +154,7 @@ pub struct MultiLayerSsao {
     /// accumulation is switched off). Range: `0..=64`. Default: `0` (off). Costs one
     /// compute pass of 13 texture reads per pixel and a copy, and 16 bytes per viewport
     /// pixel (two `Rgba16Uint` history textures), which are released when it is switched
-    /// off. A [`SsaoDebugView`] other than the AO is not accumulated.
+    /// off. A [`AoDebugView`] other than the AO is not accumulated.
     pub temporal_frames: u32,
 }
 
@@ -449,9 +449,9 @@ pub struct DepthLayers {
     /// border are drawn (by every pass of the camera, its main pass included, which
     /// discards them after culling). Any border renders the layers, even with one layer.
     ///
-    /// Default: [`SsaoBorder::NONE`]. Costs `(1 + 2B / width) · (1 + 2B / height)` times
+    /// Default: [`LayerBorder::NONE`]. Costs `(1 + 2B / width) · (1 + 2B / height)` times
     /// the layers' pixels.
-    pub border: SsaoBorder,
+    pub border: LayerBorder,
 }
 
 impl DepthLayers {
@@ -464,14 +464,14 @@ impl DepthLayers {
         capture: LayerCapture::DepthPeeling,
         auto_count: false,
         skip_unreachable: true,
-        border: SsaoBorder::NONE,
+        border: LayerBorder::NONE,
     };
 
     /// Valid range of [`count`](Self::count).
     pub const COUNT_RANGE: RangeInclusive<u32> = 1..=8;
     /// Valid range of [`separation`](Self::separation), in world units.
     pub const SEPARATION_RANGE: RangeInclusive<f32> = 1e-6..=1e6;
-    /// Valid range of [`SsaoBorder::Pixels`], in pixels.
+    /// Valid range of [`LayerBorder::Pixels`], in pixels.
     pub const BORDER_RANGE: RangeInclusive<u32> = 0..=1024;
     /// The share of the viewport's pixels a layer must hold for
     /// [`auto_count`](Self::auto_count) to keep sampling it: 1 %, so a layer that
@@ -529,7 +529,7 @@ impl Default for AoBlur {
 /// 2009).
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq)]
 #[reflect(Default, Debug, PartialEq, Clone)]
-pub enum SsaoResolution {
+pub enum AoResolution {
     /// At every pixel. The reference for the other modes.
     #[default]
     Full,
@@ -554,7 +554,7 @@ pub enum SsaoResolution {
     },
 }
 
-impl SsaoResolution {
+impl AoResolution {
     /// `Dual` with the typical threshold 0.1 and a 3×3 window.
     pub const DUAL: Self = Self::Dual {
         threshold: 0.1,
@@ -562,7 +562,7 @@ impl SsaoResolution {
     };
 }
 
-/// The window of half-resolution AO texels that [`SsaoResolution::Dual`] looks at around
+/// The window of half-resolution AO texels that [`AoResolution::Dual`] looks at around
 /// each pixel.
 #[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[reflect(Default, Debug, PartialEq, Hash, Clone)]
@@ -629,7 +629,7 @@ pub enum LayerCapture {
 /// its alignment, and reduced where the layers would exceed the GPU's largest texture.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[reflect(Default, Debug, PartialEq, Hash, Clone)]
-pub enum SsaoBorder {
+pub enum LayerBorder {
     /// This many pixels on each side. Range: `0..=1024`; `0` is no border.
     Pixels(u32),
     /// As wide as the kernel can reach on screen: with a
@@ -643,7 +643,7 @@ pub enum SsaoBorder {
     Auto,
 }
 
-impl SsaoBorder {
+impl LayerBorder {
     /// No border.
     pub const NONE: Self = Self::Pixels(0);
     /// The border [`Auto`](Self::Auto) gives when
@@ -652,7 +652,7 @@ impl SsaoBorder {
     pub const AUTO_FRACTION: f32 = 0.1;
 }
 
-impl Default for SsaoBorder {
+impl Default for LayerBorder {
     fn default() -> Self {
         Self::NONE
     }
@@ -668,7 +668,7 @@ impl Default for SsaoBorder {
 /// [`validate_for`](Self::validate_for) says.
 #[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[reflect(Component, Default, Debug, PartialEq, Hash, Clone)]
-pub enum SsaoDebugView {
+pub enum AoDebugView {
     /// The lit image, with ambient occlusion applied to ambient and indirect light.
     #[default]
     None,
@@ -678,18 +678,18 @@ pub enum SsaoDebugView {
     /// How far from each pixel the farthest sample was taken, as a fraction of the
     /// viewport's width, as grey levels (black = no sample, white = the whole width).
     /// Shows where [`max_footprint`](MultiLayerSsao::max_footprint) cuts the kernel.
-    /// Replaces the lit image; the blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture)
+    /// Replaces the lit image; the blur is skipped, and an [`AoCapture`](crate::AoCapture)
     /// receives these values instead of the AO.
     SampleReach,
-    /// With [`SsaoResolution::Dual`], the pixels whose AO is recomputed at full
+    /// With [`AoResolution::Dual`], the pixels whose AO is recomputed at full
     /// resolution in black, the others in white (white everywhere in the other modes).
     /// Replaces the lit image; the blur is skipped, and an
-    /// [`SsaoCapture`](crate::SsaoCapture) receives the mask.
+    /// [`AoCapture`](crate::AoCapture) receives the mask.
     RefinementMask,
     /// Depth layer `k` (0 = the first surface) as grey levels, `1 / (1 + z / 8R)` of the
     /// view depth `z` and the radius `R`: white near the eye, black where the layer holds
     /// no surface. `k` is clamped to the layers there are. Replaces the lit image; the
-    /// blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture) receives these values.
+    /// blur is skipped, and an [`AoCapture`](crate::AoCapture) receives these values.
     DepthLayer(u32),
     /// Which way depth layer `k`'s surface faces: white for a front face, mid grey
     /// (0.5) for a back face, black where the layer holds no surface. Facing is recorded
@@ -697,7 +697,7 @@ pub enum SsaoDebugView {
     /// ([`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask),
     /// [`RayMarched`](OcclusionEstimator::RayMarched)); otherwise every surface shows as
     /// a front face. `k` is clamped to the layers there are. Replaces the lit image; the
-    /// blur is skipped, and an [`SsaoCapture`](crate::SsaoCapture) receives these values.
+    /// blur is skipped, and an [`AoCapture`](crate::AoCapture) receives these values.
     LayerFacing(u32),
     /// The first layer of the whole enlarged frustum, viewport and border, scaled to fit
     /// the viewport, grey levels as in [`DepthLayer`](Self::DepthLayer), the border at
@@ -706,7 +706,7 @@ pub enum SsaoDebugView {
     Border,
 }
 
-impl SsaoDebugView {
+impl AoDebugView {
     /// Whether the view shows the ambient occlusion itself (the lit image, or the AO as
     /// grey levels), which the blur and the temporal accumulation then work on.
     pub(crate) fn shows_ao(self) -> bool {
@@ -775,22 +775,22 @@ impl MultiLayerSsao {
     /// Valid range of [`max_footprint`](Self::max_footprint), as a fraction of the
     /// viewport's width.
     pub const MAX_FOOTPRINT_RANGE: RangeInclusive<f32> = 0.0..=1.0;
-    /// Valid range of the [`SsaoResolution::Dual`] threshold.
+    /// Valid range of the [`AoResolution::Dual`] threshold.
     pub const THRESHOLD_RANGE: RangeInclusive<f32> = 0.0..=1.0;
     /// Valid range of [`temporal_frames`](Self::temporal_frames), in frames.
     pub const TEMPORAL_FRAMES_RANGE: RangeInclusive<u32> = 0..=64;
 
-    /// [`BALANCED`](Self::BALANCED)'s samples at [`Half`](SsaoResolution::Half)
+    /// [`BALANCED`](Self::BALANCED)'s samples at [`Half`](AoResolution::Half)
     /// resolution: about a quarter of the AO pass, for less detail on thin geometry (see
     /// BENCHMARKS.md).
     pub const FAST: Self = Self {
-        resolution: SsaoResolution::Half,
+        resolution: AoResolution::Half,
         ..Self::BALANCED
     };
 
     /// 4 directions (2 slices) × 8 steps of the
     /// [`CosineHorizon`](OcclusionEstimator::CosineHorizon) estimator, without angle bias
-    /// or falloff, at [`Dual`](SsaoResolution::Dual) resolution (threshold 0.1, 3×3
+    /// or falloff, at [`Dual`](AoResolution::Dual) resolution (threshold 0.1, 3×3
     /// window), a 4-pixel blur, one layer. The default. The trade-off report
     /// (BENCHMARKS.md) chose the estimator and its parameters: at about HBAO's cost it
     /// estimates the cosine-weighted AO the reference measures, and removes most of
@@ -802,7 +802,7 @@ impl MultiLayerSsao {
         intensity: 1.0,
         power: 1.0,
         max_footprint: None,
-        resolution: SsaoResolution::DUAL,
+        resolution: AoResolution::DUAL,
         estimator: OcclusionEstimator::COSINE_HORIZON,
         layers: DepthLayers::DEFAULT,
         blur: AoBlur::DEFAULT,
@@ -811,9 +811,9 @@ impl MultiLayerSsao {
 
     /// 8 directions (4 slices) × 16 steps of the
     /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) estimator (thickness
-    /// 0.25) at [`Dual`](SsaoResolution::Dual) resolution with a tighter threshold (0.05)
+    /// 0.25) at [`Dual`](AoResolution::Dual) resolution with a tighter threshold (0.05)
     /// and a 5×5 window, a 6-pixel blur, 3 depth [`layers`](DepthLayers::count) and
-    /// [`SsaoBorder::Auto`]: the most accurate preset, for stills and fast GPUs. The
+    /// [`LayerBorder::Auto`]: the most accurate preset, for stills and fast GPUs. The
     /// bitmask lets the layers count what they occupy (light passes behind thin objects,
     /// hidden occluders count); in the trade-off report (BENCHMARKS.md) it is the most
     /// accurate configuration on the scenes with depth complexity, at several times
@@ -821,14 +821,14 @@ impl MultiLayerSsao {
     pub const QUALITY: Self = Self {
         directions: 8,
         steps: 16,
-        resolution: SsaoResolution::Dual {
+        resolution: AoResolution::Dual {
             threshold: 0.05,
             window: RefinementWindow::Texels5x5,
         },
         estimator: OcclusionEstimator::VISIBILITY_BITMASK,
         layers: DepthLayers {
             count: 3,
-            border: SsaoBorder::Auto,
+            border: LayerBorder::Auto,
             ..DepthLayers::DEFAULT
         },
         blur: AoBlur {
@@ -860,13 +860,13 @@ impl MultiLayerSsao {
     }
 
     /// Whether the blur stage runs: a non-zero radius, and a debug view that shows AO.
-    pub(crate) fn blurs(&self, debug_view: SsaoDebugView) -> bool {
+    pub(crate) fn blurs(&self, debug_view: AoDebugView) -> bool {
         self.blur.radius > 0 && debug_view.shows_ao()
     }
 
     /// Whether the settings ask for temporal accumulation (see
     /// [`temporal_frames`](Self::temporal_frames)) under `debug_view`.
-    pub(crate) fn accumulates(&self, debug_view: SsaoDebugView) -> bool {
+    pub(crate) fn accumulates(&self, debug_view: AoDebugView) -> bool {
         self.temporal_frames > 1 && debug_view.shows_ao()
     }
 
@@ -874,9 +874,9 @@ impl MultiLayerSsao {
     /// before any limit of the GPU.
     pub(crate) fn border_pixels(&self, width: u32) -> u32 {
         let pixels = match self.layers.border {
-            SsaoBorder::Pixels(pixels) => pixels,
-            SsaoBorder::Auto => {
-                let fraction = self.max_footprint.unwrap_or(SsaoBorder::AUTO_FRACTION);
+            LayerBorder::Pixels(pixels) => pixels,
+            LayerBorder::Auto => {
+                let fraction = self.max_footprint.unwrap_or(LayerBorder::AUTO_FRACTION);
                 (fraction * width as f32).ceil() as u32
             }
         };
@@ -996,13 +996,13 @@ const F32_FIELDS: [RangedField<f32>; 10] = [
         range: S::THRESHOLD_RANGE,
         fallback: 0.1,
         get: |s| match s.resolution {
-            SsaoResolution::Dual { threshold, .. } => Some(threshold),
+            AoResolution::Dual { threshold, .. } => Some(threshold),
             _ => None,
         },
         set: |s, v| match &mut s.resolution {
-            SsaoResolution::Dual { threshold, .. } => *threshold = v,
+            AoResolution::Dual { threshold, .. } => *threshold = v,
             other => {
-                *other = SsaoResolution::Dual {
+                *other = AoResolution::Dual {
                     threshold: v,
                     window: RefinementWindow::Texels3x3,
                 }
@@ -1102,10 +1102,10 @@ const U32_FIELDS: [RangedField<u32>; 6] = [
         range: DepthLayers::BORDER_RANGE,
         fallback: 0,
         get: |s| match s.layers.border {
-            SsaoBorder::Pixels(pixels) => Some(pixels),
-            SsaoBorder::Auto => None,
+            LayerBorder::Pixels(pixels) => Some(pixels),
+            LayerBorder::Auto => None,
         },
-        set: |s, v| s.layers.border = SsaoBorder::Pixels(v),
+        set: |s, v| s.layers.border = LayerBorder::Pixels(v),
     },
     RangedField {
         name: "blur.radius",
@@ -1151,7 +1151,7 @@ impl RangedValue for f32 {
     }
 }
 
-/// One field of [`MultiLayerSsao`] (or [`SsaoDebugView`]) outside its documented range.
+/// One field of [`MultiLayerSsao`] (or [`AoDebugView`]) outside its documented range.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct OutOfRangeField {
     /// The field's path from the component, as in `layers.count` or `blur.radius`.
@@ -1248,6 +1248,10 @@ mod tests {
             OcclusionEstimator::default(),
             OcclusionEstimator::COSINE_HORIZON
         );
+        // The names of 0.1 are aliases of the new ones.
+        let _: crate::SsaoResolution = AoResolution::Half;
+        let _: crate::SsaoBorder = LayerBorder::Auto;
+        let _: crate::SsaoDebugView = AoDebugView::None;
     }
 
     #[test]
@@ -1280,7 +1284,7 @@ mod tests {
             intensity: f32::NEG_INFINITY,
             power: 0.0,
             max_footprint: Some(-2.0),
-            resolution: SsaoResolution::Dual {
+            resolution: AoResolution::Dual {
                 threshold: f32::NAN,
                 window: RefinementWindow::Texels5x5,
             },
@@ -1293,7 +1297,7 @@ mod tests {
                 capture: LayerCapture::SinglePass,
                 auto_count: true,
                 skip_unreachable: false,
-                border: SsaoBorder::Pixels(5000),
+                border: LayerBorder::Pixels(5000),
             },
             blur: AoBlur {
                 radius: u32::MAX,
@@ -1306,7 +1310,7 @@ mod tests {
         assert_eq!(fixed.estimator, OcclusionEstimator::RAY_MARCHED);
         assert_eq!(fixed.layers.count, 1);
         assert_eq!(fixed.layers.separation, 1e-6);
-        assert_eq!(fixed.layers.border, SsaoBorder::Pixels(1024));
+        assert_eq!(fixed.layers.border, LayerBorder::Pixels(1024));
         assert_eq!(fixed.max_footprint, Some(0.0));
         assert_eq!(fixed.validate(), Ok(()));
         assert_eq!(fixed.radius, MultiLayerSsao::default().radius);
@@ -1334,8 +1338,8 @@ mod tests {
                 falloff: 1.0
             }
         );
-        let view = SsaoDebugView::DepthLayer(3);
-        assert_eq!(view.clamped_for(&bad), SsaoDebugView::DepthLayer(0));
+        let view = AoDebugView::DepthLayer(3);
+        assert_eq!(view.clamped_for(&bad), AoDebugView::DepthLayer(0));
         assert_eq!(view.clamped_for(&bad).validate_for(&bad), Ok(()));
     }
 
@@ -1427,8 +1431,8 @@ mod tests {
             },
             ..default()
         };
-        let views: [fn(u32) -> SsaoDebugView; 2] =
-            [SsaoDebugView::DepthLayer, SsaoDebugView::LayerFacing];
+        let views: [fn(u32) -> AoDebugView; 2] =
+            [AoDebugView::DepthLayer, AoDebugView::LayerFacing];
         for view in views {
             for (settings, k, valid) in [
                 (&three, 0, true),
@@ -1451,7 +1455,7 @@ mod tests {
             }
         }
         assert_eq!(
-            SsaoDebugView::SampleReach.validate_for(&none),
+            AoDebugView::SampleReach.validate_for(&none),
             Ok(()),
             "only the layer views have a range"
         );
@@ -1467,13 +1471,13 @@ mod tests {
             max_footprint,
             ..default()
         };
-        assert_eq!(pixels(SsaoBorder::NONE, None).border_pixels(640), 0);
-        assert!(!pixels(SsaoBorder::NONE, None).peels(640));
-        assert_eq!(pixels(SsaoBorder::Pixels(7), None).border_pixels(640), 8);
-        assert!(pixels(SsaoBorder::Pixels(7), None).peels(640));
+        assert_eq!(pixels(LayerBorder::NONE, None).border_pixels(640), 0);
+        assert!(!pixels(LayerBorder::NONE, None).peels(640));
+        assert_eq!(pixels(LayerBorder::Pixels(7), None).border_pixels(640), 8);
+        assert!(pixels(LayerBorder::Pixels(7), None).peels(640));
         // 10 % of 641 is 64.1: 65, rounded up to 66.
-        assert_eq!(pixels(SsaoBorder::Auto, None).border_pixels(641), 66);
-        assert_eq!(pixels(SsaoBorder::Auto, Some(0.05)).border_pixels(640), 32);
-        assert_eq!(pixels(SsaoBorder::Auto, Some(0.0)).border_pixels(640), 0);
+        assert_eq!(pixels(LayerBorder::Auto, None).border_pixels(641), 66);
+        assert_eq!(pixels(LayerBorder::Auto, Some(0.05)).border_pixels(640), 32);
+        assert_eq!(pixels(LayerBorder::Auto, Some(0.0)).border_pixels(640), 0);
     }
 }

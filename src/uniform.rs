@@ -13,7 +13,7 @@ use bevy::{
     },
 };
 
-use crate::ao_texture::AoFormat;
+use crate::AoTextureFormat;
 
 /// The settings as the shaders see them. Its WGSL twin is `AoSettings` in
 /// `src/common.wgsl`: the fields must stay in the same order, with the same types.
@@ -133,7 +133,7 @@ impl AoSettingsUniform {
     /// (0 without layers).
     pub fn new(
         settings: &crate::MultiLayerSsao,
-        debug_view: crate::SsaoDebugView,
+        debug_view: crate::AoDebugView,
         size: UVec2,
         origin: UVec2,
         clip_from_view: &Mat4,
@@ -160,26 +160,26 @@ impl AoSettingsUniform {
             pixels_per_unit: pixels_per_unit(size, clip_from_view),
             max_footprint_px: max_footprint_px(settings, size),
             debug_flags: match debug_view {
-                crate::SsaoDebugView::SampleReach => DEBUG_SAMPLE_REACH,
-                crate::SsaoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
-                crate::SsaoDebugView::DepthLayer(_) => DEBUG_DEPTH_LAYER,
-                crate::SsaoDebugView::Border => DEBUG_BORDER,
-                crate::SsaoDebugView::LayerFacing(_) => DEBUG_LAYER_FACING,
+                crate::AoDebugView::SampleReach => DEBUG_SAMPLE_REACH,
+                crate::AoDebugView::RefinementMask => DEBUG_REFINEMENT_MASK,
+                crate::AoDebugView::DepthLayer(_) => DEBUG_DEPTH_LAYER,
+                crate::AoDebugView::Border => DEBUG_BORDER,
+                crate::AoDebugView::LayerFacing(_) => DEBUG_LAYER_FACING,
                 _ => 0,
             },
             half_size: half_size(size),
             refine_threshold: match settings.resolution {
-                crate::SsaoResolution::Dual { threshold, .. } => threshold,
+                crate::AoResolution::Dual { threshold, .. } => threshold,
                 _ => 1.0,
             },
             refine_window_radius: match settings.resolution {
-                crate::SsaoResolution::Dual { window, .. } => window.radius(),
+                crate::AoResolution::Dual { window, .. } => window.radius(),
                 _ => 1,
             },
             layer_count: settings.layers.count,
             border,
             debug_layer: match debug_view {
-                crate::SsaoDebugView::DepthLayer(k) | crate::SsaoDebugView::LayerFacing(k) => k,
+                crate::AoDebugView::DepthLayer(k) | crate::AoDebugView::LayerFacing(k) => k,
                 _ => 0,
             },
             layer_separation: settings.layers.separation,
@@ -214,7 +214,7 @@ pub(crate) struct AoSettingsUniforms(pub DynamicUniformBuffer<AoSettingsUniform>
 pub(crate) struct StageBindings<'w> {
     pub device: Res<'w, RenderDevice>,
     pub pipeline_cache: Res<'w, PipelineCache>,
-    pub format: Res<'w, AoFormat>,
+    pub format: Res<'w, AoTextureFormat>,
     view_uniforms: Res<'w, ViewUniforms>,
     settings_uniforms: Res<'w, AoSettingsUniforms>,
 }
@@ -294,7 +294,7 @@ mod tests {
             };
             let u = AoSettingsUniform::new(
                 &settings,
-                crate::SsaoDebugView::None,
+                crate::AoDebugView::None,
                 UVec2::new(8, 8),
                 UVec2::ZERO,
                 &Mat4::perspective_infinite_reverse_rh(1.0, 1.0, 0.1),

@@ -1,15 +1,16 @@
-//! The per-camera resources the stages share ([`AoViewResources`]): the camera's viewport,
-//! where its settings uniform is, and the textures its settings need (the blur's
-//! intermediate, the half-resolution grid, and the AO texture of a viewport that does not
-//! start at the target's origin, which [`hand_off_ao_texture`] puts in place of Bevy's).
+//! Makes the per-camera resources the stages share ([`AoViewResources`], defined with the
+//! other contracts in `view_contracts.rs`): the camera's viewport, where its settings
+//! uniform is, and the textures its settings need (the blur's intermediate, the
+//! half-resolution grid, and the AO texture of a viewport that does not start at the
+//! target's origin, which [`hand_off_ao_texture`] puts in place of Bevy's), and counts
+//! their bytes ([`texture_bytes`]).
 //!
-//! What only one stage uses is that stage's own: the depth layers are the peel's, the
+//! What only one stage makes is that stage's own: the depth layers are the peel's, the
 //! refine list the dual-resolution upsample's, and the bind groups each stage's.
-
-use core::sync::atomic::{AtomicBool, Ordering};
 
 use bevy::{
     diagnostic::FrameCount,
+    math::URect,
     prelude::*,
     render::{
         Render, RenderSystems,
@@ -21,9 +22,12 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{
+    AoView, AoViewResources, FreshAo, HalfResolutionTextures, StageBindGroupSystems,
+};
 use crate::{
-    ao_texture::AoFormat,
-    extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
+    AoDebugView, AoResolution, AoTextureFormat, MultiLayerSsao,
+    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, AoSettingsUniforms, half_size},
 };
 
@@ -47,73 +51,6 @@ pub(crate) fn finish(render_app: &mut SubApp) {
                 remove_without_ao_view::<AoViewResources>.in_set(ViewCleanupSystems),
             ),
         );
-}
-
-/// Where every stage prepares its bind groups: after the AO texture is in place
-/// ([`hand_off_ao_texture`]), so all of them bind the one Bevy's PBR reads.
-#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
-pub(crate) struct StageBindGroupSystems;
-
-/// Per-camera resources: where its uniform is, and the textures its settings need.
-#[derive(Component)]
-pub(crate) struct AoViewResources {
-    /// The physical viewport's size in pixels.
-    pub size: UVec2,
-    /// The physical viewport's top-left corner in render target pixels.
-    pub origin: UVec2,
-    pub uniform_offset: u32,
-    /// Intermediate of the separable blur, viewport-sized and addressed from the
-    /// viewport's corner; only with `blur_radius > 0`.
-    pub blur_intermediate: Option<CachedTexture>,
-    /// The AO texture handed to Bevy's PBR when the viewport does not start at the
-    /// target's origin (see [`hand_off_ao_texture`]); sized `origin + size`.
-    pub offset_ao_texture: Option<CachedTexture>,
-    /// The half-resolution grid's textures, in `Half` and `Dual` resolution.
-    pub half: Option<HalfResolutionTextures>,
-    /// Which of the camera's AO textures hold AO computed this frame (the component is
-    /// inserted anew every frame, so it starts with none).
-    pub fresh: FreshAo,
-}
-
-/// Which AO textures a camera's stages wrote this frame, from this frame's depth: the
-/// `Core3d` systems that write them mark them after recording their passes, and those
-/// that read them check before recording theirs. A pipeline still compiling records
-/// nothing, and the texture then holds an older frame's AO.
-#[derive(Default)]
-pub(crate) struct FreshAo {
-    /// The half-resolution AO, written by the AO stage in `Half` and `Dual`.
-    half: AtomicBool,
-    /// The full-resolution AO, before the blur: written by the AO stage in `Full`, by the
-    /// upsample from fresh half-resolution AO in `Half` and `Dual`.
-    full: AtomicBool,
-}
-
-impl FreshAo {
-    /// The AO stage recorded its pass, on the half-resolution grid or the full one.
-    pub fn mark_computed(&self, half: bool) {
-        let texture = if half { &self.half } else { &self.full };
-        texture.store(true, Ordering::Relaxed);
-    }
-
-    /// The upsample recorded its pass: the full-resolution AO is fresh if its input was.
-    pub fn mark_upsampled(&self) {
-        if self.half.load(Ordering::Relaxed) {
-            self.full.store(true, Ordering::Relaxed);
-        }
-    }
-
-    /// Whether the full-resolution AO is this frame's.
-    pub fn full(&self) -> bool {
-        self.full.load(Ordering::Relaxed)
-    }
-}
-
-/// The half-resolution grid of a camera: the depth and normal-prepass values of one
-/// pixel in each 2×2, and the AO computed there.
-pub(crate) struct HalfResolutionTextures {
-    pub depth: CachedTexture,
-    pub normal: CachedTexture,
-    pub ao: CachedTexture,
 }
 
 /// Labels of the per-camera GPU resources this plugin creates: the half-resolution grid's.
@@ -194,7 +131,7 @@ pub(crate) fn layer_border(
 fn prepare_ao_view_resources(
     mut commands: Commands,
     (device, queue): (Res<RenderDevice>, Res<RenderQueue>),
-    format: Res<AoFormat>,
+    format: Res<AoTextureFormat>,
     mut uniforms: ResMut<AoSettingsUniforms>,
     mut texture_cache: ResMut<TextureCache>,
     frame_count: Res<FrameCount>,
@@ -247,7 +184,7 @@ fn prepare_ao_view_resources(
                 &device,
                 BLUR_INTERMEDIATE_LABEL,
                 size,
-                format.0,
+                format.texture_format(),
             )
         });
         let offset_ao_texture = (origin != UVec2::ZERO).then(|| {
@@ -256,18 +193,18 @@ fn prepare_ao_view_resources(
                 &device,
                 OFFSET_AO_TEXTURE_LABEL,
                 origin + size,
-                format.0,
+                format.texture_format(),
             )
         });
         let resolution = view.settings.resolution;
-        let half = (resolution != crate::SsaoResolution::Full).then(|| {
+        let half = (resolution != crate::AoResolution::Full).then(|| {
             let half = half_size(size);
             let mut texture =
                 |label, format| storage_texture(&mut texture_cache, &device, label, half, format);
             HalfResolutionTextures {
                 depth: texture(HALF_DEPTH_LABEL, TextureFormat::R32Float),
                 normal: texture(HALF_NORMAL_LABEL, TextureFormat::Rgba16Float),
-                ao: texture(HALF_AO_LABEL, format.0),
+                ao: texture(HALF_AO_LABEL, format.texture_format()),
             }
         });
         commands.entity(entity).insert(AoViewResources {
@@ -302,4 +239,34 @@ pub(crate) fn hand_off_ao_texture(
             ssao_resources.screen_space_ambient_occlusion_texture = texture.clone();
         }
     }
+}
+
+/// Bytes of the textures [`prepare_ao_view_resources`] makes for a camera whose physical
+/// viewport is `viewport`, with AO texels of `texel` bytes: the blur's intermediate (while
+/// the blur runs), the AO texture of a viewport off the target's origin, and the
+/// half-resolution grid's depth (`R32Float`), normals (`Rgba16Float`) and AO (`Half` and
+/// `Dual`).
+pub(crate) fn texture_bytes(
+    settings: &MultiLayerSsao,
+    debug_view: AoDebugView,
+    viewport: URect,
+    texel: u64,
+) -> u64 {
+    let pixels = |size: UVec2| size.x as u64 * size.y as u64;
+    let size = viewport.size();
+    let blur = if settings.blurs(debug_view) {
+        pixels(size) * texel
+    } else {
+        0
+    };
+    let offset_ao = if viewport.min != UVec2::ZERO {
+        pixels(viewport.max) * texel
+    } else {
+        0
+    };
+    let half = match settings.resolution {
+        AoResolution::Full => 0,
+        AoResolution::Half | AoResolution::Dual { .. } => pixels(half_size(size)) * (4 + 8 + texel),
+    };
+    blur + offset_ao + half
 }

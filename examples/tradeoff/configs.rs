@@ -10,8 +10,8 @@ use std::sync::OnceLock;
 
 use bevy::pbr::ScreenSpaceAmbientOcclusionQualityLevel as Quality;
 use bevy_multilayer_ssao::{
-    DepthLayers, LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow, SsaoBorder,
-    SsaoResolution,
+    AoResolution, DepthLayers, LayerBorder, LayerCapture, MultiLayerSsao, OcclusionEstimator,
+    RefinementWindow,
 };
 
 use crate::args::usage;
@@ -45,7 +45,7 @@ const LAYER_COUNTS: [u32; 5] = [1, 2, 3, 4, 8];
 const DUAL_THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
 
 /// The borders the layer and estimator rows are measured with, and their names' suffixes.
-const BORDERS: [(&str, SsaoBorder); 2] = [("", SsaoBorder::NONE), ("_auto", SsaoBorder::Auto)];
+const BORDERS: [(&str, LayerBorder); 2] = [("", LayerBorder::NONE), ("_auto", LayerBorder::Auto)];
 /// The depth layer counts each occlusion estimator is measured at: 8 layers would double
 /// the estimator rows' time for what `l8` already shows of the horizon estimator.
 const ESTIMATOR_LAYER_COUNTS: [u32; 4] = [1, 2, 3, 4];
@@ -228,7 +228,7 @@ fn push_presets(configs: &mut Vec<Config>) {
         Config::ours(
             FULL,
             MultiLayerSsao {
-                resolution: SsaoResolution::Full,
+                resolution: AoResolution::Full,
                 ..MultiLayerSsao::BALANCED
             },
             &[Group::Presets],
@@ -236,7 +236,7 @@ fn push_presets(configs: &mut Vec<Config>) {
         Config::ours(
             "quality_full",
             MultiLayerSsao {
-                resolution: SsaoResolution::Full,
+                resolution: AoResolution::Full,
                 ..MultiLayerSsao::QUALITY
             },
             &[Group::Presets],
@@ -253,7 +253,7 @@ fn push_grid(configs: &mut Vec<Config>) {
                 MultiLayerSsao {
                     directions,
                     steps,
-                    resolution: SsaoResolution::Full,
+                    resolution: AoResolution::Full,
                     ..MultiLayerSsao::BALANCED
                 },
                 &[Group::Grid],
@@ -268,7 +268,7 @@ fn push_resolution(configs: &mut Vec<Config>) {
     configs.push(Config::ours(
         HALF,
         MultiLayerSsao {
-            resolution: SsaoResolution::Half,
+            resolution: AoResolution::Half,
             ..MultiLayerSsao::BALANCED
         },
         &[Group::Resolution],
@@ -283,7 +283,7 @@ fn push_resolution(configs: &mut Vec<Config>) {
                 Config::ours(
                     format!("{prefix}_t{threshold}"),
                     MultiLayerSsao {
-                        resolution: SsaoResolution::Dual { threshold, window },
+                        resolution: AoResolution::Dual { threshold, window },
                         ..MultiLayerSsao::BALANCED
                     },
                     &[Group::Resolution],
@@ -302,7 +302,7 @@ fn push_footprint(configs: &mut Vec<Config>) {
             name,
             MultiLayerSsao {
                 max_footprint: Some(footprint),
-                resolution: SsaoResolution::Full,
+                resolution: AoResolution::Full,
                 ..MultiLayerSsao::BALANCED
             },
             &[Group::Footprint],
@@ -316,7 +316,7 @@ fn push_footprint(configs: &mut Vec<Config>) {
 fn push_layers(configs: &mut Vec<Config>) {
     for layers in LAYER_COUNTS {
         for (suffix, border) in BORDERS {
-            if layers == 1 && border == SsaoBorder::NONE {
+            if layers == 1 && border == LayerBorder::NONE {
                 continue;
             }
             let mut groups = vec![Group::Layers, Group::Capture];
@@ -346,7 +346,7 @@ fn push_capture(configs: &mut Vec<Config>) {
     // The same layers and borders captured in one pass: `sp_lN` beside `lN`.
     for layers in LAYER_COUNTS {
         for (suffix, border) in BORDERS {
-            if layers == 1 && border == SsaoBorder::NONE {
+            if layers == 1 && border == LayerBorder::NONE {
                 continue;
             }
             configs.push(Config::ours(
@@ -437,7 +437,7 @@ fn push_layer_comparisons(configs: &mut Vec<Config>) {
         "l1_p2",
         MultiLayerSsao {
             layers: DepthLayers {
-                border: SsaoBorder::Pixels(2),
+                border: LayerBorder::Pixels(2),
                 ..MultiLayerSsao::BALANCED.layers
             },
             ..MultiLayerSsao::BALANCED
@@ -450,7 +450,7 @@ fn push_layer_comparisons(configs: &mut Vec<Config>) {
         MultiLayerSsao {
             layers: DepthLayers {
                 count: 1,
-                border: SsaoBorder::NONE,
+                border: LayerBorder::NONE,
                 ..MultiLayerSsao::QUALITY.layers
             },
             ..MultiLayerSsao::QUALITY

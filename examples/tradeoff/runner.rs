@@ -12,7 +12,7 @@ use bevy::{
     render::{diagnostic::RenderDiagnosticsPlugin, view::Msaa},
 };
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, MultiLayerSsaoPlugin, SsaoBorder, SsaoCapture, SsaoResolution, diagnostics,
+    AoCapture, AoResolution, LayerBorder, MultiLayerSsao, MultiLayerSsaoPlugin, diagnostics,
     reference::{
         Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
         metrics,
@@ -56,7 +56,7 @@ struct SceneCamera {
     entity: Entity,
     /// The lit colour image.
     target: Handle<Image>,
-    /// Our AO alone, through [`SsaoCapture`].
+    /// Our AO alone, through [`AoCapture`].
     capture: Handle<Image>,
 }
 
@@ -114,17 +114,17 @@ impl ConfigColumns {
                 steps: Some(settings.steps),
                 layers: settings.layers.count,
                 border: match settings.layers.border {
-                    SsaoBorder::Auto => "auto".to_string(),
-                    SsaoBorder::Pixels(pixels) => pixels.to_string(),
+                    LayerBorder::Auto => "auto".to_string(),
+                    LayerBorder::Pixels(pixels) => pixels.to_string(),
                 },
                 footprint: settings.max_footprint,
                 resolution: match settings.resolution {
-                    SsaoResolution::Full => "full",
-                    SsaoResolution::Half => "half",
-                    SsaoResolution::Dual { .. } => "dual",
+                    AoResolution::Full => "full",
+                    AoResolution::Half => "half",
+                    AoResolution::Dual { .. } => "dual",
                 },
                 threshold: match settings.resolution {
-                    SsaoResolution::Dual { threshold, .. } => Some(threshold),
+                    AoResolution::Dual { threshold, .. } => Some(threshold),
                     _ => None,
                 },
                 ao_estimator: settings.estimator.name(),
@@ -303,7 +303,7 @@ fn spawn_camera(app: &mut App, setup: &SceneSetup, args: &Args) -> SceneCamera {
     let capture = app
         .world_mut()
         .resource_mut::<Assets<Image>>()
-        .add(SsaoCapture::new_image(size.x, size.y));
+        .add(AoCapture::new_image(size.x, size.y));
     let entity = app
         .world_mut()
         .spawn((
@@ -320,7 +320,7 @@ fn spawn_camera(app: &mut App, setup: &SceneSetup, args: &Args) -> SceneCamera {
                 brightness: 1500.0,
                 ..default()
             },
-            SsaoCapture {
+            AoCapture {
                 image: capture.clone(),
             },
             SceneEntity,
@@ -446,7 +446,7 @@ fn run_config(
     if let Role::Temporal { still_frames } = config.role {
         app.world_mut()
             .entity_mut(run.camera.entity)
-            .insert(bevy_multilayer_ssao::ResetSsaoHistory);
+            .insert(bevy_multilayer_ssao::ResetAoHistory);
         // The reset frame is the first; the readback below reads the N-th.
         for _ in 1..still_frames {
             support::pump(app);

@@ -5,7 +5,7 @@
 
 use bevy::{prelude::*, render::camera::TemporalJitter};
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, ResetSsaoHistory,
+    MultiLayerSsao, ResetAoHistory,
     reference::{
         Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
     },
@@ -78,7 +78,7 @@ fn ours(radius: f32, accumulate: bool) -> MultiLayerSsao {
 /// Puts `method` on `camera` in place of whatever AO it had, with a fresh history.
 fn put(app: &mut App, camera: Entity, method: &Method, radius: f32) {
     apply_method(app, camera, method, radius);
-    app.world_mut().entity_mut(camera).insert(ResetSsaoHistory);
+    app.world_mut().entity_mut(camera).insert(ResetAoHistory);
 }
 
 /// Renders one frame per entry of `before_frame` (which sets up that frame) and returns

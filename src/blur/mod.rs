@@ -20,13 +20,14 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{AoViewResources, StageBindGroupSystems};
 use crate::{
-    ao_texture::{AoFormat, output_view_if_compatible},
+    AoTextureFormat,
+    ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
     extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
-    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 crate::stage_plugin! {
@@ -61,7 +62,7 @@ pub(crate) struct BlurPipelines {
 
 impl FromWorld for BlurPipelines {
     fn from_world(world: &mut World) -> Self {
-        let format = *world.resource::<AoFormat>();
+        let format = *world.resource::<AoTextureFormat>();
         let layout = BindGroupLayoutDescriptor::new(
             "multilayer_ssao_blur_bind_group_layout",
             &BindGroupLayoutEntries::sequential(
@@ -71,7 +72,7 @@ impl FromWorld for BlurPipelines {
                     uniform_buffer::<AoSettingsUniform>(true),
                     texture_depth_2d(),
                     texture_2d(TextureSampleType::Float { filterable: false }),
-                    texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
+                    texture_storage_2d(format.texture_format(), StorageTextureAccess::WriteOnly),
                 ),
             ),
         );

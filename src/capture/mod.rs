@@ -1,6 +1,6 @@
 //! The capture stage: copies a camera's final ambient occlusion into an [`Image`].
 //!
-//! Put [`SsaoCapture`] next to [`MultiLayerSsao`](crate::MultiLayerSsao) (or Bevy's own
+//! Put [`AoCapture`] next to [`MultiLayerSsao`](crate::MultiLayerSsao) (or Bevy's own
 //! `ScreenSpaceAmbientOcclusion`, to compare the two) to get the AO values (1 =
 //! unoccluded) in an image the app can sample in its own materials or read back to the CPU
 //! with Bevy's `Readback`. Cameras without it pay nothing.
@@ -26,11 +26,11 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{AoViewResources, StageBindGroupSystems};
 use crate::{
     MultiLayerSsao,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::CAPTURE_SPAN,
-    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 /// Copies the camera's final ambient occlusion into `image` every frame, after the main
@@ -38,18 +38,18 @@ use crate::{
 /// `ScreenSpaceAmbientOcclusion`.
 ///
 /// The image must be `R32Float` with `STORAGE_BINDING` usage (make it with
-/// [`SsaoCapture::new_image`]); pixels beyond the smaller of the two sizes are left as
+/// [`AoCapture::new_image`]); pixels beyond the smaller of the two sizes are left as
 /// they are. In a frame the camera renders without AO (see the requirements in the crate
 /// docs), nothing is written, and the image keeps what it held. Costs one full-screen
 /// copy per frame.
 #[derive(Component, Clone, Debug, Reflect)]
 #[reflect(Component, Clone, Debug)]
-pub struct SsaoCapture {
+pub struct AoCapture {
     /// The `R32Float` storage image that receives the AO.
     pub image: Handle<Image>,
 }
 
-impl SsaoCapture {
+impl AoCapture {
     /// An `R32Float` image of `width × height` pixels that can receive the AO and be read
     /// back (`STORAGE_BINDING | TEXTURE_BINDING | COPY_SRC`), initialised to 1.
     pub fn new_image(width: u32, height: u32) -> Image {
@@ -73,13 +73,13 @@ impl SsaoCapture {
 }
 
 crate::stage_plugin! {
-    /// The capture stage ([`SsaoCapture`]), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    /// The capture stage ([`AoCapture`]), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
     CapturePlugin
 }
 
 fn build(app: &mut App) {
     embedded_asset!(app, "capture.wgsl");
-    app.register_type::<SsaoCapture>();
+    app.register_type::<AoCapture>();
 }
 
 fn finish(render_app: &mut SubApp) {
@@ -99,7 +99,7 @@ fn finish(render_app: &mut SubApp) {
         );
 }
 
-/// Render-world copy of a camera's [`SsaoCapture`] target.
+/// Render-world copy of a camera's [`AoCapture`] target.
 #[derive(Component)]
 pub(crate) struct CaptureTarget(Handle<Image>);
 
@@ -108,7 +108,7 @@ type CaptureCameras<'w, 's> = Query<
     's,
     (
         RenderEntity,
-        &'static SsaoCapture,
+        &'static AoCapture,
         Has<MultiLayerSsao>,
         Has<ScreenSpaceAmbientOcclusion>,
     ),
@@ -221,7 +221,7 @@ fn prepare_capture_bind_groups(
                 .contains(TextureUsages::STORAGE_BINDING)
         {
             bevy::log::error_once!(
-                "SsaoCapture image must be R32Float with STORAGE_BINDING usage (see SsaoCapture::new_image); nothing is captured."
+                "AoCapture image must be R32Float with STORAGE_BINDING usage (see AoCapture::new_image); nothing is captured."
             );
             commands.entity(entity).remove::<CaptureBindGroup>();
             continue;

@@ -1,7 +1,7 @@
 //! The debug view stage: replaces the tonemapped image with the AO alone.
 //!
 //! Runs after tonemapping, only for cameras whose
-//! [`SsaoDebugView`](crate::SsaoDebugView) asks for it, so other cameras pay
+//! [`AoDebugView`](crate::AoDebugView) asks for it, so other cameras pay
 //! nothing.
 
 use bevy::{
@@ -21,12 +21,12 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{AoView, AoViewResources, StageBindGroupSystems};
 use crate::{
-    SsaoDebugView,
+    AoDebugView,
     diagnostics::DEBUG_VIEW_SPAN,
-    extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
+    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
-    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 crate::stage_plugin! {
@@ -122,7 +122,7 @@ fn prepare_debug_view(
     views: Query<(Entity, &AoView, &ViewTarget), With<AoViewResources>>,
 ) {
     for (entity, view, target) in &views {
-        if view.debug_view == SsaoDebugView::None {
+        if view.debug_view == AoDebugView::None {
             commands.entity(entity).remove::<DebugViewDraw>();
             continue;
         }

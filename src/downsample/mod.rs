@@ -19,14 +19,13 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{AoViewResources, LayerTextures, StageBindGroupSystems};
 use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
     extract::{ViewCleanupSystems, remove_without_ao_view},
-    peel::LayerTextures,
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{HalfLayersWritten, LayersWritten, ReadinessSystems},
-    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 
 crate::stage_plugin! {

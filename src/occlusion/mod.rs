@@ -29,18 +29,18 @@ use bevy::{
     shader::load_shader_library,
 };
 
+use crate::view_contracts::{AoView, AoViewResources, LayerTextures};
 use crate::{
-    ao_texture::{AoFormat, output_view_if_compatible},
+    AoTextureFormat,
+    ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{OCCLUSION_SPAN, REFINE_SPAN},
-    extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
-    peel::LayerTextures,
+    extract::{ViewCleanupSystems, remove_without_ao_view},
     settings::EstimatorKind,
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
         HalfLayersWritten, LayersWritten, REFINE_COUNT_OFFSET, ReadingBindGroupSystems, RefineList,
     },
-    view_resources::AoViewResources,
 };
 
 crate::stage_plugin! {
@@ -96,7 +96,7 @@ fn finish(render_app: &mut SubApp) {
 #[derive(Resource)]
 pub(crate) struct OcclusionPipeline {
     shader: Handle<Shader>,
-    format: AoFormat,
+    format: AoTextureFormat,
     /// Bind group layouts by grid and [`LayerBindings`].
     layouts: [[BindGroupLayoutDescriptor; 3]; 3],
 }
@@ -147,9 +147,9 @@ impl OcclusionPipeline {
 
 impl FromWorld for OcclusionPipeline {
     fn from_world(world: &mut World) -> Self {
-        let format = *world.resource::<AoFormat>();
+        let format = *world.resource::<AoTextureFormat>();
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
-        let output = texture_storage_2d(format.0, StorageTextureAccess::WriteOnly);
+        let output = texture_storage_2d(format.texture_format(), StorageTextureAccess::WriteOnly);
         let view = uniform_buffer::<ViewUniform>(true);
         let settings = uniform_buffer::<AoSettingsUniform>(true);
         let full_entries = [view, settings, texture_depth_2d(), float(), output];

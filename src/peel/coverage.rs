@@ -26,15 +26,14 @@ use bevy::{
 };
 
 use super::LayerTextures;
+use crate::view_contracts::{AoView, AoViewResources};
 use crate::{
     compute::WORKGROUP_SIZE,
     diagnostics::{LAYER_COUNT_SPAN, LAYERS_IN_USE},
-    extract::AoView,
     layer_count::{Coverage, LayerCoverage, MAX_LAYERS},
     readback::BufferReadback,
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::LayersWritten,
-    view_resources::AoViewResources,
 };
 
 /// Bytes of the counts: one `u32` per layer.

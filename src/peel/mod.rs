@@ -57,13 +57,13 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{AoView, AoViewResources, LayerTextures, StageBindGroupSystems};
 use crate::{
     MultiLayerSsao,
     diagnostics::PEEL_SPAN,
-    extract::{AoView, ViewCleanupSystems, remove_without_ao_view},
+    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::StageBindings,
     view_contracts::{LayersWritten, ReadinessSystems},
-    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 use frustum::{widen_frusta, widened_clip_from_view};
 use material::{
@@ -75,11 +75,7 @@ use queue::{LightmappedMeshes, PendingPeelQueues, extract_lightmapped_meshes, qu
 use single_pass::insert_single_pass_support;
 use textures::prepare_layer_textures;
 
-pub(crate) use reach::{
-    BYTES_PER_TILE as REACH_BYTES_PER_TILE, FAR_REACHING_BYTES as REACH_FAR_REACHING_BYTES,
-    tile_grid as reach_tile_grid,
-};
-pub(crate) use textures::LayerTextures;
+pub(crate) use textures::layer_bytes;
 
 /// The peel stage (the depth layers, their reach bounds and their coverage count), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
 pub(crate) struct PeelPlugin;

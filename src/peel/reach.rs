@@ -20,11 +20,10 @@ use bevy::{
 };
 
 use super::LayerTextures;
+use crate::view_contracts::{AoView, AoViewResources, ReachBuffers};
 use crate::{
     diagnostics::REACH_SPAN,
-    extract::AoView,
     uniform::{StageBindings, max_footprint_px, pixels_per_unit},
-    view_resources::AoViewResources,
 };
 
 /// Layer texels per tile side (`TILE` in `reach.wgsl`).
@@ -39,15 +38,6 @@ const WORKGROUP_SIZE: u32 = 8;
 /// The tile grid of `layer_size` layer texels.
 pub(crate) fn tile_grid(layer_size: UVec2) -> UVec2 {
     (layer_size + UVec2::splat(TILE_SIZE - 1)) / TILE_SIZE
-}
-
-/// A camera's buffers of bounds, kept while the tile grid keeps its size.
-pub(crate) struct ReachBuffers {
-    pub grid: UVec2,
-    tiles: Buffer,
-    /// Per tile, the farthest view depth an occluder can have there: the peel reads it.
-    pub bounds: Buffer,
-    far_reaching: Buffer,
 }
 
 impl ReachBuffers {
@@ -349,6 +339,13 @@ pub(super) fn reach_bounds(
     }
     drop(pass);
     time_span.end(ctx.command_encoder());
+}
+
+/// Bytes of the reach buffers of `layer_size` layers: [`BYTES_PER_TILE`] per tile, and
+/// [`FAR_REACHING_BYTES`].
+pub(crate) fn bounds_bytes(layer_size: UVec2) -> u64 {
+    let tiles = tile_grid(layer_size);
+    tiles.x as u64 * tiles.y as u64 * BYTES_PER_TILE + FAR_REACHING_BYTES
 }
 
 #[cfg(test)]

@@ -10,11 +10,12 @@
 use bevy::{
     prelude::*,
     render::{
-        render_resource::{Buffer, BufferDescriptor, BufferUsages, DownlevelFlags},
+        render_resource::{BufferDescriptor, BufferUsages, DownlevelFlags},
         renderer::{RenderAdapter, RenderDevice},
     },
 };
 
+use crate::view_contracts::LayerList;
 use crate::{LayerCapture, MultiLayerSsao};
 
 /// Whether this GPU can capture the layers in one pass, and how large a list it can bind.
@@ -100,15 +101,6 @@ pub(crate) fn captures_in_one_pass(
         return false;
     }
     true
-}
-
-/// A camera's list of surfaces per layer texel: `slots` entries of `u32` per texel, slot
-/// `s` of texel `(x, y)` at `(s · height + y) · width + x`. Each entry is a device depth
-/// whose two lowest bits hold whether the surface faces the camera (bit 0) and whether
-/// layer 0 would keep it under the material's face culling (bit 1); 0 is an empty slot.
-pub(crate) struct LayerList {
-    pub buffer: Buffer,
-    pub bytes: u64,
 }
 
 impl LayerList {

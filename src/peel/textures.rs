@@ -1,13 +1,14 @@
-//! The peel's per-camera textures ([`LayerTextures`]): the depth layers, which way each
-//! layer texel's surface faces, and the layers on the half-resolution grid, made every
-//! frame for each camera whose settings need layers.
+//! Makes the peel's per-camera textures ([`LayerTextures`], defined with the other
+//! contracts in `view_contracts.rs`): the depth layers, which way each layer texel's
+//! surface faces, and the layers on the half-resolution grid, made every frame for each
+//! camera whose settings need layers; and counts their bytes ([`layer_bytes`]).
 
 use bevy::{
     prelude::*,
     render::{
         camera::ExtractedCamera,
         render_resource::{
-            TextureDescriptor, TextureDimension, TextureFormat, TextureUsages, TextureView,
+            TextureDescriptor, TextureDimension, TextureFormat, TextureUsages,
             TextureViewDescriptor, TextureViewDimension,
         },
         renderer::RenderDevice,
@@ -16,50 +17,13 @@ use bevy::{
     },
 };
 
-use super::{phase::PeelPhaseKinds, reach::ReachBuffers, records_facing, single_pass::LayerList};
+use super::{phase::PeelPhaseKinds, records_facing};
+use crate::view_contracts::{AoView, LayerFacing, LayerList, LayerTextures, ReachBuffers};
 use crate::{
-    SsaoResolution,
-    extract::AoView,
+    AoResolution,
     uniform::half_size,
     view_resources::{layer_border, viewport_size},
 };
-
-/// A camera's depth layers, when its settings ask for more than one layer or a border:
-/// `count` layers of `(size + 2 · border)` pixels, viewport pixel `i` at layer pixel
-/// `i + border`.
-#[derive(Component)]
-pub(crate) struct LayerTextures {
-    /// Pixels past each side of the viewport (even).
-    pub border: u32,
-    /// Number of layers.
-    pub count: u32,
-    /// One 2D view per layer of the `Depth32Float` layer texture: the peel's depth attachments and previous-layer reads.
-    pub layer_views: Vec<TextureView>,
-    /// All layers as one 2D array view, for the AO stage.
-    pub array_view: TextureView,
-    /// The layers on the half-resolution grid (`Half` and `Dual`) as one 2D array view:
-    /// `R32Float`, `ceil(size / 2) + border` texels per layer, negative for back faces
-    /// when there is [`facing`](Self::facing).
-    pub half_array_view: Option<TextureView>,
-    /// Which way each layer texel's surface faces, for the estimators that need it
-    /// (more than one layer only).
-    pub facing: Option<LayerFacing>,
-    /// The single-pass capture's list of surfaces per texel, when the camera captures its
-    /// layers in one pass.
-    pub list: Option<LayerList>,
-    /// The bounds behind which the capture skips surfaces, with
-    /// [`skip_unreachable`](crate::DepthLayers::skip_unreachable).
-    pub reach: Option<ReachBuffers>,
-}
-
-/// The facing of every layer texel: `R8Uint`, 1 for a front face, 0 for a back face (or
-/// nothing), the same size and layer count as the depth layers.
-pub(crate) struct LayerFacing {
-    /// One 2D view per layer: the peel's colour attachments.
-    pub layer_views: Vec<TextureView>,
-    /// All layers as one 2D array view, for the downsample and AO stages.
-    pub array_view: TextureView,
-}
 
 /// The label of the depth layers.
 pub(crate) const LAYERS_LABEL: &str = "multilayer_ssao_depth_layers";
@@ -98,7 +62,7 @@ pub(super) fn prepare_layer_textures(
                 size,
                 border,
                 view.settings.layers.count,
-                view.settings.resolution != SsaoResolution::Full,
+                view.settings.resolution != AoResolution::Full,
                 records_facing(&view.settings),
             );
             // As the phase was specialized: its items fill the list, or peel.
@@ -224,4 +188,37 @@ fn layer_textures(
         list: None,
         reach: None,
     }
+}
+
+/// Bytes of what [`prepare_layer_textures`] makes for a `size` viewport (0 where the
+/// settings render no layers): per layer, the `Depth32Float` layer of `size + 2 · border`
+/// pixels, its `R32Float` copy on the half-resolution grid (`Half` and `Dual`), the
+/// `R8Uint` facing where it is recorded and the single-pass list where it is asked for;
+/// and the reach bounds. A border the GPU's largest texture cannot hold is counted in full.
+pub(crate) fn layer_bytes(settings: &crate::MultiLayerSsao, size: UVec2) -> u64 {
+    if !settings.peels(size.x) {
+        return 0;
+    }
+    let pixels = |size: UVec2| size.x as u64 * size.y as u64;
+    let border = UVec2::splat(settings.border_pixels(size.x));
+    let layer_size = size + 2 * border;
+    let full = pixels(layer_size);
+    let half_grid = match settings.resolution {
+        AoResolution::Full => 0,
+        _ => pixels(half_size(size) + border),
+    };
+    let facing = if records_facing(settings) { full } else { 0 };
+    // Where the GPU cannot capture in one pass, the layers are peeled without the list.
+    let list = match settings.layers.capture {
+        crate::LayerCapture::SinglePass if settings.layers.count > 1 => {
+            super::single_pass::list_bytes(layer_size, 1)
+        }
+        _ => 0,
+    };
+    let reach = if settings.layers.skip_unreachable {
+        super::reach::bounds_bytes(layer_size)
+    } else {
+        0
+    };
+    settings.layers.count as u64 * ((full + half_grid) * 4 + facing + list) + reach
 }

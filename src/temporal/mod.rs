@@ -35,16 +35,15 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{AoView, AoViewResources, StageBindGroupSystems};
 use crate::{
-    MultiLayerSsao,
-    ao_texture::{AoFormat, output_view_if_compatible},
+    AoTextureFormat, MultiLayerSsao,
+    ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::TEMPORAL_SPAN,
-    extract::{AoView, ViewCleanupSystems, gets_ambient_occlusion, remove_without_ao_view},
+    extract::{ViewCleanupSystems, gets_ambient_occlusion, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
-    view_resources::{
-        AoViewResources, StageBindGroupSystems, storage_texture_descriptor, viewport_size,
-    },
+    view_resources::{storage_texture_descriptor, viewport_size},
 };
 
 /// Drops a camera's ambient occlusion history for one frame, so that frame's AO is the
@@ -57,7 +56,7 @@ use crate::{
 /// the history without it; the blur's settings do not.
 #[derive(Component, Reflect, Clone, Copy, Debug, Default)]
 #[reflect(Component, Default, Debug, Clone)]
-pub struct ResetSsaoHistory;
+pub struct ResetAoHistory;
 
 /// The label of the history textures.
 pub(crate) const HISTORY_LABEL: &str = "multilayer_ssao_temporal_history";
@@ -73,7 +72,7 @@ crate::stage_plugin! {
 
 fn build(app: &mut App) {
     embedded_asset!(app, "temporal.wgsl");
-    app.register_type::<ResetSsaoHistory>()
+    app.register_type::<ResetAoHistory>()
         .add_systems(PostUpdate, add_motion_vector_prepass);
 }
 
@@ -99,13 +98,13 @@ fn finish(render_app: &mut SubApp) {
         );
 }
 
-/// [`ResetSsaoHistory`] acts on the frame it is extracted in: take it off the main-world
+/// [`ResetAoHistory`] acts on the frame it is extracted in: take it off the main-world
 /// camera once that frame's extraction has seen it.
 fn consume_history_resets(mut main_world: ResMut<MainWorld>) {
-    let mut cameras = main_world.query_filtered::<Entity, With<ResetSsaoHistory>>();
+    let mut cameras = main_world.query_filtered::<Entity, With<ResetAoHistory>>();
     let cameras: Vec<Entity> = cameras.iter(&main_world).collect();
     for camera in cameras {
-        main_world.entity_mut(camera).remove::<ResetSsaoHistory>();
+        main_world.entity_mut(camera).remove::<ResetAoHistory>();
     }
 }
 
@@ -117,7 +116,7 @@ type CameraWithoutMotionVectors<'w, 's> = Query<
         Entity,
         &'static Camera,
         &'static MultiLayerSsao,
-        Option<&'static crate::SsaoDebugView>,
+        Option<&'static crate::AoDebugView>,
         crate::extract::UsableCamera,
     ),
     Without<MotionVectorPrepass>,
@@ -147,7 +146,7 @@ pub(crate) struct TemporalPipelines {
 
 impl FromWorld for TemporalPipelines {
     fn from_world(world: &mut World) -> Self {
-        let format = *world.resource::<AoFormat>();
+        let format = *world.resource::<AoTextureFormat>();
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
         let accumulate_layout = BindGroupLayoutDescriptor::new(
             "multilayer_ssao_temporal_accumulate_bind_group_layout",
@@ -173,7 +172,7 @@ impl FromWorld for TemporalPipelines {
                 (
                     uniform_buffer::<AoSettingsUniform>(true),
                     texture_2d(TextureSampleType::Uint),
-                    texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
+                    texture_storage_2d(format.texture_format(), StorageTextureAccess::WriteOnly),
                 ),
             ),
         );
@@ -459,4 +458,18 @@ pub(crate) fn temporal(
         ],
     );
     history.dispatched.store(true, Ordering::Relaxed);
+}
+
+/// Bytes of a `size` viewport's two history textures while `settings` accumulate under
+/// `debug_view` (0 otherwise).
+pub(crate) fn history_bytes(
+    settings: &MultiLayerSsao,
+    debug_view: crate::AoDebugView,
+    size: UVec2,
+) -> u64 {
+    if settings.accumulates(debug_view) {
+        size.x as u64 * size.y as u64 * HISTORY_BYTES_PER_PIXEL
+    } else {
+        0
+    }
 }

@@ -24,16 +24,18 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::{AoViewResources, StageBindGroupSystems};
 use crate::{
-    ao_texture::{AoFormat, output_view_if_compatible},
+    AoTextureFormat,
+    ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::UPSAMPLE_SPAN,
     extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::RefineList,
-    view_resources::{AoViewResources, StageBindGroupSystems},
 };
 use refine_list::prepare_refine_list;
+pub(crate) use refine_list::refine_list_bytes;
 
 crate::stage_plugin! {
     /// The upsample stage (and the dual-resolution refine list), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
@@ -77,7 +79,7 @@ pub(crate) struct UpsamplePipelines {
 
 impl FromWorld for UpsamplePipelines {
     fn from_world(world: &mut World) -> Self {
-        let format = *world.resource::<AoFormat>();
+        let format = *world.resource::<AoTextureFormat>();
         let float = || texture_2d(TextureSampleType::Float { filterable: false });
         let half_entries = [
             uniform_buffer::<ViewUniform>(true),
@@ -87,7 +89,7 @@ impl FromWorld for UpsamplePipelines {
             float(),
             float(),
             float(),
-            texture_storage_2d(format.0, StorageTextureAccess::WriteOnly),
+            texture_storage_2d(format.texture_format(), StorageTextureAccess::WriteOnly),
         ];
         let half_layout =
             compute_layout("multilayer_ssao_upsample_bind_group_layout", &half_entries);

@@ -13,9 +13,9 @@ use bevy::{
     },
 };
 
+use crate::view_contracts::AoView;
 use crate::{
-    SsaoResolution,
-    extract::AoView,
+    AoResolution,
     readback::BufferReadback,
     view_contracts::{REFINED_COUNT_READBACK_LABEL, RefineList},
     view_resources::viewport_size,
@@ -40,7 +40,7 @@ pub(super) fn prepare_refine_list(
             entity_commands.remove::<RefineList>();
             continue;
         };
-        if matches!(view.settings.resolution, SsaoResolution::Dual { .. }) {
+        if matches!(view.settings.resolution, AoResolution::Dual { .. }) {
             let pixels = size.x * size.y;
             let buffer = match refine_list {
                 Some(list) if list.pixels == pixels => list.buffer.clone(),
@@ -68,5 +68,14 @@ pub(super) fn prepare_refine_list(
         } else if refine_list.is_some() {
             entity_commands.remove::<RefineList>();
         }
+    }
+}
+
+/// Bytes of a `size` viewport's refine list in `Dual` (0 otherwise): the 16-byte header,
+/// one packed pixel per viewport pixel, and the 4-byte readback of the count.
+pub(crate) fn refine_list_bytes(settings: &crate::MultiLayerSsao, size: UVec2) -> u64 {
+    match settings.resolution {
+        crate::AoResolution::Dual { .. } => 16 + 4 * size.x as u64 * size.y as u64 + 4,
+        _ => 0,
     }
 }

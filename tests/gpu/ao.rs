@@ -218,7 +218,7 @@ pub fn out_of_range_fields_warn_once_each(h: &mut Harness) {
     );
 }
 
-/// A camera that stops getting AO (MSAA switched on) stops writing its `SsaoCapture`:
+/// A camera that stops getting AO (MSAA switched on) stops writing its `AoCapture`:
 /// the capture image, overwritten with NaN after the switch, stays NaN, where a capture
 /// still bound to the camera's last AO texture would copy it there every frame.
 pub fn capture_stops_when_the_camera_loses_its_ao(h: &mut Harness) {
@@ -259,7 +259,7 @@ pub fn intensity_and_power_follow_their_formula(h: &mut Harness) {
                 radius: 0,
                 ..default()
             },
-            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+            resolution: bevy_multilayer_ssao::AoResolution::Full,
             ..MultiLayerSsao::default()
         })))
     };
@@ -340,22 +340,17 @@ pub fn blur_sharpness_stops_at_depth_edges(h: &mut Harness) {
                         radius: blur_radius,
                         sharpness: blur_sharpness,
                     },
-                    resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+                    resolution: bevy_multilayer_ssao::AoResolution::Full,
                     ..MultiLayerSsao::default()
                 }))
                 .debug_view(debug_view),
         )
     };
-    let ao = bevy_multilayer_ssao::SsaoDebugView::AmbientOcclusion;
+    let ao = bevy_multilayer_ssao::AoDebugView::AmbientOcclusion;
     let raw = render(h, 0, 0.0, ao);
     let sharp = render(h, blur as u32, 1000.0, ao);
     let soft = render(h, blur as u32, 0.0, ao);
-    let shade = render(
-        h,
-        0,
-        0.0,
-        bevy_multilayer_ssao::SsaoDebugView::DepthLayer(0),
-    );
+    let shade = render(h, 0, 0.0, bevy_multilayer_ssao::AoDebugView::DepthLayer(0));
     let step = crate::layers::format_step(h);
     let size = raw.ao_size.as_ivec2();
     let depth: Vec<f32> = shade
@@ -449,19 +444,19 @@ pub fn switching_to_builtin_ssao_on_the_same_camera(h: &mut Harness) {
 /// With `max_footprint`, no sample is taken farther than the clamp: the sample reach
 /// debug view writes each pixel's farthest sample distance (/ width) into the capture.
 pub fn footprint_clamp_bounds_the_sample_reach(h: &mut Harness) {
-    use bevy_multilayer_ssao::SsaoDebugView;
+    use bevy_multilayer_ssao::AoDebugView;
     // A kernel of 2 world units spans most of the 160-pixel-wide view of the corner.
     let reach = |h: &mut Harness, max_footprint| {
         let settings = MultiLayerSsao {
             radius: 2.0,
             max_footprint,
-            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+            resolution: bevy_multilayer_ssao::AoResolution::Full,
             ..MultiLayerSsao::default()
         };
         let frame = h.render(
             Shot::new(scenes::corner())
                 .ssao(Some(settings))
-                .debug_view(SsaoDebugView::SampleReach),
+                .debug_view(AoDebugView::SampleReach),
         );
         assert_finite_unit(&frame, "sample reach");
         frame.ao().iter().copied().fold(0.0, f32::max)
@@ -492,7 +487,7 @@ pub fn footprint_clamp_bounds_the_sample_reach(h: &mut Harness) {
 /// rule leaves 8 steps of 17/9 px, whose jittered offsets reach 17 · (8 + jitter) / 9 px,
 /// past the clamp for jitter > 0.47. No sample may land there.
 pub fn footprint_clamp_holds_for_a_kernel_just_wider_than_it(h: &mut Harness) {
-    use bevy_multilayer_ssao::{SsaoDebugView, SsaoResolution};
+    use bevy_multilayer_ssao::{AoDebugView, AoResolution};
     let (width, height) = (160u32, 90u32);
     // Orthographic, 9 units tall: 10 px per world unit at every depth, so R = 1.7 spans
     // 17 px on every pixel.
@@ -503,7 +498,7 @@ pub fn footprint_clamp_holds_for_a_kernel_just_wider_than_it(h: &mut Harness) {
         radius,
         steps: 8,
         max_footprint: Some(clamp_px / width as f32),
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         ..MultiLayerSsao::default()
     };
     let projection = Projection::Orthographic(OrthographicProjection {
@@ -515,7 +510,7 @@ pub fn footprint_clamp_holds_for_a_kernel_just_wider_than_it(h: &mut Harness) {
             .size(width, height)
             .projection(projection)
             .ssao(Some(settings))
-            .debug_view(SsaoDebugView::SampleReach),
+            .debug_view(AoDebugView::SampleReach),
     );
     assert_finite_unit(&frame, "sample reach");
     let farthest_px = frame.ao().iter().copied().fold(0.0, f32::max) * width as f32;

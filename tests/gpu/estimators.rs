@@ -18,7 +18,7 @@ use bevy::{
     prelude::*,
 };
 use bevy_multilayer_ssao::{
-    AoBlur, DepthLayers, MultiLayerSsao, OcclusionEstimator, SsaoResolution,
+    AoBlur, AoResolution, DepthLayers, MultiLayerSsao, OcclusionEstimator,
     reference::{Estimator, Reference, ReferenceSettings, metrics},
 };
 
@@ -132,7 +132,7 @@ fn closed_form_settings(estimator: OcclusionEstimator) -> MultiLayerSsao {
         estimator,
         directions: CLOSED_FORM_DIRECTIONS,
         steps: CLOSED_FORM_STEPS,
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         blur: AoBlur {
             sharpness: 0.0,
             ..default()
@@ -903,7 +903,7 @@ pub fn layer_aware_estimators_let_light_under_a_thin_pole(h: &mut Harness) {
             },
             directions: 8,
             steps: 32,
-            resolution: SsaoResolution::Full,
+            resolution: AoResolution::Full,
             ..MultiLayerSsao::default()
         })
         .collect();
@@ -1063,7 +1063,7 @@ fn thin_pole(h: &mut Harness, settings: MultiLayerSsao) -> Frame {
                     radius: 0,
                     ..settings.blur
                 },
-                resolution: SsaoResolution::Full,
+                resolution: AoResolution::Full,
                 ..settings
             })),
     );

@@ -14,7 +14,7 @@ use bevy::{
         view::Msaa,
     },
 };
-use bevy_multilayer_ssao::{MultiLayerSsao, MultiLayerSsaoPlugin, SsaoCapture, SsaoDebugView};
+use bevy_multilayer_ssao::{AoCapture, AoDebugView, MultiLayerSsao, MultiLayerSsaoPlugin};
 
 use crate::{scenes::Scene, support};
 
@@ -30,8 +30,8 @@ pub struct Shot {
     /// Our AO on the camera, or none (the camera still gets both prepasses and
     /// `Msaa::Off`, so the two images differ by the AO alone).
     pub ssao: Option<MultiLayerSsao>,
-    /// What the camera shows; `SsaoDebugView::None` puts no debug view component on it.
-    pub debug_view: SsaoDebugView,
+    /// What the camera shows; `AoDebugView::None` puts no debug view component on it.
+    pub debug_view: AoDebugView,
     /// Brightness of the camera's ambient light (cd/m²).
     pub ambient: f32,
     /// Illuminance of a directional light from above and behind the camera (lux); 0 = none.
@@ -49,7 +49,7 @@ impl Shot {
             size: UVec2::new(160, 90),
             projection: Projection::Perspective(PerspectiveProjection::default()),
             ssao: Some(MultiLayerSsao::default()),
-            debug_view: SsaoDebugView::None,
+            debug_view: AoDebugView::None,
             ambient: 1000.0,
             directional: 0.0,
             msaa: Msaa::Off,
@@ -89,7 +89,7 @@ impl Shot {
         self
     }
 
-    pub fn debug_view(mut self, debug_view: SsaoDebugView) -> Self {
+    pub fn debug_view(mut self, debug_view: AoDebugView) -> Self {
         self.debug_view = debug_view;
         self
     }
@@ -427,7 +427,7 @@ impl Harness {
         }
         if let Some(ssao) = &shot.ssao {
             camera.insert(ssao.clone());
-            if shot.debug_view != SsaoDebugView::None {
+            if shot.debug_view != AoDebugView::None {
                 camera.insert(shot.debug_view);
             }
             // Inserting the component may have added its required `Msaa::Off`.
@@ -436,7 +436,7 @@ impl Harness {
                 .viewport
                 .as_ref()
                 .map_or(shot.size, |v| v.physical_size);
-            let mut capture = SsaoCapture::new_image(size.x, size.y);
+            let mut capture = AoCapture::new_image(size.x, size.y);
             let nan = f32::NAN.to_le_bytes();
             if let Some(data) = capture.data.as_mut() {
                 for texel in data.chunks_exact_mut(4) {
@@ -445,7 +445,7 @@ impl Harness {
             }
             let capture =
                 camera.world_scope(|world| world.resource_mut::<Assets<Image>>().add(capture));
-            camera.insert(SsaoCapture { image: capture });
+            camera.insert(AoCapture { image: capture });
         }
         camera.id()
     }
@@ -454,7 +454,7 @@ impl Harness {
     pub fn read_back(&mut self, camera: Entity) -> Frame {
         let world = self.app.world();
         let target = world.get::<RenderedImage>(camera).unwrap().0.clone();
-        let capture = world.get::<SsaoCapture>(camera).map(|c| c.image.clone());
+        let capture = world.get::<AoCapture>(camera).map(|c| c.image.clone());
         let size_of = |image: &Handle<Image>| {
             let image = world.resource::<Assets<Image>>().get(image).unwrap();
             UVec2::new(image.width(), image.height())
@@ -552,7 +552,7 @@ impl Harness {
             .map(|&camera| {
                 self.app
                     .world()
-                    .get::<SsaoCapture>(camera)
+                    .get::<AoCapture>(camera)
                     .expect("the camera has no AO capture")
                     .image
                     .clone()

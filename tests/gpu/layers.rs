@@ -3,8 +3,8 @@
 //! scene has nothing behind its first surface.
 
 use bevy_multilayer_ssao::{
-    AoBlur, DepthLayers, LayerCapture, MultiLayerSsao, OcclusionEstimator, SsaoBorder,
-    SsaoDebugView, SsaoResolution, SsaoTextureFormat,
+    AoBlur, AoDebugView, AoResolution, AoTextureFormat, DepthLayers, LayerBorder, LayerCapture,
+    MultiLayerSsao, OcclusionEstimator,
     reference::metrics::{self, Bands, Metrics},
 };
 
@@ -15,7 +15,7 @@ use crate::{
     scenes::{self, Panel},
 };
 
-fn layered(layers: u32, border: SsaoBorder) -> MultiLayerSsao {
+fn layered(layers: u32, border: LayerBorder) -> MultiLayerSsao {
     MultiLayerSsao {
         layers: DepthLayers {
             count: layers,
@@ -31,7 +31,7 @@ fn pillar_metrics(h: &mut Harness) -> (Metrics, Metrics) {
     let (frames, reference) = render_with_reference(
         h,
         scenes::pole_before_crease(),
-        &[layered(1, SsaoBorder::NONE), layered(3, SsaoBorder::NONE)],
+        &[layered(1, LayerBorder::NONE), layered(3, LayerBorder::NONE)],
     );
     let bands = Bands::new(&reference);
     let one = metrics::compare(&frames[0], &reference, &bands);
@@ -64,7 +64,7 @@ pub fn three_layers_reduce_the_halo(h: &mut Harness) {
     let (frames, reference) = render_with_reference(
         h,
         scenes::pole_before_crease(),
-        &[layered(1, SsaoBorder::NONE), layered(3, SsaoBorder::NONE)],
+        &[layered(1, LayerBorder::NONE), layered(3, LayerBorder::NONE)],
     );
     let halo = Bands::new(&reference).halo;
     let (gain, standard_error) = mse_difference(&frames[0], &frames[1], &reference, &halo);
@@ -90,10 +90,10 @@ pub fn border_sees_an_occluder_past_the_edge(h: &mut Harness) {
     };
     let render =
         |h: &mut Harness, scene, border| h.render(Shot::new(scene).ssao(Some(settings(border))));
-    let empty = render(h, scenes::plane(), SsaoBorder::NONE);
-    let no_border = render(h, scenes::box_past_the_left_edge(), SsaoBorder::NONE);
-    let auto = render(h, scenes::box_past_the_left_edge(), SsaoBorder::Auto);
-    let empty_auto = render(h, scenes::plane(), SsaoBorder::Auto);
+    let empty = render(h, scenes::plane(), LayerBorder::NONE);
+    let no_border = render(h, scenes::box_past_the_left_edge(), LayerBorder::NONE);
+    let auto = render(h, scenes::box_past_the_left_edge(), LayerBorder::Auto);
+    let empty_auto = render(h, scenes::plane(), LayerBorder::Auto);
     assert_finite_unit(&auto, "border auto");
     let (_, max) = no_border.ao_difference(&empty);
     assert!(
@@ -119,7 +119,7 @@ pub fn border_keeps_the_edges_as_accurate_as_the_interior(h: &mut Harness) {
     let (frames, reference) = render_with_reference(
         h,
         scenes::corridor(),
-        &[layered(1, SsaoBorder::NONE), layered(1, SsaoBorder::Auto)],
+        &[layered(1, LayerBorder::NONE), layered(1, LayerBorder::Auto)],
     );
     let bands = Bands::new(&reference);
     let interior: Vec<bool> = bands
@@ -161,7 +161,7 @@ pub fn extra_layers_change_nothing_without_depth_complexity(h: &mut Harness) {
     for estimator in OcclusionEstimator::ALL {
         let settings = |layers| MultiLayerSsao {
             estimator,
-            ..layered(layers, SsaoBorder::NONE)
+            ..layered(layers, LayerBorder::NONE)
         };
         for (scene, layers) in [(scenes::plane(), 8), (scenes::corner(), 2)] {
             let name = format!("{}, {}", scene.name, estimator.name());
@@ -184,8 +184,8 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
         // Full resolution: in Half and Dual the views show the half-resolution layers,
         // one pixel of each 2 × 2.
         let settings = MultiLayerSsao {
-            resolution: SsaoResolution::Full,
-            ..layered(2, SsaoBorder::Pixels(16))
+            resolution: AoResolution::Full,
+            ..layered(2, LayerBorder::Pixels(16))
         };
         h.render(
             Shot::new(scenes::plane())
@@ -193,7 +193,7 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
                 .debug_view(debug_view),
         )
     };
-    let first = view(h, SsaoDebugView::DepthLayer(0));
+    let first = view(h, AoDebugView::DepthLayer(0));
     // Layer 0 is the plane at every pixel's centre, shown as 1 / (1 + z / 8R) of its view
     // depth z: the plane's point on the pixel's centre ray, in closed form. The shade
     // reaches the test through the AO format, within one step of the value (twice the
@@ -220,12 +220,12 @@ pub fn layer_debug_views_show_the_layers(h: &mut Harness) {
         worst <= step + 1e-6,
         "layer 0 of the plane is {worst} (relative) from the plane's shade"
     );
-    let second = view(h, SsaoDebugView::DepthLayer(1));
+    let second = view(h, AoDebugView::DepthLayer(1));
     assert!(
         second.ao().iter().all(|v| *v == 0.0),
         "layer 1 of the plane is not empty"
     );
-    let border = view(h, SsaoDebugView::Border);
+    let border = view(h, AoDebugView::Border);
     let (w, rows) = (border.size.x as usize, border.size.y as usize);
     // The middle row sees the floor at one view depth across the frame: the leftmost
     // pixel is in the border (16 px of 192 scaled onto 160), at half the centre's level.
@@ -254,9 +254,9 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
     let offset = Vec3::new(0.6, 1.2, 0.5);
     let box_mesh = || Mesh::from(Cuboid::new(0.6, 0.6, 0.6));
     let mut render = |what: &str, motion_vectors: bool, layer_capture| {
-        let base = layered(2, SsaoBorder::NONE);
+        let base = layered(2, LayerBorder::NONE);
         let settings = MultiLayerSsao {
-            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+            resolution: bevy_multilayer_ssao::AoResolution::Full,
             layers: DepthLayers {
                 capture: layer_capture,
                 ..base.layers
@@ -266,7 +266,7 @@ pub fn skinned_and_morphed_meshes_are_peeled(h: &mut Harness) {
         let camera = h.spawn(
             Shot::new(scenes::plane())
                 .ssao(Some(settings.clone()))
-                .debug_view(SsaoDebugView::DepthLayer(1)),
+                .debug_view(AoDebugView::DepthLayer(1)),
         );
         let world = h.world_mut();
         if motion_vectors {
@@ -380,7 +380,7 @@ const MASK_EDGE_SHARE: f32 = 0.1;
 /// Behind the pole lies the wall's lower 0.6, removed by an alpha mask: the layers behind
 /// the first must see through it as through a wall cut there, not as a solid wall.
 pub fn masked_holes_occlude_nothing_in_deeper_layers(h: &mut Harness) {
-    let settings = layered(3, SsaoBorder::NONE);
+    let settings = layered(3, LayerBorder::NONE);
     let mut render = |kind| {
         let frame =
             h.render(Shot::new(scenes::pole_before_masked_wall(kind)).ssao(Some(settings.clone())));
@@ -413,7 +413,7 @@ fn border_render(h: &mut Harness, kind: Panel) -> Frame {
     let settings = MultiLayerSsao {
         radius: 1.0,
         layers: DepthLayers {
-            border: SsaoBorder::Auto,
+            border: LayerBorder::Auto,
             ..DepthLayers::default()
         },
         ..MultiLayerSsao::default()
@@ -529,12 +529,12 @@ pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
     {
         return;
     }
-    let layers = layered(3, SsaoBorder::Auto);
+    let layers = layered(3, LayerBorder::Auto);
     let camera = h.spawn(Shot::new(scenes::pole_before_crease()).ssao(Some(layers.clone())));
     h.step_until_pipelines_are_ready(2000);
     h.world_mut()
         .entity_mut(camera)
-        .insert(layered(1, SsaoBorder::NONE));
+        .insert(layered(1, LayerBorder::NONE));
     spawn_box_of_a_new_layout_past_the_edge(h);
     h.step_until_pipelines_are_ready(2000);
     let single = h.read_ao(camera);
@@ -577,9 +577,9 @@ pub fn first_frames_after_enabling_layers_are_never_stale(h: &mut Harness) {
 
 /// Settings whose layers are the same whichever way they are captured, and whose every
 /// layer can be looked at exactly: full resolution (no half-resolution copy in between).
-fn exact_layers(layers: u32, border: SsaoBorder, estimator: OcclusionEstimator) -> MultiLayerSsao {
+fn exact_layers(layers: u32, border: LayerBorder, estimator: OcclusionEstimator) -> MultiLayerSsao {
     MultiLayerSsao {
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         estimator,
         ..layered(layers, border)
     }
@@ -590,7 +590,7 @@ fn both_captures(
     h: &mut Harness,
     scene: scenes::Scene,
     settings: &MultiLayerSsao,
-    view: SsaoDebugView,
+    view: AoDebugView,
 ) -> (Frame, Frame) {
     let mut render = |layer_capture| {
         h.render(
@@ -630,9 +630,9 @@ fn assert_single_pass_list(h: &Harness, what: &str) {
 /// ulp is at most 2⁻¹⁰ of the value it follows (10 mantissa bits), an `R32Float` one 2⁻²³.
 /// The debug views reach the test through that format.
 pub fn format_step(h: &mut Harness) -> f32 {
-    match *h.world_mut().resource::<SsaoTextureFormat>() {
-        SsaoTextureFormat::R16Float => 2f32.powi(-10),
-        SsaoTextureFormat::R32Float => 2f32.powi(-23),
+    match *h.world_mut().resource::<AoTextureFormat>() {
+        AoTextureFormat::R16Float => 2f32.powi(-10),
+        AoTextureFormat::R32Float => 2f32.powi(-23),
     }
 }
 
@@ -668,7 +668,7 @@ fn covered(frame: &Frame) -> usize {
 pub fn single_pass_layers_equal_peeled_layers(h: &mut Harness) {
     let settings = exact_layers(
         3,
-        SsaoBorder::Pixels(16),
+        LayerBorder::Pixels(16),
         OcclusionEstimator::VISIBILITY_BITMASK,
     );
     let step = format_step(h);
@@ -677,7 +677,7 @@ pub fn single_pass_layers_equal_peeled_layers(h: &mut Harness) {
             h,
             scenes::pole_before_crease(),
             &settings,
-            SsaoDebugView::DepthLayer(k),
+            AoDebugView::DepthLayer(k),
         );
         assert_same_depths(&peeled, &single, step, &format!("layer {k}"));
         // Layer 1 and 2 exist only behind the pole: a test of empty layers would prove
@@ -691,7 +691,7 @@ pub fn single_pass_layers_equal_peeled_layers(h: &mut Harness) {
             h,
             scenes::pole_before_crease(),
             &settings,
-            SsaoDebugView::LayerFacing(k),
+            AoDebugView::LayerFacing(k),
         );
         let differing = peeled
             .ao()
@@ -715,7 +715,7 @@ pub fn single_pass_layers_equal_peeled_layers(h: &mut Harness) {
         h,
         scenes::pole_before_crease(),
         &settings,
-        SsaoDebugView::Border,
+        AoDebugView::Border,
     );
     assert_same_depths(&peeled, &single, step, "the border's first layer");
 }
@@ -736,7 +736,7 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
     ] {
         // Every surface is a candidate here: the panel 0.6 behind the first is out of the
         // reach of every visible point (see `skipping_unreachable_surfaces_drops_the_far_panels`).
-        let base = exact_layers(3, SsaoBorder::NONE, estimator);
+        let base = exact_layers(3, LayerBorder::NONE, estimator);
         let settings = MultiLayerSsao {
             layers: DepthLayers {
                 skip_unreachable: false,
@@ -766,10 +766,10 @@ fn assert_panel_layer(
         h,
         scenes::stacked_panels(),
         settings,
-        SsaoDebugView::DepthLayer(k),
+        AoDebugView::DepthLayer(k),
     );
     assert_same_depths(&peeled, &single, step, what);
-    // The shade of a view depth z (SsaoDebugView::DepthLayer; 0 for nothing), converted to
+    // The shade of a view depth z (AoDebugView::DepthLayer; 0 for nothing), converted to
     // the AO format, which may truncate (lavapipe's R16Float stores do): at most a step;
     // reconstructing z from a device depth costs a few f32 roundings, 1e-5 is far above
     // them. Both are far below the 0.3 between panels (a 4 % change of the shade).
@@ -808,7 +808,7 @@ pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
             [Some(depth(0)), Some(depth(2)), Some(depth(3)), None],
         ),
     ] {
-        let settings = exact_layers(4, SsaoBorder::NONE, estimator);
+        let settings = exact_layers(4, LayerBorder::NONE, estimator);
         for (k, depth) in expected.iter().enumerate() {
             let what = format!("{estimator:?}, layer {k}");
             assert_panel_layer(h, &settings, k as u32, *depth, defaults.radius, &what);
@@ -840,7 +840,7 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
                                 ..MultiLayerSsao::QUALITY.layers
                             },
                             estimator,
-                            resolution: SsaoResolution::Full,
+                            resolution: AoResolution::Full,
                             ..MultiLayerSsao::QUALITY
                         }))
                         .debug_view(debug_view),
@@ -851,8 +851,8 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
                 frame
             };
             let what = format!("{estimator:?}, {layer_capture:?}");
-            let with = render(true, SsaoDebugView::AmbientOcclusion);
-            let without = render(false, SsaoDebugView::AmbientOcclusion);
+            let with = render(true, AoDebugView::AmbientOcclusion);
+            let without = render(false, AoDebugView::AmbientOcclusion);
             let worst = with
                 .ao()
                 .iter()
@@ -871,8 +871,8 @@ pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
                 // what facing drops.
                 continue;
             }
-            let kept = covered(&render(true, SsaoDebugView::DepthLayer(1)));
-            let all = covered(&render(false, SsaoDebugView::DepthLayer(1)));
+            let kept = covered(&render(true, AoDebugView::DepthLayer(1)));
+            let all = covered(&render(false, AoDebugView::DepthLayer(1)));
             println!("    {what}: layer 1 covers {kept} pixels with the rule, {all} without");
             assert!(
                 kept < all,
@@ -931,10 +931,10 @@ pub fn skipping_unreachable_surfaces_reaches_as_far_as_the_rays(h: &mut Harness)
                         radius: 0,
                         ..AoBlur::default()
                     },
-                    resolution: SsaoResolution::Full,
+                    resolution: AoResolution::Full,
                     layers: DepthLayers {
                         count: 4,
-                        border: SsaoBorder::Pixels(64),
+                        border: LayerBorder::Pixels(64),
                         skip_unreachable,
                         ..DepthLayers::default()
                     },

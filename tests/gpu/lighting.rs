@@ -1,6 +1,6 @@
 //! How the AO reaches the lit image: through Bevy's ambient term only.
 
-use bevy_multilayer_ssao::{MultiLayerSsao, SsaoCapture, SsaoDebugView};
+use bevy_multilayer_ssao::{AoCapture, AoDebugView, MultiLayerSsao};
 
 use crate::{
     harness::{Frame, Harness, Shot, channel_diff},
@@ -92,7 +92,7 @@ pub fn debug_view_shows_ao(h: &mut Harness) {
     let frame = h.render(
         Shot::new(scenes::showcase())
             .ssao(Some(MultiLayerSsao::default()))
-            .debug_view(SsaoDebugView::AmbientOcclusion),
+            .debug_view(AoDebugView::AmbientOcclusion),
     );
     for (i, (c, &ao)) in frame.color.iter().zip(frame.ao()).enumerate() {
         let shown = c[0] as f32 / 255.0;
@@ -124,7 +124,7 @@ pub fn removing_the_component_restores_the_plain_image(h: &mut Harness) {
 
     h.world_mut()
         .entity_mut(camera)
-        .remove::<(MultiLayerSsao, SsaoCapture)>();
+        .remove::<(MultiLayerSsao, AoCapture)>();
     h.step(3);
     let removed = h.read_back(camera);
     let diff = max_diff(&removed, &plain);

@@ -143,7 +143,7 @@ pub fn more_samples_converge_toward_the_reference(h: &mut Harness) {
                 radius: 0,
                 ..default()
             },
-            resolution: bevy_multilayer_ssao::SsaoResolution::Full,
+            resolution: bevy_multilayer_ssao::AoResolution::Full,
             ..MultiLayerSsao::default()
         };
         let (frames, reference) =
@@ -169,7 +169,7 @@ pub fn more_samples_converge_toward_the_reference(h: &mut Harness) {
 /// refinement measurably recovers at least 90 % of what half resolution loses (pixels
 /// whose AO varies by less than the threshold keep Half's value, so it recovers not all).
 pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
-    use bevy_multilayer_ssao::SsaoResolution;
+    use bevy_multilayer_ssao::AoResolution;
     // HBAO with the SDK's bias and falloff, against its own reference: there the grass's
     // thin blades show in Full and are lost in Half. (The default cosine horizon's error
     // on grass is dominated by what no resolution fixes, so Half costs it nothing there,
@@ -186,9 +186,9 @@ pub fn dual_keeps_full_accuracy_on_grass(h: &mut Harness) {
         h,
         scenes::grass(),
         &[
-            with(SsaoResolution::Full),
-            with(SsaoResolution::Half),
-            with(SsaoResolution::DUAL),
+            with(AoResolution::Full),
+            with(AoResolution::Half),
+            with(AoResolution::DUAL),
         ],
     );
     let geometry = metrics::Bands::new(&reference).geometry;

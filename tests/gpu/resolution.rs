@@ -3,7 +3,7 @@
 
 use bevy::prelude::*;
 use bevy_multilayer_ssao::{
-    MultiLayerSsao, RefinementWindow, SsaoDebugView, SsaoResolution, diagnostics,
+    AoDebugView, AoResolution, MultiLayerSsao, RefinementWindow, diagnostics,
 };
 
 use crate::{
@@ -12,14 +12,14 @@ use crate::{
     scenes,
 };
 
-fn dual(threshold: f32) -> SsaoResolution {
-    SsaoResolution::Dual {
+fn dual(threshold: f32) -> AoResolution {
+    AoResolution::Dual {
         threshold,
         window: RefinementWindow::Texels3x3,
     }
 }
 
-fn render(h: &mut Harness, scene: scenes::Scene, resolution: SsaoResolution) -> Frame {
+fn render(h: &mut Harness, scene: scenes::Scene, resolution: AoResolution) -> Frame {
     let frame = h.render(Shot::new(scene).ssao(Some(MultiLayerSsao {
         resolution,
         ..default()
@@ -32,8 +32,8 @@ fn render(h: &mut Harness, scene: scenes::Scene, resolution: SsaoResolution) -> 
 /// Both run the same estimator code on the same inputs with the same noise as the mode
 /// they match, so they must match it bit for bit.
 pub fn dual_at_its_thresholds_matches_full_and_half(h: &mut Harness) {
-    let full = render(h, scenes::showcase(), SsaoResolution::Full);
-    let half = render(h, scenes::showcase(), SsaoResolution::Half);
+    let full = render(h, scenes::showcase(), AoResolution::Full);
+    let half = render(h, scenes::showcase(), AoResolution::Half);
     let all = render(h, scenes::showcase(), dual(0.0));
     let none = render(h, scenes::showcase(), dual(1.0));
     let full_vs_half = full.ao_difference(&half).0;
@@ -64,7 +64,7 @@ pub fn dual_refines_every_pixel_at_4k(h: &mut Harness) {
                 ..default()
             }))
     };
-    let full = h.render(shot(SsaoResolution::Full));
+    let full = h.render(shot(AoResolution::Full));
     let all = h.render(shot(dual(0.0)));
     assert_finite_unit(&all, "Dual at 4K");
     let (max, mean) = all.ao_difference(&full);
@@ -82,7 +82,7 @@ fn refined_fraction(h: &mut Harness, scene: scenes::Scene, threshold: f32) -> (f
                 resolution: dual(threshold),
                 ..default()
             }))
-            .debug_view(SsaoDebugView::RefinementMask),
+            .debug_view(AoDebugView::RefinementMask),
     );
     assert_finite_unit(&mask, "refinement mask");
     let refined = mask.ao().iter().filter(|&&m| m < 0.5).count();
@@ -97,13 +97,13 @@ pub fn wider_refinement_window_refines_a_superset(h: &mut Harness) {
         let frame = h.render(
             Shot::new(scenes::grass())
                 .ssao(Some(MultiLayerSsao {
-                    resolution: SsaoResolution::Dual {
+                    resolution: AoResolution::Dual {
                         threshold: 0.1,
                         window,
                     },
                     ..default()
                 }))
-                .debug_view(SsaoDebugView::RefinementMask),
+                .debug_view(AoDebugView::RefinementMask),
         );
         frame.ao().iter().map(|&m| m < 0.5).collect::<Vec<bool>>()
     };
@@ -138,14 +138,14 @@ fn refined_fraction_diagnostic(h: &mut Harness) -> f64 {
 
 pub fn refinement_is_empty_on_a_plane_and_grows_on_grass(h: &mut Harness) {
     // Outside Dual the mask is white: nothing is refined.
-    for resolution in [SsaoResolution::Full, SsaoResolution::Half] {
+    for resolution in [AoResolution::Full, AoResolution::Half] {
         let mask = h.render(
             Shot::new(scenes::grass())
                 .ssao(Some(MultiLayerSsao {
                     resolution,
                     ..default()
                 }))
-                .debug_view(SsaoDebugView::RefinementMask),
+                .debug_view(AoDebugView::RefinementMask),
         );
         assert!(
             mask.ao().iter().all(|&m| m == 1.0),
@@ -168,8 +168,8 @@ pub fn refinement_is_empty_on_a_plane_and_grows_on_grass(h: &mut Harness) {
     );
 
     // The mask covers the pixels where Half and Full differ most.
-    let full = render(h, scenes::grass(), SsaoResolution::Full);
-    let half = render(h, scenes::grass(), SsaoResolution::Half);
+    let full = render(h, scenes::grass(), AoResolution::Full);
+    let half = render(h, scenes::grass(), AoResolution::Half);
     let mut diffs: Vec<(f32, bool)> = full
         .ao()
         .iter()
@@ -188,7 +188,7 @@ pub fn refinement_is_empty_on_a_plane_and_grows_on_grass(h: &mut Harness) {
 
 /// Odd sizes: the last row and column are written and not darker than their neighbours.
 pub fn odd_sizes_keep_their_edges(h: &mut Harness) {
-    for resolution in [SsaoResolution::Half, dual(0.1)] {
+    for resolution in [AoResolution::Half, dual(0.1)] {
         let frame = h.render(Shot::new(scenes::plane()).size(321, 181).ssao(Some(
             MultiLayerSsao {
                 resolution,

@@ -32,8 +32,8 @@
 
 use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, math::URect, prelude::*};
 use bevy_multilayer_ssao::{
-    AoBlur, DepthLayers, LayerCapture, MultiLayerSsao, OcclusionEstimator, RefinementWindow,
-    SsaoBorder, SsaoDebugView, SsaoResolution, SsaoTextureFormat,
+    AoBlur, AoDebugView, AoResolution, AoTextureFormat, DepthLayers, LayerBorder, LayerCapture,
+    MultiLayerSsao, OcclusionEstimator, RefinementWindow,
 };
 
 use crate::{
@@ -338,11 +338,7 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
     }
     // 3840×2160 passes the indirect dispatch's workgroup limit where Dual refines much.
     for (width, height) in [(16, 1), (641, 359), (2048, 8), (3840, 2160)] {
-        for resolution in [
-            SsaoResolution::Full,
-            SsaoResolution::Half,
-            SsaoResolution::DUAL,
-        ] {
+        for resolution in [AoResolution::Full, AoResolution::Half, AoResolution::DUAL] {
             let settings = MultiLayerSsao {
                 resolution,
                 ..default()
@@ -357,7 +353,7 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
         let layered = MultiLayerSsao {
             layers: DepthLayers {
                 count: 3,
-                border: SsaoBorder::Auto,
+                border: LayerBorder::Auto,
                 ..default()
             },
             ..default()
@@ -377,13 +373,13 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
         for (width, height) in [(16, 1), (641, 359), (2048, 8)] {
             for layers in [1, 3] {
                 let settings = MultiLayerSsao {
-                    resolution: SsaoResolution::DUAL,
+                    resolution: AoResolution::DUAL,
                     layers: DepthLayers {
                         count: layers,
                         border: if layers > 1 {
-                            SsaoBorder::Auto
+                            LayerBorder::Auto
                         } else {
-                            SsaoBorder::NONE
+                            LayerBorder::NONE
                         },
                         ..default()
                     },
@@ -405,10 +401,10 @@ pub fn tiny_odd_and_thin_targets(h: &mut Harness) {
 
 /// Every field at the ends of its range, one at a time, on the default preset, each with
 /// the debug view the camera shows.
-fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
+fn limit_settings() -> Vec<(String, MultiLayerSsao, AoDebugView)> {
     let base = MultiLayerSsao::default();
     let mut all = Vec::new();
-    let mut push = |name: &str, value: String, settings: MultiLayerSsao, view: SsaoDebugView| {
+    let mut push = |name: &str, value: String, settings: MultiLayerSsao, view: AoDebugView| {
         all.push((format!("{name} = {value}"), settings, view));
     };
     for v in [
@@ -422,7 +418,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
                 directions: v,
                 ..base.clone()
             },
-            SsaoDebugView::None,
+            AoDebugView::None,
         );
     }
     for v in [
@@ -436,7 +432,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
                 steps: v,
                 ..base.clone()
             },
-            SsaoDebugView::None,
+            AoDebugView::None,
         );
     }
     for v in [
@@ -453,7 +449,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
                 },
                 ..base.clone()
             },
-            SsaoDebugView::None,
+            AoDebugView::None,
         );
     }
     for v in [
@@ -466,12 +462,12 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 2,
-                    border: SsaoBorder::Pixels(v),
+                    border: LayerBorder::Pixels(v),
                     ..base.layers
                 },
                 ..base.clone()
             },
-            SsaoDebugView::None,
+            AoDebugView::None,
         );
     }
     push(
@@ -480,12 +476,12 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
         MultiLayerSsao {
             layers: DepthLayers {
                 count: 8,
-                border: SsaoBorder::Auto,
+                border: LayerBorder::Auto,
                 ..base.layers
             },
             ..base.clone()
         },
-        SsaoDebugView::DepthLayer(7),
+        AoDebugView::DepthLayer(7),
     );
     for v in [*AoBlur::RADIUS_RANGE.start(), *AoBlur::RADIUS_RANGE.end()] {
         push(
@@ -498,7 +494,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
                 },
                 ..base.clone()
             },
-            SsaoDebugView::None,
+            AoDebugView::None,
         );
     }
     type Setter = fn(&mut MultiLayerSsao, f32);
@@ -550,7 +546,7 @@ fn limit_settings() -> Vec<(String, MultiLayerSsao, SsaoDebugView)> {
         for v in [*range.start(), *range.end()] {
             let mut settings = base.clone();
             set(&mut settings, v);
-            push(name, v.to_string(), settings, SsaoDebugView::None);
+            push(name, v.to_string(), settings, AoDebugView::None);
         }
     }
     all
@@ -586,7 +582,7 @@ fn estimator_limit_settings() -> Vec<(String, MultiLayerSsao)> {
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 8,
-                    border: SsaoBorder::Auto,
+                    border: LayerBorder::Auto,
                     ..base.layers
                 },
                 ..base.clone()
@@ -617,17 +613,17 @@ fn estimator_limit_settings() -> Vec<(String, MultiLayerSsao)> {
 pub fn settings_at_their_limits(h: &mut Harness) {
     let mut cases = limit_settings();
     for (name, resolution) in [
-        ("resolution = Half", SsaoResolution::Half),
+        ("resolution = Half", AoResolution::Half),
         (
             "Dual threshold 0",
-            SsaoResolution::Dual {
+            AoResolution::Dual {
                 threshold: 0.0,
                 window: RefinementWindow::Texels3x3,
             },
         ),
         (
             "Dual threshold 1, 5×5",
-            SsaoResolution::Dual {
+            AoResolution::Dual {
                 threshold: 1.0,
                 window: RefinementWindow::Texels5x5,
             },
@@ -639,13 +635,13 @@ pub fn settings_at_their_limits(h: &mut Harness) {
                 resolution,
                 ..default()
             },
-            SsaoDebugView::None,
+            AoDebugView::None,
         ));
     }
     cases.extend(
         estimator_limit_settings()
             .into_iter()
-            .map(|(name, settings)| (name, settings, SsaoDebugView::None)),
+            .map(|(name, settings)| (name, settings, AoDebugView::None)),
     );
     for (name, settings, view) in cases {
         let frame = h.render(
@@ -664,7 +660,7 @@ pub fn settings_at_their_limits(h: &mut Harness) {
     // At full resolution without the blur, power p maps each AO value a to a^p.
     let power = |p| MultiLayerSsao {
         power: p,
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         ..no_blur()
     };
     let linear = h.render(Shot::new(scenes::showcase()).ssao(Some(power(1.0))));
@@ -701,7 +697,7 @@ pub fn out_of_range_settings_are_clamped(h: &mut Harness) {
         layers: DepthLayers {
             count: 99,
             separation: f32::NAN,
-            border: SsaoBorder::Pixels(5000),
+            border: LayerBorder::Pixels(5000),
             ..default()
         },
         ..default()
@@ -782,7 +778,7 @@ pub fn split_screen_matches_single_cameras(h: &mut Harness) {
     // π/32 of a slice), so the right camera takes the quality preset's layers and border
     // with the cosine horizon, which is continuous in its inputs.
     let right = MultiLayerSsao {
-        resolution: SsaoResolution::DUAL,
+        resolution: AoResolution::DUAL,
         estimator: OcclusionEstimator::COSINE_HORIZON,
         ..MultiLayerSsao::QUALITY
     };
@@ -908,10 +904,10 @@ pub fn component_churn_for_a_hundred_frames(h: &mut Harness) {
                 entity.get_mut::<MultiLayerSsao>().unwrap().blur.radius = 0;
             }
             3 => {
-                entity.get_mut::<MultiLayerSsao>().unwrap().resolution = SsaoResolution::DUAL;
+                entity.get_mut::<MultiLayerSsao>().unwrap().resolution = AoResolution::DUAL;
             }
             4 => {
-                entity.get_mut::<MultiLayerSsao>().unwrap().resolution = SsaoResolution::Half;
+                entity.get_mut::<MultiLayerSsao>().unwrap().resolution = AoResolution::Half;
             }
             _ => {
                 entity.insert(MultiLayerSsao::QUALITY);
@@ -957,7 +953,7 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
         0,
         "one layer without a border allocated layer textures"
     );
-    let borders = [SsaoBorder::NONE, SsaoBorder::Pixels(6), SsaoBorder::Auto];
+    let borders = [LayerBorder::NONE, LayerBorder::Pixels(6), LayerBorder::Auto];
     let mut most = 0;
     let mut peeled = false;
     for frame in 0..100u32 {
@@ -968,9 +964,9 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
             settings.layers.count = [1, 2, 8][(step % 3) as usize];
             settings.layers.border = borders[(step / 3 % 3) as usize];
             settings.resolution = if step % 2 == 0 {
-                SsaoResolution::Full
+                AoResolution::Full
             } else {
-                SsaoResolution::DUAL
+                AoResolution::DUAL
             };
             // Switching to or from an estimator that records facing rebuilds the peel's
             // phase and its attachments.
@@ -1006,7 +1002,7 @@ pub fn layers_and_border_toggled_for_a_hundred_frames(h: &mut Harness) {
     let mut entity = h.world_mut().entity_mut(camera);
     let mut settings = entity.get_mut::<MultiLayerSsao>().unwrap();
     settings.layers.count = 1;
-    settings.layers.border = SsaoBorder::NONE;
+    settings.layers.border = LayerBorder::NONE;
     h.step(CACHE_FRAMES);
     assert_eq!(
         h.allocated(LAYER_TEXTURES).1,
@@ -1097,12 +1093,12 @@ fn expected_allocations(
     if viewport.min != UVec2::ZERO {
         all.push(texture("multilayer_ssao_offset_ao", viewport.max, 1, texel));
     }
-    if settings.resolution != SsaoResolution::Full {
+    if settings.resolution != AoResolution::Full {
         all.push(texture("multilayer_ssao_half_depth", half, 1, 4));
         all.push(texture("multilayer_ssao_half_normal", half, 1, 8));
         all.push(texture("multilayer_ssao_half_ao", half, 1, texel));
     }
-    if matches!(settings.resolution, SsaoResolution::Dual { .. }) {
+    if matches!(settings.resolution, AoResolution::Dual { .. }) {
         // Dispatch arguments and count, then one packed pixel each; the count's copy.
         let list = 16 + 4 * size.x as u64 * size.y as u64;
         all.push(ExpectedAllocation {
@@ -1115,8 +1111,8 @@ fn expected_allocations(
         });
     }
     let border = match settings.layers.border {
-        SsaoBorder::Pixels(pixels) => pixels,
-        SsaoBorder::Auto => (SsaoBorder::AUTO_FRACTION * size.x as f32).ceil() as u32,
+        LayerBorder::Pixels(pixels) => pixels,
+        LayerBorder::Auto => (LayerBorder::AUTO_FRACTION * size.x as f32).ceil() as u32,
     }
     .next_multiple_of(2);
     if settings.layers.count > 1 || border > 0 {
@@ -1124,7 +1120,7 @@ fn expected_allocations(
         let layers = settings.layers.count as u64;
         let full = size + UVec2::splat(2 * border);
         all.push(texture("multilayer_ssao_depth_layers", full, 1, 4 * layers));
-        if settings.resolution != SsaoResolution::Full {
+        if settings.resolution != AoResolution::Full {
             let grid = half + UVec2::splat(border);
             let label = "multilayer_ssao_half_depth_layers";
             all.push(texture(label, grid, 1, 4 * layers));
@@ -1219,10 +1215,10 @@ fn assert_allocations(added: &[(String, u64)], expected: &[ExpectedAllocation], 
 /// twice them plus a 64 KiB page (no driver pads more); and `gpu_memory` equals their sum
 /// to the byte, so leaving out any allocation fails by its whole size.
 pub fn gpu_memory_matches_allocations(h: &mut Harness) {
-    let format = *h.world_mut().resource::<SsaoTextureFormat>();
+    let format = *h.world_mut().resource::<AoTextureFormat>();
     let size = UVec2::new(160, 90);
     let full = MultiLayerSsao {
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         ..default()
     };
     let cases = [
@@ -1248,7 +1244,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         (
             "half resolution",
             MultiLayerSsao {
-                resolution: SsaoResolution::Half,
+                resolution: AoResolution::Half,
                 ..default()
             },
             None,
@@ -1256,7 +1252,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         (
             "dual resolution, odd viewport",
             MultiLayerSsao {
-                resolution: SsaoResolution::DUAL,
+                resolution: AoResolution::DUAL,
                 ..default()
             },
             Some((UVec2::new(3, 0), UVec2::new(151, 89))),
@@ -1266,10 +1262,10 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 3,
-                    border: SsaoBorder::Pixels(7),
+                    border: LayerBorder::Pixels(7),
                     ..default()
                 },
-                resolution: SsaoResolution::Full,
+                resolution: AoResolution::Full,
                 ..default()
             },
             None,
@@ -1279,7 +1275,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 2,
-                    border: SsaoBorder::Auto,
+                    border: LayerBorder::Auto,
                     ..default()
                 },
                 ..default()
@@ -1302,10 +1298,10 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 2,
-                    border: SsaoBorder::Pixels(7),
+                    border: LayerBorder::Pixels(7),
                     ..default()
                 },
-                resolution: SsaoResolution::Full,
+                resolution: AoResolution::Full,
                 ..with_estimator(OcclusionEstimator::RAY_MARCHED)
             },
             None,
@@ -1315,7 +1311,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 3,
-                    border: SsaoBorder::Pixels(7),
+                    border: LayerBorder::Pixels(7),
                     capture: LayerCapture::SinglePass,
                     ..default()
                 },
@@ -1335,7 +1331,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             "dual resolution, 1 layer, auto border, bitmask",
             MultiLayerSsao {
                 layers: DepthLayers {
-                    border: SsaoBorder::Auto,
+                    border: LayerBorder::Auto,
                     ..default()
                 },
                 ..with_estimator(OcclusionEstimator::VISIBILITY_BITMASK)
@@ -1394,7 +1390,7 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
 /// counts and their mappable copy, one `u32` per possible layer each). `corner` settles at
 /// 2 layers in use, so 3 are captured of at most 8.
 pub fn gpu_memory_with_automatic_layers(h: &mut Harness) {
-    let format = *h.world_mut().resource::<SsaoTextureFormat>();
+    let format = *h.world_mut().resource::<AoTextureFormat>();
     let size = UVec2::new(160, 90);
     let settings = MultiLayerSsao {
         layers: DepthLayers {
@@ -1402,7 +1398,7 @@ pub fn gpu_memory_with_automatic_layers(h: &mut Harness) {
             auto_count: true,
             ..default()
         },
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         ..default()
     };
     h.spawn_scene(scenes::corner(), size, 0.0);

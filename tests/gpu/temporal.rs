@@ -2,8 +2,8 @@
 
 use bevy::{prelude::*, render::camera::TemporalJitter};
 use bevy_multilayer_ssao::{
-    AoBlur, MultiLayerSsao, OcclusionEstimator, ResetSsaoHistory, SsaoBorder, SsaoDebugView,
-    SsaoResolution,
+    AoBlur, AoDebugView, AoResolution, LayerBorder, MultiLayerSsao, OcclusionEstimator,
+    ResetAoHistory,
     reference::{Estimator, ReferenceSettings},
 };
 
@@ -51,7 +51,7 @@ fn frames_after_a_reset(
 ) -> Vec<Vec<Vec<f32>>> {
     h.world_mut()
         .entity_mut(accumulating)
-        .insert(ResetSsaoHistory);
+        .insert(ResetAoHistory);
     h.read_ao_frames(&[single, accumulating], frames)
 }
 
@@ -75,7 +75,7 @@ pub fn temporal_jitter_moves_the_noise(h: &mut Harness) {
             radius: 0,
             ..default()
         },
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         ..MultiLayerSsao::default()
     };
     let camera = h.spawn(Shot::new(scenes::pole()).ssao(Some(settings.clone())));
@@ -165,7 +165,7 @@ pub fn accumulation_converges_on_a_still_camera(h: &mut Harness) {
     h.assert_no_render_errors("accumulation on a still camera");
 }
 
-/// After a camera cut ([`ResetSsaoHistory`]) the first frame is the single-frame AO: the
+/// After a camera cut ([`ResetAoHistory`]) the first frame is the single-frame AO: the
 /// history is dropped, so the frame's own AO is written and then blurred as without
 /// accumulation. The history's unorm16 AO rounds by at most 0.5 / 65535 ≈ 8e-6, which can
 /// move a value across a rounding boundary of the `R16Float` AO texture it is written
@@ -188,7 +188,7 @@ pub fn camera_cut_starts_from_the_frame(h: &mut Harness) {
     h.step(8);
     let mut camera = h.world_mut().entity_mut(accumulating);
     *camera.get_mut::<Transform>().unwrap() = pose;
-    camera.insert(ResetSsaoHistory);
+    camera.insert(ResetAoHistory);
     let cut = h.read_aos(&[single, accumulating]);
     let largest = largest_difference(&cut[0], &cut[1]);
     println!("    first frame after the cut: largest difference {largest:.2e}");
@@ -301,7 +301,7 @@ fn noisy_accumulation() -> MultiLayerSsao {
             radius: 0,
             ..default()
         },
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         temporal_frames: 16,
         ..MultiLayerSsao::default()
     }
@@ -434,7 +434,7 @@ pub fn history_follows_a_panning_camera(h: &mut Harness) {
     let pixel = 3.0 / size.y as f32;
     h.world_mut()
         .entity_mut(accumulating)
-        .insert(ResetSsaoHistory);
+        .insert(ResetAoHistory);
     let frames = 8;
     // Every frame rendered moves the cameras, so frame j + 1 sees the scene one pixel
     // further than frame j.
@@ -632,7 +632,7 @@ pub fn blur_and_display_settings_keep_the_history(h: &mut Harness) {
             radius: 2,
             ..default()
         },
-        resolution: SsaoResolution::Full,
+        resolution: AoResolution::Full,
         temporal_frames: 16,
         ..MultiLayerSsao::default()
     };
@@ -650,13 +650,13 @@ pub fn blur_and_display_settings_keep_the_history(h: &mut Harness) {
     let reference = h.spawn(shot(&kept));
     let target = h.new_target(UVec2::new(160, 90));
     let other = h.spawn_camera(
-        &shot(&changed).debug_view(SsaoDebugView::AmbientOcclusion),
+        &shot(&changed).debug_view(AoDebugView::AmbientOcclusion),
         target,
     );
     h.step(3);
     h.settle();
     for camera in [reference, other] {
-        h.world_mut().entity_mut(camera).insert(ResetSsaoHistory);
+        h.world_mut().entity_mut(camera).insert(ResetAoHistory);
     }
     h.step(6);
     let before = h.read_aos(&[reference, other]);
@@ -669,7 +669,7 @@ pub fn blur_and_display_settings_keep_the_history(h: &mut Harness) {
     h.world_mut()
         .entity_mut(other)
         .insert(kept)
-        .remove::<SsaoDebugView>();
+        .remove::<AoDebugView>();
     let after = h.read_aos(&[reference, other]);
     let largest = largest_difference(&after[0], &after[1]);
     println!("    after taking the other blur settings: largest difference {largest:.2e}");
@@ -850,16 +850,13 @@ pub fn accumulation_toggled_and_resized_for_a_hundred_frames(h: &mut Harness) {
             let mut entity = h.world_mut().entity_mut(camera);
             let mut settings = entity.get_mut::<MultiLayerSsao>().unwrap();
             settings.temporal_frames = if step % 2 == 0 { 16 } else { 0 };
-            settings.resolution = [
-                SsaoResolution::Full,
-                SsaoResolution::Half,
-                SsaoResolution::DUAL,
-            ][(step / 2 % 3) as usize];
+            settings.resolution = [AoResolution::Full, AoResolution::Half, AoResolution::DUAL]
+                [(step / 2 % 3) as usize];
             settings.layers.count = if step / 3 % 2 == 0 { 1 } else { 3 };
             settings.layers.border = if step / 4 % 2 == 0 {
-                SsaoBorder::NONE
+                LayerBorder::NONE
             } else {
-                SsaoBorder::Auto
+                LayerBorder::Auto
             };
         }
         if frame % 5 == 0 {

@@ -117,7 +117,7 @@ pub fn read_color(app: &mut App, image: Handle<Image>) -> Vec<[u8; 4]> {
         .collect()
 }
 
-/// Reads an `R32Float` image (such as an `SsaoCapture` target) back as floats.
+/// Reads an `R32Float` image (such as an `AoCapture` target) back as floats.
 pub fn read_r32(app: &mut App, image: Handle<Image>) -> Vec<f32> {
     r32_floats(&read_texture(app, image, 4))
 }
