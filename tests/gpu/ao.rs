@@ -86,6 +86,12 @@ pub fn corner_perspective(h: &mut Harness) {
     check_corner(&frame, "perspective corner");
 }
 
+/// The corner under an orthographic projection matches the cosine-weighted closed form,
+/// which does not depend on the projection: the band of the perspective closed-form tests
+/// (`estimators::check_corner_closed_form`), its terms taken along parallel view rays and
+/// a pixel footprint that is the same at every depth. A 3-unit view height puts R = 0.5
+/// at 60 of the 360 rows, within the band's conditions (at least the 32 steps, under a
+/// quarter of the width).
 pub fn corner_orthographic(h: &mut Harness) {
     let projection = Projection::Orthographic(OrthographicProjection {
         scaling_mode: ScalingMode::FixedVertical {
@@ -93,8 +99,11 @@ pub fn corner_orthographic(h: &mut Harness) {
         },
         ..OrthographicProjection::default_3d()
     });
-    let frame = h.render(Shot::new(scenes::corner()).projection(projection));
-    check_corner(&frame, "orthographic corner");
+    crate::estimators::check_corner_closed_form_with(
+        h,
+        bevy_multilayer_ssao::OcclusionEstimator::COSINE_HORIZON,
+        projection,
+    );
 }
 
 pub fn pole_darkens_floor_at_its_foot(h: &mut Harness) {

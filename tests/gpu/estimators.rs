@@ -162,6 +162,9 @@ fn corner_floor() -> Scene {
 /// The camera of a closed-form render, in double precision.
 struct CornerView<'a> {
     frame: &'a Frame,
+    /// Whether the projection is orthographic: every view ray is parallel to `forward`,
+    /// and a pixel spans the same world length at every depth.
+    orthographic: bool,
     eye: DVec3,
     forward: DVec3,
     right: DVec3,
@@ -288,6 +291,20 @@ impl CornerView<'_> {
         (p - self.eye).dot(self.forward)
     }
 
+    /// The unit vector from `p` toward the eye along its view ray: the view vector V.
+    fn toward_eye(&self, p: DVec3) -> DVec3 {
+        if self.orthographic {
+            -self.forward
+        } else {
+            (self.eye - p).normalize()
+        }
+    }
+
+    /// The cosine of the angle between the view ray through `p` and the optical axis.
+    fn cos_off_axis(&self, p: DVec3) -> f64 {
+        -self.toward_eye(p).dot(self.forward)
+    }
+
     /// The slice estimators' view of the floor point `p`, from the exact geometry of its
     /// slices.
     ///
@@ -303,7 +320,7 @@ impl CornerView<'_> {
     /// hemisphere |θ − n| ≤ π/2.
     fn slices(&self, p: DVec3, step_px: f64, slice_count: usize) -> SliceLimits {
         let a = p.z / self.radius;
-        let v = (self.eye - p).normalize();
+        let v = self.toward_eye(p);
         let p_px = self.project(p);
         let all: Vec<Slice> = (0..SLICE_ANGLES)
             .map(|i| {
@@ -524,7 +541,7 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
     // The view rays' angle ψ to the wall's normal is largest at its lower corners.
     let cos_psi = corners
         .iter()
-        .map(|c| (view.eye.z - c.z) / (*c - view.eye).length())
+        .map(|c| view.toward_eye(*c).z)
         .fold(1.0, f64::min);
     assert!(
         view.thickness * cos_psi > radius,
@@ -541,14 +558,20 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
             // next sample lies u · step farther on screen, u uniform in [0, 1), plus up to
             // SNAP_PX of snapping; a screen length s at a wall point is at most
             // s · (D / z) / cos ψ on the wall, in units of R s / R_px times that (D: the
-            // farthest wall point's distance from the eye, z: the row's view depth). The
-            // farthest sample lies at least (32/33 R_px − SNAP_PX) · cos θ away; beyond it
-            // everything may be lost. This is in the cosine-weighted measure; the slices
-            // weight no direction more than `distortion` times that.
+            // farthest wall point's distance from the eye, z: the row's view depth; under an
+            // orthographic projection a pixel spans the same length at every depth, D / z =
+            // 1). The farthest sample lies at least (32/33 R_px − SNAP_PX) · cos θ away
+            // (θ: off the optical axis, 0 when orthographic); beyond it everything may be
+            // lost. This is in the cosine-weighted measure; the slices weight no direction
+            // more than `distortion` times that.
             let z = view.view_depth(centre);
-            let distance = (edge - view.eye).length() + radius;
-            let cos_theta = z / (edge - view.eye).length();
-            let per_px = (distance / z) / cos_psi / r_px;
+            let depth_ratio = if view.orthographic {
+                1.0
+            } else {
+                ((edge - view.eye).length() + radius) / z
+            };
+            let cos_theta = view.cos_off_axis(edge);
+            let per_px = depth_ratio / cos_psi / r_px;
             let step_px = r_px / (steps + 1.0);
             let step = step_px * per_px;
             let snap = SNAP_PX * per_px;
@@ -613,7 +636,8 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
         }
         OcclusionEstimator::RayMarched { .. } => {
             // A marched point counts as inside the wall when it lies more than one pixel's
-            // footprint (z / f at its view depth z, f: pixels per unit at depth 1) behind
+            // footprint (z / f at its view depth z, f: pixels per unit at depth 1; R / R_px
+            // at every depth when orthographic) behind
             // the depth the wall has at its pixel's centre, which differs from the wall's
             // depth on the point's own view ray by up to half a pixel of the wall's depth
             // gradient on each axis, ε. So it counts if it lies more than z / f + ε behind
@@ -624,6 +648,13 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
             // most (cos ψ ≤ 1), in units of R `slack_in` · r / a for the first margin and
             // `slack_out` · r / a for the second.
             let pixels_per_unit = r_px * view.view_depth(centre) / radius;
+            let footprint = |z: f64| {
+                if view.orthographic {
+                    radius / r_px
+                } else {
+                    z / pixels_per_unit
+                }
+            };
             let (mut depth_error, mut cos_theta, mut nearest, mut farthest) =
                 (0.0f64, 1.0f64, f64::INFINITY, 0.0f64);
             for corner in &corners {
@@ -632,12 +663,12 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
                 let (d0, dx, dy) = (depth(DVec2::ZERO), depth(DVec2::X), depth(DVec2::Y));
                 depth_error = depth_error.max(0.5 * ((dx - d0).abs() + (dy - d0).abs()));
                 let z = view.view_depth(*corner);
-                cos_theta = cos_theta.min(z / (*corner - view.eye).length());
+                cos_theta = cos_theta.min(view.cos_off_axis(*corner));
                 nearest = nearest.min(z);
                 farthest = farthest.max(z);
             }
-            let inside = farthest / pixels_per_unit + depth_error;
-            let outside = (depth_error - nearest / pixels_per_unit).max(0.0);
+            let inside = footprint(farthest) + depth_error;
+            let outside = (depth_error - footprint(nearest)).max(0.0);
             let (slack_in, slack_out) = (inside / cos_theta / radius, outside / cos_theta / radius);
             // Missed: the points lie at most R / 32 apart along the ray from a jittered
             // start, the last within R, so the first beyond r + slack_in · r / a lies
@@ -714,13 +745,32 @@ pub fn row_mean_and_noise(frame: &Frame, row: u32, columns: &Range<u32>) -> (f64
 /// - Noise: the per-pixel rotation and jitter; four standard errors of the 16-column
 ///   block means.
 fn check_corner_closed_form(h: &mut Harness, estimator: OcclusionEstimator) {
-    let name = estimator.name();
+    let perspective = Projection::Perspective(PerspectiveProjection::default());
+    check_corner_closed_form_with(h, estimator, perspective);
+}
+
+/// [`check_corner_closed_form`] through `projection`: the closed form holds for any
+/// projection, and the band's terms follow the view rays and pixel footprints of a
+/// perspective or an orthographic one.
+pub fn check_corner_closed_form_with(
+    h: &mut Harness,
+    estimator: OcclusionEstimator,
+    projection: Projection,
+) {
+    let orthographic = matches!(projection, Projection::Orthographic(_));
+    let name = format!(
+        "{}{}",
+        estimator.name(),
+        if orthographic { ", orthographic" } else { "" }
+    );
+    let name = name.as_str();
     let settings = closed_form_settings(estimator);
     let size = CLOSED_FORM_SIZE;
     let scene = scenes::corner();
     let shot = |scene: Scene| {
         Shot::new(scene)
             .size(size.x, size.y)
+            .projection(projection.clone())
             .ssao(Some(settings.clone()))
     };
     let frame = h.render(shot(scene.clone()));
@@ -731,6 +781,7 @@ fn check_corner_closed_form(h: &mut Harness, estimator: OcclusionEstimator) {
     let transform = scene.camera_transform();
     let view = CornerView {
         frame: &frame,
+        orthographic,
         eye: scene.eye.as_dvec3(),
         forward: transform.forward().as_dvec3(),
         right: transform.right().as_dvec3(),

@@ -93,14 +93,25 @@ fn reference_noise(reference: &Reference) -> f32 {
     0.5 / (reference.settings.samples as f32).sqrt()
 }
 
-/// RMSE of the default preset against the reference, that of no AO, and the reference's
-/// noise bound.
-fn default_preset_rmse(h: &mut Harness, scene: scenes::Scene) -> (f32, f32, f32) {
-    let (frames, reference) = render_with_reference(h, scene, &[MultiLayerSsao::default()]);
+/// Each preset's RMSE against the reference (one trace for all three), that of no AO,
+/// and the reference's noise bound.
+fn preset_rmses(h: &mut Harness, scene: scenes::Scene) -> (Vec<(&'static str, f32)>, f32, f32) {
+    let presets = [
+        ("fast", MultiLayerSsao::FAST),
+        ("balanced", MultiLayerSsao::BALANCED),
+        ("quality", MultiLayerSsao::QUALITY),
+    ];
+    let settings: Vec<MultiLayerSsao> = presets.iter().map(|(_, s)| s.clone()).collect();
+    let (frames, reference) = render_with_reference(h, scene, &settings);
     let bands = metrics::Bands::new(&reference);
     let no_ao = vec![1.0; reference.ao.len()];
+    let rmses = presets
+        .iter()
+        .zip(&frames)
+        .map(|((name, _), frame)| (*name, metrics::compare(frame, &reference, &bands).rmse))
+        .collect();
     (
-        metrics::compare(&frames[0], &reference, &bands).rmse,
+        rmses,
         metrics::compare(&no_ao, &reference, &bands).rmse,
         reference_noise(&reference),
     )
@@ -224,9 +235,12 @@ fn check_rmse(name: &str, rmse: f32, no_ao: f32, noise: f32) {
     );
 }
 
-pub fn default_preset_close_to_reference_on_corner(h: &mut Harness) {
-    let (rmse, no_ao, noise) = default_preset_rmse(h, scenes::corner());
-    check_rmse("corner", rmse, no_ao, noise);
+/// Every preset on the corner is within [`check_rmse`]'s bound of the reference.
+pub fn presets_close_to_reference_on_corner(h: &mut Harness) {
+    let (rmses, no_ao, noise) = preset_rmses(h, scenes::corner());
+    for (name, rmse) in rmses {
+        check_rmse(&format!("corner, {name}"), rmse, no_ao, noise);
+    }
 }
 
 /// W(r) = 1 − r²/R² with r in units of R, 0 beyond R.
@@ -383,9 +397,12 @@ pub fn horizon_matches_the_corner_closed_form(h: &mut Harness) {
     }
 }
 
-pub fn default_preset_close_to_reference_on_still_life(h: &mut Harness) {
-    let (rmse, no_ao, noise) = default_preset_rmse(h, scenes::still_life());
-    check_rmse("still_life", rmse, no_ao, noise);
+/// Every preset on the still life is within [`check_rmse`]'s bound of the reference.
+pub fn presets_close_to_reference_on_still_life(h: &mut Harness) {
+    let (rmses, no_ao, noise) = preset_rmses(h, scenes::still_life());
+    for (name, rmse) in rmses {
+        check_rmse(&format!("still_life, {name}"), rmse, no_ao, noise);
+    }
 }
 
 /// Splits one CSV line, honouring double quotes.
