@@ -988,6 +988,101 @@ fn spawn_box_of_a_new_layout_past_the_edge(h: &mut Harness) {
     ));
 }
 
+/// The automatic count counts only layers written in full. `pole_before_crease` settles
+/// on three or four layers; then the pole's mesh is swapped, five times, for the same
+/// cylinder with a vertex layout no pipeline has drawn yet (UVs removed, vertex colours,
+/// a second UV set, tangents, and combinations), so that while its pipelines compile
+/// (asynchronously, as in a game) neither the prepass nor the peel draws the pole. Those
+/// frames' layers are not written in full, and a count of them finds only the floor and
+/// the wall (two layers), which would drop the count until the pole came back. The count
+/// must never fall below where it settled. A count is taken every other frame (while one
+/// is read back, the next frame's is not copied), so a count of a frame without the pole
+/// is certain only where two such frames follow each other: at least one swap must show
+/// that, else the compilation was not seen and the case shows nothing. Runs in a child
+/// process ([`in_child_with_async_pipelines`]).
+pub fn auto_layers_never_count_partly_drawn_layers(h: &mut Harness) {
+    use bevy::prelude::*;
+    if !in_child_with_async_pipelines("layers::auto_layers_never_count_partly_drawn_layers") {
+        return;
+    }
+    let camera = h.spawn(
+        Shot::new(scenes::pole_before_crease()).ssao(Some(auto_count(LayerCapture::DepthPeeling))),
+    );
+    h.step_until_pipelines_are_ready(2000);
+    let settled = layers_in_use_after(h, AUTO_SETTLE_FRAMES + 2);
+    assert!(settled >= 3.0, "{settled} layers in use before the swaps");
+    let with_pole = h.read_ao(camera);
+    let pole_position = Vec3::new(0.0, 0.67, 1.0);
+    let world = h.world_mut();
+    let pole = world
+        .query::<(Entity, &Transform, &Mesh3d)>()
+        .iter(world)
+        .find(|(_, transform, _)| transform.translation.distance(pole_position) < 1e-4)
+        .map(|(entity, _, _)| entity)
+        .expect("no pole in the scene");
+    // Each a vertex layout none of the earlier ones has.
+    let layouts: [fn(&mut Mesh); 5] = [
+        |mesh| {
+            mesh.remove_attribute(Mesh::ATTRIBUTE_UV_0);
+        },
+        |mesh| {
+            let count = mesh.count_vertices();
+            mesh.insert_attribute(Mesh::ATTRIBUTE_COLOR, vec![[1.0f32; 4]; count]);
+        },
+        |mesh| {
+            let count = mesh.count_vertices();
+            mesh.insert_attribute(Mesh::ATTRIBUTE_UV_1, vec![[0.0f32; 2]; count]);
+        },
+        |mesh| {
+            mesh.generate_tangents()
+                .expect("the cylinder has UVs and normals");
+        },
+        |mesh| {
+            let count = mesh.count_vertices();
+            mesh.remove_attribute(Mesh::ATTRIBUTE_UV_0);
+            mesh.insert_attribute(Mesh::ATTRIBUTE_COLOR, vec![[1.0f32; 4]; count]);
+        },
+    ];
+    let mut lowest = f64::INFINITY;
+    let mut longest_gap = 0;
+    for layout in layouts {
+        let mut mesh = Cylinder::new(0.15, 4.0).mesh().resolution(32).build();
+        layout(&mut mesh);
+        let world = h.world_mut();
+        let mesh = world.resource_mut::<Assets<Mesh>>().add(mesh);
+        world.entity_mut(pole).insert(Mesh3d(mesh));
+        let mut gap = 0;
+        for _ in 0..20 {
+            let frame = h.read_ao(camera);
+            let pole_missing = frame
+                .iter()
+                .zip(&with_pole)
+                .any(|(a, b)| (a - b).abs() > 0.05);
+            gap = if pole_missing { gap + 1 } else { 0 };
+            longest_gap = longest_gap.max(gap);
+            let in_use = h
+                .diagnostic(&bevy_multilayer_ssao::diagnostics::LAYERS_IN_USE)
+                .expect("no layer count reported");
+            lowest = lowest.min(in_use);
+        }
+        h.step_until_pipelines_are_ready(2000);
+        lowest = lowest.min(layers_in_use_after(h, AUTO_SETTLE_FRAMES));
+    }
+    h.assert_no_render_errors("pole's mesh swapped");
+    println!(
+        "    at most {longest_gap} frames in a row without the pole while its pipelines \
+         compiled; {settled} layers in use before, at least {lowest} while and after"
+    );
+    assert!(
+        longest_gap >= 2,
+        "no two frames in a row lacked the pole: its new pipelines were ready at once, and the case shows nothing"
+    );
+    assert!(
+        lowest >= settled,
+        "the count fell from {settled} to {lowest} layers while the pole's pipelines compiled"
+    );
+}
+
 /// At most 8 layers, counted automatically.
 fn auto_count(layer_capture: LayerCapture) -> MultiLayerSsao {
     MultiLayerSsao {

@@ -116,6 +116,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::skipping_unreachable_surfaces_reaches_as_far_as_the_rays,
     layers::auto_layers_follow_the_depth_complexity,
     layers::auto_layers_settle_after_the_scene_changes,
+    layers::auto_layers_never_count_partly_drawn_layers,
     temporal::temporal_jitter_moves_the_noise,
     temporal::accumulation_converges_on_a_still_camera,
     temporal::camera_cut_starts_from_the_frame,
