@@ -84,12 +84,11 @@
 //!   motion vectors: the plugin adds `MotionVectorPrepass` to a camera that accumulates
 //!   (the first frame renders without accumulation). A mesh that moves across the screen
 //!   (skinned, morphed, or moved by its `Transform`) has motion vectors from Bevy's
-//!   previous-frame data, so its history follows it as long as its surface stays within
-//!   about two pixels' world size of where the camera's motion alone would put it; a
-//!   surface that moves farther along its normal per frame (an object approaching the
-//!   camera) keeps no history and shows each frame's own, blurred AO. A surface whose AO
-//!   changes under it (an occluder moved away) is caught by the clamp to the frame's
-//!   neighbourhood.
+//!   previous-frame data, but the plane test follows the camera's motion only: a surface
+//!   that moves along its normal keeps its history only within the tolerance that
+//!   [`temporal_frames`](MultiLayerSsao::temporal_frames) states (an object approaching
+//!   the camera shows each frame's own, blurred AO). A surface whose AO changes under it
+//!   (an occluder moved away) is caught by the clamp to the frame's neighbourhood.
 //! - The GPU must allow 5 storage textures per shader stage (as for Bevy's SSAO); otherwise
 //!   the plugin logs a warning and does nothing.
 //! - Split screen works: a camera [`Viewport`](bevy::camera::Viewport) anywhere on its

@@ -5,8 +5,11 @@
 
 #import bevy_multilayer_ssao::common::{ViewRay, view_ray}
 #import bevy_multilayer_ssao::occlusion::bindings::{view, settings}
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, step_texel, sample_uv}
-#import bevy_multilayer_ssao::occlusion::slices::{Slice, make_slice, arc_integral, slice_angle}
+#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, sample_uv}
+#import bevy_multilayer_ssao::occlusion::slices::{
+    Slice, arc_integral, hemisphere_arc, nth_slice, slice_angle, slice_count, slice_step, slice_sums,
+    visibility_of,
+}
 #import bevy_multilayer_ssao::occlusion::intervals::{next_interval, point_at_depth}
 
 // Angular sectors per slice: one bit each of one u32 mask, the visibility bitmask of
@@ -79,25 +82,18 @@ fn occluded_arc(s: Slice, mask: u32) -> f32 {
     return sum;
 }
 
-// Cosine-weighted visibility over ceil(directions / 2) slices, each walked to both sides
-// marking the sectors the samples' intervals hide: Σ |n_p| · visible arc over
-// Σ |n_p| · hemisphere arc, as in `cosine_horizon_visibility`.
+// Cosine-weighted visibility over the pixel's slices, each walked to both sides marking
+// the sectors the samples' intervals hide (see `slice_sums`).
 fn bitmask_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
-    let slices = (settings.directions + 1u) / 2u;
-    var visible = 0.0;
-    var total = 0.0;
-    for (var i = 0u; i < slices; i++) {
-        let angle = (f32(i) + kernel.rotation) * (PI / f32(slices));
-        let dir = vec2<f32>(cos(angle), sin(angle));
-        let s = make_slice(kernel, dir);
-        let lowest = s.gamma - HALF_PI;
-        let highest = s.gamma + HALF_PI;
+    let count = slice_count();
+    var sums = vec2<f32>(0.0);
+    for (var i = 0u; i < count; i++) {
+        let s = nth_slice(kernel, i, count);
         var mask = 0u;
         for (var side = 0; side < 2; side++) {
-            let side_dir = select(dir, -dir, side == 1);
             for (var st = 0u; st < kernel.num_steps; st++) {
                 var texel: vec2<i32>;
-                if !step_texel(kernel, side_dir, st, reach_px, &texel) {
+                if !slice_step(kernel, s, side, st, reach_px, &texel) {
                     continue;
                 }
                 let uv = sample_uv(texel);
@@ -112,10 +108,7 @@ fn bitmask_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
                 }
             }
         }
-        let hemisphere = arc_integral(highest, s.gamma) - arc_integral(lowest, s.gamma);
-        let arc = hemisphere - occluded_arc(s, mask);
-        visible += s.normal_length * max(arc, 0.0);
-        total += s.normal_length * hemisphere;
+        sums += slice_sums(s, hemisphere_arc(s) - occluded_arc(s, mask));
     }
-    return select(1.0, visible / total, total > 0.0);
+    return visibility_of(sums);
 }

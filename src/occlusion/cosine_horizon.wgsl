@@ -5,8 +5,11 @@
 
 #import bevy_multilayer_ssao::common::{SKY_DEPTH, view_position}
 #import bevy_multilayer_ssao::occlusion::bindings::{view, settings, layer_count, layer_depth}
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, step_texel, sample_uv, settings_angle_bias}
-#import bevy_multilayer_ssao::occlusion::slices::{Slice, make_slice, arc_integral}
+#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, sample_uv, settings_angle_bias}
+#import bevy_multilayer_ssao::occlusion::slices::{
+    Slice, arc_integral, hemisphere_arc, nth_slice, slice_count, slice_step, slice_sums,
+    visibility_of,
+}
 
 // The cosine of the angle from V of a sample at `uv`, depth `depth`, or `low` (the side's
 // lowest horizon) when it is out of range; the falloff pulls it toward `low`.
@@ -25,18 +28,13 @@ fn horizon_cosine(kernel: Kernel, s: Slice, uv: vec2<f32>, depth: f32, low: f32)
     return mix(low, dot(w, s.v) * inv_dist, weight);
 }
 
-// Cosine-weighted visibility over ceil(directions / 2) slices, each walked to both sides
-// up to its horizons: Σ |n_p| · visible arc over Σ |n_p| · hemisphere arc, so that a
-// plane gets exactly 1 for any slice count (the expectation of both sums is the GTAO
-// integral's, and their ratio converges to it).
+// Cosine-weighted visibility over the pixel's slices, each walked to both sides up to its
+// horizons (see `slice_sums`).
 fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
-    let slices = (settings.directions + 1u) / 2u;
-    var visible = 0.0;
-    var total = 0.0;
-    for (var i = 0u; i < slices; i++) {
-        let angle = (f32(i) + kernel.rotation) * (PI / f32(slices));
-        let dir = vec2<f32>(cos(angle), sin(angle));
-        let s = make_slice(kernel, dir);
+    let count = slice_count();
+    var sums = vec2<f32>(0.0);
+    for (var i = 0u; i < count; i++) {
+        let s = nth_slice(kernel, i, count);
         let lowest = s.gamma - HALF_PI;
         let highest = s.gamma + HALF_PI;
         // Side +: angles up to γ + π/2 − bias; side −: down to γ − π/2 + bias.
@@ -45,10 +43,9 @@ fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f3
         var cos_plus = low_plus;
         var cos_minus = low_minus;
         for (var side = 0; side < 2; side++) {
-            let side_dir = select(dir, -dir, side == 1);
             for (var st = 0u; st < kernel.num_steps; st++) {
                 var texel: vec2<i32>;
-                if !step_texel(kernel, side_dir, st, reach_px, &texel) {
+                if !slice_step(kernel, s, side, st, reach_px, &texel) {
                     continue;
                 }
                 let uv = sample_uv(texel);
@@ -65,8 +62,7 @@ fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f3
                 }
             }
         }
-        let hemisphere = arc_integral(highest, s.gamma) - arc_integral(lowest, s.gamma);
-        var arc = hemisphere;
+        var arc = hemisphere_arc(s);
         // Occluded: from each side's horizon down to where its search began, the bias
         // above the tangent plane (the bias band itself counts as visible, as in HBAO).
         let top = highest - settings_angle_bias();
@@ -75,8 +71,7 @@ fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f3
         let h_minus = max(-acos(clamp(cos_minus, -1.0, 1.0)), bottom);
         arc -= arc_integral(top, s.gamma) - arc_integral(h_plus, s.gamma);
         arc -= arc_integral(h_minus, s.gamma) - arc_integral(bottom, s.gamma);
-        visible += s.normal_length * max(arc, 0.0);
-        total += s.normal_length * hemisphere;
+        sums += slice_sums(s, arc);
     }
-    return select(1.0, visible / total, total > 0.0);
+    return visibility_of(sums);
 }

@@ -1,6 +1,7 @@
 #define_import_path bevy_multilayer_ssao::occlusion::slices
 
-#import bevy_multilayer_ssao::occlusion::kernel::Kernel
+#import bevy_multilayer_ssao::occlusion::bindings::settings
+#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, step_texel}
 
 // Slices, which CosineHorizon and VisibilityBitmask walk: each pair of opposite screen
 // directions, with the view vector V, spans a plane through the pixel. Angles θ in it are measured
@@ -22,6 +23,8 @@ struct Slice {
     d: vec3<f32>,
     gamma: f32,
     normal_length: f32,
+    // The screen direction the slice was made from (side + of it; side − is its opposite).
+    dir: vec2<f32>,
 }
 
 fn make_slice(kernel: Kernel, dir: vec2<f32>) -> Slice {
@@ -33,7 +36,7 @@ fn make_slice(kernel: Kernel, dir: vec2<f32>) -> Slice {
     let projected = kernel.n - axis * dot(kernel.n, axis);
     let normal_length = length(projected);
     let gamma = atan2(dot(projected, d), dot(projected, v));
-    return Slice(v, d, gamma, normal_length);
+    return Slice(v, d, gamma, normal_length, dir);
 }
 
 // The angle in the slice of the direction from the pixel to `q`.
@@ -43,3 +46,44 @@ fn slice_angle(s: Slice, kernel: Kernel, q: vec3<f32>) -> f32 {
 }
 
 // π/2 and π: a slice's hemisphere spans γ ± π/2, and its slices share a half circle.
+
+// The slices a pixel walks: ceil(directions / 2), each a pair of opposite directions.
+fn slice_count() -> u32 {
+    return (settings.directions + 1u) / 2u;
+}
+
+// Slice `i` of `count`, spread over the half circle from the pixel's rotation.
+fn nth_slice(kernel: Kernel, i: u32, count: u32) -> Slice {
+    let angle = (f32(i) + kernel.rotation) * (PI / f32(count));
+    return make_slice(kernel, vec2<f32>(cos(angle), sin(angle)));
+}
+
+// Step `index` of `side` (0: along the slice's direction, 1: against it), as `step_texel`.
+fn slice_step(
+    kernel: Kernel,
+    s: Slice,
+    side: i32,
+    index: u32,
+    reach_px: ptr<function, f32>,
+    texel: ptr<function, vec2<i32>>,
+) -> bool {
+    return step_texel(kernel, select(s.dir, -s.dir, side == 1), index, reach_px, texel);
+}
+
+// The cosine-weighted measure of the slice's hemisphere, γ ± π/2.
+fn hemisphere_arc(s: Slice) -> f32 {
+    return arc_integral(s.gamma + HALF_PI, s.gamma) - arc_integral(s.gamma - HALF_PI, s.gamma);
+}
+
+// A slice's share of the pixel's sums, |n_p| · visible arc and |n_p| · hemisphere arc,
+// whose ratio is the visibility (`visibility_of`): so that a plane gets exactly 1 for
+// any slice count (the expectation of both sums is the GTAO integral's, and their ratio
+// converges to it).
+fn slice_sums(s: Slice, visible_arc: f32) -> vec2<f32> {
+    return s.normal_length * vec2<f32>(max(visible_arc, 0.0), hemisphere_arc(s));
+}
+
+// The visibility of the sums of `slice_sums`: 1 where no slice had a hemisphere.
+fn visibility_of(sums: vec2<f32>) -> f32 {
+    return select(1.0, sums.x / sums.y, sums.y > 0.0);
+}

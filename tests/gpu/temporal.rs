@@ -63,12 +63,18 @@ fn rmse(a: &[f32], b: &[f32]) -> f32 {
 
 /// Without temporal jitter the noise stays, so consecutive frames are equal (no shimmer on
 /// a still image). With `TemporalJitter` (which TAA adds; here with a zero offset, so the
-/// projection stays the reference's) the pattern moves every frame: frames differ, and the
-/// mean of 16 frames is closer to the ray-traced reference than one frame is, because the
-/// part of one frame's error that is the noise pattern's averages out over 16 patterns
-/// while the estimator's bias stays. The blur is off and the resolution full so that the
-/// noise reaches the AO; the reference (128 rays per pixel) is common to both RMSEs, so
-/// its own noise cannot decide the comparison.
+/// projection stays put) the pattern moves every frame, and consecutive frames must be no
+/// more alike than independent ones: TAA then averages new samples, not the same error.
+///
+/// The blur is off and the resolution full so that the noise reaches the AO. Over N = 16
+/// frames, each pixel's residuals r_i = f_i − mean about its own mean sum to zero, so for
+/// independent (exchangeable) frames the correlation of two frames' residuals over the
+/// pixels has the expectation −1/(N − 1); a pattern that moved little from one frame to
+/// the next would correlate them positively, one that stayed would leave no residual.
+/// The mean correlation of the 15 consecutive pairs must therefore stay at most
+/// −1/(N − 1) plus four standard errors of one pair's correlation, 1/√n over the n
+/// pixels with any residual (the mean over pairs only has a smaller one). It may lie
+/// lower: a low-discrepancy sequence spreads consecutive patterns apart on purpose.
 pub fn temporal_jitter_moves_the_noise(h: &mut Harness) {
     let settings = MultiLayerSsao {
         blur: AoBlur {
@@ -92,34 +98,45 @@ pub fn temporal_jitter_moves_the_noise(h: &mut Harness) {
         .insert(TemporalJitter::default());
     h.step(2);
     h.settle();
-    let frames: Vec<Vec<f32>> = (0..16).map(|_| h.read_back(camera).ao().to_vec()).collect();
-    let changed = frames[0]
+    let frames: Vec<Vec<f64>> = (0..16)
+        .map(|_| h.read_back(camera).ao().iter().map(|&a| a as f64).collect())
+        .collect();
+    let n = frames.len() as f64;
+    let pixels = frames[0].len();
+    let mean: Vec<f64> = (0..pixels)
+        .map(|i| frames.iter().map(|f| f[i]).sum::<f64>() / n)
+        .collect();
+    let residuals: Vec<Vec<f64>> = frames
         .iter()
-        .zip(&frames[1])
-        .filter(|(a, b)| a != b)
+        .map(|f| f.iter().zip(&mean).map(|(a, m)| a - m).collect())
+        .collect();
+    let noisy = (0..pixels)
+        .filter(|&i| residuals.iter().any(|r| r[i] != 0.0))
         .count();
     assert!(
-        changed > frames[0].len() / 10,
-        "with temporal jitter only {changed} pixels changed between frames"
+        noisy > pixels / 10,
+        "with temporal jitter only {noisy} of {pixels} pixels change over the frames"
     );
-    let reference = trace_camera(
-        h,
-        camera,
-        &ReferenceSettings {
-            radius: settings.radius,
-            samples: 128,
-            estimator: Estimator::Cosine,
-        },
+    let correlation = |a: &[f64], b: &[f64]| {
+        let ab: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+        let aa: f64 = a.iter().map(|x| x * x).sum();
+        let bb: f64 = b.iter().map(|y| y * y).sum();
+        ab / (aa * bb).sqrt()
+    };
+    let consecutive: f64 = residuals
+        .windows(2)
+        .map(|pair| correlation(&pair[0], &pair[1]))
+        .sum::<f64>()
+        / (n - 1.0);
+    let independent = -1.0 / (n - 1.0);
+    let bound = independent + 4.0 / (noisy as f64).sqrt();
+    println!(
+        "    consecutive frames' residuals correlate by {consecutive:.4} on average over {noisy} noisy pixels \
+         (independent frames: {independent:.4}, bound {bound:.4})"
     );
-    let mean: Vec<f32> = (0..frames[0].len())
-        .map(|i| frames.iter().map(|f| f[i]).sum::<f32>() / frames.len() as f32)
-        .collect();
-    let one = rmse(&frames[0], &reference.ao);
-    let averaged = rmse(&mean, &reference.ao);
-    println!("    RMSE of one frame {one:.4}, of the mean of 16 frames {averaged:.4}");
     assert!(
-        averaged < one,
-        "the mean of 16 jittered frames (RMSE {averaged}) is no closer to the reference than one frame ({one})"
+        consecutive <= bound,
+        "consecutive jittered frames correlate by {consecutive}, more than independent ones (bound {bound})"
     );
     h.assert_no_render_errors("temporal jitter");
 }
