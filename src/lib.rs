@@ -41,10 +41,9 @@
 //! `src/view_contracts.rs`, which says who writes and who reads each. Each stage is one
 //! [`MultiLayerSsaoSystems`] set, ordered once in the plugin; all but `capture` and
 //! `debug_view` run after `Core3dSystems::Prepass` and before `Core3dSystems::MainPass`.
-//! The depth layers' three stages live in `src/peel/` (`reach.rs`, `mod.rs`,
-//! `coverage.rs`), the dual-resolution refinement in `src/occlusion/`:
+//! The dual-resolution refinement is part of `src/occlusion/`:
 //!
-//! 1. reach bounds ([`DepthLayers::skip_unreachable`], the default, with the layers
+//! 1. `reach` ([`DepthLayers::skip_unreachable`], the default, with the layers
 //!    rendered): two compute dispatches bound, per tile, how far behind the visible
 //!    surfaces an occluder can lie, so the capture drops what lies behind.
 //! 2. `peel` (more than one layer, or a border): the camera's opaque meshes rendered once
@@ -54,7 +53,7 @@
 //!    so Bevy's GPU preprocessing, culling and batching serve it as they serve the prepass.
 //!    With [`LayerCapture::SinglePass`] the phase is drawn once into per-texel lists of the
 //!    nearest surfaces, which one full-screen pass per layer reads into the same arrays.
-//! 3. layer count ([`DepthLayers::auto_count`]): a compute pass counts each layer's
+//! 3. `layer_count` ([`DepthLayers::auto_count`]): a compute pass counts each layer's
 //!    pixels, read back a frame or two later.
 //! 4. `downsample` (`Half`, `Dual`): the half-resolution grid's depth and normals, one pixel
 //!    of each 2×2; and the layers on the same grid.
@@ -179,6 +178,7 @@ mod layer_count;
 mod memory;
 mod occlusion;
 mod peel;
+mod reach;
 mod readback;
 #[cfg(feature = "reference")]
 pub mod reference;
@@ -290,7 +290,9 @@ impl Plugin for MultiLayerSsaoPlugin {
             .register_type::<AoTextureFormat>();
         // One plugin a stage; their `finish` runs after this plugin's, which orders them.
         app.add_plugins((
+            reach::ReachPlugin,
             peel::PeelPlugin,
+            layer_count::LayerCountPlugin,
             downsample::DownsamplePlugin,
             occlusion::OcclusionPlugin,
             upsample::UpsamplePlugin,
@@ -317,7 +319,7 @@ impl Plugin for MultiLayerSsaoPlugin {
         let render_app = app.sub_app_mut(RenderApp);
         // The one place the stages are ordered. Each stage's plugin then adds its systems,
         // among them the removal of its per-camera components from cameras that no longer
-        // get AO (`extract::ViewCleanupSystems`).
+        // get AO (`view_contracts::ViewCleanupSystems`).
         render_app
             .configure_sets(
                 Core3d,

@@ -230,3 +230,22 @@ pub(crate) struct ReachBuffers {
     pub bounds: Buffer,
     pub far_reaching: Buffer,
 }
+
+/// Where each stage removes its per-camera components from the render entities of cameras
+/// that no longer get ambient occlusion (see [`remove_without_ao_view`]): right after the
+/// extracted commands take their [`AoView`] away, before any system of ours prepares or
+/// reads those components, so no stage ever runs with stale bind groups.
+#[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub(crate) struct ViewCleanupSystems;
+
+/// Removes the per-camera component `C` of a stage from every render entity that no longer
+/// has an [`AoView`], as Bevy's `SyncComponentPlugin` removes an extracted component's
+/// target. Each stage adds it, in [`ViewCleanupSystems`], for each of its own components.
+pub(crate) fn remove_without_ao_view<C: Component>(
+    mut commands: Commands,
+    stale: Query<Entity, (With<C>, Without<AoView>)>,
+) {
+    for entity in &stale {
+        commands.entity(entity).remove::<C>();
+    }
+}

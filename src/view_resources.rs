@@ -27,8 +27,8 @@ use crate::view_contracts::{
 };
 use crate::{
     AoDebugView, AoResolution, AoTextureFormat, MultiLayerSsao,
-    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, AoSettingsUniforms, half_size},
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 
 /// Sets up the per-camera resources and where the stages prepare their bind groups.

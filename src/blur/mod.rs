@@ -26,8 +26,8 @@ use crate::{
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
-    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 
 crate::stage_plugin! {

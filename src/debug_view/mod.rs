@@ -25,8 +25,8 @@ use crate::view_contracts::{AoView, AoViewResources, StageBindGroupSystems};
 use crate::{
     AoDebugView,
     diagnostics::DEBUG_VIEW_SPAN,
-    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 
 crate::stage_plugin! {

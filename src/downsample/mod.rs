@@ -23,9 +23,9 @@ use crate::view_contracts::{AoViewResources, LayerTextures, StageBindGroupSystem
 use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
-    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{HalfLayersWritten, LayersWritten, ReadinessSystems},
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 
 crate::stage_plugin! {

@@ -35,12 +35,12 @@ use crate::{
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{OCCLUSION_SPAN, REFINE_SPAN},
-    extract::{ViewCleanupSystems, remove_without_ao_view},
     settings::EstimatorKind,
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
         HalfLayersWritten, LayersWritten, REFINE_COUNT_OFFSET, ReadingBindGroupSystems, RefineList,
     },
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 
 crate::stage_plugin! {

@@ -18,17 +18,16 @@
 //! whose layers are written in full ([`LayersWritten`]) and records the pass; the frustum
 //! (`frustum.rs`), the phase (`phase.rs`), its queue (`queue.rs`), the pipelines
 //! (`pipeline.rs`), the layer textures (`textures.rs`), the materials' culling and alpha
-//! masks (`material.rs`), the single-pass capture (`single_pass.rs`), the bounds of the
-//! surfaces that can occlude (`reach.rs`) and the automatic count's counting
-//! (`coverage.rs`) have files of their own.
+//! masks (`material.rs`) and the single-pass capture (`single_pass.rs`) have files of
+//! their own. The bounds of the surfaces that can occlude, before the peel, are the `reach`
+//! stage's (`src/reach/`), and the automatic count's counting after it is the
+//! `layer_count` stage's (`src/layer_count/`).
 
-mod coverage;
 mod frustum;
 mod material;
 mod phase;
 mod pipeline;
 mod queue;
-mod reach;
 mod single_pass;
 mod textures;
 
@@ -61,9 +60,9 @@ use crate::view_contracts::{AoView, AoViewResources, LayerTextures, StageBindGro
 use crate::{
     MultiLayerSsao,
     diagnostics::PEEL_SPAN,
-    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::StageBindings,
     view_contracts::{LayersWritten, ReadinessSystems},
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 use frustum::{widen_frusta, widened_clip_from_view};
 use material::{
@@ -77,7 +76,7 @@ use textures::prepare_layer_textures;
 
 pub(crate) use textures::layer_bytes;
 
-/// The peel stage (the depth layers, their reach bounds and their coverage count), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+/// The peel stage (the depth layers), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
 pub(crate) struct PeelPlugin;
 
 impl Plugin for PeelPlugin {
@@ -86,18 +85,13 @@ impl Plugin for PeelPlugin {
     }
 
     fn finish(&self, app: &mut App) {
-        let Some(render_app) = crate::supported_render_app(app) else {
-            return;
-        };
-        finish(render_app);
-        // The coverage's counts are shared by the main and the render world.
-        coverage::finish(app);
+        if let Some(render_app) = crate::supported_render_app(app) {
+            finish(render_app);
+        }
     }
 }
 
 fn build(app: &mut App) {
-    coverage::build(app);
-    reach::build(app);
     embedded_asset!(app, "peel.wgsl");
     embedded_asset!(app, "prepass_copy.wgsl");
     app.add_plugins(BinnedRenderPhasePlugin::<AoPeel3d, MeshPipeline>::new(
@@ -114,7 +108,6 @@ fn build(app: &mut App) {
 
 fn finish(render_app: &mut SubApp) {
     insert_single_pass_support(render_app.world_mut());
-    reach::finish(render_app);
     render_app
         .init_resource::<DrawFunctions<AoPeel3d>>()
         .add_render_command::<AoPeel3d, DrawPeel>()
@@ -142,31 +135,16 @@ fn finish(render_app: &mut SubApp) {
                     remove_without_ao_view::<PeelBindGroups>,
                     remove_without_ao_view::<LayerTextures>,
                     remove_without_ao_view::<LayersWritten>,
-                    remove_without_ao_view::<coverage::CoverageBuffers>,
-                    remove_without_ao_view::<coverage::CoverageBindGroup>,
-                    remove_without_ao_view::<reach::ReachBindGroup>,
                 )
                     .in_set(ViewCleanupSystems),
                 queue_peel_meshes.in_set(RenderSystems::QueueMeshes),
                 prepare_layer_textures.in_set(RenderSystems::PrepareResources),
-                (
-                    prepare_peel_bind_groups,
-                    prepare_peel_mask_bind_groups,
-                    coverage::prepare_coverage_bind_groups,
-                    reach::prepare_reach_bind_groups,
-                )
+                (prepare_peel_bind_groups, prepare_peel_mask_bind_groups)
                     .in_set(StageBindGroupSystems),
                 mark_written_layers.in_set(ReadinessSystems::Layers),
             ),
         )
-        .add_systems(
-            Core3d,
-            (
-                reach::reach_bounds.in_set(crate::MultiLayerSsaoSystems::ReachBounds),
-                peel.in_set(crate::MultiLayerSsaoSystems::Peel),
-                coverage::count_layer_coverage.in_set(crate::MultiLayerSsaoSystems::LayerCount),
-            ),
-        );
+        .add_systems(Core3d, peel.in_set(crate::MultiLayerSsaoSystems::Peel));
 }
 
 /// Whether a camera's layers record which way each surface faces: with more than one
@@ -352,7 +330,7 @@ type WrittenLayersQuery<'w, 's> = Query<
         Option<&'static LayerTextures>,
         Has<PeelBindGroups>,
         Has<LayersWritten>,
-        Has<reach::ReachBindGroup>,
+        Has<crate::reach::ReachBindGroup>,
     ),
 >;
 
@@ -374,7 +352,7 @@ fn mark_written_layers(
     mut commands: Commands,
     views: WrittenLayersQuery,
     (phases, opaque_prepass, masked_prepass): LayerPhases,
-    (peel_pipeline, reach_pipeline): (Res<PeelPipeline>, Res<reach::ReachPipeline>),
+    (peel_pipeline, reach_pipeline): (Res<PeelPipeline>, Res<crate::reach::ReachPipeline>),
     pipeline_cache: Res<PipelineCache>,
     masks: Res<PeelMaskBindGroups>,
 ) {
@@ -470,7 +448,7 @@ type PeelView = (
     &'static AoViewResources,
     Option<&'static LayerTextures>,
     &'static PeelBindGroups,
-    Has<reach::ReachBindGroup>,
+    Has<crate::reach::ReachBindGroup>,
 );
 
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
@@ -483,7 +461,7 @@ pub(crate) fn peel(
     world: &World,
     view: ViewQuery<PeelView>,
     phases: Res<ViewBinnedRenderPhases<AoPeel3d>>,
-    (peel_pipeline, reach_pipeline): (Res<PeelPipeline>, Res<reach::ReachPipeline>),
+    (peel_pipeline, reach_pipeline): (Res<PeelPipeline>, Res<crate::reach::ReachPipeline>),
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {

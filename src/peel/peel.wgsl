@@ -57,7 +57,7 @@ struct PeelUniform {
 @group(0) @binding(2) var<storage, read> reach_bounds: array<f32>;
 #endif
 
-// TILE_SIZE in reach.rs.
+// TILE_SIZE in reach/mod.rs.
 const REACH_TILE: u32 = 16u;
 
 #ifdef ALPHA_MASK

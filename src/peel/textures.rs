@@ -216,7 +216,7 @@ pub(crate) fn layer_bytes(settings: &crate::MultiLayerSsao, size: UVec2) -> u64 
         _ => 0,
     };
     let reach = if settings.layers.skip_unreachable {
-        super::reach::bounds_bytes(layer_size)
+        crate::reach::bounds_bytes(layer_size)
     } else {
         0
     };

@@ -41,8 +41,9 @@ use crate::{
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::TEMPORAL_SPAN,
-    extract::{ViewCleanupSystems, gets_ambient_occlusion, remove_without_ao_view},
+    extract::gets_ambient_occlusion,
     uniform::{AoSettingsUniform, StageBindings},
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
     view_resources::{storage_texture_descriptor, viewport_size},
 };
 

@@ -30,9 +30,9 @@ use crate::{
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::UPSAMPLE_SPAN,
-    extract::{ViewCleanupSystems, remove_without_ao_view},
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::RefineList,
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 use refine_list::prepare_refine_list;
 pub(crate) use refine_list::refine_list_bytes;

@@ -136,8 +136,8 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
         ],
     ),
     ("peel/prepass_copy.wgsl", &[]),
-    ("peel/coverage.wgsl", &[]),
-    ("peel/reach.wgsl", &[]),
+    ("layer_count/coverage.wgsl", &[]),
+    ("reach/reach.wgsl", &[]),
     (
         "downsample/downsample.wgsl",
         &[optional!(Flag("LAYER_FACING"))],

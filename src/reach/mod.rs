@@ -6,9 +6,10 @@
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
+    core_pipeline::schedule::Core3d,
     prelude::*,
     render::{
-        RenderStartup,
+        Render, RenderStartup,
         diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{storage_buffer_sized, texture_depth_2d, uniform_buffer},
@@ -19,8 +20,10 @@ use bevy::{
     },
 };
 
-use super::LayerTextures;
-use crate::view_contracts::{AoView, AoViewResources, ReachBuffers};
+use crate::view_contracts::{
+    AoView, AoViewResources, LayerTextures, ReachBuffers, StageBindGroupSystems,
+    ViewCleanupSystems, remove_without_ao_view,
+};
 use crate::{
     diagnostics::REACH_SPAN,
     uniform::{StageBindings, max_footprint_px, pixels_per_unit},
@@ -42,7 +45,7 @@ pub(crate) fn tile_grid(layer_size: UVec2) -> UVec2 {
 
 impl ReachBuffers {
     /// `previous` if it fits `layer_size` layers, new buffers otherwise.
-    pub(super) fn reuse_or_create(
+    pub(crate) fn reuse_or_create(
         previous: Option<&ReachBuffers>,
         device: &RenderDevice,
         layer_size: UVec2,
@@ -89,7 +92,7 @@ impl ReachBuffers {
 /// What the bounds' passes read (`ReachUniform` in `reach.wgsl`, which documents each
 /// field).
 #[derive(ShaderType, Clone, Copy)]
-pub(super) struct ReachUniform {
+pub(crate) struct ReachUniform {
     view_from_clip: Mat4,
     w_from_depth: Vec2,
     radius_px_at_unit_w: f32,
@@ -106,7 +109,7 @@ pub(super) struct ReachUniform {
 
 /// Every camera's [`ReachUniform`].
 #[derive(Resource, Default)]
-pub(super) struct ReachUniforms(DynamicUniformBuffer<ReachUniform>);
+pub(crate) struct ReachUniforms(DynamicUniformBuffer<ReachUniform>);
 
 #[derive(Resource)]
 pub(crate) struct ReachPipeline {
@@ -118,7 +121,7 @@ pub(crate) struct ReachPipeline {
 impl ReachPipeline {
     /// Whether both passes have compiled: until then no camera's layers are written, as
     /// the capture would read bounds never computed.
-    pub(super) fn is_ready(&self, pipeline_cache: &PipelineCache) -> bool {
+    pub(crate) fn is_ready(&self, pipeline_cache: &PipelineCache) -> bool {
         [self.tile_bounds, self.dilate_bounds]
             .iter()
             .all(|id| pipeline_cache.get_compute_pipeline(*id).is_some())
@@ -134,14 +137,31 @@ pub(crate) struct ReachBindGroup {
     far_reaching: Buffer,
 }
 
-pub(super) fn build(app: &mut App) {
+crate::stage_plugin! {
+    /// The reach bounds before the peel, added by
+    /// [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    ReachPlugin
+}
+
+fn build(app: &mut App) {
     embedded_asset!(app, "reach.wgsl");
 }
 
-pub(super) fn finish(render_app: &mut SubApp) {
+fn finish(render_app: &mut SubApp) {
     render_app
         .init_resource::<ReachUniforms>()
-        .add_systems(RenderStartup, init_reach_pipeline);
+        .add_systems(RenderStartup, init_reach_pipeline)
+        .add_systems(
+            Render,
+            (
+                remove_without_ao_view::<ReachBindGroup>.in_set(ViewCleanupSystems),
+                prepare_reach_bind_groups.in_set(StageBindGroupSystems),
+            ),
+        )
+        .add_systems(
+            Core3d,
+            reach_bounds.in_set(crate::MultiLayerSsaoSystems::ReachBounds),
+        );
 }
 
 fn init_reach_pipeline(
@@ -192,7 +212,7 @@ fn init_reach_pipeline(
 /// `R · f · √(1 + a² s²) / (w_p − a R)` pixels from p (unbounded where `w_p ≤ a R`). The
 /// slope is largest at a corner of the layers (viewport and border), which bounds every
 /// tile's.
-pub(super) fn ray_marcher_reach(
+pub(crate) fn ray_marcher_reach(
     settings: &crate::MultiLayerSsao,
     clip_from_view: &Mat4,
     size: UVec2,
@@ -222,7 +242,7 @@ pub(super) fn ray_marcher_reach(
 /// Gives every camera whose layers skip unreachable surfaces this frame's bounds bind
 /// group, and takes it from the others.
 #[allow(clippy::type_complexity)]
-pub(super) fn prepare_reach_bind_groups(
+pub(crate) fn prepare_reach_bind_groups(
     mut commands: Commands,
     bindings: StageBindings,
     queue: Res<RenderQueue>,
@@ -310,7 +330,7 @@ pub(super) fn prepare_reach_bind_groups(
 /// The `Core3d` system of the reach bounds, before the peel: each tile's bound, then the
 /// bounds dilated over the tiles whose kernels reach them, in [`REACH_SPAN`]. The peel
 /// waits for them: it does not run where they are not computed.
-pub(super) fn reach_bounds(
+pub(crate) fn reach_bounds(
     view: ViewQuery<&ReachBindGroup>,
     pipeline: Res<ReachPipeline>,
     pipeline_cache: Res<PipelineCache>,

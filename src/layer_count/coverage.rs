@@ -11,6 +11,7 @@ use std::sync::{
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
+    core_pipeline::schedule::Core3d,
     diagnostic::{Diagnostic, Diagnostics, RegisterDiagnostic},
     prelude::*,
     render::{
@@ -25,12 +26,14 @@ use bevy::{
     },
 };
 
-use super::LayerTextures;
-use crate::view_contracts::{AoView, AoViewResources};
+use super::{Coverage, LayerCoverage, MAX_LAYERS};
+use crate::view_contracts::{
+    AoView, AoViewResources, LayerTextures, StageBindGroupSystems, ViewCleanupSystems,
+    remove_without_ao_view,
+};
 use crate::{
     compute::WORKGROUP_SIZE,
     diagnostics::{LAYER_COUNT_SPAN, LAYERS_IN_USE},
-    layer_count::{Coverage, LayerCoverage, MAX_LAYERS},
     readback::BufferReadback,
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::LayersWritten,
@@ -76,7 +79,22 @@ pub(super) fn finish(app: &mut App) {
     app.sub_app_mut(RenderApp)
         .insert_resource(coverage)
         .add_systems(RenderStartup, init_coverage_pipeline)
-        .add_systems(Render, read_coverage.in_set(RenderSystems::Cleanup));
+        .add_systems(
+            Render,
+            (
+                (
+                    remove_without_ao_view::<CoverageBuffers>,
+                    remove_without_ao_view::<CoverageBindGroup>,
+                )
+                    .in_set(ViewCleanupSystems),
+                prepare_coverage_bind_groups.in_set(StageBindGroupSystems),
+                read_coverage.in_set(RenderSystems::Cleanup),
+            ),
+        )
+        .add_systems(
+            Core3d,
+            count_layer_coverage.in_set(crate::MultiLayerSsaoSystems::LayerCount),
+        );
 }
 
 fn init_coverage_pipeline(

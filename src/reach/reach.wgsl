@@ -1,5 +1,5 @@
 // How far behind the visible surfaces a layer texel can hold an occluder
-// (`DepthLayers::skip_unreachable`, `reach.rs`). A surface occludes a visible point p
+// (`DepthLayers::skip_unreachable`, `reach/mod.rs`). A surface occludes a visible point p
 // only within the radius R of it, so never deeper than p's view depth + R, and only where
 // p's kernel lands on screen. Per tile of TILE × TILE layer texels, `tile_bounds` finds
 // the farthest visible view depth + R + separation and how many tiles its nearest point's
@@ -16,7 +16,7 @@ struct ReachUniform {
     // R in pixels at clip w = 1.
     radius_px_at_unit_w: f32,
     // The ray marcher projects its points where they are, not within the radius at the
-    // point's depth (`ray_marcher_reach` in reach.rs derives both): its points reach
+    // point's depth (`ray_marcher_reach` in reach/mod.rs derives both): its points reach
     // ray_w_reach nearer in clip w, and ray_stretch times farther sideways. 0 and 1 for
     // the slice estimators.
     ray_w_reach: f32,
@@ -50,7 +50,7 @@ struct ReachUniform {
 // u32 (`ordered_bits`): those tiles serve every tile; cleared to 0 (none) each frame.
 @group(0) @binding(4) var<storage, read_write> far_reaching: atomic<u32>;
 
-// TILE_SIZE in reach.rs.
+// TILE_SIZE in mod.rs.
 const TILE: u32 = 16u;
 // Tiles gathered on each side: a kernel reaching farther counts for the whole grid.
 const GATHER_TILES: i32 = 8;

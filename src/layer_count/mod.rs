@@ -1,13 +1,13 @@
-//! The automatic layer count ([`DepthLayers::auto_count`]): from each camera's last
-//! count of the pixels its layers hold (counted by the peel stage, `peel/coverage.rs`),
-//! how many layers the next frames capture and sample.
+//! The automatic layer count ([`DepthLayers::auto_count`]): the count of the pixels each
+//! captured layer holds, made on the GPU after the peel (`coverage.rs`), and from each
+//! camera's last count, how many layers the next frames capture and sample.
 //!
-//! A camera with `auto_layers` samples the leading layers that each hold more than
+//! A camera with `auto_count` samples the leading layers that each hold more than
 //! [`DepthLayers::AUTO_MIN_COVERAGE`] of its pixels, and captures one layer more,
 //! whose count says when the scene needs more layers; when even that one is covered, it
-//! captures and samples every layer up to `layers` until the next count says how many
+//! captures and samples every layer up to `count` until the next count says how many
 //! hold something. Every stage reads the outcome from the camera's
-//! [`AoView`](crate::extract::AoView), which extraction fills from
+//! [`AoView`](crate::view_contracts::AoView), which extraction fills from
 //! [`LayerCoverage::settings_for`].
 
 use std::sync::{Arc, Mutex};
@@ -15,6 +15,26 @@ use std::sync::{Arc, Mutex};
 use bevy::{platform::collections::HashMap, prelude::*, render::sync_world::MainEntity};
 
 use crate::{DepthLayers, MultiLayerSsao};
+
+mod coverage;
+
+/// The automatic layer count: the count of each layer's pixels after the peel, its
+/// readback, and the layers the next frames capture; added by
+/// [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+pub(crate) struct LayerCountPlugin;
+
+impl bevy::app::Plugin for LayerCountPlugin {
+    fn build(&self, app: &mut bevy::app::App) {
+        coverage::build(app);
+    }
+
+    fn finish(&self, app: &mut bevy::app::App) {
+        if crate::supported_render_app(app).is_some() {
+            // The counts are shared by the main and the render world.
+            coverage::finish(app);
+        }
+    }
+}
 
 /// The most layers a camera can have: the length of the counts.
 pub(crate) const MAX_LAYERS: usize = *DepthLayers::COUNT_RANGE.end() as usize;
