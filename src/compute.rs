@@ -7,11 +7,22 @@ use bevy::{
         render_resource::{
             BindGroup, BindGroupEntry, BindGroupLayoutDescriptor, BindGroupLayoutEntryBuilder,
             BindingResource, Buffer, ComputePassDescriptor, ComputePipeline, ShaderStages,
+            TextureFormat,
         },
         renderer::RenderContext,
     },
     shader::ShaderDefVal,
 };
+
+/// Bytes per texel of `format`, one of the single-aspect formats the stages allocate (what
+/// their memory counts multiply by texel counts).
+pub(crate) fn texel_bytes(format: TextureFormat) -> u64 {
+    u64::from(
+        format
+            .block_copy_size(None)
+            .expect("a single-aspect format with a fixed texel size"),
+    )
+}
 
 /// A compute bind group layout with `entries` at bindings 0, 1, 2, …: for stages whose
 /// variants share leading bindings and differ in a trailing one.

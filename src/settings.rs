@@ -240,6 +240,10 @@ pub enum OcclusionEstimator {
     },
 }
 
+/// The thickness of the constants [`OcclusionEstimator::VISIBILITY_BITMASK`] and
+/// [`OcclusionEstimator::RAY_MARCHED`], in world units: half the default radius.
+const PRESET_THICKNESS: f32 = 0.25;
+
 /// An estimator without its parameters: what the shaders are specialized on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) enum EstimatorKind {
@@ -288,9 +292,13 @@ impl OcclusionEstimator {
     };
     /// [`VisibilityBitmask`](Self::VisibilityBitmask) with a thickness of 0.25 (half the
     /// default radius): `quality`'s.
-    pub const VISIBILITY_BITMASK: Self = Self::VisibilityBitmask { thickness: 0.25 };
+    pub const VISIBILITY_BITMASK: Self = Self::VisibilityBitmask {
+        thickness: PRESET_THICKNESS,
+    };
     /// [`RayMarched`](Self::RayMarched) with a thickness of 0.25.
-    pub const RAY_MARCHED: Self = Self::RayMarched { thickness: 0.25 };
+    pub const RAY_MARCHED: Self = Self::RayMarched {
+        thickness: PRESET_THICKNESS,
+    };
 
     /// Every estimator, with the parameters of the constants above.
     pub const ALL: [Self; 4] = [
@@ -353,7 +361,7 @@ impl OcclusionEstimator {
     pub(crate) fn thickness(self) -> f32 {
         match self {
             Self::VisibilityBitmask { thickness } | Self::RayMarched { thickness } => thickness,
-            _ => 0.25,
+            _ => PRESET_THICKNESS,
         }
     }
 }
@@ -1048,7 +1056,7 @@ const F32_FIELDS: [RangedField<f32>; 10] = [
     RangedField {
         name: "estimator.thickness",
         range: E::THICKNESS_RANGE,
-        fallback: 0.25,
+        fallback: PRESET_THICKNESS,
         get: |s| match s.estimator {
             E::VisibilityBitmask { thickness } | E::RayMarched { thickness } => Some(thickness),
             _ => None,

@@ -27,6 +27,7 @@ use crate::view_contracts::{
 };
 use crate::{
     AoDebugView, AoResolution, AoTextureFormat, MultiLayerSsao,
+    compute::texel_bytes,
     uniform::{AoSettingsUniform, AoSettingsUniforms, half_size},
     view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
@@ -57,6 +58,10 @@ pub(crate) fn finish(render_app: &mut SubApp) {
 pub(crate) const HALF_DEPTH_LABEL: &str = "multilayer_ssao_half_depth";
 pub(crate) const HALF_NORMAL_LABEL: &str = "multilayer_ssao_half_normal";
 pub(crate) const HALF_AO_LABEL: &str = "multilayer_ssao_half_ao";
+/// The formats of the half-resolution grid's device depth and normal-prepass values,
+/// which the downsample stage writes.
+pub(crate) const HALF_DEPTH_FORMAT: TextureFormat = TextureFormat::R32Float;
+pub(crate) const HALF_NORMAL_FORMAT: TextureFormat = TextureFormat::Rgba16Float;
 
 /// The label of the AO texture of a viewport that does not start at the target's origin.
 pub(crate) const OFFSET_AO_TEXTURE_LABEL: &str = "multilayer_ssao_offset_ao";
@@ -202,8 +207,8 @@ fn prepare_ao_view_resources(
             let mut texture =
                 |label, format| storage_texture(&mut texture_cache, &device, label, half, format);
             HalfResolutionTextures {
-                depth: texture(HALF_DEPTH_LABEL, TextureFormat::R32Float),
-                normal: texture(HALF_NORMAL_LABEL, TextureFormat::Rgba16Float),
+                depth: texture(HALF_DEPTH_LABEL, HALF_DEPTH_FORMAT),
+                normal: texture(HALF_NORMAL_LABEL, HALF_NORMAL_FORMAT),
                 ao: texture(HALF_AO_LABEL, format.texture_format()),
             }
         });
@@ -244,8 +249,7 @@ pub(crate) fn hand_off_ao_texture(
 /// Bytes of the textures [`prepare_ao_view_resources`] makes for a camera whose physical
 /// viewport is `viewport`, with AO texels of `texel` bytes: the blur's intermediate (while
 /// the blur runs), the AO texture of a viewport off the target's origin, and the
-/// half-resolution grid's depth (`R32Float`), normals (`Rgba16Float`) and AO (`Half` and
-/// `Dual`).
+/// half-resolution grid's depth, normals and AO (`Half` and `Dual`).
 pub(crate) fn texture_bytes(
     settings: &MultiLayerSsao,
     debug_view: AoDebugView,
@@ -266,7 +270,10 @@ pub(crate) fn texture_bytes(
     };
     let half = match settings.resolution {
         AoResolution::Full => 0,
-        AoResolution::Half | AoResolution::Dual { .. } => pixels(half_size(size)) * (4 + 8 + texel),
+        AoResolution::Half | AoResolution::Dual { .. } => {
+            let half_texel = texel_bytes(HALF_DEPTH_FORMAT) + texel_bytes(HALF_NORMAL_FORMAT);
+            pixels(half_size(size)) * (half_texel + texel)
+        }
     };
     blur + offset_ao + half
 }

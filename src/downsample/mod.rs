@@ -27,6 +27,10 @@ use crate::{
     view_contracts::{HalfLayersWritten, LayersWritten, ReadinessSystems},
     view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
+use crate::{
+    peel::HALF_LAYER_FORMAT,
+    view_resources::{HALF_DEPTH_FORMAT, HALF_NORMAL_FORMAT},
+};
 
 crate::stage_plugin! {
     /// The downsample stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
@@ -79,15 +83,15 @@ impl FromWorld for DownsamplePipeline {
                     uniform_buffer::<AoSettingsUniform>(true),
                     texture_depth_2d(),
                     texture_2d(TextureSampleType::Float { filterable: false }),
-                    texture_storage_2d(TextureFormat::R32Float, StorageTextureAccess::WriteOnly),
-                    texture_storage_2d(TextureFormat::Rgba16Float, StorageTextureAccess::WriteOnly),
+                    texture_storage_2d(HALF_DEPTH_FORMAT, StorageTextureAccess::WriteOnly),
+                    texture_storage_2d(HALF_NORMAL_FORMAT, StorageTextureAccess::WriteOnly),
                 ),
             ),
         );
         let layers_entries = [
             uniform_buffer::<AoSettingsUniform>(true),
             texture_2d_array(TextureSampleType::Depth),
-            texture_storage_2d_array(TextureFormat::R32Float, StorageTextureAccess::WriteOnly),
+            texture_storage_2d_array(HALF_LAYER_FORMAT, StorageTextureAccess::WriteOnly),
         ];
         let layers_layout = compute_layout(
             "multilayer_ssao_downsample_layers_bind_group_layout",

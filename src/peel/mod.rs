@@ -74,7 +74,7 @@ use queue::{LightmappedMeshes, PendingPeelQueues, extract_lightmapped_meshes, qu
 use single_pass::insert_single_pass_support;
 use textures::prepare_layer_textures;
 
-pub(crate) use textures::layer_bytes;
+pub(crate) use textures::{HALF_LAYER_FORMAT, layer_bytes};
 
 /// The peel stage (the depth layers), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
 pub(crate) struct PeelPlugin;

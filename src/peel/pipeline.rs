@@ -103,7 +103,7 @@ pub(super) fn init_peel_pipeline(world: &mut World) {
             mip_level_count: 1,
             sample_count: 1,
             dimension: TextureDimension::D2,
-            format: TextureFormat::Depth32Float,
+            format: super::textures::LAYER_FORMAT,
             usage: TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         })
@@ -234,7 +234,7 @@ fn depth_writing_pass(
         vertex,
         fragment: Some(fragment),
         depth_stencil: Some(DepthStencilState {
-            format: TextureFormat::Depth32Float,
+            format: super::textures::LAYER_FORMAT,
             depth_write_enabled: Some(true),
             depth_compare: Some(CompareFunction::Always),
             stencil: StencilState::default(),
@@ -363,7 +363,7 @@ impl SpecializedMeshPipeline for PeelPipeline {
             // The single-pass capture keeps its own order in the lists; its depth
             // attachment (layer 0, which the resolve overwrites) only gives the pass a size.
             depth_stencil: Some(DepthStencilState {
-                format: TextureFormat::Depth32Float,
+                format: super::textures::LAYER_FORMAT,
                 depth_write_enabled: Some(!peel_key.single_pass),
                 depth_compare: Some(if peel_key.single_pass {
                     CompareFunction::Always

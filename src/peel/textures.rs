@@ -21,9 +21,16 @@ use super::{phase::PeelPhaseKinds, records_facing};
 use crate::view_contracts::{AoView, LayerFacing, LayerList, LayerTextures, ReachBuffers};
 use crate::{
     AoResolution,
+    compute::texel_bytes,
     uniform::half_size,
     view_resources::{layer_border, viewport_size},
 };
+
+/// The format of the depth layers, the peel's depth attachments.
+pub(crate) const LAYER_FORMAT: TextureFormat = TextureFormat::Depth32Float;
+/// The format of the layers on the half-resolution grid, which the downsample stage
+/// writes (negative for back faces).
+pub(crate) const HALF_LAYER_FORMAT: TextureFormat = TextureFormat::R32Float;
 
 /// The label of the depth layers.
 pub(crate) const LAYERS_LABEL: &str = "multilayer_ssao_depth_layers";
@@ -120,7 +127,7 @@ fn layer_textures(
             mip_level_count: 1,
             sample_count: 1,
             dimension: TextureDimension::D2,
-            format: TextureFormat::Depth32Float,
+            format: LAYER_FORMAT,
             usage: TextureUsages::RENDER_ATTACHMENT | TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         },
@@ -172,7 +179,7 @@ fn layer_textures(
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: TextureDimension::D2,
-                format: TextureFormat::R32Float,
+                format: HALF_LAYER_FORMAT,
                 usage: TextureUsages::STORAGE_BINDING | TextureUsages::TEXTURE_BINDING,
                 view_formats: &[],
             },
@@ -191,9 +198,9 @@ fn layer_textures(
 }
 
 /// Bytes of what [`prepare_layer_textures`] makes for a `size` viewport (0 where the
-/// settings render no layers): per layer, the `Depth32Float` layer of `size + 2 · border`
-/// pixels, its `R32Float` copy on the half-resolution grid (`Half` and `Dual`), the
-/// `R8Uint` facing where it is recorded and the single-pass list where it is asked for;
+/// settings render no layers): per layer, the depth layer of `size + 2 · border` pixels,
+/// its copy on the half-resolution grid (`Half` and `Dual`), the facing where it is
+/// recorded and the single-pass list where it is asked for;
 /// and the reach bounds. A border the GPU's largest texture cannot hold is counted in full.
 pub(crate) fn layer_bytes(settings: &crate::MultiLayerSsao, size: UVec2) -> u64 {
     if !settings.peels(size.x) {
@@ -207,7 +214,11 @@ pub(crate) fn layer_bytes(settings: &crate::MultiLayerSsao, size: UVec2) -> u64 
         AoResolution::Full => 0,
         _ => pixels(half_size(size) + border),
     };
-    let facing = if records_facing(settings) { full } else { 0 };
+    let facing = if records_facing(settings) {
+        full * texel_bytes(super::pipeline::FACING_FORMAT)
+    } else {
+        0
+    };
     // Where the GPU cannot capture in one pass, the layers are peeled without the list.
     let list = match settings.layers.capture {
         crate::LayerCapture::SinglePass if settings.layers.count > 1 => {
@@ -220,5 +231,6 @@ pub(crate) fn layer_bytes(settings: &crate::MultiLayerSsao, size: UVec2) -> u64 
     } else {
         0
     };
-    settings.layers.count as u64 * ((full + half_grid) * 4 + facing + list) + reach
+    let depth = full * texel_bytes(LAYER_FORMAT) + half_grid * texel_bytes(HALF_LAYER_FORMAT);
+    settings.layers.count as u64 * (depth + facing + list) + reach
 }

@@ -63,8 +63,6 @@ pub struct ResetAoHistory;
 pub(crate) const HISTORY_LABEL: &str = "multilayer_ssao_temporal_history";
 /// The history's texel: AO, plane offset, normal and frame count in 4 × 16 bits.
 const HISTORY_FORMAT: TextureFormat = TextureFormat::Rgba16Uint;
-/// Bytes per viewport pixel of a camera's two history textures.
-pub(crate) const HISTORY_BYTES_PER_PIXEL: u64 = 2 * 8;
 
 crate::stage_plugin! {
     /// The temporal stage, added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
@@ -469,7 +467,8 @@ pub(crate) fn history_bytes(
     size: UVec2,
 ) -> u64 {
     if settings.accumulates(debug_view) {
-        size.x as u64 * size.y as u64 * HISTORY_BYTES_PER_PIXEL
+        // Two textures, one read and one written each frame.
+        size.x as u64 * size.y as u64 * 2 * crate::compute::texel_bytes(HISTORY_FORMAT)
     } else {
         0
     }
