@@ -109,7 +109,8 @@
 //!   the border the first layer culls the faces a `StandardMaterial` culls, as the
 //!   prepass does (other materials: both faces); the layers behind it keep both faces,
 //!   since behind a closed object's front lies its back. A frame whose layers are not
-//!   all written (the peel's pipelines still compiling) gets single-layer AO. Do not add `OcclusionCulling` to a
+//!   all written (the peel's pipelines still compiling) gets single-layer AO. Do not add
+//!   `OcclusionCulling` to a
 //!   camera with layers: it culls the hidden meshes the layers exist for (the plugin
 //!   warns once when it finds both).
 //! - Facing: with more than one layer and an estimator that tells an object's front from

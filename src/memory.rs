@@ -15,7 +15,8 @@ use crate::{AoDebugView, AoTextureFormat, MultiLayerSsao};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct AoGpuMemory {
     /// Textures and buffers this plugin creates: the blur's intermediate (when
-    /// [`AoBlur::radius`](crate::AoBlur::radius) above 0 and the debug view shows AO; viewport-sized); for a viewport
+    /// [`AoBlur::radius`](crate::AoBlur::radius) above 0 and the debug view shows AO;
+    /// viewport-sized); for a viewport
     /// that does not start at the target's origin, an AO texture reaching from the origin
     /// to the viewport's far corner; the half-resolution grid and the refine list (`Half`
     /// and `Dual`); and the depth layers, 4 bytes per layer pixel (with `Half` and `Dual`,
@@ -64,7 +65,8 @@ impl MultiLayerSsao {
     /// history's textures. An empty viewport takes nothing.
     /// Bevy's own SSAO textures, which carry the AO to PBR, are counted apart from the
     /// plugin's (the blur's intermediate, the half-resolution grid, the dual-resolution
-    /// refine list, the depth layers and their facing, the temporal history); BENCHMARKS.md ("Texture memory per
+    /// refine list, the depth layers and their facing, the temporal history);
+    /// BENCHMARKS.md ("Texture memory per
     /// camera") lists both for each preset at 1920×1080.
     ///
     /// ```

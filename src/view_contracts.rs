@@ -91,7 +91,8 @@ pub(crate) const REFINE_COUNT_OFFSET: u64 = 12;
 pub(crate) const REFINED_COUNT_READBACK_LABEL: &str = "multilayer_ssao_refined_count_readback";
 
 /// Where every stage prepares its bind groups: after the AO texture is in place
-/// ([`hand_off_ao_texture`](crate::view_resources::hand_off_ao_texture)), so all of them bind the one Bevy's PBR reads.
+/// ([`hand_off_ao_texture`](crate::view_resources::hand_off_ao_texture)), so all of them
+/// bind the one Bevy's PBR reads.
 #[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
 pub(crate) struct StageBindGroupSystems;
 
@@ -110,7 +111,8 @@ pub(crate) struct AoView {
     /// Whether its AO is accumulated over frames this frame: the settings ask for it and
     /// the camera has the motion vectors it reprojects with.
     pub accumulates: bool,
-    /// Whether the camera's AO history is dropped this frame ([`ResetAoHistory`](crate::ResetAoHistory)).
+    /// Whether the camera's AO history is dropped this frame
+    /// ([`ResetAoHistory`](crate::ResetAoHistory)).
     pub reset_history: bool,
 }
 
@@ -126,7 +128,9 @@ pub(crate) struct AoViewResources {
     /// viewport's corner; only while the blur runs.
     pub blur_intermediate: Option<CachedTexture>,
     /// The AO texture handed to Bevy's PBR when the viewport does not start at the
-    /// target's origin (see [`hand_off_ao_texture`](crate::view_resources::hand_off_ao_texture)); sized `origin + size`.
+    /// target's origin (see
+    /// [`hand_off_ao_texture`](crate::view_resources::hand_off_ao_texture)); sized
+    /// `origin + size`.
     pub offset_ao_texture: Option<CachedTexture>,
     /// The half-resolution grid's textures, in `Half` and `Dual` resolution.
     pub half: Option<HalfResolutionTextures>,
@@ -185,7 +189,8 @@ pub(crate) struct LayerTextures {
     pub border: u32,
     /// Number of layers.
     pub count: u32,
-    /// One 2D view per layer of the `Depth32Float` layer texture: the peel's depth attachments and previous-layer reads.
+    /// One 2D view per layer of the `Depth32Float` layer texture: the peel's depth
+    /// attachments and previous-layer reads.
     pub layer_views: Vec<TextureView>,
     /// All layers as one 2D array view, for the AO stage.
     pub array_view: TextureView,

@@ -22,14 +22,14 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{
-    AoView, AoViewResources, FreshAo, HalfResolutionTextures, StageBindGroupSystems,
-};
 use crate::{
     AoDebugView, AoResolution, AoTextureFormat, MultiLayerSsao,
     compute::texel_bytes,
     uniform::{AoSettingsUniform, AoSettingsUniforms, half_size},
-    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
+    view_contracts::{
+        AoView, AoViewResources, FreshAo, HalfResolutionTextures, StageBindGroupSystems,
+        ViewCleanupSystems, remove_without_ao_view,
+    },
 };
 
 /// Sets up the per-camera resources and where the stages prepare their bind groups.

@@ -20,14 +20,15 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{AoViewResources, StageBindGroupSystems};
 use crate::{
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
     uniform::{AoSettingsUniform, StageBindings},
-    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
+    view_contracts::{
+        AoViewResources, StageBindGroupSystems, ViewCleanupSystems, remove_without_ao_view,
+    },
 };
 
 crate::stage_plugin! {

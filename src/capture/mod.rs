@@ -26,11 +26,11 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{AoViewResources, StageBindGroupSystems};
 use crate::{
     MultiLayerSsao,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::CAPTURE_SPAN,
+    view_contracts::{AoViewResources, StageBindGroupSystems},
 };
 
 /// Copies the camera's final ambient occlusion into `image` every frame, after the main
@@ -73,7 +73,8 @@ impl AoCapture {
 }
 
 crate::stage_plugin! {
-    /// The capture stage ([`AoCapture`]), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    /// The capture stage ([`AoCapture`]), added by
+    /// [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
     CapturePlugin
 }
 

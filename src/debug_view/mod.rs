@@ -21,12 +21,13 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{AoView, AoViewResources, StageBindGroupSystems};
 use crate::{
     AoDebugView,
     diagnostics::DEBUG_VIEW_SPAN,
     uniform::{AoSettingsUniform, StageBindings},
-    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
+    view_contracts::{
+        AoView, AoViewResources, StageBindGroupSystems, ViewCleanupSystems, remove_without_ao_view,
+    },
 };
 
 crate::stage_plugin! {

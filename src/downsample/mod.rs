@@ -19,12 +19,14 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{AoViewResources, LayerTextures, StageBindGroupSystems};
 use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
     uniform::{AoSettingsUniform, StageBindings, half_size},
-    view_contracts::{HalfLayersWritten, LayersWritten, ReadinessSystems},
+    view_contracts::{
+        AoViewResources, HalfLayersWritten, LayerTextures, LayersWritten, ReadinessSystems,
+        StageBindGroupSystems,
+    },
     view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 use crate::{

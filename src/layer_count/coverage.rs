@@ -27,16 +27,15 @@ use bevy::{
 };
 
 use super::{Coverage, LayerCoverage, MAX_LAYERS};
-use crate::view_contracts::{
-    AoView, AoViewResources, LayerTextures, StageBindGroupSystems, ViewCleanupSystems,
-    remove_without_ao_view,
-};
 use crate::{
     compute::WORKGROUP_SIZE,
     diagnostics::{LAYER_COUNT_SPAN, LAYERS_IN_USE},
     readback::BufferReadback,
     uniform::{AoSettingsUniform, StageBindings},
-    view_contracts::LayersWritten,
+    view_contracts::{
+        AoView, AoViewResources, LayerTextures, LayersWritten, StageBindGroupSystems,
+        ViewCleanupSystems, remove_without_ao_view,
+    },
 };
 
 /// Bytes of the counts: one `u32` per layer.

@@ -29,7 +29,6 @@ use bevy::{
     shader::load_shader_library,
 };
 
-use crate::view_contracts::{AoView, AoViewResources, LayerTextures};
 use crate::{
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
@@ -38,7 +37,8 @@ use crate::{
     settings::EstimatorKind,
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
-        HalfLayersWritten, LayersWritten, REFINE_COUNT_OFFSET, ReadingBindGroupSystems, RefineList,
+        AoView, AoViewResources, HalfLayersWritten, LayerTextures, LayersWritten,
+        REFINE_COUNT_OFFSET, ReadingBindGroupSystems, RefineList,
     },
     view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };

@@ -56,12 +56,14 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{AoView, AoViewResources, LayerTextures, StageBindGroupSystems};
 use crate::{
     MultiLayerSsao,
     diagnostics::PEEL_SPAN,
     uniform::StageBindings,
-    view_contracts::{LayersWritten, ReadinessSystems},
+    view_contracts::{
+        AoView, AoViewResources, LayerTextures, LayersWritten, ReadinessSystems,
+        StageBindGroupSystems,
+    },
     view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 use frustum::{widen_frusta, widened_clip_from_view};
@@ -76,7 +78,8 @@ use textures::prepare_layer_textures;
 
 pub(crate) use textures::{HALF_LAYER_FORMAT, layer_bytes};
 
-/// The peel stage (the depth layers), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+/// The peel stage (the depth layers), added by
+/// [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
 pub(crate) struct PeelPlugin;
 
 impl Plugin for PeelPlugin {

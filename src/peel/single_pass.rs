@@ -15,8 +15,7 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::LayerList;
-use crate::{LayerCapture, MultiLayerSsao};
+use crate::{LayerCapture, MultiLayerSsao, view_contracts::LayerList};
 
 /// Whether this GPU can capture the layers in one pass, and how large a list it can bind.
 #[derive(Resource, Clone, Debug)]
@@ -70,7 +69,8 @@ pub(crate) fn list_bytes(layer_size: UVec2, layers: u32) -> u64 {
 }
 
 /// Whether a camera with these (clamped) settings and `layer_size` layers captures them in
-/// one pass: it asks for it, has more than one layer, and the GPU can. Otherwise its layers are peeled, with one
+/// one pass: it asks for it, has more than one layer, and the GPU can. Otherwise its
+/// layers are peeled, with one
 /// warning saying why. A pure function of its arguments (but for the warning): the phase,
 /// the textures and the pass each ask it for the same camera, and agree because of that.
 pub(crate) fn captures_in_one_pass(

@@ -18,11 +18,11 @@ use bevy::{
 };
 
 use super::{phase::PeelPhaseKinds, records_facing};
-use crate::view_contracts::{AoView, LayerFacing, LayerList, LayerTextures, ReachBuffers};
 use crate::{
     AoResolution,
     compute::texel_bytes,
     uniform::half_size,
+    view_contracts::{AoView, LayerFacing, LayerList, LayerTextures, ReachBuffers},
     view_resources::{layer_border, viewport_size},
 };
 

@@ -20,13 +20,13 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{
-    AoView, AoViewResources, LayerTextures, ReachBuffers, StageBindGroupSystems,
-    ViewCleanupSystems, remove_without_ao_view,
-};
 use crate::{
     diagnostics::REACH_SPAN,
     uniform::{StageBindings, max_footprint_px, pixels_per_unit},
+    view_contracts::{
+        AoView, AoViewResources, LayerTextures, ReachBuffers, StageBindGroupSystems,
+        ViewCleanupSystems, remove_without_ao_view,
+    },
 };
 
 /// Layer texels per tile side (`TILE` in `reach.wgsl`).

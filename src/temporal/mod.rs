@@ -35,7 +35,6 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{AoView, AoViewResources, StageBindGroupSystems};
 use crate::{
     AoTextureFormat, MultiLayerSsao,
     ao_texture::output_view_if_compatible,
@@ -43,7 +42,9 @@ use crate::{
     diagnostics::TEMPORAL_SPAN,
     extract::gets_ambient_occlusion,
     uniform::{AoSettingsUniform, StageBindings},
-    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
+    view_contracts::{
+        AoView, AoViewResources, StageBindGroupSystems, ViewCleanupSystems, remove_without_ao_view,
+    },
     view_resources::{storage_texture_descriptor, viewport_size},
 };
 
@@ -236,8 +237,9 @@ impl HistoryKey {
     /// layers). Left out, as fixed values:
     /// - the blur's radius and sharpness: the blur runs after this stage, on its output;
     /// - `temporal_frames`: it sets the blend's weight, not the AO blended;
-    /// - with [`auto_count`](crate::DepthLayers::auto_count), the layers: the count follows the scene, and where a layer
-    ///   comes or goes the neighbourhood clamp drops the history that changed.
+    /// - with [`auto_count`](crate::DepthLayers::auto_count), the layers: the count
+    ///   follows the scene, and where a layer comes or goes the neighbourhood clamp
+    ///   drops the history that changed.
     fn new(settings: &MultiLayerSsao) -> Self {
         let fixed = MultiLayerSsao::BALANCED;
         let mut layers = settings.layers;

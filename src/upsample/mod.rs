@@ -24,21 +24,21 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::{AoViewResources, StageBindGroupSystems};
 use crate::{
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::UPSAMPLE_SPAN,
     uniform::{AoSettingsUniform, StageBindings},
-    view_contracts::RefineList,
+    view_contracts::{AoViewResources, RefineList, StageBindGroupSystems},
     view_contracts::{ViewCleanupSystems, remove_without_ao_view},
 };
 use refine_list::prepare_refine_list;
 pub(crate) use refine_list::refine_list_bytes;
 
 crate::stage_plugin! {
-    /// The upsample stage (and the dual-resolution refine list), added by [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
+    /// The upsample stage (and the dual-resolution refine list), added by
+    /// [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin).
     UpsamplePlugin
 }
 

@@ -13,11 +13,10 @@ use bevy::{
     },
 };
 
-use crate::view_contracts::AoView;
 use crate::{
     AoResolution,
     readback::BufferReadback,
-    view_contracts::{REFINED_COUNT_READBACK_LABEL, RefineList},
+    view_contracts::{AoView, REFINED_COUNT_READBACK_LABEL, RefineList},
     view_resources::viewport_size,
 };
 
