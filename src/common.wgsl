@@ -54,6 +54,12 @@ fn view_ray(view_from_clip: mat4x4<f32>, uv: vec2<f32>) -> ViewRay {
 // displays as itself.
 // The constants are the sRGB transfer function's (IEC 61966-2-1): linear segment below
 // 0.04045 with slope 1 / 12.92, above it the offset 0.055 and exponent 2.4.
+// The frames a temporal history texel's AO averages (0: no history): the low 4 bits of
+// its z and w (the texel's layout is in `temporal/temporal.wgsl`).
+fn history_frames(t: vec4<u32>) -> u32 {
+    return (t.z & 15u) | ((t.w & 15u) << 4u);
+}
+
 fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 {
         return c / 12.92;
@@ -127,6 +133,10 @@ struct AoSettings {
     // stays; a point of a low-discrepancy sequence over the frames where samples may vary
     // in time (`temporal_noise_offset` in uniform.rs).
     noise_offset: vec2<f32>,
+    // The sample units (slices, directions, rays) a frame evaluates: every
+    // `spread_cycle`-th from `spread_phase` (`SampleSpread`; 0 and 1 evaluate them all).
+    spread_phase: u32,
+    spread_cycle: u32,
 }
 
 // Bits of `debug_flags`, one per debug view (distinct powers of two so they can be tested

@@ -61,6 +61,8 @@ pub(crate) struct Reported {
     too_small: HashSet<MainEntity>,
     both_ssao: HashSet<MainEntity>,
     occlusion_culled_layers: HashSet<MainEntity>,
+    /// Cameras asking for more layers than their estimator reads.
+    unread_layers: HashSet<MainEntity>,
 }
 
 /// Bevy's SSAO depth texture, which the hand-off makes Bevy allocate, has 5 mip levels: a
@@ -182,6 +184,18 @@ pub(crate) fn extract_ao_cameras(
         } else {
             reported.occlusion_culled_layers.remove(&main);
         }
+        let read = settings.estimator.layers_read();
+        if settings.layers.count > read {
+            if reported.unread_layers.insert(main) {
+                warn!(
+                    "Camera {main:?} asks MultiLayerSsao for {} depth layers; its {} estimator reads {read}, so {read} are captured. VisibilityBitmask and RayMarched read every layer.",
+                    settings.layers.count,
+                    settings.estimator.name()
+                );
+            }
+        } else {
+            reported.unread_layers.remove(&main);
+        }
         // The component's fields, then the debug view's layer: one table, one warning per
         // camera and field.
         let mut fields = Vec::new();
@@ -245,6 +259,9 @@ pub(crate) fn extract_ao_cameras(
     reported.unusable.retain(|main| cameras.contains(main.id()));
     reported
         .occlusion_culled_layers
+        .retain(|main| cameras.contains(main.id()));
+    reported
+        .unread_layers
         .retain(|main| cameras.contains(main.id()));
     reported
         .too_small

@@ -205,7 +205,7 @@ pub use memory::AoGpuMemory;
 pub use settings::SsaoSettingsError;
 pub use settings::{
     AoBlur, AoDebugView, AoResolution, DepthLayers, LayerBorder, LayerCapture, MultiLayerSsao,
-    MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField, RefinementWindow,
+    MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField, RefinementWindow, SampleSpread,
 };
 pub use temporal::ResetAoHistory;
 

@@ -156,6 +156,51 @@ pub struct MultiLayerSsao {
     /// pixel (two `Rgba16Uint` history textures), which are released when it is switched
     /// off. A [`AoDebugView`] other than the AO is not accumulated.
     pub temporal_frames: u32,
+    /// How accumulation spreads the sample set over frames: while
+    /// [`temporal_frames`](Self::temporal_frames) is above 1, each frame evaluates a part
+    /// of the `directions`, so a pixel's history integrates the whole set at a fraction of
+    /// its per-frame cost.
+    ///
+    /// Default: [`SampleSpread::Auto`] (one slice a frame). Without accumulation every
+    /// frame takes the whole set whatever this says. See [`SampleSpread`].
+    pub sample_spread: SampleSpread,
+}
+
+/// How temporal accumulation spreads [`MultiLayerSsao`]'s sample set over frames.
+///
+/// The set's units are its slices for `CosineHorizon` and `VisibilityBitmask` (pairs of
+/// opposite directions), its directions for `Horizon` and its rays for `RayMarched`. A
+/// spread over `n` frames is a cycle: frame `f` evaluates the units `i` with
+/// `i ≡ f (mod n)`, at the rotation and step jitter of the cycle's first frame, and the
+/// next cycle moves the noise pattern (as without spreading, once a frame). Over a cycle
+/// every unit is evaluated once, so the history integrates one frame of the whole set
+/// every `n` frames: where the units' weights are equal (HBAO's directions, the rays, and
+/// slices of a surface facing the camera) the mean of a cycle is exactly one frame of the
+/// whole set; elsewhere each slice weighs alike, where one frame of the whole set weighs
+/// them by the hemisphere the normal projects onto each. A frame's AO is each unit's own
+/// estimate, so a surface nothing occludes stays at 1 every frame.
+///
+/// Costs `1 / n` of the AO pass's samples per frame. The noise of a frame grows by up to
+/// `√n`: the [blur](AoBlur) is as wide as configured where a pixel's history is short,
+/// and narrows as it grows.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[reflect(Default, Debug, PartialEq, Clone)]
+pub enum SampleSpread {
+    /// Every frame evaluates the whole set.
+    Off,
+    /// One unit a frame: a cycle as long as the set has units (2 frames for
+    /// [`BALANCED`](MultiLayerSsao::BALANCED)'s 2 slices). The default.
+    #[default]
+    Auto,
+    /// A cycle of this many frames, each evaluating every `n`-th unit; at most one frame
+    /// per unit is used. Range: [`FRAMES_RANGE`](Self::FRAMES_RANGE), `1..=32`. The mean
+    /// of a cycle is one frame of the whole set only where `n` divides the units.
+    Frames(u32),
+}
+
+impl SampleSpread {
+    /// Valid range of [`Frames`](Self::Frames), in frames.
+    pub const FRAMES_RANGE: RangeInclusive<u32> = 1..=32;
 }
 
 /// How [`MultiLayerSsao`] turns its depth samples into occlusion, each variant with the
@@ -211,6 +256,15 @@ pub enum OcclusionEstimator {
     /// cosine-weighted AO. Pairs of opposite directions form a slice, so an odd
     /// `directions` is rounded up to even. About the cost of `Horizon`, plus a few
     /// transcendental functions per slice. The default.
+    ///
+    /// Of the [depth layers](DepthLayers) it reads only the first, with the
+    /// [border](DepthLayers::border): a horizon counts everything below it as solid, so
+    /// a surface seen behind the first (an object's back, the floor behind it, an arch)
+    /// closes the gaps beneath it, and in the trade-off report (BENCHMARKS.md) more layers
+    /// made this estimator less accurate on every scene with depth complexity. The layers
+    /// behind the first are for `VisibilityBitmask` and `RayMarched`, which model gaps;
+    /// with this estimator they are not captured, and a [count](DepthLayers::count) above
+    /// 1 gets one warning (see [`layers_read`](Self::layers_read)).
     CosineHorizon {
         /// Angle above the tangent plane below which samples do not occlude, in radians.
         angle_bias: f32,
@@ -339,6 +393,15 @@ impl OcclusionEstimator {
         )
     }
 
+    /// The most depth layers the estimator reads: `CosineHorizon` the first (with the
+    /// [border](DepthLayers::border)), the others every layer.
+    pub fn layers_read(self) -> u32 {
+        match self {
+            Self::CosineHorizon { .. } => 1,
+            _ => *DepthLayers::COUNT_RANGE.end(),
+        }
+    }
+
     /// The angle bias the shader receives: the slice estimators' own, 0 for the others,
     /// which do not read it.
     pub(crate) fn angle_bias(self) -> f32 {
@@ -373,8 +436,10 @@ impl OcclusionEstimator {
 /// around objects in front of walls). With more than one layer, a depth-peeling pass
 /// renders the camera's opaque meshes once per layer (or once for all of them, see
 /// [`capture`](Self::capture)), each layer keeping the nearest surface at least
-/// [`separation`](Self::separation) behind the previous one, and every sample takes the
-/// highest horizon over all layers (Bavoil & Sainz 2009). Front and back faces are both
+/// [`separation`](Self::separation) behind the previous one, and every sample offers the
+/// estimator each layer's surface (Bavoil & Sainz 2009): `Horizon` takes the highest
+/// horizon over all of them, `VisibilityBitmask` and `RayMarched` the space they occupy,
+/// and `CosineHorizon` only the first (see its docs). Front and back faces are both
 /// peeled behind the first layer, so a closed object takes two layers (its front and its
 /// back): three layers reach the surface behind it. `StandardMaterial` alpha masks hold in
 /// every layer.
@@ -815,6 +880,7 @@ impl MultiLayerSsao {
         layers: DepthLayers::DEFAULT,
         blur: AoBlur::DEFAULT,
         temporal_frames: 0,
+        sample_spread: SampleSpread::Auto,
     };
 
     /// 8 directions (4 slices) × 16 steps of the
@@ -843,6 +909,30 @@ impl MultiLayerSsao {
             radius: 6,
             ..AoBlur::DEFAULT
         },
+        ..Self::BALANCED
+    };
+
+    /// [`QUALITY`](Self::QUALITY)'s estimator, layers and border, its sample set spread
+    /// over frames and accumulated: 8 directions (4 slices) × 8 steps of the
+    /// [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask) estimator, one slice
+    /// a frame ([`SampleSpread::Auto`], a 4-frame cycle), accumulated over up to 32 frames
+    /// ([`temporal_frames`](Self::temporal_frames)), at `balanced`'s Dual resolution and
+    /// blur, which narrows as a pixel's history grows.
+    ///
+    /// For a camera that rests now and then: on a still camera it converges over a few
+    /// cycles; where the camera or an object moves, the pixels whose history is dropped (a
+    /// disocclusion, a changed AO) show one frame's slice, blurred. Needs Bevy's motion
+    /// vectors, which the plugin adds. Costs a quarter of its sample set per frame (16
+    /// samples a pixel, on each of up to 3 layers), the layers' capture, and the
+    /// accumulation's pass and 16 bytes per pixel (see
+    /// [`temporal_frames`](Self::temporal_frames)). BENCHMARKS.md measures it.
+    pub const TEMPORAL: Self = Self {
+        directions: 8,
+        steps: 8,
+        estimator: OcclusionEstimator::VISIBILITY_BITMASK,
+        layers: Self::QUALITY.layers,
+        temporal_frames: 32,
+        sample_spread: SampleSpread::Auto,
         ..Self::BALANCED
     };
 
@@ -876,6 +966,27 @@ impl MultiLayerSsao {
     /// [`temporal_frames`](Self::temporal_frames)) under `debug_view`.
     pub(crate) fn accumulates(&self, debug_view: AoDebugView) -> bool {
         self.temporal_frames > 1 && debug_view.shows_ao()
+    }
+
+    /// The units of the sample set [`SampleSpread`] spreads: slices for the slice
+    /// estimators, directions (rays) for the others.
+    pub(crate) fn sample_units(&self) -> u32 {
+        match self.estimator {
+            OcclusionEstimator::CosineHorizon { .. }
+            | OcclusionEstimator::VisibilityBitmask { .. } => self.directions.div_ceil(2),
+            _ => self.directions,
+        }
+    }
+
+    /// The frames of one [`SampleSpread`] cycle while accumulating (1: every frame takes
+    /// the whole set), for clamped settings.
+    pub(crate) fn spread_cycle(&self) -> u32 {
+        let units = self.sample_units().max(1);
+        match self.sample_spread {
+            SampleSpread::Off => 1,
+            SampleSpread::Auto => units,
+            SampleSpread::Frames(n) => n.clamp(1, units),
+        }
     }
 
     /// The border in pixels for a viewport `width` pixels wide, rounded up to even,
@@ -1083,7 +1194,7 @@ const F32_FIELDS: [RangedField<f32>; 10] = [
 ];
 
 /// The integer fields, in declaration order.
-const U32_FIELDS: [RangedField<u32>; 6] = [
+const U32_FIELDS: [RangedField<u32>; 7] = [
     RangedField {
         name: "directions",
         range: S::DIRECTIONS_RANGE,
@@ -1128,6 +1239,16 @@ const U32_FIELDS: [RangedField<u32>; 6] = [
         fallback: 0,
         get: |s| Some(s.temporal_frames),
         set: |s, v| s.temporal_frames = v,
+    },
+    RangedField {
+        name: "sample_spread.frames",
+        range: SampleSpread::FRAMES_RANGE,
+        fallback: 1,
+        get: |s| match s.sample_spread {
+            SampleSpread::Frames(n) => Some(n),
+            _ => None,
+        },
+        set: |s, v| s.sample_spread = SampleSpread::Frames(v),
     },
 ];
 
@@ -1312,9 +1433,11 @@ mod tests {
                 sharpness: f32::NAN,
             },
             temporal_frames: 1000,
+            sample_spread: SampleSpread::Frames(0),
         };
         let fixed = bad.clamped();
         assert_eq!(fixed.temporal_frames, 64);
+        assert_eq!(fixed.sample_spread, SampleSpread::Frames(1));
         assert_eq!(fixed.estimator, OcclusionEstimator::RAY_MARCHED);
         assert_eq!(fixed.layers.count, 1);
         assert_eq!(fixed.layers.separation, 1e-6);

@@ -89,6 +89,12 @@ pub(crate) struct AoSettingsUniform {
     /// Added (mod 1) to the noise's rotation and jitter: zero for a static pattern, see
     /// [`temporal_noise_offset`].
     pub noise_offset: Vec2,
+    /// The [`SampleSpread`](crate::SampleSpread) cycle's frame: the first sample unit
+    /// (slice, direction or ray) this frame evaluates (0 without spreading).
+    pub spread_phase: u32,
+    /// The frames of a spread cycle: the stride between the units a frame evaluates (1:
+    /// every unit, every frame).
+    pub spread_cycle: u32,
 }
 
 /// The noise offset of frame `frame` for a camera whose samples may vary in time: point
@@ -185,6 +191,8 @@ impl AoSettingsUniform {
             layer_separation: settings.layers.separation,
             thickness: settings.estimator.thickness(),
             noise_offset: Vec2::ZERO,
+            spread_phase: 0,
+            spread_cycle: 1,
         }
     }
 }

@@ -13,6 +13,7 @@
 //! | [`LayersWritten`] | `peel`, when every mesh of the layers was drawn | `downsample`, the occlusion stage, the layer count |
 //! | [`HalfLayersWritten`] | `downsample`, when it writes the layers' half-resolution copy | the occlusion stage (`Half`, `Dual`) |
 //! | [`RefineList`] | `upsample` (the buffer, and the pixels it lists) | the occlusion stage's refinement, `refined_fraction` |
+//! | [`AccumulatedHistory`] | `temporal` (the history texture it writes this frame) | `blur`, which narrows where the history is long |
 
 use bevy::{
     prelude::*,
@@ -254,3 +255,10 @@ pub(crate) fn remove_without_ao_view<C: Component>(
         commands.entity(entity).remove::<C>();
     }
 }
+
+/// The history texture the temporal stage writes this frame (`Rgba16Uint`, one texel per
+/// viewport pixel; the frames a pixel's AO averages are `history_frames` in
+/// `common.wgsl`), while the camera accumulates: the blur narrows its kernel where the
+/// history is long.
+#[derive(Component, Clone)]
+pub(crate) struct AccumulatedHistory(pub TextureView);

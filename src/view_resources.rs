@@ -179,7 +179,15 @@ fn prepare_ao_view_resources(
         // each frame another noise pattern, so they average to more samples rather than
         // repeat one error.
         // Without it the pattern stays, so a still image does not shimmer.
-        if jittered || view.accumulates {
+        // Accumulation with a spread sample set evaluates a part of the set each frame,
+        // every part of a cycle with the cycle's first frame's pattern.
+        if view.accumulates {
+            let cycle = view.settings.spread_cycle();
+            uniform.spread_phase = frame_count.0 % cycle;
+            uniform.spread_cycle = cycle;
+            uniform.noise_offset =
+                crate::uniform::temporal_noise_offset(frame_count.0 - uniform.spread_phase);
+        } else if jittered {
             uniform.noise_offset = crate::uniform::temporal_noise_offset(frame_count.0);
         }
         let uniform_offset = uniforms.0.push(&uniform);

@@ -28,6 +28,8 @@ pub(crate) const FULL: &str = "full";
 pub(crate) const HALF: &str = "half";
 /// The row of the quality preset's samples with one layer and no border.
 pub(crate) const QUALITY_L1: &str = "quality_l1";
+/// The prefix of the temporal preset's rows (`preset_temporal_n<N>`, `preset_temporal_l1_n16`).
+pub(crate) const TEMPORAL_PRESET: &str = "preset_temporal";
 /// The row of Bevy's SSAO at its High quality level.
 pub(crate) const BEVY_HIGH: &str = "bevy_high";
 /// The rows of the automatic layer count up to 8 layers without a border, peeled and
@@ -195,6 +197,7 @@ fn all_configs() -> &'static [Config] {
         push_layer_comparisons(&mut configs);
         push_estimators(&mut configs);
         push_temporal(&mut configs);
+        push_temporal_preset(&mut configs);
         push_bevy(&mut configs);
         configs
     })
@@ -533,6 +536,34 @@ fn push_temporal(configs: &mut Vec<Config>) {
             }),
         );
     }
+}
+
+/// The temporal preset, measured after N frames of a still camera, and at one layer
+/// without a border after 16.
+fn push_temporal_preset(configs: &mut Vec<Config>) {
+    for frames in TEMPORAL_STILL_FRAMES {
+        configs.push(
+            Config::ours(
+                format!("{TEMPORAL_PRESET}_n{frames}"),
+                MultiLayerSsao::TEMPORAL,
+                &[Group::Presets, Group::Temporal],
+            )
+            .with_role(Role::Temporal {
+                still_frames: frames,
+            }),
+        );
+    }
+    configs.push(
+        Config::ours(
+            format!("{TEMPORAL_PRESET}_l1_n16"),
+            MultiLayerSsao {
+                layers: DepthLayers::DEFAULT,
+                ..MultiLayerSsao::TEMPORAL
+            },
+            &[Group::Presets, Group::Temporal],
+        )
+        .with_role(Role::Temporal { still_frames: 16 }),
+    );
 }
 
 /// Bevy's SSAO at each quality level.

@@ -7,7 +7,7 @@
 // centre's depth, which keeps one sharpness right for every scene scale.
 
 #import bevy_render::view::View
-#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, view_depth}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, history_frames, view_depth}
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<uniform> settings: AoSettings;
@@ -18,6 +18,27 @@
 #else
 @group(0) @binding(4) var ao_output: texture_storage_2d<r32float, write>;
 #endif
+#ifdef BLUR_FOLLOWS_HISTORY
+// The temporal stage's history of this frame, one texel per viewport pixel.
+@group(0) @binding(5) var history: texture_2d<u32>;
+#endif
+
+// 1 / (2σ²) of the pixel's spatial Gaussian. A pixel whose history averages n frames of a
+// `SampleSpread` cycle of c frames holds n / c frames' worth of the whole sample set, whose
+// noise has c / n of one frame's variance; a Gaussian of σ averages about 2πσ² pixels'
+// worth of it. So σ √(c / n) (never wider than σ) keeps the pixel as smooth as one frame
+// of the whole set under the full σ, and a long history, whose noise is gone, keeps its
+// creases (at 16 cycles a neighbour keeps 0.4 of the centre's weight, at 64 0.03, for the
+// default σ).
+fn inv_two_sigma_squared(pixel: vec2<i32>) -> f32 {
+#ifdef BLUR_FOLLOWS_HISTORY
+    let frames = history_frames(textureLoad(history, pixel, 0));
+    let cycles = f32(frames) / f32(max(settings.spread_cycle, 1u));
+    return settings.blur_inv_two_sigma_squared * max(cycles, 1.0);
+#else
+    return settings.blur_inv_two_sigma_squared;
+#endif
+}
 
 // The AO texture Bevy's PBR reads is addressed in render target pixels (viewport origin +
 // local pixel), the intermediate texture in local pixels: the horizontal pass reads the
@@ -62,8 +83,9 @@ fn blur(@builtin(global_invocation_id) global_id: vec3<u32>) {
     var total = center_ao;
     var total_weight = 1.0;
     let relative_sharpness = settings.blur_sharpness / center_z;
+    let spatial_scale = inv_two_sigma_squared(pixel);
     for (var r = 1; r <= settings.blur_radius; r++) {
-        let spatial = f32(r * r) * settings.blur_inv_two_sigma_squared;
+        let spatial = f32(r * r) * spatial_scale;
         for (var side = -1; side <= 1; side += 2) {
             let tap = pixel + AXIS * (r * side);
             if any(tap < vec2<i32>(0)) || any(tap >= size) {

@@ -27,7 +27,8 @@ use crate::{
     diagnostics::BLUR_SPAN,
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::{
-        AoViewResources, StageBindGroupSystems, ViewCleanupSystems, remove_without_ao_view,
+        AccumulatedHistory, AoViewResources, StageBindGroupSystems, ViewCleanupSystems,
+        remove_without_ao_view,
     },
 };
 
@@ -53,20 +54,21 @@ fn finish(render_app: &mut SubApp) {
         .add_systems(Core3d, blur.in_set(crate::MultiLayerSsaoSystems::Blur));
 }
 
-/// The two blur pipelines (one per axis) and their shared layout.
+/// The blur pipelines, one per axis, each plain and following the history (for cameras
+/// that accumulate, [`AccumulatedHistory`]), and their layouts.
 #[derive(Resource)]
 pub(crate) struct BlurPipelines {
     layout: BindGroupLayoutDescriptor,
-    horizontal: CachedComputePipelineId,
-    vertical: CachedComputePipelineId,
+    history_layout: BindGroupLayoutDescriptor,
+    /// Horizontal and vertical, without and with the history.
+    passes: [[CachedComputePipelineId; 2]; 2],
 }
 
 impl FromWorld for BlurPipelines {
     fn from_world(world: &mut World) -> Self {
         let format = *world.resource::<AoTextureFormat>();
-        let layout = BindGroupLayoutDescriptor::new(
-            "multilayer_ssao_blur_bind_group_layout",
-            &BindGroupLayoutEntries::sequential(
+        let entries = |history: bool| {
+            let mut entries = BindGroupLayoutEntries::sequential(
                 ShaderStages::COMPUTE,
                 (
                     uniform_buffer::<ViewUniform>(true),
@@ -75,31 +77,55 @@ impl FromWorld for BlurPipelines {
                     texture_2d(TextureSampleType::Float { filterable: false }),
                     texture_storage_2d(format.texture_format(), StorageTextureAccess::WriteOnly),
                 ),
-            ),
+            )
+            .to_vec();
+            if history {
+                entries.push(
+                    texture_2d(TextureSampleType::Uint)
+                        .build(5, ShaderStages::COMPUTE),
+                );
+            }
+            entries
+        };
+        let layout =
+            BindGroupLayoutDescriptor::new("multilayer_ssao_blur_bind_group_layout", &entries(false));
+        let history_layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_blur_history_bind_group_layout",
+            &entries(true),
         );
         let shader = load_embedded_asset!(world, "blur.wgsl");
         let pipeline_cache = world.resource::<PipelineCache>();
-        let queue = |label: &'static str, axis_def: Option<&'static str>| {
+        let queue = |horizontal: bool, history: bool| {
             let mut shader_defs = format.shader_defs();
-            shader_defs.extend(axis_def.map(Into::into));
+            if horizontal {
+                shader_defs.push("BLUR_HORIZONTAL".into());
+            }
+            if history {
+                shader_defs.push("BLUR_FOLLOWS_HISTORY".into());
+            }
+            let label = format!(
+                "multilayer_ssao_blur_{}{}_pipeline",
+                if horizontal { "horizontal" } else { "vertical" },
+                if history { "_history" } else { "" }
+            );
             pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
                 label: Some(label.into()),
-                layout: vec![layout.clone()],
+                layout: vec![if history {
+                    history_layout.clone()
+                } else {
+                    layout.clone()
+                }],
                 shader: shader.clone(),
                 shader_defs,
                 entry_point: Some("blur".into()),
                 ..default()
             })
         };
-        let horizontal = queue(
-            "multilayer_ssao_blur_horizontal_pipeline",
-            Some("BLUR_HORIZONTAL"),
-        );
-        let vertical = queue("multilayer_ssao_blur_vertical_pipeline", None);
+        let passes = [true, false].map(|horizontal| [false, true].map(|h| queue(horizontal, h)));
         Self {
             layout,
-            horizontal,
-            vertical,
+            history_layout,
+            passes,
         }
     }
 }
@@ -109,6 +135,8 @@ impl FromWorld for BlurPipelines {
 pub(crate) struct BlurBindGroups {
     horizontal: BindGroup,
     vertical: BindGroup,
+    /// Whether they bind the history (the pipelines that follow it).
+    follows_history: bool,
 }
 
 fn prepare_blur_bind_groups(
@@ -120,15 +148,16 @@ fn prepare_blur_bind_groups(
         &AoViewResources,
         &ViewPrepassTextures,
         &ScreenSpaceAmbientOcclusionResources,
+        Option<&AccumulatedHistory>,
     )>,
 ) {
     let Some((view_binding, settings_binding)) = bindings.uniforms() else {
         return;
     };
-    let layout = bindings
-        .pipeline_cache
-        .get_bind_group_layout(&pipelines.layout);
-    for (entity, resources, prepass, ssao_resources) in &views {
+    let cache = &bindings.pipeline_cache;
+    let layout = cache.get_bind_group_layout(&pipelines.layout);
+    let history_layout = cache.get_bind_group_layout(&pipelines.history_layout);
+    for (entity, resources, prepass, ssao_resources, history) in &views {
         let (Some(intermediate), Some(depth), Some(ao)) = (
             resources.blur_intermediate.as_ref(),
             prepass.depth_view(),
@@ -138,23 +167,34 @@ fn prepare_blur_bind_groups(
             continue;
         };
         let bind_group = |input: &TextureView, output: &TextureView| {
-            bindings.device.create_bind_group(
-                "multilayer_ssao_blur_bind_group",
-                &layout,
-                &BindGroupEntries::sequential((
-                    view_binding.clone(),
-                    settings_binding.clone(),
-                    depth,
-                    input,
-                    output,
-                )),
-            )
+            let entries = (
+                view_binding.clone(),
+                settings_binding.clone(),
+                depth,
+                input,
+                output,
+            );
+            match history {
+                Some(AccumulatedHistory(history)) => bindings.device.create_bind_group(
+                    "multilayer_ssao_blur_history_bind_group",
+                    &history_layout,
+                    &BindGroupEntries::sequential((
+                        entries.0, entries.1, entries.2, entries.3, entries.4, history,
+                    )),
+                ),
+                None => bindings.device.create_bind_group(
+                    "multilayer_ssao_blur_bind_group",
+                    &layout,
+                    &BindGroupEntries::sequential(entries),
+                ),
+            }
         };
         let horizontal = bind_group(ao, &intermediate.default_view);
         let vertical = bind_group(&intermediate.default_view, ao);
         commands.entity(entity).insert(BlurBindGroups {
             horizontal,
             vertical,
+            follows_history: history.is_some(),
         });
     }
 }
@@ -168,9 +208,10 @@ pub(crate) fn blur(
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_groups) = view.into_inner();
+    let variant = bind_groups.follows_history as usize;
     let (Some(horizontal), Some(vertical)) = (
-        pipeline_cache.get_compute_pipeline(pipelines.horizontal),
-        pipeline_cache.get_compute_pipeline(pipelines.vertical),
+        pipeline_cache.get_compute_pipeline(pipelines.passes[0][variant]),
+        pipeline_cache.get_compute_pipeline(pipelines.passes[1][variant]),
     ) else {
         return;
     };

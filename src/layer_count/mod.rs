@@ -112,6 +112,8 @@ impl LayerCoverage {
         settings: &MultiLayerSsao,
     ) -> (MultiLayerSsao, u32) {
         let mut settings = settings.clamped();
+        // Layers the estimator does not read are not captured.
+        settings.layers.count = settings.layers.count.min(settings.estimator.layers_read());
         if !settings.layers.auto_count {
             let layers = settings.layers.count;
             return (settings, layers);

@@ -5,7 +5,7 @@
 
 #import bevy_multilayer_ssao::common::{ViewRay, view_ray}
 #import bevy_multilayer_ssao::occlusion::bindings::{view, settings}
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, sample_uv}
+#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, sample_uv, unit_stride}
 #import bevy_multilayer_ssao::occlusion::slices::{
     Slice, arc_integral, hemisphere_arc, nth_slice, slice_angle, slice_count, slice_step, slice_sums,
     visibility_of,
@@ -87,7 +87,7 @@ fn occluded_arc(s: Slice, mask: u32) -> f32 {
 fn bitmask_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
     let count = slice_count();
     var sums = vec2<f32>(0.0);
-    for (var i = 0u; i < count; i++) {
+    for (var i = kernel.first_unit; i < count; i += unit_stride()) {
         let s = nth_slice(kernel, i, count);
         var mask = 0u;
         for (var side = 0; side < 2; side++) {
@@ -110,5 +110,5 @@ fn bitmask_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
         }
         sums += slice_sums(s, hemisphere_arc(s) - occluded_arc(s, mask));
     }
-    return visibility_of(sums);
+    return visibility_of(kernel, sums);
 }

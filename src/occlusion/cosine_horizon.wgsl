@@ -4,8 +4,10 @@
 #define_import_path bevy_multilayer_ssao::occlusion::cosine_horizon
 
 #import bevy_multilayer_ssao::common::{SKY_DEPTH, view_position}
-#import bevy_multilayer_ssao::occlusion::bindings::{view, settings, layer_count, layer_depth}
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, sample_uv, settings_angle_bias}
+#import bevy_multilayer_ssao::occlusion::bindings::{view, settings, layer_depth}
+#import bevy_multilayer_ssao::occlusion::kernel::{
+    Kernel, HALF_PI, sample_uv, settings_angle_bias, unit_stride,
+}
 #import bevy_multilayer_ssao::occlusion::slices::{
     Slice, arc_integral, hemisphere_arc, nth_slice, slice_count, slice_step, slice_sums,
     visibility_of,
@@ -33,7 +35,7 @@ fn horizon_cosine(kernel: Kernel, s: Slice, uv: vec2<f32>, depth: f32, low: f32)
 fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
     let count = slice_count();
     var sums = vec2<f32>(0.0);
-    for (var i = 0u; i < count; i++) {
+    for (var i = kernel.first_unit; i < count; i += unit_stride()) {
         let s = nth_slice(kernel, i, count);
         let lowest = s.gamma - HALF_PI;
         let highest = s.gamma + HALF_PI;
@@ -49,16 +51,17 @@ fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f3
                     continue;
                 }
                 let uv = sample_uv(texel);
-                for (var k = 0u; k < layer_count(); k++) {
-                    let depth = layer_depth(texel, k);
-                    if depth <= SKY_DEPTH {
-                        break;
-                    }
-                    if side == 0 {
-                        cos_plus = max(cos_plus, horizon_cosine(kernel, s, uv, depth, low_plus));
-                    } else {
-                        cos_minus = max(cos_minus, horizon_cosine(kernel, s, uv, depth, low_minus));
-                    }
+                // The first layer only (with the border): see `OcclusionEstimator::CosineHorizon`.
+                let depth = layer_depth(texel, 0u);
+                if depth <= SKY_DEPTH {
+                    continue;
+                }
+                let low = select(low_plus, low_minus, side == 1);
+                let cosine = horizon_cosine(kernel, s, uv, depth, low);
+                if side == 0 {
+                    cos_plus = max(cos_plus, cosine);
+                } else {
+                    cos_minus = max(cos_minus, cosine);
                 }
             }
         }
@@ -73,5 +76,5 @@ fn cosine_horizon_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f3
         arc -= arc_integral(h_minus, s.gamma) - arc_integral(bottom, s.gamma);
         sums += slice_sums(s, arc);
     }
-    return visibility_of(sums);
+    return visibility_of(kernel, sums);
 }

@@ -4,7 +4,9 @@
 
 #import bevy_multilayer_ssao::common::{SKY_DEPTH, view_position}
 #import bevy_multilayer_ssao::occlusion::bindings::{view, settings, layer_count, layer_depth}
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, TAU, tangent_sine, step_texel, sample_uv}
+#import bevy_multilayer_ssao::occlusion::kernel::{
+    Kernel, TAU, tangent_sine, step_texel, sample_uv, unit_stride, unit_weight,
+}
 
 // Horizon (HBAO): the occlusion a sample at `uv` with device depth `depth` adds to the
 // horizon `sin_h` of the centre, raising the horizon when it rises above it:
@@ -36,7 +38,7 @@ fn horizon_rise(kernel: Kernel, uv: vec2<f32>, depth: f32, sin_h: ptr<function, 
 fn horizon_occlusion(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
     let inv_size = 1.0 / vec2<f32>(settings.size);
     var occlusion = 0.0;
-    for (var d = 0u; d < settings.directions; d++) {
+    for (var d = kernel.first_unit; d < settings.directions; d += unit_stride()) {
         let angle = (f32(d) + kernel.rotation) * (TAU / f32(settings.directions));
         let dir = vec2<f32>(cos(angle), sin(angle));
         let uv_step = (kernel.pixel_center + dir * kernel.step_px) * inv_size;
@@ -61,5 +63,5 @@ fn horizon_occlusion(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
             }
         }
     }
-    return occlusion / f32(settings.directions);
+    return occlusion * unit_weight(settings.directions);
 }

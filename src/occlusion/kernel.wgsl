@@ -82,6 +82,8 @@ struct Kernel {
     // How far the ray-marched estimator's rays reach, in world units: the radius, or less
     // where the kernel is capped at the viewport's diagonal.
     ray_reach: f32,
+    // The first sample unit this frame evaluates (see `unit_stride`).
+    first_unit: u32,
 }
 
 // Step `index` along `dir` (at step_px · (index + 1 + jitter), so at most
@@ -114,6 +116,21 @@ fn step_texel(
     }
     *reach_px = max(*reach_px, sample_px);
     return true;
+}
+
+// The sample units (slices, directions or rays) a pixel evaluates this frame are
+// `kernel.first_unit`, `kernel.first_unit + unit_stride()`, …: all of them, or one part of
+// a `SampleSpread` cycle.
+fn unit_stride() -> u32 {
+    return max(settings.spread_cycle, 1u);
+}
+
+// The share of the whole set's occlusion that this frame's units carry, `count` units in
+// all: `unit_stride() / count`. Each unit's occlusion is scaled by the cycle, so the mean
+// over a cycle (whose frames evaluate every unit once) is exactly one frame of the whole
+// set, even where the cycle does not divide the units.
+fn unit_weight(count: u32) -> f32 {
+    return f32(unit_stride()) / f32(max(count, 1u));
 }
 
 fn sample_uv(texel: vec2<i32>) -> vec2<f32> {

@@ -118,6 +118,17 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
         interleaved_gradient_noise(grid_center + vec2<f32>(47.0, 17.0)) + settings.noise_offset.y,
     );
     let dither = interleaved_gradient_noise(grid_center + vec2<f32>(23.0, 71.0));
+    // With a `SampleSpread` cycle, the units a pixel evaluates this frame: the cycle's
+    // frame, shifted per pixel, so that neighbours evaluate other units in the same frame
+    // (the accumulation's neighbourhood clamp then sees the range of the whole set, not
+    // one unit's) and each pixel still evaluates every unit once a cycle. (59, 13) is
+    // another arbitrary shift.
+    let cycle = max(settings.spread_cycle, 1u);
+    let unit_shift = min(
+        u32(interleaved_gradient_noise(grid_center + vec2<f32>(59.0, 13.0)) * f32(cycle)),
+        cycle - 1u,
+    );
+    let first_unit = (settings.spread_phase + unit_shift) % cycle;
 
     // The HBAO SDK's step computation, in grid texels. Avoid oversampling when the kernel
     // spans fewer texels than `steps`; divide by steps + 1 so the farthest sample keeps
@@ -150,6 +161,7 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
         num_steps,
         step_px,
         ray_reach,
+        first_unit,
     );
 
     // The farthest sample taken, in full-resolution pixels (sample reach debug view).

@@ -2,7 +2,9 @@
 
 #import bevy_multilayer_ssao::common::clip_w
 #import bevy_multilayer_ssao::occlusion::bindings::{view, settings, GRID_SCALE, grid_size, border_texels}
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, TAU, sample_uv}
+#import bevy_multilayer_ssao::occlusion::kernel::{
+    Kernel, TAU, sample_uv, unit_stride, unit_weight,
+}
 #import bevy_multilayer_ssao::occlusion::intervals::next_interval
 
 // The `RayMarched` estimator: `directions` cosine-distributed rays around the normal, each marched out
@@ -20,7 +22,7 @@ fn ray_marched_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
     let grid = vec2<i32>(grid_size());
     let border = border_texels();
     var blocked = 0u;
-    for (var i = 0u; i < settings.directions; i++) {
+    for (var i = kernel.first_unit; i < settings.directions; i += unit_stride()) {
         // Stratified in the cosine-weighted disk's radius², golden-ratio spread in angle,
         // both rotated per pixel. 0.618… = 1/φ: stepping by it mod 1 spreads azimuths
         // evenly for any count, and with the stratified u1 makes (u1, u2) a Fibonacci
@@ -79,5 +81,5 @@ fn ray_marched_visibility(kernel: Kernel, reach_px: ptr<function, f32>) -> f32 {
             blocked += 1u;
         }
     }
-    return 1.0 - f32(blocked) / f32(settings.directions);
+    return 1.0 - f32(blocked) * unit_weight(settings.directions);
 }

@@ -1,7 +1,7 @@
 #define_import_path bevy_multilayer_ssao::occlusion::slices
 
 #import bevy_multilayer_ssao::occlusion::bindings::settings
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, step_texel}
+#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, HALF_PI, PI, step_texel, unit_stride}
 
 // Slices, which CosineHorizon and VisibilityBitmask walk: each pair of opposite screen
 // directions, with the view vector V, spans a plane through the pixel. Angles θ in it are measured
@@ -83,7 +83,23 @@ fn slice_sums(s: Slice, visible_arc: f32) -> vec2<f32> {
     return s.normal_length * vec2<f32>(max(visible_arc, 0.0), hemisphere_arc(s));
 }
 
-// The visibility of the sums of `slice_sums`: 1 where no slice had a hemisphere.
-fn visibility_of(sums: vec2<f32>) -> f32 {
-    return select(1.0, sums.x / sums.y, sums.y > 0.0);
+// The visibility of the sums of `slice_sums` over the slices this frame evaluated: 1
+// where no slice had a hemisphere. With every slice it is their ratio. With a
+// `SampleSpread` cycle of n frames it is 1 − n · occluded / (the hemisphere sum of all
+// the pixel's slices), occluded being this frame's hemisphere sum less its visible one:
+// linear in each slice's occlusion, so the mean over a cycle (whose frames evaluate
+// every slice once) is exactly the ratio of one frame of the whole set, and a surface
+// nothing occludes stays at 1 every frame.
+fn visibility_of(kernel: Kernel, sums: vec2<f32>) -> f32 {
+    let stride = unit_stride();
+    if stride == 1u {
+        return select(1.0, sums.x / sums.y, sums.y > 0.0);
+    }
+    let count = slice_count();
+    var hemisphere = 0.0;
+    for (var i = 0u; i < count; i++) {
+        hemisphere += slice_sums(nth_slice(kernel, i, count), 0.0).y;
+    }
+    let occluded = max(sums.y - sums.x, 0.0);
+    return select(1.0, 1.0 - f32(stride) * occluded / hemisphere, hemisphere > 0.0);
 }

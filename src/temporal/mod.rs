@@ -43,7 +43,8 @@ use crate::{
     extract::gets_ambient_occlusion,
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::{
-        AoView, AoViewResources, StageBindGroupSystems, ViewCleanupSystems, remove_without_ao_view,
+        AccumulatedHistory, AoView, AoViewResources, StageBindGroupSystems, ViewCleanupSystems,
+        remove_without_ao_view,
     },
     view_resources::{storage_texture_descriptor, viewport_size},
 };
@@ -88,6 +89,7 @@ fn finish(render_app: &mut SubApp) {
             (
                 remove_without_ao_view::<TemporalHistory>.in_set(ViewCleanupSystems),
                 remove_without_ao_view::<TemporalBindGroups>.in_set(ViewCleanupSystems),
+                remove_without_ao_view::<AccumulatedHistory>.in_set(ViewCleanupSystems),
                 prepare_temporal_history.in_set(RenderSystems::PrepareResources),
                 prepare_temporal_bind_groups.in_set(StageBindGroupSystems),
             ),
@@ -313,7 +315,7 @@ fn prepare_temporal_history(
             if history.is_some() {
                 commands
                     .entity(entity)
-                    .remove::<(TemporalHistory, TemporalBindGroups)>();
+                    .remove::<(TemporalHistory, TemporalBindGroups, AccumulatedHistory)>();
             }
             continue;
         };
@@ -340,6 +342,9 @@ fn prepare_temporal_history(
         history.uniform.write_buffer(&device, &queue);
         history.key = key;
         history.camera_position = position;
+        commands.entity(entity).insert(AccumulatedHistory(
+            history.textures[history.written].1.clone(),
+        ));
         if let Some(history) = fresh {
             commands.entity(entity).insert(history);
         }

@@ -15,7 +15,7 @@
 //     z, w: the world normal, octahedral, 12 bits a coordinate (about 0.05°), and the
 //        frames the AO averages (0: no history) in the low 4 bits of each.
 
-#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, clip_w, view_position}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, clip_w, history_frames, view_position}
 
 #ifdef TEMPORAL_ACCUMULATE
 #import bevy_render::view::View
@@ -90,7 +90,7 @@ struct History {
 }
 
 fn history_from_texel(t: vec4<u32>) -> History {
-    let frames = (t.z & 15u) | ((t.w & 15u) << 4u);
+    let frames = history_frames(t);
     let octahedral = vec2<f32>(f32(t.z >> 4u), f32(t.w >> 4u)) / 4095.0;
     return History(f32(t.x) / 65535.0, frames, octahedral_decode(octahedral), decode_plane_offset(t.y));
 }

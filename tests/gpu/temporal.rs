@@ -3,7 +3,7 @@
 use bevy::{prelude::*, render::camera::TemporalJitter};
 use bevy_multilayer_ssao::{
     AoBlur, AoDebugView, AoResolution, LayerBorder, MultiLayerSsao, OcclusionEstimator,
-    ResetAoHistory,
+    ResetAoHistory, SampleSpread,
     reference::{Estimator, ReferenceSettings},
 };
 
@@ -194,6 +194,8 @@ pub fn accumulation_converges_on_a_still_camera(h: &mut Harness) {
 pub fn camera_cut_starts_from_the_frame(h: &mut Harness) {
     let settings = MultiLayerSsao {
         temporal_frames: 16,
+        // The whole set every frame, as the single-frame twin takes it.
+        sample_spread: SampleSpread::Off,
         ..MultiLayerSsao::default()
     };
     let scene = scenes::pole_before_crease();
@@ -320,6 +322,9 @@ fn noisy_accumulation() -> MultiLayerSsao {
         },
         resolution: AoResolution::Full,
         temporal_frames: 16,
+        // Every frame the whole set, as the single-frame twin takes it, whatever the
+        // estimator (`spread_cycle_equals_one_frame_of_the_whole_set` tests the spread).
+        sample_spread: SampleSpread::Off,
         ..MultiLayerSsao::default()
     }
 }
@@ -901,4 +906,101 @@ pub fn accumulation_toggled_and_resized_for_a_hundred_frames(h: &mut Harness) {
         "{count} history textures ({bytes} bytes) left after switching accumulation off"
     );
     h.assert_no_render_errors("accumulation switched off");
+}
+
+/// With the sample set spread over frames ([`SampleSpread::Auto`], the default: the
+/// default's 4 directions are 2 slices, one a frame), one cycle integrates exactly one
+/// frame of the whole set: each frame's AO is 1 − 2 · its slice's occlusion share
+/// (`visibility_of` in `slices.wgsl`), so the two frames' mean is the whole set's
+/// visible-to-hemisphere ratio, for every pixel whose frames were not clipped at 0.
+///
+/// Three cameras of one pose, blur off, at full resolution: one without accumulation with
+/// `TemporalJitter` (the whole set, with the noise pattern of the cycle's first frame),
+/// one accumulating, and one accumulating whose history is dropped every frame (each
+/// frame's own part). The cycle starts at a frame whose count is a multiple of 2. The
+/// tolerance is rounding only: each part went through the unorm16 history and an
+/// `R16Float` write ([`accumulation_rounding`] of one frame), and the whole set through
+/// one `R16Float` write (one step, 2⁻¹¹), halved and summed for the mean:
+/// `accumulation_rounding(1) + 2⁻¹¹`. Not vacuous: a part differs from the whole by ten
+/// times that somewhere. The accumulating camera's second frame is the parts' mean
+/// wherever the neighbourhood clamp left the first part alone (it lies in the second
+/// part's 3 × 3 range), within [`accumulation_rounding`] of two frames.
+pub fn spread_cycle_equals_one_frame_of_the_whole_set(h: &mut Harness) {
+    use bevy::diagnostic::FrameCount;
+    const CYCLE: u32 = 2;
+    let settings = MultiLayerSsao {
+        blur: AoBlur::OFF,
+        resolution: AoResolution::Full,
+        temporal_frames: 16,
+        ..MultiLayerSsao::default()
+    };
+    assert_eq!(settings.sample_spread, SampleSpread::Auto);
+    let shot = Shot::new(scenes::corner()).ssao(Some(settings));
+    let size = shot.size;
+    let parts_shot = Shot {
+        ssao: shot.ssao.clone(),
+        ..Shot::new(shot.scene.clone()).size(size.x, size.y)
+    };
+    let (accumulating, whole) = with_single_frame_twin(h, shot);
+    let target = h.new_target(size);
+    let parts = h.spawn_camera(&parts_shot, target);
+    h.step(3);
+    h.settle();
+    // The frame the next update renders has the count that update's `Last` sets: one more.
+    while (h.world_mut().resource::<FrameCount>().0 + 1) % CYCLE != 0 {
+        h.step(1);
+    }
+    h.world_mut()
+        .entity_mut(accumulating)
+        .insert(ResetAoHistory);
+    h.world_mut().entity_mut(parts).insert(ResetAoHistory);
+    let frames = h.read_ao_frames_watching(&[whole, parts, accumulating], 2, |h| {
+        h.world_mut().entity_mut(parts).insert(ResetAoHistory);
+    });
+    let (whole, first, second, accumulated) =
+        (&frames[0][0], &frames[0][1], &frames[1][1], &frames[1][2]);
+    let tolerance = accumulation_rounding(1) + 2f32.powi(-11);
+    let (mut compared, mut clipped, mut worst, mut part_change) = (0, 0, 0.0f32, 0.0f32);
+    let (mut unclamped, mut worst_accumulated) = (0, 0.0f32);
+    let width = size.x as usize;
+    for i in 0..whole.len() {
+        part_change = part_change.max((first[i] - whole[i]).abs());
+        if first[i] <= 0.0 || second[i] <= 0.0 {
+            clipped += 1;
+            continue;
+        }
+        compared += 1;
+        let mean = 0.5 * (first[i] + second[i]);
+        worst = worst.max((mean - whole[i]).abs());
+        let (x, y) = ((i % width) as i64, (i / width) as i64);
+        let (mut low, mut high) = (second[i], second[i]);
+        for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
+            let (nx, ny) = (x + dx, y + dy);
+            if nx >= 0 && ny >= 0 && nx < size.x as i64 && ny < size.y as i64 {
+                let v = second[ny as usize * width + nx as usize];
+                low = low.min(v);
+                high = high.max(v);
+            }
+        }
+        if (low..=high).contains(&first[i]) {
+            unclamped += 1;
+            worst_accumulated = worst_accumulated.max((accumulated[i] - mean).abs());
+        }
+    }
+    println!(
+        "    one cycle against the whole set: largest difference {worst:.2e} over {compared} pixels ({clipped} clipped at 0), bound {tolerance:.2e}; a part differs by up to {part_change:.3}; accumulated against the parts' mean {worst_accumulated:.2e} over {unclamped} unclamped pixels"
+    );
+    assert!(
+        worst <= tolerance,
+        "one spread cycle differs from one frame of the whole set by {worst} (bound {tolerance})"
+    );
+    assert!(
+        part_change > 10.0 * tolerance,
+        "each frame evaluated the whole set (a part differs from it by only {part_change})"
+    );
+    assert!(
+        worst_accumulated <= accumulation_rounding(2),
+        "the accumulated AO differs from the parts' mean by {worst_accumulated} where the clamp was inactive"
+    );
+    h.assert_no_render_errors("spread cycle");
 }
