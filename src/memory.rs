@@ -99,7 +99,7 @@ impl MultiLayerSsao {
         if size.x == 0 || size.y == 0 {
             return AoGpuMemory::default();
         }
-        let settings = self.clamped();
+        let settings = self.rendered();
         let texel = format.bytes_per_texel();
         // Each stage counts what it allocates, beside its texture descriptors.
         let plugin = crate::view_resources::texture_bytes(&settings, debug_view, viewport, texel)

@@ -53,7 +53,8 @@ use bevy::{
 ///
 /// # Cost
 ///
-/// The AO pass costs about `directions × steps` depth fetches per pixel (times the
+/// The AO pass costs about `directions × steps` depth fetches per pixel (divided by the
+/// [`sample_spread`](Self::sample_spread) cycle while accumulating; times the
 /// number of [`layers`](DepthLayers::count)), with more arithmetic per fetch for the
 /// bitmask and ray-marched [`estimator`](Self::estimator)s; the blur
 /// `2 × (2 × radius + 1)` fetches per pixel (see [`AoBlur`]). The pass reads the depth
@@ -170,19 +171,21 @@ pub struct MultiLayerSsao {
 ///
 /// The set's units are its slices for `CosineHorizon` and `VisibilityBitmask` (pairs of
 /// opposite directions), its directions for `Horizon` and its rays for `RayMarched`. A
-/// spread over `n` frames is a cycle: frame `f` evaluates the units `i` with
-/// `i ≡ f (mod n)`, at the rotation and step jitter of the cycle's first frame, and the
-/// next cycle moves the noise pattern (as without spreading, once a frame). Over a cycle
-/// every unit is evaluated once, so the history integrates one frame of the whole set
-/// every `n` frames: where the units' weights are equal (HBAO's directions, the rays, and
-/// slices of a surface facing the camera) the mean of a cycle is exactly one frame of the
-/// whole set; elsewhere each slice weighs alike, where one frame of the whole set weighs
-/// them by the hemisphere the normal projects onto each. A frame's AO is each unit's own
-/// estimate, so a surface nothing occludes stays at 1 every frame.
+/// spread over `n` frames is a cycle: in frame `f` a pixel evaluates the units `i` with
+/// `i ≡ f + s (mod n)`, `s` a per-pixel shift (so that neighbours evaluate other units,
+/// and the accumulation's neighbourhood clamp sees the range of the whole set), at the
+/// rotation and step jitter of the cycle's first frame; the next cycle moves the noise
+/// pattern, as accumulation without spreading does every frame. Each frame's occlusion
+/// is its units' share scaled by `n` (for the slice estimators, `1 − n · occluded /
+/// hemisphere`, the hemisphere summed over all the pixel's slices), so the mean of a
+/// cycle is exactly one frame of the whole set, and a surface nothing occludes stays at 1
+/// every frame. A frame whose scaled occlusion exceeds 1 (a slice hiding most of the
+/// hemisphere while the others hide little) is clipped to black, which biases that
+/// pixel's cycle toward bright.
 ///
-/// Costs `1 / n` of the AO pass's samples per frame. The noise of a frame grows by up to
-/// `√n`: the [blur](AoBlur) is as wide as configured where a pixel's history is short,
-/// and narrows as it grows.
+/// Costs `1 / n` of the AO pass's samples per frame; the per-frame noise grows, which the
+/// [blur](AoBlur) absorbs: it is as wide as configured where a pixel's history is short,
+/// and narrows as `σ √(n / frames)` as it grows.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[reflect(Default, Debug, PartialEq, Clone)]
 pub enum SampleSpread {
@@ -193,8 +196,7 @@ pub enum SampleSpread {
     #[default]
     Auto,
     /// A cycle of this many frames, each evaluating every `n`-th unit; at most one frame
-    /// per unit is used. Range: [`FRAMES_RANGE`](Self::FRAMES_RANGE), `1..=32`. The mean
-    /// of a cycle is one frame of the whole set only where `n` divides the units.
+    /// per unit is used. Range: [`FRAMES_RANGE`](Self::FRAMES_RANGE), `1..=32`.
     Frames(u32),
 }
 
@@ -1027,6 +1029,16 @@ impl MultiLayerSsao {
         self.clamp_reporting(|_| {})
     }
 
+    /// The settings a camera renders with: [`clamped`](Self::clamped), and without the
+    /// layers its estimator does not read ([`OcclusionEstimator::layers_read`]), which
+    /// are not captured. The layer count of the [automatic count](DepthLayers::auto_count)
+    /// is applied on top of this, per frame.
+    pub(crate) fn rendered(&self) -> Self {
+        let mut settings = self.clamped();
+        settings.layers.count = settings.layers.count.min(settings.estimator.layers_read());
+        settings
+    }
+
     /// The settings clamped into range by the one table of fields ([`F32_FIELDS`],
     /// [`U32_FIELDS`]), every field outside its range reported on the way.
     /// [`validate`](Self::validate) and [`clamped`](Self::clamped) (and through it the
@@ -1402,6 +1414,37 @@ mod tests {
             err.to_string()
                 .contains("`radius` = -1 is outside 0.000001..=1000000")
         );
+    }
+
+    /// A cycle has one frame per unit (`Auto`), at most one per unit (`Frames`), or one
+    /// (`Off`): slices for the slice estimators (odd direction counts rounded up),
+    /// directions otherwise.
+    #[test]
+    fn spread_cycles_count_the_units() {
+        let with = |estimator, directions, sample_spread| {
+            MultiLayerSsao {
+                estimator,
+                directions,
+                sample_spread,
+                ..MultiLayerSsao::BALANCED
+            }
+            .spread_cycle()
+        };
+        let (cosine, horizon) = (
+            OcclusionEstimator::COSINE_HORIZON,
+            OcclusionEstimator::HORIZON,
+        );
+        assert_eq!(with(cosine, 4, SampleSpread::Auto), 2);
+        assert_eq!(with(cosine, 5, SampleSpread::Auto), 3);
+        assert_eq!(with(horizon, 4, SampleSpread::Auto), 4);
+        assert_eq!(
+            with(OcclusionEstimator::RAY_MARCHED, 7, SampleSpread::Auto),
+            7
+        );
+        assert_eq!(with(cosine, 8, SampleSpread::Frames(3)), 3);
+        assert_eq!(with(cosine, 4, SampleSpread::Frames(32)), 2);
+        assert_eq!(with(horizon, 4, SampleSpread::Off), 1);
+        assert_eq!(MultiLayerSsao::TEMPORAL.spread_cycle(), 4);
     }
 
     #[test]

@@ -37,6 +37,15 @@ pub(crate) const BEVY_HIGH: &str = "bevy_high";
 const AUTO_L8: &str = "auto_l8";
 const SP_AUTO_L8: &str = "sp_auto_l8";
 
+/// What the layer and capture rows (`lN`, `sp_lN`, `auto_l8`, …) measure: the default
+/// preset's samples with the [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask)
+/// estimator, which counts what the layers occupy (the default estimator reads only the
+/// first layer, so its layer rows, `cosine_horizon_lN`, capture none).
+pub(crate) const LAYER_BASE: MultiLayerSsao = MultiLayerSsao {
+    estimator: OcclusionEstimator::VISIBILITY_BITMASK,
+    ..MultiLayerSsao::BALANCED
+};
+
 /// The still frames after which the temporal rows are measured.
 pub(crate) const TEMPORAL_STILL_FRAMES: [u32; 4] = [1, 4, 16, 64];
 
@@ -209,8 +218,7 @@ fn push_presets(configs: &mut Vec<Config>) {
     configs.extend([
         Config::ours("fast", MultiLayerSsao::FAST, &[Group::Presets]),
         // The default preset, which the layers, the captures, the temporal rows and the
-        // estimators are compared with (it is `l1` and the default estimator's one-layer
-        // row).
+        // estimators are compared with (it is the default estimator's one-layer row).
         Config::ours(
             BALANCED,
             MultiLayerSsao::BALANCED,
@@ -319,9 +327,6 @@ fn push_footprint(configs: &mut Vec<Config>) {
 fn push_layers(configs: &mut Vec<Config>) {
     for layers in LAYER_COUNTS {
         for (suffix, border) in BORDERS {
-            if layers == 1 && border == LayerBorder::NONE {
-                continue;
-            }
             let mut groups = vec![Group::Layers, Group::Capture];
             if ESTIMATOR_LAYER_COUNTS.contains(&layers) {
                 groups.push(Group::Estimators);
@@ -332,9 +337,9 @@ fn push_layers(configs: &mut Vec<Config>) {
                     layers: DepthLayers {
                         count: layers,
                         border,
-                        ..MultiLayerSsao::BALANCED.layers
+                        ..LAYER_BASE.layers
                     },
-                    ..MultiLayerSsao::BALANCED
+                    ..LAYER_BASE
                 },
                 &groups,
             ));
@@ -359,9 +364,9 @@ fn push_capture(configs: &mut Vec<Config>) {
                         count: layers,
                         border,
                         capture: LayerCapture::SinglePass,
-                        ..MultiLayerSsao::BALANCED.layers
+                        ..LAYER_BASE.layers
                     },
-                    ..MultiLayerSsao::BALANCED
+                    ..LAYER_BASE
                 },
                 &[Group::Capture],
             ));
@@ -383,9 +388,9 @@ fn push_capture(configs: &mut Vec<Config>) {
                             auto_count: true,
                             border,
                             capture: layer_capture,
-                            ..MultiLayerSsao::BALANCED.layers
+                            ..LAYER_BASE.layers
                         },
-                        ..MultiLayerSsao::BALANCED
+                        ..LAYER_BASE
                     },
                     &[Group::Capture],
                 )
@@ -441,9 +446,9 @@ fn push_layer_comparisons(configs: &mut Vec<Config>) {
         MultiLayerSsao {
             layers: DepthLayers {
                 border: LayerBorder::Pixels(2),
-                ..MultiLayerSsao::BALANCED.layers
+                ..LAYER_BASE.layers
             },
-            ..MultiLayerSsao::BALANCED
+            ..LAYER_BASE
         },
         &[Group::Layers, Group::Capture],
     ));
@@ -468,9 +473,8 @@ fn push_estimators(configs: &mut Vec<Config>) {
     // without and with the border (the default estimator's rows are `balanced` and `lN`).
     // The horizon estimator gets the HBAO SDK's angle bias and falloff, as the seed had;
     // the bitmask and the ray marcher their constants' thickness (the presets' 0.25).
-    let default_estimator = MultiLayerSsao::BALANCED.estimator;
     for estimator in OcclusionEstimator::ALL {
-        if same_estimator(estimator, default_estimator) {
+        if same_estimator(estimator, LAYER_BASE.estimator) {
             continue;
         }
         let base = match estimator {
@@ -482,6 +486,10 @@ fn push_estimators(configs: &mut Vec<Config>) {
         };
         for layers in ESTIMATOR_LAYER_COUNTS {
             for (suffix, border) in BORDERS {
+                // The default preset is its estimator's one-layer row.
+                if estimator_config_name(estimator, layers, suffix) == BALANCED {
+                    continue;
+                }
                 configs.push(Config::ours(
                     estimator_config_name(estimator, layers, suffix),
                     MultiLayerSsao {
@@ -607,19 +615,22 @@ pub(crate) fn same_estimator(a: OcclusionEstimator, b: OcclusionEstimator) -> bo
 
 /// The name of the row with `estimator` on the default preset with `layers` layers and the
 /// border of `border_suffix` (see [`BORDERS`]): `<estimator>_l<N><suffix>`, except for the
-/// default preset's own estimator, whose rows are `balanced` (one layer, no border) and
-/// `l<N><suffix>`.
+/// default preset itself (`balanced`, one layer and no border) and for the layer rows'
+/// estimator ([`LAYER_BASE`]), whose rows are `l<N><suffix>`.
 pub(crate) fn estimator_config_name(
     estimator: OcclusionEstimator,
     layers: u32,
     border_suffix: &str,
 ) -> String {
-    if !same_estimator(estimator, MultiLayerSsao::BALANCED.estimator) {
-        format!("{}_l{layers}{border_suffix}", estimator.name())
-    } else if layers == 1 && border_suffix.is_empty() {
+    if same_estimator(estimator, LAYER_BASE.estimator) {
+        format!("l{layers}{border_suffix}")
+    } else if same_estimator(estimator, MultiLayerSsao::BALANCED.estimator)
+        && layers == 1
+        && border_suffix.is_empty()
+    {
         BALANCED.into()
     } else {
-        format!("l{layers}{border_suffix}")
+        format!("{}_l{layers}{border_suffix}", estimator.name())
     }
 }
 

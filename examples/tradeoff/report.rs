@@ -17,8 +17,9 @@ use crate::{
     args::Args,
     configs::{
         BALANCED, BEVY_HIGH, COSINE_TUNING_ANGLE_BIASES, COSINE_TUNING_FALLOFFS, FULL, Group, HALF,
-        KEEP_PREFIX, QUALITY, QUALITY_L1, Role, TEMPORAL_STILL_FRAMES, cosine_tuning_name,
-        estimator_config_name, in_group, role_of, same_estimator, temporal_name,
+        KEEP_PREFIX, QUALITY, QUALITY_L1, Role, TEMPORAL_PRESET, TEMPORAL_STILL_FRAMES,
+        cosine_tuning_name, estimator_config_name, in_group, role_of, same_estimator,
+        temporal_name,
     },
     rows::{BEVY_AO_ESTIMATOR, Row},
     runner::{BEVY_SSAO_RADIUS, MEASURED_FRAMES, Strip, WARMUP_FRAMES, write_or_warn},
@@ -96,6 +97,7 @@ pub(crate) fn write_report(
     write_estimator_table(&mut md, rows);
     write_cosine_tuning_table(&mut md, rows);
     write_temporal_tables(&mut md, rows, temporal);
+    write_temporal_preset_table(&mut md, rows);
     let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
     for strip in strips {
         let relative = strip
@@ -198,8 +200,11 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
     let _ = writeln!(md, "\n## Depth layers and border\n");
     let _ = writeln!(
         md,
-        "The default preset with N layers, without a border and with `border = Auto`. `peel` is the peel stage's GPU time, \
-         `prepass` Bevy's depth prepass in the same frames; `peel / layer` is the peel's time per layer as a multiple of the prepass.\n"
+        "The default preset's samples with the `VisibilityBitmask` estimator (the default estimator reads only the first \
+         layer: its rows are `cosine_horizon_lN` in the estimator table) and N layers, without a border and with \
+         `border = Auto`. `peel` is the layers' capture's GPU time (the reach bounds, the peel and the automatic count), \
+         `prepass` Bevy's depth prepass in the same frames; `peel / layer` is the capture's time per layer as a multiple \
+         of the prepass.\n"
     );
     let _ = writeln!(
         md,
@@ -207,7 +212,7 @@ fn write_layer_table(md: &mut String, rows: &[Row]) {
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for row in layered {
-        let peel = row.stage_ms.first().copied().flatten();
+        let peel = row.capture_ms();
         let per_layer = match (peel, row.prepass_ms) {
             (Some(peel), Some(prepass)) if prepass > 0.0 => {
                 format!("{:.2}", peel / row.layers as f64 / prepass)
@@ -260,7 +265,7 @@ fn write_capture_table(md: &mut String, rows: &[Row]) {
         let balanced = find_row(&ours, &single.scene, BALANCED).and_then(|r| r.gpu_ms);
         let times = |r: &Row| {
             let total = r.gpu_ms.zip(balanced).map(|(t, b)| t / b);
-            (r.stage_ms.first().copied().flatten(), total)
+            (r.capture_ms(), total)
         };
         let (peeled_capture, peeled_total) = times(peeled);
         let (single_capture, single_total) = times(single);
@@ -327,7 +332,7 @@ fn write_skip_table(md: &mut String, rows: &[Row]) {
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for (skipped, kept) in pairs {
-        let capture = |r: &Row| r.stage_ms.first().copied().flatten();
+        let capture = |r: &Row| r.capture_ms();
         let in_use = |r: &Row| {
             r.layers_in_use
                 .map_or_else(|| "–".into(), |v| format!("{v:.0}"))
@@ -350,6 +355,81 @@ fn write_skip_table(md: &mut String, rows: &[Row]) {
             skipped.metrics.rmse,
             kept.metrics.rmse,
             skipped.metrics.rmse - kept.metrics.rmse,
+        );
+    }
+}
+
+/// The temporal preset (`MultiLayerSsao::TEMPORAL`) on a still camera, against its goals:
+/// after 16 frames at or below `quality`'s RMSE, after 4 at or below `balanced`'s, at one
+/// layer without a border at or below `quality_l1`'s; per frame, without the layers'
+/// capture, at most 1.2 × `balanced`'s GPU time, and the capture at most one depth prepass
+/// of the same frames.
+fn write_temporal_preset_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let name = |frames: u32| format!("{TEMPORAL_PRESET}_n{frames}");
+    let one_layer = format!("{TEMPORAL_PRESET}_l1_n16");
+    let scenes: Vec<String> = scene_names(&ours)
+        .into_iter()
+        .filter(|scene| find_row(&ours, scene, &name(16)).is_some())
+        .collect();
+    if scenes.is_empty() {
+        return;
+    }
+    let rmse = |r: Option<&Row>| r.map_or_else(|| "–".into(), |r| format!("{:.4}", r.metrics.rmse));
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let at_most = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) if a <= b => "yes",
+        (Some(_), Some(_)) => "no",
+        _ => "–",
+    };
+    let _ = writeln!(md, "\n## The temporal preset: still camera\n");
+    let _ = writeln!(
+        md,
+        "`MultiLayerSsao::TEMPORAL` read after N frames of a still camera from a reset history (`{TEMPORAL_PRESET}_nN`), \
+         and at one layer without a border after 16 (`l1 n16`), beside `balanced`, `quality` and `quality_l1`. `AO ms` \
+         is the preset's GPU time per frame without the layers' capture, `capture ms` the capture's (reach bounds, peel, \
+         count), `prepass ms` Bevy's depth prepass in the same frames. Goals: n16 ≤ `quality`, n4 ≤ `balanced`, \
+         l1 n16 ≤ `quality_l1` (RMSE); AO ms ≤ 1.2 × `balanced`'s GPU ms; capture ≤ 1 prepass.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | balanced | quality | quality_l1 | n1 | n4 | n16 | n64 | l1 n16 | n16 ≤ quality | n4 ≤ balanced | l1 ≤ quality_l1 | balanced GPU ms | AO ms | AO / balanced | capture ms | prepass ms | capture / prepass |"
+    );
+    let _ = writeln!(md, "|{}", "---|".repeat(18));
+    for scene in &scenes {
+        let find = |config: &str| find_row(&ours, scene, config);
+        let balanced = find(BALANCED);
+        let quality = find(QUALITY);
+        let quality_l1 = find(QUALITY_L1);
+        let n16 = find(&name(16));
+        let value = |r: Option<&Row>| r.map(|r| r.metrics.rmse as f64);
+        let capture = n16.and_then(Row::capture_ms);
+        let ao_ms = n16
+            .and_then(|r| r.gpu_ms)
+            .map(|total| total - capture.unwrap_or(0.0));
+        let balanced_ms = balanced.and_then(|r| r.gpu_ms);
+        let prepass = n16.and_then(|r| r.prepass_ms);
+        let cells: Vec<String> = TEMPORAL_STILL_FRAMES
+            .iter()
+            .map(|&frames| rmse(find(&name(frames))))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {scene} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            rmse(balanced),
+            rmse(quality),
+            rmse(quality_l1),
+            cells.join(" | "),
+            rmse(find(&one_layer)),
+            at_most(value(n16), value(quality)),
+            at_most(value(find(&name(4))), value(balanced)),
+            at_most(value(find(&one_layer)), value(quality_l1)),
+            ms(balanced_ms),
+            ms(ao_ms),
+            ratio_cell(ao_ms.map(|v| v as f32), balanced_ms.map(|v| v as f32)),
+            ms(capture),
+            ms(prepass),
+            ratio_cell(capture.map(|v| v as f32), prepass.map(|v| v as f32)),
         );
     }
 }

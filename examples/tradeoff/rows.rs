@@ -5,7 +5,10 @@
 use std::path::Path;
 
 use bevy::math::UVec2;
-use bevy_multilayer_ssao::reference::{Estimator, metrics};
+use bevy_multilayer_ssao::{
+    diagnostics,
+    reference::{Estimator, metrics},
+};
 
 /// The `ao_estimator` column of Bevy's SSAO rows.
 pub(crate) const BEVY_AO_ESTIMATOR: &str = "bevy";
@@ -46,7 +49,28 @@ pub(crate) struct Row {
     pub(crate) ao_estimator: &'static str,
 }
 
-const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator";
+/// The stages that capture the depth layers: the reach bounds, the peel (or the single
+/// pass) and the automatic count.
+const CAPTURE_SPANS: [&str; 3] = [
+    diagnostics::REACH_SPAN,
+    diagnostics::PEEL_SPAN,
+    diagnostics::LAYER_COUNT_SPAN,
+];
+
+impl Row {
+    /// GPU time of the layers' capture: the stages of [`CAPTURE_SPANS`] that ran (`None`
+    /// where none did: one layer without a border, or Bevy's SSAO).
+    pub(crate) fn capture_ms(&self) -> Option<f64> {
+        diagnostics::AO_SPANS
+            .iter()
+            .zip(&self.stage_ms)
+            .filter(|(span, _)| CAPTURE_SPANS.contains(span))
+            .filter_map(|(_, ms)| *ms)
+            .reduce(|a, b| a + b)
+    }
+}
+
+const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms";
 
 fn opt<T: std::fmt::Display>(value: Option<T>) -> String {
     value.map_or_else(String::new, |v| v.to_string())
@@ -80,8 +104,12 @@ fn csv_line(row: &Row, device: &str) -> String {
         opt(row.refined_fraction.map(|r| format!("{r:.5}"))),
         row.estimator.name().into(),
         format!("\"{}\"", device.replace('"', "'")),
-        // Last, so that the earlier columns keep their positions.
+        // From here on appended, so that the earlier columns keep their positions.
         row.ao_estimator.into(),
+        row.capture_ms()
+            .map_or_else(String::new, |g| format!("{g:.3}")),
+        row.prepass_ms
+            .map_or_else(String::new, |g| format!("{g:.3}")),
     ]
     .join(",")
 }

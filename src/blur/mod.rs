@@ -80,15 +80,14 @@ impl FromWorld for BlurPipelines {
             )
             .to_vec();
             if history {
-                entries.push(
-                    texture_2d(TextureSampleType::Uint)
-                        .build(5, ShaderStages::COMPUTE),
-                );
+                entries.push(texture_2d(TextureSampleType::Uint).build(5, ShaderStages::COMPUTE));
             }
             entries
         };
-        let layout =
-            BindGroupLayoutDescriptor::new("multilayer_ssao_blur_bind_group_layout", &entries(false));
+        let layout = BindGroupLayoutDescriptor::new(
+            "multilayer_ssao_blur_bind_group_layout",
+            &entries(false),
+        );
         let history_layout = BindGroupLayoutDescriptor::new(
             "multilayer_ssao_blur_history_bind_group_layout",
             &entries(true),

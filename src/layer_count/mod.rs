@@ -111,9 +111,7 @@ impl LayerCoverage {
         camera: MainEntity,
         settings: &MultiLayerSsao,
     ) -> (MultiLayerSsao, u32) {
-        let mut settings = settings.clamped();
-        // Layers the estimator does not read are not captured.
-        settings.layers.count = settings.layers.count.min(settings.estimator.layers_read());
+        let mut settings = settings.rendered();
         if !settings.layers.auto_count {
             let layers = settings.layers.count;
             return (settings, layers);

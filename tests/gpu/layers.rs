@@ -15,6 +15,9 @@ use crate::{
     scenes::{self, Panel},
 };
 
+/// The default preset with `layers` layers and `border`, and HBAO's horizons
+/// ([`OcclusionEstimator::HORIZON`]), which read every layer without their facing (the
+/// default estimator reads only the first).
 fn layered(layers: u32, border: LayerBorder) -> MultiLayerSsao {
     MultiLayerSsao {
         layers: DepthLayers {
@@ -22,16 +25,26 @@ fn layered(layers: u32, border: LayerBorder) -> MultiLayerSsao {
             border,
             ..DepthLayers::default()
         },
+        estimator: OcclusionEstimator::HORIZON,
         ..MultiLayerSsao::default()
     }
 }
 
-/// The metrics of 1 and 3 layers (default preset, no border) with a pole before a crease.
+/// The bitmask, the estimator that counts what the layers occupy, with `layers` layers
+/// and no border, otherwise the default preset.
+fn bitmask_layers(layers: u32) -> MultiLayerSsao {
+    MultiLayerSsao {
+        estimator: OcclusionEstimator::VISIBILITY_BITMASK,
+        ..layered(layers, LayerBorder::NONE)
+    }
+}
+
+/// The metrics of 1 and 3 layers ([`bitmask_layers`]) with a pole before a crease.
 fn pillar_metrics(h: &mut Harness) -> (Metrics, Metrics) {
     let (frames, reference) = render_with_reference(
         h,
         scenes::pole_before_crease(),
-        &[layered(1, LayerBorder::NONE), layered(3, LayerBorder::NONE)],
+        &[bitmask_layers(1), bitmask_layers(3)],
     );
     let bands = Bands::new(&reference);
     let one = metrics::compare(&frames[0], &reference, &bands);
@@ -64,7 +77,7 @@ pub fn three_layers_reduce_the_halo(h: &mut Harness) {
     let (frames, reference) = render_with_reference(
         h,
         scenes::pole_before_crease(),
-        &[layered(1, LayerBorder::NONE), layered(3, LayerBorder::NONE)],
+        &[bitmask_layers(1), bitmask_layers(3)],
     );
     let halo = Bands::new(&reference).halo;
     let (gain, standard_error) = mse_difference(&frames[0], &frames[1], &reference, &halo);
@@ -731,7 +744,7 @@ pub fn single_pass_keeps_the_nearest_surfaces(h: &mut Harness) {
     let eye_distance = scenes::stacked_panels().eye.z;
     let kept = [0, 2, 3].map(|panel| eye_distance + scenes::STACKED_PANEL_DEPTHS[panel]);
     for estimator in [
-        OcclusionEstimator::COSINE_HORIZON,
+        OcclusionEstimator::HORIZON,
         OcclusionEstimator::VISIBILITY_BITMASK,
     ] {
         // Every surface is a candidate here: the panel 0.6 behind the first is out of the
@@ -800,7 +813,7 @@ pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
     );
     for (estimator, expected) in [
         (
-            OcclusionEstimator::COSINE_HORIZON,
+            OcclusionEstimator::HORIZON,
             [Some(depth(0)), Some(depth(2)), None, None],
         ),
         (
@@ -826,7 +839,7 @@ pub fn skipping_unreachable_surfaces_drops_the_far_panels(h: &mut Harness) {
 /// visible point's reach high up the wall).
 pub fn skipping_unreachable_surfaces_keeps_the_ao(h: &mut Harness) {
     for estimator in [
-        OcclusionEstimator::COSINE_HORIZON,
+        OcclusionEstimator::HORIZON,
         OcclusionEstimator::VISIBILITY_BITMASK,
     ] {
         for layer_capture in [LayerCapture::DepthPeeling, LayerCapture::SinglePass] {
@@ -1092,6 +1105,8 @@ fn auto_count(layer_capture: LayerCapture) -> MultiLayerSsao {
             capture: layer_capture,
             ..DepthLayers::default()
         },
+        // Reads every layer, without facing.
+        estimator: OcclusionEstimator::HORIZON,
         ..MultiLayerSsao::default()
     }
 }

@@ -148,7 +148,11 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
     ),
     (
         "blur/blur.wgsl",
-        &[AO_FORMAT, optional!(Flag("BLUR_HORIZONTAL"))],
+        &[
+            AO_FORMAT,
+            optional!(Flag("BLUR_HORIZONTAL")),
+            optional!(Flag("BLUR_FOLLOWS_HISTORY")),
+        ],
     ),
     (
         "temporal/temporal.wgsl",

@@ -1078,6 +1078,14 @@ fn expected_allocations(
     viewport: URect,
     texel: u64,
 ) -> Vec<ExpectedAllocation> {
+    // The layers the estimator does not read are not captured.
+    let settings = &MultiLayerSsao {
+        layers: DepthLayers {
+            count: settings.layers.count.min(settings.estimator.layers_read()),
+            ..settings.layers
+        },
+        ..settings.clone()
+    };
     let size = viewport.size();
     let half = (size + UVec2::ONE) / 2;
     // Bevy's `prepare_ssao_textures`: the AO reaches its PBR through these.
@@ -1258,7 +1266,21 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             Some((UVec2::new(3, 0), UVec2::new(151, 89))),
         ),
         (
-            "full resolution, 3 layers, 7 px border",
+            "full resolution, 3 layers, 7 px border, HBAO",
+            MultiLayerSsao {
+                layers: DepthLayers {
+                    count: 3,
+                    border: LayerBorder::Pixels(7),
+                    ..default()
+                },
+                resolution: AoResolution::Full,
+                ..with_estimator(OcclusionEstimator::HORIZON)
+            },
+            None,
+        ),
+        (
+            // The cosine horizon reads one layer: one is captured, with the border.
+            "full resolution, 3 layers asked of the cosine horizon, 7 px border",
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 3,
@@ -1271,14 +1293,14 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
             None,
         ),
         (
-            "dual resolution, 2 layers, auto border",
+            "dual resolution, 2 layers, auto border, HBAO",
             MultiLayerSsao {
                 layers: DepthLayers {
                     count: 2,
                     border: LayerBorder::Auto,
                     ..default()
                 },
-                ..default()
+                ..with_estimator(OcclusionEstimator::HORIZON)
             },
             Some((UVec2::new(3, 0), UVec2::new(151, 89))),
         ),
@@ -1399,7 +1421,7 @@ pub fn gpu_memory_with_automatic_layers(h: &mut Harness) {
             ..default()
         },
         resolution: AoResolution::Full,
-        ..default()
+        ..with_estimator(OcclusionEstimator::HORIZON)
     };
     h.spawn_scene(scenes::corner(), size, 0.0);
     h.step(CACHE_FRAMES);

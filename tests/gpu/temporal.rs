@@ -947,7 +947,7 @@ pub fn spread_cycle_equals_one_frame_of_the_whole_set(h: &mut Harness) {
     h.step(3);
     h.settle();
     // The frame the next update renders has the count that update's `Last` sets: one more.
-    while (h.world_mut().resource::<FrameCount>().0 + 1) % CYCLE != 0 {
+    while !(h.world_mut().resource::<FrameCount>().0 + 1).is_multiple_of(CYCLE) {
         h.step(1);
     }
     h.world_mut()
