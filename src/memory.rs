@@ -198,12 +198,14 @@ mod tests {
         };
         let memory = dual.gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float);
         assert_eq!(memory.plugin, 960 * 540 * 14 + 1920 * 1080 * 4 + 20);
+        // HBAO's horizons read every layer (the default estimator reads the first).
         let layered = MultiLayerSsao {
             layers: crate::DepthLayers {
                 count: 3,
                 border: crate::LayerBorder::Pixels(7),
                 ..default()
             },
+            estimator: crate::OcclusionEstimator::HORIZON,
             ..dual.clone()
         };
         // The border rounds up to 8: 3 layers of 1936 × 1096, and 3 of 968 × 548; the
@@ -228,6 +230,22 @@ mod tests {
                 .gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float)
                 .plugin,
             memory.plugin + layers
+        );
+        // The cosine horizon reads the first layer: its 3 layers take one's memory.
+        let cosine = MultiLayerSsao {
+            estimator: crate::OcclusionEstimator::COSINE_HORIZON,
+            ..layered.clone()
+        };
+        let one_layer = MultiLayerSsao {
+            layers: crate::DepthLayers {
+                count: 1,
+                ..cosine.layers
+            },
+            ..cosine.clone()
+        };
+        assert_eq!(
+            cosine.gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float),
+            one_layer.gpu_memory(full_hd(UVec2::ZERO), AoTextureFormat::R16Float)
         );
         let empty = URect::from_corners(UVec2::new(5, 5), UVec2::new(5, 9));
         assert_eq!(
