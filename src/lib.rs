@@ -65,9 +65,11 @@
 //!    depth and normals; in `Dual`, also the list of pixels to refine.
 //! 7. `temporal` ([`MultiLayerSsao::temporal_frames`] above 1): the AO blended into a
 //!    per-camera history reprojected with the motion vectors, where the history comes
-//!    from the pixel's own surface (see [`ResetAoHistory`] for camera cuts).
+//!    from the pixel's own surface (see [`ResetAoHistory`] for camera cuts). The
+//!    occlusion stage then evaluates a part of the sample set each frame
+//!    ([`MultiLayerSsao::sample_spread`]).
 //! 8. `blur`: a depth-aware separable blur (skipped when [`AoBlur::radius`] is 0), on the
-//!    accumulated AO where accumulation is on.
+//!    accumulated AO where accumulation is on, narrowed where a pixel's history is long.
 //! 9. `capture`: copies the final AO into an image, for cameras with [`AoCapture`]
 //!    (after the main pass).
 //! 10. `debug_view`: after tonemapping, shows the AO, the sample reach, the refinement

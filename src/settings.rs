@@ -247,6 +247,14 @@ pub enum OcclusionEstimator {
     /// definition, which is brighter than cosine-weighted AO. The estimator of version
     /// 0.1; pair it with the HBAO SDK's `angle_bias = π/18` and `falloff = 1.0`
     /// ([`HBAO_SDK`](Self::HBAO_SDK)).
+    ///
+    /// Every [depth layer](DepthLayers)'s surface is a candidate horizon (Bavoil & Sainz
+    /// 2009). Where a hidden occluder reaches down to the surface (a wall behind a pole)
+    /// that recovers its occlusion; where a surface seen behind the first floats (an arch,
+    /// the far side of a pillar) its horizon closes the gap beneath it, and the layers
+    /// make the AO darker than the HBAO definition: on the `nave` test scene 3 layers
+    /// raise its mean squared error against the HBAO reference by about 7e-4 (4 % of
+    /// one layer's), where on `pole_before_crease` they lower it by 1.2e-3.
     Horizon {
         /// Angle above the tangent plane below which samples do not occlude, in radians.
         angle_bias: f32,

@@ -230,11 +230,12 @@ fn push_presets(configs: &mut Vec<Config>) {
                 Group::Estimators,
             ],
         ),
-        // The quality preset with the other capture is compared with it.
+        // The quality preset with the other capture, and the temporal preset, are
+        // compared with it.
         Config::ours(
             QUALITY,
             MultiLayerSsao::QUALITY,
-            &[Group::Presets, Group::Capture],
+            &[Group::Presets, Group::Capture, Group::Temporal],
         ),
         Config::ours(
             FULL,

@@ -16,13 +16,15 @@
 //!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the
 //!   default preset with `max_footprint` 10 % and 5 %), `resolution` (`half`, and
 //!   `dual_t<T>` / `dual5_t<T>`: Dual with a 3×3 / 5×5 window at thresholds T = 0, 0.05,
-//!   0.1, 0.2, 0.5, 1), `layers` (`lN` and `lN_auto`: the default preset with N = 1, 2, 3,
-//!   4, 8 depth layers, without a border and with `layers.border = Auto`; `l1` is `balanced`;
-//!   `l1_p2`: one layer with a 2-pixel border; and `quality_l1`), `estimators` (`<E>_lN`
+//!   0.1, 0.2, 0.5, 1), `layers` (`lN` and `lN_auto`: the default preset's samples with the
+//!   `VisibilityBitmask` estimator, which counts what the layers occupy (the default
+//!   estimator reads only the first layer), with N = 1, 2, 3, 4, 8 depth layers, without a
+//!   border and with `layers.border = Auto`; `l1_p2`: that with one layer and a 2-pixel
+//!   border; and `quality_l1`), `estimators` (`<E>_lN`
 //!   and `<E>_lN_auto`: the default preset with the occlusion estimator E = `horizon`
-//!   (with the HBAO SDK's 10° angle bias and falloff 1), `bitmask`, `ray_marched` at
-//!   N = 1, 2, 3, 4 layers, without and with `layers.border = Auto`
-//!   (the default estimator, `cosine_horizon`, is `lN`); `cosine_horizon_b<B>_f<F>`: the cosine
+//!   (with the HBAO SDK's 10° angle bias and falloff 1), `cosine_horizon` (the default's;
+//!   its one-layer row is `balanced`), `ray_marched` at N = 1, 2, 3, 4 layers, without and
+//!   with `layers.border = Auto` (the bitmask's rows are `lN`); `cosine_horizon_b<B>_f<F>`: the cosine
 //!   horizon at one layer without a border, angle bias B = 0, 5, 10 degrees, falloff
 //!   F = 0, 0.5, 1; and, to compare with, `balanced`, its `lN` and `lN_auto` for N = 1 to
 //!   4, and `bevy_high`), `capture` (`sp_lN` and `sp_lN_auto`: the `lN` rows with the
@@ -33,12 +35,14 @@
 //!   `keep_auto_l8`, `keep_sp_auto_l8`: those rows keeping every surface
 //!   (`layers.skip_unreachable = false`); and, to compare with, `balanced`, `lN`, `lN_auto`,
 //!   `l1_p2` and `quality`), `temporal` (`temporal_nN`: `balanced` with
-//!   `temporal_frames = 64`, read after N = 1, 4, 16, 64 frames of a still camera; and, to
+//!   `temporal_frames = 64`, read after N = 1, 4, 16, 64 frames of a still camera;
+//!   `preset_temporal_nN`: `MultiLayerSsao::TEMPORAL` read alike, and
+//!   `preset_temporal_l1_n16` at one layer without a border (in `presets` too); and, to
 //!   compare with, `balanced` and `quality_l1`; the group, and `all`, also run the camera
 //!   path through `nave` (or the `--scene`) with a reference per frame, and the flicker
 //!   of a still camera with TAA's jitter on every scene), `bevy` (Bevy's SSAO at each quality
 //!   level), `all` (everything, the default), or single names such as `fast`, `d8s4`,
-//!   `bitmask_l3_auto`, `bevy_high`.
+//!   `horizon_l3_auto`, `bevy_high`.
 //! - `--radius`: defaults to 0.7285, Bevy 0.19's fixed SSAO radius, so the comparison is
 //!   fair; for a glTF scene (`flight_helmet` included) without `--radius`, 5 % of the
 //!   scene's diagonal.

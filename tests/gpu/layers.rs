@@ -1208,3 +1208,46 @@ pub fn auto_layers_settle_after_the_scene_changes(h: &mut Harness) {
     assert_eq!(in_use, 1.0, "{in_use} layers in use after the box went");
     h.assert_no_render_errors("auto layers, box added and removed");
 }
+
+/// Layers never make the AO worse: on `pole_before_crease` and `nave` (objects in front
+/// of objects, where the layers hold surfaces the first cannot), each estimator with 3
+/// layers against 1 (default preset otherwise, no border), against the reference of the
+/// integral it estimates. Three layers may not be measurably worse: the MSE of 3 layers
+/// minus that of 1, over the pixels that see geometry, stays at most four standard errors
+/// of the reference's noise ([`mse_difference`]). The cosine horizon reads only the first
+/// layer, so for it the two are the same AO; the bitmask and the ray marcher must earn
+/// their layers. HBAO's horizons take every layer's surface (Bavoil & Sainz 2009), and a
+/// horizon counts everything below it as solid, so a surface seen behind the first closes
+/// the gap beneath it: its figures are printed, and asserted on `pole_before_crease` only,
+/// where the hidden wall reaches the floor (`OcclusionEstimator::Horizon` documents
+/// `nave`'s).
+pub fn layers_never_make_the_ao_worse(h: &mut Harness) {
+    let mut worse = Vec::new();
+    for scene in [scenes::pole_before_crease(), scenes::nave()] {
+        for estimator in OcclusionEstimator::ALL {
+            let with = |layers| MultiLayerSsao {
+                estimator,
+                ..layered(layers, LayerBorder::NONE)
+            };
+            let (frames, reference) = render_with_reference(h, scene.clone(), &[with(1), with(3)]);
+            let geometry = Bands::new(&reference).geometry;
+            // MSE(1 layer) − MSE(3 layers): negative where the layers hurt.
+            let (gain, standard_error) =
+                mse_difference(&frames[0], &frames[1], &reference, &geometry);
+            let what = format!("{}, {}", scene.name, estimator.name());
+            println!(
+                "    {what}: MSE of 1 layer − 3 layers {gain:+.6}, standard error {standard_error:.6}"
+            );
+            let horizon_on_nave = matches!(estimator, OcclusionEstimator::Horizon { .. })
+                && scene.name == scenes::nave().name;
+            if -gain > 4.0 * standard_error && !horizon_on_nave {
+                worse.push(format!("{what}: +{} (standard error {standard_error})", -gain));
+            }
+        }
+    }
+    assert!(
+        worse.is_empty(),
+        "three layers raise the MSE: {}",
+        worse.join("; ")
+    );
+}

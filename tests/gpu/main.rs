@@ -103,6 +103,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     reference::more_samples_converge_toward_the_reference,
     reference::tradeoff_tool_writes_the_csv,
     layers::three_layers_halve_the_hidden_occluder_error,
+    layers::layers_never_make_the_ao_worse,
     layers::three_layers_reduce_the_halo,
     layers::border_sees_an_occluder_past_the_edge,
     layers::border_keeps_the_edges_as_accurate_as_the_interior,
