@@ -253,8 +253,9 @@ pub enum OcclusionEstimator {
     /// that recovers its occlusion; where a surface seen behind the first floats (an arch,
     /// the far side of a pillar) its horizon closes the gap beneath it, and the layers
     /// make the AO darker than the HBAO definition: on the `nave` test scene 3 layers
-    /// raise its mean squared error against the HBAO reference by about 7e-4 (4 % of
-    /// one layer's), where on `pole_before_crease` they lower it by 1.2e-3.
+    /// raise its mean squared error against the HBAO reference by about 7e-4, where on
+    /// `pole_before_crease` they lower it by 1.2e-3 (`layers_never_make_the_ao_worse` in
+    /// the GPU tests prints both).
     Horizon {
         /// Angle above the tangent plane below which samples do not occlude, in radians.
         angle_bias: f32,
