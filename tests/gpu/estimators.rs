@@ -18,7 +18,8 @@ use bevy::{
     prelude::*,
 };
 use bevy_multilayer_ssao::{
-    AoBlur, AoResolution, DepthLayers, MultiLayerSsao, OcclusionEstimator,
+    AoBlur, AoResolution, DepthLayers, MultiLayerSsao, OcclusionEstimator, ResetAoHistory,
+    SampleSpread,
     reference::{Estimator, Reference, ReferenceSettings, metrics},
 };
 
@@ -778,9 +779,96 @@ pub fn check_corner_closed_form_with(
     let bare = h.render(shot(corner_floor()));
     assert_finite_unit(&bare, &format!("bare floor, {name}"));
 
+    let taps = blur_taps(settings.blur.radius);
+    let rounding = 3.0 * 2f64.powi(-12);
+    for row in corner_rows(
+        &scene,
+        &frame,
+        &settings,
+        estimator,
+        orthographic,
+        &[taps],
+        rounding,
+    ) {
+        let (bare_mean, bare_noise) = row_mean_and_noise(&bare, row.row, &row.columns);
+        // The stores' rounding only; see the list above.
+        println!(
+            "    {name}, bare floor at a = {}: loses {:.5} below 1 (noise {bare_noise:.5})",
+            row.a,
+            1.0 - bare_mean
+        );
+        row.print(name);
+        assert!(
+            row.contains_mean(),
+            "{name}, corner floor at a = {:.3}: GPU AO {:.4} outside [{:.4}, {:.4}] \
+             around the closed form {:.4} (the estimator's limit {:.4})",
+            row.a_row,
+            row.mean,
+            row.low,
+            row.high,
+            row.exact,
+            row.limit
+        );
+    }
+}
+
+/// One floor row of a closed-form render: the GPU's mean over the middle half of the
+/// row, the band the estimator's terms allow around its limit, and the closed form.
+struct CornerRow {
+    /// The distance from the wall, in R, the row was picked for, and the row's own.
+    a: f32,
+    a_row: f64,
+    row: u32,
+    columns: Range<u32>,
+    mean: f64,
+    low: f64,
+    high: f64,
+    limit: f64,
+    exact: f64,
+    missed: f64,
+    added: f64,
+    noise: f64,
+}
+
+impl CornerRow {
+    fn contains_mean(&self) -> bool {
+        (self.low..=self.high).contains(&self.mean)
+    }
+
+    fn print(&self, name: &str) {
+        println!(
+            "    {name}, a = {:.3}: GPU {:.4}, closed form {:.4}, band [{:.4}, {:.4}] \
+             (limit {:.4}, missed {:.4}, added {:.4}, noise {:.4})",
+            self.a_row,
+            self.mean,
+            self.exact,
+            self.low,
+            self.high,
+            self.limit,
+            self.missed,
+            self.added,
+            self.noise
+        );
+    }
+}
+
+/// The floor rows nearest a = 0.25, 0.5 and 0.9 of `frame` (the corner rendered with
+/// `settings`), each with its band (see [`check_corner_closed_form`]): the blur mixes
+/// the rows with one of `tap_sets` (a set of weights per row offset), the band spanning
+/// them all, and the stores round by up to `rounding`.
+fn corner_rows(
+    scene: &Scene,
+    frame: &Frame,
+    settings: &MultiLayerSsao,
+    estimator: OcclusionEstimator,
+    orthographic: bool,
+    tap_sets: &[Vec<(i32, f64)>],
+    rounding: f64,
+) -> Vec<CornerRow> {
+    let size = frame.size;
     let transform = scene.camera_transform();
     let view = CornerView {
-        frame: &frame,
+        frame,
         orthographic,
         eye: scene.eye.as_dvec3(),
         forward: transform.forward().as_dvec3(),
@@ -790,48 +878,129 @@ pub fn check_corner_closed_form_with(
         thickness: closed_form_thickness() as f64,
         columns: (size.x / 4)..(3 * size.x / 4),
     };
-    let taps = blur_taps(settings.blur.radius);
-    let weights: f64 = taps.iter().map(|(_, w)| w).sum();
-    let rounding = 3.0 * 2f64.powi(-12);
-    for a in [0.25f32, 0.5, 0.9] {
-        let row = frame
-            .pixel_of(Vec3::new(0.0, 0.0, a * settings.radius))
-            .expect("floor point off screen")
-            .y;
-        let a_row = view.floor(size.x as f64 / 2.0, row).z / view.radius;
-        let mut mixed = RowTerms::default();
-        for &(offset, weight) in &taps {
-            let tap_row = row.checked_add_signed(offset).expect("blur tap off screen");
-            let terms = row_terms(&view, estimator, tap_row);
-            let share = weight / weights;
-            mixed.expected += share * terms.expected;
-            mixed.loss += share * terms.loss;
-            mixed.gain += share * terms.gain;
-        }
-        let (mean, noise) = row_mean_and_noise(&frame, row, &view.columns);
-        let (bare_mean, bare_noise) = row_mean_and_noise(&bare, row, &view.columns);
-        // The stores' rounding only; see the list above.
-        println!(
-            "    {name}, bare floor at a = {a}: loses {:.5} below 1 (noise {bare_noise:.5})",
-            1.0 - bare_mean
-        );
-        let self_occlusion = rounding;
+    [0.25f32, 0.5, 0.9]
+        .into_iter()
+        .map(|a| {
+            let row = frame
+                .pixel_of(Vec3::new(0.0, 0.0, a * settings.radius))
+                .expect("floor point off screen")
+                .y;
+            let a_row = view.floor(size.x as f64 / 2.0, row).z / view.radius;
+            let (mean, noise) = row_mean_and_noise(frame, row, &view.columns);
+            // The band of each tap set, and their union.
+            let (mut low, mut high) = (f64::MAX, f64::MIN);
+            let mut mixed = RowTerms::default();
+            for taps in tap_sets {
+                let weights: f64 = taps.iter().map(|(_, w)| w).sum();
+                mixed = RowTerms::default();
+                for &(offset, weight) in taps {
+                    let tap_row = row.checked_add_signed(offset).expect("blur tap off screen");
+                    let terms = row_terms(&view, estimator, tap_row);
+                    let share = weight / weights;
+                    mixed.expected += share * terms.expected;
+                    mixed.loss += share * terms.loss;
+                    mixed.gain += share * terms.gain;
+                }
+                // The bare floor's self-occlusion: the stores' rounding only.
+                let self_occlusion = rounding;
+                low = low.min(mixed.expected - mixed.gain - self_occlusion - noise - rounding);
+                high = high.max(mixed.expected + mixed.loss + noise + rounding);
+            }
+            CornerRow {
+                a,
+                a_row,
+                row,
+                columns: view.columns.clone(),
+                mean,
+                low,
+                high,
+                limit: mixed.expected,
+                exact: cosine_corner_ao(a_row),
+                missed: mixed.loss,
+                added: mixed.gain,
+                noise,
+            }
+        })
+        .collect()
+}
 
-        let exact = cosine_corner_ao(a_row);
-        let low = mixed.expected - mixed.gain - self_occlusion - noise - rounding;
-        let high = mixed.expected + mixed.loss + noise + rounding;
+/// Accumulation converges on creases: on the 90° corner, with the closed-form settings
+/// of [`check_corner_closed_form`] (the cosine horizon, 4 slices of 32 steps, full
+/// resolution) accumulated with the default spread (one slice a frame, a 4-frame cycle),
+/// the floor's profile 16 still frames after a reset lies in the closed form's band with
+/// the blur the history leaves: σ √(cycle / frames) = σ / 2 (for 16 to 20 frames, the
+/// frames a readback may take; the band spans both). The band's other terms are those of
+/// [`check_corner_closed_form`], the rounding three more stores' worth (the history's
+/// unorm16 blends, 16 · 0.5 / 65535, and the resolve's `R16Float` write, 2⁻¹²), and its
+/// noise is measured on the row as there. A spread cycle whose slices were clipped at 0,
+/// or a history the clamp kept dropping, would leave the band. The single-frame blurred
+/// profile is printed beside it: on these rows the full blur moves the limit by under
+/// 0.001, far inside the band the steps' missed occlusion sets, so it cannot be told apart
+/// here.
+pub fn accumulated_creases_converge_to_the_closed_form(h: &mut Harness) {
+    let estimator = OcclusionEstimator::COSINE_HORIZON;
+    let single = closed_form_settings(estimator);
+    let settings = MultiLayerSsao {
+        temporal_frames: 64,
+        ..single.clone()
+    };
+    assert_eq!(settings.sample_spread, SampleSpread::Auto);
+    let cycle = 4.0;
+    let scene = scenes::corner();
+    let size = CLOSED_FORM_SIZE;
+    let camera = h.spawn(
+        Shot::new(scene.clone())
+            .size(size.x, size.y)
+            .ssao(Some(settings.clone())),
+    );
+    h.step(3);
+    h.settle();
+    h.world_mut().entity_mut(camera).insert(ResetAoHistory);
+    let sixteenth = h.read_ao_frames(&[camera], 16).pop().unwrap().remove(0);
+    let mut frame = h.read_back(camera);
+    frame.ao = Some(sixteenth);
+    assert_finite_unit(&frame, "corner, accumulated");
+    let sigma = (settings.blur.radius as f64 + 1.0) / 2.0;
+    let narrowed = |frames: f64| {
+        let sigma = sigma * (cycle / frames).sqrt();
+        let r = settings.blur.radius as i32;
+        (-r..=r)
+            .map(|k| (k, (-f64::from(k * k) / (2.0 * sigma * sigma)).exp2()))
+            .collect::<Vec<_>>()
+    };
+    let rounding = 3.0 * 2f64.powi(-12) + 16.0 * 0.5 / 65535.0 + 2f64.powi(-12);
+    let rows = corner_rows(
+        &scene,
+        &frame,
+        &settings,
+        estimator,
+        false,
+        &[narrowed(16.0), narrowed(20.0)],
+        rounding,
+    );
+    let single_frame = h.render(
+        Shot::new(scene.clone())
+            .size(size.x, size.y)
+            .ssao(Some(single)),
+    );
+    for row in &rows {
+        row.print("accumulated 16 frames");
+        let (single_mean, _) = row_mean_and_noise(&single_frame, row.row, &row.columns);
         println!(
-            "    {name}, a = {a_row:.3}: GPU {mean:.4}, closed form {exact:.4}, band [{low:.4}, {high:.4}] \
-             (limit {:.4}, missed {:.4}, added {:.4}, bare floor {self_occlusion:.4}, noise {noise:.4})",
-            mixed.expected, mixed.loss, mixed.gain
+            "    single frame, a = {:.3}: {single_mean:.4} against the accumulated band [{:.4}, {:.4}]",
+            row.a_row, row.low, row.high
         );
         assert!(
-            (low..=high).contains(&mean),
-            "{name}, corner floor at a = {a_row:.3}: GPU AO {mean:.4} outside [{low:.4}, {high:.4}] \
-             around the closed form {exact:.4} (the estimator's limit {:.4})",
-            mixed.expected
+            row.contains_mean(),
+            "accumulated corner floor at a = {:.3}: {:.4} outside [{:.4}, {:.4}] around the closed form {:.4}",
+            row.a_row,
+            row.mean,
+            row.low,
+            row.high,
+            row.exact
         );
     }
+    h.assert_no_render_errors("accumulated corner");
 }
 
 /// `CosineHorizon` on the corner's floor matches the cosine-weighted closed form (see

@@ -1241,7 +1241,10 @@ pub fn layers_never_make_the_ao_worse(h: &mut Harness) {
             let horizon_on_nave = matches!(estimator, OcclusionEstimator::Horizon { .. })
                 && scene.name == scenes::nave().name;
             if -gain > 4.0 * standard_error && !horizon_on_nave {
-                worse.push(format!("{what}: +{} (standard error {standard_error})", -gain));
+                worse.push(format!(
+                    "{what}: +{} (standard error {standard_error})",
+                    -gain
+                ));
             }
         }
     }

@@ -120,6 +120,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     layers::auto_layers_never_count_partly_drawn_layers,
     temporal::temporal_jitter_moves_the_noise,
     temporal::accumulation_converges_on_a_still_camera,
+    estimators::accumulated_creases_converge_to_the_closed_form,
     temporal::spread_cycle_equals_one_frame_of_the_whole_set,
     temporal::camera_cut_starts_from_the_frame,
     temporal::moving_object_leaves_no_trail,
