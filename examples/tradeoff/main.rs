@@ -39,7 +39,7 @@
 //!   `preset_temporal_nN`: `MultiLayerSsao::TEMPORAL` read alike, and
 //!   `preset_temporal_l1_n16` at one layer without a border (in `presets` too); and, to
 //!   compare with, `balanced` and `quality_l1`; the group, and `all`, also run the camera
-//!   path through `nave` (or the `--scene`) with a reference per frame, and the flicker
+//!   paths through `nave` and `still_life` (or the `--scene`) with a reference per frame, and the flicker
 //!   of a still camera with TAA's jitter on every scene), `bevy` (Bevy's SSAO at each quality
 //!   level), `all` (everything, the default), or single names such as `fast`, `d8s4`,
 //!   `horizon_l3_auto`, `bevy_high`.
@@ -55,10 +55,13 @@
 //! strip (`<scene>/strip.png`: no AO, Bevy SSAO High, ours, reference, error heat map).
 //!
 //! `tradeoff.csv` has one line per scene, configuration and reference (`estimator`:
-//! `cosine` or `hbao`). Its last column, `ao_estimator`, is the configuration's occlusion
-//! estimator (`OcclusionEstimator::name`: `horizon`, `cosine_horizon`, `bitmask`,
-//! `ray_marched`), or `bevy` for Bevy's SSAO; it comes after `device` so that readers of
-//! the earlier columns by position still work.
+//! `cosine` or `hbao`). After `device` come, appended so that readers of the earlier
+//! columns by position still work, `ao_estimator`, the configuration's occlusion estimator
+//! (`OcclusionEstimator::name`: `horizon`, `cosine_horizon`, `bitmask`, `ray_marched`), or
+//! `bevy` for Bevy's SSAO; `capture_ms`, the layers' capture's GPU time (the reach bounds,
+//! the peel or single pass, and the automatic count; empty where no layer is captured);
+//! and `prepass_ms`, Bevy's depth prepass in the same frames, the unit a capture's cost
+//! carries to other GPUs in.
 //!
 //! Besides the tables of every row, stage times, the dual-resolution cost model and the
 //! layers, `report.md` has, per scene: the lowest RMSE any of our rows reaches within

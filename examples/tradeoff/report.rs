@@ -496,32 +496,41 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
             );
         }
     }
-    if let Some((scene, frames)) = &temporal.path {
-        let _ = writeln!(md, "\n## Temporal accumulation: moving camera\n");
+    for (scene, frames) in &temporal.paths {
+        let _ = writeln!(
+            md,
+            "\n## Temporal accumulation: moving camera through `{scene}`\n"
+        );
         let _ = writeln!(
             md,
             "`{scene}`: the eye and its target move sideways together by {PATH_STEP} × their distance per frame, \
              {PATH_FRAMES} frames, after the camera rested at the start; a reference traced per frame. RMSE over the \
-             pixels that see geometry, of `balanced` without and with accumulation (`temporal_frames = {TEMPORAL_FRAMES}`), \
-             and over the pixels each frame disoccludes (whose surface the previous frame did not see at that depth): \
-             the ghosting. The goal: with accumulation never more than 10 % above one frame.\n"
+             pixels that see geometry, of `balanced` without and with accumulation (`temporal_frames = {TEMPORAL_FRAMES}`) \
+             and of the temporal preset (`MultiLayerSsao::TEMPORAL`), and over the pixels each frame disoccludes (whose \
+             surface the previous frame did not see at that depth): the ghosting. Goals: accumulated `balanced` never more \
+             than 10 % above one frame; the preset at or below one frame of `balanced` after the fourth frame, and within \
+             1.25 × it in the disoccluded pixels.\n"
         );
         let _ = writeln!(
             md,
-            "| frame | RMSE one frame | RMSE accumulated | ratio | disoccluded px | disoccluded RMSE one frame / accumulated |"
+            "| frame | RMSE one frame | RMSE accumulated | ratio | RMSE preset | preset / one frame | disoccluded px | disoccluded RMSE one frame / accumulated / preset | preset / one frame there |"
         );
-        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
         let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
         for (i, frame) in frames.iter().enumerate() {
             let _ = writeln!(
                 md,
-                "| {i} | {:.4} | {:.4} | {} | {} | {} / {} |",
+                "| {i} | {:.4} | {:.4} | {} | {:.4} | {} | {} | {} / {} / {} | {} |",
                 frame.single_rmse,
                 frame.accumulated_rmse,
                 ratio_cell(Some(frame.accumulated_rmse), Some(frame.single_rmse)),
+                frame.preset_rmse,
+                ratio_cell(Some(frame.preset_rmse), Some(frame.single_rmse)),
                 frame.disoccluded,
                 f(frame.single_disoccluded_rmse),
                 f(frame.accumulated_disoccluded_rmse),
+                f(frame.preset_disoccluded_rmse),
+                ratio_cell(frame.preset_disoccluded_rmse, frame.single_disoccluded_rmse),
             );
         }
     }
@@ -536,9 +545,9 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
         );
         let _ = writeln!(
             md,
-            "| scene | balanced | balanced, accumulated | Bevy SSAO High |"
+            "| scene | balanced | balanced, accumulated | temporal preset | Bevy SSAO High |"
         );
-        let _ = writeln!(md, "|---|---|---|---|");
+        let _ = writeln!(md, "|---|---|---|---|---|");
         let mut scenes: Vec<&str> = temporal.flicker.iter().map(|f| f.scene.as_str()).collect();
         scenes.dedup();
         for scene in scenes {
@@ -551,9 +560,10 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
             };
             let _ = writeln!(
                 md,
-                "| {scene} | {} | {} | {} |",
+                "| {scene} | {} | {} | {} | {} |",
                 cell(BALANCED),
                 cell(BALANCED_TEMPORAL),
+                cell(TEMPORAL_PRESET),
                 cell(BEVY_HIGH)
             );
         }

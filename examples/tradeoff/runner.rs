@@ -279,10 +279,10 @@ pub(crate) fn run_scene(
             setup,
             &sky,
         ));
-        if args.scene.is_some() || setup.name == crate::temporal::PATH_SCENE {
+        if args.scene.is_some() || crate::temporal::PATH_SCENES.contains(&setup.name.as_str()) {
             let frames =
                 crate::temporal::run_path(app, run.camera.entity, capture, setup, args, cache);
-            temporal.path = Some((setup.name.clone(), frames));
+            temporal.paths.push((setup.name.clone(), frames));
         }
     }
     app.world_mut().despawn(run.camera.entity);

@@ -13,7 +13,7 @@ use bevy_multilayer_ssao::{
 
 use crate::{
     args::Args,
-    configs::{BALANCED, BEVY_HIGH, Method},
+    configs::{BALANCED, BEVY_HIGH, Method, TEMPORAL_PRESET},
     runner::{SceneSetup, apply_method, write_or_warn},
     support,
 };
@@ -23,9 +23,10 @@ pub(crate) const BALANCED_TEMPORAL: &str = "balanced_temporal";
 /// The history length of the temporal rows, the path and the flicker measure: longer than
 /// the 64 still frames measured, so those rows show the average of N frames.
 pub(crate) const TEMPORAL_FRAMES: u32 = 64;
-/// The built-in scene the camera path goes through (or the one `--scene` names): the
-/// nave, whose columns pass in front of the aisles and uncover them.
-pub(crate) const PATH_SCENE: &str = "nave";
+/// The built-in scenes a camera path goes through (or the one `--scene` names): the
+/// nave, whose columns pass in front of the aisles and uncover them, and the still life,
+/// whose objects pass in front of each other.
+pub(crate) const PATH_SCENES: [&str; 2] = ["nave", "still_life"];
 /// Frames on the camera path.
 pub(crate) const PATH_FRAMES: usize = 12;
 /// The path's sideways step per frame, as a fraction of the eye's distance to its target.
@@ -39,14 +40,17 @@ pub(crate) const FLICKER_FRAMES: usize = 16;
 /// the last frame's reference saw there within this fraction of its view depth.
 const DISOCCLUSION_TOLERANCE: f32 = 0.01;
 
-/// One frame of the camera path: the RMSE of ours without and with accumulation over the
-/// pixels that see geometry, and over the pixels this frame disoccluded.
+/// One frame of the camera path: the RMSE of `balanced` without and with accumulation,
+/// and of the temporal preset, over the pixels that see geometry, and over the pixels
+/// this frame disoccluded.
 pub(crate) struct PathFrame {
     pub(crate) single_rmse: f32,
     pub(crate) accumulated_rmse: f32,
+    pub(crate) preset_rmse: f32,
     pub(crate) disoccluded: usize,
     pub(crate) single_disoccluded_rmse: Option<f32>,
     pub(crate) accumulated_disoccluded_rmse: Option<f32>,
+    pub(crate) preset_disoccluded_rmse: Option<f32>,
 }
 
 /// The mean per-pixel change between consecutive frames of one configuration on one
@@ -60,8 +64,8 @@ pub(crate) struct Flicker {
 /// What the temporal measurements found.
 #[derive(Default)]
 pub(crate) struct TemporalResults {
-    /// The path's scene and its frames.
-    pub(crate) path: Option<(String, Vec<PathFrame>)>,
+    /// Each path's scene and its frames.
+    pub(crate) paths: Vec<(String, Vec<PathFrame>)>,
     pub(crate) flicker: Vec<Flicker>,
 }
 
@@ -72,6 +76,14 @@ fn ours(radius: f32, accumulate: bool) -> MultiLayerSsao {
         radius,
         temporal_frames: if accumulate { TEMPORAL_FRAMES } else { 0 },
         ..MultiLayerSsao::BALANCED
+    }
+}
+
+/// The temporal preset ([`MultiLayerSsao::TEMPORAL`]) at the scene's radius.
+fn temporal_preset(radius: f32) -> MultiLayerSsao {
+    MultiLayerSsao {
+        radius,
+        ..MultiLayerSsao::TEMPORAL
     }
 }
 
@@ -110,9 +122,9 @@ fn path_pose(setup: &SceneSetup, i: usize) -> Transform {
     Transform::from_translation(setup.eye + offset).looking_at(setup.target + offset, Vec3::Y)
 }
 
-/// The camera path on the scene: `balanced` without and with accumulation, each resting
-/// at the start and then moving one step per frame; a reference traced (or read from
-/// `cache`) per frame.
+/// The camera path on the scene: `balanced` without and with accumulation and the
+/// temporal preset, each resting at the start and then moving one step per frame; a
+/// reference traced (or read from `cache`) per frame.
 pub(crate) fn run_path(
     app: &mut App,
     camera: Entity,
@@ -123,13 +135,13 @@ pub(crate) fn run_path(
 ) -> Vec<PathFrame> {
     let mut runs = Vec::new();
     let mut views = Vec::new();
-    for accumulate in [false, true] {
-        put(
-            app,
-            camera,
-            &Method::Ours(ours(setup.radius, accumulate)),
-            setup.radius,
-        );
+    let methods = [
+        ours(setup.radius, false),
+        ours(setup.radius, true),
+        temporal_preset(setup.radius),
+    ];
+    for settings in methods {
+        put(app, camera, &Method::Ours(settings), setup.radius);
         *app.world_mut().get_mut::<Transform>(camera).unwrap() = path_pose(setup, 0);
         for _ in 0..REST_FRAMES {
             support::pump(app);
@@ -139,7 +151,7 @@ pub(crate) fn run_path(
             *app.world_mut().get_mut::<Transform>(camera).unwrap() = path_pose(setup, i);
         });
         runs.push(aos);
-        // The views the frames were rendered with: the same poses for both runs.
+        // The views the frames were rendered with: the same poses for every run.
         for i in 0..PATH_FRAMES {
             let pose = path_pose(setup, i);
             let world = app.world();
@@ -181,6 +193,7 @@ pub(crate) fn run_path(
         write(format!("path_{i:02}_reference.png"), &reference.ao);
         write(format!("path_{i:02}_single.png"), &runs[0][i]);
         write(format!("path_{i:02}_accumulated.png"), &runs[1][i]);
+        write(format!("path_{i:02}_preset_temporal.png"), &runs[2][i]);
     }
     (0..PATH_FRAMES)
         .map(|i| {
@@ -211,9 +224,11 @@ pub(crate) fn run_path(
             PathFrame {
                 single_rmse: rmse(&runs[0][i], &geometry_pixels).unwrap_or(0.0),
                 accumulated_rmse: rmse(&runs[1][i], &geometry_pixels).unwrap_or(0.0),
+                preset_rmse: rmse(&runs[2][i], &geometry_pixels).unwrap_or(0.0),
                 disoccluded: disoccluded.len(),
                 single_disoccluded_rmse: rmse(&runs[0][i], &disoccluded),
                 accumulated_disoccluded_rmse: rmse(&runs[1][i], &disoccluded),
+                preset_disoccluded_rmse: rmse(&runs[2][i], &disoccluded),
             }
         })
         .collect()
@@ -253,12 +268,13 @@ fn disoccluded(
         || depth > high * (1.0 + DISOCCLUSION_TOLERANCE)
 }
 
-/// The configurations the flicker measure compares: ours without and with accumulation,
-/// and Bevy's SSAO High, all with TAA's jitter.
-fn flicker_methods(radius: f32) -> [(&'static str, Method); 3] {
+/// The configurations the flicker measure compares: `balanced` without and with
+/// accumulation, the temporal preset, and Bevy's SSAO High, all with TAA's jitter.
+fn flicker_methods(radius: f32) -> [(&'static str, Method); 4] {
     [
         (BALANCED, Method::Ours(ours(radius, false))),
         (BALANCED_TEMPORAL, Method::Ours(ours(radius, true))),
+        (TEMPORAL_PRESET, Method::Ours(temporal_preset(radius))),
         (
             BEVY_HIGH,
             Method::Bevy(bevy::pbr::ScreenSpaceAmbientOcclusionQualityLevel::High),

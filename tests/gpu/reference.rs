@@ -440,7 +440,7 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
             "--spp",
             "16",
             "--configs",
-            "fast,bevy_low",
+            "fast,l1_auto,bevy_low",
         ])
         .arg("--out")
         .arg(&out)
@@ -450,11 +450,11 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
     let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("no tradeoff.csv");
     let mut lines = csv.lines();
     let header = csv_fields(lines.next().unwrap());
-    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator";
+    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms";
     assert_eq!(header, csv_fields(expected));
     let rows: Vec<Vec<String>> = lines.map(csv_fields).collect();
-    // Two configurations, each against both estimators.
-    assert_eq!(rows.len(), 4, "{csv}");
+    // Three configurations, each against both estimators.
+    assert_eq!(rows.len(), 6, "{csv}");
     let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
     for row in &rows {
         assert_eq!(row.len(), header.len(), "{row:?}");
@@ -465,6 +465,19 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
         let rmse: f32 = row[column("rmse")].parse().unwrap();
         assert!(rmse.is_finite() && (0.0..=1.0).contains(&rmse), "{row:?}");
         assert_eq!(row[column("width")], "64");
+        // The layers' capture is timed where it ran (a border captures one layer), and
+        // Bevy's depth prepass in the same frames wherever the GPU has timestamps.
+        let capture = &row[column("capture_ms")];
+        if row[column("config")] == "l1_auto" {
+            let ms: f64 = capture.parse().expect("l1_auto has no capture time");
+            assert!(ms > 0.0, "{row:?}");
+        } else {
+            assert!(capture.is_empty(), "{row:?}");
+        }
+        if !row[column("gpu_ms")].is_empty() {
+            let ms: f64 = row[column("prepass_ms")].parse().expect("no prepass time");
+            assert!(ms > 0.0, "{row:?}");
+        }
     }
     for file in [
         "report.md",
