@@ -106,6 +106,19 @@ fn with_estimator(estimator: OcclusionEstimator) -> MultiLayerSsao {
     }
 }
 
+/// `estimator` at full resolution with 3 layers and a 7-pixel border.
+fn full_three_layers_bordered(estimator: OcclusionEstimator) -> MultiLayerSsao {
+    MultiLayerSsao {
+        layers: DepthLayers {
+            count: 3,
+            border: LayerBorder::Pixels(7),
+            ..default()
+        },
+        resolution: AoResolution::Full,
+        ..with_estimator(estimator)
+    }
+}
+
 /// `estimator` with its thickness, for the estimators that have one (the bitmask and the
 /// ray marcher), mapped by `map`; the slice estimators, which have none, unchanged.
 fn map_thickness(
@@ -1267,29 +1280,13 @@ pub fn gpu_memory_matches_allocations(h: &mut Harness) {
         ),
         (
             "full resolution, 3 layers, 7 px border, HBAO",
-            MultiLayerSsao {
-                layers: DepthLayers {
-                    count: 3,
-                    border: LayerBorder::Pixels(7),
-                    ..default()
-                },
-                resolution: AoResolution::Full,
-                ..with_estimator(OcclusionEstimator::HORIZON)
-            },
+            full_three_layers_bordered(OcclusionEstimator::HORIZON),
             None,
         ),
         (
             // The cosine horizon reads one layer: one is captured, with the border.
             "full resolution, 3 layers asked of the cosine horizon, 7 px border",
-            MultiLayerSsao {
-                layers: DepthLayers {
-                    count: 3,
-                    border: LayerBorder::Pixels(7),
-                    ..default()
-                },
-                resolution: AoResolution::Full,
-                ..default()
-            },
+            full_three_layers_bordered(OcclusionEstimator::COSINE_HORIZON),
             None,
         ),
         (
