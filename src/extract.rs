@@ -188,7 +188,7 @@ pub(crate) fn extract_ao_cameras(
         if settings.layers.count > read {
             if reported.unread_layers.insert(main) {
                 warn!(
-                    "Camera {main:?} asks MultiLayerSsao for {} depth layers; its {} estimator reads {read}, so {read} are captured. VisibilityBitmask and RayMarched read every layer.",
+                    "Camera {main:?} asks MultiLayerSsao for {} depth layers; its {} estimator reads {read}, and only what it reads is captured. VisibilityBitmask and RayMarched read every layer.",
                     settings.layers.count,
                     settings.estimator.name()
                 );

@@ -141,7 +141,8 @@ pub struct MultiLayerSsao {
     /// two pixels' world size from the pixel's point, or the normals differ by more than
     /// about 25°: a disocclusion), clamped to the range of the current AO in the pixel's
     /// 3 × 3 neighbourhood and dropped where it lies farther outside that range than the
-    /// range is wide (AO that changed under a moving object), and reset entirely on a
+    /// range is wide (AO that changed under a moving object; both widened by the
+    /// history's own rounding, under 5e-4), and reset entirely on a
     /// resize, a change of a setting that changes the AO (not the blur's, nor
     /// `temporal_frames`, nor the layers the [automatic count](DepthLayers::auto_count)
     /// picks), or a [`ResetAoHistory`](crate::ResetAoHistory) (a camera cut). The

@@ -65,6 +65,9 @@ const PLANE_TOLERANCE_PIXELS: f32 = 2.0;
 const PLANE_OFFSET_PRECISION: f32 = 1e-3;
 // ... and when the normals agree to within about 25° (cos 25° ≈ 0.9).
 const NORMAL_AGREEMENT: f32 = 0.9;
+// The most the history's unorm16 AO drifts from the exact running mean: half a step per
+// blend, over the longest history (64 frames).
+const HISTORY_ROUNDING: f32 = 64.0 * 0.5 / 65535.0;
 // The plane offsets the history holds, log2 |offset| from -20 to 20: planes farther from
 // the eye than 2²⁰ ≈ 1e6 world units keep no history, nearer than 2⁻²⁰ are taken to pass
 // through it.
@@ -205,8 +208,12 @@ fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
                 high = max(high, ao);
             }
         }
-        let clamped = clamp(history_ao, low, high);
-        if abs(clamped - history_ao) <= high - low {
+        // Both widened by the history's own rounding: its unorm16 AO drifts from the exact
+        // mean by up to half a step per blend, 64 × 0.5 / 65535 ≈ 4.9e-4 at the longest
+        // history, so a history that differs from a flat neighbourhood (a range of 0) by
+        // rounding alone is neither clamped nor dropped.
+        let clamped = clamp(history_ao, low - HISTORY_ROUNDING, high + HISTORY_ROUNDING);
+        if abs(clamped - history_ao) <= high - low + HISTORY_ROUNDING {
             frames = min(u32(round(history_frames / weight)) + 1u, max(temporal.max_frames, 1u));
             accumulated = mix(clamped, current, 1.0 / f32(frames));
         }
