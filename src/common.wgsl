@@ -50,16 +50,16 @@ fn view_ray(view_from_clip: mat4x4<f32>, uv: vec2<f32>) -> ViewRay {
     return ViewRay(near_point, far_point - near_point);
 }
 
-// Converts an sRGB-encoded value to linear, so that a value written to an sRGB target
-// displays as itself.
-// The constants are the sRGB transfer function's (IEC 61966-2-1): linear segment below
-// 0.04045 with slope 1 / 12.92, above it the offset 0.055 and exponent 2.4.
 // The frames a temporal history texel's AO averages (0: no history): the low 4 bits of
 // its z and w (the texel's layout is in `temporal/temporal.wgsl`).
 fn history_frames(t: vec4<u32>) -> u32 {
     return (t.z & 15u) | ((t.w & 15u) << 4u);
 }
 
+// Converts an sRGB-encoded value to linear, so that a value written to an sRGB target
+// displays as itself.
+// The constants are the sRGB transfer function's (IEC 61966-2-1): linear segment below
+// 0.04045 with slope 1 / 12.92, above it the offset 0.055 and exponent 2.4.
 fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 {
         return c / 12.92;

@@ -22,7 +22,9 @@
     view, settings, ao_output, refine_list, GRID_SCALE, grid_size, load_depth, output_texel,
     border_texels, layer_count, layer_depth, layer_is_back_face,
 }
-#import bevy_multilayer_ssao::occlusion::kernel::{Kernel, interleaved_gradient_noise, view_normal}
+#import bevy_multilayer_ssao::occlusion::kernel::{
+    Kernel, interleaved_gradient_noise, unit_stride, view_normal,
+}
 #ifdef ESTIMATOR_RAY_MARCHED
 #import bevy_multilayer_ssao::occlusion::ray_marched::ray_marched_visibility
 #else ifdef ESTIMATOR_COSINE_HORIZON
@@ -123,7 +125,7 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     // (the accumulation's neighbourhood clamp then sees the range of the whole set, not
     // one unit's) and each pixel still evaluates every unit once a cycle. (59, 13) is
     // another arbitrary shift.
-    let cycle = max(settings.spread_cycle, 1u);
+    let cycle = unit_stride();
     let unit_shift = min(
         u32(interleaved_gradient_noise(grid_center + vec2<f32>(59.0, 13.0)) * f32(cycle)),
         cycle - 1u,

@@ -696,7 +696,13 @@ fn row_terms(view: &CornerView, estimator: OcclusionEstimator, row: u32) -> RowT
 /// The vertical pass of the blur without depth weights: tap offsets and their weights
 /// exp2(−k² / 2σ²), σ = (radius + 1) / 2 (`blur.wgsl`).
 fn blur_taps(radius: u32) -> Vec<(i32, f64)> {
-    let sigma = (radius as f64 + 1.0) / 2.0;
+    blur_taps_narrowed(radius, 1.0)
+}
+
+/// [`blur_taps`] with σ multiplied by `narrowing`, as the blur narrows over a long
+/// history (`inv_two_sigma_squared` in `blur.wgsl`).
+fn blur_taps_narrowed(radius: u32, narrowing: f64) -> Vec<(i32, f64)> {
+    let sigma = narrowing * (radius as f64 + 1.0) / 2.0;
     let r = radius as i32;
     (-r..=r)
         .map(|k| (k, (-f64::from(k * k) / (2.0 * sigma * sigma)).exp2()))
@@ -960,14 +966,7 @@ pub fn accumulated_creases_converge_to_the_closed_form(h: &mut Harness) {
     let mut frame = h.read_back(camera);
     frame.ao = Some(sixteenth);
     assert_finite_unit(&frame, "corner, accumulated");
-    let sigma = (settings.blur.radius as f64 + 1.0) / 2.0;
-    let narrowed = |frames: f64| {
-        let sigma = sigma * (cycle / frames).sqrt();
-        let r = settings.blur.radius as i32;
-        (-r..=r)
-            .map(|k| (k, (-f64::from(k * k) / (2.0 * sigma * sigma)).exp2()))
-            .collect::<Vec<_>>()
-    };
+    let narrowed = |frames: f64| blur_taps_narrowed(settings.blur.radius, (cycle / frames).sqrt());
     let rounding = 3.0 * 2f64.powi(-12) + 16.0 * 0.5 / 65535.0 + 2f64.powi(-12);
     let rows = corner_rows(
         &scene,

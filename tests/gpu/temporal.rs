@@ -274,17 +274,7 @@ fn assert_mean_along_tracks(
             for (k, frame) in frames.iter().enumerate().skip(1) {
                 let single = &frame[0];
                 let tx = track(k);
-                let (mut low, mut high) = (f32::MAX, f32::MIN);
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let (nx, ny) = (tx + dx, y + dy);
-                        if nx < 0 || ny < 0 || nx >= w || ny >= h {
-                            continue;
-                        }
-                        low = low.min(single[index(nx, ny)]);
-                        high = high.max(single[index(nx, ny)]);
-                    }
-                }
+                let (low, high) = range_3x3(single, size, tx, y);
                 clamped |= mean < low || mean > high;
                 mean += (single[index(tx, y)] - mean) / (k + 1) as f32;
             }
@@ -308,6 +298,20 @@ fn assert_mean_along_tracks(
         worst <= tolerance,
         "{what}: where the clamp is idle, the accumulated AO is {worst} from the mean of {n} frames (bound {tolerance})"
     );
+}
+
+/// The lowest and highest of `ao` (a `size` image) over the 3 × 3 pixels around `(x, y)`
+/// that lie inside it: the range the accumulation clamps a history to.
+fn range_3x3(ao: &[f32], size: UVec2, x: i32, y: i32) -> (f32, f32) {
+    let (w, h) = (size.x as i32, size.y as i32);
+    let mut range = (f32::MAX, f32::MIN);
+    for (nx, ny) in (y - 1..=y + 1).flat_map(|ny| (x - 1..=x + 1).map(move |nx| (nx, ny))) {
+        if (0..w).contains(&nx) && (0..h).contains(&ny) {
+            let v = ao[(ny * w + nx) as usize];
+            range = (range.0.min(v), range.1.max(v));
+        }
+    }
+    range
 }
 
 /// Settings whose noise dominates one frame's AO and reaches the temporal stage as is: 2
@@ -972,16 +976,7 @@ pub fn spread_cycle_equals_one_frame_of_the_whole_set(h: &mut Harness) {
         compared += 1;
         let mean = 0.5 * (first[i] + second[i]);
         worst = worst.max((mean - whole[i]).abs());
-        let (x, y) = ((i % width) as i64, (i / width) as i64);
-        let (mut low, mut high) = (second[i], second[i]);
-        for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
-            let (nx, ny) = (x + dx, y + dy);
-            if nx >= 0 && ny >= 0 && nx < size.x as i64 && ny < size.y as i64 {
-                let v = second[ny as usize * width + nx as usize];
-                low = low.min(v);
-                high = high.max(v);
-            }
-        }
+        let (low, high) = range_3x3(second, size, (i % width) as i32, (i / width) as i32);
         if (low..=high).contains(&first[i]) {
             unclamped += 1;
             worst_accumulated = worst_accumulated.max((accumulated[i] - mean).abs());
