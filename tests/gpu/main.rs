@@ -124,6 +124,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     temporal::spread_cycle_equals_one_frame_of_the_whole_set,
     temporal::camera_cut_starts_from_the_frame,
     temporal::moving_object_leaves_no_trail,
+    temporal::disoccluded_pixels_are_filtered_on_their_first_frame,
     temporal::orthographic_history_follows_the_pixel_footprint,
     temporal::history_follows_a_panning_camera,
     temporal::movers_keep_history_only_within_their_plane,

@@ -999,3 +999,116 @@ pub fn spread_cycle_equals_one_frame_of_the_whole_set(h: &mut Harness) {
     );
     h.assert_no_render_errors("spread cycle");
 }
+
+/// Whether `ray` meets the side of `pole_before_crease`'s pole (radius 0.15, 4 long,
+/// along the x axis) with its axis `height` above the floor, 1 in front of the wall.
+fn hits_pole(ray: Ray3d, height: f32) -> bool {
+    const RADIUS: f32 = 0.15;
+    let (o, d) = (ray.origin - Vec3::new(0.0, height, 1.0), *ray.direction);
+    let (a, b, c) = (
+        d.y * d.y + d.z * d.z,
+        o.y * d.y + o.z * d.z,
+        o.y * o.y + o.z * o.z - RADIUS * RADIUS,
+    );
+    let discriminant = b * b - a * c;
+    if a == 0.0 || discriminant < 0.0 {
+        return false;
+    }
+    let t = (-b - discriminant.sqrt()) / a;
+    t > 0.0 && (-2.0..=2.0).contains(&(o.x + t * d.x))
+}
+
+/// A disoccluded pixel's first frame is filtered. The pole of `pole_before_crease` rises
+/// by 1 after 20 still frames; on the move's first frame, the wall above the crease that
+/// it uncovered (pixels whose ray met the pole and does not meet it now), whose AO varies
+/// with the height, has no history, and its accumulated AO is compared with the
+/// ray-traced reference (128 rays a pixel) against the single-frame blurred AO of the twin
+/// camera ([`with_single_frame_twin`]) in the same frame, whose noise pattern it shares.
+///
+/// The sample set is evaluated whole every frame ([`SampleSpread::Off`]): a spread
+/// frame evaluates a part of it, whose error the trade-off report's camera paths measure
+/// in the disoccluded pixels. The bound is the twin's MSE there plus four standard errors
+/// of the per-pixel MSE difference: its standard deviation over √(N / 4πσ²), since the
+/// blur (σ = 2.5 px) correlates pixels over about 4πσ². It can fail: the unfiltered frame
+/// (a third camera, with the blur off) must exceed the bound.
+pub fn disoccluded_pixels_are_filtered_on_their_first_frame(h: &mut Harness) {
+    let settings = MultiLayerSsao {
+        temporal_frames: 16,
+        sample_spread: SampleSpread::Off,
+        ..MultiLayerSsao::default()
+    };
+    let shot = Shot::new(scenes::pole_before_crease()).ssao(Some(settings.clone()));
+    let size = shot.size;
+    let (accumulating, single) = with_single_frame_twin(h, shot);
+    let raw_shot = Shot::new(scenes::pole_before_crease())
+        .size(size.x, size.y)
+        .ssao(Some(MultiLayerSsao {
+            blur: AoBlur::OFF,
+            temporal_frames: 0,
+            ..settings.clone()
+        }));
+    let target = h.new_target(size);
+    let raw = h.spawn_camera(&raw_shot, target);
+    h.world_mut()
+        .entity_mut(raw)
+        .insert(TemporalJitter::default());
+    h.step(20);
+    let still = h.read_back(accumulating);
+    move_mesh(h, Vec3::new(0.0, 0.67, 1.0), Vec3::Y);
+    let frame = h.read_aos(&[single, accumulating, raw]);
+    let reference = trace_camera(
+        h,
+        accumulating,
+        &ReferenceSettings {
+            radius: settings.radius,
+            samples: 128,
+            estimator: Estimator::Cosine,
+        },
+    );
+    let uncovered: Vec<usize> = (0..size.y)
+        .flat_map(|y| (0..size.x).map(move |x| UVec2::new(x, y)))
+        .filter(|&pixel| {
+            let ray = still.viewport_ray(pixel.as_vec2() + 0.5);
+            hits_pole(ray, 0.67) && !hits_pole(ray, 1.67)
+        })
+        .map(|pixel| (pixel.y * size.x + pixel.x) as usize)
+        .collect();
+    let n = uncovered.len() as f32;
+    assert!(n >= 100.0, "the pole uncovered only {n} pixels");
+    let squared_error = |ao: &[f32], i: usize| (ao[i] - reference.ao[i]).powi(2);
+    let mse = |ao: &[f32]| uncovered.iter().map(|&i| squared_error(ao, i)).sum::<f32>() / n;
+    let (twin, first, unfiltered) = (&frame[0], &frame[1], &frame[2]);
+    let differences: Vec<f32> = uncovered
+        .iter()
+        .map(|&i| squared_error(first, i) - squared_error(twin, i))
+        .collect();
+    let mean_difference = differences.iter().sum::<f32>() / n;
+    let deviation = (differences
+        .iter()
+        .map(|d| (d - mean_difference).powi(2))
+        .sum::<f32>()
+        / (n - 1.0))
+        .sqrt();
+    let sigma = (AoBlur::DEFAULT.radius as f32 + 1.0) / 2.0;
+    let independent = n / (4.0 * core::f32::consts::PI * sigma * sigma);
+    let standard_error = deviation / independent.max(1.0).sqrt();
+    let bound = mse(twin) + 4.0 * standard_error;
+    println!(
+        "    {n} uncovered pixels: first frame's MSE {:.5}, single-frame blurred {:.5}, bound {bound:.5} (standard error {standard_error:.5}); unfiltered {:.5}",
+        mse(first),
+        mse(twin),
+        mse(unfiltered),
+    );
+    assert!(
+        mse(first) <= bound,
+        "the uncovered pixels' first frame has MSE {} against the reference, above the single-frame blurred AO's {} plus four standard errors (bound {bound})",
+        mse(first),
+        mse(twin)
+    );
+    assert!(
+        mse(unfiltered) > bound,
+        "an unfiltered frame's MSE {} is within the bound {bound}: the test could not tell",
+        mse(unfiltered)
+    );
+    h.assert_no_render_errors("disocclusion");
+}
