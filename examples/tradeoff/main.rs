@@ -125,6 +125,17 @@ fn main() {
         );
         rows.extend(scene_rows);
     }
+    // The moving object has a scene of its own, which the built-in scenes' rows do not
+    // measure; `--scene pole` measures it alone.
+    let moving = args
+        .scene
+        .as_deref()
+        .is_none_or(|s| s == temporal::MOVING_SCENE);
+    if moving && configs::measures_over_time(&args.configs) {
+        let setup = runner::load_scene(&mut app, temporal::MOVING_SCENE, &args);
+        println!("moving object on {}", setup.name);
+        temporal.moving_object = Some(runner::run_moving_object(&mut app, &setup, &args, &cache));
+    }
 
     rows::write_csv(&args.out.join("tradeoff.csv"), &rows, &device);
     report::write_report(&args, &device, &rows, &strips, &temporal);

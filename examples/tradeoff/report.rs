@@ -534,6 +534,9 @@ fn write_temporal_tables(md: &mut String, rows: &[Row], temporal: &TemporalResul
             );
         }
     }
+    if let Some(frames) = &temporal.moving_object {
+        write_moving_object(md, frames);
+    }
     if !temporal.flicker.is_empty() {
         let _ = writeln!(md, "\n## Flicker with TAA's jitter\n");
         let _ = writeln!(
@@ -951,4 +954,43 @@ pub(crate) fn plot_pareto(path: &std::path::Path, rows: &[Row]) {
         UVec2::new(size.0, size.1),
         &rgba,
     ));
+}
+
+/// The moving object's table: per frame, the RMSE over the geometry, on the object and
+/// in the pixels it uncovered, of `balanced` without and with accumulation and of the
+/// temporal preset.
+fn write_moving_object(md: &mut String, frames: &[crate::temporal::PathFrame]) {
+    use crate::temporal::{MOVING_SCENE, MOVING_STEP};
+    let _ = writeln!(md, "\n## Temporal accumulation: a moving object\n");
+    let _ = writeln!(
+        md,
+        "`{MOVING_SCENE}`: its pole (radius 0.1) slides {MOVING_STEP} along x per frame over the floor, \
+         {PATH_FRAMES} frames, before a still camera that rested with the pole at the start; a reference traced per \
+         frame. RMSE of `balanced` without and with accumulation (`temporal_frames = {TEMPORAL_FRAMES}`) and of the \
+         temporal preset over the pixels that see geometry, over the pixels that see the pole, and over the floor the \
+         pole uncovered this frame (its history is the pole's).\n"
+    );
+    let _ = writeln!(
+        md,
+        "| frame | RMSE one frame / accumulated / preset | pole px | on the pole: one frame / accumulated / preset | uncovered px | uncovered: one frame / accumulated / preset |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
+    for (i, frame) in frames.iter().enumerate() {
+        let _ = writeln!(
+            md,
+            "| {i} | {:.4} / {:.4} / {:.4} | {} | {} / {} / {} | {} | {} / {} / {} |",
+            frame.single_rmse,
+            frame.accumulated_rmse,
+            frame.preset_rmse,
+            frame.object,
+            f(frame.single_object_rmse),
+            f(frame.accumulated_object_rmse),
+            f(frame.preset_object_rmse),
+            frame.disoccluded,
+            f(frame.single_disoccluded_rmse),
+            f(frame.accumulated_disoccluded_rmse),
+            f(frame.preset_disoccluded_rmse),
+        );
+    }
 }

@@ -291,6 +291,21 @@ pub(crate) fn run_scene(
     rows
 }
 
+/// The moving object on the loaded [`MOVING_SCENE`](crate::temporal::MOVING_SCENE),
+/// through a camera of its own.
+pub(crate) fn run_moving_object(
+    app: &mut App,
+    setup: &SceneSetup,
+    args: &Args,
+    cache: &ReferenceCache,
+) -> Vec<crate::temporal::PathFrame> {
+    let camera = spawn_camera(app, setup, args);
+    let frames =
+        crate::temporal::run_moving_object(app, camera.entity, &camera.capture, setup, args, cache);
+    app.world_mut().despawn(camera.entity);
+    frames
+}
+
 /// Spawns the scene's camera, rendering into a colour image and capturing our AO, and
 /// renders a few frames before anything is read from it.
 fn spawn_camera(app: &mut App, setup: &SceneSetup, args: &Args) -> SceneCamera {

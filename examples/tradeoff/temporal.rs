@@ -31,6 +31,17 @@ pub(crate) const PATH_SCENES: [&str; 2] = ["nave", "still_life"];
 pub(crate) const PATH_FRAMES: usize = 12;
 /// The path's sideways step per frame, as a fraction of the eye's distance to its target.
 pub(crate) const PATH_STEP: f32 = 0.02;
+/// The scene of the moving object: its pole slides over the floor.
+pub(crate) const MOVING_SCENE: &str = "pole";
+/// Where the moving object stands in [`MOVING_SCENE`] (the pole's centre).
+const MOVING_OBJECT_AT: Vec3 = Vec3::new(0.0, 1.0, 0.0);
+/// The pole's slide per frame along x: half its radius (0.1), so that every frame
+/// uncovers a strip of the floor where its contact shadow was.
+pub(crate) const MOVING_STEP: f32 = 0.05;
+/// A pixel of the moving-object scene sees the object where its surface point lies above
+/// the floor (y = 0) by more than this: far above the f32 error of a reconstructed point
+/// a few units from the eye.
+const ABOVE_FLOOR: f32 = 0.005;
 /// Frames the camera rests at the path's start before it moves (the pipelines compile,
 /// and the accumulated AO converges as it would for a camera that stood still).
 const REST_FRAMES: usize = 16;
@@ -51,6 +62,12 @@ pub(crate) struct PathFrame {
     pub(crate) single_disoccluded_rmse: Option<f32>,
     pub(crate) accumulated_disoccluded_rmse: Option<f32>,
     pub(crate) preset_disoccluded_rmse: Option<f32>,
+    /// The pixels that see the moving object (0 on a camera path), and the three RMSEs
+    /// over them.
+    pub(crate) object: usize,
+    pub(crate) single_object_rmse: Option<f32>,
+    pub(crate) accumulated_object_rmse: Option<f32>,
+    pub(crate) preset_object_rmse: Option<f32>,
 }
 
 /// The mean per-pixel change between consecutive frames of one configuration on one
@@ -66,6 +83,8 @@ pub(crate) struct Flicker {
 pub(crate) struct TemporalResults {
     /// Each path's scene and its frames.
     pub(crate) paths: Vec<(String, Vec<PathFrame>)>,
+    /// The frames of the moving object, on a still camera.
+    pub(crate) moving_object: Option<Vec<PathFrame>>,
     pub(crate) flicker: Vec<Flicker>,
 }
 
@@ -122,6 +141,39 @@ fn path_pose(setup: &SceneSetup, i: usize) -> Transform {
     Transform::from_translation(setup.eye + offset).looking_at(setup.target + offset, Vec3::Y)
 }
 
+/// What moves from frame to frame of a path.
+#[derive(Clone, Copy)]
+enum Motion {
+    /// The camera, along [`path_pose`].
+    Camera,
+    /// This mesh, [`MOVING_STEP`] along x per frame, before a still camera.
+    Object(Entity),
+}
+
+/// The object's place on frame `i`: centred on [`MOVING_OBJECT_AT`] over the path.
+fn object_at(i: usize) -> Vec3 {
+    MOVING_OBJECT_AT + Vec3::X * MOVING_STEP * (i as f32 - (PATH_FRAMES - 1) as f32 / 2.0)
+}
+
+impl Motion {
+    /// Sets frame `i`'s pose, and returns the camera's.
+    fn pose(self, app: &mut App, camera: Entity, setup: &SceneSetup, i: usize) -> Transform {
+        let pose = match self {
+            Motion::Camera => path_pose(setup, i),
+            Motion::Object(object) => {
+                let moved = Transform::from_translation(object_at(i));
+                let world = app.world_mut();
+                *world.get_mut::<Transform>(object).unwrap() = moved;
+                // What the reference reads, before the next update propagates it.
+                *world.get_mut::<GlobalTransform>(object).unwrap() = moved.into();
+                Transform::from_translation(setup.eye).looking_at(setup.target, Vec3::Y)
+            }
+        };
+        *app.world_mut().get_mut::<Transform>(camera).unwrap() = pose;
+        pose
+    }
+}
+
 /// The camera path on the scene: `balanced` without and with accumulation and the
 /// temporal preset, each resting at the start and then moving one step per frame; a
 /// reference traced (or read from `cache`) per frame.
@@ -133,8 +185,53 @@ pub(crate) fn run_path(
     args: &Args,
     cache: &ReferenceCache,
 ) -> Vec<PathFrame> {
+    run_motion(app, camera, capture, setup, args, cache, Motion::Camera)
+}
+
+/// The moving object on [`MOVING_SCENE`]: its pole slides over the floor before a still
+/// camera, measured as [`run_path`] measures a camera path, and over the pixels that see
+/// the pole.
+pub(crate) fn run_moving_object(
+    app: &mut App,
+    camera: Entity,
+    capture: &Handle<Image>,
+    setup: &SceneSetup,
+    args: &Args,
+    cache: &ReferenceCache,
+) -> Vec<PathFrame> {
+    let world = app.world_mut();
+    let object = world
+        .query::<(Entity, &Transform, &Mesh3d)>()
+        .iter(world)
+        .find(|(_, transform, _)| transform.translation == MOVING_OBJECT_AT)
+        .map(|(entity, ..)| entity)
+        .expect("the moving-object scene has its pole");
+    let frames = run_motion(
+        app,
+        camera,
+        capture,
+        setup,
+        args,
+        cache,
+        Motion::Object(object),
+    );
+    Motion::Object(object).pose(app, camera, setup, (PATH_FRAMES - 1) / 2);
+    frames
+}
+
+/// The frames of a path: each of the three methods rests at frame 0 and then renders
+/// the path's frames; each frame's reference is traced from the geometry and view it was
+/// rendered with.
+fn run_motion(
+    app: &mut App,
+    camera: Entity,
+    capture: &Handle<Image>,
+    setup: &SceneSetup,
+    args: &Args,
+    cache: &ReferenceCache,
+    motion: Motion,
+) -> Vec<PathFrame> {
     let mut runs = Vec::new();
-    let mut views = Vec::new();
     let methods = [
         ours(setup.radius, false),
         ours(setup.radius, true),
@@ -142,62 +239,71 @@ pub(crate) fn run_path(
     ];
     for settings in methods {
         put(app, camera, &Method::Ours(settings), setup.radius);
-        *app.world_mut().get_mut::<Transform>(camera).unwrap() = path_pose(setup, 0);
+        motion.pose(app, camera, setup, 0);
         for _ in 0..REST_FRAMES {
             support::pump(app);
         }
-        views.clear();
         let aos = stream_captures(app, capture, PATH_FRAMES, |app, i| {
-            *app.world_mut().get_mut::<Transform>(camera).unwrap() = path_pose(setup, i);
+            motion.pose(app, camera, setup, i);
         });
         runs.push(aos);
-        // The views the frames were rendered with: the same poses for every run.
-        for i in 0..PATH_FRAMES {
-            let pose = path_pose(setup, i);
-            let world = app.world();
-            let camera = world.get::<Camera>(camera).unwrap();
-            views.push(
-                ReferenceView::from_camera(camera, &GlobalTransform::from(pose))
-                    .expect("the camera has no size"),
-            );
-        }
     }
-    let geometry = bevy_multilayer_ssao::reference::scene_geometry(app.world_mut());
-    let mut tracer = None;
     let settings = ReferenceSettings {
         radius: setup.radius,
         samples: args.spp,
         estimator: Estimator::Cosine,
     };
-    let references: Vec<Reference> = views
-        .iter()
-        .map(|view| {
-            cache.get_or_render(
-                &geometry,
-                || {
-                    tracer
-                        .take()
-                        .unwrap_or_else(|| Tracer::from_geometry(&geometry))
-                },
-                view,
-                &settings,
-                true,
-            )
-        })
-        .collect();
+    // One geometry (and tracer, built on the first cache miss) for a camera path; one
+    // per frame for a moving object.
+    let mut geometry = None;
+    let mut tracer = None;
+    let mut views = Vec::new();
+    let mut references = Vec::new();
+    for i in 0..PATH_FRAMES {
+        let pose = motion.pose(app, camera, setup, i);
+        let view = ReferenceView::from_camera(
+            app.world().get::<Camera>(camera).unwrap(),
+            &GlobalTransform::from(pose),
+        )
+        .expect("the camera has no size");
+        if geometry.is_none() || matches!(motion, Motion::Object(_)) {
+            geometry = Some(bevy_multilayer_ssao::reference::scene_geometry(
+                app.world_mut(),
+            ));
+            tracer = None;
+        }
+        let geometry = geometry.as_ref().unwrap();
+        references.push(cache.get_or_render(
+            geometry,
+            || {
+                tracer
+                    .take()
+                    .unwrap_or_else(|| Tracer::from_geometry(geometry))
+            },
+            &view,
+            &settings,
+            true,
+        ));
+        views.push(view);
+    }
     let dir = args.out.join(&setup.name);
+    let prefix = match motion {
+        Motion::Camera => "path",
+        Motion::Object(_) => "moving",
+    };
     for (i, reference) in references.iter().enumerate() {
-        let write = |name: String, ao: &[f32]| {
-            write_or_warn(images::write_ao_png(&dir.join(name), args.size, ao));
+        let write = |name: &str, ao: &[f32]| {
+            let file = dir.join(format!("{prefix}_{i:02}_{name}.png"));
+            write_or_warn(images::write_ao_png(&file, args.size, ao));
         };
-        write(format!("path_{i:02}_reference.png"), &reference.ao);
-        write(format!("path_{i:02}_single.png"), &runs[0][i]);
-        write(format!("path_{i:02}_accumulated.png"), &runs[1][i]);
-        write(format!("path_{i:02}_preset_temporal.png"), &runs[2][i]);
+        write("reference", &reference.ao);
+        write("single", &runs[0][i]);
+        write("accumulated", &runs[1][i]);
+        write("preset_temporal", &runs[2][i]);
     }
     (0..PATH_FRAMES)
         .map(|i| {
-            let reference = &references[i];
+            let (view, reference) = (&views[i], &references[i]);
             let geometry_pixels: Vec<usize> = (0..reference.ao.len())
                 .filter(|&p| !reference.is_sky(p))
                 .collect();
@@ -207,10 +313,19 @@ pub(crate) fn run_path(
                 geometry_pixels
                     .iter()
                     .copied()
-                    .filter(|&p| {
-                        disoccluded(&views[i], reference, &views[i - 1], &references[i - 1], p)
-                    })
+                    .filter(|&p| disoccluded(view, reference, &views[i - 1], &references[i - 1], p))
                     .collect()
+            };
+            let object: Vec<usize> = match motion {
+                Motion::Camera => Vec::new(),
+                Motion::Object(_) => geometry_pixels
+                    .iter()
+                    .copied()
+                    .filter(|&p| {
+                        let pixel = UVec2::new(p as u32 % view.size.x, p as u32 / view.size.x);
+                        view.point_at(pixel, reference.view_depth[p]).y > ABOVE_FLOOR
+                    })
+                    .collect(),
             };
             let rmse = |ao: &[f32], pixels: &[usize]| {
                 (!pixels.is_empty()).then(|| {
@@ -229,6 +344,10 @@ pub(crate) fn run_path(
                 single_disoccluded_rmse: rmse(&runs[0][i], &disoccluded),
                 accumulated_disoccluded_rmse: rmse(&runs[1][i], &disoccluded),
                 preset_disoccluded_rmse: rmse(&runs[2][i], &disoccluded),
+                object: object.len(),
+                single_object_rmse: rmse(&runs[0][i], &object),
+                accumulated_object_rmse: rmse(&runs[1][i], &object),
+                preset_object_rmse: rmse(&runs[2][i], &object),
             }
         })
         .collect()
