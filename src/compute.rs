@@ -14,6 +14,8 @@ use bevy::{
     shader::ShaderDefVal,
 };
 
+use crate::texel_reads::TexelReadCounter;
+
 /// Bytes per texel of `format`, one of the single-aspect formats the stages allocate (what
 /// their memory counts multiply by texel counts).
 pub(crate) fn texel_bytes(format: TextureFormat) -> u64 {
@@ -109,12 +111,15 @@ pub(crate) struct ComputeDispatch<'a> {
     pub workgroups: Workgroups<'a>,
 }
 
-/// Records `passes` in order, all inside the GPU time span `span`.
+/// Records `passes` in order, all inside the GPU time span `span`; with `counter` (the
+/// app counts texel reads), its bind group at group 1 of every pass.
 pub(crate) fn record_timed(
     ctx: &mut RenderContext,
     span: &'static str,
+    counter: Option<&TexelReadCounter>,
     passes: &[ComputeDispatch],
 ) {
+    let counter = counter.and_then(TexelReadCounter::bind_group);
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), span);
@@ -127,6 +132,9 @@ pub(crate) fn record_timed(
             });
         pass.set_pipeline(dispatch.pipeline);
         pass.set_bind_group(0, dispatch.bind_group, dispatch.offsets);
+        if let Some(counter) = counter {
+            pass.set_bind_group(1, counter, &[]);
+        }
         match dispatch.workgroups {
             Workgroups::Covering(size) => {
                 let groups = workgroups(size);

@@ -188,6 +188,7 @@ pub mod reference;
 mod refined_fraction;
 mod settings;
 mod temporal;
+mod texel_reads;
 mod uniform;
 mod upsample;
 mod view_contracts;
@@ -210,6 +211,7 @@ pub use settings::{
     MultiLayerSsaoError, OcclusionEstimator, OutOfRangeField, RefinementWindow, SampleSpread,
 };
 pub use temporal::ResetAoHistory;
+pub use texel_reads::{TexelReadCountPlugin, TexelReads};
 
 /// The former name of [`AoResolution`].
 #[deprecated(since = "0.2.0", note = "renamed to `AoResolution`")]

@@ -7,7 +7,9 @@
 // centre's depth, which keeps one sharpness right for every scene scale.
 
 #import bevy_render::view::View
-#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, history_frames, view_depth}
+#import bevy_multilayer_ssao::common::{
+    AoSettings, SKY_DEPTH, count_texel_reads, history_frames, view_depth,
+}
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<uniform> settings: AoSettings;
@@ -56,6 +58,7 @@ fn output_texel(pixel: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origi
 // View depth of a viewport pixel; −1 (a depth no surface in front of the eye has) marks
 // sky, which the `z <= 0` tests below skip.
 fn linear_depth(pixel: vec2<i32>, inv_size: vec2<f32>) -> f32 {
+    count_texel_reads(1u);
     let depth = textureLoad(depth_texture, vec2<i32>(settings.origin) + pixel, 0);
     if depth <= SKY_DEPTH {
         return -1.0;

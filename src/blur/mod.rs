@@ -25,6 +25,8 @@ use crate::{
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
+    texel_reads::ReadCounting,
+    texel_reads::TexelReadCounter,
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::{
         AccumulatedHistory, AoViewResources, StageBindGroupSystems, ViewCleanupSystems,
@@ -93,6 +95,7 @@ impl FromWorld for BlurPipelines {
             &entries(true),
         );
         let shader = load_embedded_asset!(world, "blur.wgsl");
+        let counting = ReadCounting::of(world);
         let pipeline_cache = world.resource::<PipelineCache>();
         let queue = |horizontal: bool, history: bool| {
             let mut shader_defs = format.shader_defs();
@@ -109,13 +112,9 @@ impl FromWorld for BlurPipelines {
             );
             pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
                 label: Some(label.into()),
-                layout: vec![if history {
-                    history_layout.clone()
-                } else {
-                    layout.clone()
-                }],
+                layout: counting.layouts(if history { &history_layout } else { &layout }),
                 shader: shader.clone(),
-                shader_defs,
+                shader_defs: counting.defs(shader_defs),
                 entry_point: Some("blur".into()),
                 ..default()
             })
@@ -204,6 +203,7 @@ pub(crate) fn blur(
     view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &BlurBindGroups)>,
     pipelines: Res<BlurPipelines>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_groups) = view.into_inner();
@@ -225,6 +225,7 @@ pub(crate) fn blur(
     record_timed(
         &mut ctx,
         BLUR_SPAN,
+        counter.as_deref(),
         &[
             pass(
                 "multilayer_ssao_blur_horizontal",

@@ -277,6 +277,7 @@ pub(crate) fn capture(
     record_timed(
         &mut ctx,
         CAPTURE_SPAN,
+        None,
         &[ComputeDispatch {
             label: "multilayer_ssao_capture",
             pipeline: compute_pipeline,

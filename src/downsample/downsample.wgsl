@@ -2,7 +2,7 @@
 // normal-prepass value of its top-left pixel. One sample, never an average: an average of
 // depths across an edge is a surface that does not exist.
 
-#import bevy_multilayer_ssao::common::AoSettings
+#import bevy_multilayer_ssao::common::{AoSettings, count_texel_reads}
 
 @group(0) @binding(0) var<uniform> settings: AoSettings;
 @group(0) @binding(1) var depth_texture: texture_depth_2d;
@@ -21,6 +21,7 @@ fn downsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     let t = vec2<i32>(global_id.xy);
     // Inside the viewport for odd sizes too: ceil(size / 2) texels start at 2t ≤ size − 1.
     let pixel = vec2<i32>(settings.origin) + 2 * t;
+    count_texel_reads(1u);
     textureStore(half_depth, t, vec4<f32>(textureLoad(depth_texture, pixel, 0)));
     textureStore(half_normal, t, textureLoad(normal_texture, pixel, 0));
 }
@@ -43,6 +44,7 @@ fn downsample_layers(@builtin(global_invocation_id) global_id: vec3<u32>) {
     }
     let t = vec2<i32>(global_id.xy);
     for (var k = 0u; k < settings.layer_count; k++) {
+        count_texel_reads(1u);
         var depth = textureLoad(layer_textures, 2 * t, k, 0);
 #ifdef LAYER_FACING
         if textureLoad(layer_facing, 2 * t, k, 0).r == 0u {

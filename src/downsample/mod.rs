@@ -22,6 +22,8 @@ use bevy::{
 use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
+    texel_reads::ReadCounting,
+    texel_reads::TexelReadCounter,
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
         AoViewResources, HalfLayersWritten, LayerTextures, LayersWritten, ReadinessSystems,
@@ -108,6 +110,7 @@ impl FromWorld for DownsamplePipeline {
             .concat(),
         );
         let shader = load_embedded_asset!(world, "downsample.wgsl");
+        let counting = ReadCounting::of(world);
         let cache = world.resource::<PipelineCache>();
         let queue = |label: &'static str,
                      layout: &BindGroupLayoutDescriptor,
@@ -117,9 +120,9 @@ impl FromWorld for DownsamplePipeline {
             defs.extend(shader_defs);
             cache.queue_compute_pipeline(ComputePipelineDescriptor {
                 label: Some(label.into()),
-                layout: vec![layout.clone()],
+                layout: counting.layouts(layout),
                 shader: shader.clone(),
-                shader_defs: defs,
+                shader_defs: counting.defs(defs),
                 entry_point: Some(entry.into()),
                 ..default()
             })
@@ -295,6 +298,7 @@ fn downsample(
     )>,
     pipeline: Res<DownsamplePipeline>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let (resources, layer_textures, bind_groups) = view.into_inner();
@@ -323,5 +327,5 @@ fn downsample(
             workgroups: Workgroups::Covering(half + UVec2::splat(layers.border)),
         });
     }
-    record_timed(&mut ctx, DOWNSAMPLE_SPAN, &dispatches);
+    record_timed(&mut ctx, DOWNSAMPLE_SPAN, counter.as_deref(), &dispatches);
 }

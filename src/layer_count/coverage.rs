@@ -100,7 +100,9 @@ fn init_coverage_pipeline(
     mut commands: Commands,
     asset_server: Res<AssetServer>,
     pipeline_cache: Res<PipelineCache>,
+    reads: Option<Res<crate::texel_reads::TexelReads>>,
 ) {
+    let counting = crate::texel_reads::ReadCounting::new(reads.is_some());
     let layout = BindGroupLayoutDescriptor::new(
         "multilayer_ssao_coverage_bind_group_layout",
         &BindGroupLayoutEntries::sequential(
@@ -114,10 +116,10 @@ fn init_coverage_pipeline(
     );
     let pipeline = pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
         label: Some("multilayer_ssao_coverage_pipeline".into()),
-        layout: vec![layout.clone()],
+        layout: counting.layouts(&layout),
         shader: load_embedded_asset!(asset_server.into_inner(), "coverage.wgsl"),
         entry_point: Some("count_layers".into()),
-        shader_defs: crate::compute::shared_shader_defs(),
+        shader_defs: counting.defs(crate::compute::shared_shader_defs()),
         ..default()
     });
     commands.insert_resource(CoveragePipeline { layout, pipeline });
@@ -209,6 +211,7 @@ pub(super) fn count_layer_coverage(
     view: ViewQuery<(&CoverageBindGroup, &CoverageBuffers), With<LayersWritten>>,
     pipeline: Res<CoveragePipeline>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<crate::texel_reads::TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let (bind_group, buffers) = view.into_inner();
@@ -227,6 +230,9 @@ pub(super) fn count_layer_coverage(
         });
         pass.set_pipeline(compute);
         pass.set_bind_group(0, &bind_group.bind_group, &[bind_group.uniform_offset]);
+        if let Some(counter) = counter.as_deref().and_then(|c| c.bind_group()) {
+            pass.set_bind_group(1, counter, &[]);
+        }
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);
     }
     if buffers.readback.record_copy(encoder, &buffers.counts, 0) {

@@ -2,7 +2,7 @@
 // automatic layer count (`coverage.rs`). A layer is empty wherever the one before it is
 // (each is found behind the previous), so a pixel's count stops at its first empty layer.
 
-#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, count_texel_reads}
 
 @group(0) @binding(0) var<uniform> settings: AoSettings;
 @group(0) @binding(1) var layers: texture_depth_2d_array;
@@ -28,6 +28,7 @@ fn count_layers(
         let texel = vec2<i32>(id.xy) + i32(settings.border);
         let count = min(textureNumLayers(layers), 8u);
         for (var k = 0u; k < count; k++) {
+            count_texel_reads(1u);
             if textureLoad(layers, texel, k, 0) <= SKY_DEPTH {
                 break;
             }

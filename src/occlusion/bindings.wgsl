@@ -5,7 +5,7 @@
 #define_import_path bevy_multilayer_ssao::occlusion::bindings
 
 #import bevy_render::view::View
-#import bevy_multilayer_ssao::common::AoSettings
+#import bevy_multilayer_ssao::common::{AoSettings, count_texel_reads}
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<uniform> settings: AoSettings;
@@ -25,7 +25,10 @@
 // Full-resolution pixels per grid texel along each axis: one texel per 2×2 block.
 const GRID_SCALE: i32 = 2;
 fn grid_size() -> vec2<u32> { return settings.half_size; }
-fn load_depth(t: vec2<i32>) -> f32 { return textureLoad(depth_texture, t, 0).r; }
+fn load_depth(t: vec2<i32>) -> f32 {
+    count_texel_reads(1u);
+    return textureLoad(depth_texture, t, 0).r;
+}
 fn load_normal(t: vec2<i32>) -> vec4<f32> { return textureLoad(normal_texture, t, 0); }
 fn output_texel(t: vec2<i32>) -> vec2<i32> { return t; }
 #else
@@ -35,6 +38,7 @@ fn output_texel(t: vec2<i32>) -> vec2<i32> { return t; }
 const GRID_SCALE: i32 = 1;
 fn grid_size() -> vec2<u32> { return settings.size; }
 fn load_depth(t: vec2<i32>) -> f32 {
+    count_texel_reads(1u);
     return textureLoad(depth_texture, vec2<i32>(settings.origin) + t, 0);
 }
 fn load_normal(t: vec2<i32>) -> vec4<f32> {
@@ -53,16 +57,19 @@ fn output_texel(t: vec2<i32>) -> vec2<i32> { return vec2<i32>(settings.origin) +
 #ifdef HALF_RESOLUTION
 @group(0) @binding(6) var layer_textures: texture_2d_array<f32>;
 fn load_layer(t: vec2<i32>, k: u32) -> f32 {
+    count_texel_reads(1u);
     return abs(textureLoad(layer_textures, t + border_texels(), k, 0).r);
 }
 #ifdef LAYER_FACING
 fn layer_is_back_face(t: vec2<i32>, k: u32) -> bool {
+    count_texel_reads(1u);
     return textureLoad(layer_textures, t + border_texels(), k, 0).r < 0.0;
 }
 #endif
 #else
 @group(0) @binding(6) var layer_textures: texture_depth_2d_array;
 fn load_layer(t: vec2<i32>, k: u32) -> f32 {
+    count_texel_reads(1u);
     return textureLoad(layer_textures, t + border_texels(), k, 0);
 }
 #ifdef LAYER_FACING

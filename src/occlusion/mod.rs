@@ -35,6 +35,8 @@ use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{OCCLUSION_SPAN, REFINE_SPAN},
     settings::EstimatorKind,
+    texel_reads::ReadCounting,
+    texel_reads::TexelReadCounter,
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
         AoView, AoViewResources, HalfLayersWritten, LayerTextures, LayersWritten,
@@ -99,6 +101,7 @@ pub(crate) struct OcclusionPipeline {
     format: AoTextureFormat,
     /// Bind group layouts by grid and [`LayerBindings`].
     layouts: [[BindGroupLayoutDescriptor; 3]; 3],
+    counting: ReadCounting,
 }
 
 /// Where the AO is computed.
@@ -180,6 +183,7 @@ impl FromWorld for OcclusionPipeline {
         Self {
             shader: load_embedded_asset!(world, "occlusion.wgsl"),
             format,
+            counting: ReadCounting::of(world),
             layouts: [
                 full_layouts("multilayer_ssao_occlusion", &[]),
                 // At half resolution the facing is the sign of the layers' depth.
@@ -217,9 +221,9 @@ impl SpecializedComputePipeline for OcclusionPipeline {
                 )
                 .into(),
             ),
-            layout: vec![self.layout(key.grid, key.layers).clone()],
+            layout: self.counting.layouts(self.layout(key.grid, key.layers)),
             shader: self.shader.clone(),
-            shader_defs,
+            shader_defs: self.counting.defs(shader_defs),
             entry_point: Some(
                 if key.grid == OcclusionGrid::Refine {
                     "refine"
@@ -529,6 +533,7 @@ pub(crate) fn prepare_occlusion_bind_groups(
 pub(crate) fn occlusion(
     view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &OcclusionBindGroup)>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group) = view.into_inner();
@@ -543,6 +548,7 @@ pub(crate) fn occlusion(
     record_timed(
         &mut ctx,
         OCCLUSION_SPAN,
+        counter.as_deref(),
         &[ComputeDispatch {
             label: "multilayer_ssao_occlusion",
             pipeline: compute_pipeline,
@@ -565,6 +571,7 @@ pub(crate) fn refine(
         &RefineList,
     )>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group, list) = view.into_inner();
@@ -574,6 +581,7 @@ pub(crate) fn refine(
     record_timed(
         &mut ctx,
         REFINE_SPAN,
+        counter.as_deref(),
         &[ComputeDispatch {
             label: "multilayer_ssao_refine",
             pipeline: compute_pipeline,

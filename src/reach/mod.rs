@@ -168,7 +168,9 @@ fn init_reach_pipeline(
     mut commands: Commands,
     asset_server: Res<AssetServer>,
     pipeline_cache: Res<PipelineCache>,
+    reads: Option<Res<crate::texel_reads::TexelReads>>,
 ) {
+    let counting = crate::texel_reads::ReadCounting::new(reads.is_some());
     let layout = BindGroupLayoutDescriptor::new(
         "multilayer_ssao_reach_bind_group_layout",
         &BindGroupLayoutEntries::sequential(
@@ -186,10 +188,10 @@ fn init_reach_pipeline(
     let queue = |entry_point: &'static str| {
         pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
             label: Some(format!("multilayer_ssao_reach_{entry_point}_pipeline").into()),
-            layout: vec![layout.clone()],
+            layout: counting.layouts(&layout),
             shader: shader.clone(),
             entry_point: Some(entry_point.into()),
-            shader_defs: crate::compute::shared_shader_defs(),
+            shader_defs: counting.defs(crate::compute::shared_shader_defs()),
             ..default()
         })
     };
@@ -334,6 +336,7 @@ pub(crate) fn reach_bounds(
     view: ViewQuery<&ReachBindGroup>,
     pipeline: Res<ReachPipeline>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<crate::texel_reads::TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let bind_group = view.into_inner();
@@ -353,6 +356,9 @@ pub(crate) fn reach_bounds(
         timestamp_writes: None,
     });
     pass.set_bind_group(0, &bind_group.bind_group, &[bind_group.uniform_offset]);
+    if let Some(counter) = counter.as_deref().and_then(|c| c.bind_group()) {
+        pass.set_bind_group(1, counter, &[]);
+    }
     for compute in [tile_bounds, dilate_bounds] {
         pass.set_pipeline(compute);
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);

@@ -7,7 +7,7 @@
 // whose kernels reach it. The separation is added so that a back face the peel keeps
 // behind a reachable front face is never nearer than the separation to it.
 
-#import bevy_multilayer_ssao::common::SKY_DEPTH
+#import bevy_multilayer_ssao::common::{SKY_DEPTH, count_texel_reads}
 
 struct ReachUniform {
     view_from_clip: mat4x4<f32>,
@@ -86,6 +86,7 @@ fn tile_bounds(@builtin(global_invocation_id) id: vec3<u32>) {
                 continue;
             }
             let pixel = texel - reach.border + reach.origin;
+            count_texel_reads(1u);
             let depth = textureLoad(prepass_depth, vec2<i32>(pixel), 0);
             if depth > SKY_DEPTH {
                 nearest = max(nearest, depth);

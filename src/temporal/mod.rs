@@ -41,6 +41,8 @@ use crate::{
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::TEMPORAL_SPAN,
     extract::gets_ambient_occlusion,
+    texel_reads::ReadCounting,
+    texel_reads::TexelReadCounter,
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::{
         AccumulatedHistory, AoView, AoViewResources, StageBindGroupSystems, ViewCleanupSystems,
@@ -179,6 +181,7 @@ impl FromWorld for TemporalPipelines {
             ),
         );
         let shader = load_embedded_asset!(world, "temporal.wgsl");
+        let counting = ReadCounting::of(world);
         let pipeline_cache = world.resource::<PipelineCache>();
         let queue = |label: &'static str,
                      layout: &BindGroupLayoutDescriptor,
@@ -188,9 +191,9 @@ impl FromWorld for TemporalPipelines {
             shader_defs.push(def.into());
             pipeline_cache.queue_compute_pipeline(ComputePipelineDescriptor {
                 label: Some(label.into()),
-                layout: vec![layout.clone()],
+                layout: counting.layouts(layout),
                 shader: shader.clone(),
-                shader_defs,
+                shader_defs: counting.defs(shader_defs),
                 entry_point: Some(entry_point.into()),
                 ..default()
             })
@@ -426,6 +429,7 @@ pub(crate) fn temporal(
     )>,
     pipelines: Res<TemporalPipelines>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_groups, history) = view.into_inner();
@@ -446,6 +450,7 @@ pub(crate) fn temporal(
     record_timed(
         &mut ctx,
         TEMPORAL_SPAN,
+        counter.as_deref(),
         &[
             ComputeDispatch {
                 label: "multilayer_ssao_temporal_accumulate",

@@ -15,7 +15,9 @@
 //     z, w: the world normal, octahedral, 12 bits a coordinate (about 0.05°), and the
 //        frames the AO averages (0: no history) in the low 4 bits of each.
 
-#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, clip_w, history_frames, view_position}
+#import bevy_multilayer_ssao::common::{
+    AoSettings, SKY_DEPTH, clip_w, count_texel_reads, history_frames, view_position,
+}
 
 #ifdef TEMPORAL_ACCUMULATE
 #import bevy_render::view::View
@@ -137,6 +139,7 @@ fn accumulate(@builtin(global_invocation_id) global_id: vec3<u32>) {
     }
     let target_pixel = vec2<i32>(settings.origin) + pixel;
     let current = textureLoad(current_ao, target_pixel, 0).r;
+    count_texel_reads(1u);
     let depth = textureLoad(depth_texture, target_pixel, 0);
     if depth <= SKY_DEPTH {
         // Sky: AO 1, nothing to remember.

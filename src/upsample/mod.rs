@@ -29,6 +29,8 @@ use crate::{
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::UPSAMPLE_SPAN,
+    texel_reads::ReadCounting,
+    texel_reads::TexelReadCounter,
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::{AoViewResources, RefineList, StageBindGroupSystems},
     view_contracts::{ViewCleanupSystems, remove_without_ao_view},
@@ -100,6 +102,7 @@ impl FromWorld for UpsamplePipelines {
             "multilayer_ssao_upsample_dual_bind_group_layout",
             &dual_entries,
         );
+        let counting = ReadCounting::of(world);
         let cache = world.resource::<PipelineCache>();
         let shader = load_embedded_asset!(world, "upsample.wgsl");
         let queue = |label: &'static str, layout: &BindGroupLayoutDescriptor, dual: bool| {
@@ -109,9 +112,9 @@ impl FromWorld for UpsamplePipelines {
             }
             cache.queue_compute_pipeline(ComputePipelineDescriptor {
                 label: Some(label.into()),
-                layout: vec![layout.clone()],
+                layout: counting.layouts(layout),
                 shader: shader.clone(),
-                shader_defs,
+                shader_defs: counting.defs(shader_defs),
                 entry_point: Some("upsample".into()),
                 ..default()
             })
@@ -199,6 +202,7 @@ pub(crate) fn upsample(
     view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &UpsampleBindGroup)>,
     pipelines: Res<UpsamplePipelines>,
     pipeline_cache: Res<PipelineCache>,
+    counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
     let (view_offset, resources, bind_group) = view.into_inner();
@@ -213,6 +217,7 @@ pub(crate) fn upsample(
     record_timed(
         &mut ctx,
         UPSAMPLE_SPAN,
+        counter.as_deref(),
         &[ComputeDispatch {
             label: "multilayer_ssao_upsample",
             pipeline: compute_pipeline,

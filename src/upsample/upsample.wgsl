@@ -5,7 +5,8 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    AoSettings, SKY_DEPTH, DEBUG_REFINEMENT_MASK, REFINE_MAX_WORKGROUPS, view_depth,
+    AoSettings, SKY_DEPTH, DEBUG_REFINEMENT_MASK, REFINE_MAX_WORKGROUPS, count_texel_reads,
+    view_depth,
 }
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -96,6 +97,7 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     }
 #endif
 
+    count_texel_reads(1u);
     let depth = textureLoad(depth_texture, target_pixel, 0);
     if depth <= SKY_DEPTH {
         textureStore(ao_output, target_pixel, vec4<f32>(1.0));
@@ -117,6 +119,7 @@ fn upsample(@builtin(global_invocation_id) global_id: vec3<u32>) {
     for (var j = 0; j < 2; j++) {
         for (var i = 0; i < 2; i++) {
             let t = min(base + vec2<i32>(i, j), grid - 1);
+            count_texel_reads(1u);
             let t_depth = textureLoad(half_depth, t, 0).r;
             if t_depth <= SKY_DEPTH {
                 continue;

@@ -271,6 +271,9 @@ impl Harness {
         });
         // Bevy panics while building the renderer when it finds no adapter.
         let mut app = app.unwrap_or_else(|_| panic!("{}", support::NO_ADAPTER));
+        if std::env::var_os(crate::texel_reads::COUNT_TEXEL_READS_ENV).is_some() {
+            app.add_plugins(bevy_multilayer_ssao::TexelReadCountPlugin);
+        }
         app.init_resource::<RenderErrors>()
             .insert_resource(RenderErrorHandler(record_render_error));
         support::finish_headless(&mut app);

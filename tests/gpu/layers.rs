@@ -498,17 +498,23 @@ pub fn border_culls_the_faces_the_prepass_culls(h: &mut Harness) {
 /// compiles pipelines asynchronously.
 pub const ASYNC_PIPELINES_ENV: &str = "MLSSAO_TEST_ASYNC_PIPELINES";
 
-/// Whether the case `name` is to run here: true in a child process of this test binary
-/// whose app compiles pipelines asynchronously, as a game's does. In the suite's own
-/// process it starts that child for `name` and returns false once the child has passed,
-/// having run exactly that one case (a renamed case would otherwise run nothing there
-/// and pass).
+/// Whether the case `name` is to run here ([`in_child`]): in a child whose app compiles
+/// pipelines asynchronously, as a game's does.
 pub fn in_child_with_async_pipelines(name: &str) -> bool {
-    if std::env::var_os(ASYNC_PIPELINES_ENV).is_some() {
+    in_child(ASYNC_PIPELINES_ENV, "asynchronous pipelines", name)
+}
+
+/// Whether the case `name` is to run here: true in a child process of this test binary
+/// started with the environment variable `env` set (which [`Harness::new`] reads), for
+/// what `what` names. In the suite's own process it starts that child for `name` and
+/// returns false once the child has passed, having run exactly that one case (a renamed
+/// case would otherwise run nothing there and pass).
+pub fn in_child(env: &str, what: &str, name: &str) -> bool {
+    if std::env::var_os(env).is_some() {
         return true;
     }
     let output = std::process::Command::new(std::env::current_exe().unwrap())
-        .env(ASYNC_PIPELINES_ENV, "1")
+        .env(env, "1")
         .arg(name)
         .output()
         .expect("the test binary did not start again");
@@ -518,13 +524,13 @@ pub fn in_child_with_async_pipelines(name: &str) -> bool {
     }
     assert!(
         output.status.success(),
-        "the child with asynchronous pipelines failed ({}):\n{stdout}\n{}",
+        "the child with {what} failed ({}):\n{stdout}\n{}",
         output.status,
         String::from_utf8_lossy(&output.stderr)
     );
     assert!(
         stdout.contains(&format!("test {name} ... ok")) && stdout.contains(" 1 passed; 0 failed"),
-        "the child with asynchronous pipelines did not run exactly {name}:\n{stdout}"
+        "the child with {what} did not run exactly {name}:\n{stdout}"
     );
     false
 }

@@ -22,6 +22,7 @@ mod resolution;
 mod shaders;
 mod stress;
 mod temporal;
+mod texel_reads;
 
 use std::{
     panic::{AssertUnwindSafe, catch_unwind},
@@ -125,6 +126,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     temporal::camera_cut_starts_from_the_frame,
     temporal::moving_object_leaves_no_trail,
     temporal::disoccluded_pixels_are_filtered_on_their_first_frame,
+    texel_reads::texel_reads_match_each_stage,
     temporal::orthographic_history_follows_the_pixel_footprint,
     temporal::history_follows_a_panning_camera,
     temporal::movers_keep_history_only_within_their_plane,
