@@ -96,6 +96,7 @@ fn main() {
     let configs = configs::select_configs(&args.configs);
 
     let mut app = runner::headless_app();
+    let mut counting = runner::counting_app();
     let device = app.world().resource::<RenderAdapterInfo>().name.clone();
     let cache = ReferenceCache::new(args.out.join("cache"));
     std::fs::create_dir_all(&args.out).expect("cannot create the output directory");
@@ -123,7 +124,15 @@ fn main() {
             &mut strips,
             &mut temporal,
         );
-        rows.extend(scene_rows);
+        runner::load_scene(&mut counting, scene_name, &args);
+        let reads = runner::count_texel_reads(&mut counting, &setup, &args, &configs);
+        rows.extend(scene_rows.into_iter().map(|mut row| {
+            row.fetches_per_pixel = reads
+                .iter()
+                .find(|(config, _)| *config == row.config)
+                .map(|(_, n)| *n);
+            row
+        }));
     }
     // The moving object has a scene of its own, which the built-in scenes' rows do not
     // measure; `--scene pole` measures it alone.

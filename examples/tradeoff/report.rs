@@ -59,19 +59,20 @@ pub(crate) fn write_report(
          GPU time: median over {MEASURED_FRAMES} frames after {WARMUP_FRAMES} warm-up frames, summed over our AO stages \
          (`render/multilayer_ssao_*/elapsed_gpu`) or Bevy's `render/ssao/elapsed_gpu`. Bevy 0.19.1's SSAO radius is fixed \
          at {BEVY_SSAO_RADIUS} world units; the built-in scenes use that radius for our AO and the reference too. \
-         Bias > 0 means too dark.\n"
+         Bias > 0 means too dark. Texels/px: the depth texels our stages read per viewport pixel per frame, counted on \
+         the GPU in frames of their own (`TexelReadCountPlugin`), a cost that carries to any GPU.\n"
     );
     let _ = writeln!(
         md,
-        "| scene | config | method | directions×steps | GPU ms | RMSE | bias | SSIM | p95 | RMSE halo | RMSE border | RMSE hidden |"
+        "| scene | config | method | directions×steps | GPU ms | texels/px | RMSE | bias | SSIM | p95 | RMSE halo | RMSE border | RMSE hidden |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let f = |v: Option<f32>| v.map_or_else(|| "–".into(), |v| format!("{v:.4}"));
     for row in rows.iter().filter(|r| r.estimator == Estimator::Cosine) {
         let m = &row.metrics;
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {:.4} | {:+.4} | {:.3} | {:.4} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.4} | {:+.4} | {:.3} | {:.4} | {} | {} | {} |",
             row.scene,
             row.config,
             row.method,
@@ -80,6 +81,8 @@ pub(crate) fn write_report(
                 _ => "–".into(),
             },
             row.gpu_ms.map_or_else(|| "–".into(), |g| format!("{g:.2}")),
+            row.fetches_per_pixel
+                .map_or_else(|| "–".into(), |n| format!("{n:.1}")),
             m.rmse,
             m.bias,
             m.ssim,
@@ -377,6 +380,10 @@ fn write_temporal_preset_table(md: &mut String, rows: &[Row]) {
     }
     let rmse = |r: Option<&Row>| r.map_or_else(|| "–".into(), |r| format!("{:.4}", r.metrics.rmse));
     let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let texels = |r: Option<&Row>| {
+        r.and_then(|r| r.fetches_per_pixel)
+            .map_or_else(|| "–".into(), |n| format!("{n:.1}"))
+    };
     let at_most = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(a), Some(b)) if a <= b => "yes",
         (Some(_), Some(_)) => "no",
@@ -389,13 +396,14 @@ fn write_temporal_preset_table(md: &mut String, rows: &[Row]) {
          and at one layer without a border after 16 (`l1 n16`), beside `balanced`, `quality` and `quality_l1`. `AO ms` \
          is the preset's GPU time per frame without the layers' capture, `capture ms` the capture's (reach bounds, peel, \
          count), `prepass ms` Bevy's depth prepass in the same frames. Goals: n16 ≤ `quality`, n4 ≤ `balanced`, \
-         l1 n16 ≤ `quality_l1` (RMSE); AO ms ≤ 1.2 × `balanced`'s GPU ms; capture ≤ 1 prepass.\n"
+         l1 n16 ≤ `quality_l1` (RMSE); AO ms ≤ 1.2 × `balanced`'s GPU ms; capture ≤ 1 prepass; depth texels read per \
+         pixel per frame ≤ `balanced`'s.\n"
     );
     let _ = writeln!(
         md,
-        "| scene | balanced | quality | quality_l1 | n1 | n4 | n16 | n64 | l1 n16 | n16 ≤ quality | n4 ≤ balanced | l1 ≤ quality_l1 | balanced GPU ms | AO ms | AO / balanced | capture ms | prepass ms | capture / prepass |"
+        "| scene | balanced | quality | quality_l1 | n1 | n4 | n16 | n64 | l1 n16 | n16 ≤ quality | n4 ≤ balanced | l1 ≤ quality_l1 | balanced GPU ms | AO ms | AO / balanced | capture ms | prepass ms | capture / prepass | texels/px balanced / n16 | ≤ balanced |"
     );
-    let _ = writeln!(md, "|{}", "---|".repeat(18));
+    let _ = writeln!(md, "|{}", "---|".repeat(20));
     for scene in &scenes {
         let find = |config: &str| find_row(&ours, scene, config);
         let balanced = find(BALANCED);
@@ -415,7 +423,7 @@ fn write_temporal_preset_table(md: &mut String, rows: &[Row]) {
             .collect();
         let _ = writeln!(
             md,
-            "| {scene} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {scene} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} |",
             rmse(balanced),
             rmse(quality),
             rmse(quality_l1),
@@ -430,6 +438,12 @@ fn write_temporal_preset_table(md: &mut String, rows: &[Row]) {
             ms(capture),
             ms(prepass),
             ratio_cell(capture.map(|v| v as f32), prepass.map(|v| v as f32)),
+            texels(balanced),
+            texels(n16),
+            at_most(
+                n16.and_then(|r| r.fetches_per_pixel),
+                balanced.and_then(|r| r.fetches_per_pixel)
+            ),
         );
     }
 }

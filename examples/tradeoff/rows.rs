@@ -35,6 +35,9 @@ pub(crate) struct Row {
     pub(crate) stage_ms: Vec<Option<f64>>,
     /// GPU time of Bevy's depth prepass in the same frames.
     pub(crate) prepass_ms: Option<f64>,
+    /// Depth texels our stages read per viewport pixel per frame, counted on the GPU
+    /// (`TexelReadCountPlugin`) in frames of their own.
+    pub(crate) fetches_per_pixel: Option<f64>,
     /// Depth layers (Bevy's SSAO: 1).
     pub(crate) layers: u32,
     /// `0`, `auto` or a pixel count.
@@ -70,7 +73,7 @@ impl Row {
     }
 }
 
-const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms";
+const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel";
 
 fn opt<T: std::fmt::Display>(value: Option<T>) -> String {
     value.map_or_else(String::new, |v| v.to_string())
@@ -110,6 +113,8 @@ fn csv_line(row: &Row, device: &str) -> String {
             .map_or_else(String::new, |g| format!("{g:.3}")),
         row.prepass_ms
             .map_or_else(String::new, |g| format!("{g:.3}")),
+        row.fetches_per_pixel
+            .map_or_else(String::new, |n| format!("{n:.2}")),
     ]
     .join(",")
 }

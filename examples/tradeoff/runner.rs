@@ -12,7 +12,8 @@ use bevy::{
     render::{diagnostic::RenderDiagnosticsPlugin, view::Msaa},
 };
 use bevy_multilayer_ssao::{
-    AoCapture, AoResolution, LayerBorder, MultiLayerSsao, MultiLayerSsaoPlugin, diagnostics,
+    AoCapture, AoResolution, LayerBorder, MultiLayerSsao, MultiLayerSsaoPlugin,
+    TexelReadCountPlugin, TexelReads, diagnostics,
     reference::{
         Estimator, Reference, ReferenceCache, ReferenceSettings, ReferenceView, Tracer, images,
         metrics,
@@ -146,18 +147,77 @@ impl ConfigColumns {
 
 /// The headless app every scene is rendered in, with our AO and the render diagnostics.
 pub(crate) fn headless_app() -> App {
+    app_with(false)
+}
+
+/// The app the depth texel reads are counted in: [`headless_app`] with
+/// [`TexelReadCountPlugin`], whose atomic per read slows the stages, so nothing is timed
+/// in it.
+pub(crate) fn counting_app() -> App {
+    app_with(true)
+}
+
+fn app_with(counting: bool) -> App {
     let mut app = App::new();
-    app.add_plugins((
-        // Scenes may be given as paths anywhere on disk.
-        support::headless_plugins().set(AssetPlugin {
-            unapproved_path_mode: bevy::asset::UnapprovedPathMode::Allow,
-            ..default()
-        }),
-        MultiLayerSsaoPlugin,
-        RenderDiagnosticsPlugin,
-    ));
+    // Scenes may be given as paths anywhere on disk.
+    let plugins = support::headless_plugins().set(AssetPlugin {
+        unapproved_path_mode: bevy::asset::UnapprovedPathMode::Allow,
+        ..default()
+    });
+    if counting {
+        // The timing app set the process's one logger.
+        app.add_plugins((
+            plugins.disable::<bevy::log::LogPlugin>(),
+            MultiLayerSsaoPlugin,
+            TexelReadCountPlugin,
+        ));
+    } else {
+        app.add_plugins((plugins, MultiLayerSsaoPlugin, RenderDiagnosticsPlugin));
+    }
     support::finish_headless(&mut app);
     app
+}
+
+/// Frames a configuration renders in the counting app before its count is read: as many
+/// as the timed frames' warm-up, so that the automatic layer count and the dual
+/// resolution's refine list have settled as they had when timed.
+const COUNTED_AFTER_FRAMES: usize = WARMUP_FRAMES;
+/// Frames the count may take to come back (the readback maps a frame or two later).
+const COUNT_READBACK_FRAMES: usize = 10;
+
+/// Depth texels each of our configurations reads per viewport pixel per frame on the
+/// scene loaded in `app` (a [`counting_app`]), by configuration name; Bevy's SSAO rows
+/// have none.
+pub(crate) fn count_texel_reads(
+    app: &mut App,
+    setup: &SceneSetup,
+    args: &Args,
+    configs: &[Config],
+) -> Vec<(String, f64)> {
+    let camera = spawn_camera(app, setup, args);
+    let reads = app.world().resource::<TexelReads>().clone();
+    let pixels = f64::from(args.size.x * args.size.y);
+    let mut counts = Vec::new();
+    for config in configs {
+        if matches!(config.method, Method::Bevy(_)) {
+            continue;
+        }
+        apply_method(app, camera.entity, &config.method, setup.radius);
+        for _ in 0..COUNTED_AFTER_FRAMES {
+            support::pump(app);
+        }
+        reads.forget();
+        let count = (0..COUNT_READBACK_FRAMES).find_map(|_| {
+            support::pump(app);
+            reads.last()
+        });
+        match count {
+            Some(count) => counts.push((config.name.clone(), count as f64 / pixels)),
+            None => warn!("{}: no texel read count came back", config.name),
+        }
+    }
+    app.world_mut().despawn(camera.entity);
+    counts
 }
 
 /// Spawns a built-in scene, a named glTF scene or a glTF file and frames the camera.
@@ -522,6 +582,7 @@ fn run_config(
             layers_in_use,
             stage_ms: stage_ms.clone(),
             prepass_ms,
+            fetches_per_pixel: None,
             layers: columns.layers,
             border: columns.border.clone(),
             radius: run.setup.radius,

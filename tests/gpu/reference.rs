@@ -450,7 +450,7 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
     let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("no tradeoff.csv");
     let mut lines = csv.lines();
     let header = csv_fields(lines.next().unwrap());
-    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms";
+    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel";
     assert_eq!(header, csv_fields(expected));
     let rows: Vec<Vec<String>> = lines.map(csv_fields).collect();
     // Three configurations, each against both estimators.
@@ -477,6 +477,16 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
         if !row[column("gpu_ms")].is_empty() {
             let ms: f64 = row[column("prepass_ms")].parse().expect("no prepass time");
             assert!(ms > 0.0, "{row:?}");
+        }
+        // Our stages read each pixel's own depth at least once (the occlusion at full
+        // resolution, the upsample at half), so a count comes back above 1 per pixel;
+        // Bevy's SSAO is not counted.
+        let fetches = &row[column("fetches_per_pixel")];
+        if row[column("method")] == "mlssao" {
+            let n: f64 = fetches.parse().expect("no texel read count");
+            assert!(n.is_finite() && n > 1.0, "{row:?}");
+        } else {
+            assert!(fetches.is_empty(), "{row:?}");
         }
     }
     for file in [
