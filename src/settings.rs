@@ -578,7 +578,10 @@ pub struct AoBlur {
     /// Half-width of the blur, in pixels; `0` switches the blur off.
     ///
     /// Range: `0..=16`. Default: `4`. Costs `2 × (2 × radius + 1)` fetches per pixel and
-    /// one extra full-resolution texture when non-zero.
+    /// one extra full-resolution texture when non-zero. While accumulating, a pixel whose
+    /// history holds n frames of a [`SampleSpread`] cycle of c frames is blurred with σ
+    /// and the radius scaled by `√(c / n)` (at least one tap a side), so converged pixels
+    /// keep their creases and read fewer texels.
     pub radius: u32,
     /// How strongly the blur stops at depth edges: a tap whose view depth differs from
     /// the centre's by the fraction `Δz / z` gets the weight `exp2(−(Δz / z · sharpness)²)`.

@@ -42,6 +42,19 @@ fn inv_two_sigma_squared(pixel: vec2<i32>) -> f32 {
 #endif
 }
 
+// Taps on each side of the centre: the configured radius, scaled as σ is narrowed
+// (`spatial_scale` is the pixel's 1 / (2σ²)), so that the narrowed kernel is the
+// configured one scaled down (it ends as many of its σ out) and a converged pixel reads
+// fewer texels; at least one.
+fn tap_radius(spatial_scale: f32) -> i32 {
+#ifdef BLUR_FOLLOWS_HISTORY
+    let narrowing = sqrt(settings.blur_inv_two_sigma_squared / spatial_scale);
+    return min(max(i32(ceil(f32(settings.blur_radius) * narrowing)), 1), settings.blur_radius);
+#else
+    return settings.blur_radius;
+#endif
+}
+
 // The AO texture Bevy's PBR reads is addressed in render target pixels (viewport origin +
 // local pixel), the intermediate texture in local pixels: the horizontal pass reads the
 // former and writes the latter, the vertical pass the reverse.
@@ -87,7 +100,8 @@ fn blur(@builtin(global_invocation_id) global_id: vec3<u32>) {
     var total_weight = 1.0;
     let relative_sharpness = settings.blur_sharpness / center_z;
     let spatial_scale = inv_two_sigma_squared(pixel);
-    for (var r = 1; r <= settings.blur_radius; r++) {
+    let taps = tap_radius(spatial_scale);
+    for (var r = 1; r <= taps; r++) {
         let spatial = f32(r * r) * spatial_scale;
         for (var side = -1; side <= 1; side += 2) {
             let tap = pixel + AXIS * (r * side);

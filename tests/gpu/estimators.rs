@@ -700,10 +700,11 @@ fn blur_taps(radius: u32) -> Vec<(i32, f64)> {
 }
 
 /// [`blur_taps`] with σ multiplied by `narrowing`, as the blur narrows over a long
-/// history (`inv_two_sigma_squared` in `blur.wgsl`).
+/// history (`inv_two_sigma_squared` in `blur.wgsl`), and the taps with it: ⌈radius ·
+/// narrowing⌉ on each side, at least one (`tap_radius`).
 fn blur_taps_narrowed(radius: u32, narrowing: f64) -> Vec<(i32, f64)> {
     let sigma = narrowing * (radius as f64 + 1.0) / 2.0;
-    let r = radius as i32;
+    let r = ((radius as f64 * narrowing).ceil() as i32).clamp(1, radius as i32);
     (-r..=r)
         .map(|k| (k, (-f64::from(k * k) / (2.0 * sigma * sigma)).exp2()))
         .collect()

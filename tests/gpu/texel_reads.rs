@@ -2,7 +2,7 @@
 //! against closed forms.
 
 use bevy::prelude::*;
-use bevy_multilayer_ssao::{AoBlur, AoResolution, MultiLayerSsao, TexelReads};
+use bevy_multilayer_ssao::{AoBlur, AoResolution, MultiLayerSsao, SampleSpread, TexelReads};
 
 use crate::{
     harness::{Harness, Shot},
@@ -45,7 +45,7 @@ fn blur_pass_reads(length: u64, rows: u64, radius: u64) -> u64 {
 /// - downsample (half): one per half-resolution texel;
 /// - upsample (half): the pixel's depth and its 2 × 2 half-resolution texels: 5 P;
 /// - accumulation: one per pixel;
-/// - blur: [`blur_pass_reads`] for each axis.
+/// - blur: [`blur_pass_reads`] for each axis, with fewer taps over a history.
 ///
 /// The sums are exact: any read counted twice or missed changes them. A radius that
 /// reaches neighbours then adds the kernel's reads, at most the slices' 2 · steps per
@@ -78,6 +78,9 @@ pub fn texel_reads_match_each_stage(h: &mut Harness) {
     let half = w.div_ceil(2) * h_px.div_ceil(2);
     let radius = u64::from(AoBlur::DEFAULT.radius);
     let blur = blur_pass_reads(w, h_px, radius) + blur_pass_reads(h_px, w, radius);
+    // A history of 2 frames of the whole set narrows σ by √(1 / 2) and the taps with it,
+    // to ⌈4 / √2⌉ = 3 a side.
+    let narrowed_blur = blur_pass_reads(w, h_px, 3) + blur_pass_reads(h_px, w, 3);
     let cases = [
         ("full, no blur", base.clone(), pixels),
         (
@@ -97,13 +100,14 @@ pub fn texel_reads_match_each_stage(h: &mut Harness) {
             half + half + 5 * pixels,
         ),
         (
-            "full, accumulated, blur",
+            "full, accumulated over 2 frames, blur",
             MultiLayerSsao {
                 blur: AoBlur::DEFAULT,
-                temporal_frames: 8,
+                temporal_frames: 2,
+                sample_spread: SampleSpread::Off,
                 ..base.clone()
             },
-            pixels + pixels + blur,
+            pixels + pixels + narrowed_blur,
         ),
     ];
     for (what, settings, expected) in cases {
