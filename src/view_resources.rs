@@ -180,13 +180,15 @@ fn prepare_ao_view_resources(
         // repeat one error.
         // Without it the pattern stays, so a still image does not shimmer.
         // Accumulation with a spread sample set evaluates a part of the set each frame,
-        // every part of a cycle with the cycle's first frame's pattern.
+        // every part of a cycle with one pattern, the cycles taking consecutive points of
+        // the sequence: its points at every c-th frame would not do (the base-2 coordinate,
+        // the rotation, of every other Halton point lies in [1/2, 1), of every fourth in a
+        // quarter of [0, 1)), and a pixel would average over part of the rotations only.
         if view.accumulates {
             let cycle = view.settings.spread_cycle();
             uniform.spread_phase = frame_count.0 % cycle;
             uniform.spread_cycle = cycle;
-            uniform.noise_offset =
-                crate::uniform::temporal_noise_offset(frame_count.0 - uniform.spread_phase);
+            uniform.noise_offset = crate::uniform::temporal_noise_offset(frame_count.0 / cycle);
         } else if jittered {
             uniform.noise_offset = crate::uniform::temporal_noise_offset(frame_count.0);
         }

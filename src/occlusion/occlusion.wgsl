@@ -77,6 +77,18 @@ fn layer_debug_view(t: vec2<i32>) -> f32 {
 
 // The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
 // distance as a fraction of the viewport's width).
+// White noise per texel, independent of the interleaved gradient noise: the "lowbias32"
+// integer hash (Chris Wellons, 2018) of the packed coordinates.
+fn texel_hash(t: vec2<u32>) -> u32 {
+    var v = t.x | (t.y << 16u);
+    v ^= v >> 16u;
+    v *= 0x7feb352du;
+    v ^= v >> 15u;
+    v *= 0x846ca68bu;
+    v ^= v >> 16u;
+    return v;
+}
+
 fn ambient_occlusion(t: vec2<i32>) -> f32 {
     if (settings.debug_flags & (DEBUG_DEPTH_LAYER | DEBUG_BORDER | DEBUG_LAYER_FACING)) != 0u {
         return layer_debug_view(t);
@@ -123,13 +135,13 @@ fn ambient_occlusion(t: vec2<i32>) -> f32 {
     // With a `SampleSpread` cycle, the units a pixel evaluates this frame: the cycle's
     // frame, shifted per pixel, so that neighbours evaluate other units in the same frame
     // (the accumulation's neighbourhood clamp then sees the range of the whole set, not
-    // one unit's) and each pixel still evaluates every unit once a cycle. (59, 13) is
-    // another arbitrary shift.
+    // one unit's) and each pixel still evaluates every unit once a cycle. The shift must
+    // not depend on the rotation, or a frame's units would favour some directions (a crease
+    // would come out too dark one frame and too bright the next): interleaved gradient
+    // noise shifted by an offset is nearly the rotation plus a constant, so the shift is
+    // an integer hash of the texel instead.
     let cycle = unit_stride();
-    let unit_shift = min(
-        u32(interleaved_gradient_noise(grid_center + vec2<f32>(59.0, 13.0)) * f32(cycle)),
-        cycle - 1u,
-    );
+    let unit_shift = texel_hash(vec2<u32>(t)) % cycle;
     let first_unit = (settings.spread_phase + unit_shift) % cycle;
 
     // The HBAO SDK's step computation, in grid texels. Avoid oversampling when the kernel

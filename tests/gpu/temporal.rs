@@ -919,7 +919,7 @@ pub fn accumulation_toggled_and_resized_for_a_hundred_frames(h: &mut Harness) {
 /// visible-to-hemisphere ratio, for every pixel whose frames were not clipped at 0.
 ///
 /// Three cameras of one pose, blur off, at full resolution: one without accumulation with
-/// `TemporalJitter` (the whole set, with the noise pattern of the cycle's first frame),
+/// `TemporalJitter` (the whole set, with the noise pattern of the cycle),
 /// one accumulating, and one accumulating whose history is dropped every frame (each
 /// frame's own part). The cycle starts at a frame whose count is a multiple of 2. The
 /// tolerance is rounding only: each part went through the unorm16 history and an
@@ -951,9 +951,11 @@ pub fn spread_cycle_equals_one_frame_of_the_whole_set(h: &mut Harness) {
     h.step(3);
     h.settle();
     // The frame the next update renders has the count that update's `Last` sets: one more.
-    while !(h.world_mut().resource::<FrameCount>().0 + 1).is_multiple_of(CYCLE) {
-        h.step(1);
-    }
+    // The cycles take consecutive points of the noise sequence (frame / CYCLE), the twin
+    // the frame's own point (frame mod 1024): both take the first at a multiple of
+    // 1024 · CYCLE, which the count is set to reach at the cycle's first frame.
+    h.world_mut().resource_mut::<FrameCount>().0 = 2 * 1024 * CYCLE - 2;
+    h.step(1);
     h.world_mut()
         .entity_mut(accumulating)
         .insert(ResetAoHistory);
