@@ -999,6 +999,31 @@ pub fn spread_cycle_equals_one_frame_of_the_whole_set(h: &mut Harness) {
         worst_accumulated <= accumulation_rounding(2),
         "the accumulated AO differs from the parts' mean by {worst_accumulated} where the clamp was inactive"
     );
+    // Each part alone is unbiased over the image: which unit a pixel evaluates is white
+    // noise independent of its directions, so a part's mean differs from the whole set's
+    // by noise alone, within four standard errors of the per-pixel differences (the
+    // pixels' choices are independent). A choice that followed the rotation would favour
+    // some directions in each part, darkening the crease in one and lightening it in the
+    // other.
+    for (name, part) in [("first", first), ("second", second)] {
+        let differences: Vec<f64> = part
+            .iter()
+            .zip(whole.iter())
+            .map(|(p, w)| f64::from(p - w))
+            .collect();
+        let n = differences.len() as f64;
+        let mean = differences.iter().sum::<f64>() / n;
+        let deviation =
+            (differences.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let bound = 4.0 * deviation / n.sqrt();
+        println!(
+            "    the {name} part's mean minus the whole set's: {mean:+.5} (bound ±{bound:.5})"
+        );
+        assert!(
+            mean.abs() <= bound,
+            "the {name} part's mean AO differs from the whole set's by {mean}, more than four standard errors ({bound}): the part favours some directions"
+        );
+    }
     h.assert_no_render_errors("spread cycle");
 }
 
