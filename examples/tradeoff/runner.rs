@@ -206,6 +206,17 @@ pub(crate) fn count_texel_reads(
         for _ in 0..COUNTED_AFTER_FRAMES {
             support::pump(app);
         }
+        // A temporal row reads fewer texels as its history grows (the blur narrows): it is
+        // counted where its AO is read, N frames after a reset (the count that comes back
+        // first is of that frame or the one before).
+        if let Role::Temporal { still_frames } = config.role {
+            app.world_mut()
+                .entity_mut(camera.entity)
+                .insert(bevy_multilayer_ssao::ResetAoHistory);
+            for _ in 1..still_frames {
+                support::pump(app);
+            }
+        }
         reads.forget();
         let count = (0..COUNT_READBACK_FRAMES).find_map(|_| {
             support::pump(app);
