@@ -9,17 +9,6 @@
 // plane (infinity for perspective) at exactly 0, the value the prepass and layers clear to.
 const SKY_DEPTH: f32 = 0.0;
 
-// The measuring build (`TexelReadCountPlugin`): every depth texel a stage loads adds one
-// to this counter; otherwise counting compiles to nothing.
-#ifdef COUNT_TEXEL_READS
-@group(1) @binding(0) var<storage, read_write> texel_reads: atomic<u32>;
-fn count_texel_reads(n: u32) {
-    atomicAdd(&texel_reads, n);
-}
-#else
-fn count_texel_reads(n: u32) {}
-#endif
-
 // Texture coordinates (0..1, y down) to normalized device coordinates (-1..1, y up).
 fn uv_to_ndc(uv: vec2<f32>) -> vec2<f32> {
     return vec2<f32>(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);

@@ -290,6 +290,7 @@ pub struct MultiLayerSsaoPlugin;
 impl Plugin for MultiLayerSsaoPlugin {
     fn build(&self, app: &mut App) {
         bevy::shader::load_shader_library!(app, "common.wgsl");
+        bevy::shader::load_shader_library!(app, "texel_reads.wgsl");
         app.register_type::<MultiLayerSsao>()
             .register_type::<AoDebugView>()
             .register_type::<AoTextureFormat>();

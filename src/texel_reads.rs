@@ -3,7 +3,7 @@
 //! With [`TexelReadCountPlugin`] every compute stage that reads depth (the prepass, its
 //! half-resolution copy, the depth layers) is built with the `COUNT_TEXEL_READS` shader
 //! def, which binds one atomic counter at `@group(1)` and adds each read to it
-//! (`count_texel_reads` in `common.wgsl`). The count is cleared before the first stage
+//! (`count_texel_reads` in `texel_reads.wgsl`). The count is cleared before the first stage
 //! and copied out after the last, every frame, and read a frame or two later
 //! ([`BufferReadback`]), as [`TexelReads`] in the main world.
 //!

@@ -7,9 +7,8 @@
 // centre's depth, which keeps one sharpness right for every scene scale.
 
 #import bevy_render::view::View
-#import bevy_multilayer_ssao::common::{
-    AoSettings, SKY_DEPTH, count_texel_reads, history_frames, view_depth,
-}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, history_frames, view_depth}
+#import bevy_multilayer_ssao::texel_reads::count_texel_reads
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<uniform> settings: AoSettings;

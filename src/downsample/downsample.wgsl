@@ -2,7 +2,8 @@
 // normal-prepass value of its top-left pixel. One sample, never an average: an average of
 // depths across an edge is a surface that does not exist.
 
-#import bevy_multilayer_ssao::common::{AoSettings, count_texel_reads}
+#import bevy_multilayer_ssao::common::AoSettings
+#import bevy_multilayer_ssao::texel_reads::count_texel_reads
 
 @group(0) @binding(0) var<uniform> settings: AoSettings;
 @group(0) @binding(1) var depth_texture: texture_depth_2d;

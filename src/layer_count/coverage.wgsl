@@ -2,7 +2,8 @@
 // automatic layer count (`coverage.rs`). A layer is empty wherever the one before it is
 // (each is found behind the previous), so a pixel's count stops at its first empty layer.
 
-#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, count_texel_reads}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH}
+#import bevy_multilayer_ssao::texel_reads::count_texel_reads
 
 @group(0) @binding(0) var<uniform> settings: AoSettings;
 @group(0) @binding(1) var layers: texture_depth_2d_array;

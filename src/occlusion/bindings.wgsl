@@ -5,7 +5,8 @@
 #define_import_path bevy_multilayer_ssao::occlusion::bindings
 
 #import bevy_render::view::View
-#import bevy_multilayer_ssao::common::{AoSettings, count_texel_reads}
+#import bevy_multilayer_ssao::common::AoSettings
+#import bevy_multilayer_ssao::texel_reads::count_texel_reads
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<uniform> settings: AoSettings;

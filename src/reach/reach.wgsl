@@ -7,7 +7,8 @@
 // whose kernels reach it. The separation is added so that a back face the peel keeps
 // behind a reachable front face is never nearer than the separation to it.
 
-#import bevy_multilayer_ssao::common::{SKY_DEPTH, count_texel_reads}
+#import bevy_multilayer_ssao::common::SKY_DEPTH
+#import bevy_multilayer_ssao::texel_reads::count_texel_reads
 
 struct ReachUniform {
     view_from_clip: mat4x4<f32>,

@@ -15,9 +15,8 @@
 //     z, w: the world normal, octahedral, 12 bits a coordinate (about 0.05°), and the
 //        frames the AO averages (0: no history) in the low 4 bits of each.
 
-#import bevy_multilayer_ssao::common::{
-    AoSettings, SKY_DEPTH, clip_w, count_texel_reads, history_frames, view_position,
-}
+#import bevy_multilayer_ssao::common::{AoSettings, SKY_DEPTH, clip_w, history_frames, view_position}
+#import bevy_multilayer_ssao::texel_reads::count_texel_reads
 
 #ifdef TEMPORAL_ACCUMULATE
 #import bevy_render::view::View

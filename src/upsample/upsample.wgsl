@@ -5,9 +5,9 @@
 
 #import bevy_render::view::View
 #import bevy_multilayer_ssao::common::{
-    AoSettings, SKY_DEPTH, DEBUG_REFINEMENT_MASK, REFINE_MAX_WORKGROUPS, count_texel_reads,
-    view_depth,
+    AoSettings, SKY_DEPTH, DEBUG_REFINEMENT_MASK, REFINE_MAX_WORKGROUPS, view_depth,
 }
+#import bevy_multilayer_ssao::texel_reads::count_texel_reads
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<uniform> settings: AoSettings;

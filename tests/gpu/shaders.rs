@@ -56,6 +56,10 @@ macro_rules! optional {
 /// `AoFormat::shader_defs`).
 const AO_FORMAT: Axis = optional!(Flag("AO_FORMAT_R16FLOAT"));
 
+/// The measuring build (`TexelReadCountPlugin`): the stages that read depth count their
+/// reads.
+const COUNTING: Axis = optional!(Flag("COUNT_TEXEL_READS"));
+
 /// The AO pass's estimator (none: `Horizon`) with the layers it reads: at most one
 /// estimator; the layers (`MULTI_LAYER`: more than one, or a border) with any of them; each
 /// layer's facing (`LAYER_FACING`) only with the layers, for the estimators that tell an
@@ -105,6 +109,7 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
             AO_FORMAT,
             optional!(Flag("HALF_RESOLUTION")),
             ESTIMATOR_AND_LAYERS,
+            COUNTING,
         ],
     ),
     (
@@ -136,15 +141,15 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
         ],
     ),
     ("peel/prepass_copy.wgsl", &[]),
-    ("layer_count/coverage.wgsl", &[]),
-    ("reach/reach.wgsl", &[]),
+    ("layer_count/coverage.wgsl", &[COUNTING]),
+    ("reach/reach.wgsl", &[COUNTING]),
     (
         "downsample/downsample.wgsl",
-        &[optional!(Flag("LAYER_FACING"))],
+        &[optional!(Flag("LAYER_FACING")), COUNTING],
     ),
     (
         "upsample/upsample.wgsl",
-        &[AO_FORMAT, optional!(Flag("DUAL"))],
+        &[AO_FORMAT, optional!(Flag("DUAL")), COUNTING],
     ),
     (
         "blur/blur.wgsl",
@@ -152,6 +157,7 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
             AO_FORMAT,
             optional!(Flag("BLUR_HORIZONTAL")),
             optional!(Flag("BLUR_FOLLOWS_HISTORY")),
+            COUNTING,
         ],
     ),
     (
@@ -159,6 +165,7 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
         &[
             AO_FORMAT,
             &[&[Flag("TEMPORAL_ACCUMULATE")], &[Flag("TEMPORAL_RESOLVE")]],
+            COUNTING,
         ],
     ),
     ("capture/capture.wgsl", &[]),
