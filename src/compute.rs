@@ -119,7 +119,6 @@ pub(crate) fn record_timed(
     counter: Option<&TexelReadCounter>,
     passes: &[ComputeDispatch],
 ) {
-    let counter = counter.and_then(TexelReadCounter::bind_group);
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), span);
@@ -132,9 +131,7 @@ pub(crate) fn record_timed(
             });
         pass.set_pipeline(dispatch.pipeline);
         pass.set_bind_group(0, dispatch.bind_group, dispatch.offsets);
-        if let Some(counter) = counter {
-            pass.set_bind_group(1, counter, &[]);
-        }
+        TexelReadCounter::bind(counter, &mut pass);
         match dispatch.workgroups {
             Workgroups::Covering(size) => {
                 let groups = workgroups(size);

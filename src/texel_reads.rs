@@ -8,8 +8,7 @@
 //! ([`BufferReadback`]), as [`TexelReads`] in the main world.
 //!
 //! The atomic per read makes those stages slower: an app that measures GPU time leaves
-//! the plugin out. [`MultiLayerSsao::depth_texel_reads`](crate::MultiLayerSsao::depth_texel_reads)
-//! gives the count without running anything; the tests check it against this one.
+//! the plugin out. The GPU tests check the count against each stage's closed form.
 
 use std::sync::{
     Arc,
@@ -23,7 +22,7 @@ use bevy::{
         Render, RenderApp, RenderSystems,
         render_resource::{
             BindGroup, BindGroupEntries, BindGroupLayoutDescriptor, BindGroupLayoutEntries, Buffer,
-            BufferDescriptor, BufferUsages, PipelineCache, ShaderStages,
+            BufferDescriptor, BufferUsages, ComputePass, PipelineCache, ShaderStages,
             binding_types::storage_buffer_sized,
         },
         renderer::{RenderContext, RenderDevice},
@@ -33,15 +32,17 @@ use bevy::{
 
 use crate::{MultiLayerSsaoSystems, readback::BufferReadback};
 
-/// Counts the depth texels the plugin's stages read each frame, over every camera, on the
-/// GPU: a measuring build for tests and cost studies, not for a game (each read adds an
+/// Counts the depth texels the plugin's stages read for a camera's frame, on the GPU: a
+/// measuring build for tests and cost studies, not for a game (each read adds an
 /// atomic increment). Add it beside [`MultiLayerSsaoPlugin`](crate::MultiLayerSsaoPlugin);
 /// the count appears in the [`TexelReads`] resource.
 ///
 /// What counts: every load of a depth texel by the compute stages (reach bounds, layer
 /// count, downsample, occlusion and its refinement, upsample, temporal accumulation,
 /// blur). Not counted: normals, AO, motion vectors and history texels, and the peel's
-/// rasterization, whose cost is the capture's GPU time.
+/// rasterization, whose cost is the capture's GPU time. The counter is cleared before each
+/// camera's first stage, so with several cameras the count is one camera's (whichever was
+/// copied out last); measure with one.
 pub struct TexelReadCountPlugin;
 
 impl Plugin for TexelReadCountPlugin {
@@ -91,8 +92,8 @@ impl Plugin for TexelReadCountPlugin {
     }
 }
 
-/// The depth texels the plugin's stages read in the last frame whose count came back,
-/// over every camera. Present with [`TexelReadCountPlugin`].
+/// The depth texels the plugin's stages read in the last camera frame whose count came
+/// back. Present with [`TexelReadCountPlugin`].
 #[derive(Resource, Clone, Default)]
 pub struct TexelReads(Arc<AtomicU64>);
 
@@ -123,9 +124,12 @@ pub(crate) struct TexelReadCounter {
 }
 
 impl TexelReadCounter {
-    /// The bind group the counting pipelines take at group 1, once made.
-    pub fn bind_group(&self) -> Option<&BindGroup> {
-        self.bind_group.as_ref()
+    /// Binds the counter at group 1 of `pass`, where the app counts (`counter`) and its
+    /// bind group is made.
+    pub fn bind(counter: Option<&Self>, pass: &mut ComputePass) {
+        if let Some(bind_group) = counter.and_then(|c| c.bind_group.as_ref()) {
+            pass.set_bind_group(1, bind_group, &[]);
+        }
     }
 }
 

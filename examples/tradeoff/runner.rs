@@ -351,8 +351,15 @@ pub(crate) fn run_scene(
             &sky,
         ));
         if args.scene.is_some() || crate::temporal::PATH_SCENES.contains(&setup.name.as_str()) {
-            let frames =
-                crate::temporal::run_path(app, run.camera.entity, capture, setup, args, cache);
+            let frames = crate::temporal::run_motion(
+                app,
+                run.camera.entity,
+                capture,
+                setup,
+                args,
+                cache,
+                crate::temporal::Motion::Camera,
+            );
             temporal.paths.push((setup.name.clone(), frames));
         }
     }
@@ -371,8 +378,16 @@ pub(crate) fn run_moving_object(
     cache: &ReferenceCache,
 ) -> Vec<crate::temporal::PathFrame> {
     let camera = spawn_camera(app, setup, args);
-    let frames =
-        crate::temporal::run_moving_object(app, camera.entity, &camera.capture, setup, args, cache);
+    let motion = crate::temporal::Motion::moving_object(app);
+    let frames = crate::temporal::run_motion(
+        app,
+        camera.entity,
+        &camera.capture,
+        setup,
+        args,
+        cache,
+        motion,
+    );
     app.world_mut().despawn(camera.entity);
     frames
 }

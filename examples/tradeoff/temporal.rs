@@ -143,7 +143,7 @@ fn path_pose(setup: &SceneSetup, i: usize) -> Transform {
 
 /// What moves from frame to frame of a path.
 #[derive(Clone, Copy)]
-enum Motion {
+pub(crate) enum Motion {
     /// The camera, along [`path_pose`].
     Camera,
     /// This mesh, [`MOVING_STEP`] along x per frame, before a still camera.
@@ -156,6 +156,18 @@ fn object_at(i: usize) -> Vec3 {
 }
 
 impl Motion {
+    /// The moving object of [`MOVING_SCENE`], loaded in `app`: its pole.
+    pub(crate) fn moving_object(app: &mut App) -> Self {
+        let world = app.world_mut();
+        let object = world
+            .query::<(Entity, &Transform, &Mesh3d)>()
+            .iter(world)
+            .find(|(_, transform, _)| transform.translation == MOVING_OBJECT_AT)
+            .map(|(entity, ..)| entity)
+            .expect("the moving-object scene has its pole");
+        Motion::Object(object)
+    }
+
     /// Sets frame `i`'s pose, and returns the camera's.
     fn pose(self, app: &mut App, camera: Entity, setup: &SceneSetup, i: usize) -> Transform {
         let pose = match self {
@@ -174,55 +186,12 @@ impl Motion {
     }
 }
 
-/// The camera path on the scene: `balanced` without and with accumulation and the
-/// temporal preset, each resting at the start and then moving one step per frame; a
-/// reference traced (or read from `cache`) per frame.
-pub(crate) fn run_path(
-    app: &mut App,
-    camera: Entity,
-    capture: &Handle<Image>,
-    setup: &SceneSetup,
-    args: &Args,
-    cache: &ReferenceCache,
-) -> Vec<PathFrame> {
-    run_motion(app, camera, capture, setup, args, cache, Motion::Camera)
-}
-
-/// The moving object on [`MOVING_SCENE`]: its pole slides over the floor before a still
-/// camera, measured as [`run_path`] measures a camera path, and over the pixels that see
-/// the pole.
-pub(crate) fn run_moving_object(
-    app: &mut App,
-    camera: Entity,
-    capture: &Handle<Image>,
-    setup: &SceneSetup,
-    args: &Args,
-    cache: &ReferenceCache,
-) -> Vec<PathFrame> {
-    let world = app.world_mut();
-    let object = world
-        .query::<(Entity, &Transform, &Mesh3d)>()
-        .iter(world)
-        .find(|(_, transform, _)| transform.translation == MOVING_OBJECT_AT)
-        .map(|(entity, ..)| entity)
-        .expect("the moving-object scene has its pole");
-    let frames = run_motion(
-        app,
-        camera,
-        capture,
-        setup,
-        args,
-        cache,
-        Motion::Object(object),
-    );
-    Motion::Object(object).pose(app, camera, setup, (PATH_FRAMES - 1) / 2);
-    frames
-}
-
-/// The frames of a path: each of the three methods rests at frame 0 and then renders
-/// the path's frames; each frame's reference is traced from the geometry and view it was
-/// rendered with.
-fn run_motion(
+/// The frames of a path (a camera path, or the moving object before a still camera):
+/// `balanced` without and with accumulation and the temporal preset each rest at frame 0
+/// and then render the path's frames; each frame's reference is traced (or read from
+/// `cache`) from the geometry and view it was rendered with, and compared over the
+/// geometry, the pixels each frame disoccludes and, for the object, the pixels that see it.
+pub(crate) fn run_motion(
     app: &mut App,
     camera: Entity,
     capture: &Handle<Image>,

@@ -25,8 +25,7 @@ use crate::{
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
-    texel_reads::ReadCounting,
-    texel_reads::TexelReadCounter,
+    texel_reads::{ReadCounting, TexelReadCounter},
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::{
         AccumulatedHistory, AoViewResources, StageBindGroupSystems, ViewCleanupSystems,

@@ -22,8 +22,7 @@ use bevy::{
 use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
-    texel_reads::ReadCounting,
-    texel_reads::TexelReadCounter,
+    texel_reads::{ReadCounting, TexelReadCounter},
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
         AoViewResources, HalfLayersWritten, LayerTextures, LayersWritten, ReadinessSystems,

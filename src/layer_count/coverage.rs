@@ -230,9 +230,7 @@ pub(super) fn count_layer_coverage(
         });
         pass.set_pipeline(compute);
         pass.set_bind_group(0, &bind_group.bind_group, &[bind_group.uniform_offset]);
-        if let Some(counter) = counter.as_deref().and_then(|c| c.bind_group()) {
-            pass.set_bind_group(1, counter, &[]);
-        }
+        crate::texel_reads::TexelReadCounter::bind(counter.as_deref(), &mut pass);
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);
     }
     if buffers.readback.record_copy(encoder, &buffers.counts, 0) {

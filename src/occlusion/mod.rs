@@ -35,8 +35,7 @@ use crate::{
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{OCCLUSION_SPAN, REFINE_SPAN},
     settings::EstimatorKind,
-    texel_reads::ReadCounting,
-    texel_reads::TexelReadCounter,
+    texel_reads::{ReadCounting, TexelReadCounter},
     uniform::{AoSettingsUniform, StageBindings, half_size},
     view_contracts::{
         AoView, AoViewResources, HalfLayersWritten, LayerTextures, LayersWritten,

@@ -75,8 +75,6 @@ fn layer_debug_view(t: vec2<i32>) -> f32 {
 }
 
 
-// The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
-// distance as a fraction of the viewport's width).
 // White noise per texel, independent of the interleaved gradient noise: the "lowbias32"
 // integer hash (Chris Wellons, 2018) of the packed coordinates.
 fn texel_hash(t: vec2<u32>) -> u32 {
@@ -89,6 +87,8 @@ fn texel_hash(t: vec2<u32>) -> u32 {
     return v;
 }
 
+// The AO of grid texel `t` (or, in the sample reach debug view, its farthest sample's
+// distance as a fraction of the viewport's width).
 fn ambient_occlusion(t: vec2<i32>) -> f32 {
     if (settings.debug_flags & (DEBUG_DEPTH_LAYER | DEBUG_BORDER | DEBUG_LAYER_FACING)) != 0u {
         return layer_debug_view(t);

@@ -356,9 +356,7 @@ pub(crate) fn reach_bounds(
         timestamp_writes: None,
     });
     pass.set_bind_group(0, &bind_group.bind_group, &[bind_group.uniform_offset]);
-    if let Some(counter) = counter.as_deref().and_then(|c| c.bind_group()) {
-        pass.set_bind_group(1, counter, &[]);
-    }
+    crate::texel_reads::TexelReadCounter::bind(counter.as_deref(), &mut pass);
     for compute in [tile_bounds, dilate_bounds] {
         pass.set_pipeline(compute);
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);

@@ -41,8 +41,7 @@ use crate::{
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::TEMPORAL_SPAN,
     extract::gets_ambient_occlusion,
-    texel_reads::ReadCounting,
-    texel_reads::TexelReadCounter,
+    texel_reads::{ReadCounting, TexelReadCounter},
     uniform::{AoSettingsUniform, StageBindings},
     view_contracts::{
         AccumulatedHistory, AoView, AoViewResources, StageBindGroupSystems, ViewCleanupSystems,
