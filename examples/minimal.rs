@@ -15,7 +15,8 @@ fn setup(
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
-    // The component brings the depth and normal prepasses and `Msaa::Off` it needs.
+    // The component brings the depth and normal prepasses it needs; the camera keeps
+    // Bevy's default 4× MSAA.
     commands.spawn((
         Camera3d::default(),
         Transform::from_xyz(2.0, 2.0, 3.0).looking_at(Vec3::new(0.0, 0.5, 0.0), Vec3::Y),

@@ -8,7 +8,7 @@
 //! ```
 //!
 //! In the window: `1` to `7` switch scenes (showcase, corner, nave, grass, still_life,
-//! corridor, foliage), `8` opens Khronos' Flight Helmet if `assets/FlightHelmet/` holds it
+//! corridor, foliage), `8` opens Khronos' Flight Helmet from `assets/FlightHelmet/`
 //! (see `assets/README.md`), `Space` cycles the AO between ours, Bevy's built-in SSAO and
 //! none, `C` splits the screen (the right half without AO, then Bevy's SSAO on the left
 //! half beside ours, then no split), `A` switches the lighting (ambient light alone, where
@@ -521,10 +521,12 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
     let mut entity = world.entity_mut(camera);
     entity.insert(showcase.lighting.ambient());
     match mode {
+        // Our AO and none keep Bevy's default 4× MSAA, so those two differ by the AO
+        // alone; Bevy's SSAO needs MSAA off.
         AoMode::Ours => {
             entity
                 .remove::<ScreenSpaceAmbientOcclusion>()
-                .insert(showcase.settings());
+                .insert((showcase.settings(), Msaa::Sample4));
             // The debug view is a component of its own, inserted when it changes; a
             // camera without it shows the lit image.
             if showcase.debug_view == AoDebugView::None {
@@ -539,10 +541,9 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
                 .insert((ScreenSpaceAmbientOcclusion::default(), Msaa::Off));
         }
         AoMode::Off => {
-            // MSAA stays off, as both AOs need, so the modes differ by the AO alone.
             entity
                 .remove::<(MultiLayerSsao, AoDebugView, ScreenSpaceAmbientOcclusion)>()
-                .insert(Msaa::Off);
+                .insert(Msaa::Sample4);
         }
     }
 }

@@ -7,7 +7,7 @@ use bevy::{
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
-        render_resource::{TextureFormat, TextureUsages, TextureView},
+        render_resource::{DownlevelFlags, TextureFormat, TextureUsages, TextureView},
         renderer::{RenderAdapter, RenderDevice},
     },
 };
@@ -56,16 +56,35 @@ impl AoTextureFormat {
     }
 }
 
-/// Bevy's SSAO needs 5 storage textures per stage and its plugin does not load otherwise;
-/// without it there is no texture to hand our AO over in.
+/// Whether the GPU can run the plugin, with one error saying why not.
+///
+/// Every stage is a compute shader, which WebGL2 and other downlevel devices lack. And
+/// the AO reaches Bevy's PBR shader only through the texture of Bevy's own SSAO
+/// (`ScreenSpaceAmbientOcclusionResources`, whose fields are private to `bevy_pbr`): only
+/// Bevy's SSAO plugin can create it, and that plugin does not load where a shader stage
+/// may bind fewer than 5 storage textures (its depth mip chain writes 5 at once). WebGPU's
+/// default limits allow 4, so a browser must grant `maxStorageTexturesPerShaderStage` ≥ 5,
+/// which Bevy requests when the adapter has it (its default `WgpuSettingsPriority` asks
+/// for the adapter's limits). The stages themselves bind at most 3.
 pub(crate) fn gpu_is_supported(world: &World) -> bool {
-    let limit = world
-        .resource::<RenderDevice>()
-        .limits()
-        .max_storage_textures_per_shader_stage;
-    if limit < 5 {
-        warn!(
-            "MultiLayerSsaoPlugin not loaded: the GPU allows {limit} storage textures per shader stage, Bevy's SSAO hand-off needs 5."
+    let limits = world.resource::<RenderDevice>().limits();
+    let compute = world
+        .resource::<RenderAdapter>()
+        .get_downlevel_capabilities()
+        .flags
+        .contains(DownlevelFlags::COMPUTE_SHADERS)
+        && limits.max_compute_workgroups_per_dimension > 0
+        && limits.max_compute_invocations_per_workgroup > 0;
+    if !compute {
+        error!(
+            "MultiLayerSsaoPlugin disabled: the GPU runs no compute shaders (as on WebGL2), and every stage of this ambient occlusion is one. Cameras with MultiLayerSsao render without it."
+        );
+        return false;
+    }
+    let storage_textures = limits.max_storage_textures_per_shader_stage;
+    if storage_textures < 5 {
+        error!(
+            "MultiLayerSsaoPlugin disabled: the GPU allows {storage_textures} storage textures per shader stage (`max_storage_textures_per_shader_stage`). The ambient occlusion reaches Bevy's PBR through the texture of Bevy's SSAO, whose plugin needs 5 and does not load with fewer. Cameras with MultiLayerSsao render without ambient occlusion."
         );
         return false;
     }

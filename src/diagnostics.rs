@@ -7,6 +7,9 @@
 
 use bevy::diagnostic::DiagnosticPath;
 
+/// Span of the `resolve` stage: one sample per pixel of the multisampled prepasses, for
+/// cameras with MSAA (`Msaa::Sample2` and up).
+pub const RESOLVE_SPAN: &str = "multilayer_ssao_resolve";
 /// Span of the reach bounds before the peel
 /// ([`DepthLayers::skip_unreachable`](crate::DepthLayers::skip_unreachable)).
 pub const REACH_SPAN: &str = "multilayer_ssao_reach";
@@ -41,7 +44,8 @@ pub const DEBUG_VIEW_SPAN: &str = "multilayer_ssao_debug_view";
 
 /// The stages that produce ambient occlusion, in the order they run (the resolution
 /// mode decides which of them do).
-pub const AO_SPANS: [&str; 9] = [
+pub const AO_SPANS: [&str; 10] = [
+    RESOLVE_SPAN,
     REACH_SPAN,
     PEEL_SPAN,
     LAYER_COUNT_SPAN,

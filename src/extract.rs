@@ -25,7 +25,6 @@ use bevy::{
         Extract, ExtractSchedule, Render, RenderSystems,
         occlusion_culling::OcclusionCulling,
         sync_world::{MainEntity, RenderEntity},
-        view::Msaa,
     },
 };
 
@@ -70,14 +69,8 @@ pub(crate) struct Reported {
 pub(crate) const MIN_VIEWPORT_EDGE: u32 = 16;
 
 /// Why a camera with [`MultiLayerSsao`] cannot get ambient occlusion at all, if it cannot.
-fn unusable_reason(msaa: Option<&Msaa>, depth: bool, normal: bool) -> Option<&'static str> {
-    if msaa.is_some_and(|m| *m != Msaa::Off) {
-        Some("it requires `Msaa::Off`")
-    } else if !depth || !normal {
-        Some("it requires `DepthPrepass` and `NormalPrepass`")
-    } else {
-        None
-    }
+fn unusable_reason(depth: bool, normal: bool) -> Option<&'static str> {
+    (!depth || !normal).then_some("it requires `DepthPrepass` and `NormalPrepass`")
 }
 
 /// Whether a camera with [`MultiLayerSsao`] gets ambient occlusion this frame: usable,
@@ -85,11 +78,10 @@ fn unusable_reason(msaa: Option<&Msaa>, depth: bool, normal: bool) -> Option<&'s
 /// systems that prepare its depth layers ask this too, so they serve no other camera.
 pub(crate) fn gets_ambient_occlusion(
     camera: &Camera,
-    msaa: Option<&Msaa>,
     depth: bool,
     normal: bool,
 ) -> bool {
-    unusable_reason(msaa, depth, normal).is_none()
+    unusable_reason(depth, normal).is_none()
         && camera.is_active
         && camera
             .physical_viewport_size()
@@ -97,7 +89,7 @@ pub(crate) fn gets_ambient_occlusion(
 }
 
 /// What [`gets_ambient_occlusion`] asks of a camera besides the camera itself.
-pub(crate) type UsableCamera = (Option<&'static Msaa>, Has<DepthPrepass>, Has<NormalPrepass>);
+pub(crate) type UsableCamera = (Has<DepthPrepass>, Has<NormalPrepass>);
 
 type CameraQuery<'w, 's> = Query<
     'w,
@@ -108,7 +100,6 @@ type CameraQuery<'w, 's> = Query<
         &'static Camera,
         &'static MultiLayerSsao,
         Option<&'static AoDebugView>,
-        Option<&'static Msaa>,
         Has<DepthPrepass>,
         Has<NormalPrepass>,
         Has<ScreenSpaceAmbientOcclusion>,
@@ -134,7 +125,6 @@ pub(crate) fn extract_ao_cameras(
         camera,
         settings,
         debug_view,
-        msaa,
         depth,
         normal,
         builtin,
@@ -144,7 +134,7 @@ pub(crate) fn extract_ao_cameras(
     ) in &cameras
     {
         let main = MainEntity::from(main);
-        if let Some(problem) = unusable_reason(msaa, depth, normal) {
+        if let Some(problem) = unusable_reason(depth, normal) {
             if reported.unusable.insert(main) {
                 error!(
                     "MultiLayerSsao on camera {main:?} is disabled: {problem}. The camera renders without ambient occlusion."

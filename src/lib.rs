@@ -43,6 +43,9 @@
 //! `debug_view` run after `Core3dSystems::Prepass` and before `Core3dSystems::MainPass`.
 //! The dual-resolution refinement is part of `src/occlusion/`:
 //!
+//! 0. `resolve`: under MSAA, one sample per pixel of the multisampled prepasses (the
+//!    nearest to the camera, with its normal and motion vector), which every later
+//!    stage reads; without MSAA the prepasses themselves.
 //! 1. `reach` ([`DepthLayers::skip_unreachable`], the default, with the layers
 //!    rendered): two compute dispatches bound, per tile, how far behind the visible
 //!    surfaces an occluder can lie, so the capture drops what lies behind.
@@ -78,9 +81,15 @@
 //!
 //! # Requirements and limits
 //!
-//! - The camera needs the depth and normal prepasses and `Msaa::Off`; adding the component
-//!   adds the prepasses and switches MSAA off. With MSAA switched back on, the camera
-//!   renders without AO and logs one error.
+//! - The camera needs the depth and normal prepasses, which the component adds. Without
+//!   them (removed afterwards) it renders without AO and logs one error.
+//! - MSAA: any sample count. Under MSAA the AO is computed from each pixel's sample
+//!   nearest to the camera (the `resolve` stage), so an edge pixel gets the foreground's
+//!   AO; the pass reads every sample of the prepasses once.
+//! - Bevy's deferred renderer (`DeferredPrepass`) gets the same AO as forward rendering:
+//!   its lighting pass samples the same texture. Bevy's TAA works beside the AO: its
+//!   jitter moves the AO's noise every frame, so that TAA averages it (see
+//!   [`MultiLayerSsao::sample_spread`] for our own accumulation beside it).
 //! - Temporal accumulation ([`MultiLayerSsao::temporal_frames`]) reprojects with Bevy's
 //!   motion vectors: the plugin adds `MotionVectorPrepass` to a camera that accumulates
 //!   (the first frame renders without accumulation). A mesh that moves across the screen
@@ -90,8 +99,13 @@
 //!   [`temporal_frames`](MultiLayerSsao::temporal_frames) states (an object approaching
 //!   the camera shows each frame's own, blurred AO). A surface whose AO changes under it
 //!   (an occluder moved away) is caught by the clamp to the frame's neighbourhood.
-//! - The GPU must allow 5 storage textures per shader stage (as for Bevy's SSAO); otherwise
-//!   the plugin logs a warning and does nothing.
+//! - The GPU must run compute shaders (WebGL2 does not) and allow 5 storage textures per
+//!   shader stage: the AO reaches Bevy's PBR through the texture of Bevy's own SSAO,
+//!   which only Bevy's SSAO plugin can create, and which does not load with fewer.
+//!   WebGPU's default limits allow 4; a browser must grant
+//!   `maxStorageTexturesPerShaderStage` ≥ 5, which Bevy requests where the adapter has it.
+//!   Otherwise the plugin logs one error and does nothing. Within WebGPU's other default
+//!   limits every preset runs.
 //! - Split screen works: a camera [`Viewport`](bevy::camera::Viewport) anywhere on its
 //!   target gets its AO, computed from its own viewport only.
 //! - A viewport under 16 pixels on its longer side renders without AO and logs one
@@ -186,6 +200,7 @@ mod readback;
 #[cfg(feature = "reference")]
 pub mod reference;
 mod refined_fraction;
+mod resolve;
 mod settings;
 mod temporal;
 mod texel_reads;
@@ -241,6 +256,9 @@ pub type ResetSsaoHistory = ResetAoHistory;
 /// `.after(MultiLayerSsaoSystems::Blur)`). A stage the settings do not need does no work.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum MultiLayerSsaoSystems {
+    /// One sample per pixel of the multisampled depth, normal and motion vector prepasses,
+    /// which every later stage reads (cameras with MSAA only).
+    Resolve,
     /// The bounds of the surfaces that can occlude, before the layers are captured
     /// ([`DepthLayers::skip_unreachable`]).
     ReachBounds,
@@ -296,6 +314,7 @@ impl Plugin for MultiLayerSsaoPlugin {
             .register_type::<AoTextureFormat>();
         // One plugin a stage; their `finish` runs after this plugin's, which orders them.
         app.add_plugins((
+            resolve::ResolvePlugin,
             reach::ReachPlugin,
             peel::PeelPlugin,
             layer_count::LayerCountPlugin,
@@ -330,6 +349,7 @@ impl Plugin for MultiLayerSsaoPlugin {
             .configure_sets(
                 Core3d,
                 (
+                    MultiLayerSsaoSystems::Resolve,
                     MultiLayerSsaoSystems::ReachBounds,
                     MultiLayerSsaoSystems::Peel,
                     MultiLayerSsaoSystems::LayerCount,

@@ -67,7 +67,9 @@ impl MultiLayerSsao {
     /// plugin's (the blur's intermediate, the half-resolution grid, the dual-resolution
     /// refine list, the depth layers and their facing, the temporal history);
     /// BENCHMARKS.md ("Texture memory per
-    /// camera") lists both for each preset at 1920×1080.
+    /// camera") lists both for each preset at 1920×1080. A camera with MSAA also holds
+    /// the resolve's single-sample depth and normals, 8 bytes per render target pixel (12
+    /// while it accumulates), which this does not count.
     ///
     /// ```
     /// # use bevy::math::{URect, UVec2};

@@ -6,9 +6,7 @@ use core::{fmt, ops::RangeInclusive};
 
 use bevy::{
     core_pipeline::prepass::{DepthPrepass, NormalPrepass},
-    ecs::{lifecycle::HookContext, world::DeferredWorld},
     prelude::*,
-    render::view::Msaa,
 };
 
 /// Horizon-based ambient occlusion for a [`Camera3d`].
@@ -18,10 +16,12 @@ use bevy::{
 /// Bevy's ambient and indirect light (environment maps, [`AmbientLight`], light probes,
 /// lightmaps), never direct light from point, spot or directional lights.
 ///
-/// The component requires [`DepthPrepass`], [`NormalPrepass`] and [`Msaa::Off`]: it adds
-/// the prepasses, and adding it switches the camera's MSAA off (Bevy's cameras default to
-/// 4× MSAA, which this AO does not support yet). A camera whose MSAA is switched back on
-/// afterwards renders without ambient occlusion and logs one error.
+/// The component requires [`DepthPrepass`] and [`NormalPrepass`], and adds them. It works
+/// with the camera's [`Msaa`](bevy::render::view::Msaa) as it is (Bevy's cameras default
+/// to 4×): under MSAA the AO is computed from one sample per pixel of the multisampled
+/// prepasses, the one nearest to the camera (see
+/// [`MultiLayerSsaoSystems::Resolve`](crate::MultiLayerSsaoSystems::Resolve)), which
+/// costs one full-screen pass that reads every sample.
 ///
 /// The settings come in groups, each where it applies: the estimator's own parameters in
 /// its [`OcclusionEstimator`] variant, the depth layers' in [`DepthLayers`], the blur's in
@@ -63,8 +63,7 @@ use bevy::{
 /// opaque meshes drawn once more per layer.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
-#[require(DepthPrepass, NormalPrepass, Msaa = Msaa::Off)]
-#[component(on_add = switch_msaa_off)]
+#[require(DepthPrepass, NormalPrepass)]
 pub struct MultiLayerSsao {
     /// World-space radius of the occlusion kernel, in world units.
     ///
@@ -835,12 +834,6 @@ impl AoDebugView {
             other => other,
         }
     }
-}
-
-/// MSAA is not supported yet, and `Camera3d` brings 4× MSAA as a required component, which
-/// our own requirement cannot override: switch it off when the component is added.
-fn switch_msaa_off(mut world: DeferredWorld, context: HookContext) {
-    world.commands().entity(context.entity).insert(Msaa::Off);
 }
 
 impl Default for MultiLayerSsao {

@@ -8,6 +8,7 @@
 //! |---|---|---|
 //! | [`AoView`] | `extract`, every frame (the clamped settings, the debug view, the layers sampled) | every stage |
 //! | [`AoViewResources`] | `view_resources` (viewport, uniform offset, shared textures) | every stage |
+//! | [`AoInputs`] | `resolve` (the prepass's own views, or their one-sample resolve under MSAA) | every stage that reads depth, normals or motion vectors |
 //! | [`AoViewResources::fresh`] | the occlusion stage and `upsample`, when they compute this frame's AO | `temporal`, which accumulates only fresh AO |
 //! | [`LayerTextures`] (with [`LayerFacing`], [`LayerList`], [`ReachBuffers`]) | `peel` (the textures and buffers); the reach bounds fill [`ReachBuffers`] | the reach bounds, `peel`, the layer count, `downsample`, the occlusion stage |
 //! | [`LayersWritten`] | `peel`, when every mesh of the layers was drawn | `downsample`, the occlusion stage, the layer count |
@@ -115,6 +116,22 @@ pub(crate) struct AoView {
     /// Whether the camera's AO history is dropped this frame
     /// ([`ResetAoHistory`](crate::ResetAoHistory)).
     pub reset_history: bool,
+}
+
+/// The single-sample depth, normals and motion vectors a camera's AO is computed from:
+/// the prepass's own textures without MSAA, and under MSAA the `resolve` stage's copy of
+/// one sample per pixel (see [`crate::MultiLayerSsaoSystems::Resolve`]). Every texture is
+/// the size of the prepass's (the render target), addressed in target pixels. A camera
+/// without it this frame (its resolve pipeline still compiling) gets no AO stage.
+#[derive(Component, Clone)]
+pub(crate) struct AoInputs {
+    /// `Depth32Float`, reverse Z, as Bevy's depth prepass.
+    pub depth: TextureView,
+    /// Bevy's normal prepass format (`Rgb10a2Unorm`, world normal · 0.5 + 0.5).
+    pub normal: TextureView,
+    /// Bevy's motion vectors (`Rg16Float`), where the camera has the motion vector
+    /// prepass.
+    pub motion_vectors: Option<TextureView>,
 }
 
 /// Per-camera resources: where its uniform is, and the textures its settings need.

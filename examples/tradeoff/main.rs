@@ -7,10 +7,10 @@
 //!     [--configs LIST] [--out DIR]
 //! ```
 //!
-//! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor`, `foliage`
-//!   (all six without the flag), `flight_helmet` (the FlightHelmet glTF in
-//!   `assets/FlightHelmet/`, not among the six), or a glTF file; a glTF scene is framed
-//!   from its bounding box unless `--camera` is given.
+//! - `--scene`: one of `corner`, `nave`, `grass`, `still_life`, `corridor`, `foliage`,
+//!   `flight_helmet` (Khronos' Flight Helmet in `assets/FlightHelmet/`; all seven
+//!   without the flag), or a glTF file; a glTF scene is framed from its bounding box
+//!   unless `--camera` is given.
 //! - `--configs`: comma-separated names: `default` (the default preset), `presets` (and
 //!   `full`, `quality_full`: the `balanced` and `quality` samples at full resolution),
 //!   `grid` (directions × steps at full resolution), `footprint` (`fp10`, `fp5`: the
@@ -103,9 +103,11 @@ fn main() {
 
     let scene_names: Vec<String> = match &args.scene {
         Some(scene) => vec![scene.clone()],
+        // The built-in scenes, then the real one in assets/.
         None => scenes::report_scenes()
             .iter()
             .map(|s| s.name.to_string())
+            .chain(["flight_helmet".to_string()])
             .collect(),
     };
 

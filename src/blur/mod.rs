@@ -6,7 +6,7 @@
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
+    core_pipeline::schedule::Core3d,
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
@@ -143,7 +143,7 @@ fn prepare_blur_bind_groups(
     views: Query<(
         Entity,
         &AoViewResources,
-        &ViewPrepassTextures,
+        &crate::view_contracts::AoInputs,
         &ScreenSpaceAmbientOcclusionResources,
         Option<&AccumulatedHistory>,
     )>,
@@ -157,7 +157,7 @@ fn prepare_blur_bind_groups(
     for (entity, resources, prepass, ssao_resources, history) in &views {
         let (Some(intermediate), Some(depth), Some(ao)) = (
             resources.blur_intermediate.as_ref(),
-            prepass.depth_view(),
+            Some(&prepass.depth),
             output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
             commands.entity(entity).remove::<BlurBindGroups>();

@@ -4,7 +4,7 @@
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
+    core_pipeline::schedule::Core3d,
     prelude::*,
     render::{
         GpuResourceAppExt, Render,
@@ -169,7 +169,7 @@ fn prepare_downsample_bind_groups(
         Entity,
         &AoViewResources,
         Option<&LayerTextures>,
-        &ViewPrepassTextures,
+        &crate::view_contracts::AoInputs,
     )>,
 ) {
     let Some((_, settings_binding)) = bindings.uniforms() else {
@@ -178,8 +178,8 @@ fn prepare_downsample_bind_groups(
     for (entity, resources, layer_textures, prepass) in &views {
         let (Some(half), Some(depth), Some(normal)) = (
             resources.half.as_ref(),
-            prepass.depth_view(),
-            prepass.normal_view(),
+            Some(&prepass.depth),
+            Some(&prepass.normal),
         ) else {
             commands.entity(entity).remove::<DownsampleBindGroup>();
             continue;

@@ -11,7 +11,7 @@
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
+    core_pipeline::schedule::Core3d,
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
@@ -295,7 +295,7 @@ type OcclusionViewQuery<'w, 's> = Query<
         Entity,
         &'static AoViewResources,
         &'static OcclusionPipelines,
-        &'static ViewPrepassTextures,
+        &'static crate::view_contracts::AoInputs,
         &'static ScreenSpaceAmbientOcclusionResources,
         Option<&'static LayerTextures>,
         Option<&'static RefineList>,
@@ -447,8 +447,8 @@ pub(crate) fn prepare_occlusion_bind_groups(
     for (entity, resources, ids, prepass, ssao_resources, layer_textures, refine_list) in &views {
         let mut entity_commands = commands.entity(entity);
         let (Some(depth), Some(normal), Some(output)) = (
-            prepass.depth_view(),
-            prepass.normal_view(),
+            Some(&prepass.depth),
+            Some(&prepass.normal),
             output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
             entity_commands.remove::<(OcclusionBindGroup, RefineBindGroup)>();

@@ -23,7 +23,7 @@ pub(super) fn widen_frusta(mut commands: Commands, mut cameras: FrustumQuery) {
     {
         let size = camera.physical_viewport_size().unwrap_or_default();
         let border = settings
-            .filter(|_| gets_ambient_occlusion(camera, usable.0, usable.1, usable.2))
+            .filter(|_| gets_ambient_occlusion(camera, usable.0, usable.1))
             .map(MultiLayerSsao::clamped)
             .filter(|settings| settings.peels(size.x))
             .map_or(0, |settings| settings.border_pixels(size.x));

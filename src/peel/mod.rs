@@ -36,7 +36,7 @@ use bevy::{
     camera::{CameraUpdateSystems, visibility::VisibilitySystems},
     core_pipeline::{
         prepass::{
-            AlphaMask3dPrepass, Opaque3dPrepass, OpaqueNoLightmap3dBatchSetKey, ViewPrepassTextures,
+            AlphaMask3dPrepass, Opaque3dPrepass, OpaqueNoLightmap3dBatchSetKey,
         },
         schedule::Core3d,
     },
@@ -194,7 +194,7 @@ type PeelViewQuery<'w, 's> = Query<
         &'static AoViewResources,
         Option<&'static LayerTextures>,
         &'static ExtractedView,
-        &'static ViewPrepassTextures,
+        &'static crate::view_contracts::AoInputs,
         Option<&'static TemporalJitter>,
     ),
 >;
@@ -267,7 +267,7 @@ fn prepare_peel_bind_groups(
         let Ok((_, _, _, layers, _, prepass, _)) = views.get(entity) else {
             continue;
         };
-        let (Some(layers), Some(prepass_depth)) = (layers, prepass.depth_view()) else {
+        let (Some(layers), Some(prepass_depth)) = (layers, Some(&prepass.depth)) else {
             commands.entity(entity).remove::<PeelBindGroups>();
             continue;
         };

@@ -168,11 +168,11 @@ pub(super) fn extract_peel_phases(
     mut live: Local<HashSet<RetainedViewEntity>>,
 ) {
     live.clear();
-    for (entity, camera, settings, no_indirect_drawing, (msaa, depth, normal)) in &cameras {
+    for (entity, camera, settings, no_indirect_drawing, (depth, normal)) in &cameras {
         let size = camera.physical_viewport_size().unwrap_or_default();
         // As the camera's `AoView` has them: the layers captured this frame.
         let (settings, _) = coverage.settings_for(entity.into(), settings);
-        if !gets_ambient_occlusion(camera, msaa, depth, normal) || !settings.peels(size.x) {
+        if !gets_ambient_occlusion(camera, depth, normal) || !settings.peels(size.x) {
             continue;
         }
         let view = RetainedViewEntity::new(entity.into(), None, 0);

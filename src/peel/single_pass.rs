@@ -56,11 +56,16 @@ pub(super) fn insert_single_pass_support(world: &mut World) {
     }
     let support = SinglePassSupport {
         missing: (!missing.is_empty()).then(|| missing.join(" and ")),
-        max_list_bytes: limits
-            .max_storage_buffer_binding_size
-            .min(limits.max_buffer_size),
+        max_list_bytes: max_list_bytes(&limits),
     };
     world.insert_resource(support);
+}
+
+/// The largest list, in bytes, that one storage binding and one buffer hold under `limits`.
+fn max_list_bytes(limits: &bevy::render::settings::WgpuLimits) -> u64 {
+    limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size)
 }
 
 /// Bytes of the list of `layers` surfaces per texel of `layer_size` layers.
@@ -183,5 +188,23 @@ mod tests {
             max_list_bytes: u64::MAX,
         };
         assert!(!captures_in_one_pass(&single_pass(3), SIZE, &lacking));
+    }
+
+    /// Under WebGPU's default limits (128 MiB a storage binding), 8 layers of 3840×2160
+    /// need a 265 MB list, and are peeled; at 1280×720 (29 MB) they are captured in one
+    /// pass.
+    #[test]
+    fn webgpu_limits_peel_eight_layers_at_4k() {
+        let webgpu = capable(max_list_bytes(&bevy::render::settings::WgpuLimits::default()));
+        assert!(!captures_in_one_pass(
+            &single_pass(8),
+            UVec2::new(3840, 2160),
+            &webgpu
+        ));
+        assert!(captures_in_one_pass(
+            &single_pass(8),
+            UVec2::new(1280, 720),
+            &webgpu
+        ));
     }
 }

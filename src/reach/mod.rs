@@ -256,7 +256,7 @@ pub(crate) fn prepare_reach_bind_groups(
         &AoViewResources,
         &ExtractedView,
         Option<&LayerTextures>,
-        &bevy::core_pipeline::prepass::ViewPrepassTextures,
+        &crate::view_contracts::AoInputs,
     )>,
 ) {
     uniforms.0.clear();
@@ -303,7 +303,7 @@ pub(crate) fn prepare_reach_bind_groups(
         let Ok((_, _, _, _, Some(layers), prepass)) = views.get(entity) else {
             continue;
         };
-        let (Some(reach), Some(prepass_depth)) = (&layers.reach, prepass.depth_view()) else {
+        let (Some(reach), Some(prepass_depth)) = (&layers.reach, Some(&prepass.depth)) else {
             commands.entity(entity).remove::<ReachBindGroup>();
             continue;
         };

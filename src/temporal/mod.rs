@@ -18,7 +18,7 @@ use core::sync::atomic::{AtomicBool, Ordering};
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
     core_pipeline::{
-        prepass::{MotionVectorPrepass, ViewPrepassTextures},
+        prepass::MotionVectorPrepass,
         schedule::Core3d,
     },
     pbr::ScreenSpaceAmbientOcclusionResources,
@@ -128,10 +128,10 @@ type CameraWithoutMotionVectors<'w, 's> = Query<
 /// Accumulation reprojects with Bevy's motion vectors: add their prepass to every camera
 /// that accumulates and lacks it, as the component adds the depth and normal prepasses.
 fn add_motion_vector_prepass(mut commands: Commands, cameras: CameraWithoutMotionVectors) {
-    for (entity, camera, settings, debug_view, (msaa, depth, normal)) in &cameras {
+    for (entity, camera, settings, debug_view, (depth, normal)) in &cameras {
         let debug_view = debug_view.copied().unwrap_or_default();
         if settings.clamped().accumulates(debug_view)
-            && gets_ambient_occlusion(camera, msaa, depth, normal)
+            && gets_ambient_occlusion(camera, depth, normal)
         {
             commands.entity(entity).insert(MotionVectorPrepass);
         }
@@ -367,7 +367,7 @@ fn prepare_temporal_bind_groups(
     views: Query<(
         Entity,
         &TemporalHistory,
-        &ViewPrepassTextures,
+        &crate::view_contracts::AoInputs,
         &ScreenSpaceAmbientOcclusionResources,
     )>,
 ) {
@@ -379,9 +379,9 @@ fn prepare_temporal_bind_groups(
     let resolve_layout = cache.get_bind_group_layout(&pipelines.resolve_layout);
     for (entity, history, prepass, ssao_resources) in &views {
         let (Some(depth), Some(normal), Some(motion), Some(ao), Some(uniform)) = (
-            prepass.depth_view(),
-            prepass.normal_view(),
-            prepass.motion_vectors_view(),
+            Some(&prepass.depth),
+            Some(&prepass.normal),
+            prepass.motion_vectors.as_ref(),
             output_view_if_compatible(ssao_resources, *bindings.format),
             history.uniform.binding(),
         ) else {

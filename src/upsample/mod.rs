@@ -7,7 +7,7 @@ mod refine_list;
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{prepass::ViewPrepassTextures, schedule::Core3d},
+    core_pipeline::schedule::Core3d,
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{
@@ -143,7 +143,7 @@ fn prepare_upsample_bind_groups(
     views: Query<(
         Entity,
         &AoViewResources,
-        &ViewPrepassTextures,
+        &crate::view_contracts::AoInputs,
         &ScreenSpaceAmbientOcclusionResources,
         Option<&RefineList>,
     )>,
@@ -154,8 +154,8 @@ fn prepare_upsample_bind_groups(
     for (entity, resources, prepass, ssao_resources, refine_list) in &views {
         let (Some(half), Some(depth), Some(normal), Some(output)) = (
             resources.half.as_ref(),
-            prepass.depth_view(),
-            prepass.normal_view(),
+            Some(&prepass.depth),
+            Some(&prepass.normal),
             output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
             commands.entity(entity).remove::<UpsampleBindGroup>();

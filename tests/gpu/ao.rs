@@ -1,6 +1,6 @@
 //! The AO values themselves, read back from the capture.
 
-use bevy::{camera::ScalingMode, prelude::*, render::view::Msaa};
+use bevy::{camera::ScalingMode, core_pipeline::prepass::NormalPrepass, prelude::*};
 use bevy_multilayer_ssao::{AoBlur, MultiLayerSsao, OcclusionEstimator, diagnostics};
 
 use crate::{
@@ -145,47 +145,35 @@ pub fn builtin_ssao_skipped_and_spans_recorded(h: &mut Harness) {
     );
 }
 
-pub fn msaa_camera_renders_without_ao(h: &mut Harness) {
-    let frame = h.render(Shot::new(scenes::corner()).msaa(Msaa::Sample4));
-    // The harness fills the capture image with NaN, and nothing wrote to it.
-    assert!(
-        frame.ao().iter().all(|ao| ao.is_nan()),
-        "an MSAA camera got ambient occlusion"
-    );
-    let lit = frame.color.iter().filter(|c| c[0] > 0).count();
-    assert!(
-        lit > frame.color.len() / 2,
-        "the MSAA camera rendered a black image"
-    );
-}
-
-/// A camera with MSAA renders without AO and logs one error naming `Msaa::Off`, however many
-/// frames it renders; with MSAA off again and on once more, one more.
-pub fn msaa_camera_logs_one_error(h: &mut Harness) {
+/// A camera that loses its normal prepass renders without AO and logs one error naming
+/// the prepasses, however many frames it renders; with the prepass back and removed once
+/// more, one more.
+pub fn missing_prepass_logs_one_error(h: &mut Harness) {
     let before = h.logged().len();
-    let camera = h.spawn(Shot::new(scenes::corner()).msaa(Msaa::Sample4));
+    let camera = h.spawn(Shot::new(scenes::corner()));
+    h.world_mut().entity_mut(camera).remove::<NormalPrepass>();
     h.step(10);
     let errors = |h: &Harness, since: usize| {
         h.logged()[since..]
             .iter()
             .filter(|(level, message)| {
-                *level == bevy::log::Level::ERROR && message.contains("`Msaa::Off`")
+                *level == bevy::log::Level::ERROR && message.contains("`NormalPrepass`")
             })
             .count()
     };
     let first = errors(h, before);
     assert_eq!(
         first, 1,
-        "an MSAA camera logged {first} errors over 10 frames"
+        "a camera without the normal prepass logged {first} errors over 10 frames"
     );
-    h.world_mut().entity_mut(camera).insert(Msaa::Off);
+    h.world_mut().entity_mut(camera).insert(NormalPrepass);
     h.step(3);
-    h.world_mut().entity_mut(camera).insert(Msaa::Sample4);
+    h.world_mut().entity_mut(camera).remove::<NormalPrepass>();
     h.step(10);
     let again = errors(h, before);
     assert_eq!(
         again, 2,
-        "after MSAA was off and on again the camera logged {again} errors in all, not 2"
+        "after the prepass was back and removed again the camera logged {again} errors in all, not 2"
     );
 }
 
@@ -227,7 +215,7 @@ pub fn out_of_range_fields_warn_once_each(h: &mut Harness) {
     );
 }
 
-/// A camera that stops getting AO (MSAA switched on) stops writing its `AoCapture`:
+/// A camera that stops getting AO (its normal prepass removed) stops writing its `AoCapture`:
 /// the capture image, overwritten with NaN after the switch, stays NaN, where a capture
 /// still bound to the camera's last AO texture would copy it there every frame.
 pub fn capture_stops_when_the_camera_loses_its_ao(h: &mut Harness) {
@@ -239,7 +227,7 @@ pub fn capture_stops_when_the_camera_loses_its_ao(h: &mut Harness) {
         before.iter().all(|ao| ao.is_finite()),
         "the camera got no AO to begin with"
     );
-    h.world_mut().entity_mut(camera).insert(Msaa::Sample4);
+    h.world_mut().entity_mut(camera).remove::<NormalPrepass>();
     h.step(2);
     h.fill_capture(camera, f32::NAN);
     h.step(1);

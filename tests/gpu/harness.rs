@@ -259,14 +259,25 @@ impl Harness {
             // Games compile pipelines asynchronously; the tests do so where they check
             // what happens before a pipeline is ready.
             let synchronous = std::env::var_os(crate::layers::ASYNC_PIPELINES_ENV).is_none();
-            app.add_plugins((
+            let mut plugins =
                 support::headless_plugins_compiling(synchronous).set(bevy::log::LogPlugin {
                     custom_layer: record_log,
                     ..default()
-                }),
-                MultiLayerSsaoPlugin,
-                RenderDiagnosticsPlugin,
-            ));
+                });
+            // A device constrained to a platform's limits, in the child processes of the
+            // compatibility cases.
+            if let Some(limits) = crate::compatibility::constrained_limits() {
+                plugins = plugins.set(bevy::render::RenderPlugin {
+                    render_creation: bevy::render::settings::WgpuSettings {
+                        constrained_limits: Some(limits),
+                        ..default()
+                    }
+                    .into(),
+                    synchronous_pipeline_compilation: synchronous,
+                    ..default()
+                });
+            }
+            app.add_plugins((plugins, MultiLayerSsaoPlugin, RenderDiagnosticsPlugin));
             app
         });
         // Bevy panics while building the renderer when it finds no adapter.
@@ -378,6 +389,34 @@ impl Harness {
             ));
         }
         self.new_target(size)
+    }
+
+    /// Clears the previous shot and spawns the first scene of the glTF file at `path`,
+    /// waiting until it and its textures are loaded; returns it as a [`Scene`] with no
+    /// objects of its own (they are in the world) and a camera pose that frames its
+    /// triangles as the trade-off tool does, and its bounds' diagonal. Spawn cameras for
+    /// it with [`spawn_camera`](Self::spawn_camera), which leaves the world's objects.
+    pub fn spawn_gltf(&mut self, path: &str, name: &'static str) -> (Scene, f32) {
+        support::despawn_all::<TestEntity>(self.app.world_mut());
+        support::spawn_gltf(self.app.world_mut(), path, TestEntity)
+            .and_then(|handle| support::wait_until_loaded(&mut self.app, &handle))
+            .unwrap_or_else(|error| panic!("{name}: {error}"));
+        let geometry = bevy_multilayer_ssao::reference::scene_geometry(self.app.world_mut());
+        let (min, max) = geometry.triangles().iter().flatten().fold(
+            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+        );
+        assert!(min.x <= max.x, "{name} has no triangles");
+        let (eye, target, diagonal) = support::frame_bounds(min, max);
+        (
+            Scene {
+                name,
+                objects: Vec::new(),
+                eye,
+                target,
+            },
+            diagonal,
+        )
     }
 
     /// A new colour target of `size`.

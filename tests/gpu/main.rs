@@ -10,6 +10,7 @@ mod scenes;
 mod support;
 
 mod ao;
+mod compatibility;
 mod dependencies;
 mod estimators;
 mod examples;
@@ -59,9 +60,8 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     ao::presets_give_finite_ao_in_unit_range,
     ao::intensity_and_power_follow_their_formula,
     ao::builtin_ssao_skipped_and_spans_recorded,
-    ao::msaa_camera_renders_without_ao,
     ao::capture_stops_when_the_camera_loses_its_ao,
-    ao::msaa_camera_logs_one_error,
+    ao::missing_prepass_logs_one_error,
     ao::out_of_range_fields_warn_once_each,
     ao::blur_smooths_and_can_be_switched_off,
     ao::blur_sharpness_stops_at_depth_edges,
@@ -103,6 +103,14 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     reference::dual_keeps_full_accuracy_on_grass,
     reference::more_samples_converge_toward_the_reference,
     reference::tradeoff_tool_writes_the_csv,
+    reference::flight_helmet_against_the_reference,
+    compatibility::msaa_ao_matches_msaa_off,
+    compatibility::every_msaa_sample_count_darkens_where_the_ao_says,
+    compatibility::deferred_camera_gets_the_forward_ao,
+    compatibility::taa_converges_the_per_frame_noise,
+    compatibility::webgpu_default_limits_disable_the_plugin_with_one_error,
+    compatibility::webgpu_limits_with_5_storage_textures_run_every_preset,
+    compatibility::webgl2_limits_disable_the_plugin_with_one_error,
     layers::three_layers_halve_the_hidden_occluder_error,
     layers::layers_never_make_the_ao_worse,
     layers::three_layers_reduce_the_halo,
@@ -125,6 +133,7 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     temporal::spread_cycle_equals_one_frame_of_the_whole_set,
     temporal::camera_cut_starts_from_the_frame,
     temporal::moving_object_leaves_no_trail,
+    temporal::moving_object_leaves_no_trail_under_taa,
     temporal::disoccluded_pixels_are_filtered_on_their_first_frame,
     texel_reads::texel_reads_match_each_stage,
     temporal::orthographic_history_follows_the_pixel_footprint,

@@ -501,3 +501,78 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Khronos' Flight Helmet (CC0), committed in `assets/` (see `assets/README.md`).
+const FLIGHT_HELMET: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/FlightHelmet/FlightHelmet.gltf"
+);
+
+/// The first test on content we did not build: the Flight Helmet, loaded from its glTF
+/// file with its PNG textures and framed as the trade-off tool frames it (the radius 5 %
+/// of its bounds' diagonal), at 160×90. Against the reference of the cosine-weighted
+/// integral (128 rays a pixel), judged by [`mse_difference`] (a difference is measurable
+/// beyond four standard errors of the reference's own noise): the default preset's MSE
+/// is measurably below that of no AO, and below that of Bevy's SSAO at its High preset,
+/// the comparison README.md's figures make.
+pub fn flight_helmet_against_the_reference(h: &mut Harness) {
+    use bevy::pbr::{ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionQualityLevel};
+
+    let (scene, diagonal) = h.spawn_gltf(FLIGHT_HELMET, "flight_helmet");
+    let settings = MultiLayerSsao {
+        radius: 0.05 * diagonal,
+        ..MultiLayerSsao::default()
+    };
+    let shot = Shot::new(scene).ssao(Some(settings.clone()));
+    let target = h.new_target(shot.size);
+    let camera = h.spawn_camera(&shot, target);
+    h.step(3);
+    h.settle();
+    let ours = h.read_back(camera);
+    h.assert_no_render_errors("flight_helmet");
+    h.world_mut()
+        .entity_mut(camera)
+        .remove::<MultiLayerSsao>()
+        .insert(ScreenSpaceAmbientOcclusion {
+            quality_level: ScreenSpaceAmbientOcclusionQualityLevel::High,
+            ..default()
+        });
+    h.step(8);
+    let bevy = h.read_back(camera);
+    h.assert_no_render_errors("flight_helmet, Bevy's SSAO");
+    let reference = trace_camera(
+        h,
+        camera,
+        &ReferenceSettings {
+            radius: settings.radius,
+            samples: 128,
+            estimator: Estimator::Cosine,
+        },
+    );
+    let geometry: Vec<bool> = (0..reference.ao.len())
+        .map(|i| !reference.is_sky(i))
+        .collect();
+    assert!(
+        geometry.iter().filter(|&&g| g).count() > reference.ao.len() / 10,
+        "the framed helmet covers under a tenth of the image"
+    );
+    let no_ao = vec![1.0; reference.ao.len()];
+    let (over_none, none_error) = mse_difference(&no_ao, ours.ao(), &reference, &geometry);
+    let (over_bevy, bevy_error) = mse_difference(bevy.ao(), ours.ao(), &reference, &geometry);
+    let bands = metrics::Bands::new(&reference);
+    let rmse = |ao: &[f32]| metrics::compare(ao, &reference, &bands).rmse;
+    println!(
+        "    flight_helmet: RMSE ours {:.4}, Bevy's SSAO High {:.4}, no AO {:.4}; MSE below no AO by {over_none:.5} (SE {none_error:.5}), below Bevy's by {over_bevy:.5} (SE {bevy_error:.5})",
+        rmse(ours.ao()),
+        rmse(bevy.ao()),
+        rmse(&no_ao)
+    );
+    assert!(
+        over_none > 4.0 * none_error,
+        "flight_helmet: our AO is not measurably closer to the reference than no AO"
+    );
+    assert!(
+        over_bevy > 4.0 * bevy_error,
+        "flight_helmet: our AO is not measurably closer to the reference than Bevy's SSAO High"
+    );
+}

@@ -814,12 +814,29 @@ fn largest_difference(a: &[f32], b: &[f32]) -> f32 {
 /// blur can carry in from the pole's new place. The darkening must be measurable: above
 /// 0.05.
 pub fn moving_object_leaves_no_trail(h: &mut Harness) {
+    check_no_trail(h, false);
+}
+
+/// [`moving_object_leaves_no_trail`] with Bevy's TAA on the accumulating camera: its
+/// jitter moves the depth under the history every frame, and the history must still be
+/// dropped where the pole stood, so that TAA, which accumulates the lit image after it,
+/// is not handed a trail to accumulate a second time.
+pub fn moving_object_leaves_no_trail_under_taa(h: &mut Harness) {
+    check_no_trail(h, true);
+}
+
+fn check_no_trail(h: &mut Harness, taa: bool) {
     let settings = MultiLayerSsao {
         temporal_frames: 16,
         ..MultiLayerSsao::default()
     };
     let (accumulating, single) =
         with_single_frame_twin(h, Shot::new(scenes::pole()).ssao(Some(settings.clone())));
+    if taa {
+        h.world_mut()
+            .entity_mut(accumulating)
+            .insert(bevy::anti_alias::taa::TemporalAntiAliasing::default());
+    }
     h.step(20);
     let frame = h.read_back(accumulating);
     let reach = settings.radius + 0.1;

@@ -42,7 +42,7 @@ pub fn is_gltf_path(name: &str) -> bool {
 
 /// The glTF scenes the examples know by name, and their files (from the crate's root, so
 /// the tools run from any directory). `flight_helmet` is Khronos' "Flight Helmet" sample
-/// (CC0), which is not shipped with the crate; assets/README.md says where to get it.
+/// (CC0), in the repository but not in the published crate (see assets/README.md).
 pub const GLTF_SCENES: [(&str, &str); 1] = [(
     "flight_helmet",
     concat!(
@@ -59,7 +59,7 @@ pub fn named_gltf(name: &str) -> Option<Result<&'static str, String>> {
         Ok(path)
     } else {
         Err(format!(
-            "{name}: {path} is missing; assets/README.md says where to download it"
+            "{name}: {path} is missing; assets/README.md says where it comes from"
         ))
     })
 }
