@@ -30,7 +30,7 @@
 //! `--auto-layers`, `--temporal`, `--border PIXELS|auto`,
 //! `--bevy-ssao` (start with
 //! Bevy's SSAO), `--no-ao`, `--split off|ao-off|bevy`, `--lighting ambient|sun` (default
-//! ambient). Headless
+//! ambient), `--msaa off|2|4|8` (default 4, Bevy's; Bevy's SSAO always runs without). Headless
 //! options: `--out FILE.png` (default `showcase.png`), `--size WxH` (default 640x360),
 //! `--debug-view [ao|reach|mask|layerK|facingK|border]` (the AO alone if none is named). Window
 //! option: `--screenshot FILE.png` saves the window once the scene is ready, then exits.
@@ -46,7 +46,10 @@ use bevy::{
     diagnostic::DiagnosticsStore,
     pbr::ScreenSpaceAmbientOcclusion,
     prelude::*,
-    render::view::screenshot::{Screenshot, save_to_disk},
+    render::view::{
+        Msaa,
+        screenshot::{Screenshot, save_to_disk},
+    },
 };
 use bevy_multilayer_ssao::{
     AoDebugView, AoResolution, AoTextureFormat, DepthLayers, LayerBorder, LayerCapture,
@@ -188,6 +191,8 @@ struct Showcase {
     border: LayerBorder,
     split: Split,
     lighting: Lighting,
+    /// The MSAA of the cameras with our AO or none (Bevy's SSAO needs it off).
+    msaa: Msaa,
     /// The point the camera orbits.
     orbit_target: Vec3,
 }
@@ -282,6 +287,13 @@ impl Showcase {
                 Some(other) => {
                     exit_with(&format!("unknown lighting `{other}`: use ambient or sun"))
                 }
+            },
+            msaa: match support::arg_value("--msaa").as_deref() {
+                None | Some("4") => Msaa::Sample4,
+                Some("off" | "1") => Msaa::Off,
+                Some("2") => Msaa::Sample2,
+                Some("8") => Msaa::Sample8,
+                Some(other) => exit_with(&format!("--msaa {other}: use off, 2, 4 or 8")),
             },
             orbit_target: Vec3::ZERO,
         }
@@ -521,12 +533,12 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
     let mut entity = world.entity_mut(camera);
     entity.insert(showcase.lighting.ambient());
     match mode {
-        // Our AO and none keep Bevy's default 4× MSAA, so those two differ by the AO
-        // alone; Bevy's SSAO needs MSAA off.
+        // Our AO and none share `--msaa` (Bevy's default 4×), so those two differ by the
+        // AO alone; Bevy's SSAO needs MSAA off.
         AoMode::Ours => {
             entity
                 .remove::<ScreenSpaceAmbientOcclusion>()
-                .insert((showcase.settings(), Msaa::Sample4));
+                .insert((showcase.settings(), showcase.msaa));
             // The debug view is a component of its own, inserted when it changes; a
             // camera without it shows the lit image.
             if showcase.debug_view == AoDebugView::None {
@@ -543,7 +555,7 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
         AoMode::Off => {
             entity
                 .remove::<(MultiLayerSsao, AoDebugView, ScreenSpaceAmbientOcclusion)>()
-                .insert(Msaa::Sample4);
+                .insert(showcase.msaa);
         }
     }
 }

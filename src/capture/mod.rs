@@ -209,7 +209,7 @@ fn prepare_capture_bind_groups(
     views: CaptureViews,
 ) {
     for (entity, target, ssao_resources, ours, origin_buffer) in &views {
-        // A camera that renders without AO this frame (MSAA switched on, a viewport too
+        // A camera that renders without AO this frame (a prepass removed, a viewport too
         // small) has no AO texture: the capture stops rather than copy an old one.
         let (Some(image), Some(ssao_resources)) = (images.get(&target.0), ssao_resources) else {
             commands.entity(entity).remove::<CaptureBindGroup>();

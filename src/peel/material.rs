@@ -100,8 +100,10 @@ fn peel_material(material: &StandardMaterial) -> PeelMaterial {
         cull_mode: material.cull_mode,
         mask: match material.alpha_mode {
             AlphaMode::Mask(cutoff) => Some(cutoff),
-            // Without MSAA (which the AO requires) Bevy's prepass discards alpha-to-coverage
-            // fragments below its premultiplied-alpha cutoff, 0.05.
+            // The layers are single-sampled: as Bevy's prepass does without MSAA, they
+            // discard alpha-to-coverage fragments below its premultiplied-alpha cutoff,
+            // 0.05. (Under MSAA the resolve's nearest sample keeps such a surface where any
+            // sample is covered, which is near that cutoff too.)
             AlphaMode::AlphaToCoverage => Some(0.05),
             _ => None,
         }

@@ -97,8 +97,9 @@ const SMOOTH: i32 = 4 * ROUNDING;
 /// Checks that `darker` (AO on) differs from `lighter` (AO off) as AO does: it scales the
 /// ambient light down and changes nothing else.
 ///
-/// The examples' cameras without AO keep Bevy's default 4× MSAA, which AO switches off,
-/// so a silhouette pixel shows one side of the edge instead of a blend. Only pixels whose
+/// Bevy's SSAO needs MSAA off, while the showcase's other cameras keep Bevy's default
+/// 4×, so a silhouette pixel may show one side of the edge in one image and a blend in
+/// the other. Only pixels whose
 /// neighbourhoods span at most [`SMOOTH`] in both images are compared: an edge through
 /// one contrasts by no more than that, so MSAA moves it by at most [`SMOOTH`], the most
 /// AO may appear to brighten it. At least `min_darker` must get darker beyond
@@ -537,6 +538,8 @@ pub fn showcase_loads_a_gltf_scene(_h: &mut crate::harness::Harness) {
             gltf_arg,
             "--lighting",
             "sun",
+            "--msaa",
+            "off",
         ];
         args.extend_from_slice(extra);
         run(
@@ -597,7 +600,7 @@ pub fn showcase_loads_a_gltf_scene(_h: &mut crate::harness::Harness) {
             "glTF: {what} darkens {darker} pixels only against no AO"
         );
     }
-    // Both AOs switch MSAA off, so their images differ by AO alone, pixel for pixel: any
+    // Both AOs run with MSAA off, so their images differ by AO alone, pixel for pixel: any
     // difference is real. Our radius is 5 % of the scene's diagonal (0.17), Bevy's a
     // fixed 0.7285, so their bands along the crease differ along its length.
     let differing = ours
