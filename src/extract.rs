@@ -17,7 +17,7 @@ use bevy::{
     core_pipeline::prepass::{DepthPrepass, MotionVectorPrepass, NormalPrepass},
     pbr::{
         ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionResources, SsaoBindGroups,
-        SsaoPipelineId,
+        SsaoPipelineId, prepare_mesh_view_bind_groups,
     },
     platform::collections::{HashMap, HashSet},
     prelude::*,
@@ -25,6 +25,7 @@ use bevy::{
         Extract, ExtractSchedule, Render, RenderSystems,
         occlusion_culling::OcclusionCulling,
         sync_world::{MainEntity, RenderEntity},
+        view::Msaa,
     },
 };
 
@@ -45,10 +46,70 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .add_systems(ExtractSchedule, extract_ao_cameras)
         .add_systems(
             Render,
-            suppress_builtin_ssao_compute
-                .after(RenderSystems::Prepare)
-                .before(RenderSystems::Render),
+            (
+                set_builtin_ssao_aside.in_set(RenderSystems::PrepareResourcesFlush),
+                put_builtin_ssao_back
+                    .in_set(RenderSystems::Prepare)
+                    .after(RenderSystems::PrepareBindGroups),
+                suppress_builtin_ssao_compute
+                    .after(RenderSystems::Prepare)
+                    .before(RenderSystems::Render),
+            ),
         );
+}
+
+/// Bevy's SSAO texture of a multisampled camera, held while Bevy prepares bind groups.
+#[derive(Component)]
+struct SetAsideBuiltinSsao(ScreenSpaceAmbientOcclusionResources);
+
+/// Takes Bevy's SSAO texture off our multisampled cameras while `PrepareBindGroups` runs.
+///
+/// Bevy's SSAO prepares its own bind groups for every view with its texture, binding the
+/// prepass's depth and normals as single-sample textures; under MSAA they are
+/// multisampled and wgpu rejects the bind group. Its compute never runs on our cameras
+/// ([`suppress_builtin_ssao_compute`]), so those bind groups are not needed, but its
+/// system is private to `bevy_pbr` and cannot be ordered against. Without the texture
+/// in that set, Bevy's SSAO skips the camera, and Bevy's mesh view bind group binds its
+/// fallback in place of the AO: [`put_builtin_ssao_back`] returns the texture and
+/// prepares the mesh view bind groups again, so PBR samples the AO we write. Our stages
+/// prepare their bind groups after that
+/// ([`StageBindGroupSystems`](crate::view_contracts::StageBindGroupSystems)).
+pub(crate) fn set_builtin_ssao_aside(world: &mut World) {
+    let mut views = world.query_filtered::<(Entity, &Msaa), (With<AoView>, With<ScreenSpaceAmbientOcclusionResources>)>();
+    let multisampled: Vec<Entity> = views
+        .iter(world)
+        .filter(|(_, msaa)| **msaa != Msaa::Off)
+        .map(|(entity, _)| entity)
+        .collect();
+    for entity in multisampled {
+        let mut entity = world.entity_mut(entity);
+        if let Some(resources) = entity.take::<ScreenSpaceAmbientOcclusionResources>() {
+            entity.insert(SetAsideBuiltinSsao(resources));
+        }
+    }
+}
+
+/// Returns what [`set_builtin_ssao_aside`] took, after `PrepareBindGroups`, and prepares
+/// the mesh view bind groups again so that they bind it. Bevy's system runs here as a
+/// one-shot system: a second instance in the schedule would make the ordering others
+/// declare against it ambiguous.
+pub(crate) fn put_builtin_ssao_back(world: &mut World) {
+    let mut views = world.query_filtered::<Entity, With<SetAsideBuiltinSsao>>();
+    let entities: Vec<Entity> = views.iter(world).collect();
+    if entities.is_empty() {
+        return;
+    }
+    for entity in entities {
+        let mut entity = world.entity_mut(entity);
+        if let Some(SetAsideBuiltinSsao(resources)) = entity.take::<SetAsideBuiltinSsao>() {
+            entity.insert(resources);
+        }
+    }
+    if let Err(error) = world.run_system_cached(prepare_mesh_view_bind_groups) {
+        bevy::log::error_once!(
+            "MultiLayerSsao could not prepare the mesh view bind groups of multisampled cameras ({error}): they render without ambient occlusion."
+        );
+    }
 }
 
 /// What has been reported per camera, so each problem is logged once and not every frame.

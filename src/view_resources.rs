@@ -39,16 +39,17 @@ pub(crate) fn finish(render_app: &mut SubApp) {
         .configure_sets(
             Render,
             StageBindGroupSystems
-                .in_set(RenderSystems::PrepareBindGroups)
-                .after(hand_off_ao_texture),
+                .in_set(RenderSystems::Prepare)
+                .after(RenderSystems::PrepareBindGroups)
+                .after(crate::extract::put_builtin_ssao_back),
         )
         .add_systems(
             Render,
             (
                 prepare_ao_view_resources.in_set(RenderSystems::PrepareResources),
                 hand_off_ao_texture
-                    .in_set(RenderSystems::PrepareBindGroups)
-                    .before(bevy::pbr::prepare_mesh_view_bind_groups),
+                    .in_set(RenderSystems::PrepareResourcesFlush)
+                    .before(crate::extract::set_builtin_ssao_aside),
                 remove_without_ao_view::<AoViewResources>.in_set(ViewCleanupSystems),
             ),
         );
@@ -241,7 +242,8 @@ fn prepare_ao_view_resources(
 /// Bevy's PBR (0.19) reads the AO texture at render target pixel coordinates, but
 /// allocates it viewport-sized, so the pixels of such a viewport fall outside it. Every
 /// stage addresses the AO texture in target pixels; for these cameras it is ours, sized
-/// `origin + size`, put in place of Bevy's before the mesh view bind groups are built.
+/// `origin + size`, put in place of Bevy's before the mesh view bind groups are built
+/// (in `PrepareResourcesFlush`, after Bevy made its texture and before `PrepareBindGroups`).
 /// Runs before every stage's bind group preparation.
 pub(crate) fn hand_off_ao_texture(
     mut views: Query<(

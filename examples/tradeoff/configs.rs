@@ -1,14 +1,14 @@
 //! The configuration matrix: every configuration the report can measure (our presets, the
 //! directions × steps grid, the resolution modes, the footprint clamp, the depth layers and
 //! border, the layer capture, the occlusion estimators and the cosine horizon's tuning,
-//! temporal accumulation, and Bevy's SSAO at each quality level), the constants that span
-//! it, the names of its rows, and the groups `--configs` selects them by. Each
-//! configuration carries its groups, and its role where the report picks it out within
-//! them, from the code that builds it: neither is recovered from a row's name.
+//! temporal accumulation, our presets under MSAA, and Bevy's SSAO at each quality level),
+//! the constants that span it, the names of its rows, and the groups `--configs` selects
+//! them by. Each configuration carries its groups, and its role where the report picks it
+//! out within them, from the code that builds it: neither is recovered from a row's name.
 
 use std::sync::OnceLock;
 
-use bevy::pbr::ScreenSpaceAmbientOcclusionQualityLevel as Quality;
+use bevy::{pbr::ScreenSpaceAmbientOcclusionQualityLevel as Quality, render::view::Msaa};
 use bevy_multilayer_ssao::{
     AoResolution, DepthLayers, LayerBorder, LayerCapture, MultiLayerSsao, OcclusionEstimator,
     RefinementWindow,
@@ -66,6 +66,10 @@ const ESTIMATOR_LAYER_COUNTS: [u32; 4] = [1, 2, 3, 4];
 pub(crate) const COSINE_TUNING_ANGLE_BIASES: [u32; 3] = [0, 5, 10];
 pub(crate) const COSINE_TUNING_FALLOFFS: [f32; 3] = [0.0, 0.5, 1.0];
 
+/// What follows a row's name in the name of the same row under MSAA
+/// (`balanced_msaa4`), before the sample count.
+const MSAA_INFIX: &str = "_msaa";
+
 /// The prefix of the rows that keep every surface
 /// ([`DepthLayers::skip_unreachable`] off).
 pub(crate) const KEEP_PREFIX: &str = "keep_";
@@ -108,12 +112,16 @@ pub(crate) enum Group {
     /// cosine-horizon tuning rows, and `bevy_high`, which the report compares the
     /// estimators with.
     Estimators,
+    /// `msaa`: `balanced` without MSAA and at 2, 4 and 8 samples (`balanced_msaa<N>`), and
+    /// `quality` without and at 4 (`quality_msaa4`): what the resolve stage costs, and how
+    /// the AO it reads compares with the single-sample one.
+    Msaa,
     /// `bevy`: Bevy's SSAO at each quality level.
     Bevy,
 }
 
 impl Group {
-    const ALL: [Self; 9] = [
+    const ALL: [Self; 10] = [
         Self::Presets,
         Self::Grid,
         Self::Resolution,
@@ -122,6 +130,7 @@ impl Group {
         Self::Capture,
         Self::Temporal,
         Self::Estimators,
+        Self::Msaa,
         Self::Bevy,
     ];
 
@@ -136,6 +145,7 @@ impl Group {
             Self::Capture => "capture",
             Self::Temporal => "temporal",
             Self::Estimators => "estimators",
+            Self::Msaa => "msaa",
             Self::Bevy => "bevy",
         }
     }
@@ -172,6 +182,9 @@ pub(crate) struct Config {
     pub(crate) groups: Vec<Group>,
     /// What the report picks it out for within its groups.
     pub(crate) role: Role,
+    /// The camera's MSAA while it runs: off except in the `msaa` group (Bevy's SSAO
+    /// needs it off).
+    pub(crate) msaa: Msaa,
 }
 
 impl Config {
@@ -182,12 +195,18 @@ impl Config {
             method: Method::Ours(settings),
             groups: groups.to_vec(),
             role: Role::Plain,
+            msaa: Msaa::Off,
         }
     }
 
     /// The configuration with `role`.
     fn with_role(self, role: Role) -> Self {
         Self { role, ..self }
+    }
+
+    /// The configuration on a camera with `msaa`.
+    fn with_msaa(self, msaa: Msaa) -> Self {
+        Self { msaa, ..self }
     }
 }
 
@@ -207,6 +226,7 @@ fn all_configs() -> &'static [Config] {
         push_estimators(&mut configs);
         push_temporal(&mut configs);
         push_temporal_preset(&mut configs);
+        push_msaa(&mut configs);
         push_bevy(&mut configs);
         configs
     })
@@ -228,6 +248,7 @@ fn push_presets(configs: &mut Vec<Config>) {
                 Group::Capture,
                 Group::Temporal,
                 Group::Estimators,
+                Group::Msaa,
             ],
         ),
         // The quality preset with the other capture, and the temporal preset, are
@@ -235,7 +256,7 @@ fn push_presets(configs: &mut Vec<Config>) {
         Config::ours(
             QUALITY,
             MultiLayerSsao::QUALITY,
-            &[Group::Presets, Group::Capture, Group::Temporal],
+            &[Group::Presets, Group::Capture, Group::Temporal, Group::Msaa],
         ),
         Config::ours(
             FULL,
@@ -575,6 +596,29 @@ fn push_temporal_preset(configs: &mut Vec<Config>) {
     );
 }
 
+/// The default preset at each MSAA sample count, and the quality preset at 4 (Bevy's
+/// default): the resolve's time, and the AO against the same reference as without MSAA.
+fn push_msaa(configs: &mut Vec<Config>) {
+    for msaa in [Msaa::Sample2, Msaa::Sample4, Msaa::Sample8] {
+        configs.push(
+            Config::ours(
+                format!("{BALANCED}{MSAA_INFIX}{}", msaa.samples()),
+                MultiLayerSsao::BALANCED,
+                &[Group::Msaa],
+            )
+            .with_msaa(msaa),
+        );
+    }
+    configs.push(
+        Config::ours(
+            format!("{QUALITY}{MSAA_INFIX}4"),
+            MultiLayerSsao::QUALITY,
+            &[Group::Msaa],
+        )
+            .with_msaa(Msaa::Sample4),
+    );
+}
+
 /// Bevy's SSAO at each quality level.
 fn push_bevy(configs: &mut Vec<Config>) {
     let levels: [(&str, Quality, &[Group]); 4] = [
@@ -590,6 +634,7 @@ fn push_bevy(configs: &mut Vec<Config>) {
             method: Method::Bevy(quality),
             groups: groups.to_vec(),
             role: Role::Plain,
+            msaa: Msaa::Off,
         });
     }
 }
@@ -670,6 +715,15 @@ pub(crate) fn in_group(name: &str, group: Group) -> bool {
 /// name that is no configuration's).
 pub(crate) fn role_of(name: &str) -> Role {
     named(name).map_or(Role::Plain, |config| config.role)
+}
+
+/// The camera MSAA of the configuration named `name` and the name of the row without
+/// MSAA it is compared with; `None` for a row without MSAA or a name that is no
+/// configuration's.
+pub(crate) fn msaa_of(name: &str) -> Option<(Msaa, &str)> {
+    let config = named(name)?;
+    let base = name.split_once(MSAA_INFIX)?.0;
+    (config.msaa != Msaa::Off).then_some((config.msaa, base))
 }
 
 /// Whether `list` (the `--configs` value) asks for the camera path and the flicker

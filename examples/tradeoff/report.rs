@@ -101,6 +101,7 @@ pub(crate) fn write_report(
     write_cosine_tuning_table(&mut md, rows);
     write_temporal_tables(&mut md, rows, temporal);
     write_temporal_preset_table(&mut md, rows);
+    write_msaa_table(&mut md, rows);
     let _ = writeln!(md, "\n![Pareto plot](pareto.png)\n");
     for strip in strips {
         let relative = strip
@@ -358,6 +359,62 @@ fn write_skip_table(md: &mut String, rows: &[Row]) {
             skipped.metrics.rmse,
             kept.metrics.rmse,
             skipped.metrics.rmse - kept.metrics.rmse,
+        );
+    }
+}
+
+/// Each row under MSAA beside the same settings without: the resolve stage's time, the
+/// AO's time and error, and Bevy's prepass, which MSAA makes dearer whatever the AO.
+fn write_msaa_table(md: &mut String, rows: &[Row]) {
+    let ours = our_cosine_rows(rows);
+    let pairs: Vec<(&Row, &Row, u32)> = ours
+        .iter()
+        .filter_map(|row| {
+            let (msaa, base) = crate::configs::msaa_of(&row.config)?;
+            Some((find_row(&ours, &row.scene, base)?, *row, msaa.samples()))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+    let resolve_ms = |r: &Row| {
+        diagnostics::AO_SPANS
+            .iter()
+            .zip(&r.stage_ms)
+            .find(|(span, _)| **span == diagnostics::RESOLVE_SPAN)
+            .and_then(|(_, ms)| *ms)
+    };
+    let _ = writeln!(md, "\n## MSAA\n");
+    let _ = writeln!(
+        md,
+        "Each row on a camera with MSAA beside the same settings without. `resolve ms` is the resolve stage's GPU time \
+         (one sample per pixel from the multisampled prepass), counted in the AO's; the prepass is Bevy's, not counted. \
+         Both rows' RMSE are against the same reference.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | config | samples | resolve ms | AO GPU ms with / without | ratio | prepass ms with / without | RMSE with / without | ΔRMSE |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    for (without, with, samples) in pairs {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {samples} | {} | {} / {} | {} | {} / {} | {:.4} / {:.4} | {:+.4} |",
+            with.scene,
+            with.config,
+            ms(resolve_ms(with)),
+            ms(with.gpu_ms),
+            ms(without.gpu_ms),
+            ratio_cell(
+                with.gpu_ms.map(|v| v as f32),
+                without.gpu_ms.map(|v| v as f32)
+            ),
+            ms(with.prepass_ms),
+            ms(without.prepass_ms),
+            with.metrics.rmse,
+            without.metrics.rmse,
+            with.metrics.rmse - without.metrics.rmse,
         );
     }
 }

@@ -341,6 +341,8 @@ pub(crate) fn run_scene(
     for config in configs {
         rows.extend(run_config(app, &run, config, &mut strip_images));
     }
+    // The measures over time run without MSAA, whichever configuration ran last.
+    app.world_mut().entity_mut(run.camera.entity).insert(Msaa::Off);
     if crate::configs::measures_over_time(&args.configs) {
         let capture = &run.camera.capture;
         temporal.flicker.extend(crate::temporal::measure_flicker(
@@ -538,6 +540,10 @@ fn run_config(
     strip_images: &mut StripImages,
 ) -> Vec<Row> {
     let mut spans = apply_method(app, run.camera.entity, &config.method, run.setup.radius);
+    // Every configuration sets the camera's MSAA, so none inherits the previous one's.
+    app.world_mut()
+        .entity_mut(run.camera.entity)
+        .insert(config.msaa);
     let columns = ConfigColumns::of(&config.method);
     // Bevy's depth prepass is measured alongside, and not counted in the AO's time.
     spans.push(PREPASS_SPAN);

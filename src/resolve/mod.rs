@@ -16,6 +16,7 @@ use bevy::{
     prelude::*,
     render::{
         GpuResourceAppExt, Render, RenderSystems,
+        diagnostic::RecordDiagnostics,
         render_resource::{
             binding_types::{texture_2d_multisampled, texture_depth_2d_multisampled},
             *,
@@ -341,7 +342,7 @@ fn resolve(
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), RESOLVE_SPAN);
-    let attachment = |texture: &CachedTexture| {
+    fn attachment(texture: &CachedTexture) -> Option<RenderPassColorAttachment<'_>> {
         Some(RenderPassColorAttachment {
             view: &texture.default_view,
             depth_slice: None,
@@ -351,7 +352,7 @@ fn resolve(
                 store: StoreOp::Store,
             },
         })
-    };
+    }
     let mut colors = vec![attachment(&resolved.normal)];
     colors.extend(resolved.motion_vectors.as_ref().map(attachment));
     let mut pass = ctx.begin_tracked_render_pass(RenderPassDescriptor {

@@ -26,7 +26,7 @@ fn resolve_prepass(in: FullscreenVertexOutput) -> Resolved {
     // The first sample wins a tie, so a pixel inside one surface keeps sample 0.
     var nearest = 0;
     var depth = textureLoad(prepass_depth, pixel, 0);
-    for (var sample = 1; sample < SAMPLE_COUNT; sample += 1) {
+    for (var sample = 1; sample < #{SAMPLE_COUNT}; sample += 1) {
         let sample_depth = textureLoad(prepass_depth, pixel, sample);
         if sample_depth > depth {
             depth = sample_depth;

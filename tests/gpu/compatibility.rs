@@ -8,10 +8,13 @@ use bevy::{
     prelude::*,
     render::{settings::WgpuLimits, view::Msaa},
 };
-use bevy_multilayer_ssao::{AoBlur, MultiLayerSsao, reference::{Estimator, ReferenceSettings}};
+use bevy_multilayer_ssao::{
+    AoBlur, AoResolution, MultiLayerSsao,
+    reference::{Estimator, Reference, ReferenceSettings},
+};
 
 use crate::{
-    harness::{Frame, Harness, Shot},
+    harness::{Frame, Harness, Shot, channel_diff},
     layers::in_child,
     reference::{mse_difference, trace_camera},
     scenes,
@@ -89,70 +92,77 @@ fn silhouettes(view_depth: &[f32], size: UVec2) -> Vec<bool> {
 
 /// Checks `msaa`'s AO against `off`'s, the same shot without MSAA, and returns the number
 /// of silhouette pixels. Under MSAA the AO is computed from each pixel's nearest sample.
-/// Inside a surface that sample lies on the pixel's own surface, within 0.4 px of its
-/// centre (the standard 4× pattern's farthest sample; 2× and 8× are closer), and on a
-/// plane it is the same sample at every pixel: the depth image is the plane's, shifted by
-/// under a pixel. A shift by less than a pixel changes a smooth image by less than the
-/// step to a neighbour, so each pixel's AO lies within its 3×3 neighbourhood's range of
-/// the AO without MSAA, up to [`ROUNDING`]. At a silhouette the nearest sample is the
-/// foreground's: the pixel takes the foreground's AO, which no neighbour exceeds by more
-/// than that range allows either; it would exceed every neighbour only if its depth were
-/// a mix of foreground and background, a point in the air that nothing occludes.
-fn check_against_msaa_off(msaa: &Frame, off: &Frame, silhouette: &[bool], what: &str) -> usize {
+///
+/// At a silhouette that sample is the foreground's: the pixel takes the foreground's AO,
+/// which lies within the range of the AO of its 3×3 neighbourhood without MSAA (some of
+/// whose pixels are foreground), up to [`ROUNDING`]. It would be brighter than every
+/// neighbour only if its depth mixed foreground and background, a point in the air that
+/// nothing occludes.
+///
+/// Away from silhouettes the sample lies on the pixel's own surface within 0.4 px of its
+/// centre (the standard 4× pattern's farthest sample), so the AO is that of a camera
+/// moved by under a pixel: not the same image pixel for pixel (the noise pattern stays
+/// with the pixels, and half-resolution texels and refinement choices move), but as close
+/// to the ray-traced reference. That is tested as a paired comparison: the per-pixel
+/// difference of squared errors, t = (msaa − ref)² − (off − ref)², must have a mean no
+/// more than four standard errors above zero. Its standard error is sd(t) / √N_eff,
+/// where N_eff counts the pixels over the blur's footprint (neighbouring pixels share
+/// their blurred noise, so only one pixel per footprint is independent): `footprint` is
+/// that footprint's area in pixels.
+fn check_against_msaa_off(
+    msaa: &Frame,
+    off: &Frame,
+    reference: &Reference,
+    silhouette: &[bool],
+    footprint: f32,
+    what: &str,
+) -> usize {
     let (a, b) = (msaa.ao(), off.ao());
     let range = neighbourhood_range(b, off.ao_size);
-    let mut outside = Vec::new();
     let mut brighter = Vec::new();
     for i in 0..a.len() {
         assert!(a[i].is_finite(), "{what}: pixel {i} has AO {}", a[i]);
-        let (lo, hi) = range[i];
-        if a[i] > hi + ROUNDING {
-            brighter.push((i, a[i], hi));
-        } else if !silhouette[i] && a[i] < lo - ROUNDING {
-            outside.push((i, a[i], lo));
+        if silhouette[i] && a[i] > range[i].1 + ROUNDING {
+            brighter.push((i, a[i], range[i].1));
         }
     }
+    let interior: Vec<usize> = (0..a.len())
+        .filter(|&i| !silhouette[i] && !reference.is_sky(i))
+        .collect();
+    let t: Vec<f32> = interior
+        .iter()
+        .map(|&i| (a[i] - reference.ao[i]).powi(2) - (b[i] - reference.ao[i]).powi(2))
+        .collect();
+    let n = t.len() as f32;
+    let mean = t.iter().sum::<f32>() / n;
+    let sd = (t.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (n - 1.0)).sqrt();
+    let standard_error = sd / (n / footprint).sqrt();
     let edges = silhouette.iter().filter(|&&s| s).count();
     println!(
-        "    {what}: {} of {} pixels at silhouettes; max |Δ| {:.4}",
-        edges,
+        "    {what}: {edges} of {} pixels at silhouettes; away from them MSE with MSAA minus without {mean:.6} (standard error {standard_error:.6})",
         a.len(),
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f32::max)
     );
     assert!(
         brighter.is_empty(),
-        "{what}: {} pixels brighter than every neighbour without MSAA, e.g. {:?}",
+        "{what}: {} silhouette pixels brighter than every neighbour without MSAA, e.g. {:?}",
         brighter.len(),
         &brighter[..brighter.len().min(5)]
     );
     assert!(
-        outside.is_empty(),
-        "{what}: {} pixels away from silhouettes darker than every neighbour without MSAA, e.g. {:?}",
-        outside.len(),
-        &outside[..outside.len().min(5)]
+        mean <= 4.0 * standard_error,
+        "{what}: away from silhouettes the AO with MSAA is measurably farther from the reference than without: MSE difference {mean} (standard error {standard_error})"
     );
     edges
 }
 
-/// The reference's view depth of what `camera` sees (one ray per pixel is enough for the
-/// depth).
-fn reference_depth(h: &mut Harness, camera: Entity) -> Vec<f32> {
-    let settings = ReferenceSettings {
-        radius: MultiLayerSsao::default().radius,
-        samples: 1,
-        estimator: Estimator::Cosine,
-    };
-    trace_camera(h, camera, &settings).view_depth
-}
-
-/// At 4× MSAA the AO equals the AO without MSAA within [`check_against_msaa_off`]'s bound,
-/// on a pole before a crease (silhouettes against the wall and the floor) with the
-/// default settings, and with 3 layers, a border and accumulation (`QUALITY` and
-/// `TEMPORAL`), which read the resolved depth too.
+/// At 4× MSAA the AO matches the AO without MSAA within [`check_against_msaa_off`]'s
+/// bounds, on a pole before a crease (silhouettes against the wall and the floor) with
+/// the default settings, and with 3 layers, a border, Half resolution and accumulation
+/// (`QUALITY`, `FAST`, `TEMPORAL`), which read the resolved depth too. The reference
+/// (128 rays per pixel) and its depth, which marks the silhouettes, come from the ray
+/// tracer, not from the code under test.
 pub fn msaa_ao_matches_msaa_off(h: &mut Harness) {
+    let mut reference = None;
     for (name, settings) in [
         ("default", MultiLayerSsao::default()),
         ("quality", MultiLayerSsao::QUALITY),
@@ -164,54 +174,120 @@ pub fn msaa_ao_matches_msaa_off(h: &mut Harness) {
                 .ssao(Some(settings.clone()))
                 .msaa(msaa)
         };
+        let settle = |h: &mut Harness| {
+            h.step(3);
+            h.settle();
+            if settings.temporal_frames > 1 {
+                h.step(settings.temporal_frames);
+            }
+        };
         let off_camera = h.spawn(shot(Msaa::Off));
-        h.step(3);
-        h.settle();
-        if settings.temporal_frames > 1 {
-            h.step(settings.temporal_frames);
-        }
+        settle(h);
         let off = h.read_back(off_camera);
-        let silhouette = silhouettes(&reference_depth(h, off_camera), off.ao_size);
+        let reference: &Reference = reference.get_or_insert_with(|| {
+            trace_camera(
+                h,
+                off_camera,
+                &ReferenceSettings {
+                    radius: settings.radius,
+                    samples: 128,
+                    estimator: Estimator::Cosine,
+                },
+            )
+        });
+        let silhouette = silhouettes(&reference.view_depth, off.ao_size);
         let camera = h.spawn(shot(Msaa::Sample4));
-        h.step(3);
-        h.settle();
-        if settings.temporal_frames > 1 {
-            h.step(settings.temporal_frames);
-        }
+        settle(h);
         let msaa = h.read_back(camera);
         h.assert_no_render_errors(name);
-        let edges = check_against_msaa_off(&msaa, &off, &silhouette, name);
+        // The blur's footprint, in full-resolution pixels (twice as wide where the AO is
+        // computed at half resolution).
+        let scale = if settings.resolution == AoResolution::Full { 1 } else { 2 };
+        let footprint = ((2 * settings.blur.radius + 1) * scale).pow(2) as f32;
+        let edges = check_against_msaa_off(&msaa, &off, reference, &silhouette, footprint, name);
         assert!(edges > 0, "{name}: the scene shows no silhouette to test");
     }
 }
 
-/// Every MSAA sample count renders without a wgpu error, and the lit image is darker than
-/// the same camera's without AO where the AO says so (ambient light only, so the colour
-/// scales with the AO), and nowhere lighter.
+/// Whether the device can render a Bevy camera with `samples` per pixel: WebGPU
+/// guarantees 1 and 4 for every format a camera with our AO renders to; other counts need
+/// `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES` and the adapter's support for each of them
+/// (lavapipe supports only 1 and 4).
+fn sample_count_supported(h: &mut Harness, samples: u32) -> bool {
+    use bevy::render::{
+        render_resource::{TextureFormat, WgpuFeatures},
+        renderer::{RenderAdapter, RenderDevice},
+    };
+    if samples == 1 || samples == 4 {
+        return true;
+    }
+    let device = h.world_mut().resource::<RenderDevice>();
+    if !device
+        .features()
+        .contains(WgpuFeatures::TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES)
+    {
+        return false;
+    }
+    let adapter = h.world_mut().resource::<RenderAdapter>();
+    [
+        TextureFormat::Rgba8UnormSrgb,
+        TextureFormat::Rgba16Float,
+        TextureFormat::Depth32Float,
+        TextureFormat::Rgb10a2Unorm,
+        TextureFormat::Rg16Float,
+    ]
+    .into_iter()
+    .all(|format| {
+        adapter
+            .get_texture_format_features(format)
+            .flags
+            .sample_count_supported(samples)
+    })
+}
+
+/// Every MSAA sample count the device supports ([`sample_count_supported`]; 4 always)
+/// renders without a wgpu error, and the lit image is darker than the same camera's
+/// without AO where the AO says so (ambient light only, so the colour scales with the
+/// AO; the bound of `lighting::ambient_changes_only_where_occluded`), and nowhere
+/// lighter beyond a level of rounding. The counts the device cannot render are named in the output.
 pub fn every_msaa_sample_count_darkens_where_the_ao_says(h: &mut Harness) {
     for msaa in [Msaa::Sample2, Msaa::Sample4, Msaa::Sample8] {
+        if !sample_count_supported(h, msaa.samples()) {
+            println!(
+                "    {msaa:?}: this device cannot render {} samples per pixel (Bevy's own textures fail); not tested here",
+                msaa.samples()
+            );
+            continue;
+        }
         let what = format!("{msaa:?}");
         let lit = h.render(Shot::new(scenes::corner()).msaa(msaa));
         let plain = h.render(Shot::new(scenes::corner()).msaa(msaa).ssao(None));
         h.assert_no_render_errors(&what);
+        // As in `lighting::ambient_changes_only_where_occluded`: AO below 0.8 takes at
+        // least a fifth off the linear light, 2 levels or more of a channel of 32 to 250.
         let ao = lit.ao();
-        let occluded: Vec<usize> = (0..ao.len()).filter(|&i| ao[i] < 0.8).collect();
+        let measurable: Vec<usize> = (0..ao.len())
+            .filter(|&i| {
+                ao[i] < 0.8 && (32..=250).contains(plain.color[i][..3].iter().max().unwrap())
+            })
+            .collect();
         assert!(
-            occluded.len() > ao.len() / 50,
-            "{what}: only {} pixels with AO under 0.8",
-            occluded.len()
+            measurable.len() > ao.len() / 50,
+            "{what}: only {} pixels with AO under 0.8 and a measurable channel",
+            measurable.len()
         );
-        let darker = occluded
+        let darkened = measurable
             .iter()
-            .filter(|&&i| lit.color[i][0] + 8 < plain.color[i][0])
+            .filter(|&&i| channel_diff(&lit.color[i], &plain.color[i]) >= 2)
             .count();
-        assert!(
-            darker * 10 >= occluded.len() * 9,
-            "{what}: {darker} of {} occluded pixels darker than without AO",
-            occluded.len()
+        assert_eq!(
+            darkened,
+            measurable.len(),
+            "{what}: AO < 0.8 darkened only {darkened} of {} measurable pixels by 2 levels",
+            measurable.len()
         );
         let lighter = (0..ao.len())
-            .filter(|&i| lit.color[i][0] > plain.color[i][0] + 1)
+            .filter(|&i| (0..3).any(|c| lit.color[i][c] > plain.color[i][c] + 1))
             .count();
         assert_eq!(lighter, 0, "{what}: {lighter} pixels lighter with AO");
     }
