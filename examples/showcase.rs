@@ -191,13 +191,23 @@ struct Showcase {
     border: LayerBorder,
     split: Split,
     lighting: Lighting,
-    /// The MSAA of the cameras with our AO or none (Bevy's SSAO needs it off).
+    /// `--msaa`: the cameras' MSAA while no half shows Bevy's SSAO (see
+    /// [`Showcase::camera_msaa`]).
     msaa: Msaa,
     /// The point the camera orbits.
     orbit_target: Vec3,
 }
 
 impl Showcase {
+    /// The MSAA of every camera: `--msaa` (Bevy's default 4×), or off while either half
+    /// shows Bevy's SSAO, which needs it off. The two halves of a split screen share the
+    /// target and with it Bevy's prepass textures, so their MSAA must match.
+    fn camera_msaa(&self) -> Msaa {
+        let bevy_ssao =
+            self.mode == AoMode::BevySsao || self.split.right() == Some(AoMode::BevySsao);
+        if bevy_ssao { Msaa::Off } else { self.msaa }
+    }
+
     fn from_args() -> Self {
         let name = support::arg_value("--scene").unwrap_or_else(|| "showcase".into());
         let scene = match SCENES.iter().position(|s| *s == name) {
@@ -531,14 +541,12 @@ fn frame_loaded_gltf(world: &mut World) {
 /// Gives `camera` the AO `mode` with `showcase`'s settings, and takes the others away.
 fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Showcase) {
     let mut entity = world.entity_mut(camera);
-    entity.insert(showcase.lighting.ambient());
+    entity.insert((showcase.lighting.ambient(), showcase.camera_msaa()));
     match mode {
-        // Our AO and none share `--msaa` (Bevy's default 4×), so those two differ by the
-        // AO alone; Bevy's SSAO needs MSAA off.
         AoMode::Ours => {
             entity
                 .remove::<ScreenSpaceAmbientOcclusion>()
-                .insert((showcase.settings(), showcase.msaa));
+                .insert(showcase.settings());
             // The debug view is a component of its own, inserted when it changes; a
             // camera without it shows the lit image.
             if showcase.debug_view == AoDebugView::None {
@@ -550,12 +558,10 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
         AoMode::BevySsao => {
             entity
                 .remove::<(MultiLayerSsao, AoDebugView)>()
-                .insert((ScreenSpaceAmbientOcclusion::default(), Msaa::Off));
+                .insert(ScreenSpaceAmbientOcclusion::default());
         }
         AoMode::Off => {
-            entity
-                .remove::<(MultiLayerSsao, AoDebugView, ScreenSpaceAmbientOcclusion)>()
-                .insert(showcase.msaa);
+            entity.remove::<(MultiLayerSsao, AoDebugView, ScreenSpaceAmbientOcclusion)>();
         }
     }
 }

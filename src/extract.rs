@@ -14,7 +14,9 @@
 
 use bevy::{
     camera::Camera3d,
-    core_pipeline::prepass::{DepthPrepass, MotionVectorPrepass, NormalPrepass},
+    core_pipeline::prepass::{
+        DepthPrepass, MotionVectorPrepass, NormalPrepass, ViewPrepassTextures,
+    },
     pbr::{
         ScreenSpaceAmbientOcclusion, ScreenSpaceAmbientOcclusionResources, SsaoBindGroups,
         SsaoPipelineId, prepare_mesh_view_bind_groups,
@@ -25,7 +27,6 @@ use bevy::{
         Extract, ExtractSchedule, Render, RenderSystems,
         occlusion_culling::OcclusionCulling,
         sync_world::{MainEntity, RenderEntity},
-        view::Msaa,
     },
 };
 
@@ -75,10 +76,18 @@ struct SetAsideBuiltinSsao(ScreenSpaceAmbientOcclusionResources);
 /// prepare their bind groups after that
 /// ([`StageBindGroupSystems`](crate::view_contracts::StageBindGroupSystems)).
 pub(crate) fn set_builtin_ssao_aside(world: &mut World) {
-    let mut views = world.query_filtered::<(Entity, &Msaa), (With<AoView>, With<ScreenSpaceAmbientOcclusionResources>)>();
+    let mut views = world.query_filtered::<(Entity, &ViewPrepassTextures), (
+        With<AoView>,
+        With<ScreenSpaceAmbientOcclusionResources>,
+    )>();
     let multisampled: Vec<Entity> = views
         .iter(world)
-        .filter(|(_, msaa)| **msaa != Msaa::Off)
+        .filter(|(_, prepass)| {
+            prepass
+                .depth
+                .as_ref()
+                .is_some_and(|depth| depth.texture.texture.sample_count() > 1)
+        })
         .map(|(entity, _)| entity)
         .collect();
     for entity in multisampled {
@@ -137,11 +146,7 @@ fn unusable_reason(depth: bool, normal: bool) -> Option<&'static str> {
 /// Whether a camera with [`MultiLayerSsao`] gets ambient occlusion this frame: usable,
 /// active, and with a viewport large enough ([`MIN_VIEWPORT_EDGE`]). The main-world
 /// systems that prepare its depth layers ask this too, so they serve no other camera.
-pub(crate) fn gets_ambient_occlusion(
-    camera: &Camera,
-    depth: bool,
-    normal: bool,
-) -> bool {
+pub(crate) fn gets_ambient_occlusion(camera: &Camera, depth: bool, normal: bool) -> bool {
     unusable_reason(depth, normal).is_none()
         && camera.is_active
         && camera

@@ -615,7 +615,7 @@ fn push_msaa(configs: &mut Vec<Config>) {
             MultiLayerSsao::QUALITY,
             &[Group::Msaa],
         )
-            .with_msaa(Msaa::Sample4),
+        .with_msaa(Msaa::Sample4),
     );
 }
 

@@ -339,10 +339,20 @@ pub(crate) fn run_scene(
     };
     let mut rows = Vec::new();
     for config in configs {
+        if !support::msaa_supported(app.world(), config.msaa.samples()) {
+            println!(
+                "  {:<22} skipped: this device cannot render {} samples per pixel",
+                config.name,
+                config.msaa.samples()
+            );
+            continue;
+        }
         rows.extend(run_config(app, &run, config, &mut strip_images));
     }
     // The measures over time run without MSAA, whichever configuration ran last.
-    app.world_mut().entity_mut(run.camera.entity).insert(Msaa::Off);
+    app.world_mut()
+        .entity_mut(run.camera.entity)
+        .insert(Msaa::Off);
     if crate::configs::measures_over_time(&args.configs) {
         let capture = &run.camera.capture;
         temporal.flicker.extend(crate::temporal::measure_flicker(

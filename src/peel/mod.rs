@@ -35,9 +35,7 @@ use bevy::{
     asset::embedded_asset,
     camera::{CameraUpdateSystems, visibility::VisibilitySystems},
     core_pipeline::{
-        prepass::{
-            AlphaMask3dPrepass, Opaque3dPrepass, OpaqueNoLightmap3dBatchSetKey,
-        },
+        prepass::{AlphaMask3dPrepass, Opaque3dPrepass, OpaqueNoLightmap3dBatchSetKey},
         schedule::Core3d,
     },
     pbr::{MeshPipeline, MeshPipelineSystems},

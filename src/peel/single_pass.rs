@@ -195,7 +195,9 @@ mod tests {
     /// pass.
     #[test]
     fn webgpu_limits_peel_eight_layers_at_4k() {
-        let webgpu = capable(max_list_bytes(&bevy::render::settings::WgpuLimits::default()));
+        let webgpu = capable(max_list_bytes(
+            &bevy::render::settings::WgpuLimits::default(),
+        ));
         assert!(!captures_in_one_pass(
             &single_pass(8),
             UVec2::new(3840, 2160),

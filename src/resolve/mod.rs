@@ -23,7 +23,6 @@ use bevy::{
         },
         renderer::{RenderContext, RenderDevice, ViewQuery},
         texture::{CachedTexture, TextureCache},
-        view::Msaa,
     },
 };
 
@@ -205,16 +204,7 @@ fn resolved_texture(
 }
 
 /// What [`prepare_ao_inputs`] reads about each camera.
-type InputsQuery<'w, 's> = Query<
-    'w,
-    's,
-    (
-        Entity,
-        &'static AoView,
-        &'static ViewPrepassTextures,
-        Option<&'static Msaa>,
-    ),
->;
+type InputsQuery<'w, 's> = Query<'w, 's, (Entity, &'static AoView, &'static ViewPrepassTextures)>;
 
 /// Gives each camera its [`AoInputs`]: the prepass's views without MSAA; under MSAA the
 /// resolved textures, once the resolve's pipeline is ready (until then the camera gets no
@@ -229,13 +219,15 @@ fn prepare_ao_inputs(
     mut texture_cache: ResMut<TextureCache>,
     device: Res<RenderDevice>,
 ) {
-    for (entity, view, prepass, msaa) in &views {
+    for (entity, view, prepass) in &views {
         let mut entity = commands.entity(entity);
         let (Some(depth), Some(normal)) = (&prepass.depth, &prepass.normal) else {
             entity.remove::<(AoInputs, ResolvedPrepass)>();
             continue;
         };
-        let samples = msaa.map_or(1, |msaa| msaa.samples());
+        // The prepass's own sample count, which is the camera's MSAA unless another
+        // camera on the same target, whose prepass textures Bevy shares, set it.
+        let samples = depth.texture.texture.sample_count();
         let motion = prepass.motion_vectors.as_ref().filter(|_| view.accumulates);
         if samples == 1 {
             entity.remove::<ResolvedPrepass>().insert(AoInputs {
@@ -311,8 +303,12 @@ fn prepare_resolve_bind_groups(
         let (Some(depth), Some(normal)) = (prepass.depth_view(), prepass.normal_view()) else {
             continue;
         };
-        let layout = pipeline_cache.get_bind_group_layout(pipeline.layout(resolved.key.motion_vectors));
-        let bind_group = match prepass.motion_vectors_view().filter(|_| resolved.key.motion_vectors) {
+        let layout =
+            pipeline_cache.get_bind_group_layout(pipeline.layout(resolved.key.motion_vectors));
+        let bind_group = match prepass
+            .motion_vectors_view()
+            .filter(|_| resolved.key.motion_vectors)
+        {
             Some(motion) => device.create_bind_group(
                 "multilayer_ssao_resolve_bind_group",
                 &layout,

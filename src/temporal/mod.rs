@@ -17,10 +17,7 @@ use core::sync::atomic::{AtomicBool, Ordering};
 
 use bevy::{
     asset::{embedded_asset, load_embedded_asset},
-    core_pipeline::{
-        prepass::MotionVectorPrepass,
-        schedule::Core3d,
-    },
+    core_pipeline::{prepass::MotionVectorPrepass, schedule::Core3d},
     pbr::ScreenSpaceAmbientOcclusionResources,
     prelude::*,
     render::{

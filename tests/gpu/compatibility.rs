@@ -78,14 +78,16 @@ fn silhouettes(view_depth: &[f32], size: UVec2) -> Vec<bool> {
         .flat_map(|y| (0..w).map(move |x| (x, y)))
         .map(|(x, y)| {
             let d = view_depth[(y * w + x) as usize];
-            (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))).any(|(dx, dy)| {
-                let (nx, ny) = (x + dx, y + dy);
-                if !(0..w).contains(&nx) || !(0..h).contains(&ny) {
-                    return false;
-                }
-                let n = view_depth[(ny * w + nx) as usize];
-                d <= 0.0 || n <= 0.0 || (n - d).abs() > 0.05 * d.min(n)
-            })
+            (-1..=1)
+                .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+                .any(|(dx, dy)| {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if !(0..w).contains(&nx) || !(0..h).contains(&ny) {
+                        return false;
+                    }
+                    let n = view_depth[(ny * w + nx) as usize];
+                    d <= 0.0 || n <= 0.0 || (n - d).abs() > 0.05 * d.min(n)
+                })
         })
         .collect()
 }
@@ -202,57 +204,25 @@ pub fn msaa_ao_matches_msaa_off(h: &mut Harness) {
         h.assert_no_render_errors(name);
         // The blur's footprint, in full-resolution pixels (twice as wide where the AO is
         // computed at half resolution).
-        let scale = if settings.resolution == AoResolution::Full { 1 } else { 2 };
+        let scale = if settings.resolution == AoResolution::Full {
+            1
+        } else {
+            2
+        };
         let footprint = ((2 * settings.blur.radius + 1) * scale).pow(2) as f32;
         let edges = check_against_msaa_off(&msaa, &off, reference, &silhouette, footprint, name);
         assert!(edges > 0, "{name}: the scene shows no silhouette to test");
     }
 }
 
-/// Whether the device can render a Bevy camera with `samples` per pixel: WebGPU
-/// guarantees 1 and 4 for every format a camera with our AO renders to; other counts need
-/// `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES` and the adapter's support for each of them
-/// (lavapipe supports only 1 and 4).
-fn sample_count_supported(h: &mut Harness, samples: u32) -> bool {
-    use bevy::render::{
-        render_resource::{TextureFormat, WgpuFeatures},
-        renderer::{RenderAdapter, RenderDevice},
-    };
-    if samples == 1 || samples == 4 {
-        return true;
-    }
-    let device = h.world_mut().resource::<RenderDevice>();
-    if !device
-        .features()
-        .contains(WgpuFeatures::TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES)
-    {
-        return false;
-    }
-    let adapter = h.world_mut().resource::<RenderAdapter>();
-    [
-        TextureFormat::Rgba8UnormSrgb,
-        TextureFormat::Rgba16Float,
-        TextureFormat::Depth32Float,
-        TextureFormat::Rgb10a2Unorm,
-        TextureFormat::Rg16Float,
-    ]
-    .into_iter()
-    .all(|format| {
-        adapter
-            .get_texture_format_features(format)
-            .flags
-            .sample_count_supported(samples)
-    })
-}
-
-/// Every MSAA sample count the device supports ([`sample_count_supported`]; 4 always)
+/// Every MSAA sample count the device supports (`support::msaa_supported`; 4 always)
 /// renders without a wgpu error, and the lit image is darker than the same camera's
 /// without AO where the AO says so (ambient light only, so the colour scales with the
 /// AO; the bound of `lighting::ambient_changes_only_where_occluded`), and nowhere
 /// lighter beyond a level of rounding. The counts the device cannot render are named in the output.
 pub fn every_msaa_sample_count_darkens_where_the_ao_says(h: &mut Harness) {
     for msaa in [Msaa::Sample2, Msaa::Sample4, Msaa::Sample8] {
-        if !sample_count_supported(h, msaa.samples()) {
+        if !crate::support::msaa_supported(h.world_mut(), msaa.samples()) {
             println!(
                 "    {msaa:?}: this device cannot render {} samples per pixel (Bevy's own textures fail); not tested here",
                 msaa.samples()
@@ -377,7 +347,9 @@ pub fn taa_converges_the_per_frame_noise(h: &mut Harness) {
     );
     let geometry: Vec<bool> = (0..n).map(|i| !reference.is_sky(i)).collect();
     let (gain, error) = mse_difference(&frames[0], &mean, &reference, &geometry);
-    println!("    TAA: the mean of 16 frames lowers the MSE by {gain:.5} (standard error {error:.5})");
+    println!(
+        "    TAA: the mean of 16 frames lowers the MSE by {gain:.5} (standard error {error:.5})"
+    );
     assert!(
         gain > 4.0 * error,
         "the mean of 16 TAA-jittered frames is not measurably closer to the reference than one frame: {gain} (standard error {error})"

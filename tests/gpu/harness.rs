@@ -259,9 +259,14 @@ impl Harness {
             // Games compile pipelines asynchronously; the tests do so where they check
             // what happens before a pipeline is ready.
             let synchronous = std::env::var_os(crate::layers::ASYNC_PIPELINES_ENV).is_none();
-            let mut plugins =
-                support::headless_plugins_compiling(synchronous).set(bevy::log::LogPlugin {
+            let mut plugins = support::headless_plugins_compiling(synchronous)
+                .set(bevy::log::LogPlugin {
                     custom_layer: record_log,
+                    ..default()
+                })
+                // glTF scenes load from the repository's `assets/` by absolute path.
+                .set(AssetPlugin {
+                    unapproved_path_mode: bevy::asset::UnapprovedPathMode::Allow,
                     ..default()
                 });
             // A device constrained to a platform's limits, in the child processes of the

@@ -82,3 +82,36 @@ pub fn render_target(images: &mut Assets<Image>, width: u32, height: u32) -> Han
         TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
     images.add(image)
 }
+
+/// Whether the device can render a camera with `samples` per pixel (its `Msaa`): WebGPU
+/// guarantees 1 and 4 for every format a camera with our AO renders to; other counts need
+/// `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES` and the adapter's support in each of those
+/// formats (lavapipe supports only 1 and 4). Without it Bevy's own textures fail.
+pub fn msaa_supported(world: &World, samples: u32) -> bool {
+    use bevy::render::{render_resource::WgpuFeatures, renderer::RenderAdapter};
+    if samples == 1 || samples == 4 {
+        return true;
+    }
+    if !world
+        .resource::<RenderDevice>()
+        .features()
+        .contains(WgpuFeatures::TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES)
+    {
+        return false;
+    }
+    let adapter = world.resource::<RenderAdapter>();
+    [
+        TextureFormat::Rgba8UnormSrgb,
+        TextureFormat::Rgba16Float,
+        TextureFormat::Depth32Float,
+        TextureFormat::Rgb10a2Unorm,
+        TextureFormat::Rg16Float,
+    ]
+    .into_iter()
+    .all(|format| {
+        adapter
+            .get_texture_format_features(format)
+            .flags
+            .sample_count_supported(samples)
+    })
+}
