@@ -137,9 +137,9 @@ impl SpecializedRenderPipeline for ResolvePipeline {
             })
         };
         let mut targets = vec![target(NORMAL_PREPASS_FORMAT)];
-        let mut shader_defs = vec![bevy::shader::ShaderDefVal::Int(
+        let mut shader_defs = vec![bevy::shader::ShaderDefVal::UInt(
             "SAMPLE_COUNT".into(),
-            key.samples as i32,
+            key.samples,
         )];
         if key.motion_vectors {
             targets.push(target(MOTION_VECTOR_PREPASS_FORMAT));

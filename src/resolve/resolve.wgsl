@@ -24,9 +24,9 @@ struct Resolved {
 fn resolve_prepass(in: FullscreenVertexOutput) -> Resolved {
     let pixel = vec2<i32>(in.position.xy);
     // The first sample wins a tie, so a pixel inside one surface keeps sample 0.
-    var nearest = 0;
+    var nearest = 0u;
     var depth = textureLoad(prepass_depth, pixel, 0);
-    for (var sample = 1; sample < #{SAMPLE_COUNT}; sample += 1) {
+    for (var sample = 1u; sample < #{SAMPLE_COUNT}u; sample += 1u) {
         let sample_depth = textureLoad(prepass_depth, pixel, sample);
         if sample_depth > depth {
             depth = sample_depth;

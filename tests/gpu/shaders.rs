@@ -170,6 +170,15 @@ const PERMUTATIONS: &[(&str, &[Axis])] = &[
     ),
     ("capture/capture.wgsl", &[]),
     ("debug_view/debug_view.wgsl", &[]),
+    (
+        "resolve/resolve.wgsl",
+        // The sample count is always set (4 as an example); the motion vectors where the
+        // camera accumulates.
+        &[
+            &[&[UInt("SAMPLE_COUNT", 4)]],
+            optional!(Flag("MOTION_VECTORS")),
+        ],
+    ),
 ];
 
 /// Panics on a combination no pipeline sets, so that a change to [`PERMUTATIONS`] cannot
