@@ -18,8 +18,8 @@ use bevy::{
 };
 
 /// The alpha below which Bevy's prepass discards an `AlphaMode::AlphaToCoverage` fragment
-/// when MSAA is off, as the crate requires (`PREMULTIPLIED_ALPHA_CUTOFF` in
-/// `pbr_prepass_functions.wgsl`).
+/// without MSAA (`PREMULTIPLIED_ALPHA_CUTOFF` in `pbr_prepass_functions.wgsl`). The
+/// reference models a camera without MSAA; under MSAA the prepass writes coverage instead.
 const ALPHA_TO_COVERAGE_CUTOFF: f32 = 0.05;
 
 /// What the reference traces: world-space triangles, some of them alpha-masked.
@@ -178,7 +178,7 @@ impl From<Vec<[Vec3; 3]>> for SceneGeometry {
 ///   lists or strips, and materials that the prepass does not draw (`AlphaMode::Blend`,
 ///   `Premultiplied`, `Add`, `Multiply`).
 /// - Alpha-masked: `AlphaMode::Mask(cutoff)`, and `AlphaMode::AlphaToCoverage` with the
-///   prepass's cutoff 0.05 (MSAA is off). A hit is kept where
+///   prepass's cutoff without MSAA, 0.05. A hit is kept where
 ///   `base_color.alpha() × texture alpha ≥ cutoff`, the texture alpha being the
 ///   `base_color_texture` sampled at the hit's UV (`base_color_channel`, then
 ///   `uv_transform`), as `prepass_alpha_discard` does. The texture is read at level 0 from
