@@ -1,13 +1,16 @@
-//! Recording the stages' compute passes, each stage inside its GPU time span.
+//! Recording the stages' compute passes, each stage inside its GPU time span, and the
+//! render passes of the stages that rasterize (the peel, the resolve).
 
 use bevy::{
     math::UVec2,
     render::{
         diagnostic::RecordDiagnostics,
+        render_phase::TrackedRenderPass,
         render_resource::{
             BindGroup, BindGroupEntry, BindGroupLayoutDescriptor, BindGroupLayoutEntryBuilder,
-            BindingResource, Buffer, ComputePassDescriptor, ComputePipeline, ShaderStages,
-            TextureFormat,
+            BindingResource, Buffer, ComputePassDescriptor, ComputePipeline, LoadOp, Operations,
+            RenderPassColorAttachment, RenderPassDepthStencilAttachment, RenderPassDescriptor,
+            ShaderStages, StoreOp, TextureFormat, TextureView,
         },
         renderer::RenderContext,
     },
@@ -141,4 +144,43 @@ pub(crate) fn record_timed(
         }
     }
     time_span.end(ctx.command_encoder());
+}
+
+/// A render pass into `colors`, cleared to zero, and `depth`, cleared to reverse-Z's
+/// "nothing" (0); both are stored.
+pub(crate) fn begin_cleared_pass<'a>(
+    ctx: &'a mut RenderContext,
+    label: &'static str,
+    colors: &[&'a TextureView],
+    depth: &'a TextureView,
+) -> TrackedRenderPass<'a> {
+    let colors: Vec<_> = colors
+        .iter()
+        .map(|view| {
+            Some(RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: Operations {
+                    load: LoadOp::Clear(Default::default()),
+                    store: StoreOp::Store,
+                },
+            })
+        })
+        .collect();
+    ctx.begin_tracked_render_pass(RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &colors,
+        depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
+            view: depth,
+            depth_ops: Some(Operations {
+                load: LoadOp::Clear(0.0),
+                store: StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
 }

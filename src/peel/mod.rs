@@ -537,35 +537,16 @@ fn begin_layer_pass<'a>(
     layer: usize,
     with_facing: bool,
 ) -> TrackedRenderPass<'a> {
-    let facing: Vec<_> = layers
+    let facing: Vec<&TextureView> = layers
         .facing
         .iter()
         .filter(|_| with_facing)
-        .map(|facing| {
-            Some(RenderPassColorAttachment {
-                view: &facing.layer_views[layer],
-                depth_slice: None,
-                resolve_target: None,
-                ops: Operations {
-                    load: LoadOp::Clear(Default::default()),
-                    store: StoreOp::Store,
-                },
-            })
-        })
+        .map(|facing| &facing.layer_views[layer])
         .collect();
-    ctx.begin_tracked_render_pass(RenderPassDescriptor {
-        label: Some("multilayer_ssao_peel"),
-        color_attachments: &facing,
-        depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
-            view: &layers.layer_views[layer],
-            depth_ops: Some(Operations {
-                load: LoadOp::Clear(0.0),
-                store: StoreOp::Store,
-            }),
-            stencil_ops: None,
-        }),
-        timestamp_writes: None,
-        occlusion_query_set: None,
-        multiview_mask: None,
-    })
+    crate::compute::begin_cleared_pass(
+        ctx,
+        "multilayer_ssao_peel",
+        &facing,
+        &layers.layer_views[layer],
+    )
 }

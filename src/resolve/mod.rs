@@ -338,34 +338,14 @@ fn resolve(
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), RESOLVE_SPAN);
-    fn attachment(texture: &CachedTexture) -> Option<RenderPassColorAttachment<'_>> {
-        Some(RenderPassColorAttachment {
-            view: &texture.default_view,
-            depth_slice: None,
-            resolve_target: None,
-            ops: Operations {
-                load: LoadOp::Clear(Default::default()),
-                store: StoreOp::Store,
-            },
-        })
-    }
-    let mut colors = vec![attachment(&resolved.normal)];
-    colors.extend(resolved.motion_vectors.as_ref().map(attachment));
-    let mut pass = ctx.begin_tracked_render_pass(RenderPassDescriptor {
-        label: Some("multilayer_ssao_resolve"),
-        color_attachments: &colors,
-        depth_stencil_attachment: Some(RenderPassDepthStencilAttachment {
-            view: &resolved.depth.default_view,
-            depth_ops: Some(Operations {
-                load: LoadOp::Clear(0.0),
-                store: StoreOp::Store,
-            }),
-            stencil_ops: None,
-        }),
-        timestamp_writes: None,
-        occlusion_query_set: None,
-        multiview_mask: None,
-    });
+    let mut colors = vec![&resolved.normal.default_view];
+    colors.extend(resolved.motion_vectors.as_ref().map(|m| &m.default_view));
+    let mut pass = crate::compute::begin_cleared_pass(
+        &mut ctx,
+        "multilayer_ssao_resolve",
+        &colors,
+        &resolved.depth.default_view,
+    );
     // Only the viewport: the stages read nothing outside it.
     let (origin, size) = (resources.origin.as_vec2(), resources.size.as_vec2());
     pass.set_viewport(origin.x, origin.y, size.x, size.y, 0.0, 1.0);

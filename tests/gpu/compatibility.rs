@@ -187,15 +187,7 @@ pub fn msaa_ao_matches_msaa_off(h: &mut Harness) {
         settle(h);
         let off = h.read_back(off_camera);
         let reference: &Reference = reference.get_or_insert_with(|| {
-            trace_camera(
-                h,
-                off_camera,
-                &ReferenceSettings {
-                    radius: settings.radius,
-                    samples: 128,
-                    estimator: Estimator::Cosine,
-                },
-            )
+            cosine_reference(h, off_camera, settings.radius)
         });
         let silhouette = silhouettes(&reference.view_depth, off.ao_size);
         let camera = h.spawn(shot(Msaa::Sample4));
@@ -336,15 +328,7 @@ pub fn taa_converges_the_per_frame_noise(h: &mut Harness) {
     let mean: Vec<f32> = (0..n)
         .map(|i| frames.iter().map(|f| f[i]).sum::<f32>() / frames.len() as f32)
         .collect();
-    let reference = trace_camera(
-        h,
-        camera,
-        &ReferenceSettings {
-            radius: settings.radius,
-            samples: 128,
-            estimator: Estimator::Cosine,
-        },
-    );
+    let reference = cosine_reference(h, camera, settings.radius);
     let geometry: Vec<bool> = (0..n).map(|i| !reference.is_sky(i)).collect();
     let (gain, error) = mse_difference(&frames[0], &mean, &reference, &geometry);
     println!(

@@ -52,6 +52,20 @@ pub fn trace_camera(h: &mut Harness, camera: Entity, reference: &ReferenceSettin
     Tracer::from_geometry(&geometry).render(&view, reference, false)
 }
 
+/// The cosine-weighted reference AO of what `camera` sees with `radius`, at 128 rays per
+/// pixel (σ ≤ 0.044 per pixel), what the cases comparing one camera's images use.
+pub fn cosine_reference(h: &mut Harness, camera: Entity, radius: f32) -> Reference {
+    trace_camera(
+        h,
+        camera,
+        &ReferenceSettings {
+            radius,
+            samples: 128,
+            estimator: Estimator::Cosine,
+        },
+    )
+}
+
 /// The AO of each of `settings` on `scene`, and the reference of the integral their
 /// estimator discretises (the HBAO definition for `Horizon`, else cosine-weighted AO; 128
 /// rays per pixel) with the default radius.
@@ -540,15 +554,7 @@ pub fn flight_helmet_against_the_reference(h: &mut Harness) {
     h.step(8);
     let bevy = h.read_back(camera);
     h.assert_no_render_errors("flight_helmet, Bevy's SSAO");
-    let reference = trace_camera(
-        h,
-        camera,
-        &ReferenceSettings {
-            radius: settings.radius,
-            samples: 128,
-            estimator: Estimator::Cosine,
-        },
-    );
+    let reference = cosine_reference(h, camera, settings.radius);
     let geometry: Vec<bool> = (0..reference.ao.len())
         .map(|i| !reference.is_sky(i))
         .collect();

@@ -1100,15 +1100,7 @@ pub fn disoccluded_pixels_are_filtered_on_their_first_frame(h: &mut Harness) {
     let still = h.read_back(accumulating);
     move_mesh(h, Vec3::new(0.0, 0.67, 1.0), Vec3::Y);
     let frame = h.read_aos(&[single, accumulating, raw]);
-    let reference = trace_camera(
-        h,
-        accumulating,
-        &ReferenceSettings {
-            radius: settings.radius,
-            samples: 128,
-            estimator: Estimator::Cosine,
-        },
-    );
+    let reference = cosine_reference(h, accumulating, settings.radius);
     let uncovered: Vec<usize> = (0..size.y)
         .flat_map(|y| (0..size.x).map(move |x| UVec2::new(x, y)))
         .filter(|&pixel| {
