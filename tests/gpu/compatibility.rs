@@ -8,15 +8,12 @@ use bevy::{
     prelude::*,
     render::{settings::WgpuLimits, view::Msaa},
 };
-use bevy_multilayer_ssao::{
-    AoBlur, AoResolution, MultiLayerSsao,
-    reference::{Estimator, Reference, ReferenceSettings},
-};
+use bevy_multilayer_ssao::{AoBlur, AoResolution, MultiLayerSsao, reference::Reference};
 
 use crate::{
     harness::{Frame, Harness, Shot, channel_diff},
     layers::in_child,
-    reference::{mse_difference, trace_camera},
+    reference::{cosine_reference, mse_difference},
     scenes,
 };
 
@@ -186,9 +183,8 @@ pub fn msaa_ao_matches_msaa_off(h: &mut Harness) {
         let off_camera = h.spawn(shot(Msaa::Off));
         settle(h);
         let off = h.read_back(off_camera);
-        let reference: &Reference = reference.get_or_insert_with(|| {
-            cosine_reference(h, off_camera, settings.radius)
-        });
+        let reference: &Reference =
+            reference.get_or_insert_with(|| cosine_reference(h, off_camera, settings.radius));
         let silhouette = silhouettes(&reference.view_depth, off.ao_size);
         let camera = h.spawn(shot(Msaa::Sample4));
         settle(h);

@@ -9,7 +9,7 @@ use bevy_multilayer_ssao::{
 
 use crate::{
     harness::{Harness, Shot},
-    reference::trace_camera,
+    reference::{cosine_reference, trace_camera},
     scenes,
     stress::CACHE_FRAMES,
 };
