@@ -94,7 +94,7 @@ pub(crate) const REFINED_COUNT_READBACK_LABEL: &str = "multilayer_ssao_refined_c
 
 /// Where every stage prepares its bind groups: after the AO texture is in place
 /// ([`hand_off_ao_texture`](crate::view_resources::hand_off_ao_texture)), so all of them
-/// bind the one Bevy's PBR reads, and after Bevy's `PrepareBindGroups`, while which
+/// bind the one Bevy's PBR reads; and after Bevy's `PrepareBindGroups`, during which
 /// Bevy's SSAO texture of a multisampled camera is set aside
 /// ([`set_builtin_ssao_aside`](crate::extract::set_builtin_ssao_aside)).
 #[derive(bevy::ecs::schedule::SystemSet, Debug, Clone, PartialEq, Eq, Hash)]

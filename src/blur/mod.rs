@@ -154,10 +154,10 @@ fn prepare_blur_bind_groups(
     let cache = &bindings.pipeline_cache;
     let layout = cache.get_bind_group_layout(&pipelines.layout);
     let history_layout = cache.get_bind_group_layout(&pipelines.history_layout);
-    for (entity, resources, prepass, ssao_resources, history) in &views {
-        let (Some(intermediate), Some(depth), Some(ao)) = (
+    for (entity, resources, inputs, ssao_resources, history) in &views {
+        let depth = &inputs.depth;
+        let (Some(intermediate), Some(ao)) = (
             resources.blur_intermediate.as_ref(),
-            Some(&prepass.depth),
             output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
             commands.entity(entity).remove::<BlurBindGroups>();

@@ -175,12 +175,9 @@ fn prepare_downsample_bind_groups(
     let Some((_, settings_binding)) = bindings.uniforms() else {
         return;
     };
-    for (entity, resources, layer_textures, prepass) in &views {
-        let (Some(half), Some(depth), Some(normal)) = (
-            resources.half.as_ref(),
-            Some(&prepass.depth),
-            Some(&prepass.normal),
-        ) else {
+    for (entity, resources, layer_textures, inputs) in &views {
+        let (depth, normal) = (&inputs.depth, &inputs.normal);
+        let Some(half) = resources.half.as_ref() else {
             commands.entity(entity).remove::<DownsampleBindGroup>();
             continue;
         };

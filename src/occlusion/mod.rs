@@ -444,13 +444,10 @@ pub(crate) fn prepare_occlusion_bind_groups(
             entries,
         )
     };
-    for (entity, resources, ids, prepass, ssao_resources, layer_textures, refine_list) in &views {
+    for (entity, resources, ids, inputs, ssao_resources, layer_textures, refine_list) in &views {
         let mut entity_commands = commands.entity(entity);
-        let (Some(depth), Some(normal), Some(output)) = (
-            Some(&prepass.depth),
-            Some(&prepass.normal),
-            output_view_if_compatible(ssao_resources, *bindings.format),
-        ) else {
+        let (depth, normal) = (&inputs.depth, &inputs.normal);
+        let Some(output) = output_view_if_compatible(ssao_resources, *bindings.format) else {
             entity_commands.remove::<(OcclusionBindGroup, RefineBindGroup)>();
             continue;
         };

@@ -262,10 +262,11 @@ fn prepare_peel_bind_groups(
         .pipeline_cache
         .get_bind_group_layout(&pipeline.single_pass_layout);
     for (entity, layer_offsets) in offsets {
-        let Ok((_, _, _, layers, _, prepass, _)) = views.get(entity) else {
+        let Ok((_, _, _, layers, _, inputs, _)) = views.get(entity) else {
             continue;
         };
-        let (Some(layers), Some(prepass_depth)) = (layers, Some(&prepass.depth)) else {
+        let prepass_depth = &inputs.depth;
+        let Some(layers) = layers else {
             commands.entity(entity).remove::<PeelBindGroups>();
             continue;
         };

@@ -300,10 +300,11 @@ pub(crate) fn prepare_reach_bind_groups(
         .pipeline_cache
         .get_bind_group_layout(&pipeline.layout);
     for (entity, uniform_offset) in offsets {
-        let Ok((_, _, _, _, Some(layers), prepass)) = views.get(entity) else {
+        let Ok((_, _, _, _, Some(layers), inputs)) = views.get(entity) else {
             continue;
         };
-        let (Some(reach), Some(prepass_depth)) = (&layers.reach, Some(&prepass.depth)) else {
+        let prepass_depth = &inputs.depth;
+        let Some(reach) = &layers.reach else {
             commands.entity(entity).remove::<ReachBindGroup>();
             continue;
         };

@@ -374,11 +374,10 @@ fn prepare_temporal_bind_groups(
     let cache = &bindings.pipeline_cache;
     let accumulate_layout = cache.get_bind_group_layout(&pipelines.accumulate_layout);
     let resolve_layout = cache.get_bind_group_layout(&pipelines.resolve_layout);
-    for (entity, history, prepass, ssao_resources) in &views {
-        let (Some(depth), Some(normal), Some(motion), Some(ao), Some(uniform)) = (
-            Some(&prepass.depth),
-            Some(&prepass.normal),
-            prepass.motion_vectors.as_ref(),
+    for (entity, history, inputs, ssao_resources) in &views {
+        let (depth, normal) = (&inputs.depth, &inputs.normal);
+        let (Some(motion), Some(ao), Some(uniform)) = (
+            inputs.motion_vectors.as_ref(),
             output_view_if_compatible(ssao_resources, *bindings.format),
             history.uniform.binding(),
         ) else {

@@ -151,11 +151,10 @@ fn prepare_upsample_bind_groups(
     let Some((view_binding, settings_binding)) = bindings.uniforms() else {
         return;
     };
-    for (entity, resources, prepass, ssao_resources, refine_list) in &views {
-        let (Some(half), Some(depth), Some(normal), Some(output)) = (
+    for (entity, resources, inputs, ssao_resources, refine_list) in &views {
+        let (depth, normal) = (&inputs.depth, &inputs.normal);
+        let (Some(half), Some(output)) = (
             resources.half.as_ref(),
-            Some(&prepass.depth),
-            Some(&prepass.normal),
             output_view_if_compatible(ssao_resources, *bindings.format),
         ) else {
             commands.entity(entity).remove::<UpsampleBindGroup>();
