@@ -17,7 +17,7 @@ use bevy::{
     shader::ShaderDefVal,
 };
 
-use crate::texel_reads::TexelReadCounter;
+use crate::{budget::StageTimer, diagnostics::OCCLUSION_SPAN, texel_reads::TexelReadCounter};
 
 /// Bytes per texel of `format`, one of the single-aspect formats the stages allocate (what
 /// their memory counts multiply by texel counts).
@@ -114,17 +114,20 @@ pub(crate) struct ComputeDispatch<'a> {
     pub workgroups: Workgroups<'a>,
 }
 
-/// Records `passes` in order, all inside the GPU time span `span`; with `counter` (the
-/// app counts texel reads), its bind group at group 1 of every pass.
+/// Records `passes` in order, all inside the GPU time span `span` (and, for a camera under
+/// a budget, inside its `timer`'s span); with `counter` (the app counts texel reads), its
+/// bind group at group 1 of every pass.
 pub(crate) fn record_timed(
     ctx: &mut RenderContext,
     span: &'static str,
+    timer: Option<&StageTimer>,
     counter: Option<&TexelReadCounter>,
     passes: &[ComputeDispatch],
 ) {
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), span);
+    let own_span = StageTimer::begin(timer, ctx.command_encoder(), span == OCCLUSION_SPAN);
     for dispatch in passes {
         let mut pass = ctx
             .command_encoder()
@@ -143,6 +146,7 @@ pub(crate) fn record_timed(
             Workgroups::Indirect(buffer) => pass.dispatch_workgroups_indirect(buffer, 0),
         }
     }
+    own_span.end(ctx.command_encoder());
     time_span.end(ctx.command_encoder());
 }
 

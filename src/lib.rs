@@ -185,6 +185,7 @@ pub(crate) use stage_plugin;
 
 mod ao_texture;
 mod blur;
+mod budget;
 mod capture;
 mod compute;
 mod debug_view;
@@ -217,6 +218,7 @@ use bevy::{
 };
 
 pub use ao_texture::AoTextureFormat;
+pub use budget::{BudgetPhase, BudgetRung, SsaoBudget, SsaoBudgetStatus};
 pub use capture::AoCapture;
 pub use memory::AoGpuMemory;
 #[allow(deprecated)]
@@ -326,6 +328,7 @@ impl Plugin for MultiLayerSsaoPlugin {
             capture::CapturePlugin,
             debug_view::DebugViewPlugin,
             refined_fraction::RefinedFractionPlugin,
+            budget::BudgetPlugin,
         ));
     }
 

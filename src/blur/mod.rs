@@ -21,6 +21,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
@@ -199,13 +200,18 @@ fn prepare_blur_bind_groups(
 /// The `Core3d` system of the blur stage. Runs after the occlusion stage, only for
 /// cameras with a non-zero `blur_radius`.
 pub(crate) fn blur(
-    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &BlurBindGroups)>,
+    view: ViewQuery<(
+        &ViewUniformOffset,
+        &AoViewResources,
+        &BlurBindGroups,
+        Option<&StageTimer>,
+    )>,
     pipelines: Res<BlurPipelines>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let (view_offset, resources, bind_groups) = view.into_inner();
+    let (view_offset, resources, bind_groups, timer) = view.into_inner();
     let variant = bind_groups.follows_history as usize;
     let (Some(horizontal), Some(vertical)) = (
         pipeline_cache.get_compute_pipeline(pipelines.passes[0][variant]),
@@ -224,6 +230,7 @@ pub(crate) fn blur(
     record_timed(
         &mut ctx,
         BLUR_SPAN,
+        timer,
         counter.as_deref(),
         &[
             pass(

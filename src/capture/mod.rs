@@ -278,6 +278,7 @@ pub(crate) fn capture(
         &mut ctx,
         CAPTURE_SPAN,
         None,
+        None,
         &[ComputeDispatch {
             label: "multilayer_ssao_capture",
             pipeline: compute_pipeline,

@@ -20,6 +20,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::DOWNSAMPLE_SPAN,
     texel_reads::{ReadCounting, TexelReadCounter},
@@ -291,13 +292,14 @@ fn downsample(
         &AoViewResources,
         Option<&LayerTextures>,
         &DownsampleBindGroup,
+        Option<&StageTimer>,
     )>,
     pipeline: Res<DownsamplePipeline>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let (resources, layer_textures, bind_groups) = view.into_inner();
+    let (resources, layer_textures, bind_groups, timer) = view.into_inner();
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
         return;
     };
@@ -323,5 +325,11 @@ fn downsample(
             workgroups: Workgroups::Covering(half + UVec2::splat(layers.border)),
         });
     }
-    record_timed(&mut ctx, DOWNSAMPLE_SPAN, counter.as_deref(), &dispatches);
+    record_timed(
+        &mut ctx,
+        DOWNSAMPLE_SPAN,
+        timer,
+        counter.as_deref(),
+        &dispatches,
+    );
 }

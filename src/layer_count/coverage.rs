@@ -28,6 +28,7 @@ use bevy::{
 
 use super::{Coverage, LayerCoverage, MAX_LAYERS};
 use crate::{
+    budget::StageTimer,
     compute::WORKGROUP_SIZE,
     diagnostics::{LAYER_COUNT_SPAN, LAYERS_IN_USE},
     readback::BufferReadback,
@@ -208,19 +209,23 @@ pub(super) fn prepare_coverage_bind_groups(
 /// counted: counting them would undercount, and the automatic count would drop layers the
 /// scene has.
 pub(super) fn count_layer_coverage(
-    view: ViewQuery<(&CoverageBindGroup, &CoverageBuffers), With<LayersWritten>>,
+    view: ViewQuery<
+        (&CoverageBindGroup, &CoverageBuffers, Option<&StageTimer>),
+        With<LayersWritten>,
+    >,
     pipeline: Res<CoveragePipeline>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<crate::texel_reads::TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let (bind_group, buffers) = view.into_inner();
+    let (bind_group, buffers, timer) = view.into_inner();
     let Some(compute) = pipeline_cache.get_compute_pipeline(pipeline.pipeline) else {
         return;
     };
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), LAYER_COUNT_SPAN);
+    let own_span = StageTimer::begin(timer, ctx.command_encoder(), false);
     let encoder = ctx.command_encoder();
     encoder.clear_buffer(&buffers.counts, 0, None);
     {
@@ -240,6 +245,7 @@ pub(super) fn count_layer_coverage(
             .store(bind_group.captured, Ordering::Release);
         buffers.copied.1.store(bind_group.pixels, Ordering::Release);
     }
+    own_span.end(ctx.command_encoder());
     time_span.end(ctx.command_encoder());
 }
 

@@ -30,6 +30,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
@@ -527,12 +528,17 @@ pub(crate) fn prepare_occlusion_bind_groups(
 /// The `Core3d` system of the occlusion stage. Runs after the prepass and before the main pass,
 /// on every pixel or on the half-resolution grid.
 pub(crate) fn occlusion(
-    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &OcclusionBindGroup)>,
+    view: ViewQuery<(
+        &ViewUniformOffset,
+        &AoViewResources,
+        &OcclusionBindGroup,
+        Option<&StageTimer>,
+    )>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let (view_offset, resources, bind_group) = view.into_inner();
+    let (view_offset, resources, bind_group, timer) = view.into_inner();
     let size = if bind_group.half {
         half_size(resources.size)
     } else {
@@ -544,6 +550,7 @@ pub(crate) fn occlusion(
     record_timed(
         &mut ctx,
         OCCLUSION_SPAN,
+        timer,
         counter.as_deref(),
         &[ComputeDispatch {
             label: "multilayer_ssao_occlusion",
@@ -565,18 +572,20 @@ pub(crate) fn refine(
         &AoViewResources,
         &RefineBindGroup,
         &RefineList,
+        Option<&StageTimer>,
     )>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let (view_offset, resources, bind_group, list) = view.into_inner();
+    let (view_offset, resources, bind_group, list, timer) = view.into_inner();
     let Some(compute_pipeline) = pipeline_cache.get_compute_pipeline(bind_group.pipeline) else {
         return;
     };
     record_timed(
         &mut ctx,
         REFINE_SPAN,
+        timer,
         counter.as_deref(),
         &[ComputeDispatch {
             label: "multilayer_ssao_refine",

@@ -55,6 +55,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     MultiLayerSsao,
     diagnostics::PEEL_SPAN,
     uniform::StageBindings,
@@ -451,6 +452,7 @@ type PeelView = (
     Option<&'static LayerTextures>,
     &'static PeelBindGroups,
     Has<crate::reach::ReachBindGroup>,
+    Option<&'static StageTimer>,
 );
 
 /// The `Core3d` system of the peel stage: one depth-only pass per layer, after the
@@ -468,7 +470,7 @@ pub(crate) fn peel(
     mut ctx: RenderContext,
 ) {
     let view_entity = view.entity();
-    let (extracted_view, resources, layers, bind_groups, has_reach) = view.into_inner();
+    let (extracted_view, resources, layers, bind_groups, has_reach, timer) = view.into_inner();
     let Some(layers) = layers else {
         return;
     };
@@ -486,6 +488,7 @@ pub(crate) fn peel(
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), PEEL_SPAN);
+    let own_span = StageTimer::begin(timer, ctx.command_encoder(), false);
     if let Some(list) = &layers.list {
         ctx.command_encoder().clear_buffer(&list.buffer, 0, None);
         // The list's order, not the depth test, keeps the nearest surfaces: layer 0's
@@ -513,6 +516,7 @@ pub(crate) fn peel(
             }
         }
     }
+    own_span.end(ctx.command_encoder());
     time_span.end(ctx.command_encoder());
 }
 

@@ -21,6 +21,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     diagnostics::REACH_SPAN,
     uniform::{StageBindings, max_footprint_px, pixels_per_unit},
     view_contracts::{
@@ -334,13 +335,13 @@ pub(crate) fn prepare_reach_bind_groups(
 /// bounds dilated over the tiles whose kernels reach them, in [`REACH_SPAN`]. The peel
 /// waits for them: it does not run where they are not computed.
 pub(crate) fn reach_bounds(
-    view: ViewQuery<&ReachBindGroup>,
+    view: ViewQuery<(&ReachBindGroup, Option<&StageTimer>)>,
     pipeline: Res<ReachPipeline>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<crate::texel_reads::TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let bind_group = view.into_inner();
+    let (bind_group, timer) = view.into_inner();
     let (Some(tile_bounds), Some(dilate_bounds)) = (
         pipeline_cache.get_compute_pipeline(pipeline.tile_bounds),
         pipeline_cache.get_compute_pipeline(pipeline.dilate_bounds),
@@ -350,6 +351,7 @@ pub(crate) fn reach_bounds(
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), REACH_SPAN);
+    let own_span = StageTimer::begin(timer, ctx.command_encoder(), false);
     let encoder = ctx.command_encoder();
     encoder.clear_buffer(&bind_group.far_reaching, 0, None);
     let mut pass = encoder.begin_compute_pass(&ComputePassDescriptor {
@@ -363,6 +365,7 @@ pub(crate) fn reach_bounds(
         pass.dispatch_workgroups(bind_group.workgroups.x, bind_group.workgroups.y, 1);
     }
     drop(pass);
+    own_span.end(ctx.command_encoder());
     time_span.end(ctx.command_encoder());
 }
 

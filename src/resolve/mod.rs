@@ -27,6 +27,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     diagnostics::RESOLVE_SPAN,
     view_contracts::{
         AoInputs, AoView, AoViewResources, StageBindGroupSystems, ViewCleanupSystems,
@@ -327,17 +328,23 @@ fn prepare_resolve_bind_groups(
 /// The `Core3d` system of the resolve stage: right after the prepass, before every other
 /// stage, for multisampled cameras.
 fn resolve(
-    view: ViewQuery<(&AoViewResources, &ResolvedPrepass, &ResolveBindGroup)>,
+    view: ViewQuery<(
+        &AoViewResources,
+        &ResolvedPrepass,
+        &ResolveBindGroup,
+        Option<&StageTimer>,
+    )>,
     pipeline_cache: Res<PipelineCache>,
     mut ctx: RenderContext,
 ) {
-    let (resources, resolved, bind_group) = view.into_inner();
+    let (resources, resolved, bind_group, timer) = view.into_inner();
     let Some(pipeline) = pipeline_cache.get_render_pipeline(resolved.pipeline) else {
         return;
     };
     let diagnostics = ctx.diagnostic_recorder();
     let diagnostics = diagnostics.as_deref();
     let time_span = diagnostics.time_span(ctx.command_encoder(), RESOLVE_SPAN);
+    let own_span = StageTimer::begin(timer, ctx.command_encoder(), false);
     let mut colors = vec![&resolved.normal.default_view];
     colors.extend(resolved.motion_vectors.as_ref().map(|m| &m.default_view));
     let mut pass = crate::compute::begin_cleared_pass(
@@ -353,5 +360,6 @@ fn resolve(
     pass.set_bind_group(0, &bind_group.0, &[]);
     pass.draw(0..3, 0..1);
     drop(pass);
+    own_span.end(ctx.command_encoder());
     time_span.end(ctx.command_encoder());
 }

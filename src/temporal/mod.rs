@@ -33,6 +33,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     AoTextureFormat, MultiLayerSsao,
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, record_timed},
@@ -421,13 +422,14 @@ pub(crate) fn temporal(
         &AoViewResources,
         &TemporalBindGroups,
         &TemporalHistory,
+        Option<&StageTimer>,
     )>,
     pipelines: Res<TemporalPipelines>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let (view_offset, resources, bind_groups, history) = view.into_inner();
+    let (view_offset, resources, bind_groups, history, timer) = view.into_inner();
     // A frame whose AO was not computed (its pipeline compiling) would blend an older
     // frame's output into the history: record nothing, and the history starts again from
     // the next computed frame.
@@ -445,6 +447,7 @@ pub(crate) fn temporal(
     record_timed(
         &mut ctx,
         TEMPORAL_SPAN,
+        timer,
         counter.as_deref(),
         &[
             ComputeDispatch {

@@ -25,6 +25,7 @@ use bevy::{
 };
 
 use crate::{
+    budget::StageTimer,
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
@@ -197,13 +198,18 @@ fn prepare_upsample_bind_groups(
 /// The `Core3d` system of the upsample stage: after HBAO, before the refinement and the
 /// blur, for cameras in `Half` or `Dual` resolution.
 pub(crate) fn upsample(
-    view: ViewQuery<(&ViewUniformOffset, &AoViewResources, &UpsampleBindGroup)>,
+    view: ViewQuery<(
+        &ViewUniformOffset,
+        &AoViewResources,
+        &UpsampleBindGroup,
+        Option<&StageTimer>,
+    )>,
     pipelines: Res<UpsamplePipelines>,
     pipeline_cache: Res<PipelineCache>,
     counter: Option<Res<TexelReadCounter>>,
     mut ctx: RenderContext,
 ) {
-    let (view_offset, resources, bind_group) = view.into_inner();
+    let (view_offset, resources, bind_group, timer) = view.into_inner();
     let id = if bind_group.dual {
         pipelines.dual
     } else {
@@ -215,6 +221,7 @@ pub(crate) fn upsample(
     record_timed(
         &mut ctx,
         UPSAMPLE_SPAN,
+        timer,
         counter.as_deref(),
         &[ComputeDispatch {
             label: "multilayer_ssao_upsample",

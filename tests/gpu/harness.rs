@@ -271,10 +271,14 @@ impl Harness {
                 });
             // A device constrained to a platform's limits, in the child processes of the
             // compatibility cases.
-            if let Some(limits) = crate::compatibility::constrained_limits() {
+            // A device without timestamp queries, in the child process of the budget case.
+            let disabled_features = crate::budget::disabled_features();
+            let limits = crate::compatibility::constrained_limits();
+            if limits.is_some() || disabled_features.is_some() {
                 plugins = plugins.set(bevy::render::RenderPlugin {
                     render_creation: bevy::render::settings::WgpuSettings {
-                        constrained_limits: Some(limits),
+                        constrained_limits: limits,
+                        disabled_features,
                         ..default()
                     }
                     .into(),

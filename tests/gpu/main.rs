@@ -10,6 +10,7 @@ mod scenes;
 mod support;
 
 mod ao;
+mod budget;
 mod compatibility;
 mod dependencies;
 mod estimators;
@@ -161,6 +162,10 @@ const GPU_CASES: &[(&str, GpuCase)] = cases![
     examples::showcase_split_view_shows_ao_beside_none,
     examples::showcase_split_view_shows_bevy_ssao,
     examples::compare_builtin_headless_writes_both_halves,
+    budget::settles_on_the_most_accurate_rung_that_fits,
+    budget::follows_the_load_down_and_back_up,
+    budget::two_cameras_keep_their_own_budgets,
+    budget::without_timestamps_one_warning_and_the_settings_stay,
 ];
 
 fn main() {

@@ -1,0 +1,779 @@
+//! The GPU-time budget: [`SsaoBudget`] picks, for its camera, the most accurate rung of a
+//! ladder of settings whose AO fits a number of milliseconds on the GPU it runs on.
+//!
+//! The render world times each budgeted camera's stages with timestamps of its own
+//! (`timing.rs`); the main world's controller ([`run_budgets`]) reads the times, calibrates
+//! the ladder once, then steps down and up it, writing the rung's settings into the
+//! camera's [`MultiLayerSsao`].
+
+mod timing;
+
+use std::borrow::Cow;
+
+use bevy::{
+    core_pipeline::schedule::Core3d,
+    ecs::lifecycle::HookContext,
+    ecs::world::DeferredWorld,
+    prelude::*,
+    render::{
+        ExtractSchedule, Render, RenderSystems, renderer::RenderDevice,
+        sync_world::MainEntity,
+    },
+};
+
+pub(crate) use timing::StageTimer;
+
+use crate::{
+    DepthLayers, LayerBorder, MultiLayerSsao, MultiLayerSsaoSystems, OcclusionEstimator,
+    view_contracts::{ViewCleanupSystems, remove_without_ao_view},
+};
+use timing::{MeasuredStageTimes, StageTimeSample};
+
+/// One rung of an [`SsaoBudget`]'s ladder: a name, and the settings the budget gives the
+/// camera on it.
+///
+/// A rung sets only the fields that trade GPU time for accuracy (the ladder's knobs):
+/// [`directions`](MultiLayerSsao::directions), [`steps`](MultiLayerSsao::steps),
+/// [`resolution`](MultiLayerSsao::resolution), [`estimator`](MultiLayerSsao::estimator)
+/// (with its parameters), the layers' [`count`](DepthLayers::count) and
+/// [`border`](DepthLayers::border), the [blur's radius](crate::AoBlur::radius),
+/// [`temporal_frames`](MultiLayerSsao::temporal_frames) and
+/// [`sample_spread`](MultiLayerSsao::sample_spread). Every other field (the radius, the
+/// intensity and power, the footprint clamp, the layers' separation, capture, automatic
+/// count and skip rule, the blur's sharpness) stays what the camera's component says,
+/// and so does its [`AoDebugView`](crate::AoDebugView).
+#[derive(Reflect, Clone, Debug, PartialEq)]
+#[reflect(Debug, PartialEq, Clone)]
+pub struct BudgetRung {
+    /// What the rung is called in [`SsaoBudgetStatus`] and the examples' overlays.
+    pub name: Cow<'static, str>,
+    /// The settings whose knobs (see above) the rung sets.
+    pub settings: MultiLayerSsao,
+}
+
+impl BudgetRung {
+    /// A rung called `name` with the knobs of `settings`.
+    pub const fn new(name: &'static str, settings: MultiLayerSsao) -> Self {
+        Self {
+            name: Cow::Borrowed(name),
+            settings,
+        }
+    }
+
+    /// Writes the rung's knobs into `camera`, leaving its other fields.
+    pub fn apply_to(&self, camera: &mut MultiLayerSsao) {
+        let rung = &self.settings;
+        camera.directions = rung.directions;
+        camera.steps = rung.steps;
+        camera.resolution = rung.resolution;
+        camera.estimator = rung.estimator;
+        camera.layers.count = rung.layers.count;
+        camera.layers.border = rung.layers.border;
+        camera.blur.radius = rung.blur.radius;
+        camera.temporal_frames = rung.temporal_frames;
+        camera.sample_spread = rung.sample_spread;
+    }
+
+    /// Whether `camera`'s knobs are this rung's.
+    #[cfg(test)]
+    fn is_applied_to(&self, camera: &MultiLayerSsao) -> bool {
+        let mut applied = camera.clone();
+        self.apply_to(&mut applied);
+        applied == *camera
+    }
+}
+
+/// A GPU-time budget for a camera's ambient occlusion: put it beside [`MultiLayerSsao`],
+/// and the plugin gives the camera the most accurate rung of [`ladder`](Self::ladder)
+/// whose AO takes at most [`gpu_ms`](Self::gpu_ms) on this GPU, measured as it renders.
+///
+/// ```
+/// use bevy::prelude::*;
+/// use bevy_multilayer_ssao::{MultiLayerSsao, SsaoBudget};
+///
+/// fn spawn_camera(mut commands: Commands) {
+///     commands.spawn((Camera3d::default(), MultiLayerSsao::default(), SsaoBudget::new(2.0)));
+/// }
+/// # bevy::ecs::system::assert_is_system(spawn_camera);
+/// ```
+///
+/// # What is counted
+///
+/// The GPU time of every stage of this camera that records a span in
+/// [`diagnostics::AO_SPANS`](crate::diagnostics::AO_SPANS): the MSAA resolve, the reach
+/// bounds, the layers' capture (the peel's mesh draws included), the layer count, the
+/// downsample, the occlusion, the upsample, the refinement, the accumulation and the
+/// blur. Not counted: Bevy's own depth, normal and motion-vector prepasses (which the AO
+/// reads but the camera renders anyway, and which a rung changes only by adding the motion
+/// vectors), Bevy's allocation of the SSAO textures that carry the AO, the
+/// [`AoCapture`](crate::AoCapture) copy and the debug views. The time comes from
+/// per-camera GPU timestamps of the plugin's own, so two cameras have two budgets, and
+/// no diagnostics plugin is needed.
+///
+/// # How the rung is chosen
+///
+/// When the budget is added (or its ladder changes, or
+/// [`SsaoBudgetStatus::recalibrate`] is called) the camera is **calibrated**: each rung,
+/// from the cheapest, renders for [`SETTLE_FRAMES`](Self::SETTLE_FRAMES) frames that
+/// are not measured (textures allocated, pipelines compiled, history reset) and
+/// [`CALIBRATION_FRAMES`](Self::CALIBRATION_FRAMES) that are; the camera then takes the
+/// most accurate rung whose median fits, or the first. From then on the
+/// **controller** measures windows of [`WINDOW_FRAMES`](Self::WINDOW_FRAMES) frames (after
+/// the settle frames of a change): when a window's median exceeds the budget it steps down
+/// to the most accurate lower rung predicted to fit; when the next rung's predicted time
+/// is within [`STEP_UP_MARGIN`](Self::STEP_UP_MARGIN) of the budget it steps up one
+/// rung. A rung's prediction is the current median times the ratio between the rungs'
+/// times, measured when both last ran one after the other (calibration measures every
+/// adjacent pair), so a load that slows every rung alike (a larger window, a heavier
+/// scene) moves the camera without trying the rungs again. The margin between stepping up
+/// and stepping down is the hysteresis that keeps it from oscillating; a change of rung
+/// restarts the window. The rung and the times are in [`SsaoBudgetStatus`].
+///
+/// Times reach the CPU a frame or two late, and a frame whose layers or AO pipeline are
+/// not ready yet is not counted, so a calibration takes about
+/// `rungs × (SETTLE_FRAMES + CALIBRATION_FRAMES + 2)` frames (about 60 for the default
+/// ladder), during which the AO changes as it tries the rungs.
+///
+/// # What the budget changes
+///
+/// While the budget is on, the camera's [`MultiLayerSsao`] knobs (see [`BudgetRung`]) are
+/// the rung's: the plugin writes them, and a change of yours to them is overwritten at
+/// the next change of rung. The other fields stay yours and may change at any time.
+/// Removing the budget puts back the knobs the component had when the budget was added.
+///
+/// # Without timestamps
+///
+/// The times need the GPU features `TIMESTAMP_QUERY` and `TIMESTAMP_QUERY_INSIDE_ENCODERS`
+/// (which WebGPU lacks, as do some mobile drivers). Without them the plugin logs one
+/// warning, and budgeted cameras keep their settings
+/// ([`BudgetPhase::Unmeasured`]).
+///
+/// # Cost
+///
+/// Per budgeted camera a 32-entry timestamp query set, two 256-byte buffers and up to 22
+/// timestamps a frame; the calibration's frames render every rung once.
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Component, Default, Debug, PartialEq, Clone)]
+#[require(MultiLayerSsao, SsaoBudgetStatus)]
+#[component(on_remove = restore_knobs)]
+pub struct SsaoBudget {
+    /// The most GPU time the camera's AO stages may take a frame, in milliseconds.
+    ///
+    /// Range: [`GPU_MS_RANGE`](Self::GPU_MS_RANGE). Default: `2.0`. Below the first
+    /// rung's time the camera stays on the first rung.
+    pub gpu_ms: f32,
+    /// The rungs, from the cheapest to the most accurate.
+    ///
+    /// Default: [`LADDER`](Self::LADDER). The controller takes the order as the order of
+    /// accuracy; it measures the times. An empty ladder switches the budget off (one
+    /// warning).
+    pub ladder: Vec<BudgetRung>,
+}
+
+impl SsaoBudget {
+    /// The default ladder, from the trade-off report's speed–accuracy front across its six
+    /// built-in scenes (BENCHMARKS.md, 2026-12-22 full report, `llvmpipe` at 320×180):
+    /// the median over the scenes of each configuration's GPU time and RMSE relative to
+    /// `balanced`'s, keeping the configurations no other is both faster and more accurate
+    /// than, and that differ from their neighbours by more than the run's noise.
+    ///
+    /// 1. `fast` ([`MultiLayerSsao::FAST`], the report's `fast`): 0.26 × `balanced`'s
+    ///    time, 1.06 × its RMSE.
+    /// 2. `balanced` ([`MultiLayerSsao::BALANCED`]): 1, 1.
+    /// 3. `balanced_border`: `balanced` with [`LayerBorder::Auto`] (the report's
+    ///    `cosine_horizon_l1_auto`): the occluders just outside the viewport; about 1 ×
+    ///    the time on that device (the border's one-layer capture is within its noise),
+    ///    0.88 × the RMSE.
+    /// 4. `bitmask_border`: the [`VisibilityBitmask`](OcclusionEstimator::VisibilityBitmask)
+    ///    estimator on `balanced`'s samples, one layer, with the border (the report's
+    ///    `l1_auto`): 2.0 × the time, 0.77 × the RMSE.
+    /// 5. `temporal` ([`MultiLayerSsao::TEMPORAL`], the report's `preset_temporal_n16`):
+    ///    3.2 × the time, 0.62 × the RMSE on a still camera (after 16 frames; a moving
+    ///    camera's disoccluded pixels get one frame's slice, blurred).
+    ///
+    /// [`MultiLayerSsao::QUALITY`] is not a rung: `temporal` is faster (3.2 × against
+    /// 15 ×) and more accurate (0.62 against 0.67) on that front. For a camera that
+    /// rarely rests, a ladder of your own can end with it.
+    pub const LADDER: [BudgetRung; 5] = [
+        BudgetRung::new("fast", MultiLayerSsao::FAST),
+        BudgetRung::new("balanced", MultiLayerSsao::BALANCED),
+        BudgetRung::new(
+            "balanced_border",
+            MultiLayerSsao {
+                layers: DepthLayers {
+                    border: LayerBorder::Auto,
+                    ..DepthLayers::DEFAULT
+                },
+                ..MultiLayerSsao::BALANCED
+            },
+        ),
+        BudgetRung::new(
+            "bitmask_border",
+            MultiLayerSsao {
+                estimator: OcclusionEstimator::VISIBILITY_BITMASK,
+                layers: DepthLayers {
+                    border: LayerBorder::Auto,
+                    ..DepthLayers::DEFAULT
+                },
+                ..MultiLayerSsao::BALANCED
+            },
+        ),
+        BudgetRung::new("temporal", MultiLayerSsao::TEMPORAL),
+    ];
+
+    /// Valid range of [`gpu_ms`](Self::gpu_ms), in milliseconds.
+    pub const GPU_MS_RANGE: std::ops::RangeInclusive<f32> = 0.001..=10_000.0;
+    /// Frames each rung is measured for in a calibration, after its settle frames.
+    pub const CALIBRATION_FRAMES: usize = 6;
+    /// Frames not measured after a change of rung: the new rung's textures, pipelines
+    /// and (while accumulating) history are being made.
+    pub const SETTLE_FRAMES: usize = 3;
+    /// Frames whose median the controller compares with the budget.
+    pub const WINDOW_FRAMES: usize = 16;
+    /// The share of the budget the next rung's predicted time must fit within for the
+    /// controller to step up: 0.85, so a rung that fits only within its noise (a window's
+    /// median moves by a few per cent on a steady GPU) is not tried.
+    pub const STEP_UP_MARGIN: f32 = 0.85;
+
+    /// A budget of `gpu_ms` milliseconds over [`LADDER`](Self::LADDER).
+    pub fn new(gpu_ms: f32) -> Self {
+        Self {
+            gpu_ms,
+            ladder: Self::LADDER.to_vec(),
+        }
+    }
+
+    /// A budget of `gpu_ms` milliseconds over `ladder`, cheapest rung first.
+    pub fn with_ladder(gpu_ms: f32, ladder: impl Into<Vec<BudgetRung>>) -> Self {
+        Self {
+            gpu_ms,
+            ladder: ladder.into(),
+        }
+    }
+
+    /// The rung the camera is on, if the budget has put it on one.
+    pub fn rung<'a>(&'a self, status: &SsaoBudgetStatus) -> Option<&'a BudgetRung> {
+        self.ladder.get(status.rung?)
+    }
+
+    /// [`gpu_ms`](Self::gpu_ms) in its range; a non-finite value becomes the default.
+    fn clamped_ms(&self) -> f32 {
+        if self.gpu_ms.is_finite() {
+            self.gpu_ms
+                .clamp(*Self::GPU_MS_RANGE.start(), *Self::GPU_MS_RANGE.end())
+        } else {
+            Self::default().gpu_ms
+        }
+    }
+}
+
+impl Default for SsaoBudget {
+    fn default() -> Self {
+        Self::new(2.0)
+    }
+}
+
+/// Where an [`SsaoBudget`] stands.
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[reflect(Default, Debug, PartialEq, Clone)]
+pub enum BudgetPhase {
+    /// Not started: the camera has not rendered under the budget yet.
+    #[default]
+    Waiting,
+    /// Trying each rung in turn (see [`SsaoBudget`]).
+    Calibrating,
+    /// On the rung the budget chose, measuring windows.
+    Settled,
+    /// The GPU cannot time the stages, or the ladder is empty: the camera keeps its
+    /// settings.
+    Unmeasured,
+}
+
+/// What an [`SsaoBudget`] chose and measured for its camera, readable from the main world.
+/// The plugin adds and updates it; [`recalibrate`](Self::recalibrate) is the one thing to
+/// call on it.
+#[derive(Component, Clone, Debug, Default)]
+pub struct SsaoBudgetStatus {
+    phase: BudgetPhase,
+    rung: Option<usize>,
+    gpu_ms: Option<f32>,
+    rung_gpu_ms: Vec<Option<f32>>,
+    rung_changes: u32,
+    controller: Controller,
+}
+
+impl SsaoBudgetStatus {
+    /// Where the budget stands.
+    pub fn phase(&self) -> BudgetPhase {
+        self.phase
+    }
+
+    /// The index in the ladder of the rung the camera renders with, once the budget has
+    /// put it on one (see [`SsaoBudget::rung`] for the rung itself).
+    pub fn rung(&self) -> Option<usize> {
+        self.rung
+    }
+
+    /// The median GPU time of the camera's AO stages over the last window (or
+    /// calibration) measured, in milliseconds.
+    pub fn gpu_ms(&self) -> Option<f32> {
+        self.gpu_ms
+    }
+
+    /// The last median measured on rung `index`, in milliseconds (what the load was then).
+    pub fn rung_gpu_ms(&self, index: usize) -> Option<f32> {
+        self.rung_gpu_ms.get(index).copied().flatten()
+    }
+
+    /// How many times the budget has changed the camera's rung since it was added, the
+    /// calibration's steps included.
+    pub fn rung_changes(&self) -> u32 {
+        self.rung_changes
+    }
+
+    /// Calibrates the ladder again from its first rung (for example after a change of
+    /// scene or resolution that changes the rungs' relative costs).
+    pub fn recalibrate(&mut self) {
+        self.controller = Controller {
+            original: self.controller.original.take(),
+            ..default()
+        };
+        self.phase = BudgetPhase::Waiting;
+    }
+
+    /// The generation of the settings the render world should time, while the budget
+    /// measures: the count of rung changes.
+    fn timing_generation(&self) -> Option<u32> {
+        matches!(self.phase, BudgetPhase::Calibrating | BudgetPhase::Settled)
+            .then_some(self.rung_changes)
+    }
+}
+
+/// The controller's memory (see [`SsaoBudget`]'s docs).
+#[derive(Clone, Debug, Default)]
+struct Controller {
+    /// The ladder it was started on, to notice a new one.
+    ladder: Vec<BudgetRung>,
+    /// The knobs of the component before the budget wrote any, put back on removal.
+    original: Option<MultiLayerSsao>,
+    /// Samples still to skip on the current rung.
+    settling: usize,
+    /// The current rung's measured samples.
+    window: Vec<f32>,
+    /// `ratio[k]`: rung `k + 1`'s time over rung `k`'s, when last measured one after the
+    /// other.
+    ratio: Vec<Option<f32>>,
+    /// The rung and median of the window before the current rung's first, for the
+    /// ratio between them.
+    previous: Option<(usize, f32)>,
+}
+
+/// Whether the render world can time the stages, found in the plugin's `finish`.
+#[derive(Resource, Clone, Copy)]
+struct StageTimingSupport {
+    timestamps: bool,
+}
+
+/// Adds the budget: its controller in the main world, the stage timers in the render world.
+pub(crate) struct BudgetPlugin;
+
+impl Plugin for BudgetPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_type::<SsaoBudget>()
+            .add_systems(PreUpdate, run_budgets);
+    }
+
+    fn finish(&self, app: &mut App) {
+        let Some(render_app) = crate::supported_render_app(app) else {
+            return;
+        };
+        let timestamps = timing::device_can_time(render_app.world().resource::<RenderDevice>());
+        let measured = MeasuredStageTimes::default();
+        render_app
+            .insert_resource(measured.clone())
+            .add_systems(ExtractSchedule, timing::extract_timed_views)
+            .add_systems(
+                Render,
+                (
+                    timing::prepare_stage_timers.in_set(RenderSystems::PrepareResources),
+                    remove_without_ao_view::<StageTimer>.in_set(ViewCleanupSystems),
+                    timing::read_stage_times.in_set(RenderSystems::Cleanup),
+                ),
+            )
+            .add_systems(
+                Core3d,
+                timing::resolve_stage_times
+                    .after(MultiLayerSsaoSystems::Blur)
+                    .before(bevy::core_pipeline::Core3dSystems::MainPass),
+            );
+        app.insert_resource(measured)
+            .insert_resource(StageTimingSupport { timestamps });
+    }
+}
+
+/// On removal of a budget: the knobs the component had before it.
+fn restore_knobs(mut world: DeferredWorld, context: HookContext) {
+    let original = world
+        .get::<SsaoBudgetStatus>(context.entity)
+        .and_then(|status| status.controller.original.clone());
+    if let (Some(original), Some(mut settings)) =
+        (original, world.get_mut::<MultiLayerSsao>(context.entity))
+    {
+        BudgetRung::new("", original).apply_to(&mut settings);
+    }
+    if let Some(mut status) = world.get_mut::<SsaoBudgetStatus>(context.entity) {
+        *status = SsaoBudgetStatus::default();
+    }
+}
+
+/// What [`run_budgets`] reads and writes of a budgeted camera.
+type BudgetedCamera<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static SsaoBudget,
+        &'static mut SsaoBudgetStatus,
+        &'static mut MultiLayerSsao,
+    ),
+>;
+
+/// The controller, every frame, for every budgeted camera: takes the times measured since
+/// the last frame, and calibrates or steps (see [`SsaoBudget`]).
+fn run_budgets(
+    mut cameras: BudgetedCamera,
+    support: Option<Res<StageTimingSupport>>,
+    measured: Option<Res<MeasuredStageTimes>>,
+    mut warned: Local<(bool, bevy::platform::collections::HashSet<Entity>)>,
+) {
+    let Some(support) = support else {
+        return;
+    };
+    let mut samples = match &measured {
+        Some(measured) => std::mem::take(&mut *measured.0.lock().unwrap()),
+        None => Default::default(),
+    };
+    let (warned_timestamps, warned_cameras) = &mut *warned;
+    for (entity, budget, mut status, mut settings) in &mut cameras {
+        if !support.timestamps {
+            if !*warned_timestamps {
+                *warned_timestamps = true;
+                warn!(
+                    "SsaoBudget has no effect: this GPU or backend lacks TIMESTAMP_QUERY and TIMESTAMP_QUERY_INSIDE_ENCODERS, which the budget times the AO with. Budgeted cameras keep their MultiLayerSsao settings."
+                );
+            }
+            if status.phase != BudgetPhase::Unmeasured {
+                status.phase = BudgetPhase::Unmeasured;
+            }
+            continue;
+        }
+        if budget.ladder.is_empty() {
+            if warned_cameras.insert(entity) {
+                warn!(
+                    "SsaoBudget on camera {entity} has an empty ladder and no effect; the camera keeps its MultiLayerSsao settings."
+                );
+            }
+            status.phase = BudgetPhase::Unmeasured;
+            continue;
+        }
+        let gpu_ms = budget.clamped_ms();
+        if gpu_ms != budget.gpu_ms {
+            if warned_cameras.insert(entity) {
+                warn!(
+                    "SsaoBudget::gpu_ms is {} on camera {entity}, outside {:?} ms; clamped to {gpu_ms}.",
+                    budget.gpu_ms,
+                    SsaoBudget::GPU_MS_RANGE
+                );
+            }
+        } else {
+            warned_cameras.remove(&entity);
+        }
+        let status = status.bypass_change_detection();
+        if status.controller.ladder != budget.ladder || status.phase == BudgetPhase::Waiting {
+            let mut knobs = settings.clone();
+            start_calibration(status, budget, &mut knobs);
+            if knobs != *settings {
+                *settings = knobs;
+            }
+            continue;
+        }
+        let own = samples
+            .remove(&MainEntity::from(entity))
+            .unwrap_or_default();
+        let mut knobs = settings.clone();
+        step(status, budget, gpu_ms, &own, &mut knobs);
+        if knobs != *settings {
+            *settings = knobs;
+        }
+    }
+}
+
+/// Starts a calibration on the ladder's first rung.
+fn start_calibration(
+    status: &mut SsaoBudgetStatus,
+    budget: &SsaoBudget,
+    settings: &mut MultiLayerSsao,
+) {
+    let original = status
+        .controller
+        .original
+        .take()
+        .unwrap_or_else(|| settings.clone());
+    let rung_changes = status.rung_changes;
+    *status = SsaoBudgetStatus {
+        phase: BudgetPhase::Calibrating,
+        rung: None,
+        gpu_ms: None,
+        rung_gpu_ms: vec![None; budget.ladder.len()],
+        rung_changes,
+        controller: Controller {
+            ladder: budget.ladder.clone(),
+            original: Some(original),
+            ratio: vec![None; budget.ladder.len().saturating_sub(1)],
+            ..default()
+        },
+    };
+    go_to(status, budget, 0, settings);
+}
+
+/// Puts the camera on rung `index`: its knobs into the component, a new generation, and a
+/// fresh window.
+fn go_to(
+    status: &mut SsaoBudgetStatus,
+    budget: &SsaoBudget,
+    index: usize,
+    settings: &mut MultiLayerSsao,
+) {
+    budget.ladder[index].apply_to(settings);
+    status.rung = Some(index);
+    status.rung_changes += 1;
+    status.controller.settling = SsaoBudget::SETTLE_FRAMES;
+    status.controller.window.clear();
+}
+
+/// Takes this frame's samples of the current generation, and calibrates or steps once a
+/// calibration or a window is full.
+fn step(
+    status: &mut SsaoBudgetStatus,
+    budget: &SsaoBudget,
+    gpu_ms: f32,
+    samples: &[StageTimeSample],
+    settings: &mut MultiLayerSsao,
+) {
+    let Some(rung) = status.rung else {
+        return;
+    };
+    for sample in samples {
+        if sample.generation != status.rung_changes {
+            continue;
+        }
+        if status.controller.settling > 0 {
+            status.controller.settling -= 1;
+        } else {
+            status.controller.window.push(sample.gpu_ms);
+        }
+    }
+    let needed = match status.phase {
+        BudgetPhase::Calibrating => SsaoBudget::CALIBRATION_FRAMES,
+        _ => SsaoBudget::WINDOW_FRAMES,
+    };
+    if status.controller.window.len() < needed {
+        return;
+    }
+    let median = median(&mut status.controller.window);
+    status.controller.window.clear();
+    status.gpu_ms = Some(median);
+    status.rung_gpu_ms[rung] = Some(median);
+    // The ratio to the rung measured just before, if it is a neighbour.
+    if let Some((previous, previous_ms)) = status.controller.previous.take() {
+        if previous + 1 == rung {
+            status.controller.ratio[previous] = Some(median / previous_ms);
+        } else if rung + 1 == previous {
+            status.controller.ratio[rung] = Some(previous_ms / median);
+        }
+    }
+
+    let next = if status.phase == BudgetPhase::Calibrating {
+        if rung + 1 < budget.ladder.len() {
+            Some(rung + 1)
+        } else {
+            status.phase = BudgetPhase::Settled;
+            // The most accurate rung whose calibrated time fits.
+            let best = (0..budget.ladder.len())
+                .rev()
+                .find(|&index| status.rung_gpu_ms[index].is_some_and(|ms| ms <= gpu_ms))
+                .unwrap_or(0);
+            (best != rung).then_some(best)
+        }
+    } else if median > gpu_ms && rung > 0 {
+        // The most accurate lower rung predicted to fit, or the first.
+        let mut predicted = median;
+        let mut target = 0;
+        for lower in (0..rung).rev() {
+            predicted /= status.controller.ratio[lower].unwrap_or(1.0);
+            if predicted <= gpu_ms {
+                target = lower;
+                break;
+            }
+        }
+        Some(target)
+    } else if rung + 1 < budget.ladder.len()
+        && median * status.controller.ratio[rung].unwrap_or(f32::INFINITY)
+            <= SsaoBudget::STEP_UP_MARGIN * gpu_ms
+    {
+        Some(rung + 1)
+    } else {
+        None
+    };
+    if let Some(next) = next {
+        status.controller.previous = Some((rung, median));
+        go_to(status, budget, next, settings);
+    }
+}
+
+/// The median of `values` (not empty), reordering them.
+fn median(values: &mut [f32]) -> f32 {
+    values.sort_by(f32::total_cmp);
+    let middle = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[middle]
+    } else {
+        0.5 * (values[middle - 1] + values[middle])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+    }
+
+    /// A rung that sets the same knobs as the one below it could not be more accurate.
+    #[test]
+    fn default_ladder_rungs_differ_and_start_with_fast() {
+        let ladder = SsaoBudget::LADDER;
+        assert_eq!(ladder[0].settings, MultiLayerSsao::FAST);
+        assert_eq!(ladder[1].settings, MultiLayerSsao::BALANCED);
+        for pair in ladder.windows(2) {
+            let mut applied = MultiLayerSsao::default();
+            pair[0].apply_to(&mut applied);
+            assert!(
+                !pair[1].is_applied_to(&applied),
+                "rungs {} and {} set the same knobs",
+                pair[0].name,
+                pair[1].name
+            );
+        }
+    }
+
+    /// Drives the controller over `frames` frames of a GPU on which rung `k` takes
+    /// `cost(frame, k)` ms, each frame's sample arriving two frames late as the readback's
+    /// do. Returns the rung of every frame after the first.
+    fn simulate(
+        budget: &SsaoBudget,
+        frames: usize,
+        cost: impl Fn(usize, usize) -> f32,
+    ) -> (SsaoBudgetStatus, Vec<usize>) {
+        let mut status = SsaoBudgetStatus::default();
+        let mut settings = MultiLayerSsao::default();
+        start_calibration(&mut status, budget, &mut settings);
+        let mut in_flight: Vec<(usize, StageTimeSample)> = Vec::new();
+        let mut rungs = Vec::new();
+        for frame in 0..frames {
+            let rung = status.rung.unwrap();
+            in_flight.push((
+                frame + 2,
+                StageTimeSample {
+                    generation: status.rung_changes,
+                    gpu_ms: cost(frame, rung),
+                },
+            ));
+            let arrived: Vec<_> = in_flight
+                .iter()
+                .filter(|(at, _)| *at == frame)
+                .map(|(_, sample)| *sample)
+                .collect();
+            in_flight.retain(|(at, _)| *at > frame);
+            step(&mut status, budget, budget.gpu_ms, &arrived, &mut settings);
+            assert!(budget.ladder[status.rung.unwrap()].is_applied_to(&settings));
+            rungs.push(status.rung.unwrap());
+        }
+        (status, rungs)
+    }
+
+    /// Rung times of a GPU where each rung costs twice the one below: 1, 2, 4, 8, 16 ms,
+    /// with ±5 % of deterministic noise.
+    fn doubling(frame: usize, rung: usize, load: f32) -> f32 {
+        let noise = 1.0 + 0.05 * ((frame * 7919 % 13) as f32 / 6.0 - 1.0);
+        load * (1 << rung) as f32 * noise
+    }
+
+    #[test]
+    fn calibration_settles_on_the_most_accurate_rung_that_fits_and_stays() {
+        // 5 ms lies between rung 2 (4 ms, up to 4.2 with noise) and rung 3 (8 ms).
+        let budget = SsaoBudget::new(5.0);
+        let (status, rungs) = simulate(&budget, 300, |frame, rung| doubling(frame, rung, 1.0));
+        assert_eq!(status.phase(), BudgetPhase::Settled);
+        assert_eq!(status.rung(), Some(2));
+        // Calibration: 5 rungs × (settle + calibration + 2 frames late) frames at most.
+        let calibration = 5 * (SsaoBudget::SETTLE_FRAMES + SsaoBudget::CALIBRATION_FRAMES + 2);
+        assert!(rungs[calibration..].iter().all(|&r| r == 2), "{rungs:?}");
+        // 4.2 ms × 2 (the measured ratio) exceeds 0.85 × 5: no step up is tried.
+        assert_eq!(status.rung_changes(), 6, "5 calibration steps and the choice");
+    }
+
+    #[test]
+    fn a_heavier_load_moves_down_and_a_lighter_one_back_up() {
+        let budget = SsaoBudget::new(5.0);
+        // Frames 300 to 599 are 3 times slower (a larger window), then the load returns.
+        let load = |frame: usize| if (300..600).contains(&frame) { 3.0 } else { 1.0 };
+        let (_, rungs) = simulate(&budget, 900, |frame, rung| {
+            doubling(frame, rung, load(frame))
+        });
+        assert_eq!(rungs[299], 2);
+        // Under 3× load rung 0 takes 3 ms and rung 1 6 ms: only rung 0 fits. One window
+        // and its latency after the change, the controller is there.
+        let bound = 300 + SsaoBudget::WINDOW_FRAMES + 2 + 1;
+        assert!(rungs[bound..600].iter().all(|&r| r == 0), "{:?}", &rungs[300..600]);
+        // Back to 1×: rung 0's 1 ms predicts 2 ms for rung 1 and 4 ms for rung 2, each
+        // within 0.85 × 5. The window under way at frame 600 may still hold heavy
+        // frames; then one rung per window, after its settle frames and latency.
+        let per_step = SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES + 2;
+        let bound = 600 + SsaoBudget::WINDOW_FRAMES + 2 + 2 * per_step;
+        assert!(rungs[bound..].iter().all(|&r| r == 2), "{:?}", &rungs[600..]);
+    }
+
+    #[test]
+    fn a_budget_under_the_cheapest_rung_keeps_the_cheapest() {
+        let budget = SsaoBudget::new(0.5);
+        let (status, _) = simulate(&budget, 200, |frame, rung| doubling(frame, rung, 1.0));
+        assert_eq!(status.rung(), Some(0));
+        let budget = SsaoBudget::new(100.0);
+        let (status, _) = simulate(&budget, 200, |frame, rung| doubling(frame, rung, 1.0));
+        assert_eq!(status.rung(), Some(4));
+    }
+
+    #[test]
+    fn a_rung_keeps_the_fields_outside_its_knobs() {
+        let mut camera = MultiLayerSsao {
+            radius: 2.0,
+            intensity: 1.5,
+            max_footprint: Some(0.1),
+            ..MultiLayerSsao::default()
+        };
+        camera.layers.separation = 0.2;
+        camera.blur.sharpness = 10.0;
+        SsaoBudget::LADDER[4].apply_to(&mut camera);
+        assert_eq!(camera.radius, 2.0);
+        assert_eq!(camera.intensity, 1.5);
+        assert_eq!(camera.max_footprint, Some(0.1));
+        assert_eq!(camera.layers.separation, 0.2);
+        assert_eq!(camera.blur.sharpness, 10.0);
+        assert_eq!(camera.temporal_frames, MultiLayerSsao::TEMPORAL.temporal_frames);
+        assert_eq!(camera.layers.count, 3);
+    }
+}

@@ -1,0 +1,333 @@
+//! `SsaoBudget`: the rung it settles on against the rungs' times measured here with Bevy's
+//! own render diagnostics (not the budget's timestamps), how it follows the load, two
+//! cameras with two budgets, and a device without timestamps.
+
+use bevy::{
+    diagnostic::DiagnosticsStore,
+    prelude::*,
+    render::render_resource::WgpuFeatures,
+};
+use bevy_multilayer_ssao::{
+    BudgetPhase, MultiLayerSsao, SsaoBudget, SsaoBudgetStatus,
+    diagnostics::{AO_SPANS, elapsed_gpu_path},
+};
+
+use crate::{
+    harness::{Harness, Shot},
+    layers::in_child,
+    scenes,
+};
+
+/// Set in the child process of [`without_timestamps_one_warning_and_the_settings_stay`].
+const NO_TIMESTAMPS_ENV: &str = "MLSSAO_TEST_NO_TIMESTAMPS";
+
+/// The features the harness disables on the device: the timestamp queries, in the child
+/// process of the case without them.
+pub fn disabled_features() -> Option<WgpuFeatures> {
+    std::env::var_os(NO_TIMESTAMPS_ENV).map(|_| {
+        WgpuFeatures::TIMESTAMP_QUERY
+            | WgpuFeatures::TIMESTAMP_QUERY_INSIDE_ENCODERS
+            | WgpuFeatures::TIMESTAMP_QUERY_INSIDE_PASSES
+    })
+}
+
+/// The viewport the rungs are timed at: small, as lavapipe is slow, but large enough that
+/// each rung's per-pixel work, not fixed costs, sets its time.
+const SIZE: UVec2 = UVec2::new(160, 90);
+/// Frames each rung is timed over: the 5th and 95th percentiles of 40 frames are each
+/// two frames in.
+const TIMED_FRAMES: usize = 40;
+
+/// A rung's time, measured by Bevy's render diagnostics: per frame the sum of the AO
+/// spans, and the spread of those sums.
+#[derive(Clone, Copy, Debug)]
+struct RungTime {
+    median: f64,
+    p05: f64,
+    p95: f64,
+}
+
+/// The scene: the still life (objects before objects, so the layers and the border do
+/// work) with the default radius.
+fn spawn_scene(h: &mut Harness, size: UVec2) -> Entity {
+    h.spawn(
+        Shot::new(scenes::still_life())
+            .size(size.x, size.y)
+            .ssao(Some(MultiLayerSsao::default())),
+    )
+}
+
+/// Per-frame AO time of `camera` on each rung of the default ladder, with no budget on it.
+fn time_rungs(h: &mut Harness, camera: Entity) -> Vec<RungTime> {
+    SsaoBudget::LADDER
+        .iter()
+        .map(|rung| {
+            let mut settings = h.world_mut().get::<MultiLayerSsao>(camera).unwrap().clone();
+            rung.apply_to(&mut settings);
+            h.world_mut().entity_mut(camera).insert(settings);
+            time_current(h)
+        })
+        .collect()
+}
+
+/// The AO time of the scene's cameras (summed, if there are several) with their current
+/// settings, from the span histories of Bevy's render diagnostics.
+fn time_current(h: &mut Harness) -> RungTime {
+    let paths: Vec<_> = AO_SPANS.iter().map(|span| elapsed_gpu_path(span)).collect();
+    h.settle();
+    // Past the settle frames (the history reset, the textures made) and the diagnostics'
+    // latency.
+    h.step(SsaoBudget::SETTLE_FRAMES as u32 + 3);
+    let mut store = h.world_mut().resource_mut::<DiagnosticsStore>();
+    for path in &paths {
+        if let Some(diagnostic) = store.get_mut(path) {
+            diagnostic.clear_history();
+        }
+    }
+    h.step(TIMED_FRAMES as u32);
+    let store = h.world_mut().resource::<DiagnosticsStore>();
+    // Every span the settings record, records once a frame: sum them frame by frame from
+    // the latest.
+    let histories: Vec<Vec<f64>> = paths
+        .iter()
+        .filter_map(|path| store.get(path))
+        .map(|d| {
+            let mut values: Vec<f64> = d.values().copied().collect();
+            values.reverse();
+            values
+        })
+        .filter(|values| !values.is_empty())
+        .collect();
+    let frames = histories.iter().map(Vec::len).min().unwrap_or(0);
+    assert!(
+        frames >= TIMED_FRAMES / 2,
+        "{frames} frames timed of {TIMED_FRAMES}"
+    );
+    let mut totals: Vec<f64> = (0..frames)
+        .map(|frame| histories.iter().map(|h| h[frame]).sum())
+        .collect();
+    totals.sort_by(f64::total_cmp);
+    let at = |q: f64| totals[((frames - 1) as f64 * q).round() as usize];
+    RungTime {
+        median: at(0.5),
+        p05: at(0.05),
+        p95: at(0.95),
+    }
+}
+
+/// A budget between two rungs' times that every rung's frames stay clear of (each rung's
+/// 5–95 % range lies wholly below or wholly above it), and the rung it must choose: the
+/// most accurate whose median fits. Of the budgets between adjacent measured times that
+/// are clear, the one whose choice is the most accurate below the top rung (the top rung
+/// is the choice of any large budget, which tells nothing).
+fn clear_budget(times: &[RungTime]) -> Option<(f32, usize)> {
+    let mut medians: Vec<f64> = times.iter().map(|t| t.median).collect();
+    medians.sort_by(f64::total_cmp);
+    medians
+        .windows(2)
+        .map(|pair| (pair[0] * pair[1]).sqrt())
+        .filter(|&budget| times.iter().all(|t| t.p95 < budget || t.p05 > budget))
+        .filter_map(|budget| {
+            let choice = (0..times.len())
+                .rev()
+                .find(|&k| times[k].median <= budget)?;
+            (choice + 1 < times.len()).then_some((budget as f32, choice))
+        })
+        .max_by_key(|&(_, choice)| choice)
+}
+
+/// The rung `camera`'s budget is on.
+fn rung(h: &mut Harness, camera: Entity) -> Option<usize> {
+    h.world_mut().get::<SsaoBudgetStatus>(camera)?.rung()
+}
+
+/// Steps until `camera`'s budget has settled (at most `max_frames`); returns the frames.
+fn settle_budget(h: &mut Harness, camera: Entity, max_frames: u32) -> u32 {
+    for frame in 0..max_frames {
+        h.step(1);
+        let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
+        if status.phase() == BudgetPhase::Settled {
+            return frame + 1;
+        }
+    }
+    panic!("the budget had not settled after {max_frames} frames");
+}
+
+/// Frames a calibration of the default ladder may take: each rung's settle and calibration
+/// frames, two frames of readback latency, and a frame or two that render nothing new
+/// while a rung's pipelines compile (synchronously in these tests), doubled for frames
+/// whose readback was still mapped.
+fn calibration_bound() -> u32 {
+    let per_rung = SsaoBudget::SETTLE_FRAMES + SsaoBudget::CALIBRATION_FRAMES + 4;
+    2 * (SsaoBudget::LADDER.len() * per_rung) as u32
+}
+
+/// After the calibration, the budget's rung is the most accurate one whose time (measured
+/// here by Bevy's diagnostics) fits, and over the next 100 frames it changes at most once.
+pub fn settles_on_the_most_accurate_rung_that_fits(h: &mut Harness) {
+    let camera = spawn_scene(h, SIZE);
+    let times = time_rungs(h, camera);
+    let (budget, expected) = clear_budget(&times).unwrap_or_else(|| {
+        panic!("no budget lies clear of every rung's frame times, {times:#?}")
+    });
+    h.world_mut()
+        .entity_mut(camera)
+        .insert(SsaoBudget::new(budget));
+    let frames = settle_budget(h, camera, calibration_bound());
+    let chosen = rung(h, camera);
+    assert_eq!(
+        chosen,
+        Some(expected),
+        "budget {budget:.3} ms, rung times {times:#?}, settled after {frames} frames"
+    );
+    let before = h
+        .world_mut()
+        .get::<SsaoBudgetStatus>(camera)
+        .unwrap()
+        .rung_changes();
+    h.step(100);
+    let after = h
+        .world_mut()
+        .get::<SsaoBudgetStatus>(camera)
+        .unwrap()
+        .rung_changes();
+    assert!(
+        after - before <= 1,
+        "the rung changed {} times in 100 frames (budget {budget:.3} ms, rung times {times:#?})",
+        after - before
+    );
+    h.assert_no_render_errors("budget");
+}
+
+/// Quadrupling the viewport's pixels moves the camera down the ladder within a bound of
+/// frames, and going back moves it back up to where it was.
+pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
+    let camera = spawn_scene(h, SIZE);
+    let times = time_rungs(h, camera);
+    let (budget, expected) = clear_budget(&times).unwrap_or_else(|| {
+        panic!("no budget lies clear of every rung's frame times, {times:#?}")
+    });
+    // The chosen rung's time at 4× the pixels, to know the heavier load exceeds the
+    // budget there.
+    h.resize_target(camera, SIZE * 2);
+    let heavy = {
+        let mut settings = h.world_mut().get::<MultiLayerSsao>(camera).unwrap().clone();
+        SsaoBudget::LADDER[expected].apply_to(&mut settings);
+        h.world_mut().entity_mut(camera).insert(settings);
+        let times = time_current(h);
+        h.resize_target(camera, SIZE);
+        times
+    };
+    assert!(
+        heavy.p05 > budget as f64,
+        "at 4× the pixels rung {expected} takes {heavy:?}, not over the budget {budget:.3} ms"
+    );
+    h.world_mut()
+        .entity_mut(camera)
+        .insert(SsaoBudget::new(budget));
+    settle_budget(h, camera, calibration_bound());
+    h.step(SsaoBudget::WINDOW_FRAMES as u32);
+    assert_eq!(rung(h, camera), Some(expected), "before the load changed");
+
+    h.resize_target(camera, SIZE * 2);
+    // A window is over budget once more than half its frames are: at most a window and a
+    // half after the resize, plus the readback's latency and the settle frames of the
+    // resize's new textures.
+    let down_bound = 2 * SsaoBudget::WINDOW_FRAMES as u32 + 8;
+    let down = (1..=down_bound).find(|_| {
+        h.step(1);
+        rung(h, camera).is_some_and(|r| r < expected)
+    });
+    assert!(
+        down.is_some(),
+        "still on rung {expected} {down_bound} frames after the load quadrupled (budget {budget:.3} ms)"
+    );
+
+    h.resize_target(camera, SIZE);
+    // One rung up per window, each after its settle frames and latency.
+    let per_step = (SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES + 4) as u32;
+    let up_bound = per_step * (expected as u32 + 2);
+    let up = (1..=up_bound).find(|_| {
+        h.step(1);
+        rung(h, camera) == Some(expected)
+    });
+    assert!(
+        up.is_some(),
+        "not back on rung {expected} {up_bound} frames after the load went back (now on {:?}, budget {budget:.3} ms)",
+        rung(h, camera)
+    );
+    h.assert_no_render_errors("budget under a changing load");
+}
+
+/// Two cameras, one with a budget over every rung's time and one with the clear budget of
+/// [`settles_on_the_most_accurate_rung_that_fits`], settle on their own rungs: the top
+/// one, and the one the second budget picks when its camera renders alone. Were the
+/// cameras' times summed, the second would see the top rung's time on top of its own,
+/// over its budget.
+pub fn two_cameras_keep_their_own_budgets(h: &mut Harness) {
+    let first = spawn_scene(h, SIZE);
+    let times = time_rungs(h, first);
+    let (budget, expected) = clear_budget(&times).unwrap_or_else(|| {
+        panic!("no budget lies clear of every rung's frame times, {times:#?}")
+    });
+    let over_all = 2.0 * times.iter().map(|t| t.p95).fold(0.0, f64::max) as f32;
+    let shot = Shot::new(scenes::still_life())
+        .size(SIZE.x, SIZE.y)
+        .ssao(Some(MultiLayerSsao::default()));
+    let target = h.new_target(SIZE);
+    let second = h.spawn_camera(&shot, target);
+    h.world_mut()
+        .entity_mut(first)
+        .insert(SsaoBudget::new(over_all));
+    h.world_mut()
+        .entity_mut(second)
+        .insert(SsaoBudget::new(budget));
+    settle_budget(h, first, calibration_bound());
+    settle_budget(h, second, calibration_bound());
+    h.step(SsaoBudget::WINDOW_FRAMES as u32);
+    let top = SsaoBudget::LADDER.len() - 1;
+    assert_eq!(
+        (rung(h, first), rung(h, second)),
+        (Some(top), Some(expected)),
+        "budgets {over_all:.3} and {budget:.3} ms, rung times {times:#?}"
+    );
+    h.assert_no_render_errors("two budgets");
+}
+
+/// On a device without timestamp queries the budget logs one warning, leaves the camera's
+/// settings as they were, and the camera renders its AO.
+pub fn without_timestamps_one_warning_and_the_settings_stay(h: &mut Harness) {
+    if !in_child(
+        NO_TIMESTAMPS_ENV,
+        "no timestamp queries",
+        "budget::without_timestamps_one_warning_and_the_settings_stay",
+    ) {
+        return;
+    }
+    let logged = h.logged().len();
+    let settings = MultiLayerSsao::QUALITY;
+    let camera = h.spawn(
+        Shot::new(scenes::corner())
+            .size(SIZE.x, SIZE.y)
+            .ssao(Some(settings.clone())),
+    );
+    h.world_mut()
+        .entity_mut(camera)
+        .insert(SsaoBudget::new(1.0));
+    h.step(30);
+    let frame = h.read_back(camera);
+    h.assert_no_render_errors("budget without timestamps");
+    let warnings = h.logged()[logged..]
+        .iter()
+        .filter(|(_, message)| message.contains("TIMESTAMP_QUERY"))
+        .count();
+    assert_eq!(warnings, 1, "{:#?}", &h.logged()[logged..]);
+    assert_eq!(h.world_mut().get::<MultiLayerSsao>(camera), Some(&settings));
+    let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
+    assert_eq!(status.phase(), BudgetPhase::Unmeasured);
+    assert_eq!(status.rung(), None);
+    assert!(
+        frame.min_ao() < 0.9 && frame.ao().iter().all(|ao| ao.is_finite()),
+        "the camera rendered no AO without timestamps"
+    );
+}
