@@ -21,9 +21,9 @@ use bevy::{
 };
 
 use crate::{
-    budget::StageTimer,
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
+    budget::StageTimer,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::BLUR_SPAN,
     texel_reads::{ReadCounting, TexelReadCounter},

@@ -16,8 +16,7 @@ use bevy::{
     ecs::world::DeferredWorld,
     prelude::*,
     render::{
-        ExtractSchedule, Render, RenderSystems, renderer::RenderDevice,
-        sync_world::MainEntity,
+        ExtractSchedule, Render, RenderSystems, renderer::RenderDevice, sync_world::MainEntity,
     },
 };
 
@@ -125,13 +124,17 @@ impl BudgetRung {
 /// rung. A rung's prediction is the current median times the ratio between the rungs'
 /// times, measured when both last ran one after the other (calibration measures every
 /// adjacent pair), so a load that slows every rung alike (a larger window, a heavier
-/// scene) moves the camera without trying the rungs again. The margin between stepping up
-/// and stepping down is the hysteresis that keeps it from oscillating; a change of rung
-/// restarts the window. The rung and the times are in [`SsaoBudgetStatus`].
+/// scene) moves the camera without trying the rungs again; a ratio measured under a load
+/// [`STALE_FACTOR`](Self::STALE_FACTOR) times heavier than the current one is measured
+/// again by stepping up once, and any rung above that is predicted not to fit is tried
+/// after [`PROBE_WINDOWS`](Self::PROBE_WINDOWS) windows, then after exponentially longer
+/// intervals while it keeps failing. The margin between stepping up and stepping down is
+/// the hysteresis that keeps it from oscillating; a change of rung restarts the window. The rung and the
+/// times are in [`SsaoBudgetStatus`].
 ///
 /// Times reach the CPU a frame or two late, and a frame whose layers or AO pipeline are
 /// not ready yet is not counted, so a calibration takes about
-/// `rungs × (SETTLE_FRAMES + CALIBRATION_FRAMES + 2)` frames (about 60 for the default
+/// `rungs × (SETTLE_FRAMES + CALIBRATION_FRAMES + 2)` frames (about 65 for the default
 /// ladder), during which the AO changes as it tries the rungs.
 ///
 /// # What the budget changes
@@ -150,7 +153,7 @@ impl BudgetRung {
 ///
 /// # Cost
 ///
-/// Per budgeted camera a 32-entry timestamp query set, two 256-byte buffers and up to 22
+/// Per budgeted camera a 32-entry timestamp query set, four 256-byte buffers and up to 20
 /// timestamps a frame; the calibration's frames render every rung once.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Component, Default, Debug, PartialEq, Clone)]
@@ -224,7 +227,7 @@ impl SsaoBudget {
     /// Valid range of [`gpu_ms`](Self::gpu_ms), in milliseconds.
     pub const GPU_MS_RANGE: std::ops::RangeInclusive<f32> = 0.001..=10_000.0;
     /// Frames each rung is measured for in a calibration, after its settle frames.
-    pub const CALIBRATION_FRAMES: usize = 6;
+    pub const CALIBRATION_FRAMES: usize = 8;
     /// Frames not measured after a change of rung: the new rung's textures, pipelines
     /// and (while accumulating) history are being made.
     pub const SETTLE_FRAMES: usize = 3;
@@ -234,6 +237,25 @@ impl SsaoBudget {
     /// controller to step up: 0.85, so a rung that fits only within its noise (a window's
     /// median moves by a few per cent on a steady GPU) is not tried.
     pub const STEP_UP_MARGIN: f32 = 0.85;
+    /// How much lighter the load may grow before a ratio between two rungs' times is
+    /// measured again: a factor of 1.5 in the lower rung's time since the ratio was
+    /// measured. Rungs do not all scale alike with the load (a half-resolution rung's fixed
+    /// costs weigh more), so a ratio measured under a heavy load may keep the camera from
+    /// stepping up once it is gone; with such a stale ratio the controller steps up
+    /// whenever the current rung fits within the margin, and the next window measures the
+    /// ratio anew. (Under a heavier load a ratio that is off shows at once: the rung it let
+    /// the camera step up to is over budget.)
+    pub const STALE_FACTOR: f32 = 1.5;
+    /// Windows after which a rung predicted not to fit is tried anyway, while the current
+    /// rung fits within the margin: 16 (about 5 s at 60 frames a second). A prediction may
+    /// be stale in ways the [`STALE_FACTOR`](Self::STALE_FACTOR) does not catch; each try
+    /// that fails doubles the interval, up to
+    /// [`MAX_PROBE_WINDOWS`](Self::MAX_PROBE_WINDOWS), and one that fits resets it. A
+    /// failed try costs one window over budget.
+    pub const PROBE_WINDOWS: u32 = 16;
+    /// The longest interval between tries of a rung predicted not to fit: 256 windows
+    /// (about 70 s at 60 frames a second).
+    pub const MAX_PROBE_WINDOWS: u32 = 256;
 
     /// A budget of `gpu_ms` milliseconds over [`LADDER`](Self::LADDER).
     pub fn new(gpu_ms: f32) -> Self {
@@ -360,12 +382,18 @@ struct Controller {
     settling: usize,
     /// The current rung's measured samples.
     window: Vec<f32>,
-    /// `ratio[k]`: rung `k + 1`'s time over rung `k`'s, when last measured one after the
-    /// other.
-    ratio: Vec<Option<f32>>,
+    /// `ratio[k]`: rung `k + 1`'s time over rung `k`'s when last measured one after the
+    /// other, and rung `k`'s time then.
+    ratio: Vec<Option<(f32, f32)>>,
     /// The rung and median of the window before the current rung's first, for the
     /// ratio between them.
     previous: Option<(usize, f32)>,
+    /// Windows left before the rung above is tried whatever its prediction, and the
+    /// interval they started from (see [`SsaoBudget::PROBE_WINDOWS`]).
+    probe_in: u32,
+    probe_interval: u32,
+    /// Whether the current rung was reached by such a try.
+    probing: bool,
 }
 
 /// Whether the render world can time the stages, found in the plugin's `finish`.
@@ -587,17 +615,29 @@ fn step(
     // The ratio to the rung measured just before, if it is a neighbour.
     if let Some((previous, previous_ms)) = status.controller.previous.take() {
         if previous + 1 == rung {
-            status.controller.ratio[previous] = Some(median / previous_ms);
+            status.controller.ratio[previous] = Some((median / previous_ms, previous_ms));
         } else if rung + 1 == previous {
-            status.controller.ratio[rung] = Some(previous_ms / median);
+            status.controller.ratio[rung] = Some((previous_ms / median, median));
         }
     }
 
+    let controller = &mut status.controller;
+    if status.phase == BudgetPhase::Settled && std::mem::take(&mut controller.probing) {
+        // A try of this rung: kept if it fits, else tried again after twice as long.
+        controller.probe_interval = if median > gpu_ms {
+            (2 * controller.probe_interval).min(SsaoBudget::MAX_PROBE_WINDOWS)
+        } else {
+            SsaoBudget::PROBE_WINDOWS
+        };
+        controller.probe_in = controller.probe_interval;
+    }
     let next = if status.phase == BudgetPhase::Calibrating {
         if rung + 1 < budget.ladder.len() {
             Some(rung + 1)
         } else {
             status.phase = BudgetPhase::Settled;
+            status.controller.probe_interval = SsaoBudget::PROBE_WINDOWS;
+            status.controller.probe_in = SsaoBudget::PROBE_WINDOWS;
             // The most accurate rung whose calibrated time fits.
             let best = (0..budget.ladder.len())
                 .rev()
@@ -610,7 +650,7 @@ fn step(
         let mut predicted = median;
         let mut target = 0;
         for lower in (0..rung).rev() {
-            predicted /= status.controller.ratio[lower].unwrap_or(1.0);
+            predicted /= status.controller.ratio[lower].map_or(1.0, |(ratio, _)| ratio);
             if predicted <= gpu_ms {
                 target = lower;
                 break;
@@ -618,16 +658,46 @@ fn step(
         }
         Some(target)
     } else if rung + 1 < budget.ladder.len()
-        && median * status.controller.ratio[rung].unwrap_or(f32::INFINITY)
-            <= SsaoBudget::STEP_UP_MARGIN * gpu_ms
+        && fits_one_rung_up(status.controller.ratio[rung], median, gpu_ms)
     {
         Some(rung + 1)
+    } else if rung + 1 < budget.ladder.len()
+        && median <= SsaoBudget::STEP_UP_MARGIN * gpu_ms
+        && median <= gpu_ms
+    {
+        // The rung above is predicted not to fit; its prediction may be stale, so it is
+        // tried once the interval has passed.
+        let controller = &mut status.controller;
+        controller.probe_in = controller.probe_in.saturating_sub(1);
+        (controller.probe_in == 0).then(|| {
+            controller.probing = true;
+            rung + 1
+        })
     } else {
         None
     };
     if let Some(next) = next {
         status.controller.previous = Some((rung, median));
+        if !status.controller.probing {
+            status.controller.probe_in = status.controller.probe_interval;
+        }
         go_to(status, budget, next, settings);
+    }
+}
+
+/// Whether the rung above one whose window's median is `median` ms is to be tried under a
+/// budget of `gpu_ms`: its time predicted from `ratio` fits within the step-up margin; or,
+/// where the ratio was measured under a heavier load (the rung took more than
+/// [`SsaoBudget::STALE_FACTOR`] times `median` then) and this rung fits within the margin,
+/// to measure the ratio again.
+fn fits_one_rung_up(ratio: Option<(f32, f32)>, median: f32, gpu_ms: f32) -> bool {
+    let margin = SsaoBudget::STEP_UP_MARGIN * gpu_ms;
+    match ratio {
+        Some((ratio, then)) if median * SsaoBudget::STALE_FACTOR >= then => {
+            median * ratio <= margin
+        }
+        Some(_) => median <= margin,
+        None => false,
     }
 }
 
@@ -723,28 +793,111 @@ mod tests {
         let calibration = 5 * (SsaoBudget::SETTLE_FRAMES + SsaoBudget::CALIBRATION_FRAMES + 2);
         assert!(rungs[calibration..].iter().all(|&r| r == 2), "{rungs:?}");
         // 4.2 ms × 2 (the measured ratio) exceeds 0.85 × 5: no step up is tried.
-        assert_eq!(status.rung_changes(), 6, "5 calibration steps and the choice");
+        assert_eq!(
+            status.rung_changes(),
+            6,
+            "5 calibration steps and the choice"
+        );
     }
 
     #[test]
     fn a_heavier_load_moves_down_and_a_lighter_one_back_up() {
         let budget = SsaoBudget::new(5.0);
-        // Frames 300 to 599 are 3 times slower (a larger window), then the load returns.
-        let load = |frame: usize| if (300..600).contains(&frame) { 3.0 } else { 1.0 };
-        let (_, rungs) = simulate(&budget, 900, |frame, rung| {
+        // Frames 200 to 399 are 3 times slower (a larger window), then the load returns.
+        // (Both phases are shorter than the probe interval, which starts again at each
+        // change of rung.)
+        let load = |frame: usize| {
+            if (200..400).contains(&frame) {
+                3.0
+            } else {
+                1.0
+            }
+        };
+        let (_, rungs) = simulate(&budget, 600, |frame, rung| {
             doubling(frame, rung, load(frame))
         });
-        assert_eq!(rungs[299], 2);
-        // Under 3× load rung 0 takes 3 ms and rung 1 6 ms: only rung 0 fits. One window
-        // and its latency after the change, the controller is there.
-        let bound = 300 + SsaoBudget::WINDOW_FRAMES + 2 + 1;
-        assert!(rungs[bound..600].iter().all(|&r| r == 0), "{:?}", &rungs[300..600]);
-        // Back to 1×: rung 0's 1 ms predicts 2 ms for rung 1 and 4 ms for rung 2, each
-        // within 0.85 × 5. The window under way at frame 600 may still hold heavy
-        // frames; then one rung per window, after its settle frames and latency.
+        assert_eq!(rungs[199], 2);
+        // Under 3× load rung 0 takes 3 ms and rung 1 6 ms: only rung 0 fits. The window
+        // under way at frame 300 may step to rung 1 only (its median half light), the next
+        // one down to rung 0.
         let per_step = SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES + 2;
-        let bound = 600 + SsaoBudget::WINDOW_FRAMES + 2 + 2 * per_step;
-        assert!(rungs[bound..].iter().all(|&r| r == 2), "{:?}", &rungs[600..]);
+        let bound = 200 + SsaoBudget::WINDOW_FRAMES + 2 + per_step;
+        assert!(
+            rungs[bound..400].iter().all(|&r| r == 0),
+            "{:?}",
+            &rungs[200..400]
+        );
+        // Back to 1×: rung 0's 1 ms predicts 2 ms for rung 1 and 4 ms for rung 2, each
+        // within 0.85 × 5. The window under way at frame 400 may still hold heavy
+        // frames; then one rung per window, after its settle frames and latency.
+        let bound = 400 + SsaoBudget::WINDOW_FRAMES + 2 + 2 * per_step;
+        assert!(
+            rungs[bound..].iter().all(|&r| r == 2),
+            "{:?}",
+            &rungs[400..]
+        );
+    }
+
+    /// Rungs whose time does not scale alike with the load: a fixed 1 ms, plus a part that
+    /// does. A ratio measured under 3× the load understates the light load's headroom.
+    #[test]
+    fn a_ratio_measured_under_another_load_is_measured_again() {
+        let budget = SsaoBudget::new(6.0);
+        let per_load = [0.5, 1.5, 3.5, 7.5, 15.5];
+        let load = |frame: usize| {
+            if (200..400).contains(&frame) {
+                3.0
+            } else {
+                1.0
+            }
+        };
+        let (_, rungs) = simulate(&budget, 600, |frame, rung| {
+            1.0 + per_load[rung] * load(frame)
+        });
+        // 1×: 1.5, 2.5, 4.5, 8.5, 16.5 ms; 3×: 2.5, 5.5, 11.5, … ms.
+        assert_eq!(rungs[199], 2);
+        assert_eq!(rungs[399], 1, "{:?}", &rungs[200..400]);
+        // Rung 1's 2.5 ms times the ratio measured under 3× (11.5 / 5.5) predicts 5.2 ms,
+        // over 0.85 × 6; the ratio is stale (2.5 against 5.5 ms), so rung 2 is tried,
+        // and fits.
+        assert!(rungs[500..].iter().all(|&r| r == 2), "{:?}", &rungs[400..]);
+    }
+
+    /// A load that slows the upper rung fourfold and the lower one by less than the stale
+    /// factor: the ratio measured under it stays believed, and only the periodic try
+    /// brings the camera back up; a steady load that keeps the rung above over budget is
+    /// tried at doubling intervals.
+    #[test]
+    fn a_stale_prediction_is_tried_after_the_probe_interval() {
+        let budget = SsaoBudget::with_ladder(6.0, SsaoBudget::LADDER[..2].to_vec());
+        // The load lasts less than the interval, so the first try comes after it.
+        let heavy = |frame: usize| (300..500).contains(&frame);
+        let (_, rungs) = simulate(&budget, 3000, |frame, rung| match (rung, heavy(frame)) {
+            (0, false) => 2.0,
+            (0, true) => 2.8,
+            (_, false) => 5.0,
+            (_, true) => 20.0,
+        });
+        assert_eq!(rungs[299], 1);
+        assert_eq!(rungs[499], 0);
+        // Rung 0's 2 ms times the ratio measured under the load (20 / 2.8) predicts 14 ms;
+        // 2.8 is under 1.5 × 2, so the ratio is not stale, and only the try brings rung 1
+        // back: PROBE_WINDOWS windows after the step down (the window under way at frame
+        // 300, the next, and their settle frames and latency).
+        let per_window = SsaoBudget::WINDOW_FRAMES;
+        let bound = 300 + (SsaoBudget::PROBE_WINDOWS as usize + 4) * per_window;
+        assert!(
+            rungs[bound..].iter().all(|&r| r == 1),
+            "{:?}",
+            &rungs[500..bound + 50]
+        );
+
+        // Under a steady load where rung 1 never fits, the tries double their interval.
+        let (status, rungs) = simulate(&budget, 3000, |_, rung| [2.0, 20.0][rung]);
+        let tries = rungs.windows(2).filter(|pair| pair == &[0, 1]).count();
+        // Calibration's step, then tries after 16, 32 and 64 windows (of 16 frames and
+        // the try's own window): 3 tries in 3000 frames, the next after 128 windows.
+        assert_eq!(tries, 1 + 3, "{} rung changes", status.rung_changes());
     }
 
     #[test]
@@ -773,7 +926,10 @@ mod tests {
         assert_eq!(camera.max_footprint, Some(0.1));
         assert_eq!(camera.layers.separation, 0.2);
         assert_eq!(camera.blur.sharpness, 10.0);
-        assert_eq!(camera.temporal_frames, MultiLayerSsao::TEMPORAL.temporal_frames);
+        assert_eq!(
+            camera.temporal_frames,
+            MultiLayerSsao::TEMPORAL.temporal_frames
+        );
         assert_eq!(camera.layers.count, 3);
     }
 }

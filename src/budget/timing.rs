@@ -33,6 +33,9 @@ use crate::{
 const CAPACITY: u32 = 32;
 /// Bytes of one resolved timestamp.
 const TIMESTAMP_BYTES: u64 = 8;
+/// Readbacks per camera: a readback is mapped a frame or two after its copy, so with three
+/// in turn every frame's times come back.
+const READBACKS: usize = 3;
 
 /// What the stage timestamps need of the GPU: timestamp queries, written between passes.
 pub(crate) const TIMESTAMP_FEATURES: WgpuFeatures =
@@ -70,16 +73,16 @@ pub(crate) struct TimedView {
 pub(crate) struct StageTimer {
     query_set: wgpu::QuerySet,
     resolved: Buffer,
-    readback: BufferReadback,
+    readbacks: [BufferReadback; READBACKS],
     /// Timestamps written so far this frame.
     written: AtomicU32,
     /// Whether the occlusion stage recorded its span this frame: without it (its
     /// pipeline compiling) the frame's time is not the settings' time.
     occlusion_ran: AtomicBool,
     generation: AtomicU32,
-    /// The copy in the readback: timestamps written, generation, whether the frame was
+    /// The copy in each readback: timestamps written, generation, whether the frame was
     /// complete.
-    in_flight: Mutex<Option<(u32, u32, bool)>>,
+    in_flight: [Mutex<Option<(u32, u32, bool)>>; READBACKS],
     /// Nanoseconds per timestamp tick.
     period_ns: f32,
 }
@@ -93,22 +96,26 @@ impl StageTimer {
     fn new(device: &RenderDevice, queue: &RenderQueue) -> Self {
         let size = CAPACITY as u64 * TIMESTAMP_BYTES;
         Self {
-            query_set: device.wgpu_device().create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("multilayer_ssao_stage_timestamps"),
-                ty: wgpu::QueryType::Timestamp,
-                count: CAPACITY,
-            }),
+            query_set: device
+                .wgpu_device()
+                .create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("multilayer_ssao_stage_timestamps"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: CAPACITY,
+                }),
             resolved: device.create_buffer(&BufferDescriptor {
                 label: Some("multilayer_ssao_stage_timestamps_resolved"),
                 size,
                 usage: BufferUsages::QUERY_RESOLVE | BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             }),
-            readback: BufferReadback::new(device, "multilayer_ssao_stage_timestamps_readback", size),
+            readbacks: std::array::from_fn(|_| {
+                BufferReadback::new(device, "multilayer_ssao_stage_timestamps_readback", size)
+            }),
             written: AtomicU32::new(0),
             occlusion_ran: AtomicBool::new(false),
             generation: AtomicU32::new(0),
-            in_flight: Mutex::new(None),
+            in_flight: Default::default(),
             period_ns: queue.get_timestamp_period(),
         }
     }
@@ -196,7 +203,7 @@ pub(crate) fn prepare_stage_timers(
 }
 
 /// The `Core3d` system after the last AO stage: resolves the frame's timestamps and
-/// copies them into the readback (unless the last copy is still being read).
+/// copies them into a free readback (none, if all three are still being read).
 pub(crate) fn resolve_stage_times(
     view: ViewQuery<(&StageTimer, &AoView, &AoViewResources, Has<LayersWritten>)>,
     mut ctx: RenderContext,
@@ -210,16 +217,15 @@ pub(crate) fn resolve_stage_times(
     let written = written & !1;
     // A frame whose layers were not all drawn (their pipelines compiling) rendered
     // single-layer AO: not the settings' cost.
-    let complete =
-        occlusion_ran && (layers_written || !ao_view.settings.peels(resources.size.x));
+    let complete = occlusion_ran && (layers_written || !ao_view.settings.peels(resources.size.x));
     let encoder = ctx.command_encoder();
     encoder.resolve_query_set(&timer.query_set, 0..written, &timer.resolved, 0);
-    if timer.readback.record_copy(encoder, &timer.resolved, 0) {
-        *timer.in_flight.lock().unwrap() = Some((
-            written,
-            timer.generation.load(Ordering::Relaxed),
-            complete,
-        ));
+    let generation = timer.generation.load(Ordering::Relaxed);
+    for (readback, in_flight) in timer.readbacks.iter().zip(&timer.in_flight) {
+        if readback.record_copy(encoder, &timer.resolved, 0) {
+            *in_flight.lock().unwrap() = Some((written, generation, complete));
+            break;
+        }
     }
 }
 
@@ -231,27 +237,28 @@ pub(crate) fn read_stage_times(
 ) {
     let mut measured = measured.0.lock().unwrap();
     for (main, timer) in &timers {
-        timer.readback.poll(|bytes| {
-            let Some((written, generation, complete)) = timer.in_flight.lock().unwrap().take()
-            else {
-                return;
-            };
-            if !complete {
-                return;
-            }
-            let ticks: u64 = bytes[..written as usize * TIMESTAMP_BYTES as usize]
-                .chunks_exact(2 * TIMESTAMP_BYTES as usize)
-                .map(|pair| {
-                    let begin = u64::from_le_bytes(pair[..8].try_into().unwrap());
-                    let end = u64::from_le_bytes(pair[8..].try_into().unwrap());
-                    end.saturating_sub(begin)
-                })
-                .sum();
-            let gpu_ms = (ticks as f64 * timer.period_ns as f64 / 1e6) as f32;
-            measured.entry(*main).or_default().push(StageTimeSample {
-                generation,
-                gpu_ms,
+        for (readback, in_flight) in timer.readbacks.iter().zip(&timer.in_flight) {
+            readback.poll(|bytes| {
+                let Some((written, generation, complete)) = in_flight.lock().unwrap().take() else {
+                    return;
+                };
+                if !complete {
+                    return;
+                }
+                let ticks: u64 = bytes[..written as usize * TIMESTAMP_BYTES as usize]
+                    .chunks_exact(2 * TIMESTAMP_BYTES as usize)
+                    .map(|pair| {
+                        let begin = u64::from_le_bytes(pair[..8].try_into().unwrap());
+                        let end = u64::from_le_bytes(pair[8..].try_into().unwrap());
+                        end.saturating_sub(begin)
+                    })
+                    .sum();
+                let gpu_ms = (ticks as f64 * timer.period_ns as f64 / 1e6) as f32;
+                measured
+                    .entry(*main)
+                    .or_default()
+                    .push(StageTimeSample { generation, gpu_ms });
             });
-        });
+        }
     }
 }

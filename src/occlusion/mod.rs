@@ -30,9 +30,9 @@ use bevy::{
 };
 
 use crate::{
-    budget::StageTimer,
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
+    budget::StageTimer,
     compute::{ComputeDispatch, Workgroups, compute_layout_with, record_timed, sequential_entries},
     diagnostics::{OCCLUSION_SPAN, REFINE_SPAN},
     settings::EstimatorKind,

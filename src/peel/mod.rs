@@ -55,8 +55,8 @@ use bevy::{
 };
 
 use crate::{
-    budget::StageTimer,
     MultiLayerSsao,
+    budget::StageTimer,
     diagnostics::PEEL_SPAN,
     uniform::StageBindings,
     view_contracts::{

@@ -33,9 +33,9 @@ use bevy::{
 };
 
 use crate::{
-    budget::StageTimer,
     AoTextureFormat, MultiLayerSsao,
     ao_texture::output_view_if_compatible,
+    budget::StageTimer,
     compute::{ComputeDispatch, Workgroups, record_timed},
     diagnostics::TEMPORAL_SPAN,
     extract::gets_ambient_occlusion,

@@ -25,9 +25,9 @@ use bevy::{
 };
 
 use crate::{
-    budget::StageTimer,
     AoTextureFormat,
     ao_texture::output_view_if_compatible,
+    budget::StageTimer,
     compute::{ComputeDispatch, Workgroups, compute_layout, record_timed, sequential_entries},
     diagnostics::UPSAMPLE_SPAN,
     texel_reads::{ReadCounting, TexelReadCounter},

@@ -2,13 +2,9 @@
 //! own render diagnostics (not the budget's timestamps), how it follows the load, two
 //! cameras with two budgets, and a device without timestamps.
 
-use bevy::{
-    diagnostic::DiagnosticsStore,
-    prelude::*,
-    render::render_resource::WgpuFeatures,
-};
+use bevy::{diagnostic::DiagnosticsStore, prelude::*, render::render_resource::WgpuFeatures};
 use bevy_multilayer_ssao::{
-    BudgetPhase, MultiLayerSsao, SsaoBudget, SsaoBudgetStatus,
+    AoResolution, BudgetPhase, BudgetRung, MultiLayerSsao, SsaoBudget, SsaoBudgetStatus,
     diagnostics::{AO_SPANS, elapsed_gpu_path},
 };
 
@@ -34,17 +30,17 @@ pub fn disabled_features() -> Option<WgpuFeatures> {
 /// The viewport the rungs are timed at: small, as lavapipe is slow, but large enough that
 /// each rung's per-pixel work, not fixed costs, sets its time.
 const SIZE: UVec2 = UVec2::new(160, 90);
-/// Frames each rung is timed over: the 5th and 95th percentiles of 40 frames are each
-/// two frames in.
-const TIMED_FRAMES: usize = 40;
+/// Frames each rung is timed over: 49 runs of WINDOW_FRAMES consecutive frames.
+const TIMED_FRAMES: usize = 64;
 
-/// A rung's time, measured by Bevy's render diagnostics: per frame the sum of the AO
-/// spans, and the spread of those sums.
+/// A rung's time, measured by Bevy's render diagnostics: the median over frames of the
+/// sum of the AO spans, and the lowest and highest median of any WINDOW_FRAMES
+/// consecutive frames.
 #[derive(Clone, Copy, Debug)]
 struct RungTime {
     median: f64,
-    p05: f64,
-    p95: f64,
+    low: f64,
+    high: f64,
 }
 
 /// The scene: the still life (objects before objects, so the layers and the border do
@@ -57,9 +53,9 @@ fn spawn_scene(h: &mut Harness, size: UVec2) -> Entity {
     )
 }
 
-/// Per-frame AO time of `camera` on each rung of the default ladder, with no budget on it.
-fn time_rungs(h: &mut Harness, camera: Entity) -> Vec<RungTime> {
-    SsaoBudget::LADDER
+/// Per-frame AO time of `camera` on each rung of `ladder`, with no budget on it.
+fn time_rungs(h: &mut Harness, camera: Entity, ladder: &[BudgetRung]) -> Vec<RungTime> {
+    ladder
         .iter()
         .map(|rung| {
             let mut settings = h.world_mut().get::<MultiLayerSsao>(camera).unwrap().clone();
@@ -103,30 +99,49 @@ fn time_current(h: &mut Harness) -> RungTime {
         frames >= TIMED_FRAMES / 2,
         "{frames} frames timed of {TIMED_FRAMES}"
     );
-    let mut totals: Vec<f64> = (0..frames)
+    let totals: Vec<f64> = (0..frames)
         .map(|frame| histories.iter().map(|h| h[frame]).sum())
         .collect();
-    totals.sort_by(f64::total_cmp);
-    let at = |q: f64| totals[((frames - 1) as f64 * q).round() as usize];
+    // Once settled, the controller compares medians of WINDOW_FRAMES frames with the
+    // budget: the range of every such median of consecutive frames is the noise a budget
+    // must stay clear of. (A calibration's shorter medians may stray further; the windows
+    // after it correct them, which the cases wait for.)
+    let medians: Vec<f64> = totals
+        .windows(SsaoBudget::WINDOW_FRAMES)
+        .map(|window| median(window.to_vec()))
+        .collect();
     RungTime {
-        median: at(0.5),
-        p05: at(0.05),
-        p95: at(0.95),
+        median: median(totals),
+        low: medians.iter().copied().fold(f64::INFINITY, f64::min),
+        high: medians.iter().copied().fold(0.0, f64::max),
     }
 }
 
-/// A budget between two rungs' times that every rung's frames stay clear of (each rung's
-/// 5–95 % range lies wholly below or wholly above it), and the rung it must choose: the
-/// most accurate whose median fits. Of the budgets between adjacent measured times that
-/// are clear, the one whose choice is the most accurate below the top rung (the top rung
-/// is the choice of any large budget, which tells nothing).
+/// The median of `values` (not empty).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// A budget between two rungs' times that every rung's medians stay clear of (each rung's
+/// range of medians lies wholly below or wholly above it), and the rung it must choose: the
+/// most accurate whose median fits. For each gap between adjacent measured times, the
+/// rungs below it and above it split; where the highest median below lies under the
+/// lowest median above, the budget is their geometric mean. Of those, the one whose
+/// choice is the most accurate below the top rung (the top rung is the choice of any large
+/// budget, which tells nothing).
 fn clear_budget(times: &[RungTime]) -> Option<(f32, usize)> {
     let mut medians: Vec<f64> = times.iter().map(|t| t.median).collect();
     medians.sort_by(f64::total_cmp);
     medians
         .windows(2)
-        .map(|pair| (pair[0] * pair[1]).sqrt())
-        .filter(|&budget| times.iter().all(|t| t.p95 < budget || t.p05 > budget))
+        .filter_map(|pair| {
+            let below = times.iter().filter(|t| t.median <= pair[0]);
+            let above = times.iter().filter(|t| t.median >= pair[1]);
+            let highest_below = below.map(|t| t.high).fold(0.0, f64::max);
+            let lowest_above = above.map(|t| t.low).fold(f64::INFINITY, f64::min);
+            (highest_below < lowest_above).then(|| (highest_below * lowest_above).sqrt())
+        })
         .filter_map(|budget| {
             let choice = (0..times.len())
                 .rev()
@@ -141,16 +156,20 @@ fn rung(h: &mut Harness, camera: Entity) -> Option<usize> {
     h.world_mut().get::<SsaoBudgetStatus>(camera)?.rung()
 }
 
-/// Steps until `camera`'s budget has settled (at most `max_frames`); returns the frames.
+/// Steps until `camera`'s budget has calibrated (at most `max_frames`), then through two
+/// windows, in which the controller corrects a calibration that a few slow frames misled
+/// (it measured medians of CALIBRATION_FRAMES frames); returns the frames.
 fn settle_budget(h: &mut Harness, camera: Entity, max_frames: u32) -> u32 {
+    let corrections = 2 * (SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES + 4) as u32;
     for frame in 0..max_frames {
         h.step(1);
         let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
         if status.phase() == BudgetPhase::Settled {
-            return frame + 1;
+            h.step(corrections);
+            return frame + 1 + corrections;
         }
     }
-    panic!("the budget had not settled after {max_frames} frames");
+    panic!("the budget had not calibrated after {max_frames} frames");
 }
 
 /// Frames a calibration of the default ladder may take: each rung's settle and calibration
@@ -162,19 +181,32 @@ fn calibration_bound() -> u32 {
     2 * (SsaoBudget::LADDER.len() * per_rung) as u32
 }
 
-/// After the calibration, the budget's rung is the most accurate one whose time (measured
-/// here by Bevy's diagnostics) fits, and over the next 100 frames it changes at most once.
+/// After the calibration and the windows that follow it, the budget's rung is the most
+/// accurate one whose time (measured here by Bevy's diagnostics) fits, and over the next
+/// 100 frames it changes at most once.
 pub fn settles_on_the_most_accurate_rung_that_fits(h: &mut Harness) {
     let camera = spawn_scene(h, SIZE);
-    let times = time_rungs(h, camera);
-    let (budget, expected) = clear_budget(&times).unwrap_or_else(|| {
-        panic!("no budget lies clear of every rung's frame times, {times:#?}")
-    });
+    let times = time_rungs(h, camera, &SsaoBudget::LADDER);
+    let (budget, expected) = clear_budget(&times)
+        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"));
     h.world_mut()
         .entity_mut(camera)
         .insert(SsaoBudget::new(budget));
     let frames = settle_budget(h, camera, calibration_bound());
     let chosen = rung(h, camera);
+    for (rung, time) in SsaoBudget::LADDER.iter().zip(&times) {
+        println!(
+            "    {:<16} median {:.3} ms (medians of {} frames: {:.3}–{:.3})",
+            rung.name,
+            time.median,
+            SsaoBudget::WINDOW_FRAMES,
+            time.low,
+            time.high
+        );
+    }
+    println!(
+        "    budget {budget:.3} ms: settled on {chosen:?} after {frames} frames (expected {expected})"
+    );
     assert_eq!(
         chosen,
         Some(expected),
@@ -199,35 +231,62 @@ pub fn settles_on_the_most_accurate_rung_that_fits(h: &mut Harness) {
     h.assert_no_render_errors("budget");
 }
 
+/// A ladder of the user's own whose rungs' work per pixel grows about fourfold each:
+/// 4 × 8 samples on a quarter of the pixels, on every pixel, then 16 × 8 on every pixel.
+/// Quadrupling the pixels then takes a rung's time past the budget between it and the next.
+fn fourfold_ladder() -> Vec<BudgetRung> {
+    let full = |directions| MultiLayerSsao {
+        directions,
+        resolution: AoResolution::Full,
+        ..MultiLayerSsao::BALANCED
+    };
+    vec![
+        BudgetRung::new("half_4x8", MultiLayerSsao::FAST),
+        BudgetRung::new("full_4x8", full(4)),
+        BudgetRung::new("full_16x8", full(16)),
+    ]
+}
+
 /// Quadrupling the viewport's pixels moves the camera down the ladder within a bound of
-/// frames, and going back moves it back up to where it was.
+/// frames, and going back moves it back up to where it was. On a ladder of the user's own
+/// ([`fourfold_ladder`]).
 pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
     let camera = spawn_scene(h, SIZE);
-    let times = time_rungs(h, camera);
-    let (budget, expected) = clear_budget(&times).unwrap_or_else(|| {
-        panic!("no budget lies clear of every rung's frame times, {times:#?}")
-    });
+    let ladder = fourfold_ladder();
+    let times = time_rungs(h, camera, &ladder);
+    let (budget, expected) = clear_budget(&times)
+        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"));
     // The chosen rung's time at 4× the pixels, to know the heavier load exceeds the
     // budget there.
     h.resize_target(camera, SIZE * 2);
     let heavy = {
         let mut settings = h.world_mut().get::<MultiLayerSsao>(camera).unwrap().clone();
-        SsaoBudget::LADDER[expected].apply_to(&mut settings);
+        ladder[expected].apply_to(&mut settings);
         h.world_mut().entity_mut(camera).insert(settings);
         let times = time_current(h);
         h.resize_target(camera, SIZE);
         times
     };
     assert!(
-        heavy.p05 > budget as f64,
+        expected >= 1,
+        "the clear budget {budget:.3} ms is under rung 1's time, so no load can move the camera down: {times:#?}"
+    );
+    assert!(
+        heavy.low > budget as f64,
         "at 4× the pixels rung {expected} takes {heavy:?}, not over the budget {budget:.3} ms"
     );
     h.world_mut()
         .entity_mut(camera)
-        .insert(SsaoBudget::new(budget));
+        .insert(SsaoBudget::with_ladder(budget, ladder));
     settle_budget(h, camera, calibration_bound());
     h.step(SsaoBudget::WINDOW_FRAMES as u32);
-    assert_eq!(rung(h, camera), Some(expected), "before the load changed");
+    let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
+    let measured: Vec<_> = (0..3).map(|k| status.rung_gpu_ms(k)).collect();
+    assert_eq!(
+        status.rung(),
+        Some(expected),
+        "before the load changed: budget {budget:.3} ms, the budget measured {measured:?}, the diagnostics {times:#?}"
+    );
 
     h.resize_target(camera, SIZE * 2);
     // A window is over budget once more than half its frames are: at most a window and a
@@ -244,11 +303,22 @@ pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
     );
 
     h.resize_target(camera, SIZE);
-    // One rung up per window, each after its settle frames and latency.
+    // One rung up per window, each after its settle frames and latency; a ratio measured
+    // under the heavy load may keep the controller from stepping up until the rung above
+    // is tried, PROBE_WINDOWS windows after the last change.
     let per_step = (SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES + 4) as u32;
-    let up_bound = per_step * (expected as u32 + 2);
-    let up = (1..=up_bound).find(|_| {
+    let up_bound = per_step * (SsaoBudget::PROBE_WINDOWS + expected as u32 + 2);
+    let up = (1..=up_bound).find(|frame| {
         h.step(1);
+        if std::env::var_os("BUDGET_DEBUG").is_some() {
+            let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
+            println!(
+                "    {frame}: {:?} {:?} {}",
+                status.rung(),
+                status.gpu_ms(),
+                status.rung_changes()
+            );
+        }
         rung(h, camera) == Some(expected)
     });
     assert!(
@@ -266,11 +336,10 @@ pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
 /// over its budget.
 pub fn two_cameras_keep_their_own_budgets(h: &mut Harness) {
     let first = spawn_scene(h, SIZE);
-    let times = time_rungs(h, first);
-    let (budget, expected) = clear_budget(&times).unwrap_or_else(|| {
-        panic!("no budget lies clear of every rung's frame times, {times:#?}")
-    });
-    let over_all = 2.0 * times.iter().map(|t| t.p95).fold(0.0, f64::max) as f32;
+    let times = time_rungs(h, first, &SsaoBudget::LADDER);
+    let (budget, expected) = clear_budget(&times)
+        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"));
+    let over_all = 2.0 * times.iter().map(|t| t.high).fold(0.0, f64::max) as f32;
     let shot = Shot::new(scenes::still_life())
         .size(SIZE.x, SIZE.y)
         .ssao(Some(MultiLayerSsao::default()));
