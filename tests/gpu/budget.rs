@@ -308,17 +308,8 @@ pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
     // is tried, PROBE_WINDOWS windows after the last change.
     let per_step = (SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES + 4) as u32;
     let up_bound = per_step * (SsaoBudget::PROBE_WINDOWS + expected as u32 + 2);
-    let up = (1..=up_bound).find(|frame| {
+    let up = (1..=up_bound).find(|_| {
         h.step(1);
-        if std::env::var_os("BUDGET_DEBUG").is_some() {
-            let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
-            println!(
-                "    {frame}: {:?} {:?} {}",
-                status.rung(),
-                status.gpu_ms(),
-                status.rung_changes()
-            );
-        }
         rung(h, camera) == Some(expected)
     });
     assert!(
