@@ -118,10 +118,15 @@ pub(crate) enum Group {
     Msaa,
     /// `bevy`: Bevy's SSAO at each quality level.
     Bevy,
+    /// `budget`: the rungs of [`SsaoBudget::LADDER`](bevy_multilayer_ssao::SsaoBudget::LADDER) (`fast`, `balanced`,
+    /// `cosine_horizon_l1_auto`, `l1_auto`, `preset_temporal_n16`), then the budget itself
+    /// at `fast`'s, `balanced`'s and 3 × `balanced`'s time (`budget_*`, see
+    /// [`BUDGETS`]).
+    Budget,
 }
 
 impl Group {
-    const ALL: [Self; 10] = [
+    const ALL: [Self; 11] = [
         Self::Presets,
         Self::Grid,
         Self::Resolution,
@@ -132,6 +137,7 @@ impl Group {
         Self::Estimators,
         Self::Msaa,
         Self::Bevy,
+        Self::Budget,
     ];
 
     /// The group's name in `--configs`.
@@ -147,6 +153,7 @@ impl Group {
             Self::Estimators => "estimators",
             Self::Msaa => "msaa",
             Self::Bevy => "bevy",
+            Self::Budget => "budget",
         }
     }
 
@@ -228,8 +235,39 @@ fn all_configs() -> &'static [Config] {
         push_temporal_preset(&mut configs);
         push_msaa(&mut configs);
         push_bevy(&mut configs);
+        // The budget's rungs are rows of other groups.
+        for config in &mut configs {
+            if LADDER_ROWS.contains(&config.name.as_str()) {
+                config.groups.push(Group::Budget);
+            }
+        }
         configs
     })
+}
+
+/// The rows of the rungs of [`SsaoBudget::LADDER`](bevy_multilayer_ssao::SsaoBudget::LADDER), in its order (the temporal rung read
+/// after 16 still frames, as the budget rows are).
+pub(crate) const LADDER_ROWS: [&str; 5] = [
+    "fast",
+    BALANCED,
+    "cosine_horizon_l1_auto",
+    "l1_auto",
+    "preset_temporal_n16",
+];
+
+/// The budget rows: each row's name, and its budget as a multiple of a row's GPU time in
+/// the same run.
+pub(crate) const BUDGETS: [(&str, f64, &str); 3] = [
+    ("budget_fast", 1.0, "fast"),
+    ("budget_balanced", 1.0, BALANCED),
+    ("budget_3x_balanced", 3.0, BALANCED),
+];
+
+/// Whether `list` (the `--configs` value) asks for the budget rows: `all` or `budget`.
+pub(crate) fn measures_budgets(list: &str) -> bool {
+    list.split(',')
+        .map(str::trim)
+        .any(|item| item == "all" || Group::named(item) == Some(Group::Budget))
 }
 
 /// The presets, and the default and quality presets' samples at full resolution, the

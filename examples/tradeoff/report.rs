@@ -97,6 +97,7 @@ pub(crate) fn write_report(
     write_capture_table(&mut md, rows);
     write_skip_table(&mut md, rows);
     write_budget_table(&mut md, rows);
+    write_gpu_budget_table(&mut md, rows);
     write_estimator_table(&mut md, rows);
     write_cosine_tuning_table(&mut md, rows);
     write_temporal_tables(&mut md, rows, temporal);
@@ -713,6 +714,65 @@ fn write_budget_table(md: &mut String, rows: &[Row]) {
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for line in lines {
         let _ = writeln!(md, "{line}");
+    }
+}
+
+/// Per scene and budget row ([`crate::configs::BUDGETS`]): the rung the budget settled on,
+/// its time and RMSE, against the most accurate other row of ours in the run whose time
+/// fits the same budget, and the RMSE the budget gives up to it.
+fn write_gpu_budget_table(md: &mut String, rows: &[Row]) {
+    let cosine = our_cosine_rows(rows);
+    let budget_rows: Vec<&Row> = cosine
+        .iter()
+        .copied()
+        .filter(|r| r.budget.is_some())
+        .collect();
+    if budget_rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(md, "\n## GPU-time budget (`SsaoBudget`)\n");
+    let _ = writeln!(
+        md,
+        "Per scene, the default preset under `SsaoBudget::new(budget)` over `SsaoBudget::LADDER`, at `fast`'s, \
+         `balanced`'s and 3 × `balanced`'s GPU time in this run: the rung it settled on (after its calibration and two \
+         windows), its GPU time and RMSE measured like every row (a temporal rung after 16 still frames), against the \
+         row of ours in this run with the lowest RMSE among those whose GPU time is at most the budget. \
+         RMSE given up: the budget's RMSE minus that row's (0 where the budget chose it; negative where the budget's \
+         rung was measured faster than its own row, and so fit where the row did not). GPU times are single runs.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | budget | budget ms | rung | GPU ms | RMSE | best row within the budget | its GPU ms | its RMSE | RMSE given up |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+    for row in budget_rows {
+        let Some((budget_ms, rung)) = &row.budget else {
+            continue;
+        };
+        let best = cosine
+            .iter()
+            .filter(|r| {
+                r.scene == row.scene
+                    && r.budget.is_none()
+                    && r.gpu_ms.is_some_and(|t| t <= *budget_ms)
+            })
+            .min_by(|a, b| a.metrics.rmse.total_cmp(&b.metrics.rmse));
+        let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {budget_ms:.2} | {rung} | {} | {:.4} | {} | {} | {} | {} |",
+            row.scene,
+            row.config,
+            ms(row.gpu_ms),
+            row.metrics.rmse,
+            best.map_or_else(|| "none".into(), |b| b.config.clone()),
+            ms(best.and_then(|b| b.gpu_ms)),
+            best.map_or_else(|| "–".into(), |b| format!("{:.4}", b.metrics.rmse)),
+            best.map_or_else(
+                || "–".into(),
+                |b| format!("{:+.4}", row.metrics.rmse - b.metrics.rmse)
+            ),
+        );
     }
 }
 

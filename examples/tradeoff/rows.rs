@@ -50,6 +50,8 @@ pub(crate) struct Row {
     pub(crate) estimator: Estimator,
     /// Our [`OcclusionEstimator::name`], or [`BEVY_AO_ESTIMATOR`].
     pub(crate) ao_estimator: &'static str,
+    /// A budget row's budget in ms and the rung it was on when measured.
+    pub(crate) budget: Option<(f64, String)>,
 }
 
 /// The stages that capture the depth layers: the reach bounds, the peel (or the single
@@ -73,7 +75,7 @@ impl Row {
     }
 }
 
-const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel";
+const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel,budget_ms,budget_rung";
 
 fn opt<T: std::fmt::Display>(value: Option<T>) -> String {
     value.map_or_else(String::new, |v| v.to_string())
@@ -115,6 +117,8 @@ fn csv_line(row: &Row, device: &str) -> String {
             .map_or_else(String::new, |g| format!("{g:.3}")),
         row.fetches_per_pixel
             .map_or_else(String::new, |n| format!("{n:.2}")),
+        opt(row.budget.as_ref().map(|(ms, _)| format!("{ms:.3}"))),
+        opt(row.budget.as_ref().map(|(_, rung)| rung.clone())),
     ]
     .join(",")
 }

@@ -349,6 +349,10 @@ pub(crate) fn run_scene(
         }
         rows.extend(run_config(app, &run, config, &mut strip_images));
     }
+    if crate::configs::measures_budgets(&args.configs) {
+        let budget_rows = run_budgets(app, &run, &rows);
+        rows.extend(budget_rows);
+    }
     // The measures over time run without MSAA, whichever configuration ran last.
     app.world_mut()
         .entity_mut(run.camera.entity)
@@ -633,6 +637,7 @@ fn run_config(
             metrics,
             estimator: *estimator,
             ao_estimator: columns.ao_estimator,
+            budget: None,
         });
     }
     // The row against the cosine-weighted reference, the first.
@@ -646,6 +651,111 @@ fn run_config(
         m.ssim
     );
     rows
+}
+
+/// The budget rows ([`BUDGETS`](crate::configs::BUDGETS)): the default preset under an
+/// [`SsaoBudget`] over the default ladder, at a multiple of a row's GPU time in `rows`
+/// (this run's), calibrated and settled, then measured like every row (the temporal rung
+/// after 16 still frames, as its ladder row is); the rung it is on at the end is named in
+/// the row.
+fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
+    use bevy_multilayer_ssao::{BudgetPhase, SsaoBudget, SsaoBudgetStatus};
+    let camera = run.camera.entity;
+    let mut budget_rows = Vec::new();
+    for (name, factor, base) in crate::configs::BUDGETS {
+        let Some(base_ms) = rows
+            .iter()
+            .find(|r| r.config == base && r.estimator == Estimator::Cosine)
+            .and_then(|r| r.gpu_ms)
+        else {
+            continue;
+        };
+        let budget_ms = factor * base_ms;
+        let mut spans = apply_method(
+            app,
+            camera,
+            &Method::Ours(MultiLayerSsao::BALANCED),
+            run.setup.radius,
+        );
+        app.world_mut()
+            .entity_mut(camera)
+            .insert((Msaa::Off, SsaoBudget::new(budget_ms as f32)));
+        // The calibration, then two windows for the controller's corrections.
+        for _ in 0..400 {
+            support::pump(app);
+            let status = app.world().get::<SsaoBudgetStatus>(camera).unwrap();
+            if status.phase() == BudgetPhase::Settled {
+                break;
+            }
+        }
+        for _ in 0..2 * (SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES + 4) {
+            support::pump(app);
+        }
+        spans.push(PREPASS_SPAN);
+        let mut measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
+        let prepass_ms = measured.span_ms.pop().flatten();
+        let gpu_ms = measured
+            .span_ms
+            .iter()
+            .flatten()
+            .copied()
+            .reduce(|a, b| a + b);
+        app.world_mut()
+            .entity_mut(camera)
+            .insert(bevy_multilayer_ssao::ResetAoHistory);
+        for _ in 1..16 {
+            support::pump(app);
+        }
+        let world = app.world();
+        let status = world.get::<SsaoBudgetStatus>(camera).unwrap();
+        let budget = world.get::<SsaoBudget>(camera).unwrap();
+        let rung = budget
+            .rung(status)
+            .map_or_else(|| "none".to_string(), |rung| rung.name.to_string());
+        let settings = world.get::<MultiLayerSsao>(camera).unwrap().clone();
+        let ao = support::read_r32(app, run.camera.capture.clone());
+        write_or_warn(images::write_ao_png(
+            &run.dir.join(format!("ao_{name}.png")),
+            run.size,
+            &ao,
+        ));
+        app.world_mut().entity_mut(camera).remove::<SsaoBudget>();
+        let columns = ConfigColumns::of(&Method::Ours(settings));
+        for ((estimator, reference), bands) in run.references.iter().zip(&run.bands) {
+            let metrics = metrics::compare(&ao, reference, bands);
+            budget_rows.push(Row {
+                scene: run.setup.name.clone(),
+                config: name.to_string(),
+                method: columns.method,
+                directions: columns.directions,
+                steps: columns.steps,
+                footprint: columns.footprint,
+                resolution: columns.resolution,
+                threshold: columns.threshold,
+                refined_fraction: None,
+                layers_in_use: None,
+                stage_ms: measured.span_ms.clone(),
+                prepass_ms,
+                fetches_per_pixel: None,
+                layers: columns.layers,
+                border: columns.border.clone(),
+                radius: run.setup.radius,
+                size: run.size,
+                gpu_ms,
+                metrics,
+                estimator: *estimator,
+                ao_estimator: columns.ao_estimator,
+                budget: Some((budget_ms, rung.clone())),
+            });
+        }
+        let m = &budget_rows[budget_rows.len() - run.references.len()].metrics;
+        println!(
+            "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung}",
+            gpu_ms.map_or_else(|| "-".into(), |g| format!("{g:.2}")),
+            m.rmse,
+        );
+    }
+    budget_rows
 }
 
 /// Writes the scene's strip, `strip.png`: no AO | Bevy SSAO High | ours (default preset) |
