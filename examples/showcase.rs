@@ -17,11 +17,13 @@
 //! dual threshold, `W` switches its window, `F` cycles the footprint clamp (none, 10 %,
 //! 5 %), `L` cycles the depth layers (1, 2, 3, 4, 8), `N` switches their automatic count (the
 //! layers being its maximum), `K` switches how they are captured (peeled, single pass), `T`
-//! switches temporal accumulation (16 frames), `B` switches the border (none, auto), `V`
+//! switches temporal accumulation (16 frames), `B` switches the border (none, auto), `G`
+//! steps through GPU-time budgets (none, 1, 2, 4, 8 ms: an `SsaoBudget` over the default
+//! ladder, which then sets the samples, resolution, estimator, layers and border), `V`
 //! cycles the debug views (AO alone, sample reach, refinement mask, each depth layer, each
 //! layer's facing, the border), `S` saves a screenshot, the arrow keys orbit the camera.
-//! The panel shows the settings, each stage's GPU time, the refined fraction and the AO's
-//! texture memory.
+//! The panel shows the settings, each stage's GPU time, the refined fraction, the AO's
+//! texture memory, and under a budget its rung and measured time.
 //!
 //! Options for both modes: `--scene NAME|flight_helmet|PATH.gltf|PATH.glb`, `--preset
 //! fast|balanced|quality`, `--radius R` (world units; a glTF scene defaults to 5 % of its
@@ -53,13 +55,16 @@ use bevy::{
 };
 use bevy_multilayer_ssao::{
     AoDebugView, AoResolution, AoTextureFormat, DepthLayers, LayerBorder, LayerCapture,
-    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, diagnostics,
+    MultiLayerSsao, MultiLayerSsaoPlugin, RefinementWindow, SsaoBudget, SsaoBudgetStatus,
+    diagnostics,
 };
 
 type Preset = (&'static str, MultiLayerSsao);
 
 /// The history length `T` and `--temporal` switch accumulation on with.
 const TEMPORAL_FRAMES: u32 = 16;
+/// The GPU-time budgets `G` steps through (ms), after none.
+const BUDGETS_MS: [f32; 4] = [1.0, 2.0, 4.0, 8.0];
 
 /// The dual-resolution thresholds `[` and `]` step through.
 const THRESHOLDS: [f32; 6] = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0];
@@ -188,6 +193,8 @@ struct Showcase {
     auto_layers: bool,
     /// [`MultiLayerSsao::temporal_frames`]: 0 (off) or [`TEMPORAL_FRAMES`].
     temporal_frames: u32,
+    /// `G`: an [`SsaoBudget`] of this many ms on our camera, over the default ladder.
+    budget_ms: Option<f32>,
     border: LayerBorder,
     split: Split,
     lighting: Lighting,
@@ -271,6 +278,7 @@ impl Showcase {
                 Some(other) => exit_with(&format!("--capture {other}: use peel or single-pass")),
             },
             auto_layers: support::has_flag("--auto-layers") || PRESETS[preset].1.layers.auto_count,
+            budget_ms: None,
             temporal_frames: if support::has_flag("--temporal") {
                 TEMPORAL_FRAMES
             } else {
@@ -544,9 +552,27 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
     entity.insert((showcase.lighting.ambient(), showcase.camera_msaa()));
     match mode {
         AoMode::Ours => {
+            let mut settings = showcase.settings();
+            match showcase.budget_ms {
+                Some(gpu_ms) => {
+                    // The budget owns the ladder's knobs: keep the rung it is on.
+                    if let (Some(budget), Some(status)) =
+                        (entity.get::<SsaoBudget>(), entity.get::<SsaoBudgetStatus>())
+                        && let Some(rung) = budget.rung(status)
+                    {
+                        rung.apply_to(&mut settings);
+                    }
+                    if entity.get::<SsaoBudget>().map(|b| b.gpu_ms) != Some(gpu_ms) {
+                        entity.insert(SsaoBudget::new(gpu_ms));
+                    }
+                }
+                None => {
+                    entity.remove::<SsaoBudget>();
+                }
+            }
             entity
                 .remove::<ScreenSpaceAmbientOcclusion>()
-                .insert(showcase.settings());
+                .insert(settings);
             // The debug view is a component of its own, inserted when it changes; a
             // camera without it shows the lit image.
             if showcase.debug_view == AoDebugView::None {
@@ -557,11 +583,16 @@ fn set_camera_ao(world: &mut World, camera: Entity, mode: AoMode, showcase: &Sho
         }
         AoMode::BevySsao => {
             entity
-                .remove::<(MultiLayerSsao, AoDebugView)>()
+                .remove::<(SsaoBudget, MultiLayerSsao, AoDebugView)>()
                 .insert(ScreenSpaceAmbientOcclusion::default());
         }
         AoMode::Off => {
-            entity.remove::<(MultiLayerSsao, AoDebugView, ScreenSpaceAmbientOcclusion)>();
+            entity.remove::<(
+                SsaoBudget,
+                MultiLayerSsao,
+                AoDebugView,
+                ScreenSpaceAmbientOcclusion,
+            )>();
         }
     }
 }
@@ -777,6 +808,12 @@ fn controls(
     if keys.just_pressed(KeyCode::KeyN) {
         showcase.auto_layers = !showcase.auto_layers;
     }
+    if keys.just_pressed(KeyCode::KeyG) {
+        showcase.budget_ms = match showcase.budget_ms {
+            None => Some(BUDGETS_MS[0]),
+            Some(ms) => BUDGETS_MS.iter().copied().find(|&next| next > ms),
+        };
+    }
     if keys.just_pressed(KeyCode::KeyT) {
         showcase.temporal_frames = if showcase.temporal_frames > 1 {
             0
@@ -910,6 +947,7 @@ type PanelCamera<'w, 's> = Query<
         &'static Camera,
         Option<&'static MultiLayerSsao>,
         Option<&'static AoDebugView>,
+        Option<(&'static SsaoBudget, &'static SsaoBudgetStatus)>,
     ),
     With<MainCamera>,
 >;
@@ -921,7 +959,7 @@ fn update_panel(
     cameras: PanelCamera,
     mut panel: Query<&mut Text, With<Panel>>,
 ) {
-    let Ok((camera, settings, debug_view)) = cameras.single() else {
+    let Ok((camera, settings, debug_view, budget)) = cameras.single() else {
         return;
     };
     // A camera without the component shows the lit image.
@@ -932,7 +970,7 @@ fn update_panel(
             .and_then(|d| d.smoothed())
             .map_or_else(|| "-".to_string(), |ms| format!("{ms:.2} ms"))
     };
-    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [N] auto layers  [K] capture  [B] border  [T] temporal  [V] debug view";
+    let keys = "[1-7] scene  [8] Flight Helmet  [Space] ours / Bevy SSAO / off  [C] split  [A] lighting  [P] preset  [+/-] radius  [S] screenshot  [arrows] orbit\n[R] resolution  [ and ] threshold  [W] window  [F] footprint  [L] layers  [N] auto layers  [K] capture  [B] border  [T] temporal  [G] GPU budget  [V] debug view";
     let scene = match showcase.split.right() {
         Some(right) => format!(
             "{}, split: {} left, {} right",
@@ -966,8 +1004,19 @@ fn update_panel(
                 LayerBorder::Auto => "auto".to_string(),
                 LayerBorder::Pixels(pixels) => format!("{pixels} px"),
             };
+            let budget = budget.map_or_else(String::new, |(budget, status)| {
+                format!(
+                    "budget {:.1} ms ({:?}): rung {}, measured {}\n",
+                    budget.gpu_ms,
+                    status.phase(),
+                    budget.rung(status).map_or("-", |rung| &rung.name),
+                    status
+                        .gpu_ms()
+                        .map_or_else(|| "-".into(), |ms| format!("{ms:.2} ms")),
+                )
+            });
             format!(
-                "scene: {scene}\nMultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}, temporal {}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, occlusion {}, upsample {}, refine {}, temporal {}, blur {}\n{keys}",
+                "scene: {scene}\n{budget}MultiLayerSsao {}: {} directions x {} steps, radius {:.3}, blur {}, footprint {footprint}, {} layers ({:?}{}), border {border}, temporal {}\n{:?}, refined {refined}, view {:?}, textures {memory}\nGPU: peel {}, downsample {}, occlusion {}, upsample {}, refine {}, temporal {}, blur {}\n{keys}",
                 PRESETS[showcase.preset].0,
                 s.directions,
                 s.steps,

@@ -79,6 +79,16 @@
 //!     mask, a depth layer, its facing or the border, for a camera with an
 //!     [`AoDebugView`] component.
 //!
+//! # A GPU-time budget
+//!
+//! [`SsaoBudget`] beside the component gives the camera the most accurate rung of a
+//! ladder of settings ([`SsaoBudget::LADDER`], or one of your own) whose AO fits a number
+//! of milliseconds on the GPU it runs on. Every stage that records a span in
+//! [`diagnostics::AO_SPANS`] also writes GPU timestamps into the camera's own query set
+//! (`src/budget/timing.rs`), read back a frame or two later; the controller in the main
+//! world (`src/budget/mod.rs`) calibrates the ladder once, then steps down and up it
+//! from medians of windows of frames, and [`SsaoBudgetStatus`] says where it stands.
+//!
 //! # Requirements and limits
 //!
 //! - The camera needs the depth and normal prepasses, which the component adds. Without

@@ -15,6 +15,7 @@
 //! | [`HalfLayersWritten`] | `downsample`, when it writes the layers' half-resolution copy | the occlusion stage (`Half`, `Dual`) |
 //! | [`RefineList`] | `upsample` (the buffer, and the pixels it lists) | the occlusion stage's refinement, `refined_fraction` |
 //! | [`AccumulatedHistory`] | `temporal` (the history texture it writes this frame) | `blur`, which narrows where the history is long |
+//! | `StageTimer` (in `budget/timing.rs`, with the budget's other render-world parts) | `budget` (for a camera under an `SsaoBudget`) | every stage that records a span in `AO_SPANS`, which writes its timestamps into it |
 
 use bevy::{
     prelude::*,

@@ -52,7 +52,9 @@
 //! Writes `tradeoff.csv`, `report.md`, `pareto.png` and, per scene, the AO images
 //! (`<scene>/ao_<config>.png`, 16-bit, 65535 = unoccluded), the references
 //! (`<scene>/reference_<estimator>.png`), the sky mask (`<scene>/sky.png`) and an image
-//! strip (`<scene>/strip.png`: no AO, Bevy SSAO High, ours, reference, error heat map).
+//! strip (`<scene>/strip.png`: no AO, Bevy SSAO High, ours, reference, error heat map);
+//! with the `budget` group, `<scene>/budget_strip.png` (the AO under each budget, smallest
+//! first, then the reference).
 //!
 //! `tradeoff.csv` has one line per scene, configuration and reference (`estimator`:
 //! `cosine` or `hbao`). After `device` come, appended so that readers of the earlier

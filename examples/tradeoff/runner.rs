@@ -662,6 +662,7 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
     use bevy_multilayer_ssao::{BudgetPhase, SsaoBudget, SsaoBudgetStatus};
     let camera = run.camera.entity;
     let mut budget_rows = Vec::new();
+    let mut budget_ao = Vec::new();
     for (name, factor, base) in crate::configs::BUDGETS {
         let Some(base_ms) = rows
             .iter()
@@ -712,6 +713,7 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
         let rung = budget
             .rung(status)
             .map_or_else(|| "none".to_string(), |rung| rung.name.to_string());
+        let own_ms = status.gpu_ms();
         let settings = world.get::<MultiLayerSsao>(camera).unwrap().clone();
         let ao = support::read_r32(app, run.camera.capture.clone());
         write_or_warn(images::write_ao_png(
@@ -719,6 +721,7 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
             run.size,
             &ao,
         ));
+        budget_ao.push(images::ao_to_rgba(&ao));
         app.world_mut().entity_mut(camera).remove::<SsaoBudget>();
         let columns = ConfigColumns::of(&Method::Ours(settings));
         for ((estimator, reference), bands) in run.references.iter().zip(&run.bands) {
@@ -750,10 +753,23 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
         }
         let m = &budget_rows[budget_rows.len() - run.references.len()].metrics;
         println!(
-            "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung}",
+            "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung} (its own median {})",
             gpu_ms.map_or_else(|| "-".into(), |g| format!("{g:.2}")),
             m.rmse,
+            own_ms.map_or_else(|| "-".into(), |g| format!("{g:.2} ms")),
         );
+    }
+    // `budget_strip.png`: the AO under each budget, from the smallest, then the reference.
+    if !budget_ao.is_empty() {
+        let reference = images::ao_to_rgba(&run.cosine().ao);
+        let mut panels: Vec<&[[u8; 4]]> = budget_ao.iter().map(Vec::as_slice).collect();
+        panels.push(&reference);
+        let (strip_size, strip) = images::strip(run.size, &panels);
+        write_or_warn(images::write_rgb_png(
+            &run.dir.join("budget_strip.png"),
+            strip_size,
+            &strip,
+        ));
     }
     budget_rows
 }

@@ -11,7 +11,7 @@ mod timing;
 use std::borrow::Cow;
 
 use bevy::{
-    core_pipeline::schedule::Core3d,
+    core_pipeline::{Core3dSystems, schedule::Core3d},
     ecs::lifecycle::HookContext,
     ecs::world::DeferredWorld,
     prelude::*,
@@ -432,7 +432,7 @@ impl Plugin for BudgetPlugin {
                 Core3d,
                 timing::resolve_stage_times
                     .after(MultiLayerSsaoSystems::Blur)
-                    .before(bevy::core_pipeline::Core3dSystems::MainPass),
+                    .before(Core3dSystems::MainPass),
             );
         app.insert_resource(measured)
             .insert_resource(StageTimingSupport { timestamps });
@@ -908,6 +908,50 @@ mod tests {
         let budget = SsaoBudget::new(100.0);
         let (status, _) = simulate(&budget, 200, |frame, rung| doubling(frame, rung, 1.0));
         assert_eq!(status.rung(), Some(4));
+    }
+
+    /// The controller writes the first rung's knobs when the budget is added, keeps the
+    /// user's other fields, and removing the budget puts the user's knobs back.
+    #[test]
+    fn removing_the_budget_puts_the_knobs_back() {
+        use bevy::ecs::system::RunSystemOnce;
+        let mut world = World::new();
+        world.insert_resource(StageTimingSupport { timestamps: true });
+        world.insert_resource(MeasuredStageTimes::default());
+        let mine = MultiLayerSsao {
+            radius: 3.0,
+            ..MultiLayerSsao::QUALITY
+        };
+        let camera = world.spawn((mine.clone(), SsaoBudget::new(1.0))).id();
+        world.run_system_once(run_budgets).unwrap();
+        let calibrating = world.get::<MultiLayerSsao>(camera).unwrap().clone();
+        assert!(SsaoBudget::LADDER[0].is_applied_to(&calibrating));
+        assert_eq!(calibrating.radius, 3.0);
+        let status = world.get::<SsaoBudgetStatus>(camera).unwrap();
+        assert_eq!(status.phase(), BudgetPhase::Calibrating);
+        assert_eq!(status.rung(), Some(0));
+        world.entity_mut(camera).remove::<SsaoBudget>();
+        assert_eq!(world.get::<MultiLayerSsao>(camera), Some(&mine));
+    }
+
+    /// Without timestamps the settings stay as they are.
+    #[test]
+    fn without_timestamps_the_settings_stay() {
+        use bevy::ecs::system::RunSystemOnce;
+        let mut world = World::new();
+        world.insert_resource(StageTimingSupport { timestamps: false });
+        let camera = world
+            .spawn((MultiLayerSsao::QUALITY, SsaoBudget::new(1.0)))
+            .id();
+        for _ in 0..3 {
+            world.run_system_once(run_budgets).unwrap();
+        }
+        assert_eq!(
+            world.get::<MultiLayerSsao>(camera),
+            Some(&MultiLayerSsao::QUALITY)
+        );
+        let status = world.get::<SsaoBudgetStatus>(camera).unwrap();
+        assert_eq!(status.phase(), BudgetPhase::Unmeasured);
     }
 
     #[test]

@@ -2,10 +2,16 @@
 //!
 //! Bevy's render diagnostics sum a span over every camera that records it, so a camera's
 //! own time cannot be read from them. A camera under a budget gets a [`StageTimer`]
-//! instead: each stage writes a timestamp where it begins and where it ends (beside its
+//! instead: each stage writes a timestamp where it begins and where it ends (inside its
 //! diagnostics span), the pairs are resolved after the last stage, copied into a small
 //! readback, and a frame or two later the sum of the pairs reaches the main world tagged
-//! with the rung it was measured on.
+//! with the rung it was measured on. Timestamps around the whole chain instead would also
+//! count whatever other plugins' systems run between the prepass and the main pass.
+//!
+//! On a software rasterizer (lavapipe) each timestamp flushes the work queued before it,
+//! so under a budget Bevy's own spans of the camera's stages read higher (the flushes of
+//! the pairs land in them); the pairs themselves read what the stages read without a
+//! budget (BENCHMARKS.md, "GPU-time budget").
 
 use std::sync::{
     Arc, Mutex,
