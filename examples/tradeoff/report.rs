@@ -735,20 +735,25 @@ fn write_gpu_budget_table(md: &mut String, rows: &[Row]) {
         md,
         "Per scene, the default preset under `SsaoBudget::new(budget)` over `SsaoBudget::LADDER`, at `fast`'s, \
          `balanced`'s and 3 × `balanced`'s GPU time in this run: the rung it settled on (after its calibration and two \
-         windows), its GPU time and RMSE measured like every row (a temporal rung after 16 still frames), against the \
-         row of ours in this run with the lowest RMSE among those whose GPU time is at most the budget. \
-         RMSE given up: the budget's RMSE minus that row's (0 where the budget chose it; negative where the budget's \
-         rung was measured faster than its own row, and so fit where the row did not). GPU times are single runs.\n"
+         windows), its RMSE measured like every row (a temporal rung after 16 still frames), against the row of ours in \
+         this run with the lowest RMSE among those whose GPU time is at most the budget. RMSE given up: the budget's \
+         RMSE minus that row's (0 where the budget chose it; negative where the budget's rung fit by its own timer \
+         where the row did not). `own ms`: the budget's own median on its rung (`SsaoBudgetStatus::gpu_ms`, its \
+         per-stage timestamps), what it compares with the budget; `spans ms`: the stages' diagnostics spans in the \
+         same frames, which the budget's extra timestamps perturb on a software rasterizer. `rungs (own ms)`: each \
+         rung's last median by the budget's timer. GPU times are single runs, so a budget equal to a row's time \
+         falls on either side of it.\n"
     );
     let _ = writeln!(
         md,
-        "| scene | budget | budget ms | rung | GPU ms | RMSE | best row within the budget | its GPU ms | its RMSE | RMSE given up |"
+        "| scene | budget | budget ms | rung | own ms | spans ms | RMSE | best row within the budget | its GPU ms | its RMSE | RMSE given up | rungs (own ms) |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for row in budget_rows {
-        let Some((budget_ms, rung)) = &row.budget else {
+        let Some(choice) = &row.budget else {
             continue;
         };
+        let budget_ms = &choice.budget_ms;
         let best = cosine
             .iter()
             .filter(|r| {
@@ -760,9 +765,11 @@ fn write_gpu_budget_table(md: &mut String, rows: &[Row]) {
         let ms = |v: Option<f64>| v.map_or_else(|| "–".into(), |v| format!("{v:.2}"));
         let _ = writeln!(
             md,
-            "| {} | {} | {budget_ms:.2} | {rung} | {} | {:.4} | {} | {} | {} | {} |",
+            "| {} | {} | {budget_ms:.2} | {} | {} | {} | {:.4} | {} | {} | {} | {} | {} |",
             row.scene,
             row.config,
+            choice.rung,
+            ms(choice.own_ms),
             ms(row.gpu_ms),
             row.metrics.rmse,
             best.map_or_else(|| "none".into(), |b| b.config.clone()),
@@ -772,6 +779,7 @@ fn write_gpu_budget_table(md: &mut String, rows: &[Row]) {
                 || "–".into(),
                 |b| format!("{:+.4}", row.metrics.rmse - b.metrics.rmse)
             ),
+            choice.rungs_ms,
         );
     }
 }

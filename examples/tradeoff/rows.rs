@@ -50,8 +50,22 @@ pub(crate) struct Row {
     pub(crate) estimator: Estimator,
     /// Our [`OcclusionEstimator::name`], or [`BEVY_AO_ESTIMATOR`].
     pub(crate) ao_estimator: &'static str,
-    /// A budget row's budget in ms and the rung it was on when measured.
-    pub(crate) budget: Option<(f64, String)>,
+    /// A budget row's budget and what the budget chose and measured.
+    pub(crate) budget: Option<BudgetChoice>,
+}
+
+/// What an `SsaoBudget` chose on a budget row.
+#[derive(Clone)]
+pub(crate) struct BudgetChoice {
+    /// The budget, ms.
+    pub(crate) budget_ms: f64,
+    /// The rung it was on when the row was measured.
+    pub(crate) rung: String,
+    /// Its own median (`SsaoBudgetStatus::gpu_ms`, its per-stage timestamps), ms.
+    pub(crate) own_ms: Option<f64>,
+    /// Each rung's last median by the budget's own timestamps (its calibration, unless
+    /// a later window measured the rung again), `name ms` joined by ` · `.
+    pub(crate) rungs_ms: String,
 }
 
 /// The stages that capture the depth layers: the reach bounds, the peel (or the single
@@ -75,7 +89,7 @@ impl Row {
     }
 }
 
-const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel,budget_ms,budget_rung";
+const CSV_HEADER: &str = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel,budget_ms,budget_rung,budget_own_ms";
 
 fn opt<T: std::fmt::Display>(value: Option<T>) -> String {
     value.map_or_else(String::new, |v| v.to_string())
@@ -117,8 +131,12 @@ fn csv_line(row: &Row, device: &str) -> String {
             .map_or_else(String::new, |g| format!("{g:.3}")),
         row.fetches_per_pixel
             .map_or_else(String::new, |n| format!("{n:.2}")),
-        opt(row.budget.as_ref().map(|(ms, _)| format!("{ms:.3}"))),
-        opt(row.budget.as_ref().map(|(_, rung)| rung.clone())),
+        opt(row.budget.as_ref().map(|b| format!("{:.3}", b.budget_ms))),
+        opt(row.budget.as_ref().map(|b| b.rung.clone())),
+        opt(row.budget
+            .as_ref()
+            .and_then(|b| b.own_ms)
+            .map(|ms| format!("{ms:.3}"))),
     ]
     .join(",")
 }

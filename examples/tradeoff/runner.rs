@@ -23,7 +23,7 @@ use bevy_multilayer_ssao::{
 use crate::{
     args::{Args, usage},
     configs::{BALANCED, BEVY_HIGH, Config, Method, Role},
-    rows::{BEVY_AO_ESTIMATOR, Row},
+    rows::{BEVY_AO_ESTIMATOR, BudgetChoice, Row},
     scenes, support,
 };
 
@@ -713,7 +713,17 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
         let rung = budget
             .rung(status)
             .map_or_else(|| "none".to_string(), |rung| rung.name.to_string());
-        let own_ms = status.gpu_ms();
+        let own_ms = status.gpu_ms().map(f64::from);
+        let rungs_ms = budget
+            .ladder
+            .iter()
+            .enumerate()
+            .map(|(index, rung)| match status.rung_gpu_ms(index) {
+                Some(ms) => format!("{} {ms:.2}", rung.name),
+                None => format!("{} –", rung.name),
+            })
+            .collect::<Vec<_>>()
+            .join(" · ");
         let settings = world.get::<MultiLayerSsao>(camera).unwrap().clone();
         let ao = support::read_r32(app, run.camera.capture.clone());
         write_or_warn(images::write_ao_png(
@@ -748,12 +758,17 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
                 metrics,
                 estimator: *estimator,
                 ao_estimator: columns.ao_estimator,
-                budget: Some((budget_ms, rung.clone())),
+                budget: Some(BudgetChoice {
+                    budget_ms,
+                    rung: rung.clone(),
+                    own_ms,
+                    rungs_ms: rungs_ms.clone(),
+                }),
             });
         }
         let m = &budget_rows[budget_rows.len() - run.references.len()].metrics;
         println!(
-            "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung} (its own median {})",
+            "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung} (its own median {}; rungs {rungs_ms})",
             gpu_ms.map_or_else(|| "-".into(), |g| format!("{g:.2}")),
             m.rmse,
             own_ms.map_or_else(|| "-".into(), |g| format!("{g:.2} ms")),
