@@ -738,8 +738,8 @@ fn write_gpu_budget_table(md: &mut String, rows: &[Row]) {
          windows), its RMSE measured like every row (a temporal rung after 16 still frames), against the row of ours in \
          this run with the lowest RMSE among those whose GPU time is at most the budget. RMSE given up: the budget's \
          RMSE minus that row's (0 where the budget chose it; negative where the budget's rung fit by its own timer \
-         where the row did not). `own ms`: the budget's own median on its rung (`SsaoBudgetStatus::gpu_ms`, its \
-         per-stage timestamps), what it compares with the budget; `spans ms`: the stages' diagnostics spans in the \
+         where the row did not). `own ms`: the last median the budget's own timer (per-stage timestamps) measured \
+         on that rung, what it compares with the budget; `spans ms`: the stages' diagnostics spans in the \
          same frames, which the budget's extra timestamps perturb on a software rasterizer. `rungs (own ms)`: each \
          rung's last median by the budget's timer. GPU times are single runs, so a budget equal to a row's time \
          falls on either side of it.\n"

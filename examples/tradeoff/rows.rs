@@ -61,7 +61,7 @@ pub(crate) struct BudgetChoice {
     pub(crate) budget_ms: f64,
     /// The rung it was on when the row was measured.
     pub(crate) rung: String,
-    /// Its own median (`SsaoBudgetStatus::gpu_ms`, its per-stage timestamps), ms.
+    /// The last median its own timer (per-stage timestamps) measured on that rung, ms.
     pub(crate) own_ms: Option<f64>,
     /// Each rung's last median by the budget's own timestamps (its calibration, unless
     /// a later window measured the rung again), `name ms` joined by ` · `.
@@ -133,7 +133,8 @@ fn csv_line(row: &Row, device: &str) -> String {
             .map_or_else(String::new, |n| format!("{n:.2}")),
         opt(row.budget.as_ref().map(|b| format!("{:.3}", b.budget_ms))),
         opt(row.budget.as_ref().map(|b| b.rung.clone())),
-        opt(row.budget
+        opt(row
+            .budget
             .as_ref()
             .and_then(|b| b.own_ms)
             .map(|ms| format!("{ms:.3}"))),

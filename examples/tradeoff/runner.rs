@@ -693,6 +693,16 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
             support::pump(app);
         }
         spans.push(PREPASS_SPAN);
+        let rung_name = |app: &App| {
+            let world = app.world();
+            let status = world.get::<SsaoBudgetStatus>(camera).unwrap();
+            let budget = world.get::<SsaoBudget>(camera).unwrap();
+            let name = budget
+                .rung(status)
+                .map_or_else(|| "none".to_string(), |rung| rung.name.to_string());
+            (name, status.rung_changes())
+        };
+        let (rung_before, changes_before) = rung_name(app);
         let mut measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
         let prepass_ms = measured.span_ms.pop().flatten();
         let gpu_ms = measured
@@ -707,13 +717,21 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
         for _ in 1..16 {
             support::pump(app);
         }
+        // A change of rung while the row was measured shows as both rungs: its time and AO
+        // may be either's.
+        let rung = match rung_name(app) {
+            (after, changes) if changes == changes_before => after,
+            (after, _) => format!("{rung_before}→{after}"),
+        };
         let world = app.world();
         let status = world.get::<SsaoBudgetStatus>(camera).unwrap();
         let budget = world.get::<SsaoBudget>(camera).unwrap();
-        let rung = budget
-            .rung(status)
-            .map_or_else(|| "none".to_string(), |rung| rung.name.to_string());
-        let own_ms = status.gpu_ms().map(f64::from);
+        // The last median measured on the rung it is on (`gpu_ms` may be the rung it
+        // just left).
+        let own_ms = status
+            .rung()
+            .and_then(|index| status.rung_gpu_ms(index))
+            .map(f64::from);
         let rungs_ms = budget
             .ladder
             .iter()
@@ -768,7 +786,7 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
         }
         let m = &budget_rows[budget_rows.len() - run.references.len()].metrics;
         println!(
-            "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung} (its own median {}; rungs {rungs_ms})",
+            "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung} (by its own timer {}; rungs {rungs_ms})",
             gpu_ms.map_or_else(|| "-".into(), |g| format!("{g:.2}")),
             m.rmse,
             own_ms.map_or_else(|| "-".into(), |g| format!("{g:.2} ms")),

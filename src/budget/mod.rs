@@ -129,8 +129,8 @@ impl BudgetRung {
 /// again by stepping up once, and any rung above that is predicted not to fit is tried
 /// after [`PROBE_WINDOWS`](Self::PROBE_WINDOWS) windows, then after exponentially longer
 /// intervals while it keeps failing. The margin between stepping up and stepping down is
-/// the hysteresis that keeps it from oscillating; a change of rung restarts the window. The rung and the
-/// times are in [`SsaoBudgetStatus`].
+/// the hysteresis that keeps it from oscillating; a change of rung restarts the window.
+/// The rung and the times are in [`SsaoBudgetStatus`].
 ///
 /// Times reach the CPU a frame or two late, and a frame whose layers or AO pipeline are
 /// not ready yet is not counted, so a calibration takes about
