@@ -197,6 +197,11 @@ impl SsaoBudget {
     /// [`MultiLayerSsao::QUALITY`] is not a rung: `temporal` is faster (3.2 × against
     /// 15 ×) and more accurate (0.62 against 0.67) on that front. For a camera that
     /// rarely rests, a ladder of your own can end with it.
+    ///
+    /// The order is the median scene's, not every scene's: on some content a later rung
+    /// is less accurate than an earlier one (on the Flight Helmet every layered rung is
+    /// less accurate than `balanced`; BENCHMARKS.md, "GPU-time budget"). For such content
+    /// give the budget a ladder of your own ([`with_ladder`](Self::with_ladder)).
     pub const LADDER: [BudgetRung; 5] = [
         BudgetRung::new("fast", MultiLayerSsao::FAST),
         BudgetRung::new("balanced", MultiLayerSsao::BALANCED),

@@ -163,12 +163,13 @@ impl StageSpan<'_> {
     }
 }
 
+/// The 3D cameras, with their budget's status where they have one.
+type BudgetedCameras<'w, 's> =
+    Query<'w, 's, (RenderEntity, Option<&'static super::SsaoBudgetStatus>), With<Camera3d>>;
+
 /// Extraction: tags the render entity of every camera whose budget measures with the
 /// generation of its settings; takes the tag from the others.
-pub(crate) fn extract_timed_views(
-    mut commands: Commands,
-    cameras: Extract<Query<(RenderEntity, Option<&super::SsaoBudgetStatus>), With<Camera3d>>>,
-) {
+pub(crate) fn extract_timed_views(mut commands: Commands, cameras: Extract<BudgetedCameras>) {
     for (render, status) in &cameras {
         let Ok(mut entity) = commands.get_entity(render) else {
             continue;
