@@ -573,14 +573,7 @@ fn run_config(
             support::pump(app);
         }
     }
-    let prepass_ms = measured.span_ms.pop().flatten();
-    // The stages the mode does not run have no time; none at all means no timestamps.
-    let gpu_ms = measured
-        .span_ms
-        .iter()
-        .flatten()
-        .copied()
-        .reduce(|a, b| a + b);
+    let (prepass_ms, gpu_ms) = prepass_and_total(&mut measured);
     let stage_ms = match &config.method {
         Method::Ours(_) => measured.span_ms.clone(),
         Method::Bevy(_) => Vec::new(),
@@ -612,34 +605,20 @@ fn run_config(
     } else if config.name == BEVY_HIGH {
         strip_images.lit_bevy = Some(support::read_color(app, run.camera.target.clone()));
     }
-    let mut rows = Vec::new();
-    for ((estimator, reference), bands) in run.references.iter().zip(&run.bands) {
-        let metrics = metrics::compare(&ao, reference, bands);
-        rows.push(Row {
-            scene: run.setup.name.clone(),
+    let rows = rows_against_references(
+        run,
+        &ao,
+        &RowParts {
             config: config.name.clone(),
-            method: columns.method,
-            directions: columns.directions,
-            steps: columns.steps,
-            footprint: columns.footprint,
-            resolution: columns.resolution,
-            threshold: columns.threshold,
+            columns,
             refined_fraction,
             layers_in_use,
-            stage_ms: stage_ms.clone(),
+            stage_ms,
             prepass_ms,
-            fetches_per_pixel: None,
-            layers: columns.layers,
-            border: columns.border.clone(),
-            radius: run.setup.radius,
-            size: run.size,
             gpu_ms,
-            metrics,
-            estimator: *estimator,
-            ao_estimator: columns.ao_estimator,
             budget: None,
-        });
-    }
+        },
+    );
     // The row against the cosine-weighted reference, the first.
     let m = &rows[0].metrics;
     println!(
@@ -651,6 +630,66 @@ fn run_config(
         m.ssim
     );
     rows
+}
+
+/// Takes the prepass's span off the end of `measured` (where the callers put it), and
+/// returns its time and the sum of the rest. The stages a mode does not run have no time;
+/// none at all means no timestamps.
+fn prepass_and_total(measured: &mut support::Measurement) -> (Option<f64>, Option<f64>) {
+    let prepass_ms = measured.span_ms.pop().flatten();
+    let total = measured
+        .span_ms
+        .iter()
+        .flatten()
+        .copied()
+        .reduce(|a, b| a + b);
+    (prepass_ms, total)
+}
+
+/// What a configuration's rows share: all but the reference and the metrics against it.
+struct RowParts {
+    config: String,
+    columns: ConfigColumns,
+    refined_fraction: Option<f64>,
+    layers_in_use: Option<f64>,
+    stage_ms: Vec<Option<f64>>,
+    prepass_ms: Option<f64>,
+    gpu_ms: Option<f64>,
+    budget: Option<BudgetChoice>,
+}
+
+/// One row per reference of `run`, with `ao`'s metrics against it (the cosine-weighted
+/// reference's first).
+fn rows_against_references(run: &SceneRun<'_>, ao: &[f32], parts: &RowParts) -> Vec<Row> {
+    let columns = &parts.columns;
+    run.references
+        .iter()
+        .zip(&run.bands)
+        .map(|((estimator, reference), bands)| Row {
+            scene: run.setup.name.clone(),
+            config: parts.config.clone(),
+            method: columns.method,
+            directions: columns.directions,
+            steps: columns.steps,
+            footprint: columns.footprint,
+            resolution: columns.resolution,
+            threshold: columns.threshold,
+            refined_fraction: parts.refined_fraction,
+            layers_in_use: parts.layers_in_use,
+            stage_ms: parts.stage_ms.clone(),
+            prepass_ms: parts.prepass_ms,
+            fetches_per_pixel: None,
+            layers: columns.layers,
+            border: columns.border.clone(),
+            radius: run.setup.radius,
+            size: run.size,
+            gpu_ms: parts.gpu_ms,
+            metrics: metrics::compare(ao, reference, bands),
+            estimator: *estimator,
+            ao_estimator: columns.ao_estimator,
+            budget: parts.budget.clone(),
+        })
+        .collect()
 }
 
 /// The budget rows ([`BUDGETS`](crate::configs::BUDGETS)): the default preset under an
@@ -704,13 +743,7 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
         };
         let (rung_before, changes_before) = rung_name(app);
         let mut measured = support::measure(app, &spans, WARMUP_FRAMES, MEASURED_FRAMES);
-        let prepass_ms = measured.span_ms.pop().flatten();
-        let gpu_ms = measured
-            .span_ms
-            .iter()
-            .flatten()
-            .copied()
-            .reduce(|a, b| a + b);
+        let (prepass_ms, gpu_ms) = prepass_and_total(&mut measured);
         app.world_mut()
             .entity_mut(camera)
             .insert(bevy_multilayer_ssao::ResetAoHistory);
@@ -752,38 +785,25 @@ fn run_budgets(app: &mut App, run: &SceneRun<'_>, rows: &[Row]) -> Vec<Row> {
         budget_ao.push(images::ao_to_rgba(&ao));
         app.world_mut().entity_mut(camera).remove::<SsaoBudget>();
         let columns = ConfigColumns::of(&Method::Ours(settings));
-        for ((estimator, reference), bands) in run.references.iter().zip(&run.bands) {
-            let metrics = metrics::compare(&ao, reference, bands);
-            budget_rows.push(Row {
-                scene: run.setup.name.clone(),
+        budget_rows.extend(rows_against_references(
+            run,
+            &ao,
+            &RowParts {
                 config: name.to_string(),
-                method: columns.method,
-                directions: columns.directions,
-                steps: columns.steps,
-                footprint: columns.footprint,
-                resolution: columns.resolution,
-                threshold: columns.threshold,
+                columns,
                 refined_fraction: None,
                 layers_in_use: None,
                 stage_ms: measured.span_ms.clone(),
                 prepass_ms,
-                fetches_per_pixel: None,
-                layers: columns.layers,
-                border: columns.border.clone(),
-                radius: run.setup.radius,
-                size: run.size,
                 gpu_ms,
-                metrics,
-                estimator: *estimator,
-                ao_estimator: columns.ao_estimator,
                 budget: Some(BudgetChoice {
                     budget_ms,
                     rung: rung.clone(),
                     own_ms,
                     rungs_ms: rungs_ms.clone(),
                 }),
-            });
-        }
+            },
+        ));
         let m = &budget_rows[budget_rows.len() - run.references.len()].metrics;
         println!(
             "  {name:22} gpu {:>9} ms  rmse {:.4}  budget {budget_ms:.2} ms: {rung} (by its own timer {}; rungs {rungs_ms})",

@@ -326,6 +326,8 @@ pub struct SsaoBudgetStatus {
     gpu_ms: Option<f32>,
     rung_gpu_ms: Vec<Option<f32>>,
     rung_changes: u32,
+    last_frame_ms: Option<f32>,
+    frames_measured: u64,
     controller: Controller,
 }
 
@@ -350,6 +352,19 @@ impl SsaoBudgetStatus {
     /// The last median measured on rung `index`, in milliseconds (what the load was then).
     pub fn rung_gpu_ms(&self, index: usize) -> Option<f32> {
         self.rung_gpu_ms.get(index).copied().flatten()
+    }
+
+    /// The GPU time of the camera's AO stages in the latest frame measured, in
+    /// milliseconds: a frame or two old, and not of the frames just after a change of rung
+    /// (see [`SsaoBudget::SETTLE_FRAMES`]).
+    pub fn last_frame_ms(&self) -> Option<f32> {
+        self.last_frame_ms
+    }
+
+    /// How many frames have been measured since the budget was added; a new
+    /// [`last_frame_ms`](Self::last_frame_ms) arrives when it changes.
+    pub fn frames_measured(&self) -> u64 {
+        self.frames_measured
     }
 
     /// How many times the budget has changed the camera's rung since it was added, the
@@ -553,12 +568,15 @@ fn start_calibration(
         .take()
         .unwrap_or_else(|| settings.clone());
     let rung_changes = status.rung_changes;
+    let frames_measured = status.frames_measured;
     *status = SsaoBudgetStatus {
         phase: BudgetPhase::Calibrating,
         rung: None,
         gpu_ms: None,
         rung_gpu_ms: vec![None; budget.ladder.len()],
         rung_changes,
+        last_frame_ms: None,
+        frames_measured,
         controller: Controller {
             ladder: budget.ladder.clone(),
             original: Some(original),
@@ -604,6 +622,8 @@ fn step(
             status.controller.settling -= 1;
         } else {
             status.controller.window.push(sample.gpu_ms);
+            status.last_frame_ms = Some(sample.gpu_ms);
+            status.frames_measured += 1;
         }
     }
     let needed = match status.phase {
@@ -805,21 +825,23 @@ mod tests {
         );
     }
 
+    /// A load 3 times heavier for frames 200 to 399 (a larger window), then as before.
+    fn threefold_from_200_to_400(frame: usize) -> f32 {
+        if (200..400).contains(&frame) {
+            3.0
+        } else {
+            1.0
+        }
+    }
+
     #[test]
     fn a_heavier_load_moves_down_and_a_lighter_one_back_up() {
         let budget = SsaoBudget::new(5.0);
         // Frames 200 to 399 are 3 times slower (a larger window), then the load returns.
         // (Both phases are shorter than the probe interval, which starts again at each
         // change of rung.)
-        let load = |frame: usize| {
-            if (200..400).contains(&frame) {
-                3.0
-            } else {
-                1.0
-            }
-        };
         let (_, rungs) = simulate(&budget, 600, |frame, rung| {
-            doubling(frame, rung, load(frame))
+            doubling(frame, rung, threefold_from_200_to_400(frame))
         });
         assert_eq!(rungs[199], 2);
         // Under 3× load rung 0 takes 3 ms and rung 1 6 ms: only rung 0 fits. The window
@@ -849,15 +871,8 @@ mod tests {
     fn a_ratio_measured_under_another_load_is_measured_again() {
         let budget = SsaoBudget::new(6.0);
         let per_load = [0.5, 1.5, 3.5, 7.5, 15.5];
-        let load = |frame: usize| {
-            if (200..400).contains(&frame) {
-                3.0
-            } else {
-                1.0
-            }
-        };
         let (_, rungs) = simulate(&budget, 600, |frame, rung| {
-            1.0 + per_load[rung] * load(frame)
+            1.0 + per_load[rung] * threefold_from_200_to_400(frame)
         });
         // 1×: 1.5, 2.5, 4.5, 8.5, 16.5 ms; 3×: 2.5, 5.5, 11.5, … ms.
         assert_eq!(rungs[199], 2);

@@ -1,11 +1,12 @@
-//! `SsaoBudget`: the rung it settles on against the rungs' times measured here with Bevy's
-//! own render diagnostics (not the budget's timestamps), how it follows the load, two
-//! cameras with two budgets, and a device without timestamps.
+//! `SsaoBudget`: the rung it settles on against the rungs' times measured here, one rung
+//! at a time, by the budget's own timestamps (on lavapipe Bevy's diagnostics spans read
+//! the layered rungs up to 1.5× apart from them, so they cannot say which rung a budget
+//! between two rungs must choose), how it follows the load, two cameras with two budgets,
+//! and a device without timestamps.
 
-use bevy::{diagnostic::DiagnosticsStore, prelude::*, render::render_resource::WgpuFeatures};
+use bevy::{prelude::*, render::render_resource::WgpuFeatures};
 use bevy_multilayer_ssao::{
     AoResolution, BudgetPhase, BudgetRung, MultiLayerSsao, SsaoBudget, SsaoBudgetStatus,
-    diagnostics::{AO_SPANS, elapsed_gpu_path},
 };
 
 use crate::{
@@ -30,12 +31,12 @@ pub fn disabled_features() -> Option<WgpuFeatures> {
 /// The viewport the rungs are timed at: small, as lavapipe is slow, but large enough that
 /// each rung's per-pixel work, not fixed costs, sets its time.
 const SIZE: UVec2 = UVec2::new(160, 90);
-/// Frames each rung is timed over: 49 runs of WINDOW_FRAMES consecutive frames.
+/// Frames each rung is timed over: 57 runs of CALIBRATION_FRAMES consecutive frames.
 const TIMED_FRAMES: usize = 64;
 
-/// A rung's time, measured by Bevy's render diagnostics: the median over frames of the
-/// sum of the AO spans, and the lowest and highest median of any WINDOW_FRAMES
-/// consecutive frames.
+/// A rung's time, measured by the budget's own timer (what the controller compares with
+/// the budget): the median over frames of the AO stages' time, and the lowest and highest
+/// median of any CALIBRATION_FRAMES consecutive frames.
 #[derive(Clone, Copy, Debug)]
 struct RungTime {
     median: f64,
@@ -53,61 +54,64 @@ fn spawn_scene(h: &mut Harness, size: UVec2) -> Entity {
     )
 }
 
-/// Per-frame AO time of `camera` on each rung of `ladder`, with no budget on it.
+/// Per-frame AO time of `camera` on each rung of `ladder`, each under a budget of that rung
+/// alone and larger than any time, so that the budget keeps the rung and times it with its
+/// own timestamps. (Bevy's diagnostics spans read the same stages differently on lavapipe,
+/// where the budget's extra timestamps change where queued work finishes: up to 1.5× apart
+/// for the layered rungs, BENCHMARKS.md, "GPU-time budget".)
 fn time_rungs(h: &mut Harness, camera: Entity, ladder: &[BudgetRung]) -> Vec<RungTime> {
     ladder
         .iter()
         .map(|rung| {
-            let mut settings = h.world_mut().get::<MultiLayerSsao>(camera).unwrap().clone();
-            rung.apply_to(&mut settings);
-            h.world_mut().entity_mut(camera).insert(settings);
-            time_current(h)
+            h.world_mut()
+                .entity_mut(camera)
+                .insert(SsaoBudget::with_ladder(
+                    *SsaoBudget::GPU_MS_RANGE.end(),
+                    vec![rung.clone()],
+                ));
+            h.step(1);
+            let frames_measured = |h: &mut Harness| {
+                h.world_mut()
+                    .get::<SsaoBudgetStatus>(camera)
+                    .unwrap()
+                    .frames_measured()
+            };
+            let mut seen = frames_measured(h);
+            let mut totals = Vec::new();
+            // A frame's time arrives a frame or two late; a few frames bring none.
+            for _ in 0..3 * TIMED_FRAMES {
+                h.step(1);
+                let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
+                if status.frames_measured() != seen {
+                    seen = status.frames_measured();
+                    totals.push(f64::from(status.last_frame_ms().unwrap()));
+                }
+                if totals.len() == TIMED_FRAMES {
+                    break;
+                }
+            }
+            h.world_mut().entity_mut(camera).remove::<SsaoBudget>();
+            assert!(
+                totals.len() >= TIMED_FRAMES / 2,
+                "{} frames timed of {TIMED_FRAMES} on {}",
+                totals.len(),
+                rung.name
+            );
+            range_of_medians(totals)
         })
         .collect()
 }
 
-/// The AO time of the scene's cameras (summed, if there are several) with their current
-/// settings, from the span histories of Bevy's render diagnostics.
-fn time_current(h: &mut Harness) -> RungTime {
-    let paths: Vec<_> = AO_SPANS.iter().map(|span| elapsed_gpu_path(span)).collect();
-    h.settle();
-    // Past the settle frames (the history reset, the textures made) and the diagnostics'
-    // latency.
-    h.step(SsaoBudget::SETTLE_FRAMES as u32 + 3);
-    let mut store = h.world_mut().resource_mut::<DiagnosticsStore>();
-    for path in &paths {
-        if let Some(diagnostic) = store.get_mut(path) {
-            diagnostic.clear_history();
-        }
-    }
-    h.step(TIMED_FRAMES as u32);
-    let store = h.world_mut().resource::<DiagnosticsStore>();
-    // Every span the settings record, records once a frame: sum them frame by frame from
-    // the latest.
-    let histories: Vec<Vec<f64>> = paths
-        .iter()
-        .filter_map(|path| store.get(path))
-        .map(|d| {
-            let mut values: Vec<f64> = d.values().copied().collect();
-            values.reverse();
-            values
-        })
-        .filter(|values| !values.is_empty())
-        .collect();
-    let frames = histories.iter().map(Vec::len).min().unwrap_or(0);
-    assert!(
-        frames >= TIMED_FRAMES / 2,
-        "{frames} frames timed of {TIMED_FRAMES}"
-    );
-    let totals: Vec<f64> = (0..frames)
-        .map(|frame| histories.iter().map(|h| h[frame]).sum())
-        .collect();
-    // Once settled, the controller compares medians of WINDOW_FRAMES frames with the
-    // budget: the range of every such median of consecutive frames is the noise a budget
-    // must stay clear of. (A calibration's shorter medians may stray further; the windows
-    // after it correct them, which the cases wait for.)
+/// The median of `totals` (per-frame times) and the range of its medians of
+/// CALIBRATION_FRAMES consecutive frames.
+fn range_of_medians(totals: Vec<f64>) -> RungTime {
+    // The calibration compares medians of CALIBRATION_FRAMES frames with the budget, and
+    // its choice stands: a rung it read over the budget is not stepped up to while its
+    // prediction is over the step-up margin. The range of every such median of
+    // consecutive frames is the noise a budget must stay clear of. (The windows after it
+    // compare longer medians, which stray less.)
     let medians: Vec<f64> = totals
-        .windows(SsaoBudget::WINDOW_FRAMES)
+        .windows(SsaoBudget::CALIBRATION_FRAMES)
         .map(|window| median(window.to_vec()))
         .collect();
     RungTime {
@@ -199,7 +203,7 @@ pub fn settles_on_the_most_accurate_rung_that_fits(h: &mut Harness) {
             "    {:<16} median {:.3} ms (medians of {} frames: {:.3}–{:.3})",
             rung.name,
             time.median,
-            SsaoBudget::WINDOW_FRAMES,
+            SsaoBudget::CALIBRATION_FRAMES,
             time.low,
             time.high
         );
@@ -259,14 +263,8 @@ pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
     // The chosen rung's time at 4× the pixels, to know the heavier load exceeds the
     // budget there.
     h.resize_target(camera, SIZE * 2);
-    let heavy = {
-        let mut settings = h.world_mut().get::<MultiLayerSsao>(camera).unwrap().clone();
-        ladder[expected].apply_to(&mut settings);
-        h.world_mut().entity_mut(camera).insert(settings);
-        let times = time_current(h);
-        h.resize_target(camera, SIZE);
-        times
-    };
+    let heavy = time_rungs(h, camera, std::slice::from_ref(&ladder[expected]))[0];
+    h.resize_target(camera, SIZE);
     assert!(
         expected >= 1,
         "the clear budget {budget:.3} ms is under rung 1's time, so no load can move the camera down: {times:#?}"

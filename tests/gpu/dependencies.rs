@@ -1,4 +1,5 @@
-//! What a game pays for: with default features, the crate brings Bevy and nothing else.
+//! What a game pays for: with default features, the crate brings Bevy and nothing that
+//! Bevy does not already compile.
 
 use std::process::Command;
 
@@ -6,8 +7,9 @@ use std::process::Command;
 const REFERENCE_ONLY: &[&str] = &["obvhs", "rayon", "png"];
 
 /// A throwaway game depending on this crate with default features, resolved offline
-/// against this checkout's lock file: the crate's normal dependencies there are Bevy
-/// alone, none of the reference's crates.
+/// against this checkout's lock file: the crate's normal dependencies there are Bevy and
+/// crates of Bevy's own tree at the version Bevy uses (`wgpu`, for the budget's
+/// timestamp queries, which Bevy does not re-export), none of the reference's crates.
 pub fn a_game_compiles_bevy_and_nothing_else_of_ours() {
     let manifest_dir = env!("CARGO_MANIFEST_DIR");
     let game = std::env::temp_dir().join(format!("mlssao-game-{}", std::process::id()));
@@ -30,31 +32,36 @@ pub fn a_game_compiles_bevy_and_nothing_else_of_ours() {
     )
     .unwrap();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let output = Command::new(cargo)
-        .args([
-            "tree",
-            "--offline",
-            "-e",
-            "normal",
-            "-p",
-            "bevy_multilayer_ssao",
-            "--depth",
-            "1",
-            "--prefix",
-            "none",
-            "-f",
-            "{p}",
-        ])
-        .current_dir(&game)
-        .output()
-        .expect("cargo did not start");
+    // `name vX.Y.Z` of `package` and of the crates below it, `depth` levels down.
+    let tree = |package: &str, depth: &str| {
+        let output = Command::new(&cargo)
+            .args([
+                "tree",
+                "--offline",
+                "-e",
+                "normal",
+                "-p",
+                package,
+                "--depth",
+                depth,
+                "--prefix",
+                "none",
+                "-f",
+                "{p}",
+            ])
+            .current_dir(&game)
+            .output()
+            .expect("cargo did not start");
+        assert!(
+            output.status.success(),
+            "cargo tree failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        String::from_utf8_lossy(&output.stdout).into_owned()
+    };
+    let stdout = tree("bevy_multilayer_ssao", "1");
+    let bevy_tree = tree("bevy", "999");
     let _ = std::fs::remove_dir_all(&game);
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "cargo tree failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     // The crate itself, then its direct dependencies.
     let crates: Vec<&str> = stdout
         .lines()
@@ -74,9 +81,20 @@ pub fn a_game_compiles_bevy_and_nothing_else_of_ours() {
         reference_only.is_empty(),
         "with default features a game also compiles {reference_only:?}"
     );
-    assert_eq!(
-        direct,
-        ["bevy"],
-        "with default features the crate depends on more than Bevy:\n{stdout}"
+    assert_eq!(direct.first(), Some(&"bevy"), "unexpected tree:\n{stdout}");
+    // Every other direct dependency at a name and version Bevy's own tree has.
+    let in_bevy: std::collections::HashSet<&str> = bevy_tree
+        .lines()
+        .map(|line| line.trim_end_matches(" (*)"))
+        .collect();
+    let beyond_bevy: Vec<&str> = stdout
+        .lines()
+        .skip(1)
+        .map(|line| line.trim_end_matches(" (*)"))
+        .filter(|package| !package.starts_with("bevy ") && !in_bevy.contains(package))
+        .collect();
+    assert!(
+        beyond_bevy.is_empty(),
+        "with default features the crate brings {beyond_bevy:?}, which Bevy does not:\n{stdout}"
     );
 }

@@ -464,7 +464,7 @@ pub fn tradeoff_tool_writes_the_csv(_h: &mut Harness) {
     let csv = std::fs::read_to_string(out.join("tradeoff.csv")).expect("no tradeoff.csv");
     let mut lines = csv.lines();
     let header = csv_fields(lines.next().unwrap());
-    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel";
+    let expected = "scene,config,method,layers,resolution,threshold,footprint,border,directions,steps,radius,width,height,gpu_ms,rmse,bias,ssim,p95,rmse_halo,rmse_border,rmse_hidden,refined_fraction,estimator,device,ao_estimator,capture_ms,prepass_ms,fetches_per_pixel,budget_ms,budget_rung,budget_own_ms";
     assert_eq!(header, csv_fields(expected));
     let rows: Vec<Vec<String>> = lines.map(csv_fields).collect();
     // Three configurations, each against both estimators.
