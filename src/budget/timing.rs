@@ -10,8 +10,9 @@
 //!
 //! On a software rasterizer (lavapipe) each timestamp flushes the work queued before it,
 //! so under a budget Bevy's own spans of the camera's stages read higher (the flushes of
-//! the pairs land in them); the pairs themselves read what the stages read without a
-//! budget (BENCHMARKS.md, "GPU-time budget").
+//! the pairs land in them); the pairs themselves stay closer to what the stages read
+//! without a budget (within −33 % to +64 % on the scenes of BENCHMARKS.md, "GPU-time
+//! budget").
 
 use std::sync::{
     Arc, Mutex,
