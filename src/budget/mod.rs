@@ -125,8 +125,8 @@ impl BudgetRung {
 /// times, measured when both last ran one after the other (calibration measures every
 /// adjacent pair), so a load that slows every rung alike (a larger window, a heavier
 /// scene) moves the camera without trying the rungs again; a ratio measured under a load
-/// [`STALE_FACTOR`](Self::STALE_FACTOR) times heavier than the current one is measured
-/// again by stepping up once, and any rung above that is predicted not to fit is tried
+/// [`STALE_FACTOR`](Self::STALE_FACTOR) times heavier than the current one (in two windows
+/// in a row) is measured again by stepping up once, and any rung above that is predicted not to fit is tried
 /// after [`PROBE_WINDOWS`](Self::PROBE_WINDOWS) windows, then after exponentially longer
 /// intervals while it keeps failing. The margin between stepping up and stepping down is
 /// the hysteresis that keeps it from oscillating; a change of rung restarts the window.
@@ -247,10 +247,17 @@ impl SsaoBudget {
     /// measured. Rungs do not all scale alike with the load (a half-resolution rung's fixed
     /// costs weigh more), so a ratio measured under a heavy load may keep the camera from
     /// stepping up once it is gone; with such a stale ratio the controller steps up
-    /// whenever the current rung fits within the margin, and the next window measures the
-    /// ratio anew. (Under a heavier load a ratio that is off shows at once: the rung it let
-    /// the camera step up to is over budget.)
+    /// whenever the current rung fits within the margin (in
+    /// [`STALE_WINDOWS`](Self::STALE_WINDOWS) windows in a row), and the next window
+    /// measures the ratio anew. (Under a heavier load a ratio that is off shows at once:
+    /// the rung it let the camera step up to is over budget.)
     pub const STALE_FACTOR: f32 = 1.5;
+    /// Windows in a row whose medians must find a ratio stale
+    /// ([`STALE_FACTOR`](Self::STALE_FACTOR)) before the rung above is tried: 2, so that
+    /// one window of fast frames on a noisy device (on lavapipe a rung's per-frame times
+    /// spread twofold between their 10th and 90th percentiles) does not send the camera up
+    /// and straight back down.
+    pub const STALE_WINDOWS: u32 = 2;
     /// Windows after which a rung predicted not to fit is tried anyway, while the current
     /// rung fits within the margin: 16 (about 5 s at 60 frames a second). A prediction may
     /// be stale in ways the [`STALE_FACTOR`](Self::STALE_FACTOR) does not catch; each try
@@ -414,6 +421,8 @@ struct Controller {
     probe_interval: u32,
     /// Whether the current rung was reached by such a try.
     probing: bool,
+    /// Windows in a row on the current rung that found the ratio to the rung above stale.
+    stale_windows: u32,
 }
 
 /// Whether the render world can time the stages, found in the plugin's `finish`.
@@ -600,6 +609,7 @@ fn go_to(
     status.rung_changes += 1;
     status.controller.settling = SsaoBudget::SETTLE_FRAMES;
     status.controller.window.clear();
+    status.controller.stale_windows = 0;
 }
 
 /// Takes this frame's samples of the current generation, and calibrates or steps once a
@@ -683,7 +693,12 @@ fn step(
         }
         Some(target)
     } else if rung + 1 < budget.ladder.len()
-        && fits_one_rung_up(status.controller.ratio[rung], median, gpu_ms)
+        && fits_one_rung_up(
+            status.controller.ratio[rung],
+            median,
+            gpu_ms,
+            &mut status.controller.stale_windows,
+        )
     {
         Some(rung + 1)
     } else if rung + 1 < budget.ladder.len()
@@ -713,15 +728,25 @@ fn step(
 /// Whether the rung above one whose window's median is `median` ms is to be tried under a
 /// budget of `gpu_ms`: its time predicted from `ratio` fits within the step-up margin; or,
 /// where the ratio was measured under a heavier load (the rung took more than
-/// [`SsaoBudget::STALE_FACTOR`] times `median` then) and this rung fits within the margin,
-/// to measure the ratio again.
-fn fits_one_rung_up(ratio: Option<(f32, f32)>, median: f32, gpu_ms: f32) -> bool {
+/// [`SsaoBudget::STALE_FACTOR`] times `median` then, in [`SsaoBudget::STALE_WINDOWS`]
+/// windows in a row, counted in `stale_windows`) and this rung fits within the margin, to
+/// measure the ratio again.
+fn fits_one_rung_up(
+    ratio: Option<(f32, f32)>,
+    median: f32,
+    gpu_ms: f32,
+    stale_windows: &mut u32,
+) -> bool {
     let margin = SsaoBudget::STEP_UP_MARGIN * gpu_ms;
     match ratio {
         Some((ratio, then)) if median * SsaoBudget::STALE_FACTOR >= then => {
+            *stale_windows = 0;
             median * ratio <= margin
         }
-        Some(_) => median <= margin,
+        Some(_) => {
+            *stale_windows += 1;
+            *stale_windows >= SsaoBudget::STALE_WINDOWS && median <= margin
+        }
         None => false,
     }
 }
@@ -881,6 +906,32 @@ mod tests {
         // over 0.85 × 6; the ratio is stale (2.5 against 5.5 ms), so rung 2 is tried,
         // and fits.
         assert!(rungs[500..].iter().all(|&r| r == 2), "{:?}", &rungs[400..]);
+    }
+
+    /// A ratio is found stale only in STALE_WINDOWS windows in a row: a burst of fast
+    /// frames too short to fill two windows' majorities leaves the camera where it is,
+    /// while a longer one measures the ratio again (a step up, over budget, and back).
+    #[test]
+    fn one_fast_window_does_not_find_a_ratio_stale() {
+        let budget = SsaoBudget::with_ladder(6.0, SsaoBudget::LADDER[..2].to_vec());
+        // Rung 0 takes 4 ms, 2 ms in a burst (under 4 / STALE_FACTOR, the time its ratio
+        // was measured at); rung 1 takes 12 ms, never within the budget.
+        let run = |burst: std::ops::Range<usize>| {
+            simulate(&budget, 250, |frame, rung| match rung {
+                0 if burst.contains(&frame) => 2.0,
+                0 => 4.0,
+                _ => 12.0,
+            })
+            .1
+        };
+        // 12 fast frames: a window's median (of 16) is fast with 9 of them, so at most one
+        // window is. The check ends before the first probe (PROBE_WINDOWS windows).
+        let rungs = run(100..112);
+        assert!(rungs[40..].iter().all(|&r| r == 0), "{:?}", &rungs[40..]);
+        // 48 fast frames fill at least two windows in a row.
+        let rungs = run(100..148);
+        assert!(rungs[100..200].contains(&1), "{:?}", &rungs[100..200]);
+        assert_eq!(rungs[249], 0);
     }
 
     /// A load that slows the upper rung fourfold and the lower one by less than the stale

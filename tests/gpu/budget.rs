@@ -28,20 +28,58 @@ pub fn disabled_features() -> Option<WgpuFeatures> {
     })
 }
 
-/// The viewport the rungs are timed at: small, as lavapipe is slow, but large enough that
-/// each rung's per-pixel work, not fixed costs, sets its time.
+/// The viewport of the ladders whose rungs lie far apart (and of the case without
+/// timestamps): small, as lavapipe is slow, but large enough that each rung's per-pixel
+/// work, not fixed costs, sets its time.
 const SIZE: UVec2 = UVec2::new(160, 90);
-/// Frames each rung is timed over: 57 runs of CALIBRATION_FRAMES consecutive frames.
+/// The viewport the default ladder's rungs are timed at: four times SIZE's pixels, for on
+/// lavapipe a frame's time spreads less the more work it holds (at 160×90 `fast`'s 90th
+/// percentile read up to 2.8× its median, closing the gap to `balanced`; at 480×270 a
+/// rung's 10th and 90th percentiles lay within −20 % and +30 % of its median).
+const LADDER_SIZE: UVec2 = UVec2::new(320, 180);
+/// Frames each rung is timed over: enough that the quantiles of [`RungTime`] (the 10th
+/// and 90th percentiles for the default calibration) are each the 7th frame from an end.
 const TIMED_FRAMES: usize = 64;
 
 /// A rung's time, measured by the budget's own timer (what the controller compares with
-/// the budget): the median over frames of the AO stages' time, and the lowest and highest
-/// median of any CALIBRATION_FRAMES consecutive frames.
+/// the budget): the median of its per-frame times, and the quantiles of them that a median
+/// of CALIBRATION_FRAMES frames stays within but for a chance of [`STRAY`] each side
+/// ([`stray_quantile`]).
 #[derive(Clone, Copy, Debug)]
 struct RungTime {
     median: f64,
     low: f64,
     high: f64,
+}
+
+/// The chance, on each side, that the calibration's median of a rung lies beyond the
+/// rung's [`RungTime`] range: small, for a budget placed clear of the ranges then decides
+/// the rung the calibration must choose.
+const STRAY: f64 = 0.005;
+
+/// The quantile `f` of per-frame times that a median of `n` frames drawn independently
+/// exceeds with a chance of at most [`STRAY`] (and, by symmetry, the quantile `1 − f`
+/// it falls under with the same chance).
+///
+/// A median of `n` frames over `x` needs its upper middle value, the `(n/2 + 1)`-th
+/// smallest, over `x`: at most `n/2` of the `n` frames at or under `x`, whose chance is
+/// the binomial sum `Σ_{i ≤ n/2} C(n, i) f^i (1 − f)^(n − i)` for `f` the share of frames
+/// at or under `x`. For n = 8 that is 0.005 at f = 0.90. Frames that are not independent
+/// (the machine has slower and faster stretches) stray further: [`clear_budgets`] leaves
+/// them room, and [`rungs_that_may_be_chosen`] takes the rungs' times again afterwards.
+fn stray_quantile(n: usize) -> f64 {
+    let tail = |f: f64| -> f64 {
+        (0..=n / 2)
+            .map(|i| {
+                let choose: f64 = (0..i).map(|j| (n - j) as f64 / (j + 1) as f64).product();
+                choose * f.powi(i as i32) * (1.0 - f).powi((n - i) as i32)
+            })
+            .sum()
+    };
+    (50..100)
+        .map(|percent| f64::from(percent) / 100.0)
+        .find(|&f| tail(f) <= STRAY)
+        .unwrap_or(0.99)
 }
 
 /// The scene: the still life (objects before objects, so the layers and the border do
@@ -70,13 +108,7 @@ fn time_rungs(h: &mut Harness, camera: Entity, ladder: &[BudgetRung]) -> Vec<Run
                     vec![rung.clone()],
                 ));
             h.step(1);
-            let frames_measured = |h: &mut Harness| {
-                h.world_mut()
-                    .get::<SsaoBudgetStatus>(camera)
-                    .unwrap()
-                    .frames_measured()
-            };
-            let mut seen = frames_measured(h);
+            let mut seen = frames_measured(h, camera);
             let mut totals = Vec::new();
             // A frame's time arrives a frame or two late; a few frames bring none.
             for _ in 0..3 * TIMED_FRAMES {
@@ -102,22 +134,24 @@ fn time_rungs(h: &mut Harness, camera: Entity, ladder: &[BudgetRung]) -> Vec<Run
         .collect()
 }
 
-/// The median of `totals` (per-frame times) and the range of its medians of
-/// CALIBRATION_FRAMES consecutive frames.
-fn range_of_medians(totals: Vec<f64>) -> RungTime {
-    // The calibration compares medians of CALIBRATION_FRAMES frames with the budget, and
-    // its choice stands: a rung it read over the budget is not stepped up to while its
-    // prediction is over the step-up margin. The range of every such median of
-    // consecutive frames is the noise a budget must stay clear of. (The windows after it
-    // compare longer medians, which stray less.)
-    let medians: Vec<f64> = totals
-        .windows(SsaoBudget::CALIBRATION_FRAMES)
-        .map(|window| median(window.to_vec()))
-        .collect();
+/// How many frames `camera`'s budget has measured.
+fn frames_measured(h: &mut Harness, camera: Entity) -> u64 {
+    h.world_mut()
+        .get::<SsaoBudgetStatus>(camera)
+        .unwrap()
+        .frames_measured()
+}
+
+/// The median of `totals` (per-frame times) and the quantiles [`stray_quantile`] names.
+fn range_of_medians(mut totals: Vec<f64>) -> RungTime {
+    totals.sort_by(f64::total_cmp);
+    let f = stray_quantile(SsaoBudget::CALIBRATION_FRAMES);
+    let at =
+        |q: f64| totals[((q * totals.len() as f64).ceil() as usize).clamp(1, totals.len()) - 1];
     RungTime {
-        median: median(totals),
-        low: medians.iter().copied().fold(f64::INFINITY, f64::min),
-        high: medians.iter().copied().fold(0.0, f64::max),
+        median: median(totals.clone()),
+        low: at(1.0 - f),
+        high: at(f),
     }
 }
 
@@ -127,14 +161,22 @@ fn median(mut values: Vec<f64>) -> f64 {
     values[values.len() / 2]
 }
 
-/// A budget between two rungs' times that every rung's medians stay clear of (each rung's
-/// range of medians lies wholly below or wholly above it), and the rung it must choose: the
-/// most accurate whose median fits. For each gap between adjacent measured times, the
-/// rungs below it and above it split; where the highest median below lies under the
-/// lowest median above, the budget is their geometric mean. Of those, the one whose
-/// choice is the most accurate below the top rung (the top rung is the choice of any large
-/// budget, which tells nothing).
-fn clear_budget(times: &[RungTime]) -> Option<(f32, usize)> {
+/// A budget between two rungs' times that every rung's range ([`RungTime`]) lies wholly
+/// below or wholly above, the rung it must choose (the most accurate whose median fits),
+/// and its room: the ratio between the lowest range above it and the highest below.
+#[derive(Clone, Copy, Debug)]
+struct ClearBudget {
+    budget: f32,
+    choice: usize,
+    room: f64,
+}
+
+/// Every [`ClearBudget`] of `times` below the top rung's (the top rung is the choice of
+/// any large budget, which tells nothing). For each gap between adjacent measured medians
+/// the rungs below it and above it split; where the highest range below lies under the
+/// lowest range above, the budget is the geometric mean of the two edges, which leaves a
+/// drift of the machine's speed the square root of the room on either side.
+fn clear_budgets(times: &[RungTime]) -> Vec<ClearBudget> {
     let mut medians: Vec<f64> = times.iter().map(|t| t.median).collect();
     medians.sort_by(f64::total_cmp);
     medians
@@ -144,15 +186,62 @@ fn clear_budget(times: &[RungTime]) -> Option<(f32, usize)> {
             let above = times.iter().filter(|t| t.median >= pair[1]);
             let highest_below = below.map(|t| t.high).fold(0.0, f64::max);
             let lowest_above = above.map(|t| t.low).fold(f64::INFINITY, f64::min);
-            (highest_below < lowest_above).then(|| (highest_below * lowest_above).sqrt())
-        })
-        .filter_map(|budget| {
+            let budget = (highest_below * lowest_above).sqrt();
             let choice = (0..times.len())
                 .rev()
                 .find(|&k| times[k].median <= budget)?;
-            (choice + 1 < times.len()).then_some((budget as f32, choice))
+            (highest_below < lowest_above && choice + 1 < times.len()).then_some(ClearBudget {
+                budget: budget as f32,
+                choice,
+                room: lowest_above / highest_below,
+            })
         })
-        .max_by_key(|&(_, choice)| choice)
+        .collect()
+}
+
+/// The clear budget with the most room, for cases that check the choice and its
+/// stability: on lavapipe the machine's speed drifts by a fifth between stretches of a
+/// few seconds, more than the narrower gaps leave.
+fn roomiest_budget(times: &[RungTime]) -> ClearBudget {
+    clear_budgets(times)
+        .into_iter()
+        .max_by(|a, b| a.room.total_cmp(&b.room))
+        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"))
+}
+
+/// The rungs a calibration between two timings of the ladder, `before` and `after`, may
+/// choose under `budget`: a rung whose time may fit (its lower quantile under the budget
+/// in either timing) with no more accurate rung that surely fits (its upper quantile
+/// under the budget in both). The machine's speed between the two timings is taken to
+/// lie between its speeds in them.
+fn rungs_that_may_be_chosen(before: &[RungTime], after: &[RungTime], budget: f32) -> Vec<usize> {
+    let budget = f64::from(budget);
+    let may_fit = |k: usize| before[k].low.min(after[k].low) <= budget;
+    let surely_fits = |k: usize| before[k].high.max(after[k].high) < budget;
+    (0..before.len())
+        .filter(|&k| may_fit(k) && !(k + 1..before.len()).any(surely_fits))
+        .collect()
+}
+
+/// Prints each rung's measured time, for the test's log.
+fn print_times(ladder: &[BudgetRung], times: &[RungTime]) {
+    for (rung, time) in ladder.iter().zip(times) {
+        println!(
+            "    {:<16} median {:.3} ms (a median of {} frames within {:.3}–{:.3})",
+            rung.name,
+            time.median,
+            SsaoBudget::CALIBRATION_FRAMES,
+            time.low,
+            time.high
+        );
+    }
+}
+
+/// What `camera`'s budget measured of each rung of a ladder of `rungs`: the last median of
+/// each, in milliseconds, for a failure's message.
+fn measured_by_budget(h: &mut Harness, camera: Entity, rungs: usize) -> Vec<Option<f32>> {
+    let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
+    (0..rungs).map(|k| status.rung_gpu_ms(k)).collect()
 }
 
 /// The rung `camera`'s budget is on.
@@ -186,118 +275,152 @@ fn calibration_bound() -> u32 {
 }
 
 /// After the calibration and the windows that follow it, the budget's rung is the most
-/// accurate one whose time (measured here by Bevy's diagnostics) fits, and over the next
-/// 100 frames it changes at most once.
+/// accurate one whose time (measured here, rung by rung, by the budget's own timer, before
+/// and after) fits, and over the next 100 frames it changes at most once.
 pub fn settles_on_the_most_accurate_rung_that_fits(h: &mut Harness) {
-    let camera = spawn_scene(h, SIZE);
-    let times = time_rungs(h, camera, &SsaoBudget::LADDER);
-    let (budget, expected) = clear_budget(&times)
-        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"));
+    let camera = spawn_scene(h, LADDER_SIZE);
+    let before = time_rungs(h, camera, &SsaoBudget::LADDER);
+    let ClearBudget { budget, choice, .. } = roomiest_budget(&before);
     h.world_mut()
         .entity_mut(camera)
         .insert(SsaoBudget::new(budget));
     let frames = settle_budget(h, camera, calibration_bound());
     let chosen = rung(h, camera);
-    for (rung, time) in SsaoBudget::LADDER.iter().zip(&times) {
-        println!(
-            "    {:<16} median {:.3} ms (medians of {} frames: {:.3}–{:.3})",
-            rung.name,
-            time.median,
-            SsaoBudget::CALIBRATION_FRAMES,
-            time.low,
-            time.high
-        );
-    }
-    println!(
-        "    budget {budget:.3} ms: settled on {chosen:?} after {frames} frames (expected {expected})"
-    );
-    assert_eq!(
-        chosen,
-        Some(expected),
-        "budget {budget:.3} ms, rung times {times:#?}, settled after {frames} frames"
-    );
-    let before = h
-        .world_mut()
-        .get::<SsaoBudgetStatus>(camera)
-        .unwrap()
-        .rung_changes();
+    let measured = measured_by_budget(h, camera, SsaoBudget::LADDER.len());
+    let changes = |h: &mut Harness| {
+        h.world_mut()
+            .get::<SsaoBudgetStatus>(camera)
+            .unwrap()
+            .rung_changes()
+    };
+    let start = changes(h);
     h.step(100);
-    let after = h
-        .world_mut()
-        .get::<SsaoBudgetStatus>(camera)
-        .unwrap()
-        .rung_changes();
-    assert!(
-        after - before <= 1,
-        "the rung changed {} times in 100 frames (budget {budget:.3} ms, rung times {times:#?})",
-        after - before
-    );
+    let changed = changes(h) - start;
     h.assert_no_render_errors("budget");
+
+    let after = time_rungs(h, camera, &SsaoBudget::LADDER);
+    let allowed = rungs_that_may_be_chosen(&before, &after, budget);
+    print_times(&SsaoBudget::LADDER, &before);
+    print_times(&SsaoBudget::LADDER, &after);
+    println!(
+        "    budget {budget:.3} ms: settled on {chosen:?} after {frames} frames (rung {choice} \
+         by the first timing, any of {allowed:?} by both), {changed} changes in 100 frames"
+    );
+    let context = format!(
+        "budget {budget:.3} ms, rung times before {before:#?} and after {after:#?}, the \
+         budget's own medians {measured:?}"
+    );
+    assert!(
+        allowed.len() < SsaoBudget::LADDER.len(),
+        "the machine's speed drifted so far between the timings that any rung may fit: {context}"
+    );
+    assert!(
+        chosen.is_some_and(|rung| allowed.contains(&rung)),
+        "settled on {chosen:?}, not one of {allowed:?}: {context}"
+    );
+    assert!(
+        changed <= 1,
+        "the rung changed {changed} times in 100 frames: {context}"
+    );
 }
 
-/// A ladder of the user's own whose rungs' work per pixel grows about fourfold each:
-/// 4 × 8 samples on a quarter of the pixels, on every pixel, then 16 × 8 on every pixel.
-/// Quadrupling the pixels then takes a rung's time past the budget between it and the next.
-fn fourfold_ladder() -> Vec<BudgetRung> {
-    let full = |directions| MultiLayerSsao {
+/// The heavier load of [`follows_the_load_down_and_back_up`]: the viewport's width and
+/// height times this.
+const HEAVY: u32 = 3;
+
+/// A ladder of the user's own whose rungs' times lie far apart: 4 × 8 samples on a
+/// quarter of the pixels, on every pixel, then 16 × 32 (sixteen times the samples) on
+/// every pixel. The first two differ by about 3× in time (the full-resolution pixels
+/// quadruple the samples), the last two by more than that, so that a budget between
+/// rungs 1 and 2 is clear of both despite lavapipe's spread of per-frame times (2× between
+/// the 10th and 90th percentile), and nine times the pixels take rung 1 past it (on
+/// lavapipe a rung's time grows slower than its pixels: 2–2.5× for four times as many).
+fn far_apart_ladder() -> Vec<BudgetRung> {
+    let full = |directions, steps| MultiLayerSsao {
         directions,
+        steps,
         resolution: AoResolution::Full,
         ..MultiLayerSsao::BALANCED
     };
     vec![
         BudgetRung::new("half_4x8", MultiLayerSsao::FAST),
-        BudgetRung::new("full_4x8", full(4)),
-        BudgetRung::new("full_16x8", full(16)),
+        BudgetRung::new("full_4x8", full(4, 8)),
+        BudgetRung::new("full_16x32", full(16, 32)),
     ]
 }
 
-/// Quadrupling the viewport's pixels moves the camera down the ladder within a bound of
+/// Nine times the viewport's pixels move the camera down the ladder within a bound of
 /// frames, and going back moves it back up to where it was. On a ladder of the user's own
-/// ([`fourfold_ladder`]).
+/// ([`far_apart_ladder`]).
 pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
     let camera = spawn_scene(h, SIZE);
-    let ladder = fourfold_ladder();
+    let ladder = far_apart_ladder();
     let times = time_rungs(h, camera, &ladder);
-    let (budget, expected) = clear_budget(&times)
-        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"));
-    // The chosen rung's time at 4× the pixels, to know the heavier load exceeds the
+    // The clear budget with the most room over rung 1's time, so that a load can move the
+    // camera down.
+    let ClearBudget {
+        budget,
+        choice: expected,
+        ..
+    } = clear_budgets(&times)
+        .into_iter()
+        .filter(|clear| clear.choice >= 1)
+        .max_by(|a, b| a.room.total_cmp(&b.room))
+        .unwrap_or_else(|| {
+            panic!("no budget over rung 1 lies clear of every rung's frame times, {times:#?}")
+        });
+    // The chosen rung's time at HEAVY times the size, to know the heavier load exceeds the
     // budget there.
-    h.resize_target(camera, SIZE * 2);
+    h.resize_target(camera, SIZE * HEAVY);
     let heavy = time_rungs(h, camera, std::slice::from_ref(&ladder[expected]))[0];
     h.resize_target(camera, SIZE);
-    assert!(
-        expected >= 1,
-        "the clear budget {budget:.3} ms is under rung 1's time, so no load can move the camera down: {times:#?}"
-    );
+    print_times(&ladder, &times);
+    let pixels = HEAVY * HEAVY;
+    println!("    budget {budget:.3} ms, rung {expected} at {pixels}× the pixels {heavy:?}");
     assert!(
         heavy.low > budget as f64,
-        "at 4× the pixels rung {expected} takes {heavy:?}, not over the budget {budget:.3} ms"
+        "at {pixels}× the pixels rung {expected} takes {heavy:?}, not over the budget {budget:.3} ms"
     );
     h.world_mut()
         .entity_mut(camera)
         .insert(SsaoBudget::with_ladder(budget, ladder));
     settle_budget(h, camera, calibration_bound());
     h.step(SsaoBudget::WINDOW_FRAMES as u32);
+    let measured = measured_by_budget(h, camera, times.len());
     let status = h.world_mut().get::<SsaoBudgetStatus>(camera).unwrap();
-    let measured: Vec<_> = (0..3).map(|k| status.rung_gpu_ms(k)).collect();
     assert_eq!(
         status.rung(),
         Some(expected),
-        "before the load changed: budget {budget:.3} ms, the budget measured {measured:?}, the diagnostics {times:#?}"
+        "before the load changed: budget {budget:.3} ms, the budget measured {measured:?} \
+         ({} changes of rung), the rungs timed one by one {times:#?}",
+        status.rung_changes()
     );
 
-    h.resize_target(camera, SIZE * 2);
+    h.resize_target(camera, SIZE * HEAVY);
     // A window is over budget once more than half its frames are: at most a window and a
-    // half after the resize, plus the readback's latency and the settle frames of the
-    // resize's new textures.
-    let down_bound = 2 * SsaoBudget::WINDOW_FRAMES as u32 + 8;
-    let down = (1..=down_bound).find(|_| {
+    // half of measured frames after the resize, plus the settle frames of the resize's
+    // new textures. Counted in frames the budget measured: under the heavier load some
+    // frames' readbacks are still mapped when the next frame would reuse them, and go
+    // untimed. (Rendered frames are capped too, at four times as many.)
+    let down_bound = (2 * SsaoBudget::WINDOW_FRAMES + SsaoBudget::SETTLE_FRAMES) as u64;
+    let measured_since = {
+        let start = frames_measured(h, camera);
+        move |h: &mut Harness| frames_measured(h, camera) - start
+    };
+    let mut rendered = 0;
+    while rung(h, camera) == Some(expected)
+        && measured_since(h) < down_bound
+        && rendered < 4 * down_bound
+    {
         h.step(1);
-        rung(h, camera).is_some_and(|r| r < expected)
-    });
+        rendered += 1;
+    }
     assert!(
-        down.is_some(),
-        "still on rung {expected} {down_bound} frames after the load quadrupled (budget {budget:.3} ms)"
+        rung(h, camera).is_some_and(|r| r < expected),
+        "still on rung {expected} {} measured frames ({rendered} rendered) after the pixels \
+         grew {pixels}× (budget {budget:.3} ms, the budget measured {:?})",
+        measured_since(h),
+        measured_by_budget(h, camera, times.len())
     );
 
     h.resize_target(camera, SIZE);
@@ -318,38 +441,58 @@ pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
     h.assert_no_render_errors("budget under a changing load");
 }
 
-/// Two cameras, one with a budget over every rung's time and one with the clear budget of
-/// [`settles_on_the_most_accurate_rung_that_fits`], settle on their own rungs: the top
-/// one, and the one the second budget picks when its camera renders alone. Were the
-/// cameras' times summed, the second would see the top rung's time on top of its own,
-/// over its budget.
+/// Two cameras, one with a budget over every rung's time and one with a clear budget
+/// ([`roomiest_budget`]) for its rungs' times measured while the first renders beside it,
+/// settle on their own rungs: the top one, and one the second budget may choose
+/// ([`rungs_that_may_be_chosen`]), which excludes the top. Were the cameras' times summed,
+/// the second would see the top rung's time on top of its own, over its budget.
 pub fn two_cameras_keep_their_own_budgets(h: &mut Harness) {
-    let first = spawn_scene(h, SIZE);
-    let times = time_rungs(h, first, &SsaoBudget::LADDER);
-    let (budget, expected) = clear_budget(&times)
-        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"));
-    let over_all = 2.0 * times.iter().map(|t| t.high).fold(0.0, f64::max) as f32;
+    let first = spawn_scene(h, LADDER_SIZE);
     let shot = Shot::new(scenes::still_life())
-        .size(SIZE.x, SIZE.y)
+        .size(LADDER_SIZE.x, LADDER_SIZE.y)
         .ssao(Some(MultiLayerSsao::default()));
-    let target = h.new_target(SIZE);
+    let target = h.new_target(LADDER_SIZE);
     let second = h.spawn_camera(&shot, target);
+    // Any budget over every rung's time chooses the top rung.
+    let over_all = *SsaoBudget::GPU_MS_RANGE.end();
     h.world_mut()
         .entity_mut(first)
         .insert(SsaoBudget::new(over_all));
+    settle_budget(h, first, calibration_bound());
+    // The second camera's rungs, timed while the first renders its top rung: what the
+    // second's calibration will see, each camera's work landing on the same device.
+    let before = time_rungs(h, second, &SsaoBudget::LADDER);
+    let ClearBudget { budget, .. } = roomiest_budget(&before);
     h.world_mut()
         .entity_mut(second)
         .insert(SsaoBudget::new(budget));
-    settle_budget(h, first, calibration_bound());
     settle_budget(h, second, calibration_bound());
     h.step(SsaoBudget::WINDOW_FRAMES as u32);
-    let top = SsaoBudget::LADDER.len() - 1;
-    assert_eq!(
-        (rung(h, first), rung(h, second)),
-        (Some(top), Some(expected)),
-        "budgets {over_all:.3} and {budget:.3} ms, rung times {times:#?}"
+    let chosen = (rung(h, first), rung(h, second));
+    let measured = (
+        measured_by_budget(h, first, SsaoBudget::LADDER.len()),
+        measured_by_budget(h, second, SsaoBudget::LADDER.len()),
     );
     h.assert_no_render_errors("two budgets");
+
+    let after = time_rungs(h, second, &SsaoBudget::LADDER);
+    let allowed = rungs_that_may_be_chosen(&before, &after, budget);
+    print_times(&SsaoBudget::LADDER, &before);
+    print_times(&SsaoBudget::LADDER, &after);
+    println!(
+        "    the second camera's budget {budget:.3} ms: rungs {chosen:?}, allowed {allowed:?}"
+    );
+    let top = SsaoBudget::LADDER.len() - 1;
+    let context = format!(
+        "budgets {over_all:.3} and {budget:.3} ms, the second's rung times before {before:#?} \
+         and after {after:#?}, the budgets' own medians {measured:?}"
+    );
+    assert_eq!(chosen.0, Some(top), "{context}");
+    assert!(
+        !allowed.contains(&top) && chosen.1.is_some_and(|rung| allowed.contains(&rung)),
+        "the second camera settled on {:?}, not one of {allowed:?} below the top: {context}",
+        chosen.1
+    );
 }
 
 /// On a device without timestamp queries the budget logs one warning, leaves the camera's
