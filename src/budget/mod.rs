@@ -125,8 +125,9 @@ impl BudgetRung {
 /// times, measured when both last ran one after the other (calibration measures every
 /// adjacent pair), so a load that slows every rung alike (a larger window, a heavier
 /// scene) moves the camera without trying the rungs again; a ratio measured under a load
-/// [`STALE_FACTOR`](Self::STALE_FACTOR) times heavier than the current one (in two windows
-/// in a row) is measured again by stepping up once, and any rung above that is predicted not to fit is tried
+/// [`STALE_FACTOR`](Self::STALE_FACTOR) times heavier than the current one (in
+/// [`STALE_WINDOWS`](Self::STALE_WINDOWS) windows in a row) is measured again by stepping
+/// up once, and any rung above that is predicted not to fit is tried
 /// after [`PROBE_WINDOWS`](Self::PROBE_WINDOWS) windows, then after exponentially longer
 /// intervals while it keeps failing. The margin between stepping up and stepping down is
 /// the hysteresis that keeps it from oscillating; a change of rung restarts the window.

@@ -129,7 +129,7 @@ fn time_rungs(h: &mut Harness, camera: Entity, ladder: &[BudgetRung]) -> Vec<Run
                 totals.len(),
                 rung.name
             );
-            range_of_medians(totals)
+            rung_time(totals)
         })
         .collect()
 }
@@ -143,7 +143,7 @@ fn frames_measured(h: &mut Harness, camera: Entity) -> u64 {
 }
 
 /// The median of `totals` (per-frame times) and the quantiles [`stray_quantile`] names.
-fn range_of_medians(mut totals: Vec<f64>) -> RungTime {
+fn rung_time(mut totals: Vec<f64>) -> RungTime {
     totals.sort_by(f64::total_cmp);
     let f = stray_quantile(SsaoBudget::CALIBRATION_FRAMES);
     let at =
@@ -199,14 +199,20 @@ fn clear_budgets(times: &[RungTime]) -> Vec<ClearBudget> {
         .collect()
 }
 
-/// The clear budget with the most room, for cases that check the choice and its
-/// stability: on lavapipe the machine's speed drifts by a fifth between stretches of a
-/// few seconds, more than the narrower gaps leave.
-fn roomiest_budget(times: &[RungTime]) -> ClearBudget {
+/// The clear budget with the most room whose choice is rung `lowest_choice` or above:
+/// on lavapipe the machine's speed drifts by a fifth between stretches of a few seconds,
+/// more than the narrower gaps leave.
+fn roomiest_budget(times: &[RungTime], lowest_choice: usize) -> ClearBudget {
     clear_budgets(times)
         .into_iter()
+        .filter(|clear| clear.choice >= lowest_choice)
         .max_by(|a, b| a.room.total_cmp(&b.room))
-        .unwrap_or_else(|| panic!("no budget lies clear of every rung's frame times, {times:#?}"))
+        .unwrap_or_else(|| {
+            panic!(
+                "no budget choosing rung {lowest_choice} or above lies clear of every rung's \
+                 frame times, {times:#?}"
+            )
+        })
 }
 
 /// The rungs a calibration between two timings of the ladder, `before` and `after`, may
@@ -280,7 +286,7 @@ fn calibration_bound() -> u32 {
 pub fn settles_on_the_most_accurate_rung_that_fits(h: &mut Harness) {
     let camera = spawn_scene(h, LADDER_SIZE);
     let before = time_rungs(h, camera, &SsaoBudget::LADDER);
-    let ClearBudget { budget, choice, .. } = roomiest_budget(&before);
+    let ClearBudget { budget, choice, .. } = roomiest_budget(&before, 0);
     h.world_mut()
         .entity_mut(camera)
         .insert(SsaoBudget::new(budget));
@@ -362,13 +368,7 @@ pub fn follows_the_load_down_and_back_up(h: &mut Harness) {
         budget,
         choice: expected,
         ..
-    } = clear_budgets(&times)
-        .into_iter()
-        .filter(|clear| clear.choice >= 1)
-        .max_by(|a, b| a.room.total_cmp(&b.room))
-        .unwrap_or_else(|| {
-            panic!("no budget over rung 1 lies clear of every rung's frame times, {times:#?}")
-        });
+    } = roomiest_budget(&times, 1);
     // The chosen rung's time at HEAVY times the size, to know the heavier load exceeds the
     // budget there.
     h.resize_target(camera, SIZE * HEAVY);
@@ -462,7 +462,7 @@ pub fn two_cameras_keep_their_own_budgets(h: &mut Harness) {
     // The second camera's rungs, timed while the first renders its top rung: what the
     // second's calibration will see, each camera's work landing on the same device.
     let before = time_rungs(h, second, &SsaoBudget::LADDER);
-    let ClearBudget { budget, .. } = roomiest_budget(&before);
+    let ClearBudget { budget, .. } = roomiest_budget(&before, 0);
     h.world_mut()
         .entity_mut(second)
         .insert(SsaoBudget::new(budget));
